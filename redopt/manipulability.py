@@ -1,0 +1,134 @@
+"""Hand manipulability, damped pseudo-inverse, null-space projector, first avoidance matrices,
+avoidance ellipsoid volumes and AMSI (paper Eqs. 1, 4, 6, 14; METHOD.md section 3).
+
+All functions are batched: q of shape (dof,) or (..., dof) [rad] gives results with the same
+leading dimensions.
+
+Damping. ``damped_pinv`` is ``J^T (J J^T + lambda^2 I)^-1`` with the variable damping of
+Nakamura and Hanafusa / Maciejewski: ``lambda^2 = lambda_max^2 (1 - (s_min / eps)^2)`` when the
+smallest singular value ``s_min`` of J is below ``eps`` and ``lambda = 0`` otherwise. Away from
+singularities (``s_min >= eps``, which holds on almost all of the PA10's workspace for the defaults)
+it is the exact Moore-Penrose inverse and the projector ``N = I - J^+ J`` is exactly symmetric,
+idempotent and annihilated by J; near a singularity it stays bounded (joint speeds stay finite)
+at the price of a hand error of order ``lambda^2 / s_min``.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import UnknownNameError
+
+if TYPE_CHECKING:
+    from .robot import Robot
+
+__all__ = [
+    "DAMPING_EPS",
+    "DAMPING_MAX",
+    "VOLUME_MODES",
+    "damped_pinv",
+    "nullspace_projector",
+    "omega",
+    "avoidance_matrices",
+    "avoidance_volumes",
+    "amsi",
+    "volumes_from_matrices",
+    "elementary_symmetric",
+]
+
+Array = NDArray[np.float64]
+VolumeMode = Literal["structural", "nonzero_sv", "full_m"]
+VOLUME_MODES: tuple[str, ...] = ("structural", "nonzero_sv", "full_m")
+
+DAMPING_EPS = 0.02
+"""Singular value [m/rad] below which the pseudo-inverse is damped."""
+DAMPING_MAX = 0.02
+"""Damping factor lambda_max [m/rad] reached at an exact singularity."""
+NONZERO_TOL = 1e-9
+"""Singular values [m/rad] above this count as nonzero in mode ``nonzero_sv``."""
+
+
+def damped_pinv(J: Array, eps: float = DAMPING_EPS, lambda_max: float = DAMPING_MAX) -> Array:
+    """Variable-damping pseudo-inverse of J (..., m, n), shape (..., n, m); see the module docstring."""
+    G = J @ np.swapaxes(J, -1, -2)
+    m = G.shape[-1]
+    s2_min = np.maximum(np.linalg.eigvalsh(G)[..., 0], 0.0)
+    lam2 = np.where(s2_min < eps**2, lambda_max**2 * (1.0 - s2_min / eps**2), 0.0)
+    Gd = G + lam2[..., None, None] * np.eye(m)
+    return np.swapaxes(np.linalg.solve(Gd, J), -1, -2)
+
+
+def nullspace_projector(J: Array, eps: float = DAMPING_EPS, lambda_max: float = DAMPING_MAX) -> Array:
+    """``N = I - J^+ J`` (..., n, n) with the damped pseudo-inverse (Eq. 1)."""
+    n = J.shape[-1]
+    return np.eye(n) - damped_pinv(J, eps, lambda_max) @ J
+
+
+def omega(robot: Robot, q: Any) -> Array:
+    """Hand manipulability ``sqrt(det(J_n J_n^T))`` (Eq. 14) [m^m/rad^m], shape (...)."""
+    J = robot.hand_jacobian(q)[..., robot.task_rows, :]
+    return np.sqrt(np.maximum(np.linalg.det(J @ np.swapaxes(J, -1, -2)), 0.0))
+
+
+def avoidance_matrices(robot: Robot, q: Any) -> Array:
+    """First avoidance matrices ``1M_i = J_i (I - J_n^+ J_n)`` (Eq. 4), shape (..., P, 3, dof)."""
+    J_hand, J_points = robot.hand_and_point_jacobians(q)
+    N = nullspace_projector(J_hand[..., robot.task_rows, :])
+    return J_points @ N[..., None, :, :]
+
+
+def elementary_symmetric(A: Array, r: Array) -> Array:
+    """r-th elementary symmetric polynomial of the eigenvalues of symmetric 3x3 matrices A (..., P, 3, 3).
+
+    ``r`` has shape (P,) with entries 0..3: e_0 = 1, e_1 = tr A, e_2 = (tr(A)^2 - |A|_F^2) / 2,
+    e_3 = det A. For A = M M^T of rank r this is the squared product of M's nonzero singular values.
+    Only the orders present in ``r`` are computed.
+    """
+    r = np.asarray(r)
+    tr = np.trace(A, axis1=-2, axis2=-1)
+    out = np.ones_like(tr)
+    for order in np.unique(r):
+        if order == 0:
+            continue
+        if order == 1:
+            e = tr
+        elif order == 2:
+            e = 0.5 * (tr * tr - np.sum(A * A, axis=(-2, -1)))
+        else:
+            e = np.linalg.det(A)
+        out = np.where(r == order, e, out)
+    return out
+
+
+def volumes_from_matrices(M: Array, ranks: Array, mode: str = "structural", task_dim: int = 3) -> Array:
+    """Ellipsoid volumes (no ball constant) of avoidance matrices M (..., P, 3, n), shape (..., P).
+
+    Modes (METHOD.md section 3):
+      ``structural``: product of the first r_i singular values, r_i the point's structural rank,
+        computed as ``sqrt(e_r(M M^T))`` (smooth, no SVD);
+      ``nonzero_sv``: product of the singular values above NONZERO_TOL (discontinuous where a
+        singular value vanishes);
+      ``full_m``: product of the first ``task_dim`` singular values (zero for a partial ellipsoid).
+    """
+    if mode == "structural":
+        A = M @ np.swapaxes(M, -1, -2)
+        return np.sqrt(np.maximum(elementary_symmetric(A, ranks), 0.0))
+    if mode not in VOLUME_MODES:
+        raise UnknownNameError(f"mode: unknown volume mode {mode!r}; valid modes: {', '.join(VOLUME_MODES)}")
+    s = np.linalg.svd(M, compute_uv=False)
+    if mode == "nonzero_sv":
+        return np.prod(np.where(s > NONZERO_TOL, s, 1.0), axis=-1)
+    return np.prod(s[..., :task_dim], axis=-1)
+
+
+def avoidance_volumes(robot: Robot, q: Any, mode: VolumeMode | str = "structural") -> Array:
+    """Avoidance manipulability ellipsoid volume w_i of each avoidance point, shape (..., P)."""
+    return volumes_from_matrices(avoidance_matrices(robot, q), robot.ranks, mode, len(robot.task_rows))
+
+
+def amsi(robot: Robot, q: Any, mode: VolumeMode | str = "structural") -> Array:
+    """Avoidance Manipulability Shape Index: the sum of the avoidance volumes, shape (...)."""
+    return avoidance_volumes(robot, q, mode).sum(axis=-1)

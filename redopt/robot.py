@@ -1,0 +1,292 @@
+"""A serial manipulator of revolute joints built from a standard DH table, with its limits,
+collision capsules and avoidance points; presets ``pa10()`` and ``planar(n, lengths)``."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import kinematics
+from .checks import as_configuration, as_vector, require_positive
+from .errors import ShapeError, ValueRangeError
+from .kinematics import DHTable
+
+__all__ = ["AvoidancePoint", "Link", "Robot", "pa10", "planar"]
+
+Array = NDArray[np.float64]
+
+_SAME_POINT_TOL = 1e-9  # [m] frame origins closer than this at every sample coincide
+_RANK_TOL = 1e-7  # [m/rad] singular values above this count for the structural rank
+_RANK_SAMPLES = 24  # random configurations used to find structural ranks
+
+
+@dataclass(frozen=True)
+class AvoidancePoint:
+    """An intermediate point of the chain whose avoidance ellipsoid enters AMSI.
+
+    Attributes:
+        name: e.g. "elbow".
+        frame: Index of the DH frame whose origin it is (it moves with joints 1..frame).
+        rank: Structural (generic) rank of its first avoidance matrix.
+    """
+
+    name: str
+    frame: int
+    rank: int
+
+
+@dataclass(frozen=True)
+class Link:
+    """A collision capsule: the segment between two consecutive distinct frame origins.
+
+    Attributes:
+        name: e.g. "forearm".
+        start: Frame index of the proximal end point.
+        end: Frame index of the distal end point; the capsule moves rigidly with this frame.
+        radius: Capsule radius [m].
+        fixed: True when no joint moves it (e.g. the base column).
+        is_hand: True for the link that carries the hand point.
+    """
+
+    name: str
+    start: int
+    end: int
+    radius: float
+    fixed: bool
+    is_hand: bool
+
+
+class Robot:
+    """Kinematic chain of revolute joints (standard DH) with limits, capsules and avoidance points.
+
+    Args:
+        name: Human-readable name.
+        dh: The DH table.
+        lower, upper: Joint position limits [rad], each (dof,).
+        velocity_limit: Joint speed limits [rad/s], (dof,).
+        link_radii: One capsule radius [m] per segment between consecutive distinct frame origins
+            (from the base to the hand), see :attr:`links`.
+        task_rows: Rows of the hand position Jacobian that form the task (METHOD.md section 2):
+            (0, 1, 2) for a 3-D position task, (0, 1) for a planar arm.
+        point_names: Names of the avoidance points, base to hand; default "joint<k>".
+        link_names: Names of the capsules, base to hand; default "link<i>".
+
+    The avoidance points are the distinct frame origins that move but are not the hand; their
+    structural ranks are the maximal ranks of 1M_i over random configurations, found once here.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        dh: DHTable,
+        lower: Sequence[float],
+        upper: Sequence[float],
+        velocity_limit: Sequence[float],
+        link_radii: Sequence[float],
+        task_rows: Sequence[int] = (0, 1, 2),
+        point_names: Sequence[str] | None = None,
+        link_names: Sequence[str] | None = None,
+    ) -> None:
+        self.name = name
+        self.dh = dh
+        n = dh.dof
+        self.lower = as_vector(lower, n, "lower")
+        self.upper = as_vector(upper, n, "upper")
+        if np.any(self.lower >= self.upper):
+            raise ValueRangeError(
+                f"lower, upper: each lower limit must be below its upper limit, got "
+                f"lower={self.lower.tolist()} upper={self.upper.tolist()}"
+            )
+        self.velocity_limit = as_vector(velocity_limit, n, "velocity_limit")
+        for i, v in enumerate(self.velocity_limit):
+            require_positive(v, f"velocity_limit[{i}]")
+        rows = tuple(int(r) for r in task_rows)
+        if not rows or len(set(rows)) != len(rows) or not set(rows) <= {0, 1, 2}:
+            raise ValueRangeError(f"task_rows: expected distinct entries of 0, 1, 2, got {task_rows}")
+        self.task_rows = rows
+
+        groups, moving = self._origin_groups()
+        hand_group = len(groups) - 1
+        radii = np.asarray(link_radii, dtype=float)
+        if radii.shape != (len(groups) - 1,):
+            raise ShapeError(
+                f"link_radii: expected {len(groups) - 1} radii (one per segment between distinct "
+                f"frame origins {[g[0] for g in groups]}), got shape {radii.shape}"
+            )
+        for i, r in enumerate(radii):
+            if not (np.isfinite(r) and r >= 0):
+                raise ValueRangeError(f"link_radii[{i}]: expected a finite radius >= 0 [m], got {r}")
+        point_groups = [g for i, g in enumerate(groups) if moving[i] and i != hand_group]
+        pnames = list(point_names) if point_names is not None else [f"joint{g[0] + 1}" for g in point_groups]
+        if len(pnames) != len(point_groups):
+            raise ShapeError(
+                f"point_names: expected {len(point_groups)} names (frames {[g[0] for g in point_groups]}), "
+                f"got {len(pnames)}"
+            )
+        lnames = list(link_names) if link_names is not None else [f"link{i + 1}" for i in range(len(radii))]
+        if len(lnames) != len(radii):
+            raise ShapeError(f"link_names: expected {len(radii)} names, got {len(lnames)}")
+        self.links: tuple[Link, ...] = tuple(
+            Link(
+                name=lnames[i],
+                start=groups[i][-1],
+                end=groups[i + 1][0],
+                radius=float(radii[i]),
+                fixed=not moving[i + 1],
+                is_hand=(i + 1 == hand_group),
+            )
+            for i in range(len(radii))
+        )
+        self._attach = np.array([g[0] for g in point_groups], dtype=int)
+        self._attach_all = np.concatenate([[n], self._attach]).astype(int)
+        ranks = self._structural_ranks()
+        self.points: tuple[AvoidancePoint, ...] = tuple(
+            AvoidancePoint(pnames[i], int(self._attach[i]), int(ranks[i])) for i in range(len(pnames))
+        )
+        self.ranks = np.array([p.rank for p in self.points], dtype=int)
+        """Structural ranks of the avoidance points, (P,)."""
+
+    # -- construction helpers -------------------------------------------------------------
+    def _samples(self, count: int) -> Array:
+        rng = np.random.default_rng(12345)
+        return rng.uniform(self.lower, self.upper, size=(count, self.dof))
+
+    def _origin_groups(self) -> tuple[list[list[int]], list[bool]]:
+        """Group consecutive frames whose origins coincide; flag groups that move."""
+        O = kinematics.frames(self.dh, self._samples(_RANK_SAMPLES))[..., :3, 3]  # (S, n+1, 3)
+        groups: list[list[int]] = [[0]]
+        for k in range(1, self.dof + 1):
+            if np.max(np.linalg.norm(O[:, k] - O[:, groups[-1][0]], axis=-1)) < _SAME_POINT_TOL:
+                groups[-1].append(k)
+            else:
+                groups.append([k])
+        moving = [bool(np.ptp(O[:, g[0]], axis=0).max() > _SAME_POINT_TOL) for g in groups]
+        if not moving[-1]:
+            raise ValueRangeError("dh: the hand (last frame origin) does not move with any joint")
+        return groups, moving
+
+    def _structural_ranks(self) -> Array:
+        q = self._samples(_RANK_SAMPLES)
+        J_hand, J_points = self.hand_and_point_jacobians(q)
+        # exact (undamped) projector onto the null space of the task Jacobian
+        _, sv, Vt = np.linalg.svd(J_hand[..., self.task_rows, :])
+        V_range = np.swapaxes(Vt[..., : len(self.task_rows), :], -1, -2)
+        N = np.eye(self.dof) - V_range @ np.swapaxes(V_range, -1, -2)
+        s = np.linalg.svd(J_points @ N[:, None], compute_uv=False)  # (S, P, 3)
+        return (s > _RANK_TOL).sum(axis=-1).max(axis=0) if len(self._attach) else np.zeros(0, int)
+
+    # -- public API -----------------------------------------------------------------------
+    @property
+    def dof(self) -> int:
+        """Number of joints."""
+        return self.dh.dof
+
+    @property
+    def point_names(self) -> tuple[str, ...]:
+        """Names of the avoidance points, base to hand."""
+        return tuple(p.name for p in self.points)
+
+    def check_q(self, q: Any, name: str = "q") -> Array:
+        """``q`` as a float array (..., dof) [rad]; ShapeError / ValueRangeError otherwise."""
+        return as_configuration(q, self.dof, name)
+
+    def within_limits(self, q: Any) -> NDArray[np.bool_]:
+        """True where every joint angle of q lies within [lower, upper], shape (...)."""
+        q = self.check_q(q)
+        return np.all((q >= self.lower) & (q <= self.upper), axis=-1)
+
+    def fk(self, q: Any) -> Array:
+        """Transforms of the base and every DH frame, shape (..., dof+1, 4, 4)."""
+        return kinematics.frames(self.dh, self.check_q(q))
+
+    def frame_origins(self, q: Any) -> Array:
+        """Origins of the base and every DH frame [m], shape (..., dof+1, 3)."""
+        return self.fk(q)[..., :3, 3]
+
+    def hand_position(self, q: Any) -> Array:
+        """Hand (last frame origin) position [m], shape (..., 3)."""
+        return self.fk(q)[..., -1, :3, 3]
+
+    def hand_jacobian(self, q: Any) -> Array:
+        """Hand position Jacobian [m/rad], shape (..., 3, dof)."""
+        return self.hand_and_point_jacobians(q)[0]
+
+    def point_positions(self, q: Any) -> Array:
+        """Avoidance point positions [m], shape (..., P, 3)."""
+        return self.fk(q)[..., :3, 3][..., self._attach, :]
+
+    def point_jacobians(self, q: Any) -> Array:
+        """Avoidance point position Jacobians [m/rad], shape (..., P, 3, dof)."""
+        return self.hand_and_point_jacobians(q)[1]
+
+    def hand_and_point_jacobians(self, q: Any) -> tuple[Array, Array]:
+        """Hand Jacobian (..., 3, dof) and avoidance point Jacobians (..., P, 3, dof) from one FK."""
+        T = self.fk(q)
+        J = kinematics.point_jacobians(T, self._attach_all, T[..., :3, 3][..., self._attach_all, :])
+        return J[..., 0, :, :], J[..., 1:, :, :]
+
+    def jacobian_at(self, q: Any, frame: int, point: Any) -> Array:
+        """Position Jacobian (..., 3, dof) of a base-frame point (..., 3) moving with ``frame``."""
+        T = self.fk(q)
+        p = np.asarray(point, dtype=float)
+        return kinematics.point_jacobians(T, [frame], p[..., None, :])[..., 0, :, :]
+
+    def random_configurations(self, rng: np.random.Generator, size: int | tuple[int, ...]) -> Array:
+        """Configurations drawn uniformly within the joint limits, shape (size..., dof)."""
+        shape = (size,) if isinstance(size, int) else tuple(size)
+        return rng.uniform(self.lower, self.upper, size=shape + (self.dof,))
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, dof={self.dof}, points={self.point_names})"
+
+
+def pa10() -> Robot:
+    """Mitsubishi PA10-7C with the DH table, limits and capsules of METHOD.md section 1.
+
+    At q = 0 the arm points straight up with the flange at (0, 0, 1.317) m. Capsule radii: base
+    column 0.08 m, upper arm and forearm 0.06 m, wrist 0.045 m. Joint speed 180 deg/s.
+    """
+    deg = np.pi / 180.0
+    return Robot(
+        name="PA10-7C",
+        dh=DHTable(
+            d=(0.317, 0.0, 0.450, 0.0, 0.480, 0.0, 0.070),
+            a=(0.0,) * 7,
+            alpha=tuple(x * deg for x in (-90, 90, -90, 90, -90, 90, 0)),
+        ),
+        lower=[-x * deg for x in (177, 94, 174, 137, 255, 165, 255)],
+        upper=[x * deg for x in (177, 94, 174, 137, 255, 165, 255)],
+        velocity_limit=[180 * deg] * 7,
+        link_radii=(0.08, 0.06, 0.06, 0.045),
+        point_names=("elbow", "wrist"),
+        link_names=("base", "upper_arm", "forearm", "wrist"),
+    )
+
+
+def planar(n: int, lengths: Sequence[float] | None = None, radius: float = 0.03) -> Robot:
+    """An n-link planar arm in the x-y plane (task rows x, y), joints within +-pi, 2 rad/s.
+
+    Args:
+        n: Number of links (>= 1).
+        lengths: Link lengths [m]; default 1/n each (reach 1 m).
+        radius: Capsule radius of every link [m].
+    """
+    if int(n) != n or n < 1:
+        raise ValueRangeError(f"n: expected a whole number of links >= 1, got {n!r}")
+    n = int(n)
+    L = as_vector(lengths if lengths is not None else [1.0 / n] * n, n, "lengths")
+    for i, x in enumerate(L):
+        require_positive(x, f"lengths[{i}]")
+    return Robot(
+        name=f"planar{n}",
+        dh=DHTable(d=(0.0,) * n, a=tuple(L.tolist()), alpha=(0.0,) * n),
+        lower=[-np.pi] * n,
+        upper=[np.pi] * n,
+        velocity_limit=[2.0] * n,
+        link_radii=[require_positive(radius, "radius", allow_zero=True)] * n,
+        task_rows=(0, 1),
+    )

@@ -1,0 +1,94 @@
+"""CasADi-symbolic twin of the kinematics and of AMSI, built from the same DH table as the numpy
+code (for receding-horizon resolvers). Works with ``casadi.SX`` or ``casadi.MX`` column vectors.
+
+AMSI here is the smooth closed form ``w_i = sqrt(e_r(1M_i 1M_i^T))`` with r the point's structural
+rank (METHOD.md section 3) and the exact pseudo-inverse ``J^T (J J^T)^-1``: no SVD, so CasADi can
+differentiate it. It equals the numpy ``amsi(mode="structural")`` wherever the numpy damping is
+inactive (smallest singular value of J_n above ``DAMPING_EPS``).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import casadi as ca
+import numpy as np
+
+if TYPE_CHECKING:
+    from .robot import Robot
+
+__all__ = ["frames", "hand_position", "point_positions", "hand_jacobian", "point_jacobians", "amsi", "omega"]
+
+Sym = Any  # casadi.SX or casadi.MX
+
+
+def frames(robot: Robot, q: Sym) -> list[Sym]:
+    """4x4 transforms of the base and every DH frame (the twin of ``kinematics.frames``)."""
+    dh = robot.dh
+    T = ca.SX.eye(4) if isinstance(q, ca.SX) else ca.MX.eye(4)
+    out = [T]
+    for k in range(dh.dof):
+        th = q[k] + dh.offset[k]
+        ct, st = ca.cos(th), ca.sin(th)
+        ca_, sa = float(np.cos(dh.alpha[k])), float(np.sin(dh.alpha[k]))
+        A = ca.vertcat(
+            ca.horzcat(ct, -st * ca_, st * sa, dh.a[k] * ct),
+            ca.horzcat(st, ct * ca_, -ct * sa, dh.a[k] * st),
+            ca.horzcat(0, sa, ca_, dh.d[k]),
+            ca.horzcat(0, 0, 0, 1),
+        )
+        T = ca.mtimes(T, A)
+        out.append(T)
+    return out
+
+
+def hand_position(robot: Robot, q: Sym) -> Sym:
+    """Hand position (3x1) [m]."""
+    return frames(robot, q)[-1][:3, 3]
+
+
+def point_positions(robot: Robot, q: Sym) -> list[Sym]:
+    """Avoidance point positions, one 3x1 per point [m]."""
+    T = frames(robot, q)
+    return [T[p.frame][:3, 3] for p in robot.points]
+
+
+def hand_jacobian(robot: Robot, q: Sym) -> Sym:
+    """Hand position Jacobian (3 x dof) [m/rad], by CasADi's algorithmic differentiation."""
+    return ca.jacobian(hand_position(robot, q), q)
+
+
+def point_jacobians(robot: Robot, q: Sym) -> list[Sym]:
+    """Avoidance point Jacobians, one 3 x dof per point [m/rad]."""
+    return [ca.jacobian(p, q) for p in point_positions(robot, q)]
+
+
+def omega(robot: Robot, q: Sym) -> Sym:
+    """Hand manipulability sqrt(det(J_n J_n^T)) (Eq. 14)."""
+    J = hand_jacobian(robot, q)[list(robot.task_rows), :]
+    return ca.sqrt(ca.det(ca.mtimes(J, J.T)))
+
+
+def _elementary_symmetric(A: Sym, r: int) -> Sym:
+    if r == 0:
+        return 1.0
+    if r == 1:
+        return ca.trace(A)
+    if r == 2:
+        return 0.5 * (ca.trace(A) ** 2 - ca.trace(ca.mtimes(A, A)))
+    return ca.det(A)
+
+
+def amsi(robot: Robot, q: Sym, sqrt_eps: float = 0.0) -> Sym:
+    """Smooth AMSI: sum of sqrt(e_r(M M^T) + sqrt_eps^2) over avoidance points.
+
+    ``sqrt_eps`` [m^r/rad^r] keeps the gradient finite where a volume vanishes (0 = exact).
+    """
+    J = hand_jacobian(robot, q)[list(robot.task_rows), :]
+    N = ca.SX.eye(robot.dof) if isinstance(q, ca.SX) else ca.MX.eye(robot.dof)
+    N = N - ca.mtimes(J.T, ca.solve(ca.mtimes(J, J.T), J))
+    total = 0
+    for p, Ji in zip(robot.points, point_jacobians(robot, q), strict=True):
+        M = ca.mtimes(Ji, N)
+        total = total + ca.sqrt(_elementary_symmetric(ca.mtimes(M, M.T), p.rank) + sqrt_eps**2)
+    return total

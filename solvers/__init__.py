@@ -1,0 +1,2 @@
+"""redopt's built-in resolvers, one module each, registered through the ``redopt.resolvers``
+entry-point group (see pyproject.toml)."""

@@ -1,0 +1,35 @@
+"""Shared fixtures: robots and seeded random configurations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import redopt
+
+DEG = np.pi / 180
+
+
+@pytest.fixture(scope="session")
+def pa10() -> redopt.Robot:
+    return redopt.pa10()
+
+
+@pytest.fixture(scope="session")
+def planar3() -> redopt.Robot:
+    return redopt.planar(3, [0.5, 0.4, 0.3])
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20261213)
+
+
+def fd_jacobian(f, q: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    """Central finite-difference Jacobian of f: (dof,) -> (..., k), shape (..., k, dof)."""
+    cols = []
+    for j in range(q.size):
+        e = np.zeros_like(q)
+        e[j] = h
+        cols.append((f(q + e) - f(q - e)) / (2 * h))
+    return np.stack(cols, axis=-1)
