@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
-from .errors import RedoptError
+from .errors import ConfigError, RedoptError
 
 __all__ = ["main"]
 
@@ -34,12 +36,91 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_params(pairs: Sequence[str]) -> dict[str, str]:
+    out = {}
+    for item in pairs:
+        if "=" not in item:
+            raise ConfigError(f"--param: expected key=value, got {item!r}")
+        key, value = item.split("=", 1)
+        out[key.strip()] = value.strip()
+    return out
+
+
+def _run(args: argparse.Namespace) -> int:
+    """Simulate one scenario with one resolver; print metrics; write run, metrics.json and a figure."""
+    from . import resolvers
+    from .metrics import metrics
+    from .plot import save_run_figure
+    from .scenario import load_scenario
+    from .simulate import simulate
+
+    scenario = load_scenario(args.scenario)
+    resolver = resolvers.make(args.resolver, **_parse_params(args.param))
+    run = simulate(scenario, resolver, seed=args.seed, progress=not args.json and sys.stderr.isatty())
+    scores = metrics(run)
+    out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}-{args.resolver}-s{args.seed}"
+    run.save(out)
+    (out / "metrics.json").write_text(json.dumps(scores, indent=2) + "\n")
+    save_run_figure(run, out / "run.png")
+    if args.json:
+        print(json.dumps(scores))
+    else:
+        print(
+            f"{scenario.name} / {args.resolver} {resolver.get_params()} seed {args.seed}: "
+            f"{run.status} {run.reason}"
+        )
+        for key, value in scores.items():
+            if key in ("status", "reason"):
+                continue
+            print(f"  {key:28s} {value:.6g}" if isinstance(value, float) else f"  {key:28s} {value}")
+        print(f"wrote {out}/run.npz, run.json, metrics.json, run.png")
+    return 0 if run.status == "ok" else 1
+
+
+def _list(args: argparse.Namespace) -> int:
+    """List shipped scenarios and registered resolvers with their parameters."""
+    from . import resolvers
+    from .resolvers import _type_name
+    from .scenario import load_scenario, shipped_scenarios
+
+    print("scenarios:")
+    for name in shipped_scenarios():
+        sc = load_scenario(name)
+        print(f"  {name:12s} {sc.description} ({sc.duration:g} s, h = {sc.h:g} s)")
+    print("resolvers:")
+    for name in resolvers.available():
+        try:
+            cls = resolvers.get(name)
+        except Exception as e:  # a broken plug-in is listed with its error, not fatal
+            print(f"  {name:12s} (failed to load: {e})")
+            continue
+        doc = (cls.__doc__ or "").strip().splitlines()[0] if cls.__doc__ else ""
+        print(f"  {name:12s} {doc}")
+        for p in cls.parameters().values():
+            print(f"      {p.name} : {_type_name(p.annotation)} = {p.default!r}  {p.doc}")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="redopt", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="print hand position, omega and AMSI along a PA10 motion")
     demo.add_argument("--steps", type=int, default=11, help="number of samples along the motion")
     demo.set_defaults(func=_demo)
+
+    run = sub.add_parser("run", help="simulate one scenario with one resolver")
+    run.add_argument("scenario", help="a shipped scenario name or a path to a scenario .toml")
+    run.add_argument("--resolver", required=True, help="a registered resolver name (see `redopt list`)")
+    run.add_argument(
+        "--param", action="append", default=[], metavar="KEY=VALUE", help="resolver parameter (repeatable)"
+    )
+    run.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    run.add_argument("--out", help="output directory (default runs/SCENARIO-RESOLVER-sSEED)")
+    run.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    run.set_defaults(func=_run)
+
+    lst = sub.add_parser("list", help="list scenarios and resolvers with their parameters")
+    lst.set_defaults(func=_list)
     return parser
 
 

@@ -1,0 +1,56 @@
+"""The resolved-rate law of Eq. (1) with the hand feedback of METHOD.md section 2:
+
+    q_dot(t, q) = J_n^+(q) (r_dot_d(t) + Kp (r_d(t) - r_n(q))) + (I - J_n^+ J_n)(q) l(t, q)
+
+built as a feedback law the simulator re-evaluates at every RK4 stage; the redundancy term l is
+given by the resolver (held values, or a function of the stage's q).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .kinematics import point_jacobians
+from .manipulability import damped_pinv
+from .resolver import Observation
+
+__all__ = ["ResolvedRateLaw"]
+
+Array = NDArray[np.float64]
+
+
+class ResolvedRateLaw:
+    """Eq. (1) as a feedback law over one control period.
+
+    Args:
+        obs: The observation of the period (target path access within the window).
+        kp: Hand position gain Kp [1/s].
+        redundancy: l(t, q) [rad/s], or None for l = 0.
+    """
+
+    def __init__(
+        self, obs: Observation, kp: float, redundancy: Callable[[float, Array], Array] | None = None
+    ) -> None:
+        self.obs = obs
+        self.kp = kp
+        self.redundancy = redundancy
+        self._rows = list(obs.robot.task_rows)
+
+    def __call__(self, t: float, q: Array) -> Array:
+        robot = self.obs.robot
+        T = robot.fk(q)
+        hand = T[-1, :3, 3]
+        J = point_jacobians(T, [robot.dof], hand[None, :])[0][self._rows]
+        if t == self.obs.t:
+            r, v = self.obs.target, self.obs.target_velocity
+        else:
+            r, v = self.obs.target_at(t)
+        Jp = damped_pinv(J)
+        qdot = Jp @ (v + self.kp * (r - hand))[self._rows]
+        if self.redundancy is not None:
+            l = self.redundancy(t, q)
+            qdot = qdot + l - Jp @ (J @ l)
+        return qdot

@@ -1,0 +1,338 @@
+"""Scenarios: a robot, a world, a hand path, a start, a duration and a control period, loaded from
+TOML. Shipped scenarios (``redopt/scenarios/*.toml``) load by name; any other by file path.
+
+If the hand at q0 is not on the path start (more than 1 mm away), ``start = "ik"`` (default) moves
+it there before t = 0 by damped-least-squares IK from q0 (the redundant joints stay near q0, no
+simulated time passes); ``start = "as_is"`` starts at q0 and lets the tracking law close the gap.
+See docs/scenarios.md for the file format.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path as FilePath
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .amsip import COMBINE_MODES, PotentialOptions
+from .config import Table, read_toml
+from .errors import ConfigError, RedoptError, UnknownNameError
+from .ik import solve_position
+from .plant import PLANTS, Plant, make_plant
+from .robot import Robot, pa10, planar
+from .trajectory import SCALINGS, Arc, Path, Segment, Trajectory, Waypoints, as_point
+from .world import Body, Box, Capsule, Cylinder, Sphere, World
+
+__all__ = ["Scenario", "load_scenario", "shipped_scenarios", "START_MODES"]
+
+Array = NDArray[np.float64]
+START_MODES = ("ik", "as_is")
+_ON_PATH_TOL = 1e-3  # [m]
+_REACH_SAMPLES = 41
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything a simulation needs besides the resolver.
+
+    Attributes:
+        name: Scenario name.
+        robot, world, trajectory: The arm, its bodies, the hand target path.
+        q0: Start configuration [rad] (after the start procedure), (dof,).
+        q0_given: q0 as written in the file [rad].
+        duration: Simulated time [s].
+        h: Control period [s] (also the RK4 step).
+        kp: Hand position feedback gain Kp [1/s] (METHOD.md section 2).
+        window: How far ahead [s] the measurement block sees the path (inf: everything).
+        plant: The default plant.
+        potential: AMSIP options.
+        source: The file it came from.
+    """
+
+    name: str
+    robot: Robot
+    world: World
+    trajectory: Trajectory
+    q0: Array
+    q0_given: Array
+    duration: float
+    h: float
+    kp: float = 10.0
+    window: float = np.inf
+    plant: Plant = field(default_factory=lambda: make_plant("ideal"))
+    potential: PotentialOptions = field(default_factory=PotentialOptions)
+    description: str = ""
+    source: str = "<scenario>"
+    start: str = "ik"
+
+    @property
+    def path(self) -> Path:
+        return self.trajectory.path
+
+    @property
+    def steps(self) -> int:
+        """Number of control periods."""
+        return int(round(self.duration / self.h))
+
+
+def shipped_scenarios() -> tuple[str, ...]:
+    """Names of the scenarios that ship with redopt."""
+    folder = resources.files("redopt") / "scenarios"
+    return tuple(sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml")))
+
+
+def load_scenario(name_or_path: str | FilePath) -> Scenario:
+    """Load a shipped scenario by name, or a scenario TOML file by path."""
+    text = str(name_or_path)
+    candidate = FilePath(text)
+    if not (text.endswith(".toml") or candidate.exists()):
+        names = shipped_scenarios()
+        if text not in names:
+            raise UnknownNameError(
+                f"scenario: unknown name {text!r}; shipped scenarios: {', '.join(names)} "
+                "(or give a path to a .toml file)"
+            )
+        candidate = FilePath(str(resources.files("redopt") / "scenarios" / f"{text}.toml"))
+    return scenario_from_dict(read_toml(candidate), str(candidate))
+
+
+_TOP = (
+    "name",
+    "description",
+    "robot",
+    "q0_deg",
+    "start",
+    "duration",
+    "h",
+    "kp",
+    "window",
+    "path",
+    "bodies",
+    "plant",
+    "amsip",
+)
+
+
+def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
+    """Build and validate a Scenario from parsed TOML (see docs/scenarios.md)."""
+    top = Table(data, source, "", _TOP)
+    name = top.string("name", FilePath(source).stem)
+    description = top.string("description", "")
+    robot = _robot(top, source)
+    q0_given = np.deg2rad(top.vector("q0_deg", robot.dof))
+    outside = np.flatnonzero((q0_given < robot.lower) | (q0_given > robot.upper))
+    if outside.size:
+        i = int(outside[0])
+        raise top.error(
+            "q0_deg",
+            f"joint {i + 1} = {np.rad2deg(q0_given[i]):.2f} deg is outside its limits "
+            f"[{np.rad2deg(robot.lower[i]):.1f}, {np.rad2deg(robot.upper[i]):.1f}] deg",
+        )
+    start = top.string("start", "ik", START_MODES)
+    h = top.number("h", 0.03, positive=True)
+    kp = top.number("kp", 10.0, nonnegative=True)
+    window = top.number("window", np.inf, positive=True) if top.has("window") else np.inf
+    trajectory = _trajectory(
+        top.sub(
+            "path",
+            (
+                "type",
+                "start",
+                "end",
+                "center",
+                "radius",
+                "start_deg",
+                "end_deg",
+                "points",
+                "duration",
+                "scaling",
+            ),
+        )
+    )
+    duration = top.number("duration", trajectory.duration, positive=True)
+    if duration < h:
+        raise top.error("duration", f"expected at least one control period h = {h} s, got {duration}")
+    bodies = top.raw("bodies", [])
+    if not isinstance(bodies, list):
+        raise top.error("bodies", "expected an array of tables [[bodies]]")
+    world = World(robot, tuple(_body(b, source, i) for i, b in enumerate(bodies)), source)
+    plant = _plant(top)
+    potential = _potential(top)
+    world.pair_mask(potential.exempt_target_links)  # rejects unknown link names
+    top.done()
+    q0 = _start(robot, trajectory, q0_given, start, source)
+    _check_reachable(robot, trajectory, q0, source)
+    return Scenario(
+        name=name,
+        robot=robot,
+        world=world,
+        trajectory=trajectory,
+        q0=q0,
+        q0_given=q0_given,
+        duration=duration,
+        h=h,
+        kp=kp,
+        window=window,
+        plant=plant,
+        potential=potential,
+        description=description,
+        source=source,
+        start=start,
+    )
+
+
+def _robot(top: Table, source: str) -> Robot:
+    spec = top.raw("robot", "pa10")
+    if isinstance(spec, str):
+        if spec != "pa10":
+            raise top.error(
+                "robot", f'unknown preset {spec!r}; allowed: pa10, or a table with preset = "planar"'
+            )
+        return pa10()
+    t = Table(spec, source, "robot", ("preset", "n", "lengths", "radius"))
+    preset = t.string("preset", choices=("pa10", "planar"))
+    if preset == "pa10":
+        t.done()
+        return pa10()
+    n = t.integer("n", minimum=1)
+    lengths = t.vector("lengths", n, None) if t.has("lengths") else None
+    radius = t.number("radius", 0.03, nonnegative=True)
+    t.done()
+    try:
+        return planar(n, lengths, radius)
+    except RedoptError as e:
+        raise ConfigError(f"{source}: robot: {e}") from e
+
+
+def _trajectory(t: Table) -> Trajectory:
+    kind = t.string("type", choices=("segment", "arc", "waypoints"))
+    path: Path
+    try:
+        if kind == "segment":
+            path = Segment(as_point(t.vector("start", 3), "start"), as_point(t.vector("end", 3), "end"))
+        elif kind == "arc":
+            path = Arc(
+                as_point(t.vector("center", 3), "center"),
+                t.number("radius", positive=True),
+                t.number("start_deg"),
+                t.number("end_deg"),
+            )
+        else:
+            pts = t.raw("points")
+            if not isinstance(pts, list) or len(pts) < 2:
+                raise t.error("points", f"expected at least 2 points [[x, y, z], ...], got {pts!r}")
+            rows = [
+                Table({"p": p}, t.source, f"path.points[{i}]", ("p",)).vector("p", 3)
+                for i, p in enumerate(pts)
+            ]
+            path = Waypoints(tuple(as_point(r, "points") for r in rows))
+        traj = Trajectory(path, t.number("duration", positive=True), t.string("scaling", "quintic", SCALINGS))  # type: ignore[arg-type]
+    except ConfigError:
+        raise
+    except RedoptError as e:
+        raise ConfigError(f"{t.source}: path: {e}") from e
+    t.allowed = {
+        "segment": ("type", "start", "end", "duration", "scaling"),
+        "arc": ("type", "center", "radius", "start_deg", "end_deg", "duration", "scaling"),
+        "waypoints": ("type", "points", "duration", "scaling"),
+    }[kind]
+    t.done()
+    return traj
+
+
+_SHAPES = {
+    "sphere": ("radius",),
+    "box": ("size",),
+    "cylinder": ("radius", "height"),
+    "capsule": ("radius", "length"),
+}
+
+
+def _body(data: Any, source: str, index: int) -> Body:
+    t = Table(
+        data,
+        source,
+        f"bodies[{index}]",
+        ("name", "role", "shape", "position", "rpy_deg", "radius", "size", "height", "length"),
+    )
+    name = t.string("name", f"body{index}")
+    role = t.string("role", "obstacle", ("target", "obstacle"))
+    kind = t.string("shape", choices=tuple(_SHAPES))
+    shape: Sphere | Box | Cylinder | Capsule
+    if kind == "sphere":
+        shape = Sphere(t.number("radius", positive=True))
+    elif kind == "box":
+        size = t.vector("size", 3)
+        if min(size) <= 0:
+            raise t.error("size", f"expected three lengths > 0 [m], got {size}")
+        shape = Box(tuple(size))  # type: ignore[arg-type]
+    elif kind == "cylinder":
+        shape = Cylinder(t.number("radius", positive=True), t.number("height", positive=True))
+    else:
+        shape = Capsule(t.number("radius", positive=True), t.number("length", nonnegative=True))
+    position = t.vector("position", 3)
+    rpy = t.vector("rpy_deg", 3, [0.0, 0.0, 0.0])
+    t.allowed = ("name", "role", "shape", "position", "rpy_deg") + _SHAPES[kind]
+    t.done()
+    return Body.from_rpy(name, shape, position, rpy, role)  # type: ignore[arg-type]
+
+
+def _plant(top: Table) -> Plant:
+    if not top.has("plant"):
+        return make_plant("ideal")
+    t = top.sub("plant", ("type", "tau", "order"))
+    kind = t.string("type", "ideal", PLANTS)
+    params: dict[str, Any] = {}
+    if kind == "servo_lag":
+        params["tau"] = t.number("tau", 0.05, positive=True)
+        params["order"] = t.integer("order", 1, minimum=1)
+        if params["order"] > 2:
+            raise t.error("order", f"expected 1 or 2, got {params['order']}")
+    t.done()
+    return make_plant(kind, t.source, **params)
+
+
+def _potential(top: Table) -> PotentialOptions:
+    if not top.has("amsip"):
+        return PotentialOptions()
+    t = top.sub("amsip", ("sigma", "combine", "weight", "cutoff", "exempt_target_links"))
+    opts = PotentialOptions(
+        sigma=t.number("sigma", 0.07, positive=True),
+        combine=t.string("combine", "product", COMBINE_MODES),  # type: ignore[arg-type]
+        weight=t.number("weight", 0.01, nonnegative=True),
+        cutoff=t.number("cutoff", positive=True) if t.has("cutoff") else None,
+        exempt_target_links=tuple(t.strings("exempt_target_links", [])),
+    )
+    t.done()
+    return opts
+
+
+def _start(robot: Robot, trajectory: Trajectory, q0: Array, start: str, source: str) -> Array:
+    p0 = trajectory.position(0.0)
+    if start == "as_is" or np.linalg.norm(robot.hand_position(q0) - p0) <= _ON_PATH_TOL:
+        return q0
+    res = solve_position(robot, p0, q0, iterations=200, tol=1e-9)
+    if not res.converged:
+        raise ConfigError(
+            f"{source}: path: the path start {np.round(p0, 4).tolist()} m is out of reach from q0_deg "
+            f"(IK stopped {res.error:.4f} m away)"
+        )
+    return res.q
+
+
+def _check_reachable(robot: Robot, trajectory: Trajectory, q0: Array, source: str) -> None:
+    """IK chained along the path from q0: every sample point must be reached within 1 mm."""
+    q = q0
+    for s in np.linspace(0.0, 1.0, _REACH_SAMPLES):
+        t = s * trajectory.duration
+        p = trajectory.position(t)
+        res = solve_position(robot, p, q, iterations=100, tol=1e-6)
+        if res.error > _ON_PATH_TOL:
+            raise ConfigError(
+                f"{source}: path: the point {np.round(p, 4).tolist()} m (t = {t:.2f} s) is out of reach "
+                f"(IK from the previous path point stopped {res.error:.4f} m away)"
+            )
+        q = res.q

@@ -1,0 +1,226 @@
+"""Closed-loop simulation: one resolver call per control period h, RK4 integration of the plant
+over the period, and a per-step log (:class:`~redopt.run.Run`).
+
+Within a period the command is held, or, when the resolver returns a feedback law, the law is
+re-evaluated at the four RK4 stages (planner outputs stay held inside the law). The command is
+clipped to the joint speed limits at every stage; joint angles are clipped into their limits after
+each period. Timing: ``step()`` plus one evaluation of its law at (t, q(t)) (what a real controller
+must compute to issue the command at t), measured with ``time.perf_counter``.
+
+A resolver that raises, or returns a non-finite or wrongly shaped command, ends the run with
+status ``failed`` and the reason; the log up to the failing step is kept.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .amsip import amsip_from_distances
+from .errors import ResolverError
+from .manipulability import amsi as amsi_fn
+from .manipulability import omega as omega_fn
+from .plant import Plant
+from .resolver import Command, Observation, Resolver
+from .run import Run
+from .scenario import Scenario
+
+__all__ = ["simulate", "rk4_step"]
+
+Array = NDArray[np.float64]
+
+
+def rk4_step(f: Callable[[float, Array], Array], t: float, x: Array, h: float) -> Array:
+    """One classical Runge-Kutta step of x' = f(t, x) from t to t + h."""
+    k1 = f(t, x)
+    k2 = f(t + h / 2, x + h / 2 * k1)
+    k3 = f(t + h / 2, x + h / 2 * k2)
+    k4 = f(t + h, x + h * k3)
+    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def _checked(u: Any, dof: int, where: str) -> Array:
+    arr = np.asarray(u, dtype=float)
+    if arr.shape != (dof,):
+        raise ResolverError(f"{where}: expected a joint velocity of shape ({dof},), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ResolverError(f"{where}: joint velocity is not finite: {arr.tolist()}")
+    return arr
+
+
+def simulate(
+    scenario: Scenario,
+    resolver: Resolver,
+    seed: int = 0,
+    plant: Plant | None = None,
+    progress: bool = False,
+    time_limit: float | None = None,
+) -> Run:
+    """Run ``resolver`` on ``scenario`` and return the log.
+
+    Args:
+        scenario: What to simulate.
+        resolver: A resolver instance (``reset`` is called here with a Generator seeded by ``seed``).
+        seed: Seed of every random draw of the run.
+        plant: Overrides the scenario's plant.
+        progress: Show a progress bar over the periods.
+        time_limit: Wall-clock limit [s]; past it the run stops as ``failed``.
+    """
+    robot, world = scenario.robot, scenario.world
+    plant = plant or scenario.plant
+    dof, h, K = robot.dof, scenario.h, scenario.steps
+    vmax = robot.velocity_limit
+    run = Run(
+        scenario=scenario.name,
+        resolver=getattr(resolver, "name", type(resolver).__name__),
+        params=_params(resolver),
+        seed=int(seed),
+        plant=plant.name,
+        h=h,
+        pair_names=world.pair_names,
+        link_names=tuple(l.name for l in robot.links),
+        pair_links=tuple(int(li) for li, _ in world.pairs),
+    )
+    log: dict[str, list[Any]] = {
+        k: []
+        for k in (
+            "t",
+            "q",
+            "qdot",
+            "hand",
+            "target",
+            "compute_time",
+            "amsi",
+            "amsip",
+            "omega",
+            "distance",
+            "limit_hit",
+        )
+    }
+    info_log: dict[str, list[Any]] = {}
+    x = plant.initial_state(scenario.q0.copy())
+    q_prev = scenario.q0.copy()
+    wall0 = time.perf_counter()
+    try:
+        resolver.reset(scenario, np.random.default_rng(seed))
+    except Exception as e:  # a resolver's own failure becomes the run's reason
+        run.status, run.reason = "failed", f"reset raised {type(e).__name__}: {e}"
+        return _finish(run, log, info_log, x[:dof])
+    bar = _progress(K, f"{scenario.name}/{run.resolver}") if progress else None
+    for k in range(K):
+        t = k * h
+        q = x[:dof].copy()
+        obs = _observation(scenario, t, q, q_prev)
+        try:
+            t0 = time.perf_counter()
+            cmd = resolver.step(obs)
+            if not isinstance(cmd, Command):
+                raise ResolverError(f"step returned {type(cmd).__name__}, expected a Command")
+            u0 = cmd.evaluate(t, q)
+            elapsed = time.perf_counter() - t0
+            u0 = _checked(u0, dof, "command")
+            stage = _ClosedLoop(cmd, plant, t, x, u0, vmax)
+            x_next = rk4_step(stage, t, x, h)
+            x_next, pos_hit = plant.apply_limits(x_next, robot.lower, robot.upper, vmax)
+            if not np.all(np.isfinite(x_next)):
+                raise ResolverError("the state became non-finite during the period")
+        except Exception as e:
+            run.status, run.reason = "failed", f"step at t = {t:.3f} s: {type(e).__name__}: {e}"
+            break
+        _log_step(log, scenario, obs, np.clip(u0, -vmax, vmax), elapsed)
+        log["limit_hit"].append(pos_hit or stage.speed_limited)
+        for name, value in cmd.info.items():
+            info_log.setdefault(name, []).append(np.asarray(value))
+        q_prev, x = q, x_next
+        if bar is not None:
+            bar.update(1)
+        if time_limit is not None and time.perf_counter() - wall0 > time_limit:
+            run.status, run.reason = "failed", f"time limit of {time_limit} s exceeded at t = {t + h:.3f} s"
+            break
+    if bar is not None:
+        bar.close()
+    return _finish(run, log, info_log, x[:dof])
+
+
+class _ClosedLoop:
+    """dx/dt over one period: the command (held, or its law re-evaluated) clipped to the speed
+    limits, through the plant. The first stage reuses the already evaluated (and timed) u0."""
+
+    def __init__(self, cmd: Command, plant: Plant, t0: float, x0: Array, u0: Array, vmax: Array) -> None:
+        self.cmd, self.plant, self.t0, self.x0, self.u0, self.vmax = cmd, plant, t0, x0, u0, vmax
+        self.speed_limited = False
+
+    def __call__(self, t: float, x: Array) -> Array:
+        dof = self.vmax.size
+        if t == self.t0 and np.array_equal(x, self.x0):
+            u = self.u0
+        else:
+            u = _checked(self.cmd.evaluate(t, x[:dof]), dof, f"command at t = {t:.4f} s")
+        uc = np.clip(u, -self.vmax, self.vmax)
+        self.speed_limited |= bool(np.any(uc != u))
+        return self.plant.derivative(x, uc)
+
+
+def _params(resolver: Resolver) -> dict[str, Any]:
+    try:
+        return resolver.get_params()
+    except Exception:
+        return {}
+
+
+def _progress(total: int, label: str) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=label, unit="step", leave=False)
+
+
+def _observation(scenario: Scenario, t: float, q: Array, q_prev: Array) -> Observation:
+    q = q.copy()
+    qp = q_prev.copy()
+    q.setflags(write=False)
+    qp.setflags(write=False)
+    traj = scenario.trajectory
+    r, v = traj.position(t), traj.velocity(t)
+    r.setflags(write=False)
+    v.setflags(write=False)
+    return Observation(t, scenario.h, q, qp, r, v, scenario.robot, scenario.world, scenario.window, traj)
+
+
+def _log_step(
+    log: dict[str, list[Any]], scenario: Scenario, obs: Observation, u: Array, elapsed: float
+) -> None:
+    robot, world, q = scenario.robot, scenario.world, obs.q
+    d = world.distances(q).distance  # exact for every pair: the log is the truth the metrics use
+    a = float(amsi_fn(robot, q))
+    log["t"].append(obs.t)
+    log["q"].append(np.array(q))
+    log["qdot"].append(u)
+    log["hand"].append(robot.hand_position(q))
+    log["target"].append(np.array(obs.target))
+    log["compute_time"].append(elapsed)
+    log["amsi"].append(a)
+    log["amsip"].append(float(amsip_from_distances(world, np.asarray(a), d, scenario.potential)))
+    log["omega"].append(float(omega_fn(robot, q)))
+    log["distance"].append(d)
+
+
+def _finish(run: Run, log: dict[str, list[Any]], info_log: dict[str, list[Any]], q_final: Array) -> Run:
+    dims = {"q": 1, "qdot": 1, "hand": 1, "target": 1, "distance": 1}
+    for key, values in log.items():
+        if values:
+            run.arrays[key] = np.asarray(values)
+        else:
+            width = {"distance": len(run.pair_names), "hand": 3, "target": 3}.get(key, q_final.size)
+            run.arrays[key] = np.empty((0, width) if key in dims else (0,))
+    n = run.steps
+    for name, values in info_log.items():
+        try:
+            run.arrays[f"info/{name}"] = np.asarray(values[:n])
+        except ValueError:  # ragged: keep as object array
+            run.arrays[f"info/{name}"] = np.asarray(values[:n], dtype=object)
+    run.q_final = q_final
+    return run

@@ -1,0 +1,63 @@
+"""The pinv and gradient baselines on the shipped scenarios (the issue's acceptance checks)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import redopt
+from redopt import resolvers
+from redopt.scenario import load_scenario
+from redopt.simulate import simulate
+from solvers.pinv import amsip_gradient
+
+
+@pytest.fixture(scope="module")
+def runs():
+    out = {}
+    for scn in ("straight", "curve"):
+        sc = load_scenario(scn)
+        for name in ("pinv", "gradient"):
+            out[scn, name] = redopt.metrics(simulate(sc, resolvers.make(name), seed=0))
+    return out
+
+
+@pytest.mark.parametrize("scn", ["straight", "curve"])
+@pytest.mark.parametrize("name", ["pinv", "gradient"])
+def test_tracking_under_a_tenth_of_a_millimetre(runs, scn, name):
+    m = runs[scn, name]
+    assert m["status"] == "ok" and m["steps"] == 333
+    assert m["tracking_rms_m"] < 1e-4
+    assert m["collision_steps"] == 0
+
+
+@pytest.mark.parametrize("scn", ["straight", "curve"])
+def test_gradient_raises_mean_amsip(runs, scn):
+    assert runs[scn, "gradient"]["amsip_mean"] > runs[scn, "pinv"]["amsip_mean"]
+    assert runs[scn, "gradient"]["amsi_mean"] > runs[scn, "pinv"]["amsi_mean"]
+
+
+def test_obstacle_within_potential_range_under_pinv():
+    for scn in ("straight", "curve"):
+        sc = load_scenario(scn)
+        run = simulate(sc, resolvers.make("pinv"))
+        pole = [k for k, n in enumerate(run.pair_names) if n.endswith("/pole")]
+        assert run["distance"][:, pole].min() < 0.15
+
+
+@pytest.mark.parametrize("scn", ["straight", "curve", "cluttered"])
+def test_analytic_gradient_matches_finite_differences(scn):
+    sc = load_scenario(scn)
+    g = resolvers.make("gradient")
+    g.reset(sc, np.random.default_rng(0))
+    rng = np.random.default_rng(1)
+    checked = 0
+    while checked < 3:
+        q = sc.q0 + rng.normal(0, 0.05, 7)
+        if sc.world.distances(q).distance.min() < 0.004:  # the potential is flat (0) in contact
+            continue
+        checked += 1
+        analytic = amsip_gradient(sc, q, amsi_grad=g._amsi_grad)
+        # FCL distances are noisy at ~1e-5 m near contact: a 1e-3 rad step keeps the FD honest
+        fd = amsip_gradient(sc, q, fd_step=1e-3)
+        np.testing.assert_allclose(analytic, fd, rtol=0.02, atol=0.04 * np.abs(fd).max() + 1e-12)

@@ -1,0 +1,97 @@
+"""Registry: entry points, runtime registration, parameter checking and coercion."""
+
+from __future__ import annotations
+
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+import redopt
+from redopt import resolvers
+from redopt.resolver import Command, Resolver
+from redopt.scenario import load_scenario
+from redopt.simulate import simulate
+
+
+def test_builtins_available():
+    assert {"pinv", "gradient"} <= set(resolvers.available())
+
+
+def test_entry_point_plugin_is_found_and_runs(tmp_path, monkeypatch):
+    pkg = tmp_path / "redopt_test_plugin"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text(
+        textwrap.dedent(
+            '''
+            import numpy as np
+            from redopt.resolver import Command, Resolver
+
+            class Still(Resolver):
+                """Keeps the joints still."""
+                name = "still"
+
+                def __init__(self, scale: float = 1.0) -> None:
+                    self.scale = scale
+
+                def step(self, obs):
+                    return Command(qdot=np.zeros(obs.robot.dof) * self.scale)
+            '''
+        )
+    )
+    dist = tmp_path / "redopt_test_plugin-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: redopt-test-plugin\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text("[redopt.resolvers]\nstill = redopt_test_plugin:Still\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert "still" in resolvers.available()
+    r = resolvers.make("still", scale="2.5")
+    assert r.scale == 2.5
+    sc = load_scenario("straight")
+    run = simulate(sc, r)
+    assert run.status == "ok"
+    np.testing.assert_allclose(run["q"], np.broadcast_to(sc.q0, run["q"].shape))
+    sys.modules.pop("redopt_test_plugin", None)
+
+
+def test_runtime_register():
+    @resolvers.register
+    class Zero(Resolver):
+        name = "zero_test"
+
+        def step(self, obs):
+            return Command(qdot=np.zeros(obs.robot.dof))
+
+    assert "zero_test" in resolvers.available()
+    assert isinstance(resolvers.make("zero_test"), Zero)
+    with pytest.raises(redopt.ConfigError, match="needs a class attribute `name`"):
+        resolvers.register(type("Nameless", (Zero,), {"name": ""}))
+
+
+def test_unknown_name_and_parameter_messages():
+    with pytest.raises(redopt.UnknownNameError, match=r"unknown name 'nope'; available: .*gradient.*pinv"):
+        resolvers.make("nope")
+    with pytest.raises(
+        redopt.UnknownNameError,
+        match=r"unknown parameter\(s\) \['gane'\]; valid parameters: gain: float = 200.0",
+    ):
+        resolvers.make("gradient", gane=1)
+    with pytest.raises(redopt.ConfigError, match="parameter 'gain' expects float, got 'fast'"):
+        resolvers.make("gradient", gain="fast")
+    with pytest.raises(
+        redopt.ConfigError, match="parameter 'gradient' expects 'analytic' | 'fd', got 'exact'"
+    ):
+        resolvers.make("gradient", gradient="exact")
+
+
+def test_coercion_of_strings():
+    g = resolvers.make("gradient", gain="10", kp="none", gradient="fd")
+    assert g.gain == 10.0 and g.kp is None and g.gradient == "fd"
+    assert resolvers.make("pinv", kp="3").kp == 3.0
+
+
+def test_parameters_are_documented():
+    for name in ("pinv", "gradient"):
+        for p in resolvers.get(name).parameters().values():
+            assert p.doc, f"{name}.{p.name} has no docstring line"

@@ -1,0 +1,181 @@
+"""Simulation loop: RK4 accuracy, plants, limits, failure handling, run save/load."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+import redopt
+from redopt.plant import Ideal, ServoLag, make_plant
+from redopt.resolver import Command, Resolver
+from redopt.run import Run
+from redopt.scenario import load_scenario
+from redopt.simulate import rk4_step, simulate
+
+
+def test_rk4_matches_exact_linear_solution():
+    A = np.array([[0.0, 1.0], [-4.0, -0.4]])
+    x0 = np.array([1.0, 0.0])
+    h, x = 0.03, x0
+    for _ in range(100):
+        x = rk4_step(lambda t, y: A @ y, 0.0, x, h)
+    np.testing.assert_allclose(x, expm(A * 3.0) @ x0, atol=2e-6)  # global error O(h^4)
+
+
+def test_rk4_is_fourth_order():
+    f = lambda t, y: np.array([np.cos(t) * y[0]])  # noqa: E731
+    exact = np.exp(np.sin(1.0))
+    errs = []
+    for n in (10, 20):
+        y = np.array([1.0])
+        for k in range(n):
+            y = rk4_step(f, k / n, y, 1 / n)
+        errs.append(abs(y[0] - exact))
+    assert 14 < errs[0] / errs[1] < 18  # 2^4 = 16
+
+
+class Constant(Resolver):
+    """Holds a constant joint velocity."""
+
+    name = "constant"
+
+    def __init__(self, speed: float = 0.1, joint: int = 0) -> None:
+        self.speed = speed
+        self.joint = joint
+
+    def step(self, obs):
+        u = np.zeros(obs.robot.dof)
+        u[self.joint] = self.speed
+        return Command(qdot=u, info={"u": u})
+
+
+@pytest.fixture(scope="module")
+def straight():
+    return load_scenario("straight")
+
+
+def test_ideal_plant_integrates_constant_velocity(straight):
+    run = simulate(straight, Constant(0.1), seed=0)
+    assert run.status == "ok" and run.steps == straight.steps == 333
+    np.testing.assert_allclose(run["q"][-1, 0] - run["q"][0, 0], 0.1 * 0.03 * 332, atol=1e-12)
+    assert run.info["u"].shape == (333, 7)
+
+
+def test_servo_lag_first_order_step_response(straight):
+    sc = dataclasses.replace(straight, duration=0.6)
+    run = simulate(sc, Constant(0.2), plant=ServoLag(tau=0.05))
+    t = run["t"]
+    expected = 0.2 * (t - 0.05 * (1 - np.exp(-t / 0.05)))  # q(t) of v' = (u - v)/tau from rest
+    np.testing.assert_allclose(run["q"][:, 0] - run["q"][0, 0], expected, atol=2e-5)  # RK4, h / tau = 0.6
+
+
+def test_servo_lag_second_order_lags_more(straight):
+    sc = dataclasses.replace(straight, duration=0.3)
+    q1 = simulate(sc, Constant(0.2), plant=ServoLag(0.05, 1)).q_final
+    q2 = simulate(sc, Constant(0.2), plant=ServoLag(0.05, 2)).q_final
+    assert q2[0] < q1[0]
+
+
+def test_velocity_and_position_limits_are_enforced(straight):
+    run = simulate(dataclasses.replace(straight, duration=0.3), Constant(10.0))
+    assert np.all(np.abs(run["qdot"]) <= straight.robot.velocity_limit + 1e-12)
+    assert redopt.metrics(run)["limit_hits"] == run.steps
+    far = simulate(dataclasses.replace(straight, duration=6.0), Constant(3.0, joint=1))
+    assert far["q"][:, 1].max() <= straight.robot.upper[1] + 1e-12
+    assert redopt.metrics(far)["limit_hits"] > 0
+
+
+class Faulty(Resolver):
+    """Fails at a chosen step in a chosen way."""
+
+    name = "faulty"
+
+    def __init__(self, mode: str = "raise", at: int = 5) -> None:
+        self.mode = mode
+        self.at = at
+        self.calls = 0
+
+    def step(self, obs):
+        self.calls += 1
+        if self.calls <= self.at:
+            return Command(qdot=np.zeros(obs.robot.dof))
+        if self.mode == "raise":
+            raise RuntimeError("boom")
+        if self.mode == "nan":
+            return Command(qdot=np.full(obs.robot.dof, np.nan))
+        if self.mode == "shape":
+            return Command(qdot=np.zeros(3))
+        if self.mode == "law_nan":
+            return Command(law=lambda t, q: np.full(7, np.inf) if t > obs.t else np.zeros(7))
+        return "not a command"
+
+
+@pytest.mark.parametrize(
+    "mode, reason",
+    [
+        ("raise", "RuntimeError: boom"),
+        ("nan", "not finite"),
+        ("shape", r"expected a joint velocity of shape \(7,\), got shape \(3,\)"),
+        ("law_nan", "not finite"),
+        ("type", "step returned str, expected a Command"),
+    ],
+)
+def test_failing_resolver_ends_run_and_keeps_log(straight, mode, reason):
+    run = simulate(straight, Faulty(mode, at=5))
+    assert run.status == "failed"
+    assert "t = 0.150 s" in run.reason
+    import re
+
+    assert re.search(reason, run.reason)
+    assert run.steps == 5 and run["q"].shape == (5, 7)
+    m = redopt.metrics(run)
+    assert m["status"] == "failed" and m["steps"] == 5 and np.isfinite(m["tracking_rms_m"])
+
+
+def test_time_limit(straight):
+    run = simulate(straight, Constant(0.0), time_limit=1e-9)
+    assert run.status == "failed" and "time limit" in run.reason and run.steps == 1
+
+
+def test_observation_is_read_only_and_no_peeking(straight):
+    seen = {}
+
+    class Peek(Resolver):
+        name = "peek"
+
+        def step(self, obs):
+            seen["writable"] = obs.q.flags.writeable
+            try:
+                obs.target_at(obs.t + 100.0)
+            except redopt.RedoptError as e:
+                seen["error"] = str(e)
+            return Command(qdot=np.zeros(7))
+
+    simulate(dataclasses.replace(straight, duration=0.03, window=1.0), Peek())
+    assert seen["writable"] is False and "beyond the visibility window" in seen["error"]
+
+
+def test_run_save_load_roundtrip(straight, tmp_path):
+    run = simulate(dataclasses.replace(straight, duration=0.3), Constant(0.1))
+    run.save(tmp_path / "r")
+    back = Run.load(tmp_path / "r")
+    assert back.meta() == run.meta()
+    for k, v in run.arrays.items():
+        np.testing.assert_array_equal(back.arrays[k], v)
+    np.testing.assert_array_equal(back.q_final, run.q_final)
+    assert redopt.metrics(back) == redopt.metrics(run)
+    with pytest.raises(redopt.ConfigError, match="not a run directory"):
+        Run.load(tmp_path / "missing")
+
+
+def test_make_plant_errors():
+    assert isinstance(make_plant("ideal"), Ideal)
+    with pytest.raises(redopt.ConfigError, match="valid plants: ideal, servo_lag"):
+        make_plant("rigid")
+    with pytest.raises(redopt.ConfigError, match="unknown parameter"):
+        make_plant("servo_lag", zeta=1)
+    with pytest.raises(redopt.RedoptError, match="plant.tau"):
+        ServoLag(tau=-1)
