@@ -31,9 +31,7 @@ def call_time(fn, rounds: int = 15, calls: int = 100) -> tuple[float, float]:
 def main() -> None:
     robot = redopt.pa10()
     rng = np.random.default_rng(0)
-    print(
-        f"redopt {redopt.__version__}, numpy {np.__version__}, {platform.processor() or platform.machine()}"
-    )
+    print(f"redopt {redopt.__version__}, numpy {np.__version__}, {platform.processor() or platform.machine()}")
     print("times per batch [us], best round / median round; per configuration from the best round")
     print(f"{'batch':>5} | {'FK+Jac':>15} {'per q':>7} | {'AMSI':>15} {'per q':>7}")
     for n in (1, 30, 100):

@@ -68,9 +68,7 @@ class PotentialOptions:
         require_positive(self.sigma, "sigma")
         require_positive(self.weight, "weight", allow_zero=True)
         if self.combine not in COMBINE_MODES:
-            raise UnknownNameError(
-                f"combine: unknown mode {self.combine!r}; valid: {', '.join(COMBINE_MODES)}"
-            )
+            raise UnknownNameError(f"combine: unknown mode {self.combine!r}; valid: {', '.join(COMBINE_MODES)}")
 
     @property
     def broad_phase_cutoff(self) -> float:
@@ -100,9 +98,7 @@ def potential_distances(world: World, distance: Array, options: PotentialOptions
     return world.link_clearance(distance, mask)
 
 
-def amsip_from_distances(
-    world: World, amsi_value: Array, distance: Array, options: PotentialOptions
-) -> Array:
+def amsip_from_distances(world: World, amsi_value: Array, distance: Array, options: PotentialOptions) -> Array:
     """AMSIP from AMSI (...) and the pair distances (..., K) of the same configurations."""
     return combine(amsi_value, potential_distances(world, distance, options), options)
 

@@ -65,10 +65,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(scores))
     else:
-        print(
-            f"{scenario.name} / {args.resolver} {resolver.get_params()} seed {args.seed}: "
-            f"{run.status} {run.reason}"
-        )
+        print(f"{scenario.name} / {args.resolver} {resolver.get_params()} seed {args.seed}: {run.status} {run.reason}")
         for key, value in scores.items():
             if key in ("status", "reason"):
                 continue
@@ -101,6 +98,37 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench(args: argparse.Namespace) -> int:
+    """Run a benchmark suite into a results directory, then write its report."""
+    from .bench import load_suite, run_suite, write_report
+
+    suite = load_suite(args.suite)
+    out = Path(args.out) if args.out else Path("results") / suite.name
+    table = run_suite(
+        suite,
+        out,
+        executor=args.executor,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        resume=args.resume,
+        only=args.only,
+        retry_failed=args.retry_failed,
+        progress=True,
+    )
+    report = write_report(out)
+    failed = int((table["status"] != "ok").sum())
+    print(f"{len(table)} cases ({failed} failed); report: {report}")
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    """Write report.md and figures for an existing results directory."""
+    from .bench import write_report
+
+    print(f"report: {write_report(args.directory)}")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="redopt", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -119,6 +147,21 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     run.set_defaults(func=_run)
 
+    bench = sub.add_parser("bench", help="run a benchmark suite and write its report")
+    bench.add_argument("suite", help="suite file (TOML), e.g. benchmarks/default.toml")
+    bench.add_argument("--out", help="results directory (default results/SUITE_NAME)")
+    bench.add_argument("--executor", default="process", choices=("serial", "process", "dask"), help="default: process")
+    bench.add_argument("--workers", type=int, help="worker processes (default: all cores)")
+    bench.add_argument("--scheduler", help="Dask scheduler address tcp://HOST:PORT (with --executor dask)")
+    bench.add_argument("--resume", action="store_true", help="skip cases already in the results directory")
+    bench.add_argument("--retry-failed", action="store_true", help="with --resume, run failed cases again")
+    bench.add_argument("--only", metavar="PATTERN", help="glob on case id or scenario/label/seed")
+    bench.set_defaults(func=_bench)
+
+    report = sub.add_parser("report", help="write report.md and figures for a results directory")
+    report.add_argument("directory")
+    report.set_defaults(func=_report)
+
     lst = sub.add_parser("list", help="list scenarios and resolvers with their parameters")
     lst.set_defaults(func=_list)
     return parser
@@ -132,6 +175,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RedoptError as e:
         print(f"redopt: error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("redopt: interrupted; finished cases are saved (continue with --resume)", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -29,9 +29,7 @@ class Table:
 
     def __init__(self, data: Any, source: str, where: str, allowed: tuple[str, ...]) -> None:
         if not isinstance(data, dict):
-            raise ConfigError(
-                f"{source}: {where or 'top level'}: expected a table, got {type(data).__name__}"
-            )
+            raise ConfigError(f"{source}: {where or 'top level'}: expected a table, got {type(data).__name__}")
         self.data = dict(data)
         self.source = source
         self.where = where
@@ -53,9 +51,7 @@ class Table:
             return default
         return self.data.pop(key)
 
-    def number(
-        self, key: str, default: Any = ..., *, positive: bool = False, nonnegative: bool = False
-    ) -> float:
+    def number(self, key: str, default: Any = ..., *, positive: bool = False, nonnegative: bool = False) -> float:
         v = self.raw(key, default)
         if isinstance(v, bool) or not isinstance(v, int | float):
             raise self.error(key, f"expected a number, got {v!r}")

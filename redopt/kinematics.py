@@ -50,8 +50,7 @@ class DHTable:
         for field in ("a", "alpha"):
             if len(getattr(self, field)) != n:
                 raise ShapeError(
-                    f"DHTable.{field}: expected {n} entries (as many as DHTable.d), "
-                    f"got {len(getattr(self, field))}"
+                    f"DHTable.{field}: expected {n} entries (as many as DHTable.d), got {len(getattr(self, field))}"
                 )
         if len(offset) != n:
             raise ShapeError(f"DHTable.offset: expected {n} entries or none, got {len(offset)}")

@@ -126,8 +126,6 @@ def make_plant(name: str, source: str = "plant", **params: Any) -> Plant:
     if name == "servo_lag":
         unknown = sorted(set(params) - {"tau", "order"})
         if unknown:
-            raise ConfigError(
-                f"{source}: plant 'servo_lag': unknown parameter(s) {unknown}; valid: tau, order"
-            )
+            raise ConfigError(f"{source}: plant 'servo_lag': unknown parameter(s) {unknown}; valid: tau, order")
         return ServoLag(**params)
     raise ConfigError(f"{source}: unknown plant {name!r}; valid plants: {', '.join(PLANTS)}")

@@ -31,9 +31,7 @@ class ResolvedRateLaw:
         redundancy: l(t, q) [rad/s], or None for l = 0.
     """
 
-    def __init__(
-        self, obs: Observation, kp: float, redundancy: Callable[[float, Array], Array] | None = None
-    ) -> None:
+    def __init__(self, obs: Observation, kp: float, redundancy: Callable[[float, Array], Array] | None = None) -> None:
         self.obs = obs
         self.kp = kp
         self.redundancy = redundancy

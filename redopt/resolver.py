@@ -65,8 +65,7 @@ class Observation:
         """(r_d(t'), dr_d/dt(t')) for t' <= t + window; ValueRangeError beyond (no peeking)."""
         if t > self.t + self.window + 1e-9:
             raise ValueRangeError(
-                f"target_at: time {t:.3f} s is beyond the visibility window "
-                f"({self.window} s after t = {self.t:.3f} s)"
+                f"target_at: time {t:.3f} s is beyond the visibility window ({self.window} s after t = {self.t:.3f} s)"
             )
         return self._trajectory.position(t), self._trajectory.velocity(t)
 
@@ -92,9 +91,7 @@ class Command:
 
     def __post_init__(self) -> None:
         if (self.qdot is None) == (self.law is None):
-            raise ValueRangeError(
-                "Command: give exactly one of qdot (a held velocity) or law (a feedback law)"
-            )
+            raise ValueRangeError("Command: give exactly one of qdot (a held velocity) or law (a feedback law)")
 
     def evaluate(self, t: float, q: Array) -> Array:
         """The joint velocity commanded at (t, q) [rad/s]."""

@@ -61,15 +61,11 @@ def get(name: str) -> type[Resolver]:
         return _REGISTRY.runtime[name]
     eps = _entry_points()
     if name not in eps:
-        raise UnknownNameError(
-            f"resolver: unknown name {name!r}; available: {', '.join(available()) or '(none)'}"
-        )
+        raise UnknownNameError(f"resolver: unknown name {name!r}; available: {', '.join(available()) or '(none)'}")
     try:
         cls = eps[name].load()
     except Exception as e:
-        raise ConfigError(
-            f"resolver {name!r}: its entry point {eps[name].value!r} failed to load: {e}"
-        ) from e
+        raise ConfigError(f"resolver {name!r}: its entry point {eps[name].value!r} failed to load: {e}") from e
     if not (isinstance(cls, type) and issubclass(cls, Resolver)):
         raise ConfigError(f"resolver {name!r}: entry point {eps[name].value!r} is not a Resolver subclass")
     return cls
@@ -81,13 +77,8 @@ def make(name: str, **params: Any) -> Resolver:
     spec = cls.parameters()
     unknown = sorted(set(params) - set(spec))
     if unknown:
-        listing = (
-            ", ".join(f"{p.name}: {_type_name(p.annotation)} = {p.default!r}" for p in spec.values())
-            or "(none)"
-        )
-        raise UnknownNameError(
-            f"resolver {name!r}: unknown parameter(s) {unknown}; valid parameters: {listing}"
-        )
+        listing = ", ".join(f"{p.name}: {_type_name(p.annotation)} = {p.default!r}" for p in spec.values()) or "(none)"
+        raise UnknownNameError(f"resolver {name!r}: unknown parameter(s) {unknown}; valid parameters: {listing}")
     kwargs = {k: coerce_param(name, spec[k], v) for k, v in params.items()}
     return cls(**kwargs)
 

@@ -188,9 +188,7 @@ def _robot(top: Table, source: str) -> Robot:
     spec = top.raw("robot", "pa10")
     if isinstance(spec, str):
         if spec != "pa10":
-            raise top.error(
-                "robot", f'unknown preset {spec!r}; allowed: pa10, or a table with preset = "planar"'
-            )
+            raise top.error("robot", f'unknown preset {spec!r}; allowed: pa10, or a table with preset = "planar"')
         return pa10()
     t = Table(spec, source, "robot", ("preset", "n", "lengths", "radius"))
     preset = t.string("preset", choices=("pa10", "planar"))
@@ -224,10 +222,7 @@ def _trajectory(t: Table) -> Trajectory:
             pts = t.raw("points")
             if not isinstance(pts, list) or len(pts) < 2:
                 raise t.error("points", f"expected at least 2 points [[x, y, z], ...], got {pts!r}")
-            rows = [
-                Table({"p": p}, t.source, f"path.points[{i}]", ("p",)).vector("p", 3)
-                for i, p in enumerate(pts)
-            ]
+            rows = [Table({"p": p}, t.source, f"path.points[{i}]", ("p",)).vector("p", 3) for i, p in enumerate(pts)]
             path = Waypoints(tuple(as_point(r, "points") for r in rows))
         traj = Trajectory(path, t.number("duration", positive=True), t.string("scaling", "quintic", SCALINGS))  # type: ignore[arg-type]
     except ConfigError:

@@ -190,9 +190,7 @@ def _observation(scenario: Scenario, t: float, q: Array, q_prev: Array) -> Obser
     return Observation(t, scenario.h, q, qp, r, v, scenario.robot, scenario.world, scenario.window, traj)
 
 
-def _log_step(
-    log: dict[str, list[Any]], scenario: Scenario, obs: Observation, u: Array, elapsed: float
-) -> None:
+def _log_step(log: dict[str, list[Any]], scenario: Scenario, obs: Observation, u: Array, elapsed: float) -> None:
     robot, world, q = scenario.robot, scenario.world, obs.q
     d = world.distances(q).distance  # exact for every pair: the log is the truth the metrics use
     a = float(amsi_fn(robot, q))

@@ -99,9 +99,7 @@ class Waypoints(Path):
     def __post_init__(self) -> None:
         P = np.asarray(self.points, dtype=float)
         if P.ndim != 2 or P.shape[1] != 3 or len(P) < 2:
-            raise ShapeError(
-                f"waypoints.points: expected at least 2 points of 3 coordinates, got shape {P.shape}"
-            )
+            raise ShapeError(f"waypoints.points: expected at least 2 points of 3 coordinates, got shape {P.shape}")
         chord = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))]
         if np.any(np.diff(chord) <= 0):
             raise ValueRangeError("waypoints.points: consecutive points must differ")
@@ -131,9 +129,7 @@ class Trajectory:
     def __post_init__(self) -> None:
         require_positive(self.duration, "duration")
         if self.scaling not in SCALINGS:
-            raise UnknownNameError(
-                f"scaling: unknown time scaling {self.scaling!r}; valid: {', '.join(SCALINGS)}"
-            )
+            raise UnknownNameError(f"scaling: unknown time scaling {self.scaling!r}; valid: {', '.join(SCALINGS)}")
 
     def _s(self, t: Any) -> tuple[Array, Array]:
         u = np.clip(np.asarray(t, dtype=float) / self.duration, 0.0, 1.0)
@@ -153,9 +149,7 @@ class Trajectory:
         s, ds = self._s(t)
         return self.path.derivative(s) * ds[..., None]
 
-    def preview(
-        self, t: float, interval: float, count: int, window: float = np.inf
-    ) -> tuple[Array, NDArray[np.bool_]]:
+    def preview(self, t: float, interval: float, count: int, window: float = np.inf) -> tuple[Array, NDArray[np.bool_]]:
         """Previewed targets r_d(t + i interval), i = 1..count, as the measurement block sees them.
 
         Returns (positions (count, 3), visible (count,)): a preview time beyond ``t + window``

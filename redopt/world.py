@@ -113,9 +113,7 @@ class Body:
     role: Role = "obstacle"
 
     @staticmethod
-    def from_rpy(
-        name: str, shape: Shape, position: Any, rpy_deg: Any = (0, 0, 0), role: Role = "obstacle"
-    ) -> Body:
+    def from_rpy(name: str, shape: Shape, position: Any, rpy_deg: Any = (0, 0, 0), role: Role = "obstacle") -> Body:
         """Body with rotation from roll-pitch-yaw angles [deg] about fixed x, y, z."""
         R = Rotation.from_euler("xyz", as_vector(rpy_deg, 3, f"{name}.rpy_deg"), degrees=True).as_matrix()
         p = as_vector(position, 3, f"{name}.position")
@@ -300,9 +298,7 @@ class World:
         configuration (a Python loop inside, documented), the rest is vectorised."""
         Q = self.robot.check_q(Q)
         flat = Q.reshape(-1, self.robot.dof)
-        out = np.array([self.distances(q, cutoff).distance for q in flat]).reshape(
-            Q.shape[:-1] + (len(self.pairs),)
-        )
+        out = np.array([self.distances(q, cutoff).distance for q in flat]).reshape(Q.shape[:-1] + (len(self.pairs),))
         return out
 
     def pair_mask(self, exclude_target_links: tuple[str, ...] = ()) -> NDArray[np.bool_]:
@@ -310,9 +306,7 @@ class World:
         names = {l.name for l in self.robot.links}
         unknown = sorted(set(exclude_target_links) - names)
         if unknown:
-            raise ConfigError(
-                f"{self.source}: unknown link name(s) {unknown}; links: {', '.join(sorted(names))}"
-            )
+            raise ConfigError(f"{self.source}: unknown link name(s) {unknown}; links: {', '.join(sorted(names))}")
         return np.array(
             [
                 not (self.robot.links[li].name in exclude_target_links and self.bodies[bi].role == "target")

@@ -87,9 +87,7 @@ class Gradient(Resolver):
         if n > self.max_speed:
             l *= self.max_speed / n
         kp = self.kp if self.kp is not None else self.scenario.kp
-        return Command(
-            law=ResolvedRateLaw(obs, kp, lambda t, q: l), info={"grad_norm": float(np.linalg.norm(g))}
-        )
+        return Command(law=ResolvedRateLaw(obs, kp, lambda t, q: l), info={"grad_norm": float(np.linalg.norm(g))})
 
 
 def _amsi_gradient_function(scenario: Scenario) -> Any:

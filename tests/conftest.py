@@ -2,12 +2,26 @@
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 import redopt
 
 DEG = np.pi / 180
+
+
+PLUGINS = str(Path(__file__).parent / "plugins")
+
+
+@pytest.fixture
+def faulty_plugin(monkeypatch):
+    """Make the test plug-in (resolvers "faulty" and "noisy") visible here and in child processes."""
+    monkeypatch.syspath_prepend(PLUGINS)
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [PLUGINS, os.environ.get("PYTHONPATH")])))
+    yield PLUGINS
 
 
 @pytest.fixture(scope="session")

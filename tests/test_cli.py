@@ -18,10 +18,7 @@ def test_run_json_writes_outputs(tmp_path, capsys):
 
 
 def test_run_human_summary(tmp_path, capsys):
-    assert (
-        main(["run", "curve", "--resolver", "gradient", "--param", "gain=50", "--out", str(tmp_path / "g")])
-        == 0
-    )
+    assert main(["run", "curve", "--resolver", "gradient", "--param", "gain=50", "--out", str(tmp_path / "g")]) == 0
     out = capsys.readouterr().out
     assert "tracking_rms_m" in out and "'gain': 50.0" in out
 

@@ -93,9 +93,7 @@ def test_dh_table_inconsistent_lengths():
 
 def test_dh_offset_shifts_angles():
     base = redopt.Robot("a", DHTable((0, 0), (1, 1), (0, 0)), [-3, -3], [3, 3], [1, 1], [0.1, 0.1], (0, 1))
-    off = redopt.Robot(
-        "b", DHTable((0, 0), (1, 1), (0, 0), (0.3, -0.2)), [-3, -3], [3, 3], [1, 1], [0.1, 0.1], (0, 1)
-    )
+    off = redopt.Robot("b", DHTable((0, 0), (1, 1), (0, 0), (0.3, -0.2)), [-3, -3], [3, 3], [1, 1], [0.1, 0.1], (0, 1))
     np.testing.assert_allclose(off.hand_position([0.1, 0.2]), base.hand_position([0.4, 0.0]), atol=1e-12)
 
 

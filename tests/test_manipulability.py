@@ -62,9 +62,7 @@ def test_volumes_equal_svd_products(pa10, rng):
     Q = _nonsingular(pa10, rng, 20)
     s = np.linalg.svd(redopt.avoidance_matrices(pa10, Q), compute_uv=False)  # (S, P, 3)
     np.testing.assert_allclose(redopt.avoidance_volumes(pa10, Q), s[..., 0] * s[..., 1], rtol=1e-8)
-    np.testing.assert_allclose(
-        redopt.avoidance_volumes(pa10, Q, "nonzero_sv"), s[..., 0] * s[..., 1], rtol=1e-6
-    )
+    np.testing.assert_allclose(redopt.avoidance_volumes(pa10, Q, "nonzero_sv"), s[..., 0] * s[..., 1], rtol=1e-6)
     assert np.all(redopt.avoidance_volumes(pa10, Q, "full_m") < 1e-12)  # partial ellipsoids
 
 

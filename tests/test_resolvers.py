@@ -79,9 +79,7 @@ def test_unknown_name_and_parameter_messages():
         resolvers.make("gradient", gane=1)
     with pytest.raises(redopt.ConfigError, match="parameter 'gain' expects float, got 'fast'"):
         resolvers.make("gradient", gain="fast")
-    with pytest.raises(
-        redopt.ConfigError, match="parameter 'gradient' expects 'analytic' | 'fd', got 'exact'"
-    ):
+    with pytest.raises(redopt.ConfigError, match="parameter 'gradient' expects 'analytic' | 'fd', got 'exact'"):
         resolvers.make("gradient", gradient="exact")
 
 

@@ -43,9 +43,7 @@ def test_within_limits(pa10):
 
 
 def test_negative_link_radius():
-    with pytest.raises(
-        redopt.ValueRangeError, match=r"link_radii\[1\]: expected a finite radius >= 0 \[m\], got -0.1"
-    ):
+    with pytest.raises(redopt.ValueRangeError, match=r"link_radii\[1\]: expected a finite radius >= 0 \[m\], got -0.1"):
         redopt.Robot("x", DHTable((0, 0), (1, 1), (0, 0)), [-3, -3], [3, 3], [1, 1], [0.1, -0.1], (0, 1))
     with pytest.raises(redopt.RedoptError, match="radius"):
         redopt.planar(2, radius=-1)

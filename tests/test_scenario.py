@@ -94,9 +94,7 @@ def _write(tmp_path, text):
         (lambda s: s + '\n[amsip]\nexempt_target_links = ["elbow"]\n', r"unknown link name\(s\) \['elbow'\]"),
         (lambda s: s.replace("q0_deg", 'robot = "ur5"\nq0_deg'), r"robot: unknown preset 'ur5'"),
         (
-            lambda s: (
-                s + '\n[[bodies]]\nname = "pole"\nshape = "sphere"\nradius = 0.1\nposition = [1, 1, 1]\n'
-            ),
+            lambda s: s + '\n[[bodies]]\nname = "pole"\nshape = "sphere"\nradius = 0.1\nposition = [1, 1, 1]\n',
             r"duplicate names \['pole'\]",
         ),
         (

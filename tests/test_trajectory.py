@@ -42,9 +42,7 @@ def test_arc_on_circle():
 
 def test_waypoints_pass_through_points():
     w = PATHS[2]
-    assert np.allclose(w.position(np.array(0.0)), w.points[0]) and np.allclose(
-        w.position(np.array(1.0)), w.points[-1]
-    )
+    assert np.allclose(w.position(np.array(0.0)), w.points[0]) and np.allclose(w.position(np.array(1.0)), w.points[-1])
 
 
 def test_preview_and_window():

@@ -159,9 +159,7 @@ def test_amsip_batched(pa10, rng):
 
 
 def test_exempt_target_links(pa10):
-    world = World(
-        pa10, (Body("t", Sphere(0.1), (0.6, 0, 0.3), role="target"), Body("o", Sphere(0.1), (0, 0.6, 0.3)))
-    )
+    world = World(pa10, (Body("t", Sphere(0.1), (0.6, 0, 0.3), role="target"), Body("o", Sphere(0.1), (0, 0.6, 0.3))))
     mask = world.pair_mask(("forearm",))
     assert [n for n, keep in zip(world.pair_names, mask, strict=True) if not keep] == ["forearm/t"]
     with pytest.raises(redopt.ConfigError, match="unknown link name"):

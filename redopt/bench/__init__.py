@@ -1,0 +1,31 @@
+"""The benchmark harness: suites of cases, executors, a results table, reports.
+
+suite = redopt.bench.load_suite("benchmarks/default.toml")
+table = redopt.bench.run_suite(suite, "results/default")
+redopt.bench.write_report("results/default")
+df = redopt.bench.load("results/default"); run = redopt.bench.load_run("results/default", case_id)
+"""
+
+from __future__ import annotations
+
+from .case import ROW_COLUMNS, run_case
+from .executors import EXECUTORS
+from .report import summary_table, write_report
+from .results import load, load_run
+from .runner import run_suite
+from .suite import Case, ResolverSpec, Suite, load_suite
+
+__all__ = [
+    "Case",
+    "EXECUTORS",
+    "ROW_COLUMNS",
+    "ResolverSpec",
+    "Suite",
+    "load",
+    "load_run",
+    "load_suite",
+    "run_case",
+    "run_suite",
+    "summary_table",
+    "write_report",
+]

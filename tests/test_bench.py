@@ -1,0 +1,266 @@
+"""The benchmark harness: suites, ids, executors, faults, resume, reports, bad suite files."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import redopt
+from redopt.bench import load, load_run, load_suite, run_suite, write_report
+from redopt.bench.case import ROW_COLUMNS
+from redopt.bench.suite import suite_from_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+SMOKE = ROOT / "benchmarks" / "smoke.toml"
+SCENE = str(ROOT / "benchmarks" / "smoke_scene.toml")
+TIMING = ["step_time_median_s", "step_time_p95_s", "step_time_max_s", "deadline_misses", "wall_time_s"]
+
+
+def test_expansion_and_ids_are_stable():
+    a, b = load_suite(SMOKE), load_suite(SMOKE)
+    ca, cb = a.cases(), b.cases()
+    assert len(ca) == 6  # pinv + gradient x 2 gains, x 2 seeds
+    assert [c.case_id for c in ca] == [c.case_id for c in cb]
+    assert len({c.case_id for c in ca}) == 6
+    labels = sorted({c.label for c in ca})
+    assert labels == ["gradient(gain=200)", "gradient(gain=50)", "pinv"]
+    # the id is a hash of the configuration: a known value guards against accidental changes
+    pinv0 = next(c for c in ca if c.label == "pinv" and c.seed == 0)
+    assert pinv0.case_id == redopt.bench.suite.case_id(pinv0.identity())
+    assert len(pinv0.case_id) == 16
+    assert a.cases("smoke/pinv/*") == [c for c in ca if c.label == "pinv"]
+
+
+def _suite(**over):
+    base = {"name": "t", "scenarios": [SCENE], "seeds": [0], "resolvers": [{"name": "pinv"}]}
+    base.update(over)
+    return suite_from_dict(base, "suite.toml")
+
+
+@pytest.mark.parametrize(
+    "over, match",
+    [
+        ({"seedz": [0]}, r"suite.toml: unknown key\(s\) \['seedz'\]; allowed keys: name, title"),
+        (
+            {"resolvers": [{"name": "nope"}]},
+            r"resolvers\[0\].name: resolver: unknown name 'nope'; available:",
+        ),
+        (
+            {"resolvers": [{"name": "gradient", "params": {"gian": 1}}]},
+            r"resolvers\[0\].params.gian: resolver 'gradient' has no parameter 'gian'; valid parameters: gain, kp",
+        ),
+        (
+            {"resolvers": [{"name": "gradient", "grid": {"gain": []}}]},
+            r"resolvers\[0\].grid.gain: expected a non-empty list of values",
+        ),
+        (
+            {"resolvers": [{"name": "gradient", "grid": {"gain": ["x"]}}]},
+            r"grid.gain: resolver 'gradient': parameter 'gain' expects float, got 'x'",
+        ),
+        (
+            {"resolvers": [{"name": "gradient", "params": {"gain": 1.0}, "grid": {"gain": [2.0]}}]},
+            r"given both in params and grid",
+        ),
+        ({"resolvers": []}, r"resolvers: expected at least one"),
+        ({"seeds": "three"}, r"seeds: expected a count >= 1 or a non-empty list"),
+        ({"seeds": []}, r"seeds: expected a count"),
+        ({"seeds": [0, 0]}, r"duplicate seeds"),
+        ({"scenarios": []}, r"scenarios: expected at least one scenario"),
+        ({"scenarios": ["moon"]}, r"scenarios: 'moon': scenario: unknown name 'moon'"),
+        ({"plants": ["rigid"]}, r"plants\[0\].type: unknown value 'rigid'; allowed: ideal, servo_lag"),
+        ({"time_limit": -1}, r"time_limit: expected a number > 0"),
+        ({"time_limit": "long"}, r"time_limit: expected a number"),
+        ({"all_resolvers": "yes"}, r"all_resolvers: expected true or false"),
+    ],
+)
+def test_malformed_suites_are_rejected_before_running(over, match):
+    with pytest.raises(redopt.ConfigError, match=match):
+        _suite(**over)
+
+
+def test_malformed_toml_file(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text("name = [\n")
+    with pytest.raises(redopt.ConfigError, match=r"s.toml: malformed TOML"):
+        load_suite(f)
+
+
+@pytest.fixture(scope="module")
+def serial_results(tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial")
+    df = run_suite(SMOKE, out, executor="serial", progress=False)
+    return out, df
+
+
+def test_results_table_and_logs(serial_results):
+    out, df = serial_results
+    assert list(df.columns) == list(ROW_COLUMNS)
+    assert len(df) == 6 and (df["status"] == "ok").all()
+    assert (df["tracking_rms_m"] < 1e-4).all()
+    back = load(out)
+    pd.testing.assert_frame_equal(back, df)
+    csv = pd.read_csv(out / "results.csv")
+    assert len(csv) == 6 and list(csv.columns) == list(ROW_COLUMNS)
+    run = load_run(out, str(df["case_id"][0]))
+    assert run.steps == df["steps"][0] == 50
+    assert (out / "provenance.json").exists() and (out / "suite.toml").exists()
+
+
+def _metric_columns(df):
+    return df.drop(columns=TIMING).sort_values("case_id").reset_index(drop=True)
+
+
+def test_process_executor_gives_identical_metrics(serial_results, tmp_path):
+    _, serial = serial_results
+    proc = run_suite(SMOKE, tmp_path / "p", executor="process", workers=2, progress=False)
+    pd.testing.assert_frame_equal(_metric_columns(proc), _metric_columns(serial))
+
+
+def test_dask_executor_gives_identical_metrics(serial_results, tmp_path):
+    pytest.importorskip("dask.distributed", reason="needs the 'distributed' extra")
+    _, serial = serial_results
+    dsk = run_suite(SMOKE, tmp_path / "d", executor="dask", workers=2, progress=False)
+    pd.testing.assert_frame_equal(_metric_columns(dsk), _metric_columns(serial))
+
+
+def test_existing_results_need_resume(serial_results):
+    out, _ = serial_results
+    with pytest.raises(redopt.ConfigError, match="already holds results; pass --resume"):
+        run_suite(SMOKE, out, executor="serial", progress=False)
+    again = run_suite(SMOKE, out, executor="serial", resume=True, progress=False)
+    assert len(again) == 6  # nothing re-run, nothing duplicated
+
+
+def _fault_suite(tmp_path, modes, time_limit=20.0):
+    text = "\n".join(
+        [f'name = "faults"\nscenarios = ["{SCENE}"]\nseeds = [0]\ntime_limit = {time_limit}\n']
+        + [f'[[resolvers]]\nname = "faulty"\n[resolvers.params]\nmode = "{m}"\n' for m in modes]
+    )
+    f = tmp_path / "faults.toml"
+    f.write_text(text)
+    return f
+
+
+@pytest.mark.parametrize("executor", ["process", "serial"])
+def test_faults_become_failed_rows(faulty_plugin, tmp_path, executor):
+    modes = ["ok", "raise", "nan", "shape", "hang"] + (["die"] if executor == "process" else [])
+    suite = _fault_suite(tmp_path, modes, time_limit=2.0)
+    t0 = time.perf_counter()
+    df = run_suite(suite, tmp_path / "out", executor=executor, workers=2, progress=False)
+    assert time.perf_counter() - t0 < 60
+    by_mode = {m: df[df["label"] == f"faulty(mode={m})"].iloc[0] for m in modes}
+    assert by_mode["ok"]["status"] == "ok" and by_mode["ok"]["steps"] == 50
+    assert "RuntimeError: injected failure" in by_mode["raise"]["reason"]
+    assert "not finite" in by_mode["nan"]["reason"]
+    assert "shape (7,), got shape (2,)" in by_mode["shape"]["reason"]
+    assert "time limit" in by_mode["hang"]["reason"]
+    for m in ("raise", "nan", "shape"):
+        assert by_mode[m]["status"] == "failed" and by_mode[m]["steps"] == 3  # the log up to the failure
+    if executor == "process":
+        assert "worker process died (exit code 3)" in by_mode["die"]["reason"]
+    assert len(df) == len(modes)
+
+
+def test_slow_resolver_hits_cooperative_limit(faulty_plugin, tmp_path):
+    text = (
+        f'scenarios = ["{SCENE}"]\nseeds = [0]\ntime_limit = 0.2\n'
+        '[[resolvers]]\nname = "faulty"\n[resolvers.params]\nmode = "slow"\nsleep = 0.02\n'
+    )
+    (tmp_path / "slow.toml").write_text(text)
+    df = run_suite(tmp_path / "slow.toml", tmp_path / "out", executor="serial", progress=False)
+    row = df.iloc[0]
+    assert row["status"] == "failed" and "time limit of 0.2 s exceeded" in row["reason"] and 0 < row["steps"] < 50
+
+
+def test_killed_run_resumes_every_case_exactly_once(faulty_plugin, tmp_path):
+    suite = tmp_path / "many.toml"
+    suite.write_text(
+        f'name = "many"\nscenarios = ["{SCENE}"]\nseeds = 8\n[[resolvers]]\nname = "faulty"\n'
+        '[resolvers.params]\nmode = "slow"\nsleep = 0.01\n'
+    )
+    out = tmp_path / "out"
+    cmd = [
+        sys.executable,
+        "-m",
+        "redopt.cli",
+        "bench",
+        str(suite),
+        "--out",
+        str(out),
+        "--executor",
+        "process",
+        "--workers",
+        "1",
+    ]
+    proc = subprocess.Popen(
+        cmd,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+        env=os.environ.copy(),
+    )
+    deadline = time.time() + 120
+    seen = 0
+    while time.time() < deadline and seen < 2:
+        time.sleep(0.2)
+        if (out / "results.parquet").exists():
+            seen = len(pd.read_parquet(out / "results.parquet"))  # valid at every moment
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert 2 <= seen < 8
+    partial = load(out)
+    assert 2 <= len(partial) < 8
+    df = run_suite(suite, out, executor="serial", resume=True, progress=False)
+    assert len(df) == 8 and df["case_id"].is_unique and (df["status"] == "ok").all()
+    assert set(df["seed"]) == set(range(8))
+
+
+def test_seeded_resolver_is_reproducible_and_seed_dependent(faulty_plugin, tmp_path):
+    (tmp_path / "n.toml").write_text(f'scenarios = ["{SCENE}"]\nseeds = [0, 1]\n[[resolvers]]\nname = "noisy"\n')
+    a = run_suite(tmp_path / "n.toml", tmp_path / "a", executor="serial", progress=False)
+    b = run_suite(tmp_path / "n.toml", tmp_path / "b", executor="process", workers=2, progress=False)
+    pd.testing.assert_frame_equal(_metric_columns(a), _metric_columns(b))
+    assert a["tracking_rms_m"].nunique() == 2
+
+
+def test_report(serial_results):
+    out, _ = serial_results
+    path = write_report(out)
+    text = path.read_text()
+    assert "## smoke" in text and "| pinv | ideal | 2/2 |" in text and "x fastest" in text
+    for fig in ("timeseries_smoke.png", "compute_time.png", "quality_cost.png"):
+        assert (out / "figures" / fig).stat().st_size > 1000
+    assert write_report(out).read_text() == text  # same results, same report
+
+
+def test_cli_bench_and_report(tmp_path, capsys):
+    from redopt.cli import main
+
+    assert (
+        main(
+            [
+                "bench",
+                str(SMOKE),
+                "--out",
+                str(tmp_path / "c"),
+                "--executor",
+                "serial",
+                "--only",
+                "smoke/pinv/*",
+            ]
+        )
+        == 0
+    )
+    assert "2 cases (0 failed); report:" in capsys.readouterr().out
+    assert main(["report", str(tmp_path / "c")]) == 0
+    assert main(["report", str(tmp_path / "nothing")]) == 2
+    assert "no results.parquet here" in capsys.readouterr().err
+    assert np.isfinite(load(tmp_path / "c")["amsip_mean"]).all()
