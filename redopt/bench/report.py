@@ -16,8 +16,8 @@ from .results import load, load_run
 __all__ = ["write_report", "summary_table"]
 
 _QUALITY = [
-    ("tracking_rms_m", "track RMS [mm]", 1e3, "{:.4f}"),
-    ("tracking_max_m", "track max [mm]", 1e3, "{:.4f}"),
+    ("tracking_rms_m", "track RMS [um]", 1e6, "{:.3g}"),
+    ("tracking_max_m", "track max [um]", 1e6, "{:.3g}"),
     ("amsip_mean", "AMSIP mean", 1.0, "{:.4g}"),
     ("amsi_mean", "AMSI mean", 1.0, "{:.4g}"),
     ("omega_mean", "omega mean", 1.0, "{:.4f}"),
@@ -30,7 +30,10 @@ def _mean_std(x: pd.Series, scale: float, fmt: str) -> str:
         return "n/a"
     if len(x) == 1:
         return fmt.format(x.iloc[0])
-    return f"{fmt.format(x.mean())} ± {fmt.format(x.std(ddof=1))}"
+    mean, std = x.mean(), x.std(ddof=1)
+    if std <= 1e-9 * abs(mean):  # identical runs (a deterministic resolver): no float noise
+        std = 0.0
+    return f"{fmt.format(mean)} ± {std:.2g}"
 
 
 def summary_table(df: pd.DataFrame) -> pd.DataFrame:
@@ -48,12 +51,12 @@ def summary_table(df: pd.DataFrame) -> pd.DataFrame:
         for col, head, scale, fmt in _QUALITY:
             row[head] = _mean_std(ok[col], scale, fmt)
         row["min clearance [mm]"] = f"{ok['min_clearance_m'].min() * 1e3:.2f}" if len(ok) else "n/a"
-        row["collision steps"] = int(ok["collision_steps"].sum()) if len(ok) else 0
-        row["limit hits"] = int(ok["limit_hits"].sum()) if len(ok) else 0
+        row["collision steps / run"] = f"{ok['collision_steps'].mean():.1f}" if len(ok) else "n/a"
+        row["limit hits / run"] = f"{ok['limit_hits'].mean():.1f}" if len(ok) else "n/a"
         row["_median_s"] = float(ok["step_time_median_s"].median()) if len(ok) else np.nan
         row["step median [us]"] = f"{row['_median_s'] * 1e6:.0f}" if len(ok) else "n/a"
         row["step p95 [us]"] = f"{ok['step_time_p95_s'].median() * 1e6:.0f}" if len(ok) else "n/a"
-        row["deadline misses"] = int(ok["deadline_misses"].sum()) if len(ok) else 0
+        row["deadline misses / run"] = f"{ok['deadline_misses'].mean():.1f}" if len(ok) else "n/a"
         rows.append(row)
     table = pd.DataFrame(rows)
     if table.empty:
@@ -84,12 +87,18 @@ def _best(df: pd.DataFrame, scn: str) -> list[str]:
         return ["- no successful run"]
     g = ok.groupby("label")
     means = g[["tracking_rms_m", "amsip_mean", "step_time_median_s", "collision_steps"]].mean()
-    fast = means["step_time_median_s"]
+
+    def best(col: str, largest: bool = False) -> str:
+        v = means[col]
+        target = v.max() if largest else v.min()
+        names = sorted(v.index[np.isclose(v, target, rtol=1e-9, atol=0)])
+        return " = ".join(names) if len(names) < len(v) or len(v) == 1 else "all tied"
+
     out = [
-        f"- best tracking: {means['tracking_rms_m'].idxmin()} ({means['tracking_rms_m'].min() * 1e3:.4f} mm RMS)",
-        f"- highest mean AMSIP: {means['amsip_mean'].idxmax()} ({means['amsip_mean'].max():.4g})",
-        f"- fastest step: {fast.idxmin()} ({fast.min() * 1e6:.0f} us median)",
-        f"- fewest collision steps: {means['collision_steps'].idxmin()} ({means['collision_steps'].min():.1f} per run)",
+        f"- best tracking: {best('tracking_rms_m')} ({means['tracking_rms_m'].min() * 1e6:.3g} um RMS)",
+        f"- highest mean AMSIP: {best('amsip_mean', True)} ({means['amsip_mean'].max():.4g})",
+        f"- fastest step: {best('step_time_median_s')} ({means['step_time_median_s'].min() * 1e6:.0f} us median)",
+        f"- fewest collision steps: {best('collision_steps')} ({means['collision_steps'].min():.1f} per run)",
     ]
     return out
 
