@@ -129,6 +129,14 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reproduce(args: argparse.Namespace) -> int:
+    """Tables and figures of the paper's claims from a results directory of benchmarks/paper.toml."""
+    from .reproduction import write_reproduction
+
+    print(f"reproduction: {write_reproduction(args.directory, args.out)}")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="redopt", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -161,6 +169,11 @@ def _parser() -> argparse.ArgumentParser:
     report = sub.add_parser("report", help="write report.md and figures for a results directory")
     report.add_argument("directory")
     report.set_defaults(func=_report)
+
+    rep = sub.add_parser("reproduce", help="tables and figures of the paper's claims from a paper-suite results directory")
+    rep.add_argument("directory", help="results of `redopt bench benchmarks/paper.toml`")
+    rep.add_argument("--out", help="output directory (default DIRECTORY/reproduction)")
+    rep.set_defaults(func=_reproduce)
 
     lst = sub.add_parser("list", help="list scenarios and resolvers with their parameters")
     lst.set_defaults(func=_list)

@@ -8,6 +8,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .kinematics import point_jacobians
+
 if TYPE_CHECKING:
     from .robot import Robot
 
@@ -53,7 +55,7 @@ def solve_position(
             break
         if _ == iterations:
             break
-        J = robot.jacobian_at(q, robot.dof, T[..., -1, :3, 3])[..., rows, :]
+        J = point_jacobians(T, [robot.dof], T[..., -1:, :3, 3])[..., 0, rows, :]
         G = J @ np.swapaxes(J, -1, -2) + damping**2 * eye
         dq = (np.swapaxes(J, -1, -2) @ np.linalg.solve(G, e[..., None]))[..., 0]
         scale = np.maximum(1.0, np.max(np.abs(dq), axis=-1, keepdims=True) / max_step)

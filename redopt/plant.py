@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from .checks import require_positive
 from .errors import ConfigError
 
-__all__ = ["Plant", "Ideal", "ServoLag", "make_plant", "PLANTS"]
+__all__ = ["Plant", "Ideal", "ServoLag", "make_plant", "read_plant_table", "PLANTS", "PLANT_KEYS"]
 
 Array = NDArray[np.float64]
 
@@ -115,6 +115,20 @@ class ServoLag(Plant):
 
 
 PLANTS = ("ideal", "servo_lag")
+PLANT_KEYS = ("type", "tau", "order")
+
+
+def read_plant_table(t: Any, default_type: str | None = None) -> dict[str, Any]:
+    """The plant of a TOML table (a ``redopt.config.Table``) as ``{"type": ..., params}``."""
+    kind = t.string("type", default_type if default_type is not None else ..., PLANTS)
+    spec: dict[str, Any] = {"type": kind}
+    if kind == "servo_lag":
+        spec["tau"] = t.number("tau", 0.05, positive=True)
+        spec["order"] = t.integer("order", 1, minimum=1)
+        if spec["order"] > 2:
+            raise t.error("order", f"expected 1 or 2, got {spec['order']}")
+    t.done()
+    return spec
 
 
 def make_plant(name: str, source: str = "plant", **params: Any) -> Plant:

@@ -127,18 +127,31 @@ class Resolver(abc.ABC):
 
     @classmethod
     def parameters(cls) -> dict[str, Parameter]:
-        """The constructor's keyword parameters, with types, defaults and docstring lines."""
-        sig = inspect.signature(cls.__init__)
-        try:
-            hints = typing.get_type_hints(cls.__init__)
-        except Exception:  # unresolved forward references: fall back to the raw annotations
-            hints = {}
-        docs = _arg_docs(inspect.getdoc(cls) or "")
-        out = {}
-        for p in list(sig.parameters.values())[1:]:
-            if p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
+        """The constructor's keyword parameters, with types, defaults and docstring lines.
+
+        An ``__init__`` that passes ``**kwargs`` on to its parent also lists the parent's
+        parameters; a parameter without a docstring line takes the nearest parent's."""
+        out: dict[str, Parameter] = {}
+        docs: dict[str, str] = {}
+        for klass in cls.__mro__:
+            if not (isinstance(klass, type) and issubclass(klass, Resolver)):
                 continue
-            out[p.name] = Parameter(p.name, hints.get(p.name, p.annotation), p.default, docs.get(p.name, ""))
+            for k, v in _arg_docs(inspect.getdoc(klass) if klass.__doc__ else "").items():
+                docs.setdefault(k, v)
+        for klass in cls.__mro__:
+            if "__init__" not in vars(klass) or klass in (Resolver, object):
+                continue
+            sig = inspect.signature(klass.__init__)
+            try:
+                hints = typing.get_type_hints(klass.__init__)
+            except Exception:  # unresolved forward references: fall back to the raw annotations
+                hints = {}
+            for p in list(sig.parameters.values())[1:]:
+                if p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD) or p.name in out:
+                    continue
+                out[p.name] = Parameter(p.name, hints.get(p.name, p.annotation), p.default, docs.get(p.name, ""))
+            if not any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
+                break
         return out
 
     def get_params(self) -> dict[str, Any]:

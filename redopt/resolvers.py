@@ -10,6 +10,7 @@ pyproject.toml::
 
 from __future__ import annotations
 
+import collections.abc
 import enum
 import inspect
 import types
@@ -113,9 +114,12 @@ def _coerce(ann: Any, value: Any) -> Any:
             return None
         if isinstance(value, str) and value.lower() == "none" and type(None) in options:
             return None
-        for opt in options:
+        is_seq = [get_origin(o) in (tuple, list, collections.abc.Sequence) for o in options]
+        for opt, seq in zip(options, is_seq, strict=True):
             if opt is type(None):
                 continue
+            if opt is str and isinstance(value, str) and "," in value and any(is_seq):
+                continue  # "1,2,3" on a command line means the sequence
             try:
                 return _coerce(opt, value)
             except (TypeError, ValueError):
@@ -127,12 +131,12 @@ def _coerce(ann: Any, value: Any) -> Any:
             if value == a or (isinstance(value, str) and str(a) == value):
                 return a
         raise ValueError(value)
-    if origin in (tuple, list):
+    if origin in (tuple, list, collections.abc.Sequence):
         args = get_args(ann)
         items = value.split(",") if isinstance(value, str) else list(value)
         elem = args[0] if args else Any
         conv = [_coerce(elem, x.strip() if isinstance(x, str) else x) for x in items]
-        return tuple(conv) if origin is tuple else conv
+        return conv if origin is list else tuple(conv)
     if ann is bool:
         if isinstance(value, bool):
             return value

@@ -21,7 +21,7 @@ from .amsip import COMBINE_MODES, PotentialOptions
 from .config import Table, read_toml
 from .errors import ConfigError, RedoptError, UnknownNameError
 from .ik import solve_position
-from .plant import PLANTS, Plant, make_plant
+from .plant import PLANT_KEYS, Plant, make_plant, read_plant_table
 from .robot import Robot, pa10, planar
 from .trajectory import SCALINGS, Arc, Path, Segment, Trajectory, Waypoints, as_point
 from .world import Body, Box, Capsule, Cylinder, Sphere, World
@@ -278,16 +278,8 @@ def _body(data: Any, source: str, index: int) -> Body:
 def _plant(top: Table) -> Plant:
     if not top.has("plant"):
         return make_plant("ideal")
-    t = top.sub("plant", ("type", "tau", "order"))
-    kind = t.string("type", "ideal", PLANTS)
-    params: dict[str, Any] = {}
-    if kind == "servo_lag":
-        params["tau"] = t.number("tau", 0.05, positive=True)
-        params["order"] = t.integer("order", 1, minimum=1)
-        if params["order"] > 2:
-            raise t.error("order", f"expected 1 or 2, got {params['order']}")
-    t.done()
-    return make_plant(kind, t.source, **params)
+    spec = read_plant_table(top.sub("plant", PLANT_KEYS), default_type="ideal")
+    return make_plant(spec.pop("type"), f"{top.source}: plant", **spec)
 
 
 def _potential(top: Table) -> PotentialOptions:

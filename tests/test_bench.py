@@ -79,11 +79,21 @@ def _suite(**over):
         ({"time_limit": -1}, r"time_limit: expected a number > 0"),
         ({"time_limit": "long"}, r"time_limit: expected a number"),
         ({"all_resolvers": "yes"}, r"all_resolvers: expected true or false"),
+        ({"seeds": {"moon": 3}}, r"seeds: unknown scenario\(s\) \['moon'\]; the suite's scenarios: smoke"),
+        ({"seeds": {"smoke": 0}}, r"seeds.smoke: expected a count >= 1"),
     ],
 )
 def test_malformed_suites_are_rejected_before_running(over, match):
     with pytest.raises(redopt.ConfigError, match=match):
         _suite(**over)
+
+
+def test_seeds_per_scenario():
+    suite = _suite(scenarios=[SCENE, "straight"], seeds={"smoke": 2, "straight": [5]})
+    assert suite.seeds == {"smoke": (0, 1), "straight": (5,)}
+    assert [(c.scenario, c.seed) for c in suite.cases()] == [("smoke", 0), ("smoke", 1), ("straight", 5)]
+    with pytest.raises(redopt.ConfigError, match=r"no seeds for scenario\(s\) \['straight'\]"):
+        _suite(scenarios=[SCENE, "straight"], seeds={"smoke": 2})
 
 
 def test_malformed_toml_file(tmp_path):

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from .. import resolvers
-from ..metrics import metrics
+from ..metrics import METRIC_NAMES, metrics
 from ..plant import make_plant
 from ..run import Run
 from ..scenario import Scenario, load_scenario
@@ -20,35 +20,7 @@ from ..simulate import simulate
 
 __all__ = ["run_case", "failed_row", "ROW_COLUMNS"]
 
-ROW_COLUMNS = (
-    "case_id",
-    "scenario",
-    "resolver",
-    "label",
-    "params",
-    "seed",
-    "plant",
-    "status",
-    "reason",
-    "steps",
-    "tracking_rms_m",
-    "tracking_max_m",
-    "tracking_final_m",
-    "amsi_mean",
-    "amsi_min",
-    "amsip_mean",
-    "amsip_min",
-    "omega_mean",
-    "omega_min",
-    "min_clearance_m",
-    "collision_steps",
-    "limit_hits",
-    "step_time_median_s",
-    "step_time_p95_s",
-    "step_time_max_s",
-    "deadline_misses",
-    "wall_time_s",
-)
+ROW_COLUMNS = ("case_id", "scenario", "resolver", "label", "params", "seed", "plant") + METRIC_NAMES + ("wall_time_s",)
 """Columns of the results table, in order."""
 
 

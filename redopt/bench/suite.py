@@ -15,7 +15,7 @@ from typing import Any
 from .. import resolvers
 from ..config import Table, read_toml
 from ..errors import ConfigError, RedoptError
-from ..plant import PLANTS
+from ..plant import PLANT_KEYS, read_plant_table
 from ..scenario import load_scenario
 
 __all__ = ["Case", "ResolverSpec", "Suite", "load_suite", "suite_from_dict", "case_id"]
@@ -119,7 +119,8 @@ class Suite:
     scenario_hashes: dict[str, str]
     scenario_refs: dict[str, str]
     resolvers: tuple[ResolverSpec, ...]
-    seeds: tuple[int, ...]
+    seeds: dict[str, tuple[int, ...]]
+    """Seeds per scenario."""
     plants: tuple[dict[str, Any], ...]
     time_limit: float
     source: str
@@ -133,7 +134,7 @@ class Suite:
             for spec in self.resolvers:
                 for params in spec.combinations():
                     for plant in self.plants:
-                        for seed in self.seeds:
+                        for seed in self.seeds[scn]:
                             out.append(
                                 Case(
                                     scn,
@@ -184,7 +185,7 @@ def suite_from_dict(data: dict[str, Any], source: str = "<suite>", source_hash: 
         scenarios.append(sc.name)
         refs[sc.name] = ref
         hashes[sc.name] = hashlib.sha256(Path(sc.source).read_bytes()).hexdigest()[:16]
-    seeds = _seeds(top)
+    seeds = _seeds(top, scenarios, [str(e) for e in entries])
     plants = _plants(top)
     time_limit = top.number("time_limit", 600.0, positive=True)
     specs = _resolvers(top, source)
@@ -214,16 +215,32 @@ def _resolve(scenario: str, source: str) -> str:
     return scenario
 
 
-def _seeds(top: Table) -> tuple[int, ...]:
+def _seeds(top: Table, scenarios: list[str], entries: list[str]) -> dict[str, tuple[int, ...]]:
+    """``seeds``: a count, a list, or a table of either per scenario (keyed by name or entry)."""
     v = top.raw("seeds", [0])
+    if isinstance(v, dict):
+        keys = dict(zip(entries, scenarios, strict=True)) | {s: s for s in scenarios}
+        unknown = sorted(set(v) - set(keys))
+        if unknown:
+            raise top.error("seeds", f"unknown scenario(s) {unknown}; the suite's scenarios: {', '.join(scenarios)}")
+        per = {keys[k]: _seed_list(top, f"seeds.{k}", x) for k, x in v.items()}
+        missing = sorted(set(scenarios) - set(per))
+        if missing:
+            raise top.error("seeds", f"no seeds for scenario(s) {missing}")
+        return per
+    seeds = _seed_list(top, "seeds", v)
+    return {s: seeds for s in scenarios}
+
+
+def _seed_list(top: Table, field: str, v: Any) -> tuple[int, ...]:
     if isinstance(v, int) and not isinstance(v, bool):
         if v < 1:
-            raise top.error("seeds", f"expected a count >= 1 or a list of seeds, got {v}")
+            raise top.error(field, f"expected a count >= 1 or a list of seeds, got {v}")
         return tuple(range(v))
     if not isinstance(v, list) or not v or any(isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in v):
-        raise top.error("seeds", f"expected a count >= 1 or a non-empty list of whole numbers >= 0, got {v!r}")
+        raise top.error(field, f"expected a count >= 1 or a non-empty list of whole numbers >= 0, got {v!r}")
     if len(set(v)) != len(v):
-        raise top.error("seeds", f"duplicate seeds in {v}")
+        raise top.error(field, f"duplicate seeds in {v}")
     return tuple(v)
 
 
@@ -235,15 +252,7 @@ def _plants(top: Table) -> tuple[dict[str, Any], ...]:
     for i, item in enumerate(v):
         if isinstance(item, str):
             item = {"type": item}
-        t = Table(item, top.source, f"plants[{i}]", ("type", "tau", "order"))
-        kind = t.string("type", choices=PLANTS)
-        plant: dict[str, Any] = {"type": kind}
-        if kind == "servo_lag":
-            plant["tau"] = t.number("tau", 0.05, positive=True)
-            plant["order"] = t.integer("order", 1, minimum=1)
-            if plant["order"] > 2:
-                raise t.error("order", f"expected 1 or 2, got {plant['order']}")
-        t.done()
+        plant = read_plant_table(Table(item, top.source, f"plants[{i}]", PLANT_KEYS))
         out.append(plant)
     return tuple(out)
 

@@ -1,0 +1,120 @@
+"""The paper's figures (Figs. 7-25 equivalents) from a loaded paper results directory."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .manipulability import omega
+from .plot import _pyplot
+from .robot import pa10
+
+if TYPE_CHECKING:
+    from .reproduction import PaperResults
+
+__all__ = ["paper_figures", "angle_figure", "velocity_figure", "index_figure", "omega_figure"]
+
+INTERVALS = (1.2, 0.6, 0.3, 0.15)
+
+
+def _first(res: PaperResults, scenario: str, resolver: str, plant: str, tt: float):  # noqa: ANN202
+    sel = res.select(scenario, resolver, plant, tt)
+    return res.run(str(sel["case_id"].iloc[0])) if len(sel) else None
+
+
+def angle_figure(res: PaperResults, scenario: str, joint: int, plant: str = "ideal"):  # noqa: ANN201
+    """Actual q_j(t) and predicted q^_j(t_i*) (plotted at t), one panel per t~ (Figs. 7, 8, 12, 14, 16, 19-22)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True, constrained_layout=True)
+    for ax, tt in zip(axes.flat, INTERVALS, strict=True):
+        run = _first(res, scenario, "predictive", plant, tt)
+        if run is None:
+            continue
+        t = run["t"]
+        ax.plot(t, np.rad2deg(run["q"][:, joint]), "k", lw=2, label=f"q{joint + 1}(t)")
+        for i in range(3):
+            ax.plot(t, np.rad2deg(run.info["q_hat"][:, i, joint]), lw=1, label=f"q^{joint + 1}(t{i + 1}*)")
+        ax.set(title=f"t~ = {tt} s", ylabel="angle [deg]")
+    axes[1, 0].set_xlabel("t [s]")
+    axes[1, 1].set_xlabel("t [s]")
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(f"{scenario}: actual and predicted angle of joint {joint + 1} (predictive control, seed {run.seed if run else '-'})")
+    return fig
+
+
+def velocity_figure(res: PaperResults, scenario: str = "straight", plant: str = "ideal", tt: float = 1.2):  # noqa: ANN201
+    """Commanded angular velocity of joints 1 and 2 (Fig. 9)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
+    run = _first(res, scenario, "predictive", plant, tt)
+    if run is not None:
+        for j in (0, 1):
+            ax.plot(run["t"], np.rad2deg(run["qdot"][:, j]), label=f"joint {j + 1}")
+    ax.set(xlabel="t [s]", ylabel="angular velocity [deg/s]", title=f"{scenario}: joint velocities, predictive, t~ = {tt} s")
+    ax.legend()
+    return fig
+
+
+def index_figure(res: PaperResults, scenario: str, key: str, plant: str = "ideal"):  # noqa: ANN201
+    """AMSIP or AMSI over time, mean and +-1 std band over the seeds, both controllers, per t~ (Figs. 10, 25)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True, constrained_layout=True)
+    for ax, tt in zip(axes.flat, INTERVALS, strict=True):
+        for name, color in (("multipreview", "C0"), ("predictive", "C3")):
+            sel = res.select(scenario, name, plant, tt)
+            series = [res.run(str(c))[key] for c in sel["case_id"]]
+            if not series:
+                continue
+            n = min(len(s) for s in series)
+            Y = np.array([s[:n] for s in series])
+            t = res.run(str(sel["case_id"].iloc[0]))["t"][:n]
+            ax.plot(t, Y.mean(0), color=color, label=f"{name} ({len(series)} runs)")
+            ax.fill_between(t, Y.mean(0) - Y.std(0), Y.mean(0) + Y.std(0), color=color, alpha=0.2)
+        ax.set(title=f"t~ = {tt} s", ylabel=key.upper())
+        ax.legend(fontsize=8)
+    fig.suptitle(f"{scenario}: mean {key.upper()} over the runs (band: +-1 std)")
+    return fig
+
+
+def omega_figure(res: PaperResults, scenario: str, plant: str = "ideal"):  # noqa: ANN201
+    """omega of the actual and of the predicted configurations, per t~ (Figs. 11, 13, 15, 17, 23, 24)."""
+    plt = _pyplot()
+    robot = pa10()
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True, constrained_layout=True)
+    for ax, tt in zip(axes.flat, INTERVALS, strict=True):
+        run = _first(res, scenario, "predictive", plant, tt)
+        if run is None:
+            continue
+        ax.plot(run["t"], run["omega"], "k", lw=2, label="omega(q(t))")
+        for i in range(3):
+            q_hat = np.clip(run.info["q_hat"][:, i], robot.lower, robot.upper)
+            ax.plot(run["t"], omega(robot, q_hat), lw=1, label=f"omega(q^(t{i + 1}*))")
+        ax.set(title=f"t~ = {tt} s", ylabel="omega")
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(f"{scenario}: manipulability of actual and predicted configurations")
+    return fig
+
+
+def paper_figures(res: PaperResults, out: Path, plant: str = "ideal") -> list[Path]:
+    """Draw every figure of the reproduction into ``out``; return the files."""
+    plt = _pyplot()
+    jobs = [
+        ("angles_straight_q1.png", lambda: angle_figure(res, "straight", 0, plant)),
+        ("angles_straight_q2.png", lambda: angle_figure(res, "straight", 1, plant)),
+        ("velocity_straight.png", lambda: velocity_figure(res, "straight", plant)),
+        ("amsip_straight.png", lambda: index_figure(res, "straight", "amsip", plant)),
+        ("omega_straight.png", lambda: omega_figure(res, "straight", plant)),
+        ("angles_curve_q1.png", lambda: angle_figure(res, "curve", 0, plant)),
+        ("angles_curve_q2.png", lambda: angle_figure(res, "curve", 1, plant)),
+        ("amsi_curve.png", lambda: index_figure(res, "curve", "amsi", plant)),
+        ("omega_curve.png", lambda: omega_figure(res, "curve", plant)),
+    ]
+    files = []
+    for name, make in jobs:
+        fig = make()
+        fig.savefig(out / name, dpi=90)
+        plt.close(fig)
+        files.append(out / name)
+    return files

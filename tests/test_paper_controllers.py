@@ -1,0 +1,161 @@
+"""Multi-Preview and first-order predictive control: the law, the stability bound, tracking, input checks."""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+import numpy as np
+import pytest
+
+import redopt
+from redopt import resolvers
+from redopt.manipulability import nullspace_projector
+from redopt.scenario import load_scenario, scenario_from_dict
+from redopt.simulate import _observation, simulate
+from solvers.multipreview import MultiPreview
+from solvers.predictive import Predictive, StabilityWarning, kv_bound
+
+
+@pytest.fixture(scope="module")
+def straight():
+    return load_scenario("straight")
+
+
+class Fixed:
+    """Replaces the GA: the same shapes every period."""
+
+    def __init__(self, shapes):
+        self.shapes_ = np.atleast_2d(shapes)
+
+    def __call__(self, obs):
+        return self.shapes_, {"q_tilde": self.shapes_}
+
+
+def test_predictive_equals_multipreview_plus_damping(straight):
+    q_tilde = straight.q0 + 0.1
+    q = straight.q0 + np.array([0.01, -0.02, 0.0, 0.01, 0.02, 0.0, 0.01])
+    q_prev = q - np.array([0.003, 0.001, -0.002, 0.0, 0.001, 0.002, -0.001])
+    obs = _observation(straight, 1.0, q, q_prev)
+    laws = {}
+    for cls in (MultiPreview, Predictive):
+        r = cls(interval=0.6, count=1, kv=0.5)
+        r.reset(straight, np.random.default_rng(0))
+        r.shapes = Fixed(q_tilde)
+        laws[cls] = r.step(obs).law
+    diff = laws[Predictive](1.0, q) - laws[MultiPreview](1.0, q)
+    J = straight.robot.hand_jacobian(q)
+    damping = -0.5 * 0.6 * (q - q_prev) / straight.h  # -Kv tau qdot_bd with tau = t~ k_1 = 0.6
+    np.testing.assert_allclose(diff, nullspace_projector(J) @ damping, atol=1e-12)
+
+
+def _planar_scene():
+    return scenario_from_dict(
+        {
+            "name": "planar_hold",
+            "robot": {"preset": "planar", "n": 3, "lengths": [0.5, 0.4, 0.3]},
+            "q0_deg": [20, 40, 30],
+            "h": 0.03,
+            "duration": 12.0,
+            "path": {"type": "segment", "start": [0.55, 0.6, 0.0], "end": [0.55, 0.6, 0.0], "duration": 1.0},
+        },
+        "planar_hold",
+    )
+
+
+def _oscillation_growth(kv):
+    sc = _planar_scene()
+    # another configuration with the hand on the same target, 0.15 rad away along the self-motion
+    from redopt.ik import solve_position
+
+    q_tilde = solve_position(sc.robot, sc.trajectory.position(0.0), sc.q0 + [0.15, -0.1, 0.0], iterations=200, tol=1e-12).q
+    r = Predictive(interval=0.3, count=1, kv=kv)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StabilityWarning)
+        r.reset(sc, np.random.default_rng(0))
+    r.reset = lambda scenario, rng: None  # keep the fixed planner through simulate's reset
+    r.scenario, r.robot = sc, sc.robot
+    r.shapes = Fixed(q_tilde)
+    run = simulate(sc, r)
+    assert run.status == "ok"
+    dev = np.linalg.norm(run["q"] - q_tilde, axis=1)
+    return dev[0], dev[-len(dev) // 4 :].max(), redopt.metrics(run)["limit_hits"]
+
+
+def test_kv_stability_bound_holds_in_simulation():
+    bound = kv_bound(0.3, np.array([1.0]), 0.03)
+    assert bound == pytest.approx(1 / (0.3 + 0.015))
+    start, end, hits = _oscillation_growth(0.9 * bound)
+    assert end < 1e-3 * start and hits == 0  # just below: the null-space error decays
+    start, end, hits = _oscillation_growth(1.1 * bound)
+    # just above: the oscillation grows until the joint speed limits clip it, and never decays
+    assert end > 0.3 * start and hits > 100
+
+
+def test_kv_bound_values_of_method_md():
+    k = np.full(3, 1 / 3)
+    got = [kv_bound(t, k, 0.03) for t in (0.15, 0.3, 0.6, 1.2)]
+    np.testing.assert_allclose(got, [3.17, 1.62, 0.82, 0.41], rtol=0.01)  # METHOD.md rounds 1.626 down
+
+
+def test_kv_beyond_bound_warns(straight):
+    r = Predictive(interval=1.2, kv=0.5)
+    with pytest.warns(StabilityWarning, match=r"beyond the stability bound 0.41[0-9] 1/s"):
+        r.reset(straight, np.random.default_rng(0))
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"interval": 0.0}, r"interval: expected a preview interval t~ > 0"),
+        ({"interval": -1.0}, r"interval: expected"),
+        ({"count": 0}, r"count: expected a number p >= 1"),
+        ({"weights": (0.5, 0.5)}, r"weights: expected 3 weights"),
+        ({"weights": "equal"}, r"weights: expected 'normalised', 'literal'"),
+        ({"population": 4, "elite": 5}, r"elite: expected 0 <= elite < population \(4\)"),
+        ({"kv": -1.0}, r"kv: expected a gain >= 0"),
+    ],
+)
+@pytest.mark.parametrize("name", ["multipreview", "predictive"])
+def test_bad_settings(name, kwargs, match):
+    with pytest.raises(redopt.RedoptError, match=match):
+        resolvers.make(name, **kwargs)
+
+
+def test_weights_and_mask(straight):
+    assert np.allclose(MultiPreview().k, 1 / 3) and np.allclose(MultiPreview(weights="literal").k, 1)
+    r = MultiPreview(joints=2)
+    r.reset(straight, np.random.default_rng(0))
+    np.testing.assert_array_equal(r.mask, [1, 1, 0, 0, 0, 0, 0])
+
+
+@pytest.fixture(scope="module")
+def paper_runs():
+    out = {}
+    for scn in ("straight", "curve"):
+        sc = dataclasses.replace(load_scenario(scn), duration=6.0)
+        for name in ("multipreview", "predictive"):
+            out[scn, name] = simulate(sc, resolvers.make(name, interval=0.6), seed=3)
+    return out
+
+
+@pytest.mark.parametrize("scn", ["straight", "curve"])
+@pytest.mark.parametrize("name", ["multipreview", "predictive"])
+def test_hand_stays_on_path(paper_runs, scn, name):
+    run = paper_runs[scn, name]
+    m = redopt.metrics(run)
+    assert m["status"] == "ok" and m["tracking_rms_m"] < 1e-4
+    assert run.info["q_tilde"].shape == (run.steps, 3, 7)
+    assert run.info["ga_switched"].dtype == bool
+    if name == "predictive":
+        q_hat = run.info["q_hat"]
+        c = 0.6 * np.arange(1, 4)[None, :, None] / 0.03
+        expected = run["q"][1:, None] + c * (run["q"][1:] - run["q"][:-1])[:, None]
+        np.testing.assert_allclose(q_hat[1:], expected, atol=1e-9)
+
+
+def test_paper_controllers_raise_amsip_over_pinv(paper_runs):
+    sc = dataclasses.replace(load_scenario("straight"), duration=6.0)
+    base = redopt.metrics(simulate(sc, resolvers.make("pinv")))["amsi_mean"]
+    for name in ("multipreview", "predictive"):
+        assert redopt.metrics(paper_runs["straight", name])["amsi_mean"] > base
