@@ -170,7 +170,9 @@ def _parser() -> argparse.ArgumentParser:
     report.add_argument("directory")
     report.set_defaults(func=_report)
 
-    rep = sub.add_parser("reproduce", help="tables and figures of the paper's claims from a paper-suite results directory")
+    rep = sub.add_parser(
+        "reproduce", help="tables and figures of the paper's claims from a paper-suite results directory"
+    )
     rep.add_argument("directory", help="results of `redopt bench benchmarks/paper.toml`")
     rep.add_argument("--out", help="output directory (default DIRECTORY/reproduction)")
     rep.set_defaults(func=_reproduce)

@@ -19,6 +19,11 @@ __all__ = ["paper_figures", "angle_figure", "velocity_figure", "index_figure", "
 INTERVALS = (1.2, 0.6, 0.3, 0.15)
 
 
+def _legend(ax, **kwargs) -> None:  # noqa: ANN001
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**kwargs)
+
+
 def _first(res: PaperResults, scenario: str, resolver: str, plant: str, tt: float):  # noqa: ANN202
     sel = res.select(scenario, resolver, plant, tt)
     return res.run(str(sel["case_id"].iloc[0])) if len(sel) else None
@@ -39,8 +44,9 @@ def angle_figure(res: PaperResults, scenario: str, joint: int, plant: str = "ide
         ax.set(title=f"t~ = {tt} s", ylabel="angle [deg]")
     axes[1, 0].set_xlabel("t [s]")
     axes[1, 1].set_xlabel("t [s]")
-    axes[0, 0].legend(fontsize=8)
-    fig.suptitle(f"{scenario}: actual and predicted angle of joint {joint + 1} (predictive control, seed {run.seed if run else '-'})")
+    _legend(axes[0, 0], fontsize=8)
+    seed = run.seed if run is not None else "-"
+    fig.suptitle(f"{scenario}: actual and predicted angle of joint {joint + 1} (predictive control, seed {seed})")
     return fig
 
 
@@ -52,8 +58,12 @@ def velocity_figure(res: PaperResults, scenario: str = "straight", plant: str = 
     if run is not None:
         for j in (0, 1):
             ax.plot(run["t"], np.rad2deg(run["qdot"][:, j]), label=f"joint {j + 1}")
-    ax.set(xlabel="t [s]", ylabel="angular velocity [deg/s]", title=f"{scenario}: joint velocities, predictive, t~ = {tt} s")
-    ax.legend()
+    ax.set(
+        xlabel="t [s]",
+        ylabel="angular velocity [deg/s]",
+        title=f"{scenario}: joint velocities, predictive, t~ = {tt} s",
+    )
+    _legend(ax)
     return fig
 
 
@@ -73,7 +83,7 @@ def index_figure(res: PaperResults, scenario: str, key: str, plant: str = "ideal
             ax.plot(t, Y.mean(0), color=color, label=f"{name} ({len(series)} runs)")
             ax.fill_between(t, Y.mean(0) - Y.std(0), Y.mean(0) + Y.std(0), color=color, alpha=0.2)
         ax.set(title=f"t~ = {tt} s", ylabel=key.upper())
-        ax.legend(fontsize=8)
+        _legend(ax, fontsize=8)
     fig.suptitle(f"{scenario}: mean {key.upper()} over the runs (band: +-1 std)")
     return fig
 
@@ -92,7 +102,7 @@ def omega_figure(res: PaperResults, scenario: str, plant: str = "ideal"):  # noq
             q_hat = np.clip(run.info["q_hat"][:, i], robot.lower, robot.upper)
             ax.plot(run["t"], omega(robot, q_hat), lw=1, label=f"omega(q^(t{i + 1}*))")
         ax.set(title=f"t~ = {tt} s", ylabel="omega")
-    axes[0, 0].legend(fontsize=8)
+    _legend(axes[0, 0], fontsize=8)
     fig.suptitle(f"{scenario}: manipulability of actual and predicted configurations")
     return fig
 

@@ -102,12 +102,19 @@ def prediction_table(res: PaperResults, scenario: str, plant: str = "ideal") -> 
                 lead.append(_lead(run, tt, i))
             if not e_pred:
                 continue
-            rows.append({
-                "t~ [s]": tt, "i": i, "i t~ [s]": round(i * tt, 3), "runs": len(e_pred),
-                "RMS q^ error [rad]": np.mean(e_pred), "RMS hold error [rad]": np.mean(e_hold),
-                "ratio": np.mean(e_pred) / np.mean(e_hold), "RMS omega error": np.mean(e_om),
-                "lead [s]": np.mean(lead),
-            })
+            rows.append(
+                {
+                    "t~ [s]": tt,
+                    "i": i,
+                    "i t~ [s]": round(i * tt, 3),
+                    "runs": len(e_pred),
+                    "RMS q^ error [rad]": np.mean(e_pred),
+                    "RMS hold error [rad]": np.mean(e_hold),
+                    "ratio": np.mean(e_pred) / np.mean(e_hold),
+                    "RMS omega error": np.mean(e_om),
+                    "lead [s]": np.mean(lead),
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -125,15 +132,25 @@ def comparison_table(res: PaperResults, scenario: str, metric: str, plant: str =
         d = b - a
         wil = stats.wilcoxon(d).pvalue if len(d) > 1 and np.any(d != 0) else float("nan")
         tt_p = stats.ttest_rel(b, a).pvalue if len(d) > 1 else float("nan")
-        rows.append({
-            "t~ [s]": tt, "seeds": len(seeds), "Multi-Preview": f"{a.mean():.4g} ± {a.std(ddof=1):.2g}",
-            "predictive": f"{b.mean():.4g} ± {b.std(ddof=1):.2g}", "mean diff": d.mean(), "rel diff": d.mean() / a.mean(),
-            "predictive wins": f"{int(np.sum(d > 0))}/{len(d)}", "Wilcoxon p": wil, "paired t p": tt_p,
-        })
+        rows.append(
+            {
+                "t~ [s]": tt,
+                "seeds": len(seeds),
+                "Multi-Preview": f"{a.mean():.4g} ± {a.std(ddof=1):.2g}",
+                "predictive": f"{b.mean():.4g} ± {b.std(ddof=1):.2g}",
+                "mean diff": d.mean(),
+                "rel diff": d.mean() / a.mean(),
+                "predictive wins": f"{int(np.sum(d > 0))}/{len(d)}",
+                "Wilcoxon p": wil,
+                "paired t p": tt_p,
+            }
+        )
     return pd.DataFrame(rows)
 
 
-def jump_table(res: PaperResults, scenario: str = "straight", plant: str = "ideal", around: float = 9.0) -> pd.DataFrame:
+def jump_table(
+    res: PaperResults, scenario: str = "straight", plant: str = "ideal", around: float = 9.0
+) -> pd.DataFrame:
     """Largest period-to-period change of the commanded velocity of joints 1 and 2 [rad/s] and of
     the prediction q^_1 of joint 1 [rad], within 0.5 s of ``around`` and over the rest of the run
     (seed-wise maxima, averaged over seeds), per controller and t~."""
@@ -157,12 +174,17 @@ def jump_table(res: PaperResults, scenario: str = "straight", plant: str = "idea
                     far_p.append(dp[~win].max())
             if not near_v:
                 continue
-            rows.append({
-                "controller": name, "t~ [s]": tt, "max |dqdot| near 9 s": np.mean(near_v),
-                "max |dqdot| elsewhere": np.mean(far_v), "time of largest [s]": np.median(when),
-                "max |dq^1| near 9 s": np.mean(near_p) if near_p else np.nan,
-                "max |dq^1| elsewhere": np.mean(far_p) if far_p else np.nan,
-            })
+            rows.append(
+                {
+                    "controller": name,
+                    "t~ [s]": tt,
+                    "max |dqdot| near 9 s": np.mean(near_v),
+                    "max |dqdot| elsewhere": np.mean(far_v),
+                    "time of largest [s]": np.median(when),
+                    "max |dq^1| near 9 s": np.mean(near_p) if near_p else np.nan,
+                    "max |dq^1| elsewhere": np.mean(far_p) if far_p else np.nan,
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -193,8 +215,18 @@ def write_reproduction(directory: str | Path, out: str | Path | None = None) -> 
     lines = ["# Reproduction tables", "", f"From `{directory}` ({len(res.table)} cases).", ""]
     for plant in plants:
         lines += [f"## Plant {plant}", ""]
-        for scn, metric in (("straight", "amsip_mean"), ("curve", "amsi_mean"), ("straight", "amsi_mean"), ("curve", "amsip_mean")):
-            lines += [f"### {scn}: {metric}, Multi-Preview against predictive", "", _markdown(comparison_table(res, scn, metric, plant)), ""]
+        for scn, metric in (
+            ("straight", "amsip_mean"),
+            ("curve", "amsi_mean"),
+            ("straight", "amsi_mean"),
+            ("curve", "amsip_mean"),
+        ):
+            lines += [
+                f"### {scn}: {metric}, Multi-Preview against predictive",
+                "",
+                _markdown(comparison_table(res, scn, metric, plant)),
+                "",
+            ]
         for scn in ("straight", "curve"):
             lines += [f"### {scn}: prediction error", "", _markdown(prediction_table(res, scn, plant)), ""]
         lines += ["### straight: velocity and prediction jumps", "", _markdown(jump_table(res, "straight", plant)), ""]

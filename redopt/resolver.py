@@ -136,14 +136,15 @@ class Resolver(abc.ABC):
         for klass in cls.__mro__:
             if not (isinstance(klass, type) and issubclass(klass, Resolver)):
                 continue
-            for k, v in _arg_docs(inspect.getdoc(klass) if klass.__doc__ else "").items():
+            for k, v in _arg_docs((inspect.getdoc(klass) or "") if klass.__doc__ else "").items():
                 docs.setdefault(k, v)
         for klass in cls.__mro__:
-            if "__init__" not in vars(klass) or klass in (Resolver, object):
+            init = vars(klass).get("__init__")
+            if init is None or klass in (Resolver, object):
                 continue
-            sig = inspect.signature(klass.__init__)
+            sig = inspect.signature(init)
             try:
-                hints = typing.get_type_hints(klass.__init__)
+                hints = typing.get_type_hints(init)
             except Exception:  # unresolved forward references: fall back to the raw annotations
                 hints = {}
             for p in list(sig.parameters.values())[1:]:
@@ -164,20 +165,16 @@ class Resolver(abc.ABC):
 
 
 def _arg_docs(doc: str) -> dict[str, str]:
-    """Map 'name: text' lines of an 'Args:' block of a Google-style docstring."""
+    """``name: text`` entries of the ``Args:`` block of a Google-style docstring (first line each)."""
     out: dict[str, str] = {}
-    in_args = False
-    for line in doc.splitlines():
-        stripped = line.strip()
-        if stripped in ("Args:", "Parameters:"):
-            in_args = True
-            continue
-        if in_args:
-            if not stripped or (not line.startswith(" ") and stripped.endswith(":")):
-                if not stripped:
-                    continue
-                break
-            if ":" in stripped and line.startswith("    ") and not line.startswith("        "):
-                key, text = stripped.split(":", 1)
-                out[key.strip()] = text.strip()
+    lines = doc.splitlines()
+    if "Args:" not in (line.strip() for line in lines):
+        return out
+    start = [line.strip() for line in lines].index("Args:") + 1
+    for line in lines[start:]:
+        if line.strip() and not line.startswith(" "):
+            break  # the next section
+        if line.startswith("    ") and not line.startswith("     ") and ":" in line:
+            key, text = line.strip().split(":", 1)
+            out[key.strip()] = text.strip()
     return out

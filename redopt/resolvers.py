@@ -114,11 +114,11 @@ def _coerce(ann: Any, value: Any) -> Any:
             return None
         if isinstance(value, str) and value.lower() == "none" and type(None) in options:
             return None
-        is_seq = [get_origin(o) in (tuple, list, collections.abc.Sequence) for o in options]
-        for opt, seq in zip(options, is_seq, strict=True):
+        has_seq = any(get_origin(o) in (tuple, list, collections.abc.Sequence) for o in options)
+        for opt in options:
             if opt is type(None):
                 continue
-            if opt is str and isinstance(value, str) and "," in value and any(is_seq):
+            if opt is str and isinstance(value, str) and "," in value and has_seq:
                 continue  # "1,2,3" on a command line means the sequence
             try:
                 return _coerce(opt, value)

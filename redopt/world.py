@@ -19,9 +19,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
+from . import sdf
 from .checks import as_vector, require_positive
 from .errors import ConfigError, ValueRangeError
-from . import sdf
 from .robot import Robot
 
 __all__ = ["Sphere", "Box", "Cylinder", "Capsule", "Body", "Distances", "World", "Shape", "body_distance"]

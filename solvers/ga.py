@@ -71,9 +71,7 @@ class GASettings:
         if self.population < 2:
             raise ValueRangeError(f"population: expected at least 2 individuals, got {self.population}")
         if not 0 <= self.elite < self.population:
-            raise ValueRangeError(
-                f"elite: expected 0 <= elite < population ({self.population}), got {self.elite}"
-            )
+            raise ValueRangeError(f"elite: expected 0 <= elite < population ({self.population}), got {self.elite}")
         if not 0 <= self.immigrants <= self.population - self.elite:
             raise ValueRangeError(
                 f"immigrants: expected 0 <= immigrants <= population - elite ({self.population - self.elite}), "
@@ -116,7 +114,9 @@ class OneStepGA:
         rng: The run's random generator.
     """
 
-    def __init__(self, robot: Robot, fitness: Fitness, count: int, settings: GASettings, rng: np.random.Generator) -> None:
+    def __init__(
+        self, robot: Robot, fitness: Fitness, count: int, settings: GASettings, rng: np.random.Generator
+    ) -> None:
         if count < 1:
             raise ValueRangeError(f"count: expected at least one population, got {count}")
         self.robot, self.fitness_fn, self.count, self.s, self.rng = robot, fitness, count, settings, rng

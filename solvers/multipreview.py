@@ -88,12 +88,16 @@ class PreviewResolver(Resolver):
         self.interval, self.count, self.kv = float(interval), int(count), float(kv)
         if isinstance(weights, str):
             if weights not in ("normalised", "literal"):
-                raise ValueRangeError(f"weights: expected 'normalised', 'literal' or {self.count} numbers, got {weights!r}")
+                raise ValueRangeError(
+                    f"weights: expected 'normalised', 'literal' or {self.count} numbers, got {weights!r}"
+                )
             self.weights: str | tuple[float, ...] = weights
         else:
             w = tuple(float(x) for x in weights)
             if len(w) != self.count:
-                raise ShapeError(f"weights: expected {self.count} weights (one per preview time, count = {self.count}), got {len(w)}")
+                raise ShapeError(
+                    f"weights: expected {self.count} weights (one per preview time, count = {self.count}), got {len(w)}"
+                )
             self.weights = w
         if joints is not None and int(joints) != joints:
             raise ValueRangeError(f"joints: expected the number j of joints 1..j that use the redundancy, got {joints}")
@@ -105,24 +109,31 @@ class PreviewResolver(Resolver):
         self.mutation_rate, self.mutation_sigma, self.immigrants = mutation_rate, mutation_sigma, immigrants
         self.ik_iterations, self.generations_per_step = ik_iterations, generations_per_step
         self.ga_settings = GASettings(
-            population=population, elite=elite, tournament=tournament, crossover_rate=crossover_rate,
-            blend_alpha=blend_alpha, mutation_rate=mutation_rate, mutation_sigma=mutation_sigma,
-            immigrants=immigrants, ik_iterations=ik_iterations, generations_per_step=generations_per_step,
+            population=population,
+            elite=elite,
+            tournament=tournament,
+            crossover_rate=crossover_rate,
+            blend_alpha=blend_alpha,
+            mutation_rate=mutation_rate,
+            mutation_sigma=mutation_sigma,
+            immigrants=immigrants,
+            ik_iterations=ik_iterations,
+            generations_per_step=generations_per_step,
         )
 
     @property
     def k(self) -> Array:
         """Weights k_i (p,)."""
         if self.weights == "normalised":
-            return np.full(self.count, 1.0 / self.count)
+            return np.full(self.count, 1.0 / self.count, dtype=np.float64)
         if self.weights == "literal":
-            return np.ones(self.count)
-        return np.asarray(self.weights, dtype=float)
+            return np.ones(self.count, dtype=np.float64)
+        return np.asarray(self.weights, dtype=np.float64)
 
     @property
     def horizons(self) -> Array:
         """i t~ for i = 1..p [s]."""
-        return self.interval * np.arange(1, self.count + 1)
+        return self.interval * np.arange(1, self.count + 1, dtype=np.float64)
 
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
         super().reset(scenario, rng)
@@ -145,8 +156,11 @@ class PreviewResolver(Resolver):
         targets, visible = obs.preview(self.interval, self.count)
         res = self.ga.step(obs.q, targets)
         info = {
-            "q_tilde": res.best, "ga_best_fitness": res.best_fitness, "ga_mean_fitness": res.mean_fitness,
-            "ga_switched": res.switched, "preview_visible": visible,
+            "q_tilde": res.best,
+            "ga_best_fitness": res.best_fitness,
+            "ga_mean_fitness": res.mean_fitness,
+            "ga_switched": res.switched,
+            "preview_visible": visible,
         }
         return res.best, info
 

@@ -69,4 +69,3 @@ class Predictive(PreviewResolver):
 
     def extra_info(self, obs: Observation) -> dict[str, Any]:
         return {"q_hat": self._predictor.predict(obs.q, obs.q_prev, obs.h, self.horizons)}
-

@@ -18,7 +18,9 @@ def straight():
 
 def _ga(sc, seed, count=3, **settings):
     def fitness(Q):
-        return amsip_from_distances(sc.world, redopt.amsi(sc.robot, Q), sc.world.distances_batch(Q, method="analytic"), sc.potential)
+        return amsip_from_distances(
+            sc.world, redopt.amsi(sc.robot, Q), sc.world.distances_batch(Q, method="analytic"), sc.potential
+        )
 
     return OneStepGA(sc.robot, fitness, count, GASettings(**settings), np.random.default_rng(seed))
 

@@ -68,7 +68,9 @@ def _oscillation_growth(kv):
     # another configuration with the hand on the same target, 0.15 rad away along the self-motion
     from redopt.ik import solve_position
 
-    q_tilde = solve_position(sc.robot, sc.trajectory.position(0.0), sc.q0 + [0.15, -0.1, 0.0], iterations=200, tol=1e-12).q
+    q_tilde = solve_position(
+        sc.robot, sc.trajectory.position(0.0), sc.q0 + [0.15, -0.1, 0.0], iterations=200, tol=1e-12
+    ).q
     r = Predictive(interval=0.3, count=1, kv=kv)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", StabilityWarning)

@@ -14,7 +14,9 @@ def test_first_order_is_exact_on_linear_motion(rng):
     t = 2.0
     q, q_prev = q0 + v * t, q0 + v * (t - h)
     horizons = np.array([0.15, 0.3, 1.2])
-    np.testing.assert_allclose(FirstOrder().predict(q, q_prev, h, horizons), q0 + v * (t + horizons[:, None]), atol=1e-12)
+    np.testing.assert_allclose(
+        FirstOrder().predict(q, q_prev, h, horizons), q0 + v * (t + horizons[:, None]), atol=1e-12
+    )
 
 
 def test_first_order_matches_eq_13(rng):

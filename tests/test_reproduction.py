@@ -27,7 +27,8 @@ def paper_dir(tmp_path_factory):
         "scenarios": ["straight.toml", "curve.toml"],
         "seeds": 2,
         "resolvers": [
-            {"name": n, "params": {"count": 3}, "grid": {"interval": [0.3, 0.15]}} for n in ("multipreview", "predictive")
+            {"name": n, "params": {"count": 3}, "grid": {"interval": [0.3, 0.15]}}
+            for n in ("multipreview", "predictive")
         ],
     }
     (d / "suite.toml").write_text(tomli_w.dumps(suite))
