@@ -51,14 +51,49 @@ NONZERO_TOL = 1e-9
 """Singular values [m/rad] above this count as nonzero in mode ``nonzero_sv``."""
 
 
+def _damping(G: Array, eps: float, lambda_max: float) -> Array:
+    """lambda^2 (...) of the variable damping for Gram matrices G = J J^T (..., m, m).
+
+    For m = 3, l_min >= det(G) / (tr(G) / 2)^2 proves s_min >= eps without an eigen-decomposition
+    (l_2 l_3 <= (tr / 2)^2); only the configurations the bound cannot clear get ``eigvalsh``.
+    """
+    m = G.shape[-1]
+    lam2 = np.zeros(G.shape[:-2])
+    if m == 3:
+        tr = np.trace(G, axis1=-2, axis2=-1)
+        near = np.linalg.det(G) < eps**2 * (tr / 2) ** 2
+    else:
+        near = np.ones(G.shape[:-2], dtype=bool)
+    if np.any(near):
+        s2_min = np.maximum(np.linalg.eigvalsh(G[near])[..., 0], 0.0)
+        lam2[near] = np.where(s2_min < eps**2, lambda_max**2 * (1.0 - s2_min / eps**2), 0.0)
+    return lam2
+
+
 def damped_pinv(J: Array, eps: float = DAMPING_EPS, lambda_max: float = DAMPING_MAX) -> Array:
     """Variable-damping pseudo-inverse of J (..., m, n), shape (..., n, m); see the module docstring."""
     G = J @ np.swapaxes(J, -1, -2)
     m = G.shape[-1]
-    s2_min = np.maximum(np.linalg.eigvalsh(G)[..., 0], 0.0)
-    lam2 = np.where(s2_min < eps**2, lambda_max**2 * (1.0 - s2_min / eps**2), 0.0)
-    Gd = G + lam2[..., None, None] * np.eye(m)
+    Gd = G + _damping(G, eps, lambda_max)[..., None, None] * np.eye(m)
     return np.swapaxes(np.linalg.solve(Gd, J), -1, -2)
+
+
+def avoidance_grams(J_task: Array, J_points: Array, eps: float = DAMPING_EPS, lambda_max: float = DAMPING_MAX) -> Array:
+    """``1M_i 1M_i^T`` (..., P, 3, 3) from the task Jacobian (..., m, n) and point Jacobians (..., P, 3, n).
+
+    With N = I - J^T G_d^-1 J (G = J J^T, G_d = G + lambda^2 I), B_i = J_i J^T, C_i = J_i J_i^T and
+    X_i = G_d^-1 B_i^T: ``J_i N N^T J_i^T = C_i - B_i X_i - lambda^2 X_i^T X_i`` (no n x n projector).
+    """
+    G = J_task @ np.swapaxes(J_task, -1, -2)
+    lam2 = _damping(G, eps, lambda_max)
+    Gd = G + lam2[..., None, None] * np.eye(G.shape[-1])
+    Jp_t = np.swapaxes(J_points, -1, -2)  # (..., P, n, 3)
+    Bt = J_task[..., None, :, :] @ Jp_t  # B_i^T (..., P, m, 3)
+    X = np.linalg.solve(Gd[..., None, :, :], Bt)
+    A = J_points @ Jp_t - np.swapaxes(Bt, -1, -2) @ X
+    if np.any(lam2):
+        A = A - lam2[..., None, None, None] * (np.swapaxes(X, -1, -2) @ X)
+    return A
 
 
 def nullspace_projector(J: Array, eps: float = DAMPING_EPS, lambda_max: float = DAMPING_MAX) -> Array:
@@ -89,18 +124,23 @@ def elementary_symmetric(A: Array, r: Array) -> Array:
     """
     r = np.asarray(r)
     tr = np.trace(A, axis1=-2, axis2=-1)
+    orders = set(r.tolist())
+    if len(orders) == 1:  # one rank for every point (the PA10: 2, 2): no masking
+        return _e_r(A, tr, orders.pop())
     out = np.ones_like(tr)
-    for order in np.unique(r):
-        if order == 0:
-            continue
-        if order == 1:
-            e = tr
-        elif order == 2:
-            e = 0.5 * (tr * tr - np.sum(A * A, axis=(-2, -1)))
-        else:
-            e = np.linalg.det(A)
-        out = np.where(r == order, e, out)
+    for order in sorted(orders):
+        out = np.where(r == order, _e_r(A, tr, order), out)
     return out
+
+
+def _e_r(A: Array, tr: Array, order: int) -> Array:
+    if order == 0:
+        return np.ones_like(tr)
+    if order == 1:
+        return tr
+    if order == 2:
+        return 0.5 * (tr * tr - np.sum(A * A, axis=(-2, -1)))
+    return np.linalg.det(A)
 
 
 def volumes_from_matrices(M: Array, ranks: Array, mode: str = "structural", task_dim: int = 3) -> Array:
@@ -116,6 +156,10 @@ def volumes_from_matrices(M: Array, ranks: Array, mode: str = "structural", task
     if mode == "structural":
         A = M @ np.swapaxes(M, -1, -2)
         return np.sqrt(np.maximum(elementary_symmetric(A, ranks), 0.0))
+    return _svd_volumes(M, mode, task_dim)
+
+
+def _svd_volumes(M: Array, mode: str, task_dim: int) -> Array:
     if mode not in VOLUME_MODES:
         raise UnknownNameError(f"mode: unknown volume mode {mode!r}; valid modes: {', '.join(VOLUME_MODES)}")
     s = np.linalg.svd(M, compute_uv=False)
@@ -126,7 +170,11 @@ def volumes_from_matrices(M: Array, ranks: Array, mode: str = "structural", task
 
 def avoidance_volumes(robot: Robot, q: Any, mode: VolumeMode | str = "structural") -> Array:
     """Avoidance manipulability ellipsoid volume w_i of each avoidance point, shape (..., P)."""
-    return volumes_from_matrices(avoidance_matrices(robot, q), robot.ranks, mode, len(robot.task_rows))
+    if mode != "structural":
+        return volumes_from_matrices(avoidance_matrices(robot, q), robot.ranks, mode, len(robot.task_rows))
+    J_hand, J_points = robot.hand_and_point_jacobians(q)
+    A = avoidance_grams(J_hand[..., robot.task_rows, :], J_points)
+    return np.sqrt(np.maximum(elementary_symmetric(A, robot.ranks), 0.0))
 
 
 def amsi(robot: Robot, q: Any, mode: VolumeMode | str = "structural") -> Array:
