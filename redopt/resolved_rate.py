@@ -29,12 +29,21 @@ class ResolvedRateLaw:
         obs: The observation of the period (target path access within the window).
         kp: Hand position gain Kp [1/s].
         redundancy: l(t, q) [rad/s], or None for l = 0.
+        task_offset: Subtracted from the task velocity [m/s] (task rows), e.g. a QP's slack, so
+            that the law gives up the same part of the task as the QP did.
     """
 
-    def __init__(self, obs: Observation, kp: float, redundancy: Callable[[float, Array], Array] | None = None) -> None:
+    def __init__(
+        self,
+        obs: Observation,
+        kp: float,
+        redundancy: Callable[[float, Array], Array] | None = None,
+        task_offset: Array | None = None,
+    ) -> None:
         self.obs = obs
         self.kp = kp
         self.redundancy = redundancy
+        self.task_offset = task_offset
         self._rows = list(obs.robot.task_rows)
 
     def __call__(self, t: float, q: Array) -> Array:
@@ -47,7 +56,10 @@ class ResolvedRateLaw:
         else:
             r, v = self.obs.target_at(t)
         Jp = damped_pinv(J)
-        qdot = Jp @ (v + self.kp * (r - hand))[self._rows]
+        task = (v + self.kp * (r - hand))[self._rows]
+        if self.task_offset is not None:
+            task = task - self.task_offset
+        qdot = Jp @ task
         if self.redundancy is not None:
             l = self.redundancy(t, q)
             qdot = qdot + l - Jp @ (J @ l)

@@ -140,6 +140,9 @@ class Distances:
             that separates them).
         exact: (K,) False where the broad phase skipped the pair (its AABB gap exceeded the
             cutoff); there ``distance`` is that gap, a lower bound, and the points are NaN.
+        on_axis: (K, 3) the point of the link's axis segment closest to ``on_body`` [m]. Take
+            distance derivatives at this point: a capsule is symmetric about its axis, so a joint
+            that spins the link about its axis moves ``on_link`` but not the distance.
     """
 
     distance: Array
@@ -147,6 +150,7 @@ class Distances:
     on_body: Array
     normal: Array
     exact: NDArray[np.bool_]
+    on_axis: Array
 
 
 @dataclass
@@ -254,18 +258,19 @@ class World:
         d = fcl.distance(self._link_objs[li], self._body_objs[bi], self._request, res)
         return float(d), np.asarray(res.nearest_points[0], float), np.asarray(res.nearest_points[1], float)
 
-    def distances(self, q: Any, cutoff: float = np.inf) -> Distances:
+    def distances(self, q: Any, cutoff: float = np.inf, frames: Array | None = None) -> Distances:
         """Signed distances of all pairs at configuration q (dof,).
 
         ``cutoff`` [m]: the broad phase (capsule AABB against body AABB) skips the narrow phase of
-        pairs whose AABB gap exceeds it; those are marked ``exact=False``.
+        pairs whose AABB gap exceeds it; those are marked ``exact=False``. ``frames``: the FK of q
+        (``robot.fk(q)``) when the caller has it already.
         """
         q = self.robot.check_q(q)
         if q.ndim != 1:
             raise ValueRangeError(
                 f"q: World.distances takes one configuration (dof,), got shape {q.shape}; use distances_batch"
             )
-        ends = self._place_links(self.robot.fk(q))
+        ends = self._place_links(self.robot.fk(q) if frames is None else frames)
         K = len(self.pairs)
         dist = np.empty(K)
         on_link = np.full((K, 3), np.nan)
@@ -284,7 +289,10 @@ class World:
         # FCL's witness points of a penetrating pair run from the body into the link: flip so that
         # the normal always points the way the body lies from the link
         normal = np.where((dist < 0)[:, None], -normal, normal)
-        return Distances(dist, on_link, on_body, normal, exact)
+        a, b = ends[self._pair_link, 0], ends[self._pair_link, 1]
+        ab = b - a
+        s = np.clip(np.sum((on_body - a) * ab, axis=1) / np.sum(ab * ab, axis=1), 0.0, 1.0)
+        return Distances(dist, on_link, on_body, normal, exact, a + s[:, None] * ab)
 
     def _aabb_gaps(self, ends: Array) -> Array:
         """Gap between each pair's capsule AABB and body AABB [m] (0 when they overlap), from
@@ -346,6 +354,26 @@ class World:
             out[..., ks] = d - self._link_radius[li]
         return out
 
+    def point_distances(self, points: Array, body_index: NDArray[np.int_]) -> tuple[Array, Array]:
+        """Signed distances [m] of points (k, 3) to bodies ``body_index`` (k,) by their exact SDFs,
+        and unit normals (k, 3) from each point towards its body (minus the SDF gradient)."""
+        d = np.empty(len(points))
+        n = np.empty((len(points), 3))
+        step = 1e-7
+        E = np.vstack([np.eye(3), -np.eye(3)]) * step
+        for bi in np.unique(body_index):
+            sel = np.flatnonzero(body_index == bi)
+            body = self.bodies[bi]
+            R, c = np.asarray(body.rotation), np.asarray(body.position)
+            local = (points[sel] - c) @ R
+            f = _shape_sdf(body.shape)
+            d[sel] = f(local)
+            vals = f(local[:, None, :] + E[None])  # (k, 6)
+            grad = (vals[:, :3] - vals[:, 3:]) / (2 * step)
+            grad /= np.maximum(np.linalg.norm(grad, axis=1, keepdims=True), 1e-12)
+            n[sel] = -grad @ R.T
+        return d, n
+
     def _build_sdf_groups(self) -> None:
         """Per shape type: pair indices, body rotations and centres, and shape parameters."""
         groups: dict[str, list[int]] = {}
@@ -391,6 +419,18 @@ class World:
             if np.any(keep & (self._pair_link == li))
         ]
         return np.stack(cols, axis=-1) if cols else np.zeros(distance.shape[:-1] + (0,))
+
+
+def _shape_sdf(shape: Shape) -> Any:
+    """The SDF of a shape in its own frame, points (..., 3) -> (...)."""
+    if isinstance(shape, Sphere):
+        return lambda p: sdf.sphere_sdf(p, shape.radius)
+    if isinstance(shape, Box):
+        half = shape.half_extent()
+        return lambda p: sdf.box_sdf(p, half)
+    if isinstance(shape, Cylinder):
+        return lambda p: sdf.cylinder_sdf(p, shape.radius, shape.height / 2)
+    return lambda p: sdf.capsule_sdf(p, shape.radius, shape.length / 2)
 
 
 _REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)

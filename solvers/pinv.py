@@ -17,6 +17,7 @@ from redopt.manipulability import amsi
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import Command, Observation, Resolver
 from redopt.scenario import Scenario
+from redopt.world import Distances
 
 __all__ = ["Pinv", "Gradient", "amsip_gradient"]
 
@@ -96,9 +97,17 @@ def _amsi_gradient_function(scenario: Scenario) -> Any:
     return ca.Function("amsi_grad", [q], [a, ca.gradient(a, q)])
 
 
-def amsip_gradient(scenario: Scenario, q: Array, fd_step: float = 1e-3, amsi_grad: Any = None) -> Array:
+def amsip_gradient(
+    scenario: Scenario,
+    q: Array,
+    fd_step: float = 1e-3,
+    amsi_grad: Any = None,
+    distances: Distances | None = None,
+    frames: Array | None = None,
+) -> Array:
     """Gradient of AMSIP at q (dof,): analytic when ``amsi_grad`` (a CasADi Function q -> (AMSI,
-    grad AMSI)) is given, else by central differences."""
+    grad AMSI)) is given, else by central differences. The analytic form can reuse the world's
+    ``distances`` and the ``frames`` (FK) of q when the caller has them."""
     robot, world, opts = scenario.robot, scenario.world, scenario.potential
     cutoff = opts.broad_phase_cutoff
     if amsi_grad is None:
@@ -109,29 +118,27 @@ def amsip_gradient(scenario: Scenario, q: Array, fd_step: float = 1e-3, amsi_gra
         return (vals[: robot.dof] - vals[robot.dof :]) / (2 * fd_step)
     a, ga = amsi_grad(q)
     a, ga = float(a), np.asarray(ga).ravel()
-    D = world.distances(q, cutoff)
-    T = robot.fk(q)
+    T = frames if frames is not None else robot.fk(q)
+    D = distances if distances is not None else world.distances(q, cutoff, frames=T)
+    # each link's potential uses its closest pair that enters the potential
     pair_link = np.array([li for li, _ in world.pairs])
     keep = world.pair_mask(opts.exempt_target_links)
-    gs, dgs = [], []
+    closest = []
     for li in world.paired_links:
         sel = np.flatnonzero((pair_link == li) & keep)
-        if sel.size == 0:
-            continue
-        k = sel[np.argmin(D.distance[sel])]
-        dk = D.distance[k]
-        gs.append(float(potential(dk, opts.sigma)))
-        if D.exact[k] and dk > 0:
-            Jw = point_jacobians(T, [robot.links[li].end], D.on_link[k][None])[0]
-            dd = -D.normal[k] @ Jw  # moving the link's witness point towards the body shrinks d
-            dg = dk / opts.sigma**2 * np.exp(-(dk * dk) / (2 * opts.sigma**2))
-            dgs.append(dg * dd)
-        else:
-            dgs.append(np.zeros(robot.dof))
-    gs_arr = np.array(gs)
-    prod = float(np.prod(gs_arr))
-    grad = prod * ga
-    for i, dg in enumerate(dgs):
-        others = float(np.prod(np.delete(gs_arr, i)))
-        grad = grad + a * others * dg
-    return grad
+        if sel.size:
+            closest.append(sel[np.argmin(D.distance[sel])])
+    k = np.array(closest, dtype=int)
+    d = D.distance[k]
+    g = potential(d, opts.sigma)
+    live = D.exact[k] & (d > 0)  # the potential is flat (0) in contact and 1 beyond the cutoff
+    dg = np.zeros((len(k), robot.dof))
+    if np.any(live):
+        kl = k[live]
+        Jw = point_jacobians(T, [robot.links[li].end for li in pair_link[kl]], D.on_axis[kl])
+        dd = -np.einsum("ki,kij->kj", D.normal[kl], Jw)  # moving the link towards the body shrinks d
+        slope = d[live] / opts.sigma**2 * np.exp(-(d[live] ** 2) / (2 * opts.sigma**2))
+        dg[live] = slope[:, None] * dd
+    prod = float(np.prod(g))
+    others = np.array([np.prod(np.delete(g, i)) for i in range(len(g))])
+    return prod * ga + a * (others @ dg)

@@ -1,0 +1,357 @@
+"""QP redundancy resolution: constrained differential IK in the joint velocity, NEO-style.
+
+At each period, with x = (q_dot, delta) (delta: a slack on the hand task)::
+
+    min  1/2 w_q |q_dot - l|^2 + 1/2 w_s |delta|^2
+    s.t. J q_dot + delta = r_dot_d + Kp (r_d - r)                 hand task, soft (slack)
+         n_k^T J_k q_dot <= xi (d_k - d_s) / (d_i - d_s)          every link-body pair with d_k < d_i
+         max(-v_max, damper_lower) <= q_dot <= min(v_max, damper_upper)
+
+l = gain * grad AMSIP (or omega), capped at ``max_speed``, plus ``posture_gain`` (q0 - q): the
+objective's linear term pushes AMSIP up inside the null space. The joint dampers are
+``xi_q (rho - rho_s) / (rho_i - rho_s)`` for a joint within rho_i of its limit (rho its distance to
+it). n_k is the unit normal from the link's witness point towards the body, J_k the Jacobian of
+that witness point. A start beyond a limit or inside an obstacle gives bounds that point back, clipped
+so that the QP stays feasible.
+
+Backends: any qpsolvers backend (``backend``), dense ones through ``qpsolvers.solve_qp``; ``osqp``
+through its native interface, set up once with a fixed sparsity pattern and warm-started. A solver
+failure (an exception, no solution, or a non-finite one) falls back to the damped pseudo-inverse
+tracking step plus the clipped redundancy term, and is counted in ``Command.info["qp_fallback"]``.
+By default (``hold=False``) the command is a feedback law that equals the QP's q_dot at t and
+keeps the hand feedback alive at the RK4 stages (see ``hold``).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import casadi as ca
+import numpy as np
+import qpsolvers
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from redopt import symbolic
+from redopt.checks import require_positive
+from redopt.errors import ConfigError, UnknownNameError
+from redopt.kinematics import point_jacobians
+from redopt.manipulability import damped_pinv
+from redopt.resolved_rate import ResolvedRateLaw
+from redopt.resolver import Command, Observation, Resolver
+from redopt.scenario import Scenario
+from solvers.pinv import _amsi_gradient_function, amsip_gradient
+
+__all__ = ["QP", "installed_backends"]
+
+Array = NDArray[np.float64]
+_SLACK_BOUND = 1e3  # [m/s] finite bound of the slack for backends that need finite bounds
+_INSTALL = "pip install qpsolvers[open_source_solvers]  (or the backend's own package, e.g. pip install daqp)"
+
+
+def installed_backends() -> tuple[str, ...]:
+    """qpsolvers backends installed here."""
+    return tuple(sorted(qpsolvers.available_solvers))
+
+
+class QP(Resolver):
+    """Constrained differential IK as a QP with collision velocity dampers and an AMSIP objective.
+
+    Args:
+        backend: qpsolvers backend ("daqp" default; see ``installed_backends()``).
+        kp: Hand position gain Kp [1/s]; None takes the scenario's.
+        objective: "amsip", "omega" or "none": the index pushed up in the null space.
+        gain: Gain k of the objective's gradient [rad/s per unit of the index gradient].
+        max_speed: Cap on |k grad| [rad/s].
+        posture_gain: Pull toward the start posture q0 [1/s] (0: off).
+        velocity_weight: w_q, weight of |q_dot - l|^2.
+        slack_weight: w_s, weight of the hand-task slack [per (m/s)^2]; large: tracking first.
+        collisions: Whether to add the collision rows.
+        influence_distance: d_i [m]: pairs closer than this get a collision row.
+        safety_distance: d_s [m]: the distance the damper keeps.
+        collision_gain: xi [m/s]: approach speed allowed at d_i.
+        joint_influence: rho_i [rad]: joints closer than this to a limit get a damper.
+        joint_margin: rho_s [rad]: the distance to a limit the damper keeps.
+        joint_gain: xi_q [rad/s]: joint speed toward the limit allowed at rho_i.
+        hold: Hold the QP's q_dot over the period (True), or (False, default) re-apply its task
+            velocity at the RK4 stages: q_dot* + J^+ (r_dot_ref - delta - J q_dot*), the QP's
+            own command at t, with the hand feedback kept inside the period.
+    """
+
+    name = "qp"
+
+    def __init__(
+        self,
+        backend: str = "daqp",
+        kp: float | None = None,
+        objective: Literal["amsip", "omega", "none"] = "amsip",
+        gain: float = 200.0,
+        max_speed: float = 1.0,
+        posture_gain: float = 0.0,
+        velocity_weight: float = 1.0,
+        slack_weight: float = 1e6,
+        collisions: bool = True,
+        influence_distance: float = 0.1,
+        safety_distance: float = 0.005,
+        collision_gain: float = 0.2,
+        joint_influence: float = 0.3,
+        joint_margin: float = 0.05,
+        joint_gain: float = 1.0,
+        hold: bool = False,
+    ) -> None:
+        if backend not in qpsolvers.available_solvers:
+            raise UnknownNameError(
+                f"backend: {backend!r} is not installed; installed backends: {', '.join(installed_backends())}. "
+                f"Install more with: {_INSTALL}"
+            )
+        if objective not in ("amsip", "omega", "none"):
+            raise ConfigError(f"objective: expected 'amsip', 'omega' or 'none', got {objective!r}")
+        self.backend, self.kp, self.objective = backend, kp, objective
+        self.gain = require_positive(gain, "gain", allow_zero=True)
+        self.max_speed = require_positive(max_speed, "max_speed")
+        self.posture_gain = require_positive(posture_gain, "posture_gain", allow_zero=True)
+        self.velocity_weight = require_positive(velocity_weight, "velocity_weight")
+        self.slack_weight = require_positive(slack_weight, "slack_weight")
+        self.collisions = bool(collisions)
+        self.influence_distance = require_positive(influence_distance, "influence_distance")
+        self.safety_distance = require_positive(safety_distance, "safety_distance", allow_zero=True)
+        if self.safety_distance >= self.influence_distance:
+            raise ConfigError(
+                f"safety_distance: expected less than influence_distance ({influence_distance} m), "
+                f"got {safety_distance}"
+            )
+        self.collision_gain = require_positive(collision_gain, "collision_gain")
+        self.joint_influence = require_positive(joint_influence, "joint_influence")
+        self.joint_margin = require_positive(joint_margin, "joint_margin", allow_zero=True)
+        if self.joint_margin >= self.joint_influence:
+            raise ConfigError(
+                f"joint_margin: expected less than joint_influence ({joint_influence} rad), got {joint_margin}"
+            )
+        self.joint_gain = require_positive(joint_gain, "joint_gain")
+        self.hold = bool(hold)
+
+    # -- set-up ---------------------------------------------------------------------------------
+    def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
+        super().reset(scenario, rng)
+        robot, world = scenario.robot, scenario.world
+        n, m, K = robot.dof, len(robot.task_rows), len(world.pairs)
+        self._n, self._m, self._K = n, m, K
+        self._rows = list(robot.task_rows)
+        self._kp = self.kp if self.kp is not None else scenario.kp
+        self._grad: Any = None
+        if self.objective == "amsip":
+            if scenario.potential.combine != "product":
+                raise ConfigError("qp: objective 'amsip' supports the AMSIP combine mode 'product' only")
+            self._grad = _amsi_gradient_function(scenario)
+        elif self.objective == "omega":
+            qs = ca.SX.sym("q", n)
+            w = symbolic.omega(robot, qs)
+            self._grad = ca.Function("omega_grad", [qs], [w, ca.gradient(w, qs)])
+        self._pair_link = np.array([li for li, _ in world.pairs], dtype=int)
+        self._pair_body = np.array([bi for _, bi in world.pairs], dtype=int)
+        self._attach = np.array([robot.links[li].end for li in self._pair_link], dtype=int)
+        self._start = np.array([l.start for l in robot.links], dtype=int)
+        self._end = np.array([l.end for l in robot.links], dtype=int)
+        self._radius = np.array([l.radius for l in robot.links])
+        cutoff = self.influence_distance
+        if self.objective == "amsip":
+            cutoff = max(cutoff, 4 * scenario.potential.sigma)  # g'(d) < 0.01 g'(sigma) beyond 4 sigma
+        self._cutoff = cutoff
+        # preallocated problem data
+        self._P = np.diag(np.r_[np.full(n, self.velocity_weight), np.full(m, self.slack_weight)])
+        self._c = np.zeros(n + m)
+        self._A = np.zeros((m, n + m))
+        self._A[:, n:] = np.eye(m)
+        self._b = np.zeros(m)
+        self._lb = np.r_[np.zeros(n), np.full(m, -_SLACK_BOUND)]
+        self._ub = np.r_[np.zeros(n), np.full(m, _SLACK_BOUND)]
+        # collision rows: per pair its closest point, then its segment's two end points (a capsule
+        # nearly parallel to a face has its closest point jump between the ends)
+        self._G = np.zeros((3 * K, n + m))
+        self._h = np.zeros(3 * K)
+        self._fallbacks = 0
+        self._no_rows = np.zeros(3 * K, dtype=bool)
+        rows = m + 3 * K
+        self._daqp_A = np.zeros((rows, n + m))
+        self._daqp_up = np.zeros(n + m + rows)
+        self._daqp_lo = np.full(n + m + rows, -1e30)
+        self._daqp_sense = np.zeros(n + m + rows, dtype=np.int32)
+        self._daqp_sense[n + m : n + 2 * m] = 5  # the task rows are equalities
+        self._osqp: Any = None
+        if self.backend == "osqp":
+            self._setup_osqp()
+
+    def _setup_osqp(self) -> None:
+        import osqp
+
+        n, m, K = self._n, self._m, 3 * self._K
+        # constraint rows: task equality (m), collision rows (3 per pair), velocity bounds (n); slack
+        # bounds are left to the equality. The dense blocks keep a full, fixed sparsity pattern.
+        dense = np.zeros((m + K + n, n + m))
+        dense[:m, :] = 1.0
+        dense[m : m + K, :n] = 1.0
+        dense[m + K :, :n] = np.eye(n)
+        pattern = sp.csc_matrix(dense)
+        self._osqp_A = pattern.copy()
+        self._osqp_rows, self._osqp_cols = _csc_coordinates(pattern)
+        self._osqp = osqp.OSQP()
+        self._osqp.setup(
+            P=sp.csc_matrix(np.triu(self._P)),
+            q=self._c,
+            A=self._osqp_A,
+            l=np.zeros(m + K + n),
+            u=np.zeros(m + K + n),
+            verbose=False,
+            warm_starting=True,
+            polishing=True,
+            eps_abs=1e-7,
+            eps_rel=1e-7,
+            max_iter=20000,
+        )
+
+    # -- each period --------------------------------------------------------------------------
+    def step(self, obs: Observation) -> Command:
+        robot, world, q = self.robot, self.scenario.world, obs.q
+        n = self._n
+        T = robot.fk(q)
+        hand = T[-1, :3, 3]
+        J = point_jacobians(T, [n], hand[None])[0][self._rows]
+        needs_distances = self.collisions or (self.objective == "amsip" and self.gain > 0)
+        D = world.distances(q, cutoff=self._cutoff, frames=T) if needs_distances and self._K else None
+        # objective: pull toward l in the null space
+        l = self._redundancy(q, T, D)
+        self._c[:n] = -self.velocity_weight * l
+        # task equality
+        self._A[:, :n] = J
+        self._b[:] = (obs.target_velocity + self._kp * (obs.target - hand))[self._rows]
+        # joint bounds: speed limits and dampers, clipped so that lb <= ub always holds
+        vmax = robot.velocity_limit
+        up = _damper(robot.upper - q, self.joint_influence, self.joint_margin, self.joint_gain)
+        low = _damper(q - robot.lower, self.joint_influence, self.joint_margin, self.joint_gain)
+        ub = np.clip(np.minimum(vmax, up), -vmax, vmax)
+        lb = np.clip(np.maximum(-vmax, -low), -vmax, ub)
+        self._lb[:n], self._ub[:n] = lb, ub
+        # collision rows
+        active = self._collision_rows(T, D) if self.collisions and D is not None else self._no_rows
+        x, status = self._solve(active)
+        info = {"qp_fallback": 0, "qp_active_collisions": int(active.sum()), "qp_slack_norm": 0.0}
+        if x is None:
+            self._fallbacks += 1
+            qdot = damped_pinv(J) @ self._b + l - damped_pinv(J) @ (J @ l)
+            info["qp_fallback"] = 1
+        else:
+            qdot = x[:n]
+            info["qp_slack_norm"] = float(np.linalg.norm(x[n:]))
+        info["qp_fallbacks_total"] = self._fallbacks
+        info["qp_status"] = status
+        qdot = np.clip(qdot, -vmax, vmax)
+        if self.hold or x is None:
+            return Command(qdot=qdot, info=info)
+        slack = x[n:].copy()
+        return Command(law=ResolvedRateLaw(obs, self._kp, lambda t, qq: qdot, task_offset=slack), info=info)
+
+    def _collision_rows(self, T: Array, D: Any) -> NDArray[np.bool_]:
+        """Fill the damper rows n^T J_p q_dot <= xi (d - d_s) / (d_i - d_s); return which are active."""
+        world, n, K = self.scenario.world, self._n, self._K
+        self._G[:] = 0.0
+        self._h[:] = 1e9
+        pairs = np.flatnonzero(D.exact & (D.distance < self.influence_distance) & np.all(np.isfinite(D.normal), axis=1))
+        if pairs.size == 0:
+            return np.zeros(3 * K, dtype=bool)
+        links = self._pair_link[pairs]
+        radius = self._radius[links]
+        ends = np.concatenate([T[self._start[links], :3, 3], T[self._end[links], :3, 3]])  # (2k, 3)
+        d_end, n_end = world.point_distances(ends, np.tile(self._pair_body[pairs], 2))
+        rows = np.concatenate([pairs, pairs + K, pairs + 2 * K])
+        dist = np.concatenate([D.distance[pairs], d_end - np.tile(radius, 2)])
+        normal = np.concatenate([D.normal[pairs], n_end])
+        points = np.concatenate([D.on_axis[pairs], ends])
+        attach = np.tile(self._attach[pairs], 3)
+        keep = dist < self.influence_distance
+        rows, dist, normal, points, attach = rows[keep], dist[keep], normal[keep], points[keep], attach[keep]
+        Jp = point_jacobians(T, attach, points)  # (r, 3, n)
+        self._G[rows, :n] = np.einsum("ki,kij->kj", normal, Jp)
+        ratio = (dist - self.safety_distance) / (self.influence_distance - self.safety_distance)
+        self._h[rows] = np.maximum(self.collision_gain * ratio, -self.collision_gain)
+        active = np.zeros(3 * K, dtype=bool)
+        active[rows] = True
+        return active
+
+    def _redundancy(self, q: Array, T: Array, D: Any) -> Array:
+        l = np.zeros(self._n)
+        if self._grad is not None and self.gain > 0:
+            if self.objective == "amsip":
+                g = amsip_gradient(self.scenario, q, amsi_grad=self._grad, distances=D, frames=T)
+            else:
+                g = np.asarray(self._grad(q)[1]).ravel()
+            l = self.gain * g
+            norm = np.linalg.norm(l)
+            if norm > self.max_speed:
+                l *= self.max_speed / norm
+        if self.posture_gain:
+            l = l + self.posture_gain * (self.scenario.q0 - q)
+        return l
+
+    def _solve(self, active: NDArray[np.bool_]) -> tuple[Array | None, int]:
+        """(x, status): status 0 solved, 1 no solution, 2 non-finite, 3 the backend raised."""
+        try:
+            if self._osqp is not None:
+                x = self._solve_osqp()
+            elif self.backend == "daqp":
+                x = self._solve_daqp()
+            else:
+                G = self._G[active] if np.any(active) else None
+                h = self._h[active] if np.any(active) else None
+                x = qpsolvers.solve_qp(
+                    self._P, self._c, G, h, self._A, self._b, self._lb, self._ub, solver=self.backend
+                )
+        except Exception:  # a backend's failure must not leave the control loop
+            return None, 3
+        if x is None:
+            return None, 1
+        if not np.all(np.isfinite(x)):
+            return None, 2
+        return np.asarray(x, dtype=float), 0
+
+    def _solve_daqp(self) -> Array | None:
+        """DAQP through its native interface: simple bounds on x, then the task equality (sense 5)
+        and every collision row (inactive ones carry an upper bound of 1e9)."""
+        import daqp
+
+        n, m = self._n, self._m
+        nx = n + m
+        A = self._daqp_A
+        A[:m] = self._A
+        A[m:] = self._G
+        self._daqp_up[:nx], self._daqp_lo[:nx] = self._ub, self._lb
+        self._daqp_up[nx : nx + m] = self._b
+        self._daqp_lo[nx : nx + m] = self._b
+        self._daqp_up[nx + m :] = self._h
+        x, _, exitflag, _ = daqp.solve(self._P, self._c, A, self._daqp_up, self._daqp_lo, self._daqp_sense)
+        return np.asarray(x) if exitflag >= 1 else None
+
+    def _solve_osqp(self) -> Array | None:
+        n, m, K = self._n, self._m, 3 * self._K
+        full = np.zeros((m + K + n, n + m))
+        full[:m] = self._A
+        full[m : m + K] = self._G
+        full[m + K :, :n] = np.eye(n)
+        l = np.r_[self._b, np.full(K, -np.inf), self._lb[:n]]
+        u = np.r_[self._b, self._h, self._ub[:n]]
+        self._osqp.update(q=self._c, Ax=full[self._osqp_rows, self._osqp_cols], l=l, u=u)
+        res = self._osqp.solve(raise_error=False)
+        status = getattr(res.info, "status_val", None)
+        if status not in (1, 2):  # solved, solved inaccurate
+            return None
+        return np.asarray(res.x)
+
+
+def _damper(distance: Array, influence: float, margin: float, gain: float) -> Array:
+    """Allowed speed toward a limit: gain (rho - rho_s) / (rho_i - rho_s) inside rho_i, else +inf."""
+    return np.where(distance < influence, gain * (distance - margin) / (influence - margin), np.inf)
+
+
+def _csc_coordinates(M: sp.csc_matrix) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Row and column of every stored entry of a CSC matrix, in storage order (OSQP's Ax order)."""
+    cols = np.repeat(np.arange(M.shape[1]), np.diff(M.indptr))
+    return M.indices.copy(), cols

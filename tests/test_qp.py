@@ -1,0 +1,127 @@
+"""QP resolver: agreement with the pseudo-inverse, every backend, collision rows, limits, fallback."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import redopt
+from redopt import resolvers
+from redopt.manipulability import damped_pinv
+from redopt.scenario import load_scenario, scenario_from_dict
+from redopt.simulate import _observation, simulate
+from solvers.qp import installed_backends
+
+
+def _free_scene():
+    """The straight path with no bodies at all."""
+    return scenario_from_dict(
+        {
+            "name": "free",
+            "q0_deg": [0, 30, 0, 60, 0, 45, 0],
+            "path": {"type": "segment", "start": [0.55, -0.3, 0.35], "end": [0.55, 0.3, 0.35], "duration": 10.0},
+        },
+        "free",
+    )
+
+
+def _step(resolver, sc, t=3.0, q=None):
+    resolver.reset(sc, np.random.default_rng(0))
+    q = sc.q0 if q is None else q
+    obs = _observation(sc, t, q, q)
+    cmd = resolver.step(obs)
+    return obs, cmd, cmd.evaluate(t, np.asarray(q))
+
+
+def test_qp_equals_pinv_without_obstacles_or_active_limits():
+    sc = _free_scene()
+    obs, cmd, qdot = _step(resolvers.make("qp", objective="none"), sc)
+    J = sc.robot.hand_jacobian(obs.q)
+    rdot = obs.target_velocity + sc.kp * (obs.target - sc.robot.hand_position(obs.q))
+    # the slack makes the QP the pseudo-inverse damped by w_q / w_s = 1e-6 (exactly) ...
+    np.testing.assert_allclose(qdot, J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(3), rdot), atol=1e-7)
+    # ... which is the damped pseudo-inverse step to 2e-5 relative
+    np.testing.assert_allclose(qdot, damped_pinv(J) @ rdot, rtol=2e-5, atol=1e-7)
+    assert cmd.info["qp_fallback"] == 0 and cmd.info["qp_active_collisions"] == 0
+
+
+@pytest.mark.parametrize("backend", installed_backends())
+def test_every_backend_gives_the_same_step(backend):
+    sc = load_scenario("cluttered")
+    q = load_scenario("cluttered").q0
+    ref = _step(resolvers.make("qp", backend="daqp", hold=True), sc, t=6.0, q=q)[2]
+    _, cmd, qdot = _step(resolvers.make("qp", backend=backend, hold=True), sc, t=6.0, q=q)
+    assert cmd.info["qp_fallback"] == 0, f"{backend} failed (status {cmd.info['qp_status']})"
+    np.testing.assert_allclose(qdot, ref, atol=2e-4)
+
+
+def test_unknown_backend_lists_installed_and_install_line():
+    with pytest.raises(
+        redopt.UnknownNameError, match=r"'nope' is not installed; installed backends: .*daqp.*pip install"
+    ):
+        resolvers.make("qp", backend="nope")
+
+
+def test_active_collision_constraint_holds_after_the_step():
+    sc = load_scenario("cluttered")
+    run = simulate(dataclasses.replace(sc, duration=8.0), resolvers.make("qp", hold=True))
+    d = run["distance"]
+    assert run.info["qp_active_collisions"].max() > 0
+    # wherever a pair was within the influence distance, it stays clear after the step
+    assert d.min() > 0
+    assert redopt.metrics(run)["collision_steps"] == 0
+
+
+def test_start_beyond_a_joint_limit_is_feasible():
+    sc = _free_scene()
+    q = sc.q0.copy()
+    q[3] = sc.robot.upper[3] + 0.05  # 0.05 rad past the elbow's limit
+    _, cmd, qdot = _step(resolvers.make("qp", objective="none", hold=True), sc, q=q)
+    assert cmd.info["qp_fallback"] == 0
+    assert qdot[3] < 0  # the damper drives the joint back
+
+
+def test_solver_failure_falls_back_and_is_counted(monkeypatch):
+    sc = _free_scene()
+    r = resolvers.make("qp", objective="none", hold=True)
+    r.reset(sc, np.random.default_rng(0))
+    monkeypatch.setattr(r, "_solve_daqp", lambda: (_ for _ in ()).throw(RuntimeError("solver crashed")))
+    obs = _observation(sc, 3.0, sc.q0, sc.q0)
+    cmd = r.step(obs)
+    assert cmd.info["qp_fallback"] == 1 and cmd.info["qp_status"] == 3 and np.all(np.isfinite(cmd.qdot))
+    J = sc.robot.hand_jacobian(obs.q)
+    rdot = obs.target_velocity + sc.kp * (obs.target - sc.robot.hand_position(obs.q))
+    np.testing.assert_allclose(cmd.qdot, damped_pinv(J) @ rdot, atol=1e-9)
+
+
+@pytest.mark.parametrize("scn", ["straight", "curve"])
+def test_tracks_without_collisions_and_raises_amsip(scn):
+    sc = load_scenario(scn)
+    m = redopt.metrics(simulate(sc, resolvers.make("qp")))
+    base = redopt.metrics(simulate(sc, resolvers.make("pinv")))
+    assert m["tracking_rms_m"] < 1e-4 and m["collision_steps"] == 0
+    assert m["amsip_mean"] >= base["amsip_mean"]
+
+
+def test_cluttered_collides_less_than_pinv():
+    sc = load_scenario("cluttered")
+    qp = redopt.metrics(simulate(sc, resolvers.make("qp")))
+    pinv = redopt.metrics(simulate(sc, resolvers.make("pinv")))
+    assert qp["collision_steps"] < pinv["collision_steps"]
+    assert qp["min_clearance_m"] > pinv["min_clearance_m"]
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"objective": "volume"}, "objective"),
+        ({"safety_distance": 0.2, "influence_distance": 0.1}, "safety_distance: expected less than"),
+        ({"joint_margin": 0.5}, "joint_margin: expected less than"),
+        ({"slack_weight": 0}, "slack_weight"),
+    ],
+)
+def test_bad_settings(kwargs, match):
+    with pytest.raises(redopt.RedoptError, match=match):
+        resolvers.make("qp", **kwargs)
