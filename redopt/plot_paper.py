@@ -29,14 +29,23 @@ def _first(res: PaperResults, scenario: str, resolver: str, plant: str, tt: floa
     return res.run(str(sel["case_id"].iloc[0])) if len(sel) else None
 
 
-def angle_figure(res: PaperResults, scenario: str, joint: int, plant: str = "ideal"):  # noqa: ANN201
-    """Actual q_j(t) and predicted q^_j(t_i*) (plotted at t), one panel per t~ (Figs. 7, 8, 12, 14, 16, 19-22)."""
+def _predictive_panels(res: PaperResults, scenario: str, plant: str):  # noqa: ANN202
+    """A 2 x 2 figure, and (axis, t~, first predictive run) for each t~ that has a run."""
     plt = _pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True, constrained_layout=True)
+    panels = []
     for ax, tt in zip(axes.flat, INTERVALS, strict=True):
         run = _first(res, scenario, "predictive", plant, tt)
-        if run is None:
-            continue
+        if run is not None:
+            panels.append((ax, tt, run))
+    return fig, axes, panels
+
+
+def angle_figure(res: PaperResults, scenario: str, joint: int, plant: str = "ideal"):  # noqa: ANN201
+    """Actual q_j(t) and predicted q^_j(t_i*) (plotted at t), one panel per t~ (Figs. 7, 8, 12, 14, 16, 19-22)."""
+    fig, axes, panels = _predictive_panels(res, scenario, plant)
+    run = None
+    for ax, tt, run in panels:
         t = run["t"]
         ax.plot(t, np.rad2deg(run["q"][:, joint]), "k", lw=2, label=f"q{joint + 1}(t)")
         for i in range(3):
@@ -90,13 +99,9 @@ def index_figure(res: PaperResults, scenario: str, key: str, plant: str = "ideal
 
 def omega_figure(res: PaperResults, scenario: str, plant: str = "ideal"):  # noqa: ANN201
     """omega of the actual and of the predicted configurations, per t~ (Figs. 11, 13, 15, 17, 23, 24)."""
-    plt = _pyplot()
     robot = pa10()
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True, constrained_layout=True)
-    for ax, tt in zip(axes.flat, INTERVALS, strict=True):
-        run = _first(res, scenario, "predictive", plant, tt)
-        if run is None:
-            continue
+    fig, axes, panels = _predictive_panels(res, scenario, plant)
+    for ax, tt, run in panels:
         ax.plot(run["t"], run["omega"], "k", lw=2, label="omega(q(t))")
         for i in range(3):
             q_hat = np.clip(run.info["q_hat"][:, i], robot.lower, robot.upper)
