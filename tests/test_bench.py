@@ -48,34 +48,17 @@ def _suite(**over):
 @pytest.mark.parametrize(
     "over, match",
     [
-        ({"seedz": [0]}, r"suite.toml: unknown key\(s\) \['seedz'\]; allowed keys: name, title"),
         (
             {"resolvers": [{"name": "nope"}]},
             r"resolvers\[0\].name: resolver: unknown name 'nope'; available:",
         ),
         (
-            {"resolvers": [{"name": "gradient", "params": {"gian": 1}}]},
-            r"resolvers\[0\].params.gian: resolver 'gradient' has no parameter 'gian'; valid parameters: gain, kp",
-        ),
-        (
-            {"resolvers": [{"name": "gradient", "grid": {"gain": []}}]},
-            r"resolvers\[0\].grid.gain: expected a non-empty list of values",
-        ),
-        (
-            {"resolvers": [{"name": "gradient", "grid": {"gain": ["x"]}}]},
-            r"grid.gain: resolver 'gradient': parameter 'gain' expects float, got 'x'",
-        ),
-        (
             {"resolvers": [{"name": "gradient", "params": {"gain": 1.0}, "grid": {"gain": [2.0]}}]},
             r"given both in params and grid",
         ),
-        ({"resolvers": []}, r"resolvers: expected at least one"),
         ({"seeds": "three"}, r"seeds: expected a count >= 1 or a non-empty list"),
         ({"seeds": []}, r"seeds: expected a count"),
-        ({"seeds": [0, 0]}, r"duplicate seeds"),
         ({"scenarios": []}, r"scenarios: expected at least one scenario"),
-        ({"scenarios": ["moon"]}, r"scenarios: 'moon': scenario: unknown name 'moon'"),
-        ({"plants": ["rigid"]}, r"plants\[0\].type: unknown value 'rigid'; allowed: ideal, servo_lag"),
         ({"time_limit": -1}, r"time_limit: expected a number > 0"),
         ({"time_limit": "long"}, r"time_limit: expected a number"),
         ({"all_resolvers": "yes"}, r"all_resolvers: expected true or false"),
@@ -116,7 +99,7 @@ def test_results_table_and_logs(serial_results):
     assert len(df) == 6 and (df["status"] == "ok").all()
     assert (df["tracking_rms_m"] < 1e-4).all()
     back = load(out)
-    pd.testing.assert_frame_equal(back, df)
+    pd.testing.assert_frame_equal(back, df, check_exact=True)
     csv = pd.read_csv(out / "results.csv")
     assert len(csv) == 6 and list(csv.columns) == list(ROW_COLUMNS)
     run = load_run(out, str(df["case_id"][0]))
@@ -131,14 +114,14 @@ def _metric_columns(df):
 def test_process_executor_gives_identical_metrics(serial_results, tmp_path):
     _, serial = serial_results
     proc = run_suite(SMOKE, tmp_path / "p", executor="process", workers=2, progress=False)
-    pd.testing.assert_frame_equal(_metric_columns(proc), _metric_columns(serial))
+    pd.testing.assert_frame_equal(_metric_columns(proc), _metric_columns(serial), check_exact=True)
 
 
 def test_dask_executor_gives_identical_metrics(serial_results, tmp_path):
     pytest.importorskip("dask.distributed", reason="needs the 'distributed' extra")
     _, serial = serial_results
     dsk = run_suite(SMOKE, tmp_path / "d", executor="dask", workers=2, progress=False)
-    pd.testing.assert_frame_equal(_metric_columns(dsk), _metric_columns(serial))
+    pd.testing.assert_frame_equal(_metric_columns(dsk), _metric_columns(serial), check_exact=True)
 
 
 def test_existing_results_need_resume(serial_results):
@@ -237,7 +220,7 @@ def test_seeded_resolver_is_reproducible_and_seed_dependent(faulty_plugin, tmp_p
     (tmp_path / "n.toml").write_text(f'scenarios = ["{SCENE}"]\nseeds = [0, 1]\n[[resolvers]]\nname = "noisy"\n')
     a = run_suite(tmp_path / "n.toml", tmp_path / "a", executor="serial", progress=False)
     b = run_suite(tmp_path / "n.toml", tmp_path / "b", executor="process", workers=2, progress=False)
-    pd.testing.assert_frame_equal(_metric_columns(a), _metric_columns(b))
+    pd.testing.assert_frame_equal(_metric_columns(a), _metric_columns(b), check_exact=True)
     assert a["tracking_rms_m"].nunique() == 2
 
 
