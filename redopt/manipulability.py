@@ -37,6 +37,8 @@ __all__ = [
     "amsi",
     "volumes_from_matrices",
     "elementary_symmetric",
+    "damping",
+    "avoidance_grams",
 ]
 
 Array = NDArray[np.float64]
@@ -51,7 +53,7 @@ NONZERO_TOL = 1e-9
 """Singular values [m/rad] above this count as nonzero in mode ``nonzero_sv``."""
 
 
-def _damping(G: Array, eps: float, lambda_max: float) -> Array:
+def damping(G: Array, eps: float = DAMPING_EPS, lambda_max: float = DAMPING_MAX) -> Array:
     """lambda^2 (...) of the variable damping for Gram matrices G = J J^T (..., m, m).
 
     For m = 3, l_min >= det(G) / (tr(G) / 2)^2 proves s_min >= eps without an eigen-decomposition
@@ -74,7 +76,7 @@ def damped_pinv(J: Array, eps: float = DAMPING_EPS, lambda_max: float = DAMPING_
     """Variable-damping pseudo-inverse of J (..., m, n), shape (..., n, m); see the module docstring."""
     G = J @ np.swapaxes(J, -1, -2)
     m = G.shape[-1]
-    Gd = G + _damping(G, eps, lambda_max)[..., None, None] * np.eye(m)
+    Gd = G + damping(G, eps, lambda_max)[..., None, None] * np.eye(m)
     return np.swapaxes(np.linalg.solve(Gd, J), -1, -2)
 
 
@@ -85,7 +87,7 @@ def avoidance_grams(J_task: Array, J_points: Array, eps: float = DAMPING_EPS, la
     X_i = G_d^-1 B_i^T: ``J_i N N^T J_i^T = C_i - B_i X_i - lambda^2 X_i^T X_i`` (no n x n projector).
     """
     G = J_task @ np.swapaxes(J_task, -1, -2)
-    lam2 = _damping(G, eps, lambda_max)
+    lam2 = damping(G, eps, lambda_max)
     Gd = G + lam2[..., None, None] * np.eye(G.shape[-1])
     Jp_t = np.swapaxes(J_points, -1, -2)  # (..., P, n, 3)
     Bt = J_task[..., None, :, :] @ Jp_t  # B_i^T (..., P, m, 3)

@@ -63,10 +63,11 @@ def point_jacobians(robot: Robot, q: Sym) -> list[Sym]:
     return [ca.jacobian(p, q) for p in point_positions(robot, q)]
 
 
-def omega(robot: Robot, q: Sym) -> Sym:
-    """Hand manipulability sqrt(det(J_n J_n^T)) (Eq. 14)."""
+def omega(robot: Robot, q: Sym, sqrt_eps: float = 0.0) -> Sym:
+    """Hand manipulability sqrt(det(J_n J_n^T) + sqrt_eps^2) (Eq. 14); ``sqrt_eps`` keeps the
+    gradient finite at a singularity (0 = exact)."""
     J = hand_jacobian(robot, q)[list(robot.task_rows), :]
-    return ca.sqrt(ca.det(ca.mtimes(J, J.T)))
+    return ca.sqrt(ca.det(ca.mtimes(J, J.T)) + sqrt_eps**2)
 
 
 def _elementary_symmetric(A: Sym, r: int) -> Sym:
@@ -79,14 +80,18 @@ def _elementary_symmetric(A: Sym, r: int) -> Sym:
     return ca.det(A)
 
 
-def amsi(robot: Robot, q: Sym, sqrt_eps: float = 0.0) -> Sym:
+def amsi(robot: Robot, q: Sym, sqrt_eps: float = 0.0, damping2: Sym | float = 0.0) -> Sym:
     """Smooth AMSI: sum of sqrt(e_r(M M^T) + sqrt_eps^2) over avoidance points.
 
     ``sqrt_eps`` [m^r/rad^r] keeps the gradient finite where a volume vanishes (0 = exact).
+    ``damping2`` is lambda^2 of the pseudo-inverse J^T (J J^T + lambda^2 I)^-1 (a number or a
+    symbol): pass the numpy damping (``manipulability.damping``) to match ``redopt.amsi`` exactly,
+    singularities included.
     """
     J = hand_jacobian(robot, q)[list(robot.task_rows), :]
+    m = len(robot.task_rows)
     N = ca.SX.eye(robot.dof) if isinstance(q, ca.SX) else ca.MX.eye(robot.dof)
-    N = N - ca.mtimes(J.T, ca.solve(ca.mtimes(J, J.T), J))
+    N = N - ca.mtimes(J.T, ca.solve(ca.mtimes(J, J.T) + damping2 * ca.DM.eye(m), J))
     total = 0
     for p, Ji in zip(robot.points, point_jacobians(robot, q), strict=True):
         M = ca.mtimes(Ji, N)

@@ -13,7 +13,7 @@ from redopt.amsip import amsip_from_distances, potential
 from redopt.checks import require_positive
 from redopt.errors import ConfigError
 from redopt.kinematics import point_jacobians
-from redopt.manipulability import amsi
+from redopt.manipulability import amsi, damping
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import Command, Observation, Resolver
 from redopt.scenario import Scenario
@@ -91,10 +91,15 @@ class Gradient(Resolver):
         return Command(law=ResolvedRateLaw(obs, kp, lambda t, q: l), info={"grad_norm": float(np.linalg.norm(g))})
 
 
+_SQRT_EPS = 1e-9  # keeps d sqrt / d e finite where a volume vanishes; changes AMSI by < 1e-15
+
+
 def _amsi_gradient_function(scenario: Scenario) -> Any:
+    """CasADi (q, lambda^2) -> (AMSI, grad AMSI), with the numpy damping passed in as lambda^2."""
     q = ca.SX.sym("q", scenario.robot.dof)
-    a = symbolic.amsi(scenario.robot, q)
-    return ca.Function("amsi_grad", [q], [a, ca.gradient(a, q)])
+    lam2 = ca.SX.sym("lambda2")
+    a = symbolic.amsi(scenario.robot, q, sqrt_eps=_SQRT_EPS, damping2=lam2)
+    return ca.Function("amsi_grad", [q, lam2], [a, ca.gradient(a, q)])
 
 
 def amsip_gradient(
@@ -116,9 +121,10 @@ def amsip_gradient(
         d = world.distances_batch(Q, cutoff)
         vals = amsip_from_distances(world, amsi(robot, Q), d, opts)
         return (vals[: robot.dof] - vals[robot.dof :]) / (2 * fd_step)
-    a, ga = amsi_grad(q)
-    a, ga = float(a), np.asarray(ga).ravel()
     T = frames if frames is not None else robot.fk(q)
+    J = point_jacobians(T, [robot.dof], T[-1:, :3, 3])[0][list(robot.task_rows)]
+    a, ga = amsi_grad(q, float(damping(J @ J.T)))
+    a, ga = float(a), np.asarray(ga).ravel()
     D = distances if distances is not None else world.distances(q, cutoff, frames=T)
     # each link's potential uses its closest pair that enters the potential
     pair_link = np.array([li for li, _ in world.pairs])

@@ -145,7 +145,7 @@ class QP(Resolver):
             self._grad = _amsi_gradient_function(scenario)
         elif self.objective == "omega":
             qs = ca.SX.sym("q", n)
-            w = symbolic.omega(robot, qs)
+            w = symbolic.omega(robot, qs, sqrt_eps=1e-9)  # finite gradient at a singularity
             self._grad = ca.Function("omega_grad", [qs], [w, ca.gradient(w, qs)])
         self._pair_link = np.array([li for li, _ in world.pairs], dtype=int)
         self._pair_body = np.array([bi for _, bi in world.pairs], dtype=int)

@@ -124,6 +124,12 @@ def test_dask_executor_gives_identical_metrics(serial_results, tmp_path):
     pd.testing.assert_frame_equal(_metric_columns(dsk), _metric_columns(serial), check_exact=True)
 
 
+def test_the_same_suite_twice_gives_identical_metrics(serial_results, tmp_path):
+    _, first = serial_results
+    again = run_suite(SMOKE, tmp_path / "again", executor="serial", progress=False)
+    pd.testing.assert_frame_equal(_metric_columns(again), _metric_columns(first), check_exact=True)
+
+
 def test_existing_results_need_resume(serial_results):
     out, _ = serial_results
     with pytest.raises(redopt.ConfigError, match="already holds results; pass --resume"):

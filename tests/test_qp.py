@@ -125,3 +125,25 @@ def test_cluttered_collides_less_than_pinv():
 def test_bad_settings(kwargs, match):
     with pytest.raises(redopt.RedoptError, match=match):
         resolvers.make("qp", **kwargs)
+
+
+def test_solver_failures_inside_a_run_fall_back_without_failing_the_case(monkeypatch):
+    import solvers.qp as qp_module
+
+    calls = {"n": 0}
+    real = qp_module.QP._solve_daqp
+
+    def flaky(self):
+        calls["n"] += 1
+        if calls["n"] % 3 == 0:
+            raise RuntimeError("injected solver failure")
+        return real(self)
+
+    monkeypatch.setattr(qp_module.QP, "_solve_daqp", flaky)
+    sc = dataclasses.replace(load_scenario("straight"), duration=1.5)
+    run = simulate(sc, resolvers.make("qp"))
+    m = redopt.metrics(run)
+    assert m["status"] == "ok" and m["steps"] == 50
+    assert run.info["qp_fallback"].sum() == 16  # every third of 50 solves
+    assert run.info["qp_fallbacks_total"][-1] == 16
+    assert m["tracking_rms_m"] < 1e-4

@@ -78,3 +78,16 @@ def test_casadi_mx_works(planar3):
     x = np.array([0.3, 0.5, -0.4])
     np.testing.assert_allclose(np.array(f(x)[0])[:, 0], planar3.hand_position(x), atol=1e-12)
     np.testing.assert_allclose(float(f(x)[1]), redopt.amsi(planar3, x), rtol=1e-9)
+
+
+def test_damped_casadi_amsi_matches_numpy_everywhere(pa10, rng):
+    from redopt.manipulability import damping
+
+    q = ca.SX.sym("q", 7)
+    lam2 = ca.SX.sym("lam2")
+    f = ca.Function("a", [q, lam2], [sym.amsi(pa10, q, damping2=lam2)])
+    singular = [np.zeros(7), np.deg2rad([10, 40, 0, 0, 0, 0, 0])]
+    for x in list(pa10.random_configurations(rng, 20)) + singular:
+        J = pa10.hand_jacobian(x)
+        value = float(f(x, float(damping(J @ J.T))))
+        np.testing.assert_allclose(value, redopt.amsi(pa10, x), rtol=1e-8, atol=1e-15)
