@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from . import resolvers
+from . import bench, plot, resolvers
 from .amsip import PotentialOptions, amsip
 from .errors import ConfigError, RedoptError, ResolverError, ShapeError, UnknownNameError, ValueRangeError
 from .kinematics import DHTable
@@ -47,6 +47,7 @@ __all__ = [
     "amsip",
     "avoidance_matrices",
     "avoidance_volumes",
+    "bench",
     "damped_pinv",
     "load_scenario",
     "metrics",
@@ -54,6 +55,7 @@ __all__ = [
     "omega",
     "pa10",
     "planar",
+    "plot",
     "resolvers",
     "simulate",
 ]

@@ -9,7 +9,7 @@ import numpy as np
 
 from .run import Run
 
-__all__ = ["run_figure", "save_run_figure"]
+__all__ = ["run_figure", "save_run_figure", "draw_arm", "arm_figure", "save_animation"]
 
 
 def _pyplot() -> Any:
@@ -68,5 +68,101 @@ def save_run_figure(run: Run, path: str | Path) -> Path:
     plt = _pyplot()
     fig = run_figure(run)
     fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def _body_surface(ax: Any, body: Any, color: str) -> None:
+    """Draw a body of the world on a 3-D axis (wireframe/surface, in the base frame)."""
+    from .world import Box, Capsule, Cylinder, Sphere
+
+    R, c = np.asarray(body.rotation), np.asarray(body.position)
+    u = np.linspace(0, 2 * np.pi, 24)
+    shape = body.shape
+    if isinstance(shape, Sphere):
+        v = np.linspace(0, np.pi, 12)
+        pts = shape.radius * np.stack(
+            [np.outer(np.cos(u), np.sin(v)), np.outer(np.sin(u), np.sin(v)), np.outer(np.ones_like(u), np.cos(v))], -1
+        )
+    elif isinstance(shape, Cylinder | Capsule):
+        half = shape.height / 2 if isinstance(shape, Cylinder) else shape.length / 2 + shape.radius
+        z = np.linspace(-half, half, 6)
+        pts = np.stack(
+            [
+                shape.radius * np.outer(np.cos(u), np.ones_like(z)),
+                shape.radius * np.outer(np.sin(u), np.ones_like(z)),
+                np.outer(np.ones_like(u), z),
+            ],
+            -1,
+        )
+    else:
+        assert isinstance(shape, Box)
+        h = shape.half_extent()
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h
+        edges = [(i, j) for i in range(8) for j in range(i + 1, 8) if np.sum(corners[i] != corners[j]) == 1]
+        world = corners @ R.T + c
+        for i, j in edges:
+            ax.plot(*zip(world[i], world[j], strict=True), color=color, lw=1)
+        return
+    world = pts @ R.T + c
+    ax.plot_wireframe(world[..., 0], world[..., 1], world[..., 2], color=color, lw=0.5, alpha=0.6)
+
+
+def draw_arm(ax: Any, robot: Any, q: Any, world: Any = None, color: str = "C0", alpha: float = 1.0) -> None:
+    """Draw the arm at q (links as thick lines through the distinct frame origins, joints as dots)
+    and, if given, the world's bodies (targets green, obstacles grey) on a 3-D axis."""
+    O = robot.frame_origins(q)
+    for link in robot.links:
+        a, b = O[link.start], O[link.end]
+        ax.plot(
+            *zip(a, b, strict=True), color=color, lw=max(1.0, 60 * link.radius), alpha=alpha, solid_capstyle="round"
+        )
+    P = robot.point_positions(q)
+    ax.scatter(P[:, 0], P[:, 1], P[:, 2], color="k", s=12, alpha=alpha)
+    if world is not None:
+        for body in world.bodies:
+            _body_surface(ax, body, "tab:green" if body.role == "target" else "0.5")
+
+
+def arm_figure(run: Run, scenario: Any, times: Any = (0.0, 2.5, 5.0, 7.5, 10.0)) -> Any:
+    """The arm at chosen instants [s] of a run among its bodies, with the hand path (like Fig. 6)."""
+    plt = _pyplot()
+    fig = plt.figure(figsize=(8, 7), constrained_layout=True)
+    ax = fig.add_subplot(projection="3d")
+    t = run["t"]
+    for i, ti in enumerate(times):
+        k = int(np.clip(np.searchsorted(t, ti), 0, len(t) - 1))
+        draw_arm(ax, scenario.robot, run["q"][k], scenario.world if i == 0 else None, color=f"C{i % 10}", alpha=0.9)
+    tgt = run["target"]
+    ax.plot(tgt[:, 0], tgt[:, 1], tgt[:, 2], "k--", lw=1, label="target path")
+    ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]", xlim=(-0.3, 0.9), ylim=(-0.6, 0.6), zlim=(0, 1.2))
+    ax.set_box_aspect((1.2, 1.2, 1.2))
+    ax.set_title(f"{run.scenario} / {run.resolver}: arm at t = " + ", ".join(f"{x:g}" for x in times) + " s")
+    return fig
+
+
+def save_animation(run: Run, scenario: Any, path: str | Path, every: int = 10, fps: int = 10) -> Path:
+    """Write a GIF of the arm moving among the bodies (one frame every ``every`` steps)."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    plt = _pyplot()
+    fig = plt.figure(figsize=(6, 5.5))
+    ax = fig.add_subplot(projection="3d")
+    frames = list(range(0, run.steps, every))
+
+    def show(k: int) -> None:
+        ax.cla()
+        draw_arm(ax, scenario.robot, run["q"][k], scenario.world)
+        tgt = run["target"]
+        ax.plot(tgt[:, 0], tgt[:, 1], tgt[:, 2], "k--", lw=1)
+        ax.set(
+            xlim=(-0.3, 0.9),
+            ylim=(-0.6, 0.6),
+            zlim=(0, 1.2),
+            title=f"{run.scenario} / {run.resolver}, t = {run['t'][k]:.2f} s",
+        )
+
+    anim = FuncAnimation(fig, show, frames=frames)
+    anim.save(str(path), writer=PillowWriter(fps=fps))
     plt.close(fig)
     return Path(path)

@@ -50,6 +50,8 @@ class Run:
     reason: str = ""
     arrays: dict[str, NDArray[Any]] = field(default_factory=dict)
     q_final: NDArray[np.float64] | None = None
+    scenario_source: str = ""
+    """The scenario's file (``redopt.load_scenario(run.scenario_source)`` gives it back)."""
 
     @property
     def steps(self) -> int:
@@ -77,6 +79,7 @@ class Run:
             "pair_links": list(self.pair_links),
             "status": self.status,
             "reason": self.reason,
+            "scenario_source": self.scenario_source,
         }
 
     def save(self, directory: str | Path) -> Path:
@@ -104,6 +107,7 @@ class Run:
         meta["pair_names"] = tuple(meta["pair_names"])
         meta["link_names"] = tuple(meta["link_names"])
         meta["pair_links"] = tuple(meta["pair_links"])
+        meta.setdefault("scenario_source", "")
         return cls(**meta, arrays=arrays, q_final=q_final)
 
 

@@ -84,6 +84,7 @@ def simulate(
         pair_names=world.pair_names,
         link_names=tuple(l.name for l in robot.links),
         pair_links=tuple(int(li) for li, _ in world.pairs),
+        scenario_source=scenario.source,
     )
     log: dict[str, list[Any]] = {
         k: []

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PAGES = [ROOT / "README.md", ROOT / "docs" / "resolvers.md"]
+PAGES = [ROOT / "README.md", ROOT / "docs" / "resolvers.md", ROOT / "docs" / "getting_started.md"]
 
 
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)

@@ -163,6 +163,7 @@ def test_run_save_load_roundtrip(straight, tmp_path):
     run.save(tmp_path / "r")
     back = Run.load(tmp_path / "r")
     assert back.meta() == run.meta()
+    assert back.scenario_source == straight.source and redopt.load_scenario(back.scenario_source).name == "straight"
     for k, v in run.arrays.items():
         np.testing.assert_array_equal(back.arrays[k], v)
     np.testing.assert_array_equal(back.q_final, run.q_final)

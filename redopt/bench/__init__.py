@@ -13,7 +13,7 @@ from .executors import EXECUTORS
 from .report import summary_table, write_report
 from .results import load, load_run
 from .runner import run_suite
-from .suite import Case, ResolverSpec, Suite, load_suite
+from .suite import Case, ResolverSpec, Suite, load_suite, suite_from_dict
 
 __all__ = [
     "Case",
@@ -26,6 +26,7 @@ __all__ = [
     "load_suite",
     "run_case",
     "run_suite",
+    "suite_from_dict",
     "summary_table",
     "write_report",
 ]
