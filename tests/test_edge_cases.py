@@ -12,7 +12,7 @@ from redopt import resolvers
 from redopt.scenario import scenario_from_dict
 from redopt.simulate import simulate
 
-BUILTIN = ("pinv", "gradient", "multipreview", "predictive", "qp")
+BUILTIN = ("pinv", "gradient", "multipreview", "predictive", "qp", "mpc")
 PA10 = redopt.pa10()
 SHOULDER = np.array([0.0, 0.0, 0.317])
 

@@ -1,0 +1,104 @@
+"""The CasADi receding-horizon resolver: agreement with the pseudo-inverse, constraints,
+repeatability, warm start, fallback, tracking."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import redopt
+from redopt import resolvers
+from redopt.manipulability import damped_pinv
+from redopt.scenario import load_scenario, scenario_from_dict
+from redopt.simulate import _observation, simulate
+
+
+def _free():
+    return scenario_from_dict(
+        {
+            "name": "free",
+            "q0_deg": [0, 30, 0, 60, 0, 45, 0],
+            "duration": 1.0,
+            "path": {"type": "segment", "start": [0.55, -0.3, 0.35], "end": [0.55, 0.3, 0.35], "duration": 10.0},
+        },
+        "free",
+    )
+
+
+def _first(sc, q=None, t=2.0, **params):
+    r = resolvers.make("mpc", **params)
+    r.reset(sc, np.random.default_rng(0))
+    q = sc.q0 if q is None else q
+    obs = _observation(sc, t, q, q)
+    return r, obs, r.step(obs)
+
+
+def test_first_control_matches_the_pinv_tracking_step():
+    sc = _free()
+    q = redopt.ik.solve_position(sc.robot, sc.trajectory.position(2.0), sc.q0, iterations=200, tol=1e-10).q
+    J = sc.robot.hand_jacobian(q)
+    target_step = (sc.trajectory.position(2.0 + sc.h) - sc.robot.hand_position(q)) / sc.h
+    pinv_step = damped_pinv(J) @ target_step  # |pinv_step| is about 0.08 rad/s here
+    plain = {"amsi_weight": 0.0, "effort_weight": 1e-6, "smooth_weight": 0.0}
+    # one step of horizon, no AMSI, effort only: the minimum-norm step onto the next target
+    _, _, one = _first(sc, q=q, horizon=1, **plain)
+    np.testing.assert_allclose(one.qdot, pinv_step, atol=1e-3)  # measured: 4.6e-4 rad/s
+    # ten steps: the same hand motion; the null-space part is spread over the horizon (measured 6e-3 rad/s apart)
+    _, _, ten = _first(sc, q=q, **plain)
+    assert ten.info["mpc_failed"] == 0 and one.info["mpc_failed"] == 0
+    np.testing.assert_allclose(J @ ten.qdot, target_step, atol=1e-3)
+
+
+def test_repeated_solve_gives_the_same_answer():
+    sc = _free()
+    a = _first(sc)[2].qdot
+    b = _first(sc)[2].qdot
+    np.testing.assert_array_equal(a, b)
+
+
+def test_warm_start_reduces_iterations():
+    sc = _free()
+    r, obs, cold = _first(sc)
+    q_next = obs.q + sc.h * cold.qdot
+    warm = r.step(_observation(sc, obs.t + sc.h, q_next, obs.q))
+    assert warm.info["mpc_iterations"] < cold.info["mpc_iterations"]
+
+
+def test_constraints_hold_on_the_solution():
+    sc = dataclasses.replace(load_scenario("cluttered"), duration=0.6)
+    run = simulate(sc, resolvers.make("mpc"))
+    assert run.status == "ok"
+    assert np.all(np.abs(run["qdot"]) <= sc.robot.velocity_limit + 1e-9)
+    assert np.all(sc.robot.within_limits(run["q"]))
+    assert run["distance"].min() > 0
+
+
+def test_failed_solve_falls_back_and_is_counted(monkeypatch):
+    sc = _free()
+    r = resolvers.make("mpc")
+    r.reset(sc, np.random.default_rng(0))
+
+    def broken(**kwargs):
+        raise RuntimeError("injected NLP failure")
+
+    monkeypatch.setattr(r, "_solve", broken)
+    obs = _observation(sc, 0.0, sc.q0, sc.q0)
+    cmd = r.step(obs)
+    assert cmd.info["mpc_failed"] == 1 and cmd.info["mpc_failures_total"] == 1 and np.all(np.isfinite(cmd.qdot))
+
+
+def test_tracks_the_straight_path():
+    sc = dataclasses.replace(load_scenario("straight"), duration=1.5)
+    m = redopt.metrics(simulate(sc, resolvers.make("mpc")))
+    assert m["status"] == "ok" and m["tracking_rms_m"] < 5e-4 and m["collision_steps"] == 0
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [({"horizon": 0}, "horizon"), ({"solver": "sqpmethod"}, "solver"), ({"hessian": "bfgs"}, "hessian")],
+)
+def test_bad_settings(kwargs, match):
+    with pytest.raises(redopt.RedoptError, match=match):
+        resolvers.make("mpc", **kwargs)
