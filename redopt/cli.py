@@ -77,7 +77,7 @@ def _run(args: argparse.Namespace) -> int:
 def _list(args: argparse.Namespace) -> int:
     """List shipped scenarios and registered resolvers with their parameters."""
     from . import resolvers
-    from .resolvers import _type_name
+    from .resolvers import type_name
     from .scenario import load_scenario, shipped_scenarios
 
     print("scenarios:")
@@ -94,7 +94,7 @@ def _list(args: argparse.Namespace) -> int:
         doc = (cls.__doc__ or "").strip().splitlines()[0] if cls.__doc__ else ""
         print(f"  {name:12s} {doc}")
         for p in cls.parameters().values():
-            print(f"      {p.name} : {_type_name(p.annotation)} = {p.default!r}  {p.doc}")
+            print(f"      {p.name} : {type_name(p.annotation)} = {p.default!r}  {p.doc}")
     return 0
 
 

@@ -46,14 +46,11 @@ def solve_position(
     target = np.broadcast_to(np.asarray(target, dtype=float), q.shape[:-1] + (3,))
     rows = list(robot.task_rows)
     eye = np.eye(len(rows))
-    err = np.full(q.shape[:-1], np.inf)
-    for _ in range(iterations + 1):
+    for done in range(iterations + 1):
         T = robot.fk(q)
         e = (target - T[..., -1, :3, 3])[..., rows]
         err = np.linalg.norm(e, axis=-1)
-        if np.all(err < tol):
-            break
-        if _ == iterations:
+        if done == iterations or np.all(err < tol):
             break
         J = point_jacobians(T, [robot.dof], T[..., -1:, :3, 3])[..., 0, rows, :]
         G = J @ np.swapaxes(J, -1, -2) + damping**2 * eye

@@ -9,14 +9,13 @@ import numpy as np
 
 from .manipulability import omega
 from .plot import _pyplot
+from .reproduction import INTERVALS
 from .robot import pa10
 
 if TYPE_CHECKING:
     from .reproduction import PaperResults
 
 __all__ = ["paper_figures", "angle_figure", "velocity_figure", "index_figure", "omega_figure"]
-
-INTERVALS = (1.2, 0.6, 0.3, 0.15)
 
 
 def _legend(ax, **kwargs) -> None:  # noqa: ANN001

@@ -14,13 +14,13 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 from scipy import stats
 
+from .bench.report import markdown_table
 from .bench.results import load, load_run
 from .manipulability import omega
 from .robot import pa10
@@ -188,21 +188,6 @@ def jump_table(
     return pd.DataFrame(rows)
 
 
-def _markdown(df: pd.DataFrame) -> str:
-    if df.empty:
-        return "(no runs)"
-    cols = list(df.columns)
-
-    def fmt(v: Any) -> str:
-        if isinstance(v, float):
-            return "n/a" if np.isnan(v) else f"{v:.4g}"
-        return str(v)
-
-    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join(" --- " for _ in cols) + "|"]
-    lines += ["| " + " | ".join(fmt(r[c]) for c in cols) + " |" for _, r in df.iterrows()]
-    return "\n".join(lines)
-
-
 def write_reproduction(directory: str | Path, out: str | Path | None = None) -> Path:
     """Write ``reproduction.md`` (the tables) and the paper's figures into ``out``
     (default DIRECTORY/reproduction); return the Markdown path."""
@@ -224,12 +209,17 @@ def write_reproduction(directory: str | Path, out: str | Path | None = None) -> 
             lines += [
                 f"### {scn}: {metric}, Multi-Preview against predictive",
                 "",
-                _markdown(comparison_table(res, scn, metric, plant)),
+                markdown_table(comparison_table(res, scn, metric, plant)),
                 "",
             ]
         for scn in ("straight", "curve"):
-            lines += [f"### {scn}: prediction error", "", _markdown(prediction_table(res, scn, plant)), ""]
-        lines += ["### straight: velocity and prediction jumps", "", _markdown(jump_table(res, "straight", plant)), ""]
+            lines += [f"### {scn}: prediction error", "", markdown_table(prediction_table(res, scn, plant)), ""]
+        lines += [
+            "### straight: velocity and prediction jumps",
+            "",
+            markdown_table(jump_table(res, "straight", plant)),
+            "",
+        ]
     figures = paper_figures(res, out)
     lines += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures] + [""]
     path = out / "reproduction.md"

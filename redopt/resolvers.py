@@ -21,7 +21,7 @@ from typing import Any, Literal, get_args, get_origin
 from .errors import ConfigError, UnknownNameError
 from .resolver import Parameter, Resolver
 
-__all__ = ["available", "get", "make", "register", "coerce_param", "ENTRY_POINT_GROUP"]
+__all__ = ["available", "get", "make", "register", "coerce_param", "type_name", "ENTRY_POINT_GROUP"]
 
 ENTRY_POINT_GROUP = "redopt.resolvers"
 
@@ -78,13 +78,14 @@ def make(name: str, **params: Any) -> Resolver:
     spec = cls.parameters()
     unknown = sorted(set(params) - set(spec))
     if unknown:
-        listing = ", ".join(f"{p.name}: {_type_name(p.annotation)} = {p.default!r}" for p in spec.values()) or "(none)"
+        listing = ", ".join(f"{p.name}: {type_name(p.annotation)} = {p.default!r}" for p in spec.values()) or "(none)"
         raise UnknownNameError(f"resolver {name!r}: unknown parameter(s) {unknown}; valid parameters: {listing}")
     kwargs = {k: coerce_param(name, spec[k], v) for k, v in params.items()}
     return cls(**kwargs)
 
 
-def _type_name(annotation: Any) -> str:
+def type_name(annotation: Any) -> str:
+    """A parameter's annotation as users read it (``float``, ``'a' | 'b'``, ``float | None``)."""
     if annotation is Any or annotation is inspect.Parameter.empty:
         return "any"
     if get_origin(annotation) is Literal:
@@ -100,7 +101,7 @@ def coerce_param(resolver: str, spec: Parameter, value: Any) -> Any:
         return _coerce(ann, value)
     except (TypeError, ValueError) as e:
         raise ConfigError(
-            f"resolver {resolver!r}: parameter {spec.name!r} expects {_type_name(ann)}, got {value!r}"
+            f"resolver {resolver!r}: parameter {spec.name!r} expects {type_name(ann)}, got {value!r}"
         ) from e
 
 

@@ -193,12 +193,13 @@ def _observation(scenario: Scenario, t: float, q: Array, q_prev: Array) -> Obser
 
 def _log_step(log: dict[str, list[Any]], scenario: Scenario, obs: Observation, u: Array, elapsed: float) -> None:
     robot, world, q = scenario.robot, scenario.world, obs.q
-    d = world.distances(q).distance  # exact for every pair: the log is the truth the metrics use
+    T = robot.fk(q)
+    d = world.distances(q, frames=T).distance  # exact for every pair: the log is the truth the metrics use
     a = float(amsi_fn(robot, q))
     log["t"].append(obs.t)
     log["q"].append(np.array(q))
     log["qdot"].append(u)
-    log["hand"].append(robot.hand_position(q))
+    log["hand"].append(T[-1, :3, 3].copy())
     log["target"].append(np.array(obs.target))
     log["compute_time"].append(elapsed)
     log["amsi"].append(a)

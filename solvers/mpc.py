@@ -30,7 +30,7 @@ from redopt import symbolic
 from redopt.checks import require_positive
 from redopt.errors import ConfigError
 from redopt.kinematics import point_jacobians
-from redopt.manipulability import damped_pinv
+from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import Command, Observation, Resolver
 from redopt.scenario import Scenario
 
@@ -215,7 +215,7 @@ class MPC(Resolver):
             failed = True
         if failed:
             self._failures += 1
-            u = U0[:, 0] if np.any(self._U) else self._pinv_step(obs)
+            u = U0[:, 0] if np.any(self._U) else ResolvedRateLaw(obs, self.scenario.kp)(obs.t, q)
         else:
             Xs = wopt[: n * (N + 1)].reshape((n, N + 1), order="F")
             Us = wopt[n * (N + 1) :].reshape((n, N), order="F")
@@ -226,9 +226,3 @@ class MPC(Resolver):
         self._u_last = u
         info = {"mpc_failed": int(failed), "mpc_failures_total": self._failures, "mpc_iterations": iterations}
         return Command(qdot=u, info=info)
-
-    def _pinv_step(self, obs: Observation) -> Array:
-        robot = self.robot
-        J = robot.hand_jacobian(obs.q)[list(robot.task_rows)]
-        hand = robot.hand_position(obs.q)
-        return damped_pinv(J) @ (obs.target_velocity + self.scenario.kp * (obs.target - hand))[list(robot.task_rows)]

@@ -19,7 +19,7 @@ from redopt.resolver import Command, Observation, Resolver
 from redopt.scenario import Scenario
 from redopt.world import Distances
 
-__all__ = ["Pinv", "Gradient", "amsip_gradient"]
+__all__ = ["Pinv", "Gradient", "amsip_gradient", "amsi_gradient_function"]
 
 Array = NDArray[np.float64]
 
@@ -79,7 +79,7 @@ class Gradient(Resolver):
                 f"gradient: 'analytic' supports the AMSIP combine mode 'product' only, the scenario uses "
                 f"{scenario.potential.combine!r}; use gradient='fd'"
             )
-        self._amsi_grad = _amsi_gradient_function(scenario) if self.gradient == "analytic" else None
+        self._amsi_grad = amsi_gradient_function(scenario) if self.gradient == "analytic" else None
 
     def step(self, obs: Observation) -> Command:
         g = amsip_gradient(self.scenario, obs.q, self.fd_step, self._amsi_grad)
@@ -94,7 +94,7 @@ class Gradient(Resolver):
 _SQRT_EPS = 1e-9  # keeps d sqrt / d e finite where a volume vanishes; changes AMSI by < 1e-15
 
 
-def _amsi_gradient_function(scenario: Scenario) -> Any:
+def amsi_gradient_function(scenario: Scenario) -> Any:
     """CasADi (q, lambda^2) -> (AMSI, grad AMSI), with the numpy damping passed in as lambda^2."""
     q = ca.SX.sym("q", scenario.robot.dof)
     lam2 = ca.SX.sym("lambda2")

@@ -36,11 +36,10 @@ from redopt import symbolic
 from redopt.checks import require_positive
 from redopt.errors import ConfigError, UnknownNameError
 from redopt.kinematics import point_jacobians
-from redopt.manipulability import damped_pinv
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import Command, Observation, Resolver
 from redopt.scenario import Scenario
-from solvers.pinv import _amsi_gradient_function, amsip_gradient
+from solvers.pinv import amsi_gradient_function, amsip_gradient
 
 __all__ = ["QP", "installed_backends"]
 
@@ -142,7 +141,7 @@ class QP(Resolver):
         if self.objective == "amsip":
             if scenario.potential.combine != "product":
                 raise ConfigError("qp: objective 'amsip' supports the AMSIP combine mode 'product' only")
-            self._grad = _amsi_gradient_function(scenario)
+            self._grad = amsi_gradient_function(scenario)
         elif self.objective == "omega":
             qs = ca.SX.sym("q", n)
             w = symbolic.omega(robot, qs, sqrt_eps=1e-9)  # finite gradient at a singularity
@@ -237,7 +236,7 @@ class QP(Resolver):
         info = {"qp_fallback": 0, "qp_active_collisions": int(active.sum()), "qp_slack_norm": 0.0}
         if x is None:
             self._fallbacks += 1
-            qdot = damped_pinv(J) @ self._b + l - damped_pinv(J) @ (J @ l)
+            qdot = ResolvedRateLaw(obs, self._kp, lambda t, qq: l)(obs.t, q)
             info["qp_fallback"] = 1
         else:
             qdot = x[:n]

@@ -13,7 +13,7 @@ import pandas as pd
 from ..plot import _pyplot
 from .results import load, load_run
 
-__all__ = ["write_report", "summary_table"]
+__all__ = ["write_report", "summary_table", "markdown_table"]
 
 _QUALITY = [
     ("tracking_rms_m", "track RMS [um]", 1e6, "{:.3g}"),
@@ -73,11 +73,19 @@ def summary_table(df: pd.DataFrame) -> pd.DataFrame:
     return table
 
 
-def _markdown(table: pd.DataFrame) -> str:
+def markdown_table(table: pd.DataFrame) -> str:
+    """A DataFrame as a Markdown table (floats to 4 significant digits, NaN as n/a)."""
+    if table.empty:
+        return "(no runs)"
     cols = list(table.columns)
+
+    def cell(v: Any) -> str:
+        if isinstance(v, float):
+            return "n/a" if np.isnan(v) else f"{v:.4g}"
+        return str(v)
+
     lines = ["| " + " | ".join(cols) + " |", "|" + "|".join(" --- " for _ in cols) + "|"]
-    for _, r in table.iterrows():
-        lines.append("| " + " | ".join(str(r[c]) for c in cols) + " |")
+    lines += ["| " + " | ".join(cell(r[c]) for c in cols) + " |" for _, r in table.iterrows()]
     return "\n".join(lines)
 
 
@@ -130,7 +138,7 @@ def write_report(directory: str | Path) -> Path:
     for scn in sorted(df["scenario"].unique()):
         lines += [f"## {scn}", ""]
         lines += _best(df, scn) + [""]
-        lines += [_markdown(table[table["scenario"] == scn].drop(columns=["scenario", "_median_s"])), ""]
+        lines += [markdown_table(table[table["scenario"] == scn].drop(columns=["scenario", "_median_s"])), ""]
         name = _timeseries_figure(d, df[df["scenario"] == scn], scn, figs)
         if name:
             lines += [f"![AMSIP and tracking error over time on {scn}](figures/{name})", ""]
