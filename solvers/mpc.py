@@ -46,7 +46,9 @@ class MPC(Resolver):
         horizon: Number N of steps.
         steps_per_interval: dt = steps_per_interval * h [s].
         track_weight: w_track [per m^2].
-        amsi_weight: w_amsi (0: pure tracking).
+        objective: The index pushed up: "amsip" (default: AMSI times the potential of each link's
+            closest pair, its distance linearised about the previous plan), "amsi" or "omega".
+        index_weight: w_index, weight of that index (0: pure tracking).
         effort_weight: w_u [per (rad/s)^2].
         smooth_weight: w_du [per (rad/s)^2].
         collisions: Whether to add the linearised clearance constraints.
@@ -65,7 +67,8 @@ class MPC(Resolver):
         horizon: int = 10,
         steps_per_interval: int = 1,
         track_weight: float = 1e4,
-        amsi_weight: float = 1.0,
+        objective: Literal["amsip", "amsi", "omega"] = "amsip",
+        index_weight: float = 1.0,
         effort_weight: float = 1e-3,
         smooth_weight: float = 1e-2,
         collisions: bool = True,
@@ -73,7 +76,8 @@ class MPC(Resolver):
         safety_distance: float = 0.005,
         solver: Literal["ipopt"] = "ipopt",
         max_iter: int = 100,
-        hessian: Literal["exact", "limited-memory"] = "exact",
+        hessian: Literal["gauss-newton", "exact", "limited-memory"] = "gauss-newton",
+        solver_options: dict[str, Any] | None = None,
     ) -> None:
         if int(horizon) != horizon or horizon < 1:
             raise ConfigError(f"horizon: expected a whole number N >= 1, got {horizon!r}")
@@ -83,16 +87,22 @@ class MPC(Resolver):
             raise ConfigError(f"solver: expected 'ipopt', got {solver!r}")
         self.horizon, self.steps_per_interval = int(horizon), int(steps_per_interval)
         self.track_weight = require_positive(track_weight, "track_weight")
-        self.amsi_weight = require_positive(amsi_weight, "amsi_weight", allow_zero=True)
+        if objective not in ("amsip", "amsi", "omega"):
+            raise ConfigError(f"objective: expected 'amsip', 'amsi' or 'omega', got {objective!r}")
+        self.objective = objective
+        self.index_weight = require_positive(index_weight, "index_weight", allow_zero=True)
         self.effort_weight = require_positive(effort_weight, "effort_weight", allow_zero=True)
         self.smooth_weight = require_positive(smooth_weight, "smooth_weight", allow_zero=True)
         self.collisions = bool(collisions)
         self.influence_distance = require_positive(influence_distance, "influence_distance")
         self.safety_distance = require_positive(safety_distance, "safety_distance", allow_zero=True)
         self.solver, self.max_iter = solver, int(max_iter)
-        if hessian not in ("exact", "limited-memory"):
-            raise ConfigError(f"hessian: expected 'exact' or 'limited-memory', got {hessian!r}")
+        if hessian not in ("gauss-newton", "exact", "limited-memory"):
+            raise ConfigError(f"hessian: expected 'gauss-newton', 'exact' or 'limited-memory', got {hessian!r}")
         self.hessian = hessian
+        if solver_options is not None and not isinstance(solver_options, dict):
+            raise ConfigError(f"solver_options: expected a table of solver options, got {solver_options!r}")
+        self.solver_options = dict(solver_options or {})
 
     # -- build once -----------------------------------------------------------------------------
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
@@ -101,20 +111,43 @@ class MPC(Resolver):
         n, N, K = robot.dof, self.horizon, len(world.pairs)
         self._n, self._N, self._K = n, N, K
         self._dt = self.steps_per_interval * scenario.h
+        opts_p = scenario.potential
+        if self.objective == "amsip" and opts_p.combine != "product":
+            raise ConfigError("mpc: objective 'amsip' supports the AMSIP combine mode 'product' only")
+        # the links whose closest pair enters the potential, and their pairs
+        keep = world.pair_mask(opts_p.exempt_target_links)
+        pair_link = np.array([li for li, _ in world.pairs], dtype=int)
+        self._link_pairs = [np.flatnonzero(keep & (pair_link == li)) for li in world.paired_links]
+        self._link_pairs = [sel for sel in self._link_pairs if sel.size]
+        L = len(self._link_pairs) if self.objective == "amsip" else 0
+        self._L, self._sigma = L, opts_p.sigma
+        self._cutoff = max(self.influence_distance, 4 * opts_p.sigma if L else 0.0)
         qs = ca.SX.sym("q", n)
         f_hand = ca.Function("hand", [qs], [symbolic.hand_position(robot, qs)])
-        f_amsi = ca.Function("amsi", [qs], [symbolic.amsi(robot, qs, sqrt_eps=1e-9, damping2=1e-8)])
+        f_hjac = ca.Function("hand_jac", [qs], [ca.jacobian(symbolic.hand_position(robot, qs), qs)])
+        if self.objective == "omega":
+            index = symbolic.omega(robot, qs, sqrt_eps=1e-9)
+        else:
+            index = symbolic.amsi(robot, qs, sqrt_eps=1e-9, damping2=1e-8)
+        f_index = ca.Function("index", [qs], [index])
         X = ca.MX.sym("X", n, N + 1)
         U = ca.MX.sym("U", n, N)
         x0, u_prev = ca.MX.sym("x0", n), ca.MX.sym("u_prev", n)
         R = ca.MX.sym("R", 3, N)
         Dlin, Glin, Xbar = ca.MX.sym("D", K, N), ca.MX.sym("G", K * n, N), ca.MX.sym("Xbar", n, N)
+        DL, GL = ca.MX.sym("DL", L, N), ca.MX.sym("GL", L * n, N)
         cost: Any = 0
         g = [X[:, 0] - x0]
         for k in range(N):
             g.append(X[:, k + 1] - X[:, k] - self._dt * U[:, k])
             e = f_hand(X[:, k + 1]) - R[:, k]
-            cost += self.track_weight * ca.sumsqr(e) - self.amsi_weight * f_amsi(X[:, k + 1])
+            value = f_index(X[:, k + 1])
+            if L:  # AMSIP = AMSI * prod_l g(d_l), d_l linearised about the previous plan
+                d = DL[:, k] + ca.mtimes(ca.reshape(GL[:, k], n, L).T, X[:, k + 1] - Xbar[:, k])
+                pot = 1 - ca.exp(-(ca.fmax(d, 0) ** 2) / (2 * self._sigma**2))
+                for i in range(L):
+                    value = value * pot[i]
+            cost += self.track_weight * ca.sumsqr(e) - self.index_weight * value
             du = U[:, k] - (u_prev if k == 0 else U[:, k - 1])
             cost += self.effort_weight * ca.sumsqr(U[:, k]) + self.smooth_weight * ca.sumsqr(du)
         n_eq = n * (N + 1)
@@ -123,18 +156,36 @@ class MPC(Resolver):
                 Gk = ca.reshape(Glin[:, k], n, K).T  # (K, n)
                 g.append(Dlin[:, k] + ca.mtimes(Gk, X[:, k + 1] - Xbar[:, k]))
         w = ca.veccat(X, U)
-        p = ca.veccat(x0, u_prev, R, Dlin, Glin, Xbar)
-        nlp = {"x": w, "f": cost, "g": ca.vertcat(*g), "p": p}
-        opts = {
+        p = ca.veccat(x0, u_prev, R, Dlin, Glin, Xbar, DL, GL)
+        gg = ca.vertcat(*g)
+        nlp = {"x": w, "f": cost, "g": gg, "p": p}
+        opts: dict[str, Any] = {
             "ipopt.print_level": 0,
             "print_time": False,
             "ipopt.max_iter": self.max_iter,
             "ipopt.sb": "yes",
-            "ipopt.warm_start_init_point": "yes",
             "ipopt.tol": 1e-6,
+            "ipopt.warm_start_init_point": "yes",
+            "ipopt.warm_start_bound_push": 1e-8,
+            "ipopt.warm_start_mult_bound_push": 1e-8,
+            "ipopt.warm_start_slack_bound_push": 1e-8,
+            "ipopt.mu_init": 1e-5,
             "expand": True,
-            "ipopt.hessian_approximation": self.hessian,
         }
+        if self.hessian == "gauss-newton":
+            # tracking: 2 w J^T J per stage; effort and smoothness exact; the index term and the
+            # (linear) constraints add nothing
+            sigma_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", gg.shape[0])
+            Jt = ca.jacobian(ca.vertcat(*[f_hand(X[:, k + 1]) for k in range(N)]), w)
+            effort = 0
+            for k in range(N):
+                du = U[:, k] - (u_prev if k == 0 else U[:, k - 1])
+                effort += self.effort_weight * ca.sumsqr(U[:, k]) + self.smooth_weight * ca.sumsqr(du)
+            H = sigma_f * (2 * self.track_weight * ca.mtimes(Jt.T, Jt) + ca.hessian(effort, w)[0])
+            opts["hess_lag"] = ca.Function("gn_hess", [w, p, sigma_f, lam_g], [ca.triu(H)]).expand()
+        else:
+            opts["ipopt.hessian_approximation"] = self.hessian
+        opts.update(self.solver_options)
         self._solve = ca.nlpsol("mpc", self.solver, nlp, opts)  # type: ignore[arg-type]
         n_g = n_eq + (K * N if self.collisions and K else 0)
         self._lbg = np.zeros(n_g)
@@ -154,28 +205,34 @@ class MPC(Resolver):
         self._attach = np.array([robot.links[li].end for li, _ in world.pairs], dtype=int)
 
     # -- each period ------------------------------------------------------------------------------
-    def _linearise(self, Xbar: Array) -> tuple[Array, Array]:
-        robot, world, n, N, K = self.robot, self.scenario.world, self._n, self._N, self._K
-        D = np.ones((K, N))
-        G = np.zeros((K * n, N))
-        if not (self.collisions and K):
-            return D, G
+    def _linearise(self, Xbar: Array) -> tuple[Array, Array, Array, Array]:
+        """About the plan Xbar (n, N): per pair and stage the distance D (K, N) and its gradient G
+        (K n, N) for pairs within the influence distance (others: D = 1, G = 0), and per potential
+        link its closest pair's DL (L, N), GL (L n, N) (beyond the cutoff: d = cutoff, G = 0)."""
+        robot, world, n, N, K, L = self.robot, self.scenario.world, self._n, self._N, self._K, self._L
+        D, G = np.ones((K, N)), np.zeros((K, n, N))
+        DL, GL = np.full((L, N), self._cutoff), np.zeros((L, n, N))
+        if not K or not (self.collisions or L):
+            return D, G.reshape(K * n, N), DL, GL.reshape(L * n, N)
         for k in range(N):
             q = np.clip(Xbar[:, k], robot.lower, robot.upper)
             T = robot.fk(q)
-            d = world.distances(q, cutoff=self.influence_distance, frames=T)
-            near = np.flatnonzero(d.exact & (d.distance < self.influence_distance) & np.all(np.isfinite(d.normal), 1))
+            d = world.distances(q, cutoff=self._cutoff, frames=T)
+            live = d.exact & np.all(np.isfinite(d.normal), 1)
+            near = np.flatnonzero(live & (d.distance < self._cutoff))
             if near.size == 0:
                 continue
             Jp = point_jacobians(T, self._attach[near], d.on_axis[near])
-            grad = -np.einsum("ki,kij->kj", d.normal[near], Jp)  # d distance / d q
-            Dk = np.ones(K)
-            Gk = np.zeros((K, n))
-            Dk[near] = d.distance[near]
-            Gk[near] = grad
-            D[:, k] = Dk
-            G[:, k] = Gk.reshape(-1)
-        return D, G
+            grad = np.zeros((K, n))
+            grad[near] = -np.einsum("ki,kij->kj", d.normal[near], Jp)  # d distance / d q
+            if self.collisions:
+                inside = near[d.distance[near] < self.influence_distance]
+                D[inside, k], G[inside, :, k] = d.distance[inside], grad[inside]
+            for i, sel in enumerate(self._link_pairs[:L]):
+                j = sel[np.argmin(d.distance[sel])]
+                if live[j] and d.distance[j] < self._cutoff:
+                    DL[i, k], GL[i, :, k] = d.distance[j], grad[j]
+        return D, G.reshape(K * n, N), DL, GL.reshape(L * n, N)
 
     def step(self, obs: Observation) -> Command:
         n, N = self._n, self._N
@@ -187,10 +244,9 @@ class MPC(Resolver):
         times = np.minimum(obs.t + self._dt * np.arange(1, N + 1), obs.t + obs.window)
         R = np.stack([obs.target_at(float(tk))[0] for tk in times], axis=1)
         Xbar = X0[:, 1:]
-        D, G = self._linearise(Xbar)
-        p = np.concatenate(
-            [q, self._u_last, R.ravel(order="F"), D.ravel(order="F"), G.ravel(order="F"), Xbar.ravel(order="F")]
-        )
+        D, G, DL, GL = self._linearise(Xbar)
+        parts = (R, D, G, Xbar, DL, GL)
+        p = np.concatenate([q, self._u_last, *(a.ravel(order="F") for a in parts)])
         w0 = np.concatenate([X0.ravel(order="F"), U0.ravel(order="F")])
         args: dict[str, Any] = {
             "x0": w0,

@@ -1,0 +1,123 @@
+"""CasADi functions compiled to C (gcc) once per machine and called through CasADi's buffer API.
+
+``fast(f)`` generates C for the CasADi Function ``f``, compiles it with the C compiler into a
+cache directory (``$REDOPT_CACHE``, else ``~/.cache/redopt``), keyed by a hash of the source, and
+returns a :class:`FastFunction`: inputs and outputs are preallocated numpy arrays bound to the
+function's memory, so a call costs the arithmetic plus about 0.1 us, against 15 us for a CasADi
+call from Python with numpy arguments. Without a compiler (or with ``REDOPT_COMPILE=0``) the same
+interface runs CasADi's virtual machine, about 2-3x slower, after one warning.
+
+The arrays a call returns are the function's own buffers: the next call overwrites them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["FastFunction", "fast", "cache_dir", "compile_library"]
+
+Array = NDArray[np.float64]
+_FLAGS = ("-O2", "-fPIC", "-shared")
+
+
+def cache_dir() -> Path:
+    """Where compiled functions are kept: ``$REDOPT_CACHE`` or ``~/.cache/redopt``."""
+    root = os.environ.get("REDOPT_CACHE") or Path.home() / ".cache" / "redopt"
+    return Path(root) / "casadi"
+
+
+def _compiler() -> str | None:
+    if os.environ.get("REDOPT_COMPILE", "1") == "0":
+        return None
+    return os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
+
+
+def compile_library(source: str, stem: str) -> Path | None:
+    """Compile C ``source`` to a shared library in the cache (reused when present); None when there
+    is no compiler or the compile failed (with a warning)."""
+    cc = _compiler()
+    if cc is None:
+        return None
+    key = hashlib.sha256((source + cc + " ".join(_FLAGS)).encode()).hexdigest()[:20]
+    target = cache_dir() / f"{stem}_{key}.so"
+    if target.exists():
+        return target
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        c_file = Path(tmp) / f"{stem}.c"
+        c_file.write_text(source)
+        built = Path(tmp) / f"{stem}.so"
+        proc = subprocess.run([cc, *_FLAGS, str(c_file), "-o", str(built), "-lm"], capture_output=True, text=True)
+        if proc.returncode != 0:
+            warnings.warn(f"redopt.compiled: {cc} failed on {stem} ({proc.stderr.strip()[:200]}); using CasADi's VM")
+            return None
+        partial = target.with_suffix(f".{os.getpid()}.tmp")
+        shutil.copyfile(built, partial)
+        os.replace(partial, target)  # atomic: parallel workers may compile the same function
+    return target
+
+
+_warned = False
+
+
+class FastFunction:
+    """A CasADi Function with preallocated numpy inputs and outputs (dense, in CasADi's shapes).
+
+    Call ``f(*inputs)`` with arrays of the input shapes; it returns the output arrays (views of the
+    function's buffers, overwritten by the next call). ``compiled`` says whether C code runs.
+    """
+
+    def __init__(self, function: ca.Function, compiled: bool) -> None:
+        self.function, self.compiled = function, compiled
+        self._buffer, self._eval = function.buffer()
+        self._in = [self._bind(function.sparsity_in(i), True, i) for i in range(function.n_in())]
+        self._out = [self._bind(function.sparsity_out(i), False, i) for i in range(function.n_out())]
+
+    def _bind(self, sparsity: ca.Sparsity, is_input: bool, i: int) -> Array:
+        if not sparsity.is_dense():
+            raise ValueError(f"redopt.compiled: {self.function.name()} has a sparse {'input' if is_input else 'output'} {i}")
+        rows, cols = sparsity.shape
+        flat = np.zeros(rows * cols)
+        if is_input:
+            self._buffer.set_arg(i, memoryview(flat))
+        else:
+            self._buffer.set_res(i, memoryview(flat))
+        view = flat.reshape(cols, rows).T  # CasADi stores column-major
+        return view[:, 0] if cols == 1 else view
+
+    def __call__(self, *args: Any) -> tuple[Array, ...]:
+        for dst, src in zip(self._in, args, strict=True):
+            dst[...] = src
+        self._eval()
+        return tuple(self._out)
+
+
+def fast(function: ca.Function, compile: bool = True) -> FastFunction:
+    """``function`` compiled (cached per machine) when ``compile`` and a C compiler allow, else on
+    CasADi's virtual machine; see the module docstring."""
+    global _warned
+    if compile:
+        name = function.name()
+        with tempfile.TemporaryDirectory() as tmp:
+            cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+            cg.add(function)
+            cg.generate(tmp + os.sep)
+            source = (Path(tmp) / f"{name}.c").read_text()
+        library = compile_library(source, name)
+        if library is not None:
+            return FastFunction(ca.external(name, str(library)), True)
+        if not _warned:
+            _warned = True
+            warnings.warn("redopt.compiled: no C compiler found (or REDOPT_COMPILE=0); CasADi's VM runs instead")
+    return FastFunction(function, False)
