@@ -25,10 +25,10 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["FastFunction", "fast", "cache_dir", "compile_library"]
+__all__ = ["FastFunction", "fast", "compiled", "compiled_nlpsol", "cache_dir", "compile_library"]
 
 Array = NDArray[np.float64]
-_FLAGS = ("-O2", "-fPIC", "-shared")
+_FLAGS = ("-fPIC", "-shared")
 
 
 def cache_dir() -> Path:
@@ -43,13 +43,14 @@ def _compiler() -> str | None:
     return os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
 
 
-def compile_library(source: str, stem: str) -> Path | None:
+def compile_library(source: str, stem: str, optimise: str = "-O2") -> Path | None:
     """Compile C ``source`` to a shared library in the cache (reused when present); None when there
-    is no compiler or the compile failed (with a warning)."""
+    is no compiler or the compile failed (with a warning). ``optimise``: the gcc -O flag."""
     cc = _compiler()
     if cc is None:
         return None
-    key = hashlib.sha256((source + cc + " ".join(_FLAGS)).encode()).hexdigest()[:20]
+    flags = (optimise, *_FLAGS)
+    key = hashlib.sha256((source + cc + " ".join(flags)).encode()).hexdigest()[:20]
     target = cache_dir() / f"{stem}_{key}.so"
     if target.exists():
         return target
@@ -58,7 +59,7 @@ def compile_library(source: str, stem: str) -> Path | None:
         c_file = Path(tmp) / f"{stem}.c"
         c_file.write_text(source)
         built = Path(tmp) / f"{stem}.so"
-        proc = subprocess.run([cc, *_FLAGS, str(c_file), "-o", str(built), "-lm"], capture_output=True, text=True)
+        proc = subprocess.run([cc, *flags, str(c_file), "-o", str(built), "-lm"], capture_output=True, text=True)
         if proc.returncode != 0:
             warnings.warn(f"redopt.compiled: {cc} failed on {stem} ({proc.stderr.strip()[:200]}); using CasADi's VM")
             return None
@@ -103,21 +104,59 @@ class FastFunction:
         return tuple(self._out)
 
 
+def _source(generate: Any, name: str) -> str:
+    """C source written by ``generate(path)`` (a CasADi code generation call) for ``name``.c."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cwd = os.getcwd()
+        os.chdir(tmp)  # CasADi writes plain file names into the working directory
+        try:
+            generate(f"{name}.c")
+        finally:
+            os.chdir(cwd)
+        return (Path(tmp) / f"{name}.c").read_text()
+
+
+def compiled(function: ca.Function) -> ca.Function | None:
+    """``function`` as compiled C (an external Function, cached per machine), or None without a
+    compiler."""
+    name = function.name()
+    library = compile_library(_source(lambda f: function.generate(f, {"with_header": False}), name), name)
+    return None if library is None else ca.external(name, str(library))
+
+
+def compiled_nlpsol(solver: ca.Function, plugin: str, options: dict[str, Any]) -> ca.Function | None:
+    """The NLP solver ``solver`` rebuilt from its functions compiled to C (objective, constraints
+    and their derivatives, cached per machine), with ``options`` (Function-valued options, e.g.
+    hess_lag, compiled too); None without a compiler."""
+    name = solver.name()
+    # -O1: as fast as -O2 on these sources and compiles in half the time (about 30 s for N = 10)
+    library = compile_library(_source(solver.generate_dependencies, f"{name}_nlp"), f"{name}_nlp", "-O1")
+    if library is None:
+        return None
+    opts = {k: v for k, v in options.items() if k != "expand"}
+    for key, value in options.items():
+        if isinstance(value, ca.Function):
+            external = compiled(value)
+            if external is None:
+                return None
+            opts[key] = external
+    return ca.nlpsol(name, plugin, str(library), opts)
+
+
+def warn_uncompiled() -> None:
+    """Warn once per process that CasADi's VM runs instead of compiled C."""
+    global _warned
+    if not _warned:
+        _warned = True
+        warnings.warn("redopt.compiled: no C compiler found (or REDOPT_COMPILE=0); CasADi's VM runs instead")
+
+
 def fast(function: ca.Function, compile: bool = True) -> FastFunction:
     """``function`` compiled (cached per machine) when ``compile`` and a C compiler allow, else on
     CasADi's virtual machine; see the module docstring."""
-    global _warned
     if compile:
-        name = function.name()
-        with tempfile.TemporaryDirectory() as tmp:
-            cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-            cg.add(function)
-            cg.generate(tmp + os.sep)
-            source = (Path(tmp) / f"{name}.c").read_text()
-        library = compile_library(source, name)
-        if library is not None:
-            return FastFunction(ca.external(name, str(library)), True)
-        if not _warned:
-            _warned = True
-            warnings.warn("redopt.compiled: no C compiler found (or REDOPT_COMPILE=0); CasADi's VM runs instead")
+        external = compiled(function)
+        if external is not None:
+            return FastFunction(external, True)
+        warn_uncompiled()
     return FastFunction(function, False)

@@ -8,17 +8,18 @@
 | hand | (3,) | hand position r_n [m] |
 | jacobian | (3, dof) | its Jacobian [m/rad] (all three rows) |
 | ends | (L, 2, 3) | each link capsule's segment start and end [m] |
-| end_jacobians | (L, 2, 3, dof) | their Jacobians [m/rad] |
 | distance | (K,) | signed capsule-body distance of every pair [m] |
 | axis_s | (K,) | where on the segment (0 start, 1 end) the closest axis point lies |
 | normal | (K, 3) | unit normal from that axis point towards the body |
 | end_distance | (K, 2) | signed distance of the capsule's start and end spheres to the body [m] |
 | end_normal | (K, 2, 3) | unit normals from the start and end towards the body |
+| distance_gradient | (K, dof) | d distance / dq = -n^T J_axis [m/rad], J_axis that of the closest axis point |
+| end_distance_gradient | (K, 2, dof) | the same for the start and end spheres |
 
 (with a leading batch axis when batched). The distances are the exact SDF distances of
 ``World.distances_batch(method="analytic")`` (the same samples and golden-section steps), which agree
 with FCL to about 1e-6 m and are exact where FCL's GJK is not. The Jacobian of the axis point at
-``axis_s`` is ``(1 - s) J_start + s J_end``. The arrays returned are the kernel's buffers, reused by
+``axis_s`` is ``(1 - s) J_start + s J_end`` (s held: the first-order change of the distance). The arrays returned are the kernel's buffers, reused by
 the next call.
 """
 
@@ -33,9 +34,10 @@ from numpy.typing import NDArray
 
 from . import symbolic, symbolic_sdf
 from .compiled import FastFunction, fast
+from .robot import Robot
 from .world import Box, Capsule, Cylinder, Sphere, World
 
-__all__ = ["GeometryKernel", "Geometry"]
+__all__ = ["GeometryKernel", "Geometry", "hand_kernel"]
 
 Array = NDArray[np.float64]
 
@@ -47,24 +49,55 @@ class Geometry:
     hand: Array
     jacobian: Array
     ends: Array
-    end_jacobians: Array
     distance: Array
     axis_s: Array
     normal: Array
     end_distance: Array
     end_normal: Array
+    distance_gradient: Array
+    end_distance_gradient: Array
 
 
-def _body_sdf(shape: Any) -> Any:
+def _shape_params(shape: Any) -> tuple[str, list[float]]:
+    """(kind, parameters padded to 3) of a body shape."""
     if isinstance(shape, Sphere):
-        return lambda p: symbolic_sdf.sphere_sdf(p, shape.radius)
+        return "sphere", [shape.radius, 0.0, 0.0]
     if isinstance(shape, Box):
-        return lambda p: symbolic_sdf.box_sdf(p, shape.half_extent())
+        return "box", [float(x) for x in shape.half_extent()]
     if isinstance(shape, Cylinder):
-        return lambda p: symbolic_sdf.cylinder_sdf(p, shape.radius, shape.height / 2)
+        return "cylinder", [shape.radius, shape.height / 2, 0.0]
     if isinstance(shape, Capsule):
-        return lambda p: symbolic_sdf.capsule_sdf(p, shape.radius, shape.length / 2)
+        return "capsule", [shape.radius, shape.length / 2, 0.0]
     raise TypeError(f"GeometryKernel: no SDF for shape {type(shape).__name__}")
+
+
+def _kind_sdf(kind: str, params: Any) -> Any:
+    if kind == "sphere":
+        return lambda p: symbolic_sdf.sphere_sdf(p, params[0])
+    if kind == "box":
+        return lambda p: symbolic_sdf.box_sdf(p, params)
+    if kind == "cylinder":
+        return lambda p: symbolic_sdf.cylinder_sdf(p, params[0], params[1])
+    return lambda p: symbolic_sdf.capsule_sdf(p, params[0], params[1])
+
+
+def _pair_function(kind: str) -> ca.Function:
+    """(a, b, R, c, params, radius) -> (d, s, normal, end_d, end_n) of one capsule-body pair of a
+    shape kind: a, b the segment ends and R, c the body's rotation and centre (world frame)."""
+    a_w, b_w, c = ca.SX.sym("a", 3), ca.SX.sym("b", 3), ca.SX.sym("c", 3)
+    R, params, radius = ca.SX.sym("R", 3, 3), ca.SX.sym("params", 3), ca.SX.sym("radius")
+    a, b = ca.mtimes(R.T, a_w - c), ca.mtimes(R.T, b_w - c)  # the segment in the body frame
+    f = _kind_sdf(kind, params)
+    if kind == "sphere":
+        ab = b - a
+        s = ca.fmin(ca.fmax(-ca.dot(a, ab) / ca.fmax(ca.dot(ab, ab), 1e-300), 0), 1)
+        d = f(a + s * ab)
+    else:
+        d, s = symbolic_sdf.segment_min(f, a, b)
+    normal = ca.mtimes(R, symbolic_sdf.sdf_normal(f, a + s * (b - a)))
+    end_d = ca.vertcat(f(a), f(b)) - radius
+    end_n = ca.vertcat(ca.mtimes(R, symbolic_sdf.sdf_normal(f, a)), ca.mtimes(R, symbolic_sdf.sdf_normal(f, b)))
+    return ca.Function(f"pair_{kind}", [a_w, b_w, R, c, params, radius], [d - radius, s, normal, end_d, end_n])
 
 
 def _rowmajor(M: Any) -> Any:
@@ -94,42 +127,52 @@ class GeometryKernel:
             "hand": hand,
             "jacobian": _rowmajor(ca.jacobian(hand, q)),
             "ends": ca.vertcat(*flat_ends),
-            "end_jacobians": ca.vertcat(*[_rowmajor(ca.jacobian(p, q)) for p in flat_ends]),
         }
-        dist, s_out, normal, end_d, end_n = [], [], [], [], []
-        for li, bi in world.pairs:
-            body, radius = world.bodies[bi], links[li].radius
-            R, c = ca.DM(np.asarray(body.rotation, dtype=float)), ca.DM(np.asarray(body.position, dtype=float))
-            a = ca.mtimes(R.T, ends[li][0] - c)  # segment ends in the body frame
-            b = ca.mtimes(R.T, ends[li][1] - c)
-            f = _body_sdf(body.shape)
-            if isinstance(body.shape, Sphere):
-                ab = b - a
-                s = ca.fmin(ca.fmax(-ca.dot(a, ab) / ca.fmax(ca.dot(ab, ab), 1e-300), 0), 1)
-                d = f(a + s * ab)
-            else:
-                d, s = symbolic_sdf.segment_min(f, a, b)
-            dist.append(d - radius)
-            s_out.append(s)
-            normal.append(ca.mtimes(R, symbolic_sdf.sdf_normal(f, a + s * (b - a))))
-            for p in (a, b):
-                end_d.append(f(p) - radius)
-                end_n.append(ca.mtimes(R, symbolic_sdf.sdf_normal(f, p)))
+        end_jac = [(ca.jacobian(a, q), ca.jacobian(b, q)) for a, b in ends]
+        # per shape kind, one pair function mapped over its pairs (compact code), then pair order
+        kinds: dict[str, list[int]] = {}
+        for k, (_, bi) in enumerate(world.pairs):
+            kinds.setdefault(_shape_params(world.bodies[bi].shape)[0], []).append(k)
+        per_pair: list[list[Any]] = [[] for _ in range(K)]
+        for kind, ks in kinds.items():
+            bodies = [world.bodies[world.pairs[k][1]] for k in ks]
+            args = [
+                ca.horzcat(*[ends[world.pairs[k][0]][0] for k in ks]),
+                ca.horzcat(*[ends[world.pairs[k][0]][1] for k in ks]),
+                ca.DM(np.hstack([np.asarray(b.rotation, dtype=float) for b in bodies])),
+                ca.DM(np.array([b.position for b in bodies], dtype=float).T),
+                ca.DM(np.array([_shape_params(b.shape)[1] for b in bodies]).T),
+                ca.DM(np.array([[links[world.pairs[k][0]].radius for k in ks]])),
+            ]
+            results = _pair_function(kind).map(len(ks), "serial")(*args)
+            for j, k in enumerate(ks):
+                per_pair[k] = [r[:, j] for r in results]
+        dist, s_out, normal, end_d, end_n = (list(col) for col in zip(*per_pair, strict=True)) if K else ([],) * 5
+        # d distance / dq = -n^T J of the axis point (1 - s) J_start + s J_end; of the ends likewise
+        grad, end_grad = [], []
+        for k, (li, _) in enumerate(world.pairs):
+            Ja, Jb = end_jac[li]
+            grad.append(-ca.mtimes(normal[k].T, (1 - s_out[k]) * Ja + s_out[k] * Jb).T)
+            end_grad.append(-ca.mtimes(end_n[k][:3].T, Ja).T)
+            end_grad.append(-ca.mtimes(end_n[k][3:].T, Jb).T)
         outputs["distance"] = ca.vertcat(*dist) if K else ca.SX(0, 1)
         outputs["axis_s"] = ca.vertcat(*s_out) if K else ca.SX(0, 1)
         outputs["normal"] = ca.vertcat(*normal) if K else ca.SX(0, 1)
         outputs["end_distance"] = ca.vertcat(*end_d) if K else ca.SX(0, 1)
         outputs["end_normal"] = ca.vertcat(*end_n) if K else ca.SX(0, 1)
+        outputs["distance_gradient"] = ca.vertcat(*grad) if K else ca.SX(0, 1)
+        outputs["end_distance_gradient"] = ca.vertcat(*end_grad) if K else ca.SX(0, 1)
         self._shapes = {
             "hand": (3,),
             "jacobian": (3, n),
             "ends": (len(links), 2, 3),
-            "end_jacobians": (len(links), 2, 3, n),
             "distance": (K,),
             "axis_s": (K,),
             "normal": (K, 3),
             "end_distance": (K, 2),
             "end_normal": (K, 2, 3),
+            "distance_gradient": (K, n),
+            "end_distance_gradient": (K, 2, n),
         }
         names = list(outputs)
         f = ca.Function("geometry_kernel", [q], [ca.densify(outputs[k]) for k in names], ["q"], names)
@@ -152,3 +195,19 @@ class GeometryKernel:
         return Geometry(
             **{k: o.T.reshape((self.batch, *self._shapes[k])) for k, o in zip(self._names, outs, strict=True)}
         )
+
+
+_HAND_KERNELS: dict[int, tuple[Robot, FastFunction]] = {}
+
+
+def hand_kernel(robot: Robot) -> FastFunction:
+    """Compiled q (dof,) -> (hand position (3,) [m], hand Jacobian (3, dof) [m/rad]) of ``robot``,
+    built once per robot object. The returned arrays are reused by the next call."""
+    entry = _HAND_KERNELS.get(id(robot))
+    if entry is None or entry[0] is not robot:
+        q = ca.SX.sym("q", robot.dof)
+        hand = symbolic.hand_position(robot, q)
+        f = ca.Function("hand_kernel", [q], [hand, ca.densify(ca.jacobian(hand, q))])
+        entry = (robot, fast(f))
+        _HAND_KERNELS[id(robot)] = entry
+    return entry[1]

@@ -60,6 +60,11 @@ def damping(G: Array, eps: float = DAMPING_EPS, lambda_max: float = DAMPING_MAX)
     (l_2 l_3 <= (tr / 2)^2); only the configurations the bound cannot clear get ``eigvalsh``.
     """
     m = G.shape[-1]
+    if G.shape == (3, 3):  # one Gram matrix: the same bound in scalar arithmetic (no numpy calls)
+        (a, b, c), (_, e, f), (_, _, i) = G.tolist()
+        det = a * (e * i - f * f) - b * (b * i - f * c) + c * (b * f - e * c)
+        if det >= eps**2 * ((a + e + i) / 2) ** 2:
+            return np.zeros(())
     lam2 = np.zeros(G.shape[:-2])
     if m == 3:
         tr = np.trace(G, axis1=-2, axis2=-1)
@@ -75,8 +80,12 @@ def damping(G: Array, eps: float = DAMPING_EPS, lambda_max: float = DAMPING_MAX)
 def damped_pinv(J: Array, eps: float = DAMPING_EPS, lambda_max: float = DAMPING_MAX) -> Array:
     """Variable-damping pseudo-inverse of J (..., m, n), shape (..., n, m); see the module docstring."""
     G = J @ np.swapaxes(J, -1, -2)
-    m = G.shape[-1]
-    Gd = G + damping(G, eps, lambda_max)[..., None, None] * np.eye(m)
+    lam2 = damping(G, eps, lambda_max)
+    if lam2.ndim == 0:  # one matrix: skip the identity when undamped (the common case)
+        if lam2:
+            G[np.diag_indices(G.shape[-1])] += lam2
+        return np.linalg.solve(G, J).T
+    Gd = G + lam2[..., None, None] * np.eye(G.shape[-1])
     return np.swapaxes(np.linalg.solve(Gd, J), -1, -2)
 
 

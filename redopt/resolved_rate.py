@@ -13,7 +13,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from .kinematics import point_jacobians
+from .kernel import hand_kernel
 from .manipulability import damped_pinv
 from .resolver import Observation
 
@@ -45,12 +45,11 @@ class ResolvedRateLaw:
         self.redundancy = redundancy
         self.task_offset = task_offset
         self._rows = list(obs.robot.task_rows)
+        self._kernel = hand_kernel(obs.robot)
 
     def __call__(self, t: float, q: Array) -> Array:
-        robot = self.obs.robot
-        T = robot.fk(q)
-        hand = T[-1, :3, 3]
-        J = point_jacobians(T, [robot.dof], hand[None, :])[0][self._rows]
+        hand, J3 = self._kernel(q)
+        J = J3[self._rows]
         if t == self.obs.t:
             r, v = self.obs.target, self.obs.target_velocity
         else:

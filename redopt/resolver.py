@@ -61,11 +61,13 @@ class Observation:
     window: float
     _trajectory: Trajectory = field(repr=False)
 
-    def target_at(self, t: float) -> tuple[Array, Array]:
-        """(r_d(t'), dr_d/dt(t')) for t' <= t + window; ValueRangeError beyond (no peeking)."""
-        if t > self.t + self.window + 1e-9:
+    def target_at(self, t: float | Array) -> tuple[Array, Array]:
+        """(r_d(t'), dr_d/dt(t')) for t' <= t + window, a time or an array of times (then shapes
+        t.shape + (3,)); ValueRangeError beyond (no peeking)."""
+        late = float(np.max(t))
+        if late > self.t + self.window + 1e-9:
             raise ValueRangeError(
-                f"target_at: time {t:.3f} s is beyond the visibility window ({self.window} s after t = {self.t:.3f} s)"
+                f"target_at: time {late:.3f} s is beyond the visibility window ({self.window} s after t = {self.t:.3f} s)"
             )
         return self._trajectory.position(t), self._trajectory.velocity(t)
 

@@ -24,8 +24,8 @@ def sphere_sdf(p: Sym, radius: float) -> Sym:
     return ca.norm_2(p) - radius
 
 
-def box_sdf(p: Sym, half: Any) -> Sym:
-    q = ca.fabs(p) - ca.DM(half)
+def box_sdf(p: Sym, half: Sym) -> Sym:
+    q = ca.fabs(p) - half
     return ca.norm_2(ca.fmax(q, 0)) + ca.fmin(ca.mmax(q), 0)
 
 

@@ -2,20 +2,32 @@
 
 State q, control q_dot, N steps of length dt (a multiple of h)::
 
-    min  sum_k  w_track |r(q_k) - r_d(t + k dt)|^2 - w_amsi AMSI(q_k) + w_u |u_k|^2 + w_du |u_k - u_{k-1}|^2
+    min  sum_k  w_track |r(q_k) - r_d(t + k dt)|^2 - w_index I(q_k) + w_u |u_k|^2 + w_du |u_k - u_{k-1}|^2
     s.t. q_{k+1} = q_k + dt u_k,  q_0 = q(t),  joint limits on q_k,  speed limits on u_k,
          d_p(q_k) ~ d_p(q^_k) + grad d_p(q^_k) (q_k - q^_k) >= d_s   for pairs within d_i at q^_k
 
-The targets are the previewed path points the measurement block sees (beyond the window: its edge).
-FCL distances cannot be differentiated by CasADi: they are linearised around the shifted previous
-plan q^ (distance and -n^T J_axis of the closest axis point, passed as parameters); the error of
-that model is second order in |q_k - q^_k|. AMSI is the smooth closed form of ``redopt.symbolic``.
-The first control is applied, held over the period. The NLP is solved by IPOPT (exact Hessian,
-the graph expanded to SX), warm-started from the shifted previous solution and multipliers. A
-real-time iteration with CasADi's ``sqpmethod`` and qpOASES was tried and is not offered: its
-QPs failed on these scenes and the hand drifted 0.79 m RMS. A failed solve applies the shifted
-previous plan's next control (or, at the first step, the damped pseudo-inverse tracking step)
-and is counted in ``Command.info``.
+I is AMSIP by default: the smooth AMSI of ``redopt.symbolic`` times the potential g(d_l) of each
+link's closest pair, d_l linearised like the constraints (or AMSI, or omega). The targets are the
+previewed path points the measurement block sees (beyond the window: its edge).
+
+Distances: CasADi cannot differentiate FCL, so the distances are linearised about the shifted
+previous plan q^ (distance and d d / dq = -n^T J_axis, passed as parameters), all N stages in one
+call of the compiled geometry kernel (``redopt.kernel``: exact SDF distances of the primitive
+shapes, the numbers of ``World.distances_batch(method="analytic")``, within about 1e-6 m of FCL).
+The model's error is second order in |q_k - q^_k|; the plan moves little between periods.
+
+Solver: IPOPT (default) with a Gauss-Newton Hessian (2 w_track J^T J of the tracking residuals,
+the exact quadratic effort terms; the index's curvature is left out, the constraints are linear):
+4 iterations per period on a free path, against 28 with the exact Hessian (whose evaluation was 60
+% of the time). Warm start: the shifted plan and multipliers, barrier mu_init 1e-5 (1e-3 loses
+the plan). ``early_stop`` ends a solve at IPOPT's "acceptable" level (tol 1e-4) once the dynamics
+and constraints hold to 1e-9: a truncated, real-time solve. ``solver="sqpmethod"``: CasADi's SQP
+with its active-set QP solver qrqp and the same Gauss-Newton Hessian; faster on free paths, with a
+long tail (p95 0.19 s) when clearance constraints are active. ``compile=True`` compiles the NLP's
+functions to C (``redopt.compiled``; about 30 s once per problem, cached), about 1.5 ms less per
+step. A solve that fails, or is stopped by ``time_limit`` (default: the period h), applies the
+shifted previous plan's next control (or, at the first step, the damped pseudo-inverse tracking
+step) and is counted in ``Command.info``.
 """
 
 from __future__ import annotations
@@ -29,10 +41,12 @@ from numpy.typing import NDArray
 from redopt import symbolic
 from redopt.checks import require_positive
 from redopt.errors import ConfigError
-from redopt.kinematics import point_jacobians
+from redopt.compiled import compiled_nlpsol, warn_uncompiled
+from redopt.kernel import GeometryKernel
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import Command, Observation, Resolver
 from redopt.scenario import Scenario
+from solvers.pinv import potential_groups
 
 __all__ = ["MPC"]
 
@@ -54,10 +68,15 @@ class MPC(Resolver):
         collisions: Whether to add the linearised clearance constraints.
         influence_distance: d_i [m]: pairs within it at the previous plan get a constraint.
         safety_distance: d_s [m].
-        solver: "ipopt" (the only one offered for now; see the module docstring).
+        solver: "ipopt" (default) or "sqpmethod" (see the module docstring).
         max_iter: Iteration limit of the solver.
-        hessian: "exact" (default) or "limited-memory" (IPOPT's L-BFGS, which did not converge in 100
-            iterations on the PA10 scenes).
+        hessian: "gauss-newton" (default), "exact" (about 7x more iterations) or "limited-memory"
+            (which did not converge in 100 iterations on the PA10 scenes).
+        solver_options: Options passed on to ``casadi.nlpsol`` (e.g. ``{"ipopt.tol": 1e-8}``);
+            they override redopt's.
+        early_stop: Stop at IPOPT's "acceptable" level (see the module docstring).
+        compile: Compile the NLP to C (about 30 s once per problem, cached per machine).
+        time_limit: Wall-time limit of one solve [s] (IPOPT); None: the control period h.
     """
 
     name = "mpc"
@@ -74,17 +93,20 @@ class MPC(Resolver):
         collisions: bool = True,
         influence_distance: float = 0.1,
         safety_distance: float = 0.005,
-        solver: Literal["ipopt"] = "ipopt",
+        solver: Literal["ipopt", "sqpmethod"] = "ipopt",
         max_iter: int = 100,
         hessian: Literal["gauss-newton", "exact", "limited-memory"] = "gauss-newton",
         solver_options: dict[str, Any] | None = None,
+        early_stop: bool = True,
+        compile: bool = False,
+        time_limit: float | None = None,
     ) -> None:
         if int(horizon) != horizon or horizon < 1:
             raise ConfigError(f"horizon: expected a whole number N >= 1, got {horizon!r}")
         if int(steps_per_interval) != steps_per_interval or steps_per_interval < 1:
             raise ConfigError(f"steps_per_interval: expected a whole number >= 1, got {steps_per_interval!r}")
-        if solver != "ipopt":
-            raise ConfigError(f"solver: expected 'ipopt', got {solver!r}")
+        if solver not in ("ipopt", "sqpmethod"):
+            raise ConfigError(f"solver: expected 'ipopt' or 'sqpmethod', got {solver!r}")
         self.horizon, self.steps_per_interval = int(horizon), int(steps_per_interval)
         self.track_weight = require_positive(track_weight, "track_weight")
         if objective not in ("amsip", "amsi", "omega"):
@@ -103,6 +125,8 @@ class MPC(Resolver):
         if solver_options is not None and not isinstance(solver_options, dict):
             raise ConfigError(f"solver_options: expected a table of solver options, got {solver_options!r}")
         self.solver_options = dict(solver_options or {})
+        self.early_stop, self.compile = bool(early_stop), bool(compile)
+        self.time_limit = None if time_limit is None else require_positive(time_limit, "time_limit")
 
     # -- build once -----------------------------------------------------------------------------
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
@@ -114,14 +138,14 @@ class MPC(Resolver):
         opts_p = scenario.potential
         if self.objective == "amsip" and opts_p.combine != "product":
             raise ConfigError("mpc: objective 'amsip' supports the AMSIP combine mode 'product' only")
-        # the links whose closest pair enters the potential, and their pairs
-        keep = world.pair_mask(opts_p.exempt_target_links)
-        pair_link = np.array([li for li, _ in world.pairs], dtype=int)
-        self._link_pairs = [np.flatnonzero(keep & (pair_link == li)) for li in world.paired_links]
-        self._link_pairs = [sel for sel in self._link_pairs if sel.size]
-        L = len(self._link_pairs) if self.objective == "amsip" else 0
+        # the links whose closest pair enters the potential: their pairs, padded with K
+        groups = potential_groups(world, opts_p.exempt_target_links)
+        L = len(groups) if self.objective == "amsip" else 0
+        width = max((len(g) for g in groups), default=0)
+        self._groups = np.array([g + [K] * (width - len(g)) for g in groups[:L]], dtype=int).reshape(L, width)
         self._L, self._sigma = L, opts_p.sigma
-        self._cutoff = max(self.influence_distance, 4 * opts_p.sigma if L else 0.0)
+        # distances and their gradients at all N stages in one compiled call
+        self._kernel = GeometryKernel(world, batch=N) if K and (self.collisions or L) else None
         qs = ca.SX.sym("q", n)
         f_hand = ca.Function("hand", [qs], [symbolic.hand_position(robot, qs)])
         f_hjac = ca.Function("hand_jac", [qs], [ca.jacobian(symbolic.hand_position(robot, qs), qs)])
@@ -159,19 +183,39 @@ class MPC(Resolver):
         p = ca.veccat(x0, u_prev, R, Dlin, Glin, Xbar, DL, GL)
         gg = ca.vertcat(*g)
         nlp = {"x": w, "f": cost, "g": gg, "p": p}
-        opts: dict[str, Any] = {
-            "ipopt.print_level": 0,
-            "print_time": False,
-            "ipopt.max_iter": self.max_iter,
-            "ipopt.sb": "yes",
-            "ipopt.tol": 1e-6,
-            "ipopt.warm_start_init_point": "yes",
-            "ipopt.warm_start_bound_push": 1e-8,
-            "ipopt.warm_start_mult_bound_push": 1e-8,
-            "ipopt.warm_start_slack_bound_push": 1e-8,
-            "ipopt.mu_init": 1e-5,
-            "expand": True,
-        }
+        opts: dict[str, Any] = {"print_time": False, "expand": True}
+        if self.solver == "ipopt":
+            opts.update(
+                {
+                    "ipopt.print_level": 0,
+                    "ipopt.max_iter": self.max_iter,
+                    "ipopt.sb": "yes",
+                    "ipopt.tol": 1e-6,
+                    "ipopt.warm_start_init_point": "yes",
+                    "ipopt.warm_start_bound_push": 1e-8,
+                    "ipopt.warm_start_mult_bound_push": 1e-8,
+                    "ipopt.warm_start_slack_bound_push": 1e-8,
+                    "ipopt.mu_init": 1e-5,  # warm-started: 1e-3 already loses the plan
+                    "ipopt.max_wall_time": self.time_limit or scenario.h,
+                }
+            )
+            if self.early_stop:  # a truncated, real-time solve: stop once "acceptable", dynamics exact
+                opts.update({"ipopt.acceptable_tol": 1e-4, "ipopt.acceptable_iter": 1})
+                opts["ipopt.acceptable_constr_viol_tol"] = 1e-9
+        else:  # sqpmethod with CasADi's own active-set QP solver
+            opts.update(
+                {
+                    "qpsol": "qrqp",
+                    "qpsol_options": {"print_iter": False, "print_header": False, "error_on_fail": False},
+                    "max_iter": self.max_iter,
+                    "print_header": False,
+                    "print_iteration": False,
+                    "print_status": False,
+                    "tol_pr": 1e-8,
+                    "tol_du": 1e-4 if self.early_stop else 1e-6,
+                    "error_on_fail": False,
+                }
+            )
         if self.hessian == "gauss-newton":
             # tracking: 2 w J^T J per stage; effort and smoothness exact; the index term and the
             # (linear) constraints add nothing
@@ -182,11 +226,20 @@ class MPC(Resolver):
                 du = U[:, k] - (u_prev if k == 0 else U[:, k - 1])
                 effort += self.effort_weight * ca.sumsqr(U[:, k]) + self.smooth_weight * ca.sumsqr(du)
             H = sigma_f * (2 * self.track_weight * ca.mtimes(Jt.T, Jt) + ca.hessian(effort, w)[0])
-            opts["hess_lag"] = ca.Function("gn_hess", [w, p, sigma_f, lam_g], [ca.triu(H)]).expand()
-        else:
+            H = ca.triu(H) if self.solver == "ipopt" else H  # IPOPT takes the upper triangle
+            opts["hess_lag"] = ca.Function("gn_hess", [w, p, sigma_f, lam_g], [H]).expand()
+        elif self.solver == "ipopt":
             opts["ipopt.hessian_approximation"] = self.hessian
+        else:
+            opts["hessian_approximation"] = self.hessian
         opts.update(self.solver_options)
         self._solve = ca.nlpsol("mpc", self.solver, nlp, opts)  # type: ignore[arg-type]
+        if self.compile:
+            fast_solver = compiled_nlpsol(self._solve, self.solver, opts)
+            if fast_solver is None:
+                warn_uncompiled()
+            else:
+                self._solve = fast_solver
         n_g = n_eq + (K * N if self.collisions and K else 0)
         self._lbg = np.zeros(n_g)
         self._ubg = np.zeros(n_g)
@@ -202,37 +255,28 @@ class MPC(Resolver):
         self._lam_x: Any = None
         self._u_last = np.zeros(n)
         self._failures = 0
-        self._attach = np.array([robot.links[li].end for li, _ in world.pairs], dtype=int)
 
     # -- each period ------------------------------------------------------------------------------
     def _linearise(self, Xbar: Array) -> tuple[Array, Array, Array, Array]:
         """About the plan Xbar (n, N): per pair and stage the distance D (K, N) and its gradient G
         (K n, N) for pairs within the influence distance (others: D = 1, G = 0), and per potential
-        link its closest pair's DL (L, N), GL (L n, N) (beyond the cutoff: d = cutoff, G = 0)."""
-        robot, world, n, N, K, L = self.robot, self.scenario.world, self._n, self._N, self._K, self._L
-        D, G = np.ones((K, N)), np.zeros((K, n, N))
-        DL, GL = np.full((L, N), self._cutoff), np.zeros((L, n, N))
-        if not K or not (self.collisions or L):
-            return D, G.reshape(K * n, N), DL, GL.reshape(L * n, N)
-        for k in range(N):
-            q = np.clip(Xbar[:, k], robot.lower, robot.upper)
-            T = robot.fk(q)
-            d = world.distances(q, cutoff=self._cutoff, frames=T)
-            live = d.exact & np.all(np.isfinite(d.normal), 1)
-            near = np.flatnonzero(live & (d.distance < self._cutoff))
-            if near.size == 0:
-                continue
-            Jp = point_jacobians(T, self._attach[near], d.on_axis[near])
-            grad = np.zeros((K, n))
-            grad[near] = -np.einsum("ki,kij->kj", d.normal[near], Jp)  # d distance / d q
-            if self.collisions:
-                inside = near[d.distance[near] < self.influence_distance]
-                D[inside, k], G[inside, :, k] = d.distance[inside], grad[inside]
-            for i, sel in enumerate(self._link_pairs[:L]):
-                j = sel[np.argmin(d.distance[sel])]
-                if live[j] and d.distance[j] < self._cutoff:
-                    DL[i, k], GL[i, :, k] = d.distance[j], grad[j]
-        return D, G.reshape(K * n, N), DL, GL.reshape(L * n, N)
+        link its closest pair's DL (L, N), GL (L n, N), from one batched kernel call."""
+        n, N, K, L = self._n, self._N, self._K, self._L
+        if self._kernel is None:
+            return np.ones((K, N)), np.zeros((K * n, N)), np.zeros((L, N)), np.zeros((L * n, N))
+        geo = self._kernel(np.clip(Xbar.T, self.robot.lower, self.robot.upper))
+        dist, grad = geo.distance, geo.distance_gradient  # (N, K), (N, K, n)
+        near = dist < self.influence_distance
+        D = np.where(near, dist, 1.0).T
+        G = np.where(near[..., None], grad, 0.0).transpose(1, 2, 0).reshape(K * n, N)
+        if not L:
+            return D, G, np.zeros((0, N)), np.zeros((0, N))
+        padded = np.concatenate([dist, np.full((N, 1), np.inf)], axis=1)[:, self._groups]  # (N, L, S)
+        k = np.take_along_axis(self._groups[None], np.argmin(padded, axis=2)[..., None], axis=2)[..., 0]  # (N, L)
+        stage = np.arange(N)[:, None]
+        DL = dist[stage, k].T
+        GL = grad[stage, k].transpose(1, 2, 0).reshape(L * n, N)
+        return D, G, DL, GL
 
     def step(self, obs: Observation) -> Command:
         n, N = self._n, self._N
@@ -242,7 +286,7 @@ class MPC(Resolver):
         X0[:, 0] = q
         U0 = np.concatenate([self._U[:, 1:], self._U[:, -1:]], axis=1)
         times = np.minimum(obs.t + self._dt * np.arange(1, N + 1), obs.t + obs.window)
-        R = np.stack([obs.target_at(float(tk))[0] for tk in times], axis=1)
+        R = obs.target_at(times)[0].T
         Xbar = X0[:, 1:]
         D, G, DL, GL = self._linearise(Xbar)
         parts = (R, D, G, Xbar, DL, GL)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from typing import Any, Literal
 
 import casadi as ca
@@ -19,7 +21,7 @@ from redopt.resolver import Command, Observation, Resolver
 from redopt.scenario import Scenario
 from redopt.world import Distances
 
-__all__ = ["Pinv", "Gradient", "amsip_gradient", "amsi_gradient_function"]
+__all__ = ["Pinv", "Gradient", "amsip_gradient", "amsi_gradient_function", "combine_gradient"]
 
 Array = NDArray[np.float64]
 
@@ -126,25 +128,51 @@ def amsip_gradient(
     a, ga = amsi_grad(q, float(damping(J @ J.T)))
     a, ga = float(a), np.asarray(ga).ravel()
     D = distances if distances is not None else world.distances(q, cutoff, frames=T)
-    # each link's potential uses its closest pair that enters the potential
-    pair_link = np.array([li for li, _ in world.pairs])
-    keep = world.pair_mask(opts.exempt_target_links)
-    closest = []
-    for li in world.paired_links:
-        sel = np.flatnonzero((pair_link == li) & keep)
-        if sel.size:
-            closest.append(sel[np.argmin(D.distance[sel])])
-    k = np.array(closest, dtype=int)
-    d = D.distance[k]
-    g = potential(d, opts.sigma)
-    live = D.exact[k] & (d > 0)  # the potential is flat (0) in contact and 1 beyond the cutoff
-    dg = np.zeros((len(k), robot.dof))
-    if np.any(live):
-        kl = k[live]
-        Jw = point_jacobians(T, [robot.links[li].end for li in pair_link[kl]], D.on_axis[kl])
-        dd = -np.einsum("ki,kij->kj", D.normal[kl], Jw)  # moving the link towards the body shrinks d
-        slope = d[live] / opts.sigma**2 * np.exp(-(d[live] ** 2) / (2 * opts.sigma**2))
-        dg[live] = slope[:, None] * dd
-    prod = float(np.prod(g))
-    others = np.array([np.prod(np.delete(g, i)) for i in range(len(g))])
-    return prod * ga + a * (others @ dg)
+    pair_link = np.asarray([li for li, _ in world.pairs], dtype=int)
+
+    def distance_gradients(k: NDArray[np.int_]) -> Array:
+        Jw = point_jacobians(T, [robot.links[li].end for li in pair_link[k]], D.on_axis[k])
+        return -np.einsum("ki,kij->kj", D.normal[k], Jw)  # moving towards the body shrinks d
+
+    return combine_gradient(scenario, a, ga, D.distance, D.exact, distance_gradients)
+
+
+def combine_gradient(
+    scenario: Scenario,
+    amsi_value: float,
+    amsi_grad: Array,
+    distance: Array,
+    exact: NDArray[np.bool_] | None,
+    distance_gradients: Callable[[NDArray[np.int_]], Array],
+    groups: list[list[int]] | None = None,
+) -> Array:
+    """grad AMSIP = prod g grad AMSI + AMSI sum_l (prod_{l' != l} g) g'(d_l) grad d_l (product mode).
+
+    ``distance`` and ``exact`` (K,) (None: all exact) describe every pair; ``distance_gradients(k)``
+    gives the rows d distance / dq (len(k), dof) [m/rad] of pairs k. Each link's potential uses its
+    closest pair among ``groups`` (``potential_groups``, computed here when None). Scalar
+    arithmetic over the few links: cheaper than numpy calls at this size.
+    """
+    two_s2 = 2 * scenario.potential.sigma ** 2
+    if groups is None:
+        groups = potential_groups(scenario.world, scenario.potential.exempt_target_links)
+    dl = distance.tolist()
+    k = [min(sel, key=dl.__getitem__) for sel in groups]
+    d = [dl[j] for j in k]
+    e = [math.exp(-(x * x) / two_s2) for x in d]
+    g = [1.0 - ei if x > 0 else 0.0 for x, ei in zip(d, e, strict=True)]  # flat 0 in contact
+    out = math.prod(g) * amsi_grad
+    live = [i for i, x in enumerate(d) if x > 0 and (exact is None or exact[k[i]])]
+    if live:
+        # g'(d) = d / sigma^2 exp(-d^2 / (2 sigma^2)), times the other links' potentials
+        w = [math.prod(g[:i] + g[i + 1 :]) * 2 * d[i] / two_s2 * e[i] for i in live]
+        out = out + amsi_value * (np.asarray(w) @ distance_gradients(np.asarray([k[i] for i in live])))
+    return out
+
+
+def potential_groups(world: Any, exempt: tuple[str, ...]) -> list[list[int]]:
+    """Per paired link (ascending) that keeps a pair in the potential, the indices of those pairs."""
+    pair_link = np.asarray([li for li, _ in world.pairs], dtype=int)
+    keep = world.pair_mask(exempt)
+    groups = [np.flatnonzero((pair_link == li) & keep).tolist() for li in world.paired_links]
+    return [sel for sel in groups if sel]

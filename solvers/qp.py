@@ -34,12 +34,15 @@ from numpy.typing import NDArray
 
 from redopt import symbolic
 from redopt.checks import require_positive
+from redopt.compiled import fast
 from redopt.errors import ConfigError, UnknownNameError
-from redopt.kinematics import point_jacobians
+from redopt.kernel import Geometry, GeometryKernel
+from redopt.manipulability import damping
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import Command, Observation, Resolver
 from redopt.scenario import Scenario
-from solvers.pinv import amsi_gradient_function, amsip_gradient
+from redopt.world import World
+from solvers.pinv import amsi_gradient_function, combine_gradient, potential_groups
 
 __all__ = ["QP", "installed_backends"]
 
@@ -141,21 +144,16 @@ class QP(Resolver):
         if self.objective == "amsip":
             if scenario.potential.combine != "product":
                 raise ConfigError("qp: objective 'amsip' supports the AMSIP combine mode 'product' only")
-            self._grad = amsi_gradient_function(scenario)
+            self._grad = fast(amsi_gradient_function(scenario))
         elif self.objective == "omega":
             qs = ca.SX.sym("q", n)
             w = symbolic.omega(robot, qs, sqrt_eps=1e-9)  # finite gradient at a singularity
-            self._grad = ca.Function("omega_grad", [qs], [w, ca.gradient(w, qs)])
+            self._grad = fast(ca.Function("omega_grad", [qs], [w, ca.gradient(w, qs)]))
+        # kinematics, distances, normals and Jacobians in one compiled call (redopt.kernel)
+        needs_geometry = K and (self.collisions or (self.objective == "amsip" and self.gain > 0))
+        self._kernel = GeometryKernel(world if needs_geometry else World(robot, (), source=world.source))
         self._pair_link = np.array([li for li, _ in world.pairs], dtype=int)
-        self._pair_body = np.array([bi for _, bi in world.pairs], dtype=int)
-        self._attach = np.array([robot.links[li].end for li in self._pair_link], dtype=int)
-        self._start = np.array([l.start for l in robot.links], dtype=int)
-        self._end = np.array([l.end for l in robot.links], dtype=int)
-        self._radius = np.array([l.radius for l in robot.links])
-        cutoff = self.influence_distance
-        if self.objective == "amsip":
-            cutoff = max(cutoff, 4 * scenario.potential.sigma)  # g'(d) < 0.01 g'(sigma) beyond 4 sigma
-        self._cutoff = cutoff
+        self._groups = potential_groups(world, scenario.potential.exempt_target_links)
         # preallocated problem data
         self._P = np.diag(np.r_[np.full(n, self.velocity_weight), np.full(m, self.slack_weight)])
         self._c = np.zeros(n + m)
@@ -168,6 +166,9 @@ class QP(Resolver):
         # nearly parallel to a face has its closest point jump between the ends)
         self._G = np.zeros((3 * K, n + m))
         self._h = np.zeros(3 * K)
+        self._dist3 = np.zeros(3 * K)
+        self._lower, self._upper = robot.lower.tolist(), robot.upper.tolist()
+        self._vmax = robot.velocity_limit.tolist()
         self._fallbacks = 0
         self._no_rows = np.zeros(3 * K, dtype=bool)
         rows = m + 3 * K
@@ -210,28 +211,17 @@ class QP(Resolver):
 
     # -- each period --------------------------------------------------------------------------
     def step(self, obs: Observation) -> Command:
-        robot, world, q = self.robot, self.scenario.world, obs.q
-        n = self._n
-        T = robot.fk(q)
-        hand = T[-1, :3, 3]
-        J = point_jacobians(T, [n], hand[None])[0][self._rows]
-        needs_distances = self.collisions or (self.objective == "amsip" and self.gain > 0)
-        D = world.distances(q, cutoff=self._cutoff, frames=T) if needs_distances and self._K else None
+        robot, q, n = self.robot, obs.q, self._n
+        geo = self._kernel(q)
+        J = geo.jacobian[self._rows]
         # objective: pull toward l in the null space
-        l = self._redundancy(q, T, D)
+        l = self._redundancy(q, J, geo)
         self._c[:n] = -self.velocity_weight * l
         # task equality
         self._A[:, :n] = J
-        self._b[:] = (obs.target_velocity + self._kp * (obs.target - hand))[self._rows]
-        # joint bounds: speed limits and dampers, clipped so that lb <= ub always holds
-        vmax = robot.velocity_limit
-        up = _damper(robot.upper - q, self.joint_influence, self.joint_margin, self.joint_gain)
-        low = _damper(q - robot.lower, self.joint_influence, self.joint_margin, self.joint_gain)
-        ub = np.clip(np.minimum(vmax, up), -vmax, vmax)
-        lb = np.clip(np.maximum(-vmax, -low), -vmax, ub)
-        self._lb[:n], self._ub[:n] = lb, ub
-        # collision rows
-        active = self._collision_rows(T, D) if self.collisions and D is not None else self._no_rows
+        self._b[:] = (obs.target_velocity + self._kp * (obs.target - geo.hand))[self._rows]
+        self._joint_bounds(q)
+        active = self._collision_rows(geo) if self.collisions and self._K else self._no_rows
         x, status = self._solve(active)
         info = {"qp_fallback": 0, "qp_active_collisions": int(active.sum()), "qp_slack_norm": 0.0}
         if x is None:
@@ -243,46 +233,53 @@ class QP(Resolver):
             info["qp_slack_norm"] = float(np.linalg.norm(x[n:]))
         info["qp_fallbacks_total"] = self._fallbacks
         info["qp_status"] = status
+        vmax = robot.velocity_limit
         qdot = np.clip(qdot, -vmax, vmax)
         if self.hold or x is None:
             return Command(qdot=qdot, info=info)
         slack = x[n:].copy()
         return Command(law=ResolvedRateLaw(obs, self._kp, lambda t, qq: qdot, task_offset=slack), info=info)
 
-    def _collision_rows(self, T: Array, D: Any) -> NDArray[np.bool_]:
-        """Fill the damper rows n^T J_p q_dot <= xi (d - d_s) / (d_i - d_s); return which are active."""
-        world, n, K = self.scenario.world, self._n, self._K
-        self._G[:] = 0.0
-        self._h[:] = 1e9
-        pairs = np.flatnonzero(D.exact & (D.distance < self.influence_distance) & np.all(np.isfinite(D.normal), axis=1))
-        if pairs.size == 0:
-            return np.zeros(3 * K, dtype=bool)
-        links = self._pair_link[pairs]
-        radius = self._radius[links]
-        ends = np.concatenate([T[self._start[links], :3, 3], T[self._end[links], :3, 3]])  # (2k, 3)
-        d_end, n_end = world.point_distances(ends, np.tile(self._pair_body[pairs], 2))
-        rows = np.concatenate([pairs, pairs + K, pairs + 2 * K])
-        dist = np.concatenate([D.distance[pairs], d_end - np.tile(radius, 2)])
-        normal = np.concatenate([D.normal[pairs], n_end])
-        points = np.concatenate([D.on_axis[pairs], ends])
-        attach = np.tile(self._attach[pairs], 3)
-        keep = dist < self.influence_distance
-        rows, dist, normal, points, attach = rows[keep], dist[keep], normal[keep], points[keep], attach[keep]
-        Jp = point_jacobians(T, attach, points)  # (r, 3, n)
-        self._G[rows, :n] = np.einsum("ki,kij->kj", normal, Jp)
+    def _joint_bounds(self, q: Array) -> None:
+        """Speed limits and the joint dampers xi_q (rho - rho_s) / (rho_i - rho_s) for a joint within
+        rho_i of a limit (rho its distance to it), clipped so that lb <= ub always holds. Scalar
+        arithmetic: cheaper than numpy calls for a few joints."""
+        ri, rm, gain = self.joint_influence, self.joint_margin, self.joint_gain
+        lb, ub = self._lb, self._ub
+        for j, (qj, lo, hi, v) in enumerate(zip(q.tolist(), self._lower, self._upper, self._vmax, strict=True)):
+            up, down = hi - qj, qj - lo
+            u = min(v, gain * (up - rm) / (ri - rm)) if up < ri else v
+            d = min(v, gain * (down - rm) / (ri - rm)) if down < ri else v
+            u = min(max(u, -v), v)
+            ub[j], lb[j] = u, min(max(-d, -v), u)
+
+    def _collision_rows(self, geo: Geometry) -> NDArray[np.bool_]:
+        """Fill the damper rows n^T J_p q_dot <= xi (d - d_s) / (d_i - d_s) for the closest axis
+        point and both segment ends of every pair (a capsule nearly parallel to a face has its
+        closest point jump between the ends); return which rows are active (d < d_i)."""
+        K, n = self._K, self._n
+        dist, G = self._dist3, self._G
+        dist[:K] = geo.distance
+        dist[K:] = geo.end_distance.T.ravel()
+        G[:K, :n] = geo.distance_gradient
+        G[K:, :n] = geo.end_distance_gradient.transpose(1, 0, 2).reshape(2 * K, n)
+        active = dist < self.influence_distance
+        G[:, :n] *= np.where(active, -1.0, 0.0)[:, None]  # n^T J = -d distance / dq
         ratio = (dist - self.safety_distance) / (self.influence_distance - self.safety_distance)
-        self._h[rows] = np.maximum(self.collision_gain * ratio, -self.collision_gain)
-        active = np.zeros(3 * K, dtype=bool)
-        active[rows] = True
+        self._h[:] = np.where(active, np.maximum(self.collision_gain * ratio, -self.collision_gain), 1e9)
         return active
 
-    def _redundancy(self, q: Array, T: Array, D: Any) -> Array:
+    def _redundancy(self, q: Array, J: Array, geo: Geometry) -> Array:
         l = np.zeros(self._n)
         if self._grad is not None and self.gain > 0:
             if self.objective == "amsip":
-                g = amsip_gradient(self.scenario, q, amsi_grad=self._grad, distances=D, frames=T)
+                a, ga = self._grad(q, damping(J @ J.T))
+                grad = geo.distance_gradient
+                g = combine_gradient(
+                    self.scenario, float(a[0]), ga, geo.distance, None, grad.__getitem__, self._groups
+                )
             else:
-                g = np.asarray(self._grad(q)[1]).ravel()
+                g = self._grad(q)[1]
             l = self.gain * g
             norm = np.linalg.norm(l)
             if norm > self.max_speed:
@@ -343,11 +340,6 @@ class QP(Resolver):
         if status not in (1, 2):  # solved, solved inaccurate
             return None
         return np.asarray(res.x)
-
-
-def _damper(distance: Array, influence: float, margin: float, gain: float) -> Array:
-    """Allowed speed toward a limit: gain (rho - rho_s) / (rho_i - rho_s) inside rho_i, else +inf."""
-    return np.where(distance < influence, gain * (distance - margin) / (influence - margin), np.inf)
 
 
 def _csc_coordinates(M: sp.csc_matrix) -> tuple[NDArray[np.intp], NDArray[np.intp]]:

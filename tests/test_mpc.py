@@ -41,10 +41,12 @@ def test_first_control_matches_the_pinv_tracking_step():
     J = sc.robot.hand_jacobian(q)
     target_step = (sc.trajectory.position(2.0 + sc.h) - sc.robot.hand_position(q)) / sc.h
     pinv_step = damped_pinv(J) @ target_step  # |pinv_step| is about 0.08 rad/s here
-    plain = {"amsi_weight": 0.0, "effort_weight": 1e-6, "smooth_weight": 0.0}
+    # the null-space part of the optimum is set by an effort weight of 1e-6: it needs a tight tolerance
+    plain = {"index_weight": 0.0, "effort_weight": 1e-6, "smooth_weight": 0.0, "early_stop": False}
+    plain["solver_options"] = {"ipopt.tol": 1e-10}
     # one step of horizon, no AMSI, effort only: the minimum-norm step onto the next target
     _, _, one = _first(sc, q=q, horizon=1, **plain)
-    np.testing.assert_allclose(one.qdot, pinv_step, atol=1e-3)  # measured: 4.6e-4 rad/s
+    np.testing.assert_allclose(one.qdot, pinv_step, atol=1e-3)  # measured: 1.2e-4 rad/s
     # ten steps: the same hand motion; the null-space part is spread over the horizon (measured 6e-3 rad/s apart)
     _, _, ten = _first(sc, q=q, **plain)
     assert ten.info["mpc_failed"] == 0 and one.info["mpc_failed"] == 0
@@ -89,15 +91,30 @@ def test_failed_solve_falls_back_and_is_counted(monkeypatch):
     assert cmd.info["mpc_failed"] == 1 and cmd.info["mpc_failures_total"] == 1 and np.all(np.isfinite(cmd.qdot))
 
 
-def test_tracks_the_straight_path():
+@pytest.mark.parametrize("solver", ["ipopt", "sqpmethod"])
+def test_tracks_the_straight_path(solver):
     sc = dataclasses.replace(load_scenario("straight"), duration=1.5)
-    m = redopt.metrics(simulate(sc, resolvers.make("mpc")))
+    run = simulate(sc, resolvers.make("mpc", solver=solver))
+    m = redopt.metrics(run)
     assert m["status"] == "ok" and m["tracking_rms_m"] < 5e-4 and m["collision_steps"] == 0
+    assert run.info["mpc_failed"].sum() == 0
+
+
+def test_a_late_solve_uses_the_shifted_plan():
+    sc = _free()
+    r, obs, first = _first(sc)
+    late = resolvers.make("mpc", time_limit=1e-9)
+    late.reset(sc, np.random.default_rng(0))
+    late._X, late._U = r._X.copy(), r._U.copy()  # a previous plan to fall back on
+    q_next = obs.q + sc.h * first.qdot
+    cmd = late.step(_observation(sc, obs.t + sc.h, q_next, obs.q))
+    assert cmd.info["mpc_failed"] == 1
+    np.testing.assert_allclose(cmd.qdot, np.clip(r._U[:, 1], -sc.robot.velocity_limit, sc.robot.velocity_limit))
 
 
 @pytest.mark.parametrize(
     "kwargs, match",
-    [({"horizon": 0}, "horizon"), ({"solver": "sqpmethod"}, "solver"), ({"hessian": "bfgs"}, "hessian")],
+    [({"horizon": 0}, "horizon"), ({"solver": "fatrop"}, "solver"), ({"time_limit": 0}, "time_limit"), ({"objective": "volume"}, "objective"), ({"hessian": "bfgs"}, "hessian")],
 )
 def test_bad_settings(kwargs, match):
     with pytest.raises(redopt.RedoptError, match=match):
