@@ -20,10 +20,11 @@ from redopt.simulate import simulate
 from solvers.qp import installed_backends
 
 
-def step_times(scenario: str, steps: int = 150, **params: object) -> tuple[np.ndarray, int]:
+def step_times(scenario: str, steps: int | None = None, **params: object) -> tuple[np.ndarray, int]:
     """Per-step compute times of a closed-loop run (the harness's own timing) and its fallbacks."""
     sc = redopt.load_scenario(scenario)
-    sc = type(sc)(**{**sc.__dict__, "duration": steps * sc.h})
+    if steps is not None:
+        sc = type(sc)(**{**sc.__dict__, "duration": steps * sc.h})
     run = simulate(sc, resolvers.make("qp", **params))
     return run["compute_time"][5:], int(run.info["qp_fallback"].sum())
 
@@ -40,7 +41,7 @@ def main() -> None:
         cases = [
             step_times("cluttered", backend=backend),
             step_times("cluttered", backend=backend, hold=True),
-            step_times("straight", backend=backend, collisions=False, objective="none", hold=True),
+            step_times("straight", 150, backend=backend, collisions=False, objective="none", hold=True),
         ]
         cells = [f"{np.median(t) * 1e6:6.0f} / {np.percentile(t, 95) * 1e6:6.0f} ({fb})" for t, fb in cases]
         print(f"{backend:10s} | " + " | ".join(f"{c:>24s}" for c in cells) + f"   ({time.perf_counter() - t0:.1f} s)")

@@ -97,6 +97,11 @@ class FastFunction:
         view = flat.reshape(cols, rows).T  # CasADi stores column-major
         return view[:, 0] if cols == 1 else view
 
+    @property
+    def outputs(self) -> tuple[Array, ...]:
+        """The output buffers (their contents change with every call)."""
+        return tuple(self._out)
+
     def __call__(self, *args: Any) -> tuple[Array, ...]:
         for dst, src in zip(self._in, args, strict=True):
             dst[...] = src

@@ -18,7 +18,7 @@
 
 (with a leading batch axis when batched). The distances are the exact SDF distances of
 ``World.distances_batch(method="analytic")`` (the same samples and golden-section steps), which agree
-with FCL to about 1e-6 m and are exact where FCL's GJK is not. The Jacobian of the axis point at
+with FCL to about 1e-5 m (FCL's GJK was 1.3e-4 m off on a capsule-capsule pair where these are exact). The Jacobian of the axis point at
 ``axis_s`` is ``(1 - s) J_start + s J_end`` (s held: the first-order change of the distance). The arrays returned are the kernel's buffers, reused by
 the next call.
 """
@@ -162,7 +162,7 @@ class GeometryKernel:
         outputs["end_normal"] = ca.vertcat(*end_n) if K else ca.SX(0, 1)
         outputs["distance_gradient"] = ca.vertcat(*grad) if K else ca.SX(0, 1)
         outputs["end_distance_gradient"] = ca.vertcat(*end_grad) if K else ca.SX(0, 1)
-        self._shapes = {
+        shapes = {
             "hand": (3,),
             "jacobian": (3, n),
             "ends": (len(links), 2, 3),
@@ -179,7 +179,13 @@ class GeometryKernel:
         if batch is not None:
             f = f.map(int(batch), "serial")
         self._f: FastFunction = fast(f, compile=compile)
-        self._names = names
+        # the output buffers never move: shape them once
+        outs = self._f.outputs
+        if batch is None:
+            views = {k: o.reshape(shapes[k]) for k, o in zip(names, outs, strict=True)}
+        else:
+            views = {k: o.T.reshape((int(batch), *shapes[k])) for k, o in zip(names, outs, strict=True)}
+        self._geometry = Geometry(**views)
 
     @property
     def compiled(self) -> bool:
@@ -187,14 +193,9 @@ class GeometryKernel:
         return self._f.compiled
 
     def __call__(self, q: Any) -> Geometry:
-        """The geometry at q (dof,), or at a batch (B, dof) for a batched kernel."""
-        if self.batch is None:
-            outs = self._f(q)
-            return Geometry(**{k: o.reshape(self._shapes[k]) for k, o in zip(self._names, outs, strict=True)})
-        outs = self._f(np.asarray(q).T)
-        return Geometry(
-            **{k: o.T.reshape((self.batch, *self._shapes[k])) for k, o in zip(self._names, outs, strict=True)}
-        )
+        """The geometry at q (dof,), or at a batch (B, dof) for a batched kernel (its buffers)."""
+        self._f(q if self.batch is None else np.asarray(q).T)
+        return self._geometry
 
 
 _HAND_KERNELS: dict[int, tuple[Robot, FastFunction]] = {}

@@ -31,6 +31,8 @@ class ResolvedRateLaw:
         redundancy: l(t, q) [rad/s], or None for l = 0.
         task_offset: Subtracted from the task velocity [m/s] (task rows), e.g. a QP's slack, so
             that the law gives up the same part of the task as the QP did.
+        at_start: The law's value at (obs.t, obs.q) when the resolver has it already (e.g. a QP's
+            q_dot, which satisfies the task equality); returned there without re-evaluation.
     """
 
     def __init__(
@@ -39,17 +41,23 @@ class ResolvedRateLaw:
         kp: float,
         redundancy: Callable[[float, Array], Array] | None = None,
         task_offset: Array | None = None,
+        at_start: Array | None = None,
     ) -> None:
         self.obs = obs
         self.kp = kp
         self.redundancy = redundancy
         self.task_offset = task_offset
+        self.at_start = at_start
         self._rows = list(obs.robot.task_rows)
         self._kernel = hand_kernel(obs.robot)
+        self._all_rows = self._rows == [0, 1, 2]
 
     def __call__(self, t: float, q: Array) -> Array:
+        if self.at_start is not None and t == self.obs.t and np.array_equal(q, self.obs.q):
+            return self.at_start.copy()
+        l = self.redundancy(t, q) if self.redundancy is not None else None  # before the kernel's buffers are read
         hand, J3 = self._kernel(q)
-        J = J3[self._rows]
+        J = J3 if self._all_rows else J3[self._rows]
         if t == self.obs.t:
             r, v = self.obs.target, self.obs.target_velocity
         else:
@@ -59,7 +67,6 @@ class ResolvedRateLaw:
         if self.task_offset is not None:
             task = task - self.task_offset
         qdot = Jp @ task
-        if self.redundancy is not None:
-            l = self.redundancy(t, q)
+        if l is not None:
             qdot = qdot + l - Jp @ (J @ l)
         return qdot

@@ -13,7 +13,7 @@ previewed path points the measurement block sees (beyond the window: its edge).
 Distances: CasADi cannot differentiate FCL, so the distances are linearised about the shifted
 previous plan q^ (distance and d d / dq = -n^T J_axis, passed as parameters), all N stages in one
 call of the compiled geometry kernel (``redopt.kernel``: exact SDF distances of the primitive
-shapes, the numbers of ``World.distances_batch(method="analytic")``, within about 1e-6 m of FCL).
+shapes, the numbers of ``World.distances_batch(method="analytic")``, within about 1e-5 m of FCL).
 The model's error is second order in |q_k - q^_k|; the plan moves little between periods.
 
 Solver: IPOPT (default) with a Gauss-Newton Hessian (2 w_track J^T J of the tracking residuals,

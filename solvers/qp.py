@@ -11,8 +11,14 @@ l = gain * grad AMSIP (or omega), capped at ``max_speed``, plus ``posture_gain``
 objective's linear term pushes AMSIP up inside the null space. The joint dampers are
 ``xi_q (rho - rho_s) / (rho_i - rho_s)`` for a joint within rho_i of its limit (rho its distance to
 it). n_k is the unit normal from the link's witness point towards the body, J_k the Jacobian of
-that witness point. A start beyond a limit or inside an obstacle gives bounds that point back, clipped
-so that the QP stays feasible.
+that witness point; each pair has three rows, at the closest axis point and at both segment ends.
+A start beyond a limit or inside an obstacle gives bounds that point back, clipped so that the QP
+stays feasible.
+
+Kinematics, distances, normals and the rows n^T J come from one call of the compiled geometry
+kernel (``redopt.kernel``): the exact SDF distances of the world's primitive shapes, which agree
+with FCL to about 1e-5 m (FCL itself cost 150-220 us a step here, the kernel about 50 us). The
+AMSI gradient is compiled too (``redopt.compiled``); the QP data live in preallocated arrays.
 
 Backends: any qpsolvers backend (``backend``), dense ones through ``qpsolvers.solve_qp``; ``osqp``
 through its native interface, set up once with a fixed sparsity pattern and warm-started. A solver
@@ -238,7 +244,9 @@ class QP(Resolver):
         if self.hold or x is None:
             return Command(qdot=qdot, info=info)
         slack = x[n:].copy()
-        return Command(law=ResolvedRateLaw(obs, self._kp, lambda t, qq: qdot, task_offset=slack), info=info)
+        # at (t, q(t)) the law equals the QP's q_dot (J q_dot + slack = task): returned as is
+        law = ResolvedRateLaw(obs, self._kp, lambda t, qq: qdot, task_offset=slack, at_start=qdot)
+        return Command(law=law, info=info)
 
     def _joint_bounds(self, q: Array) -> None:
         """Speed limits and the joint dampers xi_q (rho - rho_s) / (rho_i - rho_s) for a joint within

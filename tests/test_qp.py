@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import redopt
+from redopt.resolved_rate import ResolvedRateLaw
 from redopt import resolvers
 from redopt.manipulability import damped_pinv
 from redopt.scenario import load_scenario, scenario_from_dict
@@ -96,21 +97,26 @@ def test_solver_failure_falls_back_and_is_counted(monkeypatch):
     np.testing.assert_allclose(cmd.qdot, damped_pinv(J) @ rdot, atol=1e-9)
 
 
-@pytest.mark.parametrize("scn", ["straight", "curve"])
+@pytest.mark.parametrize("scn", ["straight", "curve", "cluttered"])
 def test_tracks_without_collisions_and_raises_amsip(scn):
+    # measured: RMS 1.5e-7 / 1.6e-7 / 2.5e-6 m; AMSIP +1.1 % / +1.1 % / +1.8 % over pinv
     sc = load_scenario(scn)
     m = redopt.metrics(simulate(sc, resolvers.make("qp")))
     base = redopt.metrics(simulate(sc, resolvers.make("pinv")))
-    assert m["tracking_rms_m"] < 1e-4 and m["collision_steps"] == 0
+    assert m["status"] == "ok" and m["tracking_rms_m"] < 1e-4 and m["collision_steps"] == 0
     assert m["amsip_mean"] >= base["amsip_mean"]
+    if scn == "cluttered":  # pinv's forearm passes through the ball
+        assert base["collision_steps"] > 0 and m["min_clearance_m"] > base["min_clearance_m"]
 
 
-def test_cluttered_collides_less_than_pinv():
+def test_the_law_at_t_is_the_qp_step():
     sc = load_scenario("cluttered")
-    qp = redopt.metrics(simulate(sc, resolvers.make("qp")))
-    pinv = redopt.metrics(simulate(sc, resolvers.make("pinv")))
-    assert qp["collision_steps"] < pinv["collision_steps"]
-    assert qp["min_clearance_m"] > pinv["min_clearance_m"]
+    r = resolvers.make("qp")
+    r.reset(sc, np.random.default_rng(0))
+    obs = _observation(sc, 5.0, sc.q0, sc.q0)
+    cmd = r.step(obs)
+    full = ResolvedRateLaw(obs, sc.kp, lambda t, q: cmd.law.at_start, task_offset=cmd.law.task_offset)
+    np.testing.assert_allclose(cmd.evaluate(obs.t, obs.q), full(obs.t, obs.q), atol=1e-9)
 
 
 @pytest.mark.parametrize(
