@@ -28,7 +28,10 @@ def main() -> None:
     ap.add_argument("--compiled", action="store_true", help="also time the NLP compiled to C")
     args = ap.parse_args()
     print(f"redopt {redopt.__version__}, numpy {np.__version__}, {platform.machine()}; {args.steps} steps per run")
-    print(f"{'scene':9s} {'solver':10s} {'N':>3s} | {'median [ms]':>11s} {'p95 [ms]':>9s} | failed solves | iterations | RMS [m]")
+    print(
+        f"{'scene':9s} {'solver':10s} {'N':>3s} | {'median [ms]':>11s} {'p95 [ms]':>9s} "
+        "| failed solves | iterations | RMS [m]"
+    )
     variants = [("ipopt", False), ("sqpmethod", False)] + ([("ipopt", True)] if args.compiled else [])
     for scene, start in (("straight", 0.0), ("cluttered", 4.0)):
         sc = redopt.load_scenario(scene)

@@ -61,7 +61,9 @@ def compile_library(source: str, stem: str, optimise: str = "-O2") -> Path | Non
         built = Path(tmp) / f"{stem}.so"
         proc = subprocess.run([cc, *flags, str(c_file), "-o", str(built), "-lm"], capture_output=True, text=True)
         if proc.returncode != 0:
-            warnings.warn(f"redopt.compiled: {cc} failed on {stem} ({proc.stderr.strip()[:200]}); using CasADi's VM")
+            warnings.warn(
+                f"redopt.compiled: {cc} failed on {stem} ({proc.stderr.strip()[:200]}); using CasADi's VM", stacklevel=2
+            )
             return None
         partial = target.with_suffix(f".{os.getpid()}.tmp")
         shutil.copyfile(built, partial)
@@ -87,13 +89,15 @@ class FastFunction:
 
     def _bind(self, sparsity: ca.Sparsity, is_input: bool, i: int) -> Array:
         if not sparsity.is_dense():
-            raise ValueError(f"redopt.compiled: {self.function.name()} has a sparse {'input' if is_input else 'output'} {i}")
+            raise ValueError(
+                f"redopt.compiled: {self.function.name()} has a sparse {'input' if is_input else 'output'} {i}"
+            )
         rows, cols = sparsity.shape
         flat = np.zeros(rows * cols)
         if is_input:
-            self._buffer.set_arg(i, memoryview(flat))
+            self._buffer.set_arg(i, memoryview(flat))  # type: ignore[call-arg, arg-type]
         else:
-            self._buffer.set_res(i, memoryview(flat))
+            self._buffer.set_res(i, memoryview(flat))  # type: ignore[call-arg, arg-type]
         view = flat.reshape(cols, rows).T  # CasADi stores column-major
         return view[:, 0] if cols == 1 else view
 
@@ -153,7 +157,9 @@ def warn_uncompiled() -> None:
     global _warned
     if not _warned:
         _warned = True
-        warnings.warn("redopt.compiled: no C compiler found (or REDOPT_COMPILE=0); CasADi's VM runs instead")
+        warnings.warn(
+            "redopt.compiled: no C compiler found (or REDOPT_COMPILE=0); CasADi's VM runs instead", stacklevel=2
+        )
 
 
 def fast(function: ca.Function, compile: bool = True) -> FastFunction:

@@ -17,9 +17,10 @@
 | end_distance_gradient | (K, 2, dof) | the same for the start and end spheres |
 
 (with a leading batch axis when batched). The distances are the exact SDF distances of
-``World.distances_batch(method="analytic")`` (the same samples and golden-section steps), which agree
-with FCL to about 1e-5 m (FCL's GJK was 1.3e-4 m off on a capsule-capsule pair where these are exact). The Jacobian of the axis point at
-``axis_s`` is ``(1 - s) J_start + s J_end`` (s held: the first-order change of the distance). The arrays returned are the kernel's buffers, reused by
+``World.distances_batch(method="analytic")`` (the same samples and golden-section steps), which
+agree with FCL to about 1e-5 m (FCL's GJK was 1.3e-4 m off on a capsule-capsule pair where these
+are exact). The Jacobian of the axis point at ``axis_s`` is ``(1 - s) J_start + s J_end`` (s held:
+the first-order change of the distance). The arrays returned are the kernel's buffers, reused by
 the next call.
 """
 
@@ -129,7 +130,7 @@ class GeometryKernel:
             "ends": ca.vertcat(*flat_ends),
         }
         end_jac = [(ca.jacobian(a, q), ca.jacobian(b, q)) for a, b in ends]
-        # per shape kind, one pair function mapped over its pairs (compact code), then pair order
+        # per shape kind, one pair function evaluated over its pairs (inlined in the graph), in pair order
         kinds: dict[str, list[int]] = {}
         for k, (_, bi) in enumerate(world.pairs):
             kinds.setdefault(_shape_params(world.bodies[bi].shape)[0], []).append(k)

@@ -84,7 +84,7 @@ def damped_pinv(J: Array, eps: float = DAMPING_EPS, lambda_max: float = DAMPING_
     if lam2.ndim == 0:  # one matrix: skip the identity when undamped (the common case)
         if lam2:
             G[np.diag_indices(G.shape[-1])] += lam2
-        return np.linalg.solve(G, J).T
+        return np.asarray(np.linalg.solve(G, J).T, dtype=float)
     Gd = G + lam2[..., None, None] * np.eye(G.shape[-1])
     return np.swapaxes(np.linalg.solve(Gd, J), -1, -2)
 

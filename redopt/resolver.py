@@ -67,7 +67,8 @@ class Observation:
         late = float(np.max(t))
         if late > self.t + self.window + 1e-9:
             raise ValueRangeError(
-                f"target_at: time {late:.3f} s is beyond the visibility window ({self.window} s after t = {self.t:.3f} s)"
+                f"target_at: time {late:.3f} s is beyond the visibility window "
+                f"({self.window} s after t = {self.t:.3f} s)"
             )
         return self._trajectory.position(t), self._trajectory.velocity(t)
 

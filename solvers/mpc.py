@@ -40,8 +40,8 @@ from numpy.typing import NDArray
 
 from redopt import symbolic
 from redopt.checks import require_positive
-from redopt.errors import ConfigError
 from redopt.compiled import compiled_nlpsol, warn_uncompiled
+from redopt.errors import ConfigError
 from redopt.kernel import GeometryKernel
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import Command, Observation, Resolver
@@ -148,7 +148,6 @@ class MPC(Resolver):
         self._kernel = GeometryKernel(world, batch=N) if K and (self.collisions or L) else None
         qs = ca.SX.sym("q", n)
         f_hand = ca.Function("hand", [qs], [symbolic.hand_position(robot, qs)])
-        f_hjac = ca.Function("hand_jac", [qs], [ca.jacobian(symbolic.hand_position(robot, qs), qs)])
         if self.objective == "omega":
             index = symbolic.omega(robot, qs, sqrt_eps=1e-9)
         else:
@@ -161,6 +160,7 @@ class MPC(Resolver):
         Dlin, Glin, Xbar = ca.MX.sym("D", K, N), ca.MX.sym("G", K * n, N), ca.MX.sym("Xbar", n, N)
         DL, GL = ca.MX.sym("DL", L, N), ca.MX.sym("GL", L * n, N)
         cost: Any = 0
+        effort: Any = 0  # quadratic in U: its Hessian is exact in the Gauss-Newton one
         g = [X[:, 0] - x0]
         for k in range(N):
             g.append(X[:, k + 1] - X[:, k] - self._dt * U[:, k])
@@ -173,7 +173,8 @@ class MPC(Resolver):
                     value = value * pot[i]
             cost += self.track_weight * ca.sumsqr(e) - self.index_weight * value
             du = U[:, k] - (u_prev if k == 0 else U[:, k - 1])
-            cost += self.effort_weight * ca.sumsqr(U[:, k]) + self.smooth_weight * ca.sumsqr(du)
+            effort += self.effort_weight * ca.sumsqr(U[:, k]) + self.smooth_weight * ca.sumsqr(du)
+        cost += effort
         n_eq = n * (N + 1)
         if self.collisions and K:
             for k in range(N):
@@ -221,10 +222,6 @@ class MPC(Resolver):
             # (linear) constraints add nothing
             sigma_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", gg.shape[0])
             Jt = ca.jacobian(ca.vertcat(*[f_hand(X[:, k + 1]) for k in range(N)]), w)
-            effort = 0
-            for k in range(N):
-                du = U[:, k] - (u_prev if k == 0 else U[:, k - 1])
-                effort += self.effort_weight * ca.sumsqr(U[:, k]) + self.smooth_weight * ca.sumsqr(du)
             H = sigma_f * (2 * self.track_weight * ca.mtimes(Jt.T, Jt) + ca.hessian(effort, w)[0])
             H = ca.triu(H) if self.solver == "ipopt" else H  # IPOPT takes the upper triangle
             opts["hess_lag"] = ca.Function("gn_hess", [w, p, sigma_f, lam_g], [H]).expand()
@@ -233,7 +230,7 @@ class MPC(Resolver):
         else:
             opts["hessian_approximation"] = self.hessian
         opts.update(self.solver_options)
-        self._solve = ca.nlpsol("mpc", self.solver, nlp, opts)  # type: ignore[arg-type]
+        self._solve = ca.nlpsol("mpc", self.solver, nlp, opts)
         if self.compile:
             fast_solver = compiled_nlpsol(self._solve, self.solver, opts)
             if fast_solver is None:

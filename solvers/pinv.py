@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from redopt import symbolic
-from redopt.amsip import amsip_from_distances, potential
+from redopt.amsip import amsip_from_distances
 from redopt.checks import require_positive
 from redopt.errors import ConfigError
 from redopt.kinematics import point_jacobians
@@ -153,7 +153,7 @@ def combine_gradient(
     closest pair among ``groups`` (``potential_groups``, computed here when None). Scalar
     arithmetic over the few links: cheaper than numpy calls at this size.
     """
-    two_s2 = 2 * scenario.potential.sigma ** 2
+    two_s2 = 2 * scenario.potential.sigma**2
     if groups is None:
         groups = potential_groups(scenario.world, scenario.potential.exempt_target_links)
     dl = distance.tolist()

@@ -283,9 +283,7 @@ class QP(Resolver):
             if self.objective == "amsip":
                 a, ga = self._grad(q, damping(J @ J.T))
                 grad = geo.distance_gradient
-                g = combine_gradient(
-                    self.scenario, float(a[0]), ga, geo.distance, None, grad.__getitem__, self._groups
-                )
+                g = combine_gradient(self.scenario, float(a[0]), ga, geo.distance, None, grad.__getitem__, self._groups)
             else:
                 g = self._grad(q)[1]
             l = self.gain * g

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import redopt
-from redopt.resolved_rate import ResolvedRateLaw
 from redopt import resolvers
 from redopt.manipulability import damped_pinv
+from redopt.resolved_rate import ResolvedRateLaw
 from redopt.scenario import load_scenario, scenario_from_dict
 from redopt.simulate import _observation, simulate
 from solvers.qp import installed_backends
