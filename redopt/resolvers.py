@@ -13,6 +13,7 @@ from __future__ import annotations
 import collections.abc
 import enum
 import inspect
+import json
 import types
 import typing
 from importlib import metadata
@@ -158,6 +159,11 @@ def _coerce(ann: Any, value: Any) -> Any:
         if not isinstance(value, str):
             raise TypeError(value)
         return value
+    if origin is dict or ann is dict:  # a table: a mapping, or JSON text on a command line
+        table = json.loads(value) if isinstance(value, str) else value
+        if not isinstance(table, dict):
+            raise TypeError(value)
+        return dict(table)
     if isinstance(ann, type) and issubclass(ann, enum.Enum):
         return ann(value)
     return value

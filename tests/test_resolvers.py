@@ -93,3 +93,14 @@ def test_parameters_are_documented():
     for name in ("pinv", "gradient"):
         for p in resolvers.get(name).parameters().values():
             assert p.doc, f"{name}.{p.name} has no docstring line"
+
+
+def test_table_parameters_take_json_on_the_command_line():
+    from redopt.resolvers import coerce_param
+
+    spec = resolvers.get("mpc").parameters()["solver_options"]
+    assert coerce_param("mpc", spec, '{"ipopt.tol": 1e-8}') == {"ipopt.tol": 1e-8}
+    assert coerce_param("mpc", spec, {"max_iter": 3}) == {"max_iter": 3}
+    assert coerce_param("mpc", spec, "none") is None
+    with pytest.raises(redopt.RedoptError, match="solver_options' expects dict"):
+        coerce_param("mpc", spec, "[1]")
