@@ -62,7 +62,9 @@ class MPC(Resolver):
         track_weight: w_track [per m^2].
         objective: The index pushed up: "amsip" (default: AMSI times the potential of each link's
             closest pair, its distance linearised about the previous plan), "amsi" or "omega".
-        index_weight: w_index, weight of that index (0: pure tracking).
+        index_weight: w_index, weight of that index (0: pure tracking); None: 1 for "amsip" and
+            "amsi", 0.1 for "omega" (whose values are about 20x AMSI's: at 1, half the solves on
+            `cluttered` ran past the period).
         effort_weight: w_u [per (rad/s)^2].
         smooth_weight: w_du [per (rad/s)^2].
         collisions: Whether to add the linearised clearance constraints.
@@ -87,7 +89,7 @@ class MPC(Resolver):
         steps_per_interval: int = 1,
         track_weight: float = 1e4,
         objective: Literal["amsip", "amsi", "omega"] = "amsip",
-        index_weight: float = 1.0,
+        index_weight: float | None = None,
         effort_weight: float = 1e-3,
         smooth_weight: float = 1e-2,
         collisions: bool = True,
@@ -112,7 +114,9 @@ class MPC(Resolver):
         if objective not in ("amsip", "amsi", "omega"):
             raise ConfigError(f"objective: expected 'amsip', 'amsi' or 'omega', got {objective!r}")
         self.objective = objective
-        self.index_weight = require_positive(index_weight, "index_weight", allow_zero=True)
+        if index_weight is not None:
+            index_weight = require_positive(index_weight, "index_weight", allow_zero=True)
+        self.index_weight = index_weight
         self.effort_weight = require_positive(effort_weight, "effort_weight", allow_zero=True)
         self.smooth_weight = require_positive(smooth_weight, "smooth_weight", allow_zero=True)
         self.collisions = bool(collisions)
@@ -159,6 +163,7 @@ class MPC(Resolver):
         R = ca.MX.sym("R", 3, N)
         Dlin, Glin, Xbar = ca.MX.sym("D", K, N), ca.MX.sym("G", K * n, N), ca.MX.sym("Xbar", n, N)
         DL, GL = ca.MX.sym("DL", L, N), ca.MX.sym("GL", L * n, N)
+        w_index = self.index_weight if self.index_weight is not None else (0.1 if self.objective == "omega" else 1.0)
         cost: Any = 0
         effort: Any = 0  # quadratic in U: its Hessian is exact in the Gauss-Newton one
         g = [X[:, 0] - x0]
@@ -171,7 +176,7 @@ class MPC(Resolver):
                 pot = 1 - ca.exp(-(ca.fmax(d, 0) ** 2) / (2 * self._sigma**2))
                 for i in range(L):
                     value = value * pot[i]
-            cost += self.track_weight * ca.sumsqr(e) - self.index_weight * value
+            cost += self.track_weight * ca.sumsqr(e) - w_index * value
             du = U[:, k] - (u_prev if k == 0 else U[:, k - 1])
             effort += self.effort_weight * ca.sumsqr(U[:, k]) + self.smooth_weight * ca.sumsqr(du)
         cost += effort

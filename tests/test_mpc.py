@@ -135,3 +135,11 @@ def test_tracks_without_collisions_and_keeps_amsip_above_pinv(scn):
     m, base = redopt.metrics(run), redopt.metrics(simulate(sc, resolvers.make("pinv")))
     assert m["status"] == "ok" and m["tracking_rms_m"] < 5e-4 and m["collision_steps"] == 0
     assert m["amsip_mean"] >= base["amsip_mean"] and run.info["mpc_failed"].sum() == 0
+
+
+@pytest.mark.parametrize("params", [{"objective": "amsi"}, {"objective": "omega"}, {"hessian": "exact"}])
+def test_other_objectives_and_hessians_solve_in_time(params):
+    sc = dataclasses.replace(load_scenario("cluttered"), duration=0.6)
+    run = simulate(sc, resolvers.make("mpc", **params))
+    assert run.status == "ok" and run.info["mpc_failed"].sum() == 0
+    assert redopt.metrics(run)["tracking_rms_m"] < 5e-4
