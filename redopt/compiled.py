@@ -113,15 +113,14 @@ class FastFunction:
         return tuple(self._out)
 
 
-def _source(generate: Any, name: str) -> str:
-    """C source written by ``generate(path)`` (a CasADi code generation call) for ``name``.c."""
+def _source(functions: list[ca.Function], name: str) -> str:
+    """C source of ``functions`` in one file ``name``.c (CasADi code generation, in a temporary
+    directory: no change of the working directory)."""
+    cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+    for f in functions:
+        cg.add(f)
     with tempfile.TemporaryDirectory() as tmp:
-        cwd = os.getcwd()
-        os.chdir(tmp)  # CasADi writes plain file names into the working directory
-        try:
-            generate(f"{name}.c")
-        finally:
-            os.chdir(cwd)
+        cg.generate(tmp + os.sep)
         return (Path(tmp) / f"{name}.c").read_text()
 
 
@@ -129,7 +128,7 @@ def compiled(function: ca.Function) -> ca.Function | None:
     """``function`` as compiled C (an external Function, cached per machine), or None without a
     compiler."""
     name = function.name()
-    library = compile_library(_source(lambda f: function.generate(f, {"with_header": False}), name), name)
+    library = compile_library(_source([function], name), name)
     return None if library is None else ca.external(name, str(library))
 
 
@@ -139,7 +138,8 @@ def compiled_nlpsol(solver: ca.Function, plugin: str, options: dict[str, Any]) -
     hess_lag, compiled too); None without a compiler."""
     name = solver.name()
     # -O1: as fast as -O2 on these sources and compiles in half the time (about 30 s for N = 10)
-    library = compile_library(_source(solver.generate_dependencies, f"{name}_nlp"), f"{name}_nlp", "-O1")
+    functions = [solver.oracle()] + [solver.get_function(f) for f in solver.get_function()]
+    library = compile_library(_source(functions, f"{name}_nlp"), f"{name}_nlp", "-O1")
     if library is None:
         return None
     opts = {k: v for k, v in options.items() if k != "expand"}

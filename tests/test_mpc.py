@@ -143,3 +143,11 @@ def test_other_objectives_and_hessians_solve_in_time(params):
     run = simulate(sc, resolvers.make("mpc", **params))
     assert run.status == "ok" and run.info["mpc_failed"].sum() == 0
     assert redopt.metrics(run)["tracking_rms_m"] < 5e-4
+
+
+def test_compiled_nlp_gives_the_same_control():
+    sc = _free()
+    vm = _first(sc, horizon=2)[2]
+    c = _first(sc, horizon=2, compile=True)[2]
+    assert vm.info["mpc_failed"] == 0 and c.info["mpc_failed"] == 0
+    np.testing.assert_allclose(c.qdot, vm.qdot, atol=1e-9)
