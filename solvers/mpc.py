@@ -14,7 +14,9 @@ Distances: CasADi cannot differentiate FCL, so the distances are linearised abou
 previous plan q^ (distance and d d / dq = -n^T J_axis, passed as parameters), all N stages in one
 call of the compiled geometry kernel (``redopt.kernel``: exact SDF distances of the primitive
 shapes, the numbers of ``World.distances_batch(method="analytic")``, within about 1e-5 m of FCL).
-The model's error is second order in |q_k - q^_k|; the plan moves little between periods.
+The model's error is second order in |q_k - q^_k|; the plan moves little between periods. On
+`cluttered`, against the true distances of the solved plans: median 2e-9 m, p99 3e-5 m, max
+1.6e-4 m (``benchmarks/mpc_linearisation.py``), against the 5 mm safety distance.
 
 Solver: IPOPT (default) with a Gauss-Newton Hessian (2 w_track J^T J of the tracking residuals,
 the exact quadratic effort terms; the index's curvature is left out, the constraints are linear):
@@ -25,9 +27,10 @@ and constraints hold to 1e-9: a truncated, real-time solve. ``solver="sqpmethod"
 with its active-set QP solver qrqp and the same Gauss-Newton Hessian; faster on free paths, with a
 long tail (p95 0.19 s) when clearance constraints are active. ``compile=True`` compiles the NLP's
 functions to C (``redopt.compiled``; about 30 s once per problem, cached), about 1.5 ms less per
-step. A solve that fails, or is stopped by ``time_limit`` (default: the period h), applies the
-shifted previous plan's next control (or, at the first step, the damped pseudo-inverse tracking
-step) and is counted in ``Command.info``.
+step. A solve that fails, or is stopped by ``time_limit`` (off by default: a wall-clock limit makes
+results depend on the machine's load; the harness counts steps past the period as deadline misses
+either way), applies the shifted previous plan's next control (or, at the first step, the damped
+pseudo-inverse tracking step) and is counted in ``Command.info``.
 """
 
 from __future__ import annotations
@@ -78,7 +81,8 @@ class MPC(Resolver):
             they override redopt's.
         early_stop: Stop at IPOPT's "acceptable" level (see the module docstring).
         compile: Compile the NLP to C (about 30 s once per problem, cached per machine).
-        time_limit: Wall-time limit of one solve [s] (IPOPT); None: the control period h.
+        time_limit: Wall-time limit of one solve [s] (IPOPT), e.g. the period h for a real-time
+            controller; None (default): no limit, reproducible results.
     """
 
     name = "mpc"
@@ -202,9 +206,10 @@ class MPC(Resolver):
                     "ipopt.warm_start_mult_bound_push": 1e-8,
                     "ipopt.warm_start_slack_bound_push": 1e-8,
                     "ipopt.mu_init": 1e-5,  # warm-started: 1e-3 already loses the plan
-                    "ipopt.max_wall_time": self.time_limit or scenario.h,
                 }
             )
+            if self.time_limit is not None:
+                opts["ipopt.max_wall_time"] = self.time_limit
             if self.early_stop:  # a truncated, real-time solve: stop once "acceptable", dynamics exact
                 opts.update({"ipopt.acceptable_tol": 1e-4, "ipopt.acceptable_iter": 1})
                 opts["ipopt.acceptable_constr_viol_tol"] = 1e-9
