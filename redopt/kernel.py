@@ -26,6 +26,7 @@ the next call.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 from typing import Any
 
@@ -199,17 +200,17 @@ class GeometryKernel:
         return self._geometry
 
 
-_HAND_KERNELS: dict[int, tuple[Robot, FastFunction]] = {}
+_HAND_KERNELS: weakref.WeakKeyDictionary[Robot, FastFunction] = weakref.WeakKeyDictionary()
 
 
 def hand_kernel(robot: Robot) -> FastFunction:
     """Compiled q (dof,) -> (hand position (3,) [m], hand Jacobian (3, dof) [m/rad]) of ``robot``,
-    built once per robot object. The returned arrays are reused by the next call."""
-    entry = _HAND_KERNELS.get(id(robot))
-    if entry is None or entry[0] is not robot:
+    built once per robot object (and dropped with it). The returned arrays are reused by the next
+    call."""
+    kernel = _HAND_KERNELS.get(robot)
+    if kernel is None:
         q = ca.SX.sym("q", robot.dof)
         hand = symbolic.hand_position(robot, q)
-        f = ca.Function("hand_kernel", [q], [hand, ca.densify(ca.jacobian(hand, q))])
-        entry = (robot, fast(f))
-        _HAND_KERNELS[id(robot)] = entry
-    return entry[1]
+        kernel = fast(ca.Function("hand_kernel", [q], [hand, ca.densify(ca.jacobian(hand, q))]))
+        _HAND_KERNELS[robot] = kernel
+    return kernel
