@@ -158,7 +158,6 @@ class QP(Resolver):
         # kinematics, distances, normals and Jacobians in one compiled call (redopt.kernel)
         needs_geometry = K and (self.collisions or (self.objective == "amsip" and self.gain > 0))
         self._kernel = GeometryKernel(world if needs_geometry else World(robot, (), source=world.source))
-        self._pair_link = np.array([li for li, _ in world.pairs], dtype=int)
         self._groups = potential_groups(world, scenario.potential.exempt_target_links)
         # preallocated problem data
         self._P = np.diag(np.r_[np.full(n, self.velocity_weight), np.full(m, self.slack_weight)])
