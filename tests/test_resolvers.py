@@ -104,3 +104,19 @@ def test_table_parameters_take_json_on_the_command_line():
     assert coerce_param("mpc", spec, "none") is None
     with pytest.raises(redopt.RedoptError, match="solver_options' expects dict"):
         coerce_param("mpc", spec, "[1]")
+
+
+def test_target_at_takes_arrays_and_refuses_to_peek():
+    import dataclasses
+
+    from redopt.simulate import _observation
+
+    sc = dataclasses.replace(load_scenario("straight"), window=1.0)
+
+    obs = _observation(sc, 1.0, sc.q0, sc.q0)
+    times = np.array([1.0, 1.5, 2.0])
+    r, v = obs.target_at(times)
+    assert r.shape == (3, 3) and v.shape == (3, 3)
+    np.testing.assert_allclose(r[1], sc.trajectory.position(1.5))
+    with pytest.raises(redopt.RedoptError, match="visibility window"):
+        obs.target_at(np.array([1.0, 2.1]))
