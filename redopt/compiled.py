@@ -54,20 +54,21 @@ def compile_library(source: str, stem: str, optimise: str = "-O2") -> Path | Non
     target = cache_dir() / f"{stem}_{key}.so"
     if target.exists():
         return target
-    target.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory() as tmp:
-        c_file = Path(tmp) / f"{stem}.c"
-        c_file.write_text(source)
-        built = Path(tmp) / f"{stem}.so"
-        proc = subprocess.run([cc, *flags, str(c_file), "-o", str(built), "-lm"], capture_output=True, text=True)
-        if proc.returncode != 0:
-            warnings.warn(
-                f"redopt.compiled: {cc} failed on {stem} ({proc.stderr.strip()[:200]}); using CasADi's VM", stacklevel=2
-            )
-            return None
-        partial = target.with_suffix(f".{os.getpid()}.tmp")
-        shutil.copyfile(built, partial)
-        os.replace(partial, target)  # atomic: parallel workers may compile the same function
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory() as tmp:
+            c_file = Path(tmp) / f"{stem}.c"
+            c_file.write_text(source)
+            built = Path(tmp) / f"{stem}.so"
+            proc = subprocess.run([cc, *flags, str(c_file), "-o", str(built), "-lm"], capture_output=True, text=True)
+            if proc.returncode != 0:
+                raise OSError(f"{cc} failed: {proc.stderr.strip()[:200]}")
+            partial = target.with_suffix(f".{os.getpid()}.tmp")
+            shutil.copyfile(built, partial)
+            os.replace(partial, target)  # atomic: parallel workers may compile the same function
+    except OSError as e:  # no compiler that works, or a cache directory that cannot be written
+        warnings.warn(f"redopt.compiled: {stem} not compiled ({e}); using CasADi's VM", stacklevel=2)
+        return None
     return target
 
 

@@ -114,7 +114,7 @@ def test_no_compiler_warns_and_runs_the_vm(monkeypatch, tmp_path):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         fast = compiled.fast(f)
-    assert not fast.compiled and any("failed" in str(w.message) for w in caught)
+    assert not fast.compiled and any("not compiled" in str(w.message) for w in caught)
     np.testing.assert_array_equal(fast([1.0, 2.0])[0], [2.0, 4.0])
     monkeypatch.setenv("REDOPT_COMPILE", "0")
     assert compiled.compile_library("int x;", "nothing") is None
@@ -130,3 +130,15 @@ def test_compiled_functions_are_cached(monkeypatch, tmp_path):
     assert first.compiled and second.compiled and len(libraries) == 1
     assert sorted(tmp_path.rglob("*.so")) == libraries
     assert second(np.array([1.0, 2.0, 2.0]))[0][0] == 9.0
+
+
+def test_an_unwritable_cache_falls_back_to_the_vm(monkeypatch, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    monkeypatch.setenv("REDOPT_CACHE", str(blocker))  # the cache would have to live inside a file
+    x = ca.SX.sym("x", 2)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fast = compiled.fast(ca.Function("thrice", [x], [3 * x]))
+    assert not fast.compiled and any("not compiled" in str(w.message) for w in caught)
+    np.testing.assert_array_equal(fast([1.0, 2.0])[0], [3.0, 6.0])
