@@ -28,6 +28,9 @@ def kernel(world: World) -> GeometryKernel:
     return GeometryKernel(world)
 
 
+needs_compiler = pytest.mark.skipif(compiled._compiler() is None, reason="no C compiler (or REDOPT_COMPILE=0)")
+
+
 def _samples(world: World, count: int = 40) -> np.ndarray:
     return world.robot.random_configurations(np.random.default_rng(7), count)
 
@@ -97,6 +100,7 @@ def test_batch_equals_single(world, kernel):
             np.testing.assert_allclose(getattr(batch, name)[i], getattr(g, name), atol=1e-12)
 
 
+@needs_compiler
 def test_compiled_equals_the_virtual_machine(world, kernel):
     vm = GeometryKernel(world, compile=False)
     assert kernel.compiled and not vm.compiled
@@ -107,6 +111,7 @@ def test_compiled_equals_the_virtual_machine(world, kernel):
 
 
 def test_no_compiler_warns_and_runs_the_vm(monkeypatch, tmp_path):
+    monkeypatch.delenv("REDOPT_COMPILE", raising=False)
     monkeypatch.setenv("REDOPT_CACHE", str(tmp_path))
     monkeypatch.setenv("CC", "false")  # a compiler that always fails
     x = ca.SX.sym("x", 2)
@@ -120,6 +125,7 @@ def test_no_compiler_warns_and_runs_the_vm(monkeypatch, tmp_path):
     assert compiled.compile_library("int x;", "nothing") is None
 
 
+@needs_compiler
 def test_compiled_functions_are_cached(monkeypatch, tmp_path):
     monkeypatch.setenv("REDOPT_CACHE", str(tmp_path))
     x = ca.SX.sym("x", 3)
@@ -132,9 +138,11 @@ def test_compiled_functions_are_cached(monkeypatch, tmp_path):
     assert second(np.array([1.0, 2.0, 2.0]))[0][0] == 9.0
 
 
+@needs_compiler
 def test_an_unwritable_cache_falls_back_to_the_vm(monkeypatch, tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a directory")
+    monkeypatch.delenv("REDOPT_COMPILE", raising=False)
     monkeypatch.setenv("REDOPT_CACHE", str(blocker))  # the cache would have to live inside a file
     x = ca.SX.sym("x", 2)
     with warnings.catch_warnings(record=True) as caught:
