@@ -5,7 +5,8 @@ cache directory (``$REDOPT_CACHE``, else ``~/.cache/redopt``), keyed by a hash o
 returns a :class:`FastFunction`: inputs and outputs are preallocated numpy arrays bound to the
 function's memory, so a call costs the arithmetic plus about 0.1 us, against 15 us for a CasADi
 call from Python with numpy arguments. Without a compiler (or with ``REDOPT_COMPILE=0``) the same
-interface runs CasADi's virtual machine, about 2-3x slower, after one warning.
+interface runs CasADi's virtual machine after one warning: 1.5x slower for the geometry kernel,
+10x for the AMSI gradient (measured).
 
 The arrays a call returns are the function's own buffers: the next call overwrites them.
 """
