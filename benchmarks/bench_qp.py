@@ -8,6 +8,7 @@ backend; on the plain task no slower than pink or mink (about 80 us median on th
 
 from __future__ import annotations
 
+import dataclasses
 import platform
 import time
 import warnings
@@ -24,7 +25,7 @@ def step_times(scenario: str, steps: int | None = None, **params: object) -> tup
     """Per-step compute times of a closed-loop run (the harness's own timing) and its fallbacks."""
     sc = redopt.load_scenario(scenario)
     if steps is not None:
-        sc = type(sc)(**{**sc.__dict__, "duration": steps * sc.h})
+        sc = dataclasses.replace(sc, duration=steps * sc.h)
     run = simulate(sc, resolvers.make("qp", **params))
     return run["compute_time"][5:], int(run.info["qp_fallback"].sum())
 

@@ -25,8 +25,7 @@ def main() -> None:
     step = mpc.step
 
     def measured_step(obs: redopt.Observation) -> redopt.Command:
-        shifted = np.concatenate([mpc._X[:, 1:], mpc._X[:, -1:]], axis=1)  # the plan step() linearises about
-        Xbar = shifted[:, 1:].copy()
+        Xbar = mpc.shifted_plan()[0][:, 1:]  # the plan step() linearises about
         D, G, _, _ = mpc._linearise(Xbar)
         cmd = step(obs)
         X = mpc._X[:, 1:]

@@ -171,9 +171,10 @@ class MPC(Resolver):
         cost: Any = 0
         effort: Any = 0  # quadratic in U: its Hessian is exact in the Gauss-Newton one
         g = [X[:, 0] - x0]
+        hands = [f_hand(X[:, k + 1]) for k in range(N)]  # the tracking residuals' hand positions
         for k in range(N):
             g.append(X[:, k + 1] - X[:, k] - self._dt * U[:, k])
-            e = f_hand(X[:, k + 1]) - R[:, k]
+            e = hands[k] - R[:, k]
             value = f_index(X[:, k + 1])
             if L:  # AMSIP = AMSI * prod_l g(d_l), d_l linearised about the previous plan
                 d = DL[:, k] + ca.mtimes(ca.reshape(GL[:, k], n, L).T, X[:, k + 1] - Xbar[:, k])
@@ -231,7 +232,7 @@ class MPC(Resolver):
             # tracking: 2 w J^T J per stage; effort and smoothness exact; the index term and the
             # (linear) constraints add nothing
             sigma_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", gg.shape[0])
-            Jt = ca.jacobian(ca.vertcat(*[f_hand(X[:, k + 1]) for k in range(N)]), w)
+            Jt = ca.jacobian(ca.vertcat(*hands), w)
             H = sigma_f * (2 * self.track_weight * ca.mtimes(Jt.T, Jt) + ca.hessian(effort, w)[0])
             H = ca.triu(H) if self.solver == "ipopt" else H  # IPOPT takes the upper triangle
             opts["hess_lag"] = ca.Function("gn_hess", [w, p, sigma_f, lam_g], [H]).expand()
@@ -264,6 +265,12 @@ class MPC(Resolver):
         self._failures = 0
 
     # -- each period ------------------------------------------------------------------------------
+    def shifted_plan(self) -> tuple[Array, Array]:
+        """The previous plan (X (n, N+1), U (n, N)) shifted by one period, its last step repeated:
+        the warm start, and the plan the clearance is linearised about (X[:, 1:])."""
+        X0 = np.concatenate([self._X[:, 1:], self._X[:, -1:]], axis=1)
+        return X0, np.concatenate([self._U[:, 1:], self._U[:, -1:]], axis=1)
+
     def _linearise(self, Xbar: Array) -> tuple[Array, Array, Array, Array]:
         """About the plan Xbar (n, N): per pair and stage the distance D (K, N) and its gradient G
         (K n, N) for pairs within the influence distance (others: D = 1, G = 0), and per potential
@@ -289,9 +296,8 @@ class MPC(Resolver):
         n, N = self._n, self._N
         q = np.asarray(obs.q)
         # warm start: the previous plan shifted by one period
-        X0 = np.concatenate([self._X[:, 1:], self._X[:, -1:]], axis=1)
+        X0, U0 = self.shifted_plan()
         X0[:, 0] = q
-        U0 = np.concatenate([self._U[:, 1:], self._U[:, -1:]], axis=1)
         times = np.minimum(obs.t + self._dt * np.arange(1, N + 1), obs.t + obs.window)
         R = obs.target_at(times)[0].T
         Xbar = X0[:, 1:]
