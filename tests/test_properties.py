@@ -41,7 +41,8 @@ def test_rotation_about_the_base_axis(u, angle):
     Rz = np.array([[np.cos(d), -np.sin(d), 0], [np.sin(d), np.cos(d), 0], [0, 0, 1]])
     np.testing.assert_allclose(ROBOT.hand_position(q2), Rz @ ROBOT.hand_position(q), atol=1e-12)
     np.testing.assert_allclose(redopt.omega(ROBOT, q2), redopt.omega(ROBOT, q), rtol=1e-9, atol=1e-15)
-    np.testing.assert_allclose(redopt.amsi(ROBOT, q2), redopt.amsi(ROBOT, q), rtol=1e-8, atol=1e-15)
+    # a volume that vanishes is sqrt(e_r) of a rounding error: about 1e-9 instead of 0 (found by hypothesis)
+    np.testing.assert_allclose(redopt.amsi(ROBOT, q2), redopt.amsi(ROBOT, q), rtol=1e-8, atol=1e-8)
 
 
 @settings(max_examples=60, deadline=None)
