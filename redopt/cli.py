@@ -7,10 +7,14 @@ import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import ConfigError, RedoptError
+
+if TYPE_CHECKING:
+    from .scenario import Scenario
 
 __all__ = ["main"]
 
@@ -47,31 +51,84 @@ def _parse_params(pairs: Sequence[str]) -> dict[str, str]:
 
 
 def _run(args: argparse.Namespace) -> int:
-    """Simulate one scenario with one resolver; print metrics; write run, metrics.json and a figure."""
-    from . import resolvers
-    from .metrics import metrics
-    from .plot import save_run_figure
-    from .scenario import load_scenario
-    from .simulate import simulate
+    """Simulate one scenario with one resolver; print metrics; write run, metrics.json and a figure.
 
-    scenario = load_scenario(args.scenario)
-    resolver = resolvers.make(args.resolver, **_parse_params(args.param))
-    run = simulate(scenario, resolver, seed=args.seed, progress=not args.json and sys.stderr.isatty())
-    scores = metrics(run)
+    The run happens in a worker process (``serial`` executor), so the time limit holds even inside
+    native code, and the resolver's prints never reach stdout (``--json`` prints one object)."""
+    from . import resolvers
+    from .bench.executors import execute
+    from .bench.runner import check_out
+    from .bench.suite import Case, _effective, _version
+    from .fingerprint import code_fingerprint
+    from .perturb import load_instance, read_text, scenario_file
+    from .plot import save_run_figure
+
+    if args.seed < 0 or args.seed > 2**63 - 1:
+        raise ConfigError(f"--seed: expected a whole number from 0 to 2^63 - 1, got {args.seed}")
+    if not args.time_limit > 0:
+        raise ConfigError(f"--time-limit: expected a number of seconds > 0, got {args.time_limit}")
+    file = scenario_file(args.scenario)
+    text = read_text(file)
+    scenario, perturbation = load_instance(text, str(file), args.seed)
+    params = _parse_params(args.param)
+    cls = resolvers.get(args.resolver)
+    try:
+        effective = _effective(args.resolver, params)
+    except RedoptError:
+        raise
+    except BaseException as e:  # a plug-in's constructor that fails: a configuration error of this run
+        raise ConfigError(f"resolver {args.resolver!r} with {params or 'its defaults'}: {type(e).__name__}: {e}") from e
     out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}-{args.resolver}-s{args.seed}"
+    check_out(out)
+    case = Case(
+        scenario=scenario.name,
+        scenario_hash="",
+        resolver=args.resolver,
+        params={k: resolvers.coerce_param(args.resolver, cls.parameters()[k], v) for k, v in params.items()},
+        effective=effective,
+        fingerprint=code_fingerprint(cls),
+        version=_version(),
+        seed=args.seed,
+        plant=_plant_of(scenario),
+        time_limit=args.time_limit,
+        perturb=perturbation.as_dict(),
+        scenario_text=text,
+        scenario_source=str(file),
+    )
+    results: list[tuple[dict[str, object], object]] = []
+    if not args.json:
+        print(f"running {scenario.name} / {args.resolver} seed {args.seed} ...", file=sys.stderr)
+    execute([case.to_dict()], lambda c, row, run: results.append((row, run)), "serial")
+    row, run = results[0]
+    if run is None:
+        print(f"redopt: run failed: {row['reason']}", file=sys.stderr)
+        if args.json:
+            print(json.dumps({"status": "failed", "reason": row["reason"]}))
+        return 1
+    from .metrics import metrics
+    from .run import Run
+
+    if not isinstance(run, Run):
+        raise TypeError(f"expected a Run, got {type(run).__name__}")
+    scores = metrics(run)
     run.save(out)
     (out / "metrics.json").write_text(json.dumps(scores, indent=2) + "\n")
     save_run_figure(run, out / "run.png")
     if args.json:
         print(json.dumps(scores))
     else:
-        print(f"{scenario.name} / {args.resolver} {resolver.get_params()} seed {args.seed}: {run.status} {run.reason}")
+        print(f"{scenario.name} / {args.resolver} {params} seed {args.seed}: {run.status} {run.reason}")
         for key, value in scores.items():
             if key in ("status", "reason"):
                 continue
             print(f"  {key:28s} {value:.6g}" if isinstance(value, float) else f"  {key:28s} {value}")
         print(f"wrote {out}/run.npz, run.json, metrics.json, run.png")
     return 0 if run.status == "ok" else 1
+
+
+def _plant_of(scenario: Scenario) -> dict[str, object]:
+    """The scenario's own plant as a plant table (what ``make_plant`` takes)."""
+    return {"type": scenario.plant.name, **scenario.plant.params()}
 
 
 def _list(args: argparse.Namespace) -> int:
@@ -100,21 +157,27 @@ def _list(args: argparse.Namespace) -> int:
 
 def _bench(args: argparse.Namespace) -> int:
     """Run a benchmark suite into a results directory, then write its report."""
+    from . import limits
     from .bench import load_suite, run_suite, write_report
+    from .bench.executors import check_executor
 
-    suite = load_suite(args.suite)
-    out = Path(args.out) if args.out else Path("results") / suite.name
-    table = run_suite(
-        suite,
-        out,
-        executor=args.executor,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        resume=args.resume,
-        only=args.only,
-        retry_failed=args.retry_failed,
-        progress=True,
-    )
+    check_executor(args.executor, args.workers, args.scheduler)
+    if args.retry_failed and not args.resume:
+        raise ConfigError("--retry-failed: only with --resume")
+    with limits.raised(max_cases=args.max_cases, max_steps=args.max_steps):
+        suite = load_suite(args.suite)
+        out = Path(args.out) if args.out else Path("results") / suite.name
+        table = run_suite(
+            suite,
+            out,
+            executor=args.executor,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            only=args.only,
+            retry_failed=args.retry_failed,
+            progress=True,
+        )
     report = write_report(out)
     failed = int((table["status"] != "ok").sum())
     print(f"{len(table)} cases ({failed} failed); report: {report}")
@@ -150,20 +213,32 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--param", action="append", default=[], metavar="KEY=VALUE", help="resolver parameter (repeatable)"
     )
-    run.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    run.add_argument("--seed", type=int, default=0, help="seed: the GA's draws and the scene's perturbation (default 0)")
     run.add_argument("--out", help="output directory (default runs/SCENARIO-RESOLVER-sSEED)")
+    run.add_argument(
+        "--time-limit", type=float, default=600.0, help="seconds before the run is stopped, native code too (600)"
+    )
     run.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     run.set_defaults(func=_run)
 
     bench = sub.add_parser("bench", help="run a benchmark suite and write its report")
     bench.add_argument("suite", help="suite file (TOML), e.g. benchmarks/default.toml")
     bench.add_argument("--out", help="results directory (default results/SUITE_NAME)")
-    bench.add_argument("--executor", default="process", choices=("serial", "process", "dask"), help="default: process")
-    bench.add_argument("--workers", type=int, help="worker processes (default: all cores)")
+    bench.add_argument(
+        "--executor",
+        default="process",
+        choices=("process", "serial", "inline", "dask"),
+        help="process (default: pinned workers), serial (one worker), inline (this process), dask",
+    )
+    bench.add_argument("--workers", type=int, help="worker processes (default: the cores less one, at least 1)")
     bench.add_argument("--scheduler", help="Dask scheduler address tcp://HOST:PORT (with --executor dask)")
     bench.add_argument("--resume", action="store_true", help="skip cases already in the results directory")
     bench.add_argument("--retry-failed", action="store_true", help="with --resume, run failed cases again")
     bench.add_argument("--only", metavar="PATTERN", help="glob on case id or scenario/label/seed")
+    bench.add_argument("--max-cases", type=int, default=5000, metavar="N", help="refuse suites of more cases (5000)")
+    bench.add_argument(
+        "--max-steps", type=int, default=100_000, metavar="N", help="refuse cases of more control periods (100000)"
+    )
     bench.set_defaults(func=_bench)
 
     report = sub.add_parser("report", help="write report.md and figures for a results directory")
@@ -184,11 +259,18 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status (2 for a usage or configuration error)."""
+    from .interrupt import install
+
     args = _parser().parse_args(argv)
+    install()
     try:
         return int(args.func(args))
     except RedoptError as e:
         print(f"redopt: error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:  # a file system that refuses (read-only, full, gone): one line, not a traceback
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"redopt: error: {where}{e.strerror or e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("redopt: interrupted; finished cases are saved (continue with --resume)", file=sys.stderr)

@@ -18,6 +18,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import time
 import warnings
 from pathlib import Path
 from typing import Any
@@ -26,7 +27,15 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["FastFunction", "fast", "compiled", "compiled_nlpsol", "cache_dir", "compile_library"]
+__all__ = [
+    "FastFunction",
+    "fast",
+    "compiled",
+    "compiled_nlpsol",
+    "cache_dir",
+    "compile_library",
+    "compile_seconds",
+]
 
 Array = NDArray[np.float64]
 _FLAGS = ("-fPIC", "-shared")
@@ -36,6 +45,22 @@ def cache_dir() -> Path:
     """Where compiled functions are kept: ``$REDOPT_CACHE`` or ``~/.cache/redopt``."""
     root = os.environ.get("REDOPT_CACHE") or Path.home() / ".cache" / "redopt"
     return Path(root) / "casadi"
+
+
+class _CompileClock:
+    """Seconds this process has spent running the C compiler (the harness checks that no timed
+    case shares the machine with a compile)."""
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+
+
+_CLOCK = _CompileClock()
+
+
+def compile_seconds() -> float:
+    """Total wall time [s] this process has spent in the C compiler so far."""
+    return _CLOCK.seconds
 
 
 def _compiler() -> str | None:
@@ -61,7 +86,13 @@ def compile_library(source: str, stem: str, optimise: str = "-O2") -> Path | Non
             c_file = Path(tmp) / f"{stem}.c"
             c_file.write_text(source)
             built = Path(tmp) / f"{stem}.so"
-            proc = subprocess.run([cc, *flags, str(c_file), "-o", str(built), "-lm"], capture_output=True, text=True)
+            t0 = time.perf_counter()
+            try:
+                proc = subprocess.run(
+                    [cc, *flags, str(c_file), "-o", str(built), "-lm"], capture_output=True, text=True
+                )
+            finally:
+                _CLOCK.seconds += time.perf_counter() - t0
             if proc.returncode != 0:
                 raise OSError(f"{cc} failed: {proc.stderr.strip()[:200]}")
             partial = target.with_suffix(f".{os.getpid()}.tmp")

@@ -9,8 +9,10 @@
 | min_clearance_<link>_m | the same for one link |
 | collision_steps | steps with some pair at distance <= 0 |
 | limit_hits | periods in which a joint position or speed limit acted |
-| step_time_median_s, step_time_p95_s, step_time_max_s | compute time per step [s] |
-| deadline_misses | steps whose compute time exceeded the control period h |
+| step_time_median_s, step_time_p95_s, step_time_max_s | compute (wall) time per step [s] |
+| step_cpu_median_s | CPU time per step of the thread that ran it [s] |
+| cpu_share | total CPU time / total wall time of the steps: below about 0.9 the steps shared their core |
+| deadline_misses | steps whose compute (wall) time exceeded the control period h |
 | steps, status, reason | completed periods; "ok" or "failed" and why |
 """
 
@@ -43,6 +45,8 @@ METRIC_NAMES = (
     "step_time_median_s",
     "step_time_p95_s",
     "step_time_max_s",
+    "step_cpu_median_s",
+    "cpu_share",
     "deadline_misses",
 )
 
@@ -56,6 +60,7 @@ def metrics(run: Run) -> dict[str, Any]:
     err = np.linalg.norm(run["hand"] - run["target"], axis=-1) if run.steps else np.empty(0)
     d = run["distance"]
     ct = run["compute_time"]
+    cpu = run.arrays.get("compute_cpu", np.empty(0))  # logs written before it existed have none
     out: dict[str, Any] = {
         "status": run.status,
         "reason": run.reason,
@@ -75,6 +80,8 @@ def metrics(run: Run) -> dict[str, Any]:
         "step_time_median_s": _stat(ct, np.median),
         "step_time_p95_s": _stat(ct, lambda x: np.percentile(x, 95)),
         "step_time_max_s": _stat(ct, np.max),
+        "step_cpu_median_s": _stat(cpu, np.median),
+        "cpu_share": float(np.sum(cpu) / np.sum(ct)) if cpu.size and np.sum(ct) > 0 else float("nan"),
         "deadline_misses": int(np.sum(ct > run.h)),
     }
     links = np.asarray(run.pair_links)

@@ -117,6 +117,9 @@ class Resolver(abc.ABC):
     """Base class of every resolver. Subclasses set ``name`` and implement ``step``."""
 
     name: ClassVar[str]
+    stochastic: ClassVar[bool] = True
+    """Whether runs differ with the seed on one scene (draws from ``rng``). A deterministic
+    resolver (False) on a scene without perturbations runs once per suite, not once per seed."""
 
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
         """Prepare for a run; every random draw must come from ``rng``. Stores scenario, robot, rng."""

@@ -5,10 +5,14 @@ Within a period the command is held, or, when the resolver returns a feedback la
 re-evaluated at the four RK4 stages (planner outputs stay held inside the law). The command is
 clipped to the joint speed limits at every stage; joint angles are clipped into their limits after
 each period. Timing: ``step()`` plus one evaluation of its law at (t, q(t)) (what a real controller
-must compute to issue the command at t), measured with ``time.perf_counter``.
+must compute to issue the command at t), measured as wall time (``time.perf_counter``) and as the
+CPU time of the calling thread (``time.thread_time``); their ratio tells whether the step had its
+core to itself.
 
-A resolver that raises, or returns a non-finite or wrongly shaped command, ends the run with
-status ``failed`` and the reason; the log up to the failing step is kept.
+A resolver that raises anything (``SystemExit`` included; only a real Ctrl-C passes, see
+``redopt.interrupt``), returns a non-finite or wrongly shaped command, or logs ``info`` whose names
+or shapes change between steps, ends the run with status ``failed`` and the reason; the log up to
+the failing step is kept.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from numpy.typing import NDArray
 
 from .amsip import amsip_from_distances
 from .errors import ResolverError
+from .interrupt import is_real
 from .manipulability import amsi as amsi_fn
 from .manipulability import omega as omega_fn
 from .plant import Plant
@@ -59,6 +64,7 @@ def simulate(
     plant: Plant | None = None,
     progress: bool = False,
     time_limit: float | None = None,
+    max_periods: int | None = None,
 ) -> Run:
     """Run ``resolver`` on ``scenario`` and return the log.
 
@@ -69,10 +75,13 @@ def simulate(
         plant: Overrides the scenario's plant.
         progress: Show a progress bar over the periods.
         time_limit: Wall-clock limit [s]; past it the run stops as ``failed``.
+        max_periods: Stop after this many periods (e.g. 1 to build and warm a resolver).
     """
     robot, world = scenario.robot, scenario.world
     plant = plant or scenario.plant
     dof, h, K = robot.dof, scenario.h, scenario.steps
+    if max_periods is not None:
+        K = min(K, int(max_periods))
     vmax = robot.velocity_limit
     run = Run(
         scenario=scenario.name,
@@ -95,6 +104,7 @@ def simulate(
             "hand",
             "target",
             "compute_time",
+            "compute_cpu",
             "amsi",
             "amsip",
             "omega",
@@ -108,7 +118,9 @@ def simulate(
     wall0 = time.perf_counter()
     try:
         resolver.reset(scenario, np.random.default_rng(seed))
-    except Exception as e:  # a resolver's own failure becomes the run's reason
+    except BaseException as e:  # a resolver's own failure (even SystemExit) becomes the run's reason
+        if is_real(e):
+            raise
         run.status, run.reason = "failed", f"reset raised {type(e).__name__}: {e}"
         return _finish(run, log, info_log, x[:dof])
     bar = _progress(K, f"{scenario.name}/{run.resolver}") if progress else None
@@ -117,25 +129,31 @@ def simulate(
         q = x[:dof].copy()
         obs = _observation(scenario, t, q, q_prev)
         try:
+            c0 = time.thread_time()
             t0 = time.perf_counter()
             cmd = resolver.step(obs)
             if not isinstance(cmd, Command):
                 raise ResolverError(f"step returned {type(cmd).__name__}, expected a Command")
             u0 = cmd.evaluate(t, q)
             elapsed = time.perf_counter() - t0
+            cpu = time.thread_time() - c0
             u0 = _checked(u0, dof, "command")
+            info = _checked_info(cmd.info, info_log, k)
             stage = _ClosedLoop(cmd, plant, t, x, u0, vmax)
             x_next = rk4_step(stage, t, x, h)
             x_next, pos_hit = plant.apply_limits(x_next, robot.lower, robot.upper, vmax)
             if not np.all(np.isfinite(x_next)):
                 raise ResolverError("the state became non-finite during the period")
-        except Exception as e:
+        except BaseException as e:
+            if is_real(e):
+                raise
             run.status, run.reason = "failed", f"step at t = {t:.3f} s: {type(e).__name__}: {e}"
             break
         _log_step(log, scenario, obs, np.clip(u0, -vmax, vmax), elapsed)
+        log["compute_cpu"].append(cpu)
         log["limit_hit"].append(pos_hit or stage.speed_limited)
-        for name, value in cmd.info.items():
-            info_log.setdefault(name, []).append(np.asarray(value))
+        for name, value in info.items():
+            info_log.setdefault(name, []).append(value)
         q_prev, x = q, x_next
         if bar is not None:
             bar.update(1)
@@ -164,6 +182,31 @@ class _ClosedLoop:
         uc = np.clip(u, -self.vmax, self.vmax)
         self.speed_limited |= bool(np.any(uc != u))
         return self.plant.derivative(x, uc)
+
+
+def _checked_info(info: Any, info_log: dict[str, list[Any]], k: int) -> dict[str, NDArray[Any]]:
+    """``Command.info`` as arrays, with the names and shapes of the first step (else ResolverError)."""
+    try:
+        arrays = {str(name): np.asarray(value) for name, value in dict(info).items()}
+    except Exception as e:
+        raise ResolverError(f"info: not a mapping of names to arrays ({type(e).__name__}: {e})") from e
+    objects = sorted(name for name, value in arrays.items() if value.dtype.kind == "O")
+    if objects:
+        raise ResolverError(f"info {objects[0]!r} at step {k}: not a numeric or text array")
+    if k == 0 or not info_log:
+        if k and arrays:
+            raise ResolverError(f"info: names {sorted(arrays)} appeared at step {k}, after steps without info")
+        return arrays
+    if set(arrays) != set(info_log):
+        raise ResolverError(f"info: names {sorted(arrays)} at step {k} differ from the first step's {sorted(info_log)}")
+    for name, value in arrays.items():
+        first = info_log[name][0]
+        if value.shape != first.shape or value.dtype.kind != first.dtype.kind:
+            raise ResolverError(
+                f"info {name!r}: shape {value.shape} ({value.dtype}) at step {k} differs from the first "
+                f"step's {first.shape} ({first.dtype})"
+            )
+    return arrays
 
 
 def _params(resolver: Resolver) -> dict[str, Any]:
@@ -217,10 +260,7 @@ def _finish(run: Run, log: dict[str, list[Any]], info_log: dict[str, list[Any]],
             width = {"distance": len(run.pair_names), "hand": 3, "target": 3}.get(key, q_final.size)
             run.arrays[key] = np.empty((0, width) if key in dims else (0,))
     n = run.steps
-    for name, values in info_log.items():
-        try:
-            run.arrays[f"info/{name}"] = np.asarray(values[:n])
-        except ValueError:  # ragged: keep as object array
-            run.arrays[f"info/{name}"] = np.asarray(values[:n], dtype=object)
+    for name, values in info_log.items():  # same shapes every step (checked as they came)
+        run.arrays[f"info/{name}"] = np.asarray(values[:n])
     run.q_final = q_final
     return run

@@ -86,6 +86,7 @@ class MPC(Resolver):
     """
 
     name = "mpc"
+    stochastic = False
 
     def __init__(
         self,

@@ -34,6 +34,7 @@ class Pinv(Resolver):
     """
 
     name = "pinv"
+    stochastic = False
 
     def __init__(self, kp: float | None = None) -> None:
         self.kp = None if kp is None else require_positive(kp, "kp", allow_zero=True)
@@ -57,6 +58,7 @@ class Gradient(Resolver):
     """
 
     name = "gradient"
+    stochastic = False
 
     def __init__(
         self,

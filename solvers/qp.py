@@ -87,6 +87,7 @@ class QP(Resolver):
     """
 
     name = "qp"
+    stochastic = False
 
     def __init__(
         self,

@@ -21,7 +21,24 @@ from redopt.bench.suite import suite_from_dict
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "benchmarks" / "smoke.toml"
 SCENE = str(ROOT / "benchmarks" / "smoke_scene.toml")
-TIMING = ["step_time_median_s", "step_time_p95_s", "step_time_max_s", "deadline_misses", "wall_time_s"]
+TIMING = [
+    "step_time_median_s",
+    "step_time_p95_s",
+    "step_time_max_s",
+    "step_cpu_median_s",
+    "cpu_share",
+    "deadline_misses",
+    "wall_time_s",
+    "timing",
+    "workers",
+    "worker",
+    "core",
+    "load_start",
+    "load_end",
+    "started_at",
+    "ended_at",
+    "compile_s",
+]
 
 
 def test_expansion_and_ids_are_stable():
@@ -63,7 +80,7 @@ def _suite(**over):
         ({"time_limit": "long"}, r"time_limit: expected a number"),
         ({"all_resolvers": "yes"}, r"all_resolvers: expected true or false"),
         ({"seeds": {"moon": 3}}, r"seeds: unknown scenario\(s\) \['moon'\]; the suite's scenarios: smoke"),
-        ({"seeds": {"smoke": 0}}, r"seeds.smoke: expected a count >= 1"),
+        ({"seeds": {"smoke": 0}}, r"seeds.smoke: expected a count from 1 to"),
     ],
 )
 def test_malformed_suites_are_rejected_before_running(over, match):
@@ -72,9 +89,12 @@ def test_malformed_suites_are_rejected_before_running(over, match):
 
 
 def test_seeds_per_scenario():
-    suite = _suite(scenarios=[SCENE, "straight"], seeds={"smoke": 2, "straight": [5]})
+    suite = _suite(scenarios=[SCENE, "straight"], seeds={"smoke": 2, "straight": [5]}, perturb={"q0_deg": 1.0})
     assert suite.seeds == {"smoke": (0, 1), "straight": (5,)}
     assert [(c.scenario, c.seed) for c in suite.cases()] == [("smoke", 0), ("smoke", 1), ("straight", 5)]
+    # unperturbed, the deterministic pinv runs once per scene, standing for its seeds
+    plain = _suite(scenarios=[SCENE, "straight"], seeds={"smoke": 2, "straight": [5]})
+    assert [(c.scenario, c.seed, c.seeds_represented) for c in plain.cases()] == [("smoke", 0, 2), ("straight", 5, 1)]
     with pytest.raises(redopt.ConfigError, match=r"no seeds for scenario\(s\) \['straight'\]"):
         _suite(scenarios=[SCENE, "straight"], seeds={"smoke": 2})
 
@@ -148,12 +168,13 @@ def _fault_suite(tmp_path, modes, time_limit=20.0):
     return f
 
 
-@pytest.mark.parametrize("executor", ["process", "serial"])
+@pytest.mark.parametrize("executor", ["process", "serial", "inline"])
 def test_faults_become_failed_rows(faulty_plugin, tmp_path, executor):
-    modes = ["ok", "raise", "nan", "shape", "hang"] + (["die"] if executor == "process" else [])
+    modes = ["ok", "raise", "nan", "shape", "hang"] + (["die"] if executor != "inline" else [])
     suite = _fault_suite(tmp_path, modes, time_limit=2.0)
     t0 = time.perf_counter()
-    df = run_suite(suite, tmp_path / "out", executor=executor, workers=2, progress=False)
+    workers = 2 if executor == "process" else None
+    df = run_suite(suite, tmp_path / "out", executor=executor, workers=workers, progress=False)
     assert time.perf_counter() - t0 < 60
     by_mode = {m: df[df["label"] == f"faulty(mode={m})"].iloc[0] for m in modes}
     assert by_mode["ok"]["status"] == "ok" and by_mode["ok"]["steps"] == 50
@@ -163,7 +184,7 @@ def test_faults_become_failed_rows(faulty_plugin, tmp_path, executor):
     assert "time limit" in by_mode["hang"]["reason"]
     for m in ("raise", "nan", "shape"):
         assert by_mode[m]["status"] == "failed" and by_mode[m]["steps"] == 3  # the log up to the failure
-    if executor == "process":
+    if executor != "inline":
         assert "worker process died (exit code 3)" in by_mode["die"]["reason"]
     assert len(df) == len(modes)
 
@@ -182,8 +203,8 @@ def test_slow_resolver_hits_cooperative_limit(faulty_plugin, tmp_path):
 def test_killed_run_resumes_every_case_exactly_once(faulty_plugin, tmp_path):
     suite = tmp_path / "many.toml"
     suite.write_text(
-        f'name = "many"\nscenarios = ["{SCENE}"]\nseeds = 8\n[[resolvers]]\nname = "faulty"\n'
-        '[resolvers.params]\nmode = "slow"\nsleep = 0.01\n'
+        f'name = "many"\nscenarios = ["{SCENE}"]\nseeds = 8\n[perturb]\nq0_deg = 1.0\n[[resolvers]]\n'
+        'name = "faulty"\n[resolvers.params]\nmode = "slow"\nsleep = 0.01\n'
     )
     out = tmp_path / "out"
     cmd = [
@@ -210,8 +231,8 @@ def test_killed_run_resumes_every_case_exactly_once(faulty_plugin, tmp_path):
     seen = 0
     while time.time() < deadline and seen < 2:
         time.sleep(0.2)
-        if (out / "results.parquet").exists():
-            seen = len(pd.read_parquet(out / "results.parquet"))  # valid at every moment
+        if (out / "results.jsonl").exists() or (out / "results.parquet").exists():
+            seen = len(load(out))  # readable at every moment
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     assert 2 <= seen < 8
@@ -226,7 +247,9 @@ def test_seeded_resolver_is_reproducible_and_seed_dependent(faulty_plugin, tmp_p
     (tmp_path / "n.toml").write_text(f'scenarios = ["{SCENE}"]\nseeds = [0, 1]\n[[resolvers]]\nname = "noisy"\n')
     a = run_suite(tmp_path / "n.toml", tmp_path / "a", executor="serial", progress=False)
     b = run_suite(tmp_path / "n.toml", tmp_path / "b", executor="process", workers=2, progress=False)
+    c = run_suite(tmp_path / "n.toml", tmp_path / "c", executor="inline", progress=False)
     pd.testing.assert_frame_equal(_metric_columns(a), _metric_columns(b), check_exact=True)
+    pd.testing.assert_frame_equal(_metric_columns(a), _metric_columns(c), check_exact=True)
     assert a["tracking_rms_m"].nunique() == 2
 
 
@@ -235,6 +258,7 @@ def test_report(serial_results):
     path = write_report(out)
     text = path.read_text()
     assert "## smoke" in text and "| pinv | ideal | 2/2 |" in text and "x fastest" in text
+    assert "Paired by seed" in text and "## Columns" in text
     for fig in ("timeseries_smoke.png", "compute_time.png", "quality_cost.png"):
         assert (out / "figures" / fig).stat().st_size > 1000
     assert write_report(out).read_text() == text  # same results, same report

@@ -1,47 +1,115 @@
 """Running one case: the function every executor calls (in this process, a worker process or a
-Dask worker). It never raises: any failure becomes a ``failed`` row with its reason."""
+Dask worker). It never raises: any failure becomes a ``failed`` row with its reason.
+
+A case carries the scenario's text, so a worker on another machine, in another directory, needs
+nothing of the client's file system. Every case builds its scenario afresh from that text (a
+resolver cannot leave anything behind for the next case). Before it runs, the worker checks that
+it has the resolver, the same redopt version and the same resolver code as the client; a
+difference is a failed row that says which.
+"""
 
 from __future__ import annotations
 
-import functools
 import json
+import os
+import socket
 import time
 import traceback
 from typing import Any
 
 import numpy as np
 
-from .. import resolvers
+from .. import limits, resolvers
+from ..compiled import compile_seconds
+from ..fingerprint import code_fingerprint
+from ..interrupt import is_real
 from ..metrics import METRIC_NAMES, metrics
+from ..perturb import Perturbation, load_instance
 from ..plant import make_plant
 from ..run import Run
-from ..scenario import Scenario, load_scenario
+from ..scenario import Scenario
 from ..simulate import simulate
 
-__all__ = ["run_case", "failed_row", "ROW_COLUMNS"]
+__all__ = ["run_case", "warm_case", "failed_row", "ROW_COLUMNS", "case_scenario"]
 
-ROW_COLUMNS = ("case_id", "scenario", "resolver", "label", "params", "seed", "plant") + METRIC_NAMES + ("wall_time_s",)
-"""Columns of the results table, in order."""
+CASE_COLUMNS = ("case_id", "case_key", "scenario", "resolver", "label", "params", "seed", "plant")
+RECORD_COLUMNS = (
+    "seeds_represented",
+    "effective_params",
+    "fingerprint",
+    "redopt_version",
+    "scenario_hash",
+    "perturb",
+    "timing",
+    "workers",
+    "cpu_count",
+    "worker",
+    "core",
+    "load_start",
+    "load_end",
+    "started_at",
+    "ended_at",
+    "compile_s",
+)
+ROW_COLUMNS = CASE_COLUMNS + METRIC_NAMES + ("wall_time_s",) + RECORD_COLUMNS
+"""Columns of the results table, in order (defined in docs/benchmarks.md)."""
 
 
-@functools.lru_cache(maxsize=16)
-def _scenario(name: str, scenario_hash: str) -> Scenario:  # noqa: ARG001 - the hash keys the cache
-    return load_scenario(name)
+def case_scenario(case: dict[str, Any]) -> Scenario:
+    """The case's scenario instance (its seed's perturbation), built afresh from the text."""
+    with limits.raised(max_steps=int(case.get("max_steps") or limits.current().max_steps)):
+        scenario, _ = load_instance(
+            case["scenario_text"],
+            case.get("scenario_source") or case["scenario"],
+            int(case["seed"]),
+            Perturbation(**case.get("perturb", {})),
+        )
+    return scenario
 
 
 def _base_row(case: dict[str, Any]) -> dict[str, Any]:
+    from dataclasses import fields
+
     from .suite import Case
 
-    c = Case(**case)
+    c = Case(**{f.name: case[f.name] for f in fields(Case) if f.name in case})
     return {
         "case_id": c.case_id,
+        "case_key": c.case_key,
         "scenario": c.scenario,
         "resolver": c.resolver,
         "label": c.label,
         "params": json.dumps(c.params, sort_keys=True),
         "seed": c.seed,
         "plant": c.plant_label,
+        "seeds_represented": c.seeds_represented,
+        "effective_params": json.dumps(c.effective, sort_keys=True),
+        "fingerprint": c.fingerprint,
+        "redopt_version": c.version,
+        "scenario_hash": c.scenario_hash,
+        "perturb": json.dumps(c.perturb, sort_keys=True),
+        "timing": case.get("timing", "inline"),
+        "workers": case.get("workers", 1),
+        "cpu_count": os.cpu_count(),
+        "worker": f"{socket.gethostname()}:{os.getpid()}",
+        "core": _core(),
     }
+
+
+def _core() -> int:
+    """The core this process is pinned to, or -1 when it may run on several."""
+    try:
+        cores = os.sched_getaffinity(0)
+    except (AttributeError, OSError):
+        return -1
+    return next(iter(cores)) if len(cores) == 1 else -1
+
+
+def _load() -> float:
+    try:
+        return os.getloadavg()[0]
+    except (AttributeError, OSError):
+        return float("nan")
 
 
 def failed_row(case: dict[str, Any], reason: str, wall_time: float = float("nan")) -> dict[str, Any]:
@@ -56,28 +124,81 @@ def failed_row(case: dict[str, Any], reason: str, wall_time: float = float("nan"
         limit_hits=0,
         deadline_misses=0,
         wall_time_s=wall_time,
+        compile_s=0.0,
     )
     return row
+
+
+def _worker_mismatch(case: dict[str, Any]) -> str | None:
+    """Why this worker cannot run ``case`` faithfully, or None."""
+    from .. import __version__
+
+    host = socket.gethostname()
+    if case["version"] != __version__:
+        return f"worker {host} has redopt {__version__}, the client {case['version']}: install the same version"
+    try:
+        cls = resolvers.get(case["resolver"])
+    except Exception as e:
+        return f"worker {host} cannot load resolver {case['resolver']!r}: {e}"
+    mine = code_fingerprint(cls)
+    if mine != case["fingerprint"]:
+        return (
+            f"worker {host} has other code for resolver {case['resolver']!r} "
+            f"(fingerprint {mine}, the client's {case['fingerprint']}): install the same version"
+        )
+    return None
 
 
 def run_case(case: dict[str, Any]) -> tuple[dict[str, Any], Run | None]:
     """Simulate one case (a ``Case.to_dict()``); return its results row and its run log."""
     t0 = time.perf_counter()
+    load_start = _load()
     try:
-        scenario = _scenario(case.get("scenario_ref") or case["scenario"], case["scenario_hash"])
+        mismatch = _worker_mismatch(case)
+        if mismatch:
+            return failed_row(case, mismatch, time.perf_counter() - t0), None
+        scenario = case_scenario(case)
         plant_spec = dict(case["plant"])
         plant = make_plant(plant_spec.pop("type"), "plant", **plant_spec)
         resolver = resolvers.make(case["resolver"], **case["params"])
+        compiled0, started = compile_seconds(), time.time()
         run = simulate(scenario, resolver, seed=case["seed"], plant=plant, time_limit=case.get("time_limit"))
-    except Exception as e:  # configuration errors at case time (e.g. a plug-in vanished)
+        ended = time.time()
+    except BaseException as e:  # configuration errors at case time (e.g. a plug-in vanished)
+        if is_real(e):
+            raise
         tb = traceback.format_exception_only(type(e), e)[-1].strip()
         return failed_row(case, f"setup failed: {tb}", time.perf_counter() - t0), None
     scores = metrics(run)
     row: dict[str, Any] = {k: float("nan") for k in ROW_COLUMNS}
     row.update(_base_row(case))
     row.update({k: v for k, v in scores.items() if k in ROW_COLUMNS})
-    row["wall_time_s"] = time.perf_counter() - t0
+    row.update(
+        wall_time_s=time.perf_counter() - t0,
+        load_start=load_start,
+        load_end=_load(),
+        started_at=started,
+        ended_at=ended,
+        compile_s=compile_seconds() - compiled0,
+    )
     for k, v in row.items():
         if isinstance(v, np.generic):
             row[k] = v.item()
     return row, run
+
+
+def warm_case(case: dict[str, Any]) -> float:
+    """Build what ``case`` needs (its resolver's reset and first step compile and cache their
+    kernels), untimed; return the seconds spent compiling. Failures are left to the timed run."""
+    compiled0 = compile_seconds()
+    try:
+        if _worker_mismatch(case) is None:
+            scenario = case_scenario(case)
+            resolver = resolvers.make(case["resolver"], **case["params"])
+            simulate(
+                scenario, resolver, seed=case["seed"], time_limit=case.get("time_limit"), max_periods=1
+            )
+    except BaseException as e:
+        if is_real(e):
+            raise
+    return compile_seconds() - compiled0

@@ -1,39 +1,107 @@
 """Executors run cases and hand each finished one (row, run log) to a callback as it completes.
 
-* ``serial``: in this process. The per-case time limit is cooperative (checked between control
-  periods by the simulator) plus a SIGALRM that interrupts a step that never returns.
-* ``process`` (default): persistent worker processes (spawned, one case at a time each). A case
-  past its time limit (plus a 5 s grace) has its worker killed; a worker that dies (segfault,
-  os._exit, out of memory) gives its case a ``failed`` row; either way a fresh worker replaces it.
-* ``dask``: a Dask distributed cluster: an existing one (``scheduler="tcp://HOST:PORT"``) or a
-  LocalCluster on loopback only. The time limit is cooperative only; a task whose worker dies is
-  retried by Dask and, if it keeps killing workers, becomes a ``failed`` row.
+Every executor runs in two phases. **Warm-up**: one untimed build-and-first-step per distinct
+(scene instance, resolver settings), so that every kernel a timed case needs is compiled and
+cached before any timed case starts. **Timed runs**: the cases themselves.
 
-The same case gives the same numbers on every executor (timing columns aside).
+* ``process`` (default): persistent worker processes (spawned, one case at a time each), each
+  pinned to a core of its own. By default one core fewer than the machine has (at least one), so
+  the harness, the OS and outside load keep a core and no two timed cases share one
+  (``timing = "isolated"``); more workers than that are allowed up to the core count and marked
+  ``timing = "shared"``. A case past its time limit (plus a 5 s grace) has its worker killed, even
+  inside native code; a worker that dies (segfault, os._exit, out of memory) gives its case a
+  ``failed`` row; either way a fresh worker replaces it. Workers die with their parent.
+* ``serial``: the same with one worker: one case at a time.
+* ``inline``: in this process (resolvers registered at run time with ``redopt.resolvers.register``
+  exist only here). The time limit is cooperative (checked between control periods) plus a
+  SIGALRM for a step that never returns to Python; native code that never returns cannot be
+  stopped.
+* ``dask``: a Dask distributed cluster: an existing one (``scheduler="tcp://HOST:PORT"``) or a
+  LocalCluster on loopback with one core fewer than the machine (scratch files under the results
+  directory). The time limit is cooperative; a task whose worker dies is retried by Dask and, if it
+  keeps killing workers, becomes a ``failed`` row (``timing = "dask"``).
+
+Worker processes use one BLAS thread each. The same case gives the same numbers on every executor
+(timing columns aside).
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
 import multiprocessing as mp
 import os
+import re
 import signal
+import sys
 import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
 from multiprocessing.connection import Connection, wait
+from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
 from ..run import Run
-from .case import failed_row, run_case
+from .case import failed_row, run_case, warm_case
 
-__all__ = ["EXECUTORS", "execute"]
+__all__ = ["EXECUTORS", "execute", "default_workers", "usable_cores", "warm_cases", "check_executor"]
 
-EXECUTORS = ("serial", "process", "dask")
+EXECUTORS = ("process", "serial", "inline", "dask")
 Result = Callable[[dict[str, Any], dict[str, Any], Run | None], None]
+Tick = Callable[[], None]
 _GRACE = 5.0  # [s] beyond the cooperative limit before a worker is killed
+_SCHEDULER = re.compile(r"^(tcp|tls|ws|wss)://[A-Za-z0-9_.\-\[\]:]+:\d{1,5}$")
+_ONE_THREAD = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS")
+
+
+def usable_cores() -> list[int]:
+    """The cores this process may run on."""
+    try:
+        return sorted(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return list(range(os.cpu_count() or 1))
+
+
+def default_workers() -> int:
+    """One worker per core, less one core for the harness and the rest of the machine (>= 1)."""
+    return max(1, len(usable_cores()) - 1)
+
+
+def check_executor(executor: str, workers: int | None, scheduler: str | None) -> None:
+    """ConfigError (before anything runs or is written) for an executor setting that cannot work."""
+    if executor not in EXECUTORS:
+        raise ConfigError(f"--executor: unknown executor {executor!r}; valid: {', '.join(EXECUTORS)}")
+    if workers is not None:
+        cores = len(usable_cores())
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ConfigError(f"--workers: expected a whole number >= 1, got {workers!r}")
+        if executor in ("process", "dask") and not (executor == "dask" and scheduler) and workers > cores:
+            raise ConfigError(
+                f"--workers: at most {cores} (this machine's cores), got {workers}: more workers than cores "
+                "would make timed cases share cores"
+            )
+        if executor in ("serial", "inline") and workers != 1:
+            raise ConfigError(f"--workers: the {executor} executor runs one case at a time, got {workers}")
+    if scheduler is not None:
+        if executor != "dask":
+            raise ConfigError("--scheduler: only with --executor dask")
+        if not _SCHEDULER.match(scheduler):
+            raise ConfigError(f"--scheduler: expected an address like tcp://HOST:PORT, got {scheduler!r}")
+
+
+def warm_cases(cases: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One case per distinct (scene instance, resolver settings): what the warm-up builds."""
+    seen: dict[str, dict[str, Any]] = {}
+    for case in cases:
+        perturb = case.get("perturb") or {}
+        instance = case["seed"] if perturb.get("bodies_m") else 0  # only moved bodies change the kernels
+        key = json.dumps(
+            [case["scenario_hash"], perturb, instance, case["resolver"], case["params"]], sort_keys=True, default=str
+        )
+        seen.setdefault(key, case)
+    return list(seen.values())
 
 
 def execute(
@@ -42,23 +110,31 @@ def execute(
     executor: str = "process",
     workers: int | None = None,
     scheduler: str | None = None,
+    scratch: Path | None = None,
+    on_warm: Tick | None = None,
 ) -> None:
-    """Run ``cases`` (``Case.to_dict()``s) and call ``on_result(case, row, run)`` for each as it finishes."""
-    if executor not in EXECUTORS:
-        raise ConfigError(f"--executor: unknown executor {executor!r}; valid: {', '.join(EXECUTORS)}")
-    if workers is not None and workers < 1:
-        raise ConfigError(f"--workers: expected a whole number >= 1, got {workers}")
+    """Warm up, then run ``cases`` (``Case.to_dict()``s) and call ``on_result(case, row, run)`` for
+    each as it finishes; ``on_warm()`` after each warm-up task. ``scratch``: where a local Dask
+    cluster may write."""
+    check_executor(executor, workers, scheduler)
     if not cases:
         return
-    if executor == "serial":
-        _serial(cases, on_result)
-    elif executor == "process":
-        _processes(cases, on_result, workers or os.cpu_count() or 1)
+    warm = warm_cases(cases)
+    if executor == "inline":
+        _inline(warm, cases, on_result, on_warm)
+    elif executor in ("serial", "process"):
+        n = 1 if executor == "serial" else (workers or default_workers())
+        _processes(warm, cases, on_result, on_warm, n)
     else:
-        _dask(cases, on_result, workers or os.cpu_count() or 1, scheduler)
+        _dask(warm, cases, on_result, on_warm, workers or default_workers(), scheduler, scratch)
 
 
-# -- serial -------------------------------------------------------------------------------------
+def _timing(n: int) -> str:
+    cores = len(usable_cores())
+    return "isolated" if n <= max(1, cores - 1) else "shared"
+
+
+# -- inline -------------------------------------------------------------------------------------
 @contextlib.contextmanager
 def _alarm(seconds: float) -> Iterator[None]:
     usable = hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread()
@@ -78,35 +154,84 @@ def _alarm(seconds: float) -> Iterator[None]:
         signal.signal(signal.SIGALRM, previous)
 
 
-def _serial(cases: list[dict[str, Any]], on_result: Result) -> None:
+def _inline(warm: list[dict[str, Any]], cases: list[dict[str, Any]], on_result: Result, on_warm: Tick | None) -> None:
+    for case in warm:
+        with _alarm(case.get("time_limit") or 0):
+            warm_case(case)
+        if on_warm:
+            on_warm()
     for case in cases:
+        case = {**case, "timing": "inline", "workers": 1}
         with _alarm(case.get("time_limit") or 0):
             row, run = run_case(case)
         on_result(case, row, run)
 
 
 # -- worker processes ---------------------------------------------------------------------------
-def _worker_main(conn: Connection) -> None:
+def _die_with_parent() -> None:
+    """Ask the kernel to kill this process when its parent dies (Linux), and watch as a fallback."""
+    parent = os.getppid()
+    with contextlib.suppress(Exception):
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+def _worker_main(conn: Connection, core: int | None) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
+    _die_with_parent()
+    os.dup2(2, 1)  # a resolver's prints (Python or native) go to stderr, never to the client's stdout
+    sys.stdout = sys.stderr
+    if core is not None:
+        with contextlib.suppress(AttributeError, OSError):
+            os.sched_setaffinity(0, {core})
     while True:
-        case = conn.recv()
-        if case is None:
+        message = conn.recv()
+        if message is None:
             return
-        conn.send(run_case(case))
+        kind, case = message
+        conn.send(warm_case(case) if kind == "warm" else run_case(case))
+
+
+@contextlib.contextmanager
+def _one_blas_thread() -> Iterator[None]:
+    saved = {k: os.environ.get(k) for k in _ONE_THREAD}
+    os.environ.update(dict.fromkeys(_ONE_THREAD, "1"))
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 class _Worker:
-    def __init__(self, ctx: Any) -> None:
+    def __init__(self, ctx: Any, core: int | None) -> None:
+        self.core = core
         self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_worker_main, args=(child,), daemon=True)
-        self.proc.start()
+        self.proc = ctx.Process(target=_worker_main, args=(child, core), daemon=True)
+        with _one_blas_thread():
+            self.proc.start()
         child.close()
-        self.case: dict[str, Any] | None = None
+        self.job: tuple[str, dict[str, Any]] | None = None
         self.started = 0.0
 
-    def give(self, case: dict[str, Any]) -> None:
-        self.case, self.started = case, time.monotonic()
-        self.conn.send(case)
+    def give(self, job: tuple[str, dict[str, Any]]) -> None:
+        self.job, self.started = job, time.monotonic()
+        self.conn.send(job)
 
     def kill(self) -> None:
         with contextlib.suppress(Exception):
@@ -115,49 +240,23 @@ class _Worker:
         self.conn.close()
 
 
-def _processes(cases: list[dict[str, Any]], on_result: Result, n: int) -> None:
+def _processes(
+    warm: list[dict[str, Any]], cases: list[dict[str, Any]], on_result: Result, on_warm: Tick | None, n: int
+) -> None:
     ctx = mp.get_context("spawn")
-    pending = deque(cases)
-    pool = [_Worker(ctx) for _ in range(min(n, len(cases)))]
+    cores = usable_cores()
+    n = min(n, len(cases))
+    pin = n <= len(cores)
+    slots = [cores[-(i + 1)] if pin else None for i in range(n)]  # core 0 stays for the harness
+    timing = _timing(n)
+    pool = [_Worker(ctx, core) for core in slots]
     try:
-        while pending or any(w.case is not None for w in pool):
-            for w in pool:
-                if w.case is None and pending:
-                    w.give(pending.popleft())
-            busy = [w for w in pool if w.case is not None]
-            ready = wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout=0.5)
-            now = time.monotonic()
-            for i, w in enumerate(pool):
-                if w.case is None:
-                    continue
-                case = w.case
-                if w.conn in ready:
-                    try:
-                        row, run = w.conn.recv()
-                    except (EOFError, OSError):
-                        pass  # died while sending: handled as a dead worker below
-                    else:
-                        w.case = None
-                        on_result(case, row, run)
-                        continue
-                limit = case.get("time_limit") or float("inf")
-                dead = not w.proc.is_alive()
-                late = now - w.started > limit + _GRACE
-                if dead or late:
-                    code = w.proc.exitcode
-                    w.kill()
-                    reason = (
-                        f"worker process died (exit code {code}) while running the case"
-                        if dead
-                        else f"exceeded the per-case time limit of {limit:g} s; its worker was killed"
-                    )
-                    w.case = None
-                    if pending:
-                        pool[i] = _Worker(ctx)
-                    on_result(case, failed_row(case, reason, now - w.started), None)
+        for phase, jobs in (("warm", warm), ("run", cases)):
+            pending = deque((phase, {**c, "timing": timing, "workers": n}) for c in jobs)
+            _drain(ctx, pool, pending, on_result, on_warm)
     finally:
         for w in pool:
-            if w.proc.is_alive() and w.case is None:
+            if w.proc.is_alive() and w.job is None:
                 with contextlib.suppress(Exception):
                     w.conn.send(None)  # a clean exit
             w.proc.join(timeout=1)
@@ -165,22 +264,92 @@ def _processes(cases: list[dict[str, Any]], on_result: Result, n: int) -> None:
                 w.kill()
 
 
+def _drain(ctx: Any, pool: list[_Worker], pending: deque[Any], on_result: Result, on_warm: Tick | None) -> None:
+    """Run the jobs of one phase; a phase ends when every worker is idle again."""
+    while pending or any(w.job is not None for w in pool):
+        for w in pool:
+            if w.job is None and pending:
+                w.give(pending.popleft())
+        busy = [w for w in pool if w.job is not None]
+        ready = wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout=0.5)
+        now = time.monotonic()
+        for i, w in enumerate(pool):
+            if w.job is None:
+                continue
+            kind, case = w.job
+            if w.conn in ready:
+                try:
+                    result = w.conn.recv()
+                except (EOFError, OSError):
+                    pass  # died while sending: handled as a dead worker below
+                else:
+                    w.job = None
+                    if kind == "warm":
+                        if on_warm:
+                            on_warm()
+                    else:
+                        on_result(case, *result)
+                    continue
+            limit = case.get("time_limit") or float("inf")
+            dead = not w.proc.is_alive()
+            late = now - w.started > limit + _GRACE
+            if dead or late:
+                code = w.proc.exitcode
+                w.kill()
+                reason = (
+                    f"worker process died (exit code {code}) while running the case"
+                    if dead
+                    else f"exceeded the per-case time limit of {limit:g} s; its worker was killed"
+                )
+                w.job = None
+                pool[i] = _Worker(ctx, w.core)
+                if kind == "warm":
+                    if on_warm:
+                        on_warm()
+                else:
+                    on_result(case, failed_row(case, reason, now - w.started), None)
+
+
 # -- dask ---------------------------------------------------------------------------------------
-def _dask(cases: list[dict[str, Any]], on_result: Result, n: int, scheduler: str | None) -> None:
+def _dask(
+    warm: list[dict[str, Any]],
+    cases: list[dict[str, Any]],
+    on_result: Result,
+    on_warm: Tick | None,
+    n: int,
+    scheduler: str | None,
+    scratch: Path | None,
+) -> None:
     try:
-        from dask.distributed import Client, LocalCluster, as_completed
+        from dask.distributed import Client, LocalCluster, as_completed, wait
     except ImportError as e:
         raise ConfigError("--executor dask needs Dask: pip install 'redopt[distributed]'") from e
     cluster = None
-    if scheduler:
-        client = Client(scheduler)
-    else:
-        cluster = LocalCluster(
-            n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
-        )
-        client = Client(cluster)
     try:
-        futures = {client.submit(run_case, case, pure=False): case for case in cases}
+        if scheduler:
+            client = Client(scheduler, timeout=10)
+        else:
+            with _one_blas_thread():
+                cluster = LocalCluster(
+                    n_workers=n,
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    dashboard_address=None,
+                    local_directory=str(scratch) if scratch else None,
+                )
+            client = Client(cluster)
+    except (OSError, TimeoutError, ValueError) as e:
+        raise ConfigError(f"--scheduler {scheduler or '(local cluster)'}: cannot connect ({e})") from e
+    try:
+        workers = len(client.scheduler_info().get("workers", {})) or n
+        warmups = [client.submit(warm_case, c, pure=False) for c in warm]
+        for _ in as_completed(warmups):
+            if on_warm:
+                on_warm()
+        wait(warmups)
+        tagged = [{**c, "timing": "dask", "workers": workers} for c in cases]
+        futures = {client.submit(run_case, case, pure=False): case for case in tagged}
         for fut in as_completed(futures):
             case = futures[fut]
             try:

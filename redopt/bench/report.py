@@ -1,19 +1,25 @@
 """``report.md`` and figures from a results directory. The layout is fixed (sorted scenarios and
-labels, fixed number formats) so that two reports diff cleanly."""
+labels, fixed number formats) so that two reports diff cleanly.
+
+Rankings are honest: a resolver is ranked on a scene only if every one of its runs there is ``ok``
+and collision-free; the others are named as not ranked, flagged in every table and drawn apart in
+every figure. Paired comparisons (seed-paired Wilcoxon signed-rank) give the evidence for
+"better"."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 
 from ..plot import _pyplot
+from .provenance import read_segments
 from .results import load, load_run
 
-__all__ = ["write_report", "summary_table", "markdown_table"]
+__all__ = ["write_report", "summary_table", "markdown_table", "COLUMN_DEFINITIONS", "clean_labels"]
 
 _QUALITY = [
     ("tracking_rms_m", "track RMS [um]", 1e6, "{:.3g}"),
@@ -22,6 +28,23 @@ _QUALITY = [
     ("amsi_mean", "AMSI mean", 1.0, "{:.4g}"),
     ("omega_mean", "omega mean", 1.0, "{:.4f}"),
 ]
+_BUSY_SHARE = 0.85  # a timed run that got less of its core than this shared it
+
+COLUMN_DEFINITIONS = {
+    "runs ok": "runs that completed / runs; a deterministic resolver on an unperturbed scene runs once for all seeds",
+    "flag": "COLLIDES: some run has a link inside a body; FAILED: some run failed. Flagged rows are not ranked",
+    "track RMS / max": "hand position error |r(q) - r_d| over the run, root mean square and maximum [um]",
+    "AMSIP mean": "mean over the run of the avoidance manipulability shape index with the obstacle potential",
+    "AMSI mean": "mean of the avoidance manipulability shape index (volumes of the avoidance ellipsoids)",
+    "omega mean": "mean hand manipulability sqrt(det(J J^T))",
+    "min clearance": "smallest signed link-body distance over all runs [mm] (negative: penetration)",
+    "collision steps / run": "control periods with some link-body distance <= 0, mean over runs",
+    "limit hits / run": "periods in which a joint position or speed limit acted, mean over runs",
+    "step median / p95": "compute time of one control step (resolver step plus one evaluation of its law), "
+    "median over runs of each run's median / 95th percentile [us], wall clock",
+    "x fastest": "step median relative to the fastest resolver on the scene",
+    "deadline misses / run": "steps whose compute time exceeded the control period h, mean over runs",
+}
 
 
 def _mean_std(x: pd.Series, scale: float, fmt: str) -> str:
@@ -36,18 +59,31 @@ def _mean_std(x: pd.Series, scale: float, fmt: str) -> str:
     return f"{fmt.format(mean)} ± {std:.2g}"
 
 
+def _flag(g: pd.DataFrame) -> str:
+    flags = []
+    ok = g[g["status"] == "ok"]
+    if (ok["collision_steps"] > 0).any():
+        flags.append("COLLIDES")
+    if (g["status"] != "ok").any():
+        flags.append("FAILED")
+    return " ".join(flags)
+
+
+def clean_labels(df: pd.DataFrame, scn: str) -> list[str]:
+    """Labels whose every run on ``scn`` is ok and collision-free (the ones that may be ranked)."""
+    g = df[df["scenario"] == scn]
+    return sorted(label for label, x in g.groupby("label") if not _flag(x))
+
+
 def summary_table(df: pd.DataFrame) -> pd.DataFrame:
     """Per (scenario, label, plant): mean/spread of each metric over seeds, compute time as the
     median over seeds of each run's median and p95 [s], and relative to the fastest label."""
     rows = []
     for (scn, label, plant), g in df.groupby(["scenario", "label", "plant"], sort=True):
         ok = g[g["status"] == "ok"]
-        row: dict[str, Any] = {
-            "scenario": scn,
-            "label": label,
-            "plant": plant,
-            "runs ok": f"{len(ok)}/{len(g)}",
-        }
+        stands = int(g["seeds_represented"].max()) if "seeds_represented" in g and g["seeds_represented"].notna().any() else 1
+        runs = f"{len(ok)}/{len(g)}" + (f" (deterministic: 1 run for {stands} seeds)" if stands > 1 else "")
+        row: dict[str, Any] = {"scenario": scn, "label": label, "plant": plant, "runs ok": runs, "flag": _flag(g)}
         for col, head, scale, fmt in _QUALITY:
             row[head] = _mean_std(ok[col], scale, fmt)
         row["min clearance [mm]"] = f"{ok['min_clearance_m'].min() * 1e3:.2f}" if len(ok) else "n/a"
@@ -82,7 +118,7 @@ def markdown_table(table: pd.DataFrame) -> str:
     def cell(v: Any) -> str:
         if isinstance(v, float):
             return "n/a" if np.isnan(v) else f"{v:.4g}"
-        return str(v)
+        return str(v).replace("|", "/")
 
     lines = ["| " + " | ".join(cols) + " |", "|" + "|".join(" --- " for _ in cols) + "|"]
     lines += ["| " + " | ".join(cell(r[c]) for c in cols) + " |" for _, r in table.iterrows()]
@@ -90,61 +126,185 @@ def markdown_table(table: pd.DataFrame) -> str:
 
 
 def _best(df: pd.DataFrame, scn: str) -> list[str]:
-    ok = df[(df["scenario"] == scn) & (df["status"] == "ok")]
-    if ok.empty:
-        return ["- no successful run"]
-    g = ok.groupby("label")
-    means = g[["tracking_rms_m", "amsip_mean", "step_time_median_s", "collision_steps"]].mean()
+    """The "best at" lines of a scene, over clean labels only, with the table's statistics."""
+    g = df[df["scenario"] == scn]
+    clean = clean_labels(df, scn)
+    excluded = sorted(set(g["label"]) - set(clean))
+    out = []
+    if excluded:
+        notes = []
+        for label in excluded:
+            x = g[g["label"] == label]
+            ok = x[x["status"] == "ok"]
+            why = []
+            if (ok["collision_steps"] > 0).any():
+                why.append(f"{ok['collision_steps'].mean():.1f} collision steps/run, {ok['min_clearance_m'].min() * 1e3:.1f} mm")
+            if (x["status"] != "ok").any():
+                why.append(f"{int((x['status'] != 'ok').sum())} failed run(s)")
+            notes.append(f"{label} ({'; '.join(why)})")
+        out.append("- not ranked (a run collided or failed): " + ", ".join(notes))
+    if not clean:
+        return out + ["- no resolver ran clean on this scene: nothing is ranked"]
+    ok = g[g["label"].isin(clean)]
+    per = ok.groupby("label")
+    means = per[["tracking_rms_m", "amsip_mean"]].mean()
+    medians = per["step_time_median_s"].median()
 
-    def best(col: str, largest: bool = False) -> str:
-        v = means[col]
+    def best(v: pd.Series, largest: bool = False) -> str:
         target = v.max() if largest else v.min()
         names = sorted(v.index[np.isclose(v, target, rtol=1e-9, atol=0)])
         return " = ".join(names) if len(names) < len(v) or len(v) == 1 else "all tied"
 
-    out = [
-        f"- best tracking: {best('tracking_rms_m')} ({means['tracking_rms_m'].min() * 1e6:.3g} um RMS)",
-        f"- highest mean AMSIP: {best('amsip_mean', True)} ({means['amsip_mean'].max():.4g})",
-        f"- fastest step: {best('step_time_median_s')} ({means['step_time_median_s'].min() * 1e6:.0f} us median)",
-        f"- fewest collision steps: {best('collision_steps')} ({means['collision_steps'].min():.1f} per run)",
+    out += [
+        f"- best tracking: {best(means['tracking_rms_m'])} ({means['tracking_rms_m'].min() * 1e6:.3g} um RMS, mean)",
+        f"- highest mean AMSIP: {best(means['amsip_mean'], True)} ({means['amsip_mean'].max():.4g}, mean)",
+        f"- fastest step: {best(medians)} ({medians.min() * 1e6:.0f} us, median of run medians)",
     ]
     return out
 
 
-def write_report(directory: str | Path) -> Path:
-    """Write ``report.md`` and ``figures/*.png`` into a results directory; return the report path."""
+def paired_table(df: pd.DataFrame, scn: str, metric: str, larger_is_better: bool) -> pd.DataFrame:
+    """The best clean label on ``metric`` against every other label of ``scn``, paired by seed (the
+    same scene instance): mean difference, wins and the two-sided Wilcoxon signed-rank p-value."""
+    g = df[(df["scenario"] == scn) & (df["status"] == "ok")]
+    clean = clean_labels(df, scn)
+    if not clean:
+        return pd.DataFrame()
+    means = g[g["label"].isin(clean)].groupby("label")[metric].mean()
+    ref = means.idxmax() if larger_is_better else means.idxmin()
+    a = g[g["label"] == ref].groupby("seed")[metric].mean()
+    rows = []
+    for label in sorted(set(g["label"]) - {ref}):
+        b = g[g["label"] == label].groupby("seed")[metric].mean()
+        seeds = sorted(set(a.index) & set(b.index))
+        if len(seeds) < 2:  # a deterministic resolver's single run: nothing to pair
+            continue
+        d = (a.loc[seeds] - b.loc[seeds]).to_numpy(float) * (1 if larger_is_better else -1)
+        p = stats.wilcoxon(d).pvalue if np.any(d != 0) else float("nan")
+        rows.append(
+            {
+                "best": ref,
+                "other": label,
+                "pairs": len(seeds),
+                "mean advantage": f"{d.mean():.3g}",
+                "best wins": f"{int(np.sum(d > 0))}/{len(d)}",
+                "Wilcoxon p": f"{p:.3g}" if np.isfinite(p) else "n/a (identical)",
+                "note": "" if len(seeds) >= 6 else f"n = {len(seeds)}: p >= {2 / 2 ** len(seeds):.3g} at best",
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def _setting(segments: list[dict[str, Any]], df: pd.DataFrame) -> list[str]:
+    last = segments[-1] if segments else {}
+    lines = [
+        "## Setting",
+        "",
+        f"- CPU: {last.get('cpu', 'unknown')} ({last.get('cpu_count', '?')} cores), Python {last.get('python', '?')}",
+        f"- suite: {last.get('suite', '?')} (sha256 {str(last.get('suite_sha256', ''))[:16]})",
+        "- versions: " + ", ".join(f"{k} {v}" for k, v in sorted(last.get("versions", {}).items())),
+        "- run segments (a first run and each --resume):",
+    ]
+    for seg in segments:
+        lines.append(
+            f"  - {seg.get('date', '?')}: commit {seg.get('git_commit', '?')}, executor {seg.get('executor', '?')}, "
+            f"{seg.get('workers', '?')} worker(s), timing {seg.get('timing', '?')}, {seg.get('cases', '?')} case(s), "
+            f"load average {_num(seg.get('load_start'))} at start, {_num(seg.get('load_end'))} at end"
+        )
+    lines += ["", "How the times were taken: " + _timing_text(df), ""]
+    warning = _busy_warning(df, segments)
+    if warning:
+        lines += [f"**Warning: {warning}**", ""]
+    return lines
+
+
+def _num(x: Any) -> str:
+    return f"{x:.2f}" if isinstance(x, int | float) and np.isfinite(x) else "n/a"
+
+
+def _timing_text(df: pd.DataFrame) -> str:
+    modes = sorted(str(m) for m in df["timing"].dropna().unique()) if "timing" in df else []
+    text = {
+        "isolated": "one case at a time per worker process, each worker pinned to a core of its own, with at "
+        "least one core left to the harness and the rest of the machine",
+        "shared": "more workers than cores less one: timed steps may have shared a core",
+        "dask": "on a Dask cluster, one case per worker thread; see each row's worker and load",
+        "inline": "in the calling process, one case at a time",
+    }
+    described = "; ".join(f"{m}: {text.get(m, m)}" for m in modes) or "unknown (results from an older redopt)"
+    return (
+        f"{described}. Every kernel the suite needs was built and compiled in an untimed warm-up before the first "
+        "timed case (column compile_s: compiler time inside a timed case, 0 when the warm-up covered it). A step's "
+        "time is the wall time of the resolver's step plus one evaluation of its law (time.perf_counter); the CPU "
+        "time of the same (cpu_share = CPU / wall) shows whether the step had its core to itself."
+    )
+
+
+def _busy_warning(df: pd.DataFrame, segments: list[dict[str, Any]]) -> str:
+    ok = df[df["status"] == "ok"]
+    parts = []
+    if "cpu_share" in ok and ok["cpu_share"].notna().any():
+        shared = ok[ok["cpu_share"] < _BUSY_SHARE]
+        if len(shared):
+            worst = shared.loc[shared["cpu_share"].idxmin()]
+            parts.append(
+                f"{len(shared)} of {len(ok)} timed runs got less than {_BUSY_SHARE:.0%} of their core "
+                f"(worst: {worst['scenario']}/{worst['label']} seed {worst['seed']}, {worst['cpu_share']:.0%}), "
+                "so the machine was busy and their wall-clock step times are inflated"
+            )
+    busy = [s for s in segments if isinstance(s.get("load_start"), int | float) and s["load_start"] > 1.0]
+    if busy:
+        parts.append(f"the load average was {busy[-1]['load_start']:.2f} when a segment started")
+    if "compile_s" in ok and (ok["compile_s"] > 0).any():
+        parts.append(f"{int((ok['compile_s'] > 0).sum())} timed run(s) compiled code while timed")
+    if "timing" in ok and (ok["timing"] == "shared").any():
+        parts.append("some runs used more workers than cores less one (timing: shared)")
+    return "; ".join(parts)
+
+
+def write_report(directory: str | Path, out: str | Path | None = None) -> Path:
+    """Write ``report.md`` and ``figures/*.png`` for a results directory into ``out`` (default:
+    the results directory itself); return the report path."""
     d = Path(directory)
+    dest = Path(out) if out is not None else d
     df = load(d).sort_values(["scenario", "label", "plant", "seed"]).reset_index(drop=True)
-    prov = json.loads((d / "provenance.json").read_text()) if (d / "provenance.json").exists() else {}
-    figs = d / "figures"
+    segments = read_segments(d)
+    dest.mkdir(parents=True, exist_ok=True)
+    figs = dest / "figures"
     figs.mkdir(exist_ok=True)
     table = summary_table(df)
     failed = df[df["status"] != "ok"]
-    lines = [f"# Benchmark report: {Path(prov.get('suite', d.name)).stem}", ""]
+    first = segments[0] if segments else {}
+    title = first.get("suite_name") or Path(str(first.get("suite", d.name))).stem
+    lines = [f"# Benchmark report: {title}", ""]
     lines += [
         f"{len(df)} cases, {int((df['status'] == 'ok').sum())} ok, {len(failed)} failed. "
         "Quality columns: mean ± standard deviation over seeds; compute time: median over seeds of each "
-        "run's median (p95) time of one control step; x fastest: relative to the fastest resolver of the scenario.",
-        "",
-        "## Setting",
-        "",
-        f"- date: {prov.get('date', 'unknown')}",
-        f"- commit: {prov.get('git_commit', 'unknown')}",
-        f"- CPU: {prov.get('cpu', 'unknown')} ({prov.get('cpu_count', '?')} cores), Python {prov.get('python', '?')}",
-        f"- suite: {prov.get('suite', '?')} (sha256 {str(prov.get('suite_sha256', ''))[:16]})",
-        "- versions: " + ", ".join(f"{k} {v}" for k, v in sorted(prov.get("versions", {}).items())),
+        "run's median (p95) time of one control step; x fastest: relative to the fastest resolver of the scenario. "
+        "Only resolvers whose every run on a scene is ok and collision-free are ranked there; the columns are "
+        "defined at the end.",
         "",
     ]
+    lines += _setting(segments, df)
+    runs = _runs(d, df)
     for scn in sorted(df["scenario"].unique()):
         lines += [f"## {scn}", ""]
+        perturb = df.loc[df["scenario"] == scn, "perturb"].dropna() if "perturb" in df else pd.Series(dtype=str)
+        if len(perturb) and perturb.iloc[0] not in ("{}", ""):
+            lines += [f"Seeds are perturbed instances of the scene: {perturb.iloc[0]} (seed 0 is the scene as written).", ""]
         lines += _best(df, scn) + [""]
         lines += [markdown_table(table[table["scenario"] == scn].drop(columns=["scenario", "_median_s"])), ""]
-        name = _timeseries_figure(d, df[df["scenario"] == scn], scn, figs)
+        for metric, name, larger in (("amsip_mean", "mean AMSIP", True), ("tracking_rms_m", "tracking RMS [m]", False)):
+            paired = paired_table(df, scn, metric, larger)
+            if len(paired):
+                lines += [f"Paired by seed, {name}: the best clean resolver against each other one", ""]
+                lines += [markdown_table(paired), ""]
+        name = _timeseries_figure(runs, df[df["scenario"] == scn], scn, figs)
         if name:
             lines += [f"![AMSIP and tracking error over time on {scn}](figures/{name})", ""]
     for name, alt in (
-        (_compute_figure(d, df, figs), "compute time per step"),
-        (_scatter_figure(df, figs), "quality against cost"),
+        (_compute_figure(runs, df, figs), "compute time per step"),
+        (_scatter_figure(df, figs), "quality against cost, one panel per scene"),
     ):
         if name:
             lines += [f"![{alt}](figures/{name})", ""]
@@ -161,7 +321,9 @@ def write_report(directory: str | Path) -> Path:
                 f"{str(r['reason']).replace('|', '/')} |"
             )
         lines.append("")
-    path = d / "report.md"
+    lines += ["## Columns", ""] + [f"- **{k}**: {v}" for k, v in COLUMN_DEFINITIONS.items()]
+    lines += ["", "Every column of results.csv is defined in the redopt documentation (docs/benchmarks.md).", ""]
+    path = dest / "report.md"
     path.write_text("\n".join(lines))
     return path
 
@@ -176,26 +338,34 @@ def _runs(d: Path, df: pd.DataFrame) -> dict[str, Any]:
     return out
 
 
-def _timeseries_figure(d: Path, df: pd.DataFrame, scn: str, figs: Path) -> str | None:
-    runs = _runs(d, df)
-    if not runs:
+def _collides(df: pd.DataFrame) -> set[tuple[str, str]]:
+    ok = df[df["status"] == "ok"]
+    return {(str(s), str(l)) for (s, l), g in ok.groupby(["scenario", "label"]) if (g["collision_steps"] > 0).any()}
+
+
+def _timeseries_figure(runs: dict[str, Any], df: pd.DataFrame, scn: str, figs: Path) -> str | None:
+    if not any(str(c) in runs for c in df["case_id"]):
         return None
+    colliding = _collides(df)
     plt = _pyplot()
     fig, ax = plt.subplots(1, 2, figsize=(12, 4.2), constrained_layout=True)
     for label, g in df.groupby("label", sort=True):
         series = [runs[c] for c in g["case_id"] if c in runs and runs[c].steps]
         if not series:
             continue
+        bad = (scn, str(label)) in colliding
+        style = {"ls": "--", "lw": 1.0} if bad else {"ls": "-", "lw": 1.5}
+        name = f"{label} (COLLIDES)" if bad else str(label)
         n = min(r.steps for r in series)
         t = series[0]["t"][:n]
         amsip = np.array([r["amsip"][:n] for r in series])
         err = np.array([np.linalg.norm(r["hand"][:n] - r["target"][:n], axis=-1) for r in series])
-        (line,) = ax[0].plot(t, amsip.mean(0), label=label)
+        (line,) = ax[0].plot(t, amsip.mean(0), label=name, **style)
         if len(series) > 1:
             ax[0].fill_between(t, amsip.min(0), amsip.max(0), color=line.get_color(), alpha=0.2)
-        ax[1].semilogy(t, np.maximum(err.mean(0), 1e-12), color=line.get_color(), label=label)
+        ax[1].semilogy(t, np.maximum(err.mean(0), 1e-12), color=line.get_color(), label=name, **style)
     ax[0].set(xlabel="t [s]", ylabel="AMSIP", title=f"{scn}: AMSIP (mean, band: min-max over seeds)")
-    ax[1].set(xlabel="t [s]", ylabel="|r - r_d| [m]", title=f"{scn}: tracking error (mean over seeds)")
+    ax[1].set(xlabel="t [s]", ylabel="|r - r_d| [m]", title=f"{scn}: tracking error (mean over seeds; dashed: collides)")
     ax[0].legend(fontsize=8)
     name = f"timeseries_{scn}.png"
     fig.savefig(figs / name, dpi=100)
@@ -203,26 +373,30 @@ def _timeseries_figure(d: Path, df: pd.DataFrame, scn: str, figs: Path) -> str |
     return name
 
 
-def _compute_figure(d: Path, df: pd.DataFrame, figs: Path) -> str | None:
-    runs = _runs(d, df)
-    groups, labels = [], []
+def _compute_figure(runs: dict[str, Any], df: pd.DataFrame, figs: Path) -> str | None:
+    colliding = _collides(df)
+    groups, labels, bad = [], [], []
     for (scn, label), g in df.groupby(["scenario", "label"], sort=True):
         times = [runs[c]["compute_time"] for c in g["case_id"] if c in runs and runs[c].steps]
         if times:
             groups.append(np.concatenate(times) * 1e6)
-            labels.append(f"{scn}\n{label}")
+            flag = (str(scn), str(label)) in colliding
+            labels.append(f"{scn}\n{label}" + ("\n(COLLIDES)" if flag else ""))
+            bad.append(flag)
     if not groups:
         return None
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(max(6, 1.1 * len(groups)), 4.5), constrained_layout=True)
-    ax.boxplot(groups, whis=(5, 95), showfliers=False)
+    boxes = ax.boxplot(groups, whis=(5, 95), showfliers=False, patch_artist=True)
+    for patch, flag in zip(boxes["boxes"], bad, strict=True):
+        patch.set(facecolor="mistyrose" if flag else "white", hatch="//" if flag else None)
     ax.set_xticks(range(1, len(labels) + 1), labels, fontsize=7, rotation=30, ha="right")
     h = float(next(iter(runs.values())).h)
     ax.axhline(h * 1e6, color="r", lw=1, label=f"control period h = {h * 1e3:g} ms")
     ax.set(
         yscale="log",
         ylabel="compute time per step [us]",
-        title="compute time per step (box: quartiles, whiskers: p5-p95)",
+        title="compute time per step (box: quartiles, whiskers: p5-p95; hatched: collides)",
     )
     ax.legend()
     name = "compute_time.png"
@@ -231,30 +405,49 @@ def _compute_figure(d: Path, df: pd.DataFrame, figs: Path) -> str | None:
     return name
 
 
+def _pareto(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """The points no other point beats in both lower time and higher AMSIP, by time."""
+    front: list[tuple[float, float]] = []
+    for x, y in sorted(points):
+        if not front or y > front[-1][1]:
+            front.append((x, y))
+    return front
+
+
 def _scatter_figure(df: pd.DataFrame, figs: Path) -> str | None:
     ok = df[df["status"] == "ok"]
     if ok.empty:
         return None
+    colliding = _collides(df)
+    scenes = sorted(ok["scenario"].unique())
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
-    markers = dict(zip(sorted(ok["scenario"].unique()), "osD^vP*X", strict=False))
-    colors: dict[str, Any] = {}
-    for (scn, label), g in ok.groupby(["scenario", "label"], sort=True):
-        c = colors.setdefault(label, f"C{len(colors) % 10}")
-        ax.scatter(
-            g["step_time_median_s"].median() * 1e6,
-            g["amsip_mean"].mean(),
-            marker=markers.get(scn, "o"),
-            color=c,
-            label=f"{label} / {scn}",
-        )
-    ax.set(
-        xscale="log",
-        xlabel="median compute time per step [us]",
-        ylabel="mean AMSIP",
-        title="quality against cost",
-    )
-    ax.legend(fontsize=7)
+    fig, axes = plt.subplots(1, len(scenes), figsize=(5.2 * len(scenes), 4.6), constrained_layout=True, squeeze=False)
+    colors: dict[str, str] = {}
+    for label in sorted(ok["label"].unique()):
+        colors[label] = f"C{len(colors) % 10}"
+    for ax, scn in zip(axes[0], scenes, strict=True):
+        g = ok[ok["scenario"] == scn]
+        clean_points = []
+        for label, x in g.groupby("label", sort=True):
+            t = float(x["step_time_median_s"].median() * 1e6)
+            a = float(x["amsip_mean"].mean())
+            bad = (scn, str(label)) in colliding
+            if bad:
+                ax.scatter(t, a, marker="X", s=70, facecolor="none", edgecolor=colors[label], label=f"{label} (COLLIDES)")
+            else:
+                ax.scatter(t, a, marker="o", s=50, color=colors[label], label=label)
+                clean_points.append((t, a))
+        front = _pareto(clean_points)
+        if len(front) > 1:
+            fx, fy = zip(*front, strict=True)
+            ax.step(fx, fy, where="post", color="0.5", lw=1, ls=":", label="Pareto front (clean runs)")
+        elif front:
+            ax.scatter(*front[0], s=160, facecolor="none", edgecolor="0.5", label="Pareto front (clean runs)")
+        values = g["amsip_mean"].dropna()
+        yscale = "log" if len(values) and values.min() > 0 and values.max() / values.min() > 10 else "linear"
+        ax.set(xscale="log", yscale=yscale, xlabel="median compute time per step [us]", ylabel="mean AMSIP", title=scn)
+        ax.legend(fontsize=7)
+    fig.suptitle("quality against cost (filled: clean runs; hollow X: collides)")
     name = "quality_cost.png"
     fig.savefig(figs / name, dpi=100)
     plt.close(fig)

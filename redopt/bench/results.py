@@ -1,20 +1,24 @@
-"""The results table of a benchmark directory: one row per case, saved as Parquet and CSV after
-every finished case (each file written to a temporary name and renamed, so both are always whole),
-and the per-step logs under ``runs/<case_id>/``.
+"""The results table of a benchmark directory: one row per case, journalled as each case finishes
+and consolidated into Parquet and CSV (each file written to a temporary name and renamed, so both
+are always whole), and the per-step logs under ``runs/<case_id>/``.
 
 Layout of a results directory::
 
     results.parquet, results.csv   the table (ROW_COLUMNS)
+    results.jsonl                  rows finished since the table was last written (one JSON a line)
+    .lock                          held by the run writing here (its PID inside)
     runs/<case_id>/run.npz, run.json   per-step log of each case (see redopt.run)
-    provenance.json                versions, commit, CPU, date, suite hash
+    provenance.json                one record per run segment: versions, commit, CPU, date, executor
     suite.toml                     the suite file as run
     report.md, figures/            written by ``redopt report``
 """
 
 from __future__ import annotations
 
+import json
 import os
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -24,11 +28,39 @@ from ..errors import ConfigError
 from ..run import Run
 from .case import ROW_COLUMNS
 
-__all__ = ["ResultsStore", "load", "load_run", "RESULTS_FILE"]
+__all__ = ["ResultsStore", "load", "load_run", "RESULTS_FILE", "JOURNAL_FILE"]
 
 RESULTS_FILE = "results.parquet"
-_INT_COLUMNS = ("seed", "steps", "collision_steps", "limit_hits", "deadline_misses")
-_STR_COLUMNS = ("case_id", "scenario", "resolver", "label", "params", "plant", "status", "reason")
+JOURNAL_FILE = "results.jsonl"
+_INT_COLUMNS = (
+    "seed",
+    "steps",
+    "collision_steps",
+    "limit_hits",
+    "deadline_misses",
+    "seeds_represented",
+    "workers",
+    "cpu_count",
+    "core",
+)
+_STR_COLUMNS = (
+    "case_id",
+    "case_key",
+    "scenario",
+    "resolver",
+    "label",
+    "params",
+    "plant",
+    "status",
+    "reason",
+    "effective_params",
+    "fingerprint",
+    "redopt_version",
+    "scenario_hash",
+    "perturb",
+    "timing",
+    "worker",
+)
 
 
 def _typed(df: pd.DataFrame) -> pd.DataFrame:
@@ -47,6 +79,7 @@ def _atomic_write(path: Path, write: Any) -> None:
     os.close(fd)
     try:
         write(tmp)
+        os.chmod(tmp, 0o644)  # mkstemp's 0600 would differ from every other output file
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -54,45 +87,102 @@ def _atomic_write(path: Path, write: Any) -> None:
 
 
 class ResultsStore:
-    """Rows of a results directory, appended case by case and saved after each."""
+    """Rows of a results directory, journalled case by case and consolidated into the table.
 
-    def __init__(self, directory: str | Path) -> None:
+    Each finished case appends one line to ``results.jsonl`` (flushed to disk): the cost of saving
+    a case does not grow with the table. The Parquet and CSV tables are rewritten from all rows at
+    most every ``every`` seconds and by :meth:`close`, which then empties the journal. Readers
+    (:func:`load`) merge the table and the journal, so nothing finished is ever missing."""
+
+    def __init__(self, directory: str | Path, every: float = 30.0) -> None:
         self.dir = Path(directory)
         self.dir.mkdir(parents=True, exist_ok=True)
-        self.rows: list[dict[str, Any]] = []
-        path = self.dir / RESULTS_FILE
-        if path.exists():
-            self.rows = load(self.dir).to_dict("records")
+        self.every = every
+        self.rows: dict[str, dict[str, Any]] = {}
+        if (self.dir / RESULTS_FILE).exists() or (self.dir / JOURNAL_FILE).exists():
+            self.rows = {str(r["case_id"]): r for r in load(self.dir).to_dict("records")}
+        self._saved = time.monotonic()
 
     def done_ids(self) -> set[str]:
-        return {str(r["case_id"]) for r in self.rows}
+        return set(self.rows)
 
     def drop(self, case_ids: set[str]) -> None:
-        """Forget the rows of these cases (e.g. to run failed ones again)."""
-        self.rows = [r for r in self.rows if str(r["case_id"]) not in case_ids]
-
-    def add(self, row: dict[str, Any], run: Run | None) -> None:
-        """Save the run log (if any), then the row: a crash in between only redoes this case."""
-        if run is not None:
-            run.save(self.dir / "runs" / str(row["case_id"]))
-        self.rows = [r for r in self.rows if r["case_id"] != row["case_id"]] + [row]
+        """Forget the rows of these cases (e.g. to run failed ones again); saved by the next save."""
+        for cid in case_ids:
+            self.rows.pop(cid, None)
         self.save()
 
+    def add(self, row: dict[str, Any], run: Run | None) -> None:
+        """Save the run log (if any), then journal the row: a crash in between only redoes this case."""
+        if run is not None:
+            run.save(self.dir / "runs" / str(row["case_id"]))
+        self.rows[str(row["case_id"])] = row
+        with open(self.dir / JOURNAL_FILE, "a") as f:
+            f.write(json.dumps(row, default=_plain) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+        if time.monotonic() - self._saved > self.every:
+            self.save()
+
     def frame(self) -> pd.DataFrame:
-        return _typed(pd.DataFrame(self.rows))
+        return _typed(pd.DataFrame(list(self.rows.values())))
 
     def save(self) -> None:
+        """Rewrite the table from every row, then empty the journal."""
         df = self.frame()
         _atomic_write(self.dir / RESULTS_FILE, lambda p: df.to_parquet(p, index=False))
         _atomic_write(self.dir / "results.csv", lambda p: df.to_csv(p, index=False))
+        (self.dir / JOURNAL_FILE).unlink(missing_ok=True)
+        self._saved = time.monotonic()
+
+    close = save
+
+
+def _plain(x: Any) -> Any:
+    if hasattr(x, "item"):
+        return x.item()
+    return None if x is pd.NA else str(x)
+
+
+_REQUIRED = ("case_id", "scenario", "label", "status", "seed")
+
+
+def _journal(path: Path) -> list[dict[str, Any]]:
+    rows = []
+    for line in path.read_text().splitlines():
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:  # a line cut short by a crash: that case is simply not done
+            continue
+        if isinstance(row, dict) and "case_id" in row:
+            rows.append(row)
+    return rows
 
 
 def load(directory: str | Path) -> pd.DataFrame:
     """The results table of a benchmark directory (one row per case, typed columns)."""
-    path = Path(directory) / RESULTS_FILE
-    if not path.exists():
+    d = Path(directory)
+    path, journal = d / RESULTS_FILE, d / JOURNAL_FILE
+    if not path.exists() and not journal.exists():
         raise ConfigError(f"{directory}: no {RESULTS_FILE} here; run `redopt bench SUITE --out {directory}` first")
-    return _typed(pd.read_parquet(path))
+    frames = []
+    if path.exists():
+        try:
+            frames.append(pd.read_parquet(path))
+        except Exception as e:  # truncated, foreign or not Parquet at all
+            raise ConfigError(f"{path}: not a readable results table ({type(e).__name__}: {str(e)[:120]})") from e
+        missing = [c for c in _REQUIRED if c not in frames[0].columns]
+        if missing:
+            raise ConfigError(f"{path}: not a redopt results table (no column {', '.join(missing)})")
+    if journal.exists():
+        frames.append(pd.DataFrame(_journal(journal)))
+    df = pd.concat([f for f in frames if len(f)], ignore_index=True) if any(len(f) for f in frames) else frames[0]
+    if len(df):
+        df = df.drop_duplicates("case_id", keep="last")
+    try:
+        return _typed(df).reset_index(drop=True)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"{path}: not a redopt results table ({e})") from e
 
 
 def load_run(directory: str | Path, case_id: str) -> Run:

@@ -1,22 +1,40 @@
-"""``run_suite``: expand a suite, skip what is done, run the rest on an executor, save as it goes."""
+"""``run_suite``: expand a suite, skip what is done, warm up, run the rest on an executor, save as
+it goes. The results directory is locked for the whole run (one writer)."""
 
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
-from .executors import execute
-from .provenance import provenance
-from .results import ResultsStore
-from .suite import Suite, load_suite
+from ..errors import ConfigError
+from .executors import check_executor, default_workers, execute, usable_cores, warm_cases
+from .lock import locked
+from .provenance import load_average, provenance, read_segments
+from .results import JOURNAL_FILE, RESULTS_FILE, ResultsStore
+from .suite import Case, Suite, load_suite
 
-__all__ = ["run_suite"]
+__all__ = ["run_suite", "check_out"]
+
+
+def check_out(out: Path) -> None:
+    """ConfigError unless ``out`` is (or can become) a writable directory; creates it."""
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out}: exists and is not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".probe.{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        raise ConfigError(f"--out {out}: cannot write there ({e.strerror or e})") from e
 
 
 def run_suite(
@@ -33,28 +51,79 @@ def run_suite(
     """Run every case of ``suite`` into the results directory ``out``; return the results table.
 
     Without ``resume`` an existing results table in ``out`` is an error (nothing is overwritten);
-    with it, cases already in the table are skipped (``retry_failed`` runs the failed ones again).
+    with it, cases already in the table are skipped (``retry_failed`` runs the failed ones again),
+    cases whose resolver code, defaults or redopt version changed are run again (the stale rows
+    dropped), and a directory of another suite is refused.
     """
-    from ..errors import ConfigError
-
     s = suite if isinstance(suite, Suite) else load_suite(suite)
+    check_executor(executor, workers, scheduler)
     out = Path(out)
-    if (out / "results.parquet").exists() and not resume:
-        raise ConfigError(f"{out}: already holds results; pass --resume to continue them or choose another --out")
-    store = ResultsStore(out)
     cases = s.cases(only)
+    if only and not cases:
+        raise ConfigError(f"--only {only!r}: matched 0 of {len(s.cases())} cases")
+    has_results = (out / RESULTS_FILE).exists() or (out / JOURNAL_FILE).exists()
+    if has_results and not resume:
+        raise ConfigError(f"{out}: already holds results; pass --resume to continue them or choose another --out")
+    _check_runtime_resolvers(cases, executor)
+    check_out(out)
+    with locked(out):
+        if has_results:
+            _check_same_suite(out, s)
+        store = ResultsStore(out)
+        return _run_locked(s, out, store, cases, executor, workers, scheduler, retry_failed, progress)
+
+
+def _run_locked(
+    s: Suite,
+    out: Path,
+    store: ResultsStore,
+    cases: list[Case],
+    executor: str,
+    workers: int | None,
+    scheduler: str | None,
+    retry_failed: bool,
+    progress: bool,
+) -> pd.DataFrame:
     if retry_failed:
-        store.drop({str(r["case_id"]) for r in store.rows if r["status"] != "ok"})
+        store.drop({cid for cid, r in store.rows.items() if r["status"] != "ok"})
+    stale = _stale(store, cases)
+    if stale:
+        store.drop(set(stale))
     done = store.done_ids()
     todo = [c for c in cases if c.case_id not in done]
-    (out / "provenance.json").write_text(json.dumps(provenance(s.source, s.source_hash), indent=2) + "\n")
-    if Path(s.source).exists() and Path(s.source).resolve() != (out / "suite.toml").resolve():
+    n = 1 if executor in ("serial", "inline") else (workers or default_workers())
+    segment = provenance(s.source, s.source_hash) | {
+        "suite_name": s.name,
+        "executor": executor,
+        "workers": n,
+        "scheduler": scheduler,
+        "timing": _timing_note(executor, n),
+        "usable_cores": len(usable_cores()),
+        "load_start": load_average(),
+        "cases": len(todo),
+        "rerun_stale": len(stale),
+    }
+    _write_provenance(out, read_segments(out) + [segment])
+    if Path(s.source).is_file() and Path(s.source).resolve() != (out / "suite.toml").resolve():
         shutil.copyfile(s.source, out / "suite.toml")
-    bar = _bar(len(cases), len(cases) - len(todo), s.name) if progress else None
+    if progress and stale:
+        print(f"rerunning {len(stale)} case(s) whose {_why(store, stale, cases)} changed", file=sys.stderr)
+    dicts = [c.to_dict() for c in todo]
+    warm_bar = _bar(len(warm_cases(dicts)), 0, f"{s.name}: warm-up (building and compiling)") if progress and dicts else None
+    bar = None
     failures = [0]
     t0 = time.perf_counter()
 
+    def on_warm() -> None:
+        if warm_bar is not None:
+            warm_bar.update(1)
+
     def on_result(case: dict[str, Any], row: dict[str, Any], run: Any) -> None:
+        nonlocal bar
+        if warm_bar is not None and bar is None:
+            warm_bar.close()
+        if progress and bar is None:
+            bar = _bar(len(cases), len(cases) - len(todo), f"{s.name}: timed runs")
         store.add(row, run)
         if row["status"] != "ok":
             failures[0] += 1
@@ -63,10 +132,16 @@ def run_suite(
             bar.update(1)
 
     try:
-        execute([c.to_dict() for c in todo], on_result, executor, workers, scheduler)
+        execute(dicts, on_result, executor, workers, scheduler, out / ".dask-scratch", on_warm)
     finally:
-        if bar is not None:
-            bar.close()
+        for b in (warm_bar, bar):
+            if b is not None:
+                b.close()
+        store.close()
+        segment["load_end"] = load_average()
+        segment["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+        _write_provenance(out, read_segments(out)[:-1] + [segment])
+        shutil.rmtree(out / ".dask-scratch", ignore_errors=True)
     if progress:
         print(
             f"{len(todo)} case(s) run in {time.perf_counter() - t0:.1f} s, {failures[0]} failed; "
@@ -76,6 +151,80 @@ def run_suite(
     frame = store.frame()
     ids = {c.case_id for c in cases}
     return frame[frame["case_id"].isin(ids)].reset_index(drop=True)
+
+
+def _timing_note(executor: str, n: int) -> str:
+    if executor == "dask":
+        return "dask"
+    if executor == "inline":
+        return "inline"
+    return "isolated" if n <= max(1, len(usable_cores()) - 1) else "shared"
+
+
+def _write_provenance(out: Path, segments: list[dict[str, Any]]) -> None:
+    tmp = out / f".provenance.{os.getpid()}.tmp"
+    tmp.write_text(json.dumps(segments, indent=2, default=str) + "\n")
+    os.replace(tmp, out / "provenance.json")
+
+
+def _check_same_suite(out: Path, s: Suite) -> None:
+    names = {seg.get("suite_name") or Path(str(seg.get("suite", ""))).stem for seg in read_segments(out)}
+    names.discard("")
+    others = sorted(n for n in names if n != s.name)
+    if others:
+        raise ConfigError(
+            f"{out}: holds results of suite {others[0]!r}, not of {s.name!r}; "
+            "--resume continues the same suite only: choose another --out"
+        )
+
+
+def _check_runtime_resolvers(cases: list[Case], executor: str) -> None:
+    if executor == "inline":
+        return
+    from importlib import metadata
+
+    from ..resolvers import ENTRY_POINT_GROUP
+
+    installed = {ep.name for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
+    local = sorted({c.resolver for c in cases} - installed)
+    if local:
+        raise ConfigError(
+            f"resolver(s) {', '.join(local)}: registered in this process only (redopt.resolvers.register), "
+            f"so the {executor} executor's workers cannot build them: use executor='inline', or install them "
+            "as a plug-in (entry point group redopt.resolvers)"
+        )
+
+
+def _stale(store: ResultsStore, cases: list[Case]) -> list[str]:
+    """Ids of stored rows asked for again by ``cases`` under another id (code, defaults, version
+    or scenario changed)."""
+    wanted = {c.case_key: c.case_id for c in cases}
+    return [
+        cid
+        for cid, r in store.rows.items()
+        if isinstance(r.get("case_key"), str) and r["case_key"] in wanted and wanted[r["case_key"]] != cid
+    ]
+
+
+def _why(store: ResultsStore, stale: list[str], cases: list[Case]) -> str:
+    by_key = {c.case_key: c for c in cases}
+    reasons: Counter[str] = Counter()
+    for cid in stale:
+        r = store.rows.get(cid)
+        if r is None:
+            continue
+        c = by_key.get(r["case_key"])
+        if c is None:
+            continue
+        if r.get("fingerprint") != c.fingerprint:
+            reasons[f"{c.resolver} code"] += 1
+        elif r.get("effective_params") != json.dumps(c.effective, sort_keys=True):
+            reasons[f"{c.resolver} parameters (defaults)"] += 1
+        elif r.get("redopt_version") != c.version:
+            reasons["redopt version"] += 1
+        else:
+            reasons["scenario or perturbation"] += 1
+    return ", ".join(f"{k} ({v})" for k, v in sorted(reasons.items())) or "configuration"
 
 
 def _bar(total: int, initial: int, name: str) -> Any:

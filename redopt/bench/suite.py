@@ -6,17 +6,22 @@ from __future__ import annotations
 
 import fnmatch
 import hashlib
+import inspect
 import itertools
 import json
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from .. import resolvers
+from .. import limits, resolvers
 from ..config import Table, read_toml
 from ..errors import ConfigError, RedoptError
+from ..fingerprint import code_fingerprint
+from ..interrupt import is_real
+from ..limits import check_name
+from ..perturb import Perturbation, load_instance, read_perturbation, read_text, scenario_file
 from ..plant import PLANT_KEYS, read_plant_table
-from ..scenario import load_scenario
 
 __all__ = ["Case", "ResolverSpec", "Suite", "load_suite", "suite_from_dict", "case_id"]
 
@@ -30,34 +35,69 @@ _TOP = (
     "time_limit",
     "resolvers",
     "all_resolvers",
+    "perturb",
 )
 
 
 @dataclass(frozen=True)
 class Case:
-    """One simulation of a suite: everything that determines its numbers, and its stable id."""
+    """One simulation of a suite: everything that determines its numbers, and its stable id.
+
+    A case carries what a worker needs and nothing of the client's file system: the scenario's
+    text (not its path), the resolver's name and effective parameters, and the fingerprints the
+    worker checks against its own installation (see ``redopt.bench.case``)."""
 
     scenario: str
     scenario_hash: str
     resolver: str
     params: dict[str, Any]
+    """The parameters the suite sets (they make the label)."""
+    effective: dict[str, Any]
+    """Every constructor parameter as the resolver holds it (defaults included)."""
+    fingerprint: str
+    """The resolver's code fingerprint (``redopt.fingerprint``)."""
+    version: str
+    """redopt's version on the client."""
     seed: int
     plant: dict[str, Any]
     time_limit: float
-    scenario_ref: str = ""
-    """Where to load the scenario from (a path resolved against the suite file); not in the id."""
+    perturb: dict[str, float] = field(default_factory=dict)
+    scenario_text: str = ""
+    scenario_source: str = ""
+    """The scenario's file on the client, for the record only."""
+    seeds_represented: int = 1
+    """How many of the suite's seeds this case stands for (a deterministic resolver on an
+    unperturbed scene runs once for all)."""
+    max_steps: int = 0
 
     @property
     def case_id(self) -> str:
         return case_id(self.identity())
+
+    @property
+    def case_key(self) -> str:
+        """The id of what the suite asks for (scenario, label, seed, plant), independent of the
+        code and defaults behind it: rows of one key and another id are stale."""
+        return case_id(
+            {
+                "scenario": self.scenario,
+                "resolver": self.resolver,
+                "params": self.params,
+                "seed": self.seed,
+                "plant": self.plant,
+            }
+        )
 
     def identity(self) -> dict[str, Any]:
         """The configuration the id hashes (the time limit is not part of it)."""
         return {
             "scenario": self.scenario,
             "scenario_hash": self.scenario_hash,
+            "perturb": self.perturb,
             "resolver": self.resolver,
-            "params": self.params,
+            "params": self.effective,
+            "fingerprint": self.fingerprint,
+            "redopt": self.version,
             "seed": self.seed,
             "plant": self.plant,
         }
@@ -75,11 +115,7 @@ class Case:
         return f"{self.plant['type']}({extra})" if extra else str(self.plant["type"])
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            **self.identity(),
-            "time_limit": self.time_limit,
-            "scenario_ref": self.scenario_ref or self.scenario,
-        }
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 def _short(v: Any) -> str:
@@ -94,11 +130,18 @@ def case_id(identity: dict[str, Any]) -> str:
 
 @dataclass(frozen=True)
 class ResolverSpec:
-    """A resolver of a suite: fixed ``params`` and a ``grid`` of values to sweep (cartesian)."""
+    """A resolver of a suite: fixed ``params`` and a ``grid`` of values to sweep (cartesian).
+
+    ``effective`` (one per combination, in order) and ``fingerprint``/``stochastic`` are filled at
+    load time from the constructed resolvers; a spec built by hand leaves them empty and they are
+    derived when the cases are made."""
 
     name: str
     params: dict[str, Any] = field(default_factory=dict)
     grid: dict[str, list[Any]] = field(default_factory=dict)
+    effective: tuple[dict[str, Any], ...] = ()
+    fingerprint: str = ""
+    stochastic: bool = True
 
     def combinations(self) -> list[dict[str, Any]]:
         keys = sorted(self.grid)
@@ -106,6 +149,10 @@ class ResolverSpec:
             {**self.params, **dict(zip(keys, values, strict=True))}
             for values in itertools.product(*(self.grid[k] for k in keys))
         ]
+
+    def count(self) -> int:
+        """Number of combinations (without expanding them)."""
+        return math.prod(len(v) for v in self.grid.values())
 
 
 @dataclass(frozen=True)
@@ -125,26 +172,44 @@ class Suite:
     time_limit: float
     source: str
     source_hash: str
+    scenario_texts: dict[str, str] = field(default_factory=dict)
+    perturbations: dict[str, Perturbation] = field(default_factory=dict)
+    """Per scenario: the suite's ``[perturb]`` if it has one, else the scenario file's."""
 
     def cases(self, only: str | None = None) -> list[Case]:
         """Every case, in a stable order; ``only`` keeps those whose id or
-        ``scenario/label/seed`` matches the glob pattern."""
+        ``scenario/label/seed`` matches the glob pattern. A deterministic resolver on a scene
+        without perturbations gets one case (the first seed) standing for all the seeds."""
         out = []
         for scn in self.scenarios:
+            perturbation = self.perturbations.get(scn, Perturbation())
             for spec in self.resolvers:
-                for params in spec.combinations():
+                effective = spec.effective or tuple(_effective(spec.name, c) for c in spec.combinations())
+                fingerprint = spec.fingerprint or code_fingerprint(resolvers.get(spec.name))
+                seeds = self.seeds[scn]
+                represented = 1
+                if not spec.stochastic and not perturbation.active:
+                    seeds, represented = seeds[:1], len(seeds)
+                for params, eff in zip(spec.combinations(), effective, strict=True):
                     for plant in self.plants:
-                        for seed in self.seeds[scn]:
+                        for seed in seeds:
                             out.append(
                                 Case(
-                                    scn,
-                                    self.scenario_hashes[scn],
-                                    spec.name,
-                                    params,
-                                    seed,
-                                    plant,
-                                    self.time_limit,
-                                    self.scenario_refs[scn],
+                                    scenario=scn,
+                                    scenario_hash=self.scenario_hashes[scn],
+                                    resolver=spec.name,
+                                    params=params,
+                                    effective=eff,
+                                    fingerprint=fingerprint,
+                                    version=_version(),
+                                    seed=seed,
+                                    plant=plant,
+                                    time_limit=self.time_limit,
+                                    perturb=perturbation.as_dict(),
+                                    scenario_text=self.scenario_texts.get(scn, ""),
+                                    scenario_source=self.scenario_refs[scn],
+                                    seeds_represented=represented,
+                                    max_steps=limits.current().max_steps,
                                 )
                             )
         if only:
@@ -155,42 +220,93 @@ class Suite:
             ]
         return out
 
+    def count(self) -> int:
+        """Number of cases before the deterministic ones are folded (what the load limit bounds)."""
+        combos = sum(spec.count() for spec in self.resolvers)
+        return sum(len(self.seeds[s]) for s in self.scenarios) * combos * len(self.plants)
+
+
+def _version() -> str:
+    from .. import __version__
+
+    return __version__
+
+
+def _jsonable(value: Any) -> Any:
+    """A parameter value as canonical JSON data (tuples as lists, numpy scalars as numbers)."""
+    return json.loads(json.dumps(value, sort_keys=True, default=_default))
+
+
+def _default(x: Any) -> Any:
+    if hasattr(x, "tolist"):
+        return x.tolist()
+    if isinstance(x, set | frozenset):
+        return sorted(x)
+    return str(x)
+
+
+def _effective(name: str, params: dict[str, Any]) -> dict[str, Any]:
+    """Every parameter of resolver ``name`` built with ``params``, as the instance holds it."""
+    instance = resolvers.make(name, **params)
+    try:
+        values = instance.get_params()
+    except Exception:  # a plug-in without attributes of its parameters' names: defaults + given
+        spec = type(instance).parameters()
+        values = {k: p.default for k, p in spec.items() if p.default is not inspect.Parameter.empty} | params
+    return {str(k): _jsonable(v) for k, v in values.items()}
+
 
 def load_suite(path: str | Path) -> Suite:
     """Parse and validate a suite file (ConfigError naming file, field and allowed values)."""
     p = Path(path)
-    raw = p.read_bytes() if p.exists() else b""
-    return suite_from_dict(read_toml(p), str(p), hashlib.sha256(raw).hexdigest())
+    return suite_from_dict(read_toml(p), str(p), _file_hash(p))
+
+
+def _file_hash(p: Path) -> str:
+    try:
+        return hashlib.sha256(p.read_bytes()).hexdigest()
+    except OSError:
+        return ""
 
 
 def suite_from_dict(data: dict[str, Any], source: str = "<suite>", source_hash: str = "") -> Suite:
     top = Table(data, source, "", _TOP)
     name = top.string("name", Path(source).stem)
+    problem = check_name(name)
+    if problem:
+        raise top.error("name", problem)
     title = top.string("title", name)
     description = top.string("description", "")
     entries = top.strings("scenarios")
     if not entries:
         raise top.error("scenarios", "expected at least one scenario")
+    suite_perturbation = read_perturbation(top.raw("perturb"), source) if top.has("perturb") else None
     scenarios: list[str] = []
     hashes: dict[str, str] = {}
     refs: dict[str, str] = {}
+    texts: dict[str, str] = {}
+    perturbations: dict[str, Perturbation] = {}
     for entry in entries:
         ref = _resolve(entry, source)
         try:
-            sc = load_scenario(ref)
+            file = scenario_file(ref)
+            text = read_text(file)
+            sc, own = load_instance(text, str(file), 0)
         except RedoptError as e:
             raise ConfigError(f"{source}: scenarios: {entry!r}: {e}") from e
         if sc.name in refs:
             raise top.error("scenarios", f"two entries name the scenario {sc.name!r} ({refs[sc.name]!r} and {entry!r})")
         scenarios.append(sc.name)
         refs[sc.name] = ref
-        hashes[sc.name] = hashlib.sha256(Path(sc.source).read_bytes()).hexdigest()[:16]
+        texts[sc.name] = text
+        hashes[sc.name] = hashlib.sha256(text.encode()).hexdigest()[:16]
+        perturbations[sc.name] = suite_perturbation if suite_perturbation is not None else own
     seeds = _seeds(top, scenarios, [str(e) for e in entries])
     plants = _plants(top)
     time_limit = top.number("time_limit", 600.0, positive=True)
     specs = _resolvers(top, source)
     top.done()
-    return Suite(
+    suite = Suite(
         name,
         title,
         description,
@@ -203,7 +319,16 @@ def suite_from_dict(data: dict[str, Any], source: str = "<suite>", source_hash: 
         time_limit,
         source,
         source_hash,
+        texts,
+        perturbations,
     )
+    n, bound = suite.count(), limits.current().max_cases
+    if n > bound:
+        raise ConfigError(
+            f"{source}: the suite expands to {n} cases, more than the limit of {bound} "
+            "(raise it with --max-cases N if you mean it)"
+        )
+    return suite
 
 
 def _resolve(scenario: str, source: str) -> str:
@@ -213,6 +338,9 @@ def _resolve(scenario: str, source: str) -> str:
         if candidate.exists():
             return str(candidate)
     return scenario
+
+
+_MAX_SEED = 2**63 - 1
 
 
 def _seeds(top: Table, scenarios: list[str], entries: list[str]) -> dict[str, tuple[int, ...]]:
@@ -233,12 +361,16 @@ def _seeds(top: Table, scenarios: list[str], entries: list[str]) -> dict[str, tu
 
 
 def _seed_list(top: Table, field: str, v: Any) -> tuple[int, ...]:
+    bound = limits.current().max_cases
     if isinstance(v, int) and not isinstance(v, bool):
-        if v < 1:
-            raise top.error(field, f"expected a count >= 1 or a list of seeds, got {v}")
+        if v < 1 or v > bound:
+            raise top.error(field, f"expected a count from 1 to {bound} (--max-cases), got {v}")
         return tuple(range(v))
-    if not isinstance(v, list) or not v or any(isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in v):
-        raise top.error(field, f"expected a count >= 1 or a non-empty list of whole numbers >= 0, got {v!r}")
+    if not isinstance(v, list) or not v or any(isinstance(s, bool) or not isinstance(s, int) for s in v):
+        raise top.error(field, f"expected a count >= 1 or a non-empty list of whole numbers >= 0, got {v!r:.80}")
+    bad = [s for s in v if not 0 <= s <= _MAX_SEED]
+    if bad:
+        raise top.error(field, f"seeds must be whole numbers from 0 to 2^63 - 1, got {bad[0]}")
     if len(set(v)) != len(v):
         raise top.error(field, f"duplicate seeds in {v}")
     return tuple(v)
@@ -264,7 +396,8 @@ def _resolvers(top: Table, source: str) -> list[ResolverSpec]:
         raise top.error("all_resolvers", f"expected true or false, got {all_resolvers!r}")
     if not isinstance(entries, list):
         raise top.error("resolvers", "expected an array of tables [[resolvers]]")
-    specs = []
+    specs: list[ResolverSpec] = []
+    where: list[str] = []
     for i, entry in enumerate(entries):
         t = Table(entry, source, f"resolvers[{i}]", ("name", "params", "grid"))
         name = t.string("name")
@@ -277,12 +410,43 @@ def _resolvers(top: Table, source: str) -> list[ResolverSpec]:
         grid = _check_params(t, "grid", name, spec, grid=True)
         t.done()
         specs.append(ResolverSpec(name, params, grid))
+        where.append(f"resolvers[{i}]")
     if all_resolvers:
         listed = {s.name for s in specs}
-        specs += [ResolverSpec(n) for n in resolvers.available() if n not in listed]
+        for n in resolvers.available():
+            if n not in listed:
+                specs.append(ResolverSpec(n))
+                where.append(f"all_resolvers ({n})")
     if not specs:
         raise top.error("resolvers", "expected at least one [[resolvers]] entry or all_resolvers = true")
-    return specs
+    if sum(s.count() for s in specs) > limits.current().max_cases:
+        raise top.error("resolvers", f"the parameter grids hold more than {limits.current().max_cases} combinations")
+    built: list[ResolverSpec] = []
+    seen: dict[str, str] = {}
+    for spec, at in zip(specs, where, strict=True):
+        effective = []
+        for combo in spec.combinations():
+            try:
+                eff = _effective(spec.name, combo)
+            except BaseException as e:  # a constructor's refusal (or a plug-in's crash) is a load error
+                if is_real(e):
+                    raise
+                raise ConfigError(f"{source}: {at}: {spec.name} with {combo or 'its defaults'}: {e}") from e
+            key = spec.name + json.dumps(eff, sort_keys=True)
+            if key in seen:
+                raise ConfigError(f"{source}: {at}: {spec.name} with {combo or 'its defaults'} repeats {seen[key]}")
+            seen[key] = f"{at} ({spec.name} with {combo or 'its defaults'})"
+            effective.append(eff)
+        cls = resolvers.get(spec.name)
+        built.append(
+            replace(
+                spec,
+                effective=tuple(effective),
+                fingerprint=code_fingerprint(cls),
+                stochastic=bool(getattr(cls, "stochastic", True)),
+            )
+        )
+    return built
 
 
 def _check_params(t: Table, key: str, name: str, spec: dict[str, Any], grid: bool) -> dict[str, Any]:
@@ -295,7 +459,9 @@ def _check_params(t: Table, key: str, name: str, spec: dict[str, Any], grid: boo
             valid = ", ".join(spec) or "(none)"
             raise t.error(f"{key}.{k}", f"resolver {name!r} has no parameter {k!r}; valid parameters: {valid}")
         if grid and (not isinstance(v, list) or not v):
-            raise t.error(f"{key}.{k}", f"expected a non-empty list of values, got {v!r}")
+            raise t.error(f"{key}.{k}", f"expected a non-empty list of values, got {v!r:.80}")
+        if grid and len(v) > limits.current().max_cases:
+            raise t.error(f"{key}.{k}", f"more than {limits.current().max_cases} values (--max-cases)")
         try:
             out[k] = (
                 [resolvers.coerce_param(name, spec[k], x) for x in v]
@@ -304,6 +470,11 @@ def _check_params(t: Table, key: str, name: str, spec: dict[str, Any], grid: boo
             )
         except ConfigError as e:
             raise t.error(f"{key}.{k}", str(e)) from e
+        if grid:
+            texts = [json.dumps(_jsonable(x), sort_keys=True) for x in out[k]]
+            dup = next((x for x in texts if texts.count(x) > 1), None)
+            if dup is not None:
+                raise t.error(f"{key}.{k}", f"the value {dup} appears twice")
     overlap = sorted(set(out) & set(t.data.get("params" if grid else "grid", {}) or {}))
     if overlap:
         raise t.error(key, f"parameter(s) {overlap} given both in params and grid")

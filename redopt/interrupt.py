@@ -1,0 +1,42 @@
+"""Telling a real Ctrl-C from a ``KeyboardInterrupt`` (or ``SystemExit``) raised by resolver code.
+
+The command line installs :func:`install`; from then on a ``KeyboardInterrupt`` counts as the
+user's only if SIGINT actually arrived. Without it (a notebook, a script) every
+``KeyboardInterrupt`` is taken as the user's, as Python does.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from typing import Any
+
+__all__ = ["install", "is_real"]
+
+
+class _State:
+    def __init__(self) -> None:
+        self.installed = False
+        self.received = False
+
+
+_STATE = _State()
+
+
+def _handler(signum: int, frame: Any) -> None:
+    _STATE.received = True
+    raise KeyboardInterrupt
+
+
+def install() -> None:
+    """Route SIGINT through a handler that records its arrival (main thread only)."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, _handler)
+        _STATE.installed = True
+
+
+def is_real(exc: BaseException) -> bool:
+    """Whether ``exc`` must end the program rather than the run: a Ctrl-C the user pressed."""
+    if not isinstance(exc, KeyboardInterrupt):
+        return False
+    return _STATE.received or not _STATE.installed
