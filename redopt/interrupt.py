@@ -11,7 +11,7 @@ import signal
 import threading
 from typing import Any
 
-__all__ = ["install", "is_real"]
+__all__ = ["install", "ignore", "is_real"]
 
 
 class _State:
@@ -33,6 +33,12 @@ def install() -> None:
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, _handler)
         _STATE.installed = True
+
+
+def ignore() -> None:
+    """For worker processes: SIGINT is the parent's business, so no KeyboardInterrupt is real."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _STATE.installed = True
 
 
 def is_real(exc: BaseException) -> bool:

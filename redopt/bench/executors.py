@@ -43,6 +43,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
+from ..interrupt import ignore
 from ..run import Run
 from .case import failed_row, run_case, warm_case
 
@@ -189,7 +190,7 @@ def _die_with_parent() -> None:
 
 
 def _worker_main(conn: Connection, core: int | None) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
+    ignore()  # the parent handles Ctrl-C: a KeyboardInterrupt here comes from resolver code
     _die_with_parent()
     os.dup2(2, 1)  # a resolver's prints (Python or native) go to stderr, never to the client's stdout
     sys.stdout = sys.stderr

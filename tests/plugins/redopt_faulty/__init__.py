@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import ctypes
 import os
+import sys
 import time
 
 import numpy as np
@@ -16,7 +18,11 @@ class Faulty(Pinv):
 
     Args:
         mode: "ok", "raise", "nan", "shape", "hang" (sleeps in a step), "slow" (sleeps a little
-            every step), "die" (kills its process).
+            every step), "die" (kills its process), "exit" (sys.exit(0) in a step), "interrupt"
+            (raises KeyboardInterrupt), "native" (blocks in C: libc sleep, no return to Python),
+            "mutate" (writes into the scenario it was given), "print" (prints to stdout from
+            Python and from C every step), "ragged" (logs info of a changing shape), "init" (raises
+            in __init__).
         after: Number of good steps first.
         sleep: Seconds per step in "slow" mode.
     """
@@ -25,6 +31,8 @@ class Faulty(Pinv):
 
     def __init__(self, mode: str = "ok", after: int = 3, sleep: float = 0.01) -> None:
         super().__init__()
+        if mode == "init":
+            raise RuntimeError("injected failure in __init__")
         self.mode = mode
         self.after = after
         self.sleep = sleep
@@ -37,7 +45,13 @@ class Faulty(Pinv):
         self.calls += 1
         if self.mode == "slow":
             time.sleep(self.sleep)
-        if self.mode in ("ok", "slow") or self.calls <= self.after:
+        if self.mode == "print":
+            print("noise from a plug-in")
+            ctypes.CDLL(None).puts(b"noise from C")
+        if self.mode == "ragged":  # info of one shape for `after` steps, then another
+            cmd = super().step(obs)
+            return Command(law=cmd.law, info={"x": np.zeros(1 if self.calls <= self.after else 2)})
+        if self.mode in ("ok", "slow", "print") or self.calls <= self.after:
             return super().step(obs)
         if self.mode == "raise":
             raise RuntimeError("injected failure")
@@ -49,6 +63,16 @@ class Faulty(Pinv):
             time.sleep(3600)
         if self.mode == "die":
             os._exit(3)
+        if self.mode == "exit":
+            sys.exit(0)
+        if self.mode == "interrupt":
+            raise KeyboardInterrupt
+        if self.mode == "native":
+            ctypes.CDLL(None).sleep(3600)
+        if self.mode == "mutate":  # the arrays are read-only: this raises (else the next case would see it)
+            self.scenario.robot.lower[0] = 5.0
+            self.scenario.q0[:] = 0.0
+            return super().step(obs)
         raise ValueError(f"unknown mode {self.mode!r}")
 
 

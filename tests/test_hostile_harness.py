@@ -1,0 +1,252 @@
+"""Hostile runs of the harness: faults of plug-ins, concurrency, killed parents, bad command lines
+(one line, exit status 2, nothing written), cross-case contamination."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+import redopt
+from redopt.bench import load, run_suite
+from redopt.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENE = str(ROOT / "benchmarks" / "smoke_scene.toml")
+SMOKE = ROOT / "benchmarks" / "smoke.toml"
+
+
+def _suite(tmp_path: Path, modes: list[str], name: str = "hostile", time_limit: float = 20.0, extra: str = "") -> Path:
+    text = f'name = "{name}"\nscenarios = ["{SCENE}"]\nseeds = [0]\ntime_limit = {time_limit}\n{extra}\n' + "".join(
+        f'[[resolvers]]\nname = "faulty"\n[resolvers.params]\nmode = "{m}"\n' for m in modes
+    )
+    f = tmp_path / f"{name}.toml"
+    f.write_text(text)
+    return f
+
+
+def _cli(argv: list[str], capsys) -> tuple[int, str, str]:
+    code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.mark.parametrize("executor", ["serial", "inline"])
+def test_exit_and_fake_interrupts_from_a_plugin_are_failed_rows(faulty_plugin, tmp_path, executor, monkeypatch):
+    from redopt import interrupt
+
+    monkeypatch.setattr(interrupt._STATE, "installed", True)  # as under the CLI: no Ctrl-C arrived
+    suite = _suite(tmp_path, ["exit", "interrupt", "ok"])
+    df = run_suite(suite, tmp_path / "out", executor=executor, progress=False)
+    by = {label: row for label, row in zip(df["label"], df.to_dict("records"), strict=True)}
+    assert "SystemExit" in by["faulty(mode=exit)"]["reason"] and by["faulty(mode=exit)"]["steps"] == 3
+    assert "KeyboardInterrupt" in by["faulty(mode=interrupt)"]["reason"]
+    assert by["faulty(mode=ok)"]["status"] == "ok"  # the cases after them ran
+
+
+def test_native_hang_is_killed_by_the_serial_watchdog(faulty_plugin, tmp_path):
+    suite = _suite(tmp_path, ["native", "ok"], time_limit=1.0)
+    t0 = time.perf_counter()
+    df = run_suite(suite, tmp_path / "out", executor="serial", progress=False)
+    assert time.perf_counter() - t0 < 40
+    row = df[df["label"] == "faulty(mode=native)"].iloc[0]
+    assert row["status"] == "failed" and "time limit of 1 s; its worker was killed" in row["reason"]
+    assert (df[df["label"] == "faulty(mode=ok)"]["status"] == "ok").all()
+
+
+def test_redopt_run_time_limit_holds_in_native_code(faulty_plugin, tmp_path, capsys):
+    t0 = time.perf_counter()
+    code, _, err = _cli(
+        ["run", SCENE, "--resolver", "faulty", "--param", "mode=native", "--time-limit", "1", "--out", str(tmp_path / "r")],
+        capsys,
+    )
+    assert code == 1 and "time limit" in err and time.perf_counter() - t0 < 40
+
+
+def test_a_mutating_plugin_cannot_contaminate_the_next_case(faulty_plugin, tmp_path):
+    suite = _suite(tmp_path, ["mutate", "ok"])
+    df = run_suite(suite, tmp_path / "out", executor="inline", progress=False)
+    alone = run_suite(_suite(tmp_path, ["ok"], name="alone"), tmp_path / "alone", executor="inline", progress=False)
+    mutate = df[df["label"] == "faulty(mode=mutate)"].iloc[0]
+    assert mutate["status"] == "failed" and "read-only" in mutate["reason"]
+    ok = df[df["label"] == "faulty(mode=ok)"].iloc[0]
+    assert ok["tracking_rms_m"] == alone["tracking_rms_m"].iloc[0]
+    assert ok["amsip_mean"] == alone["amsip_mean"].iloc[0]
+
+
+def test_ragged_info_is_a_failed_row_and_the_log_stays_readable(faulty_plugin, tmp_path):
+    df = run_suite(_suite(tmp_path, ["ragged"]), tmp_path / "out", executor="inline", progress=False)
+    row = df.iloc[0]
+    assert row["status"] == "failed" and "info 'x': shape (2,)" in row["reason"] and row["steps"] == 3
+    run = redopt.bench.load_run(tmp_path / "out", row["case_id"])
+    assert run.steps == 3 and run.arrays["info/x"].shape == (3, 1)  # the good steps, as logged
+
+
+def test_two_runs_on_one_out_the_second_is_refused(faulty_plugin, tmp_path, capsys):
+    suite = _suite(tmp_path, ["slow"], extra="[perturb]\nq0_deg = 1.0\n").read_text().replace("seeds = [0]", "seeds = 4")
+    (tmp_path / "slow.toml").write_text(suite)
+    out = tmp_path / "out"
+    first = subprocess.Popen(
+        [sys.executable, "-m", "redopt.cli", "bench", str(tmp_path / "slow.toml"), "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline and not (out / ".lock").exists():
+            time.sleep(0.1)
+        time.sleep(0.5)
+        code, _, err = _cli(["bench", str(tmp_path / "slow.toml"), "--out", str(out), "--resume"], capsys)
+        assert code == 2 and f"in use by another redopt run (PID {first.pid})" in err
+    finally:
+        assert first.wait(timeout=120) == 0
+    assert len(load(out)) == 4 and load(out)["case_id"].is_unique
+
+
+def test_workers_die_with_a_killed_parent(faulty_plugin, tmp_path):
+    suite = _suite(tmp_path, ["hang"], time_limit=600)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "redopt.cli", "bench", str(suite), "--out", str(tmp_path / "out")],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    children: list[int] = []
+    deadline = time.time() + 60
+    while time.time() < deadline and not children:
+        time.sleep(0.2)
+        text = subprocess.run(["ps", "-o", "pid=", "--ppid", str(proc.pid)], capture_output=True, text=True).stdout
+        children = [int(p) for p in text.split()]
+    assert children, "no worker process started"
+    time.sleep(2.0)  # the worker is inside the hanging step
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    deadline = time.time() + 10
+    alive = children
+    while time.time() < deadline and alive:
+        time.sleep(0.2)
+        alive = [p for p in children if Path(f"/proc/{p}").exists() and "Z" not in _state(p)]
+    assert not alive, f"workers {alive} outlived their parent"
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
+    except OSError:
+        return "Z"
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--workers", "0"], "--workers: expected a whole number >= 1"),
+        (["--workers", "1000"], "--workers: at most"),
+        (["--scheduler", "tcp://127.0.0.1:1"], "--scheduler: only with --executor dask"),
+        (["--executor", "dask", "--scheduler", "nonsense"], "--scheduler: expected an address like tcp://HOST:PORT"),
+        (["--only", "nothing/*"], "--only 'nothing/*': matched 0 of 6 cases"),
+        (["--retry-failed"], "--retry-failed: only with --resume"),
+        (["--max-cases", "3"], "expands to 6 cases, more than the limit of 3"),
+    ],
+)
+def test_bad_bench_command_lines_write_nothing(tmp_path, capsys, argv, message):
+    out = tmp_path / "out"
+    code, _, err = _cli(["bench", str(SMOKE), "--out", str(out), *argv], capsys)
+    assert code == 2 and message in err and err.count("\n") == 1
+    assert not out.exists()
+
+
+def test_unreachable_scheduler_is_one_line(tmp_path, capsys):
+    pytest.importorskip("dask.distributed", reason="needs the 'distributed' extra")
+    code, _, err = _cli(
+        ["bench", str(SMOKE), "--out", str(tmp_path / "o"), "--executor", "dask", "--scheduler", "tcp://127.0.0.1:9"],
+        capsys,
+    )
+    assert code == 2 and "cannot connect" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("where", ["file", "proc"])
+def test_out_that_cannot_be_a_directory(tmp_path, capsys, where):
+    out = tmp_path / "f" if where == "file" else Path("/proc/redopt-test/out")
+    if where == "file":
+        out.write_text("x")
+    code, _, err = _cli(["bench", str(SMOKE), "--out", str(out), "--only", "smoke/pinv/0"], capsys)
+    assert code == 2 and f"--out {out}" in err and err.count("\n") == 1
+
+
+def test_seed_range_and_huge_grids_are_load_errors(tmp_path):
+    from redopt.bench.suite import suite_from_dict
+
+    base = {"name": "t", "scenarios": [SCENE], "resolvers": [{"name": "pinv"}]}
+    with pytest.raises(redopt.ConfigError, match=r"seeds must be whole numbers from 0 to 2\^63 - 1"):
+        suite_from_dict({**base, "seeds": [2**64]}, "s.toml")
+    with pytest.raises(redopt.ConfigError, match=r"expected a count from 1 to 5000"):
+        suite_from_dict({**base, "seeds": 10**10}, "s.toml")
+    grid = {"name": "gradient", "grid": {"gain": [float(i + 1) for i in range(100)], "fd_step": [1e-3 * (i + 1) for i in range(100)]}}
+    with pytest.raises(redopt.ConfigError, match=r"more than 5000 combinations"):
+        suite_from_dict({**base, "seeds": [0], "resolvers": [grid]}, "s.toml")
+    with pytest.raises(redopt.ConfigError, match=r"the value 1.0 appears twice"):
+        suite_from_dict({**base, "resolvers": [{"name": "gradient", "grid": {"gain": [1.0, 1.0]}}]}, "s.toml")
+    with pytest.raises(redopt.ConfigError, match=r"resolvers\[1\]: pinv with its defaults repeats resolvers\[0\]"):
+        suite_from_dict({**base, "resolvers": [{"name": "pinv"}, {"name": "pinv"}]}, "s.toml")
+    for name in ("../up", "/abs", ".hidden", "a/b"):
+        with pytest.raises(redopt.ConfigError, match="not a valid name"):
+            suite_from_dict({**base, "name": name}, "s.toml")
+
+
+def test_constructor_refusals_are_load_errors(faulty_plugin):
+    from redopt.bench.suite import suite_from_dict
+
+    base = {"name": "t", "scenarios": [SCENE]}
+    with pytest.raises(redopt.ConfigError, match=r"resolvers\[0\]: faulty with \{'mode': 'init'\}: injected failure"):
+        suite_from_dict({**base, "resolvers": [{"name": "faulty", "params": {"mode": "init"}}]}, "s.toml")
+
+
+def test_plugin_raising_in_init_under_run_is_one_line(faulty_plugin, tmp_path, capsys):
+    code, out, err = _cli(["run", SCENE, "--resolver", "faulty", "--param", "mode=init", "--out", str(tmp_path / "r")], capsys)
+    assert code == 2 and "injected failure in __init__" in err and err.count("\n") == 1
+    assert not (tmp_path / "r").exists()
+
+
+def test_json_stdout_is_one_object_despite_plugin_prints(faulty_plugin, tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "redopt.cli", "run", SCENE, "--resolver", "faulty", "--param", "mode=print", "--json",
+         "--out", str(tmp_path / "r")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    scores = json.loads(proc.stdout)  # the whole of stdout is one JSON object
+    assert scores["status"] == "ok" and "noise from a plug-in" in proc.stderr and "noise from C" in proc.stderr
+
+
+@pytest.mark.parametrize("damage", ["truncated", "foreign", "text"])
+def test_damaged_results_table_is_one_line(tmp_path, capsys, damage):
+    out = tmp_path / "out"
+    out.mkdir()
+    if damage == "truncated":
+        run_suite(SMOKE, tmp_path / "good", executor="inline", only="smoke/pinv/0", progress=False)
+        data = (tmp_path / "good" / "results.parquet").read_bytes()
+        (out / "results.parquet").write_bytes(data[: len(data) // 2])
+    elif damage == "foreign":
+        pd.DataFrame({"a": [1, 2]}).to_parquet(out / "results.parquet")
+    else:
+        (out / "results.parquet").write_text("not parquet at all")
+    for argv in (["report", str(out)], ["bench", str(SMOKE), "--out", str(out), "--resume"]):
+        code, _, err = _cli(argv, capsys)
+        assert code == 2 and "results.parquet" in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_resume_into_another_suites_directory_is_refused(tmp_path, capsys):
+    out = tmp_path / "out"
+    run_suite(SMOKE, out, executor="inline", only="smoke/pinv/0", progress=False)
+    other = tmp_path / "other.toml"
+    other.write_text(SMOKE.read_text().replace('name = "smoke"', 'name = "other"').replace("smoke_scene.toml", SCENE))
+    code, _, err = _cli(["bench", str(other), "--out", str(out), "--resume"], capsys)
+    assert code == 2 and "holds results of suite 'smoke', not of 'other'" in err
