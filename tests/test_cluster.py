@@ -1,0 +1,132 @@
+"""A Dask cluster as a user's is: a scheduler and workers started as separate processes, in another
+working directory, with their own compile cache. The suite's cases must carry everything the
+workers need (no paths of the client's file system), and give the serial executor's metrics."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from redopt.bench import run_suite
+
+ROOT = Path(__file__).resolve().parents[1]
+SMOKE = ROOT / "benchmarks" / "smoke.toml"
+TIMING = [
+    "step_time_median_s",
+    "step_time_p95_s",
+    "step_time_max_s",
+    "step_cpu_median_s",
+    "cpu_share",
+    "deadline_misses",
+    "wall_time_s",
+    "timing",
+    "workers",
+    "worker",
+    "core",
+    "load_start",
+    "load_end",
+    "started_at",
+    "ended_at",
+    "compile_s",
+]
+
+pytest.importorskip("dask.distributed", reason="needs the 'distributed' extra")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _dask() -> list[str]:
+    exe = shutil.which("dask", path=str(Path(sys.executable).parent)) or shutil.which("dask")
+    return [exe] if exe else [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    """tcp://127.0.0.1:PORT of a scheduler and two one-thread workers, each its own process,
+    started in tmp_path/elsewhere (not the client's directory) with their own REDOPT_CACHE."""
+    where = tmp_path / "elsewhere"
+    where.mkdir()
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH",)}
+    env["REDOPT_CACHE"] = str(tmp_path / "worker-cache")
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    log = open(tmp_path / "cluster.log", "w")  # noqa: SIM115 - closed below
+    procs = [
+        subprocess.Popen(
+            [*_dask(), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+            cwd=where,
+            env=env,
+            stdout=log,
+            stderr=log,
+        )
+    ]
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline:
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.2)
+        else:
+            pytest.fail("the Dask scheduler did not start: " + (tmp_path / "cluster.log").read_text()[-2000:])
+        procs.append(
+            subprocess.Popen(
+                [*_dask(), "worker", address, "--nworkers", "2", "--nthreads", "1", "--no-dashboard"],
+                cwd=where,
+                env=env,
+                stdout=log,
+                stderr=log,
+            )
+        )
+        from dask.distributed import Client
+
+        with Client(address, timeout=30) as client:
+            client.wait_for_workers(2, timeout=60)
+        yield address
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        log.close()
+
+
+def test_smoke_suite_on_a_separately_started_cluster(cluster, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the client is somewhere else again
+    serial = run_suite(SMOKE, tmp_path / "serial", executor="serial", progress=False)
+    remote = run_suite(SMOKE, tmp_path / "remote", executor="dask", scheduler=cluster, progress=False)
+    assert (remote["status"] == "ok").all(), remote["reason"].tolist()
+    assert set(remote["timing"]) == {"dask"} and (remote["workers"] == 2).all()
+
+    def metrics(df: pd.DataFrame) -> pd.DataFrame:
+        return df.drop(columns=TIMING).sort_values("case_id").reset_index(drop=True)
+
+    pd.testing.assert_frame_equal(metrics(remote), metrics(serial), check_exact=True)
+    assert not list(tmp_path.glob("elsewhere/*.toml"))  # the workers were given text, not files
+
+
+def test_a_worker_without_the_plugin_gives_a_failed_row_that_says_so(cluster, tmp_path, faulty_plugin):
+    suite = tmp_path / "f.toml"
+    suite.write_text(
+        f'name = "f"\nscenarios = ["{ROOT / "benchmarks" / "smoke_scene.toml"}"]\nseeds = [0]\n'
+        '[[resolvers]]\nname = "faulty"\n[[resolvers]]\nname = "pinv"\n'
+    )
+    df = run_suite(suite, tmp_path / "out", executor="dask", scheduler=cluster, progress=False)
+    by = dict(zip(df["label"], df.to_dict("records"), strict=True))
+    assert by["pinv"]["status"] == "ok"
+    assert by["faulty"]["status"] == "failed" and "cannot load resolver 'faulty'" in by["faulty"]["reason"]
