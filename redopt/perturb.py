@@ -78,7 +78,6 @@ def read_perturbation(raw: Any, source: str, where: str = "perturb") -> Perturba
 def perturbed_data(data: dict[str, Any], seed: int, perturbation: Perturbation, attempt: int) -> dict[str, Any]:
     """The scenario table of draw ``attempt`` (0, 1, ...) of ``seed``'s instance (a new dict)."""
     out = copy.deepcopy(data)
-    out.pop("perturb", None)
     if seed == 0 or not perturbation.active:
         return out
     rng = np.random.default_rng([seed, _STREAM])

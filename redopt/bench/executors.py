@@ -5,7 +5,7 @@ Every executor runs in two phases. **Warm-up**: one untimed build-and-first-step
 cached before any timed case starts. **Timed runs**: the cases themselves.
 
 * ``process`` (default): persistent worker processes (spawned, one case at a time each), each
-  pinned to a core of its own. By default one core fewer than the machine has (at least one), so
+  pinned to a core of its own (the untimed warm-up uses every core). By default one core fewer than the machine has (at least one), so
   the harness, the OS and outside load keep a core and no two timed cases share one
   (``timing = "isolated"``); more workers than that are allowed up to the core count and marked
   ``timing = "shared"``. A case past its time limit (plus a 5 s grace) has its worker killed, even
@@ -247,22 +247,30 @@ def _processes(
     ctx = mp.get_context("spawn")
     cores = usable_cores()
     n = min(n, len(cases))
-    pin = n <= len(cores)
-    slots = [cores[-(i + 1)] if pin else None for i in range(n)]  # core 0 stays for the harness
+    n_warm = min(max(n, len(cores)), max(n, len(warm)))  # the untimed warm-up may use every core
+    pin = n_warm <= len(cores)
+    slots = [cores[-(i + 1)] if pin else None for i in range(n_warm)]  # the timed workers keep core 0 free
     timing = _timing(n)
     pool = [_Worker(ctx, core) for core in slots]
     try:
-        for phase, jobs in (("warm", warm), ("run", cases)):
-            pending = deque((phase, {**c, "timing": timing, "workers": n}) for c in jobs)
-            _drain(ctx, pool, pending, on_result, on_warm)
+        _drain(ctx, pool, deque(("warm", c) for c in warm), on_result, on_warm)
+        for w in pool[n:]:  # the extra warm-up workers retire before anything is timed
+            _retire(w)
+        del pool[n:]
+        pending = deque(("run", {**c, "timing": timing, "workers": n}) for c in cases)
+        _drain(ctx, pool, pending, on_result, on_warm)
     finally:
         for w in pool:
-            if w.proc.is_alive() and w.job is None:
-                with contextlib.suppress(Exception):
-                    w.conn.send(None)  # a clean exit
-            w.proc.join(timeout=1)
-            if w.proc.is_alive():
-                w.kill()
+            _retire(w)
+
+
+def _retire(w: _Worker) -> None:
+    if w.proc.is_alive() and w.job is None:
+        with contextlib.suppress(Exception):
+            w.conn.send(None)  # a clean exit
+    w.proc.join(timeout=1)
+    if w.proc.is_alive():
+        w.kill()
 
 
 def _drain(ctx: Any, pool: list[_Worker], pending: deque[Any], on_result: Result, on_warm: Tick | None) -> None:

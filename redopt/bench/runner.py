@@ -87,6 +87,7 @@ def _run_locked(
     if retry_failed:
         store.drop({cid for cid, r in store.rows.items() if r["status"] != "ok"})
     stale = _stale(store, cases)
+    why = _why(store, stale, cases)
     if stale:
         store.drop(set(stale))
     done = store.done_ids()
@@ -102,12 +103,13 @@ def _run_locked(
         "load_start": load_average(),
         "cases": len(todo),
         "rerun_stale": len(stale),
+        "rerun_reason": why if stale else "",
     }
     _write_provenance(out, read_segments(out) + [segment])
     if Path(s.source).is_file() and Path(s.source).resolve() != (out / "suite.toml").resolve():
         shutil.copyfile(s.source, out / "suite.toml")
     if progress and stale:
-        print(f"rerunning {len(stale)} case(s) whose {_why(store, stale, cases)} changed", file=sys.stderr)
+        print(f"rerunning {len(stale)} case(s) whose {why} changed", file=sys.stderr)
     dicts = [c.to_dict() for c in todo]
     warm_bar = _bar(len(warm_cases(dicts)), 0, f"{s.name}: warm-up (building and compiling)") if progress and dicts else None
     bar = None
