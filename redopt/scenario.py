@@ -21,6 +21,7 @@ from .amsip import COMBINE_MODES, PotentialOptions
 from .config import Table, read_toml
 from .errors import ConfigError, RedoptError, UnknownNameError
 from .ik import solve_position
+from .perturb import Perturbation, read_perturbation
 from .plant import PLANT_KEYS, Plant, make_plant, read_plant_table
 from .robot import Robot, pa10, planar
 from .trajectory import SCALINGS, Arc, Path, Segment, Trajectory, Waypoints, as_point
@@ -67,6 +68,8 @@ class Scenario:
     description: str = ""
     source: str = "<scenario>"
     start: str = "ik"
+    perturbation: Perturbation = field(default_factory=Perturbation)
+    """How the seeds of a suite perturb this scene (``[perturb]``; none by default)."""
 
     @property
     def path(self) -> Path:
@@ -113,6 +116,7 @@ _TOP = (
     "bodies",
     "plant",
     "amsip",
+    "perturb",
 )
 
 
@@ -161,6 +165,7 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
     world = World(robot, tuple(_body(b, source, i) for i, b in enumerate(bodies)), source)
     plant = _plant(top)
     potential = _potential(top)
+    perturbation = read_perturbation(top.raw("perturb"), source) if top.has("perturb") else Perturbation()
     world.pair_mask(potential.exempt_target_links)  # rejects unknown link names
     top.done()
     q0 = _start(robot, trajectory, q0_given, start, source)
@@ -181,6 +186,7 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
         description=description,
         source=source,
         start=start,
+        perturbation=perturbation,
     )
 
 
