@@ -213,7 +213,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--param", action="append", default=[], metavar="KEY=VALUE", help="resolver parameter (repeatable)"
     )
-    run.add_argument("--seed", type=int, default=0, help="seed: the GA's draws and the scene's perturbation (default 0)")
+    run.add_argument(
+        "--seed", type=int, default=0, help="seed: the GA's draws and the scene's perturbation (default 0)"
+    )
     run.add_argument("--out", help="output directory (default runs/SCENARIO-RESOLVER-sSEED)")
     run.add_argument(
         "--time-limit", type=float, default=600.0, help="seconds before the run is stopped, native code too (600)"

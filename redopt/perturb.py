@@ -137,7 +137,6 @@ def describe(p: Perturbation) -> str:
     return ", ".join(parts) if parts else "none"
 
 
-
 def scenario_file(name_or_path: str | Path) -> Path:
     """The file of a shipped scenario name, or the given path."""
     from .scenario import shipped_scenarios

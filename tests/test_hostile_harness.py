@@ -64,7 +64,18 @@ def test_native_hang_is_killed_by_the_serial_watchdog(faulty_plugin, tmp_path):
 def test_redopt_run_time_limit_holds_in_native_code(faulty_plugin, tmp_path, capsys):
     t0 = time.perf_counter()
     code, _, err = _cli(
-        ["run", SCENE, "--resolver", "faulty", "--param", "mode=native", "--time-limit", "1", "--out", str(tmp_path / "r")],
+        [
+            "run",
+            SCENE,
+            "--resolver",
+            "faulty",
+            "--param",
+            "mode=native",
+            "--time-limit",
+            "1",
+            "--out",
+            str(tmp_path / "r"),
+        ],
         capsys,
     )
     assert code == 1 and "time limit" in err and time.perf_counter() - t0 < 40
@@ -90,7 +101,9 @@ def test_ragged_info_is_a_failed_row_and_the_log_stays_readable(faulty_plugin, t
 
 
 def test_two_runs_on_one_out_the_second_is_refused(faulty_plugin, tmp_path, capsys):
-    suite = _suite(tmp_path, ["slow"], extra="[perturb]\nq0_deg = 1.0\n").read_text().replace("seeds = [0]", "seeds = 4")
+    suite = (
+        _suite(tmp_path, ["slow"], extra="[perturb]\nq0_deg = 1.0\n").read_text().replace("seeds = [0]", "seeds = 4")
+    )
     (tmp_path / "slow.toml").write_text(suite)
     out = tmp_path / "out"
     first = subprocess.Popen(
@@ -187,7 +200,10 @@ def test_seed_range_and_huge_grids_are_load_errors(tmp_path):
         suite_from_dict({**base, "seeds": [2**64]}, "s.toml")
     with pytest.raises(redopt.ConfigError, match=r"expected a count from 1 to 5000"):
         suite_from_dict({**base, "seeds": 10**10}, "s.toml")
-    grid = {"name": "gradient", "grid": {"gain": [float(i + 1) for i in range(100)], "fd_step": [1e-3 * (i + 1) for i in range(100)]}}
+    grid = {
+        "name": "gradient",
+        "grid": {"gain": [float(i + 1) for i in range(100)], "fd_step": [1e-3 * (i + 1) for i in range(100)]},
+    }
     with pytest.raises(redopt.ConfigError, match=r"more than 5000 combinations"):
         suite_from_dict({**base, "seeds": [0], "resolvers": [grid]}, "s.toml")
     with pytest.raises(redopt.ConfigError, match=r"the value 1.0 appears twice"):
@@ -208,15 +224,29 @@ def test_constructor_refusals_are_load_errors(faulty_plugin):
 
 
 def test_plugin_raising_in_init_under_run_is_one_line(faulty_plugin, tmp_path, capsys):
-    code, out, err = _cli(["run", SCENE, "--resolver", "faulty", "--param", "mode=init", "--out", str(tmp_path / "r")], capsys)
+    code, out, err = _cli(
+        ["run", SCENE, "--resolver", "faulty", "--param", "mode=init", "--out", str(tmp_path / "r")], capsys
+    )
     assert code == 2 and "injected failure in __init__" in err and err.count("\n") == 1
     assert not (tmp_path / "r").exists()
 
 
 def test_json_stdout_is_one_object_despite_plugin_prints(faulty_plugin, tmp_path):
     proc = subprocess.run(
-        [sys.executable, "-m", "redopt.cli", "run", SCENE, "--resolver", "faulty", "--param", "mode=print", "--json",
-         "--out", str(tmp_path / "r")],
+        [
+            sys.executable,
+            "-m",
+            "redopt.cli",
+            "run",
+            SCENE,
+            "--resolver",
+            "faulty",
+            "--param",
+            "mode=print",
+            "--json",
+            "--out",
+            str(tmp_path / "r"),
+        ],
         capture_output=True,
         text=True,
         timeout=120,

@@ -45,7 +45,7 @@ def test_no_timed_case_overlaps_a_compile_or_another_case_on_its_core(cold_cache
     n = default_workers()
     assert (df["workers"] == n).all() and set(df["timing"]) == {"isolated"}
     spans = sorted(zip(df["started_at"], df["ended_at"], df["core"], strict=True))
-    for i, (a0, a1, core_a) in enumerate(spans):
+    for i, (_, a1, core_a) in enumerate(spans):
         overlapping = [(b0, b1, c) for b0, b1, c in spans[i + 1 :] if b0 < a1]
         assert len(overlapping) < n
         assert all(c != core_a for _, _, c in overlapping)

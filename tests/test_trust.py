@@ -148,14 +148,20 @@ def test_deterministic_resolver_on_an_unperturbed_scene_runs_once(tmp_path):
 
 def test_report_never_ranks_a_colliding_resolver(tmp_path):
     suite = tmp_path / "c.toml"
-    suite.write_text('name = "c"\nscenarios = ["cluttered"]\nseeds = [0]\n[[resolvers]]\nname = "pinv"\n[[resolvers]]\nname = "qp"\n')
+    suite.write_text(
+        'name = "c"\nscenarios = ["cluttered"]\nseeds = [0]\n[[resolvers]]\nname = "pinv"\n[[resolvers]]\nname = "qp"\n'
+    )
     df = run_suite(suite, tmp_path / "out", executor="inline", progress=False)
     pinv = df[df["resolver"] == "pinv"].iloc[0]
     qp = df[df["resolver"] == "qp"].iloc[0]
     assert pinv["collision_steps"] > 0 and qp["collision_steps"] == 0  # the scene's premise
     report = write_report(tmp_path / "out", tmp_path / "report")
     text = report.read_text()
-    best = [line for line in text.splitlines() if line.startswith("- best") or line.startswith("- highest") or line.startswith("- fastest")]
+    best = [
+        line
+        for line in text.splitlines()
+        if line.startswith("- best") or line.startswith("- highest") or line.startswith("- fastest")
+    ]
     assert best and all("pinv" not in line for line in best)
     assert any("qp" in line for line in best)
     assert "not ranked (a run collided or failed): pinv" in text

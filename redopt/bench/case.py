@@ -195,9 +195,7 @@ def warm_case(case: dict[str, Any]) -> float:
         if _worker_mismatch(case) is None:
             scenario = case_scenario(case)
             resolver = resolvers.make(case["resolver"], **case["params"])
-            simulate(
-                scenario, resolver, seed=case["seed"], time_limit=case.get("time_limit"), max_periods=1
-            )
+            simulate(scenario, resolver, seed=case["seed"], time_limit=case.get("time_limit"), max_periods=1)
     except BaseException as e:
         if is_real(e):
             raise

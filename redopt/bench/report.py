@@ -81,7 +81,11 @@ def summary_table(df: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for (scn, label, plant), g in df.groupby(["scenario", "label", "plant"], sort=True):
         ok = g[g["status"] == "ok"]
-        stands = int(g["seeds_represented"].max()) if "seeds_represented" in g and g["seeds_represented"].notna().any() else 1
+        stands = (
+            int(g["seeds_represented"].max())
+            if "seeds_represented" in g and g["seeds_represented"].notna().any()
+            else 1
+        )
         runs = f"{len(ok)}/{len(g)}" + (f" (deterministic: 1 run for {stands} seeds)" if stands > 1 else "")
         row: dict[str, Any] = {"scenario": scn, "label": label, "plant": plant, "runs ok": runs, "flag": _flag(g)}
         for col, head, scale, fmt in _QUALITY:
@@ -138,7 +142,8 @@ def _best(df: pd.DataFrame, scn: str) -> list[str]:
             ok = x[x["status"] == "ok"]
             why = []
             if (ok["collision_steps"] > 0).any():
-                why.append(f"{ok['collision_steps'].mean():.1f} collision steps/run, {ok['min_clearance_m'].min() * 1e3:.1f} mm")
+                depth = ok["min_clearance_m"].min() * 1e3
+                why.append(f"{ok['collision_steps'].mean():.1f} collision steps/run, {depth:.1f} mm")
             if (x["status"] != "ok").any():
                 why.append(f"{int((x['status'] != 'ok').sum())} failed run(s)")
             notes.append(f"{label} ({'; '.join(why)})")
@@ -291,17 +296,20 @@ def write_report(directory: str | Path, out: str | Path | None = None) -> Path:
         lines += [f"## {scn}", ""]
         perturb = df.loc[df["scenario"] == scn, "perturb"].dropna() if "perturb" in df else pd.Series(dtype=str)
         if len(perturb) and perturb.iloc[0] not in ("{}", ""):
-            lines += [f"Seeds are perturbed instances of the scene: {perturb.iloc[0]} (seed 0 is the scene as written).", ""]
+            lines += [
+                f"Seeds are perturbed instances of the scene: {perturb.iloc[0]} (seed 0 is the scene as written).",
+                "",
+            ]
         lines += _best(df, scn) + [""]
         lines += [markdown_table(table[table["scenario"] == scn].drop(columns=["scenario", "_median_s"])), ""]
-        for metric, name, larger in (("amsip_mean", "mean AMSIP", True), ("tracking_rms_m", "tracking RMS [m]", False)):
+        for metric, what, larger in (("amsip_mean", "mean AMSIP", True), ("tracking_rms_m", "tracking RMS [m]", False)):
             paired = paired_table(df, scn, metric, larger)
             if len(paired):
-                lines += [f"Paired by seed, {name}: the best clean resolver against each other one", ""]
+                lines += [f"Paired by seed, {what}: the best clean resolver against each other one", ""]
                 lines += [markdown_table(paired), ""]
-        name = _timeseries_figure(runs, df[df["scenario"] == scn], scn, figs)
-        if name:
-            lines += [f"![AMSIP and tracking error over time on {scn}](figures/{name})", ""]
+        series = _timeseries_figure(runs, df[df["scenario"] == scn], scn, figs)
+        if series:
+            lines += [f"![AMSIP and tracking error over time on {scn}](figures/{series})", ""]
     for name, alt in (
         (_compute_figure(runs, df, figs), "compute time per step"),
         (_scatter_figure(df, figs), "quality against cost, one panel per scene"),
@@ -365,7 +373,9 @@ def _timeseries_figure(runs: dict[str, Any], df: pd.DataFrame, scn: str, figs: P
             ax[0].fill_between(t, amsip.min(0), amsip.max(0), color=line.get_color(), alpha=0.2)
         ax[1].semilogy(t, np.maximum(err.mean(0), 1e-12), color=line.get_color(), label=name, **style)
     ax[0].set(xlabel="t [s]", ylabel="AMSIP", title=f"{scn}: AMSIP (mean, band: min-max over seeds)")
-    ax[1].set(xlabel="t [s]", ylabel="|r - r_d| [m]", title=f"{scn}: tracking error (mean over seeds; dashed: collides)")
+    ax[1].set(
+        xlabel="t [s]", ylabel="|r - r_d| [m]", title=f"{scn}: tracking error (mean over seeds; dashed: collides)"
+    )
     ax[0].legend(fontsize=8)
     name = f"timeseries_{scn}.png"
     fig.savefig(figs / name, dpi=100)
@@ -433,7 +443,9 @@ def _scatter_figure(df: pd.DataFrame, figs: Path) -> str | None:
             a = float(x["amsip_mean"].mean())
             bad = (scn, str(label)) in colliding
             if bad:
-                ax.scatter(t, a, marker="X", s=70, facecolor="none", edgecolor=colors[label], label=f"{label} (COLLIDES)")
+                ax.scatter(
+                    t, a, marker="X", s=70, facecolor="none", edgecolor=colors[label], label=f"{label} (COLLIDES)"
+                )
             else:
                 ax.scatter(t, a, marker="o", s=50, color=colors[label], label=label)
                 clean_points.append((t, a))

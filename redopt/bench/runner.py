@@ -111,7 +111,9 @@ def _run_locked(
     if progress and stale:
         print(f"rerunning {len(stale)} case(s) whose {why} changed", file=sys.stderr)
     dicts = [c.to_dict() for c in todo]
-    warm_bar = _bar(len(warm_cases(dicts)), 0, f"{s.name}: warm-up (building and compiling)") if progress and dicts else None
+    warm_bar = (
+        _bar(len(warm_cases(dicts)), 0, f"{s.name}: warm-up (building and compiling)") if progress and dicts else None
+    )
     bar = None
     failures = [0]
     t0 = time.perf_counter()

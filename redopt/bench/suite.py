@@ -405,9 +405,9 @@ def _resolvers(top: Table, source: str) -> list[ResolverSpec]:
             cls = resolvers.get(name)
         except RedoptError as e:
             raise t.error("name", str(e)) from e
-        spec = cls.parameters()
-        params = _check_params(t, "params", name, spec, grid=False)
-        grid = _check_params(t, "grid", name, spec, grid=True)
+        accepted = cls.parameters()
+        params = _check_params(t, "params", name, accepted, grid=False)
+        grid = _check_params(t, "grid", name, accepted, grid=True)
         t.done()
         specs.append(ResolverSpec(name, params, grid))
         where.append(f"resolvers[{i}]")
