@@ -9,8 +9,8 @@ cached before any timed case starts. **Timed runs**: the cases themselves.
   than the machine has (at least one), so the harness, the OS and outside load keep a core and no
   two timed cases share one (``timing = "isolated"``); more workers than that are allowed up to
   the core count and marked ``timing = "shared"``. A case past its time limit (plus a 5 s grace)
-  has its worker killed, even inside native code; a worker that dies (segfault, os._exit, out of memory) gives its case a
-  ``failed`` row; either way a fresh worker replaces it. Workers die with their parent.
+  has its worker killed, even inside native code; a worker that dies (segfault, os._exit, out
+  of memory) gives its case a ``failed`` row; either way a fresh worker replaces it. Workers die with their parent.
 * ``serial``: the same with one worker: one case at a time.
 * ``inline``: in this process (resolvers registered at run time with ``redopt.resolvers.register``
   exist only here). The time limit is cooperative (checked between control periods) plus a
