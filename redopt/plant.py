@@ -73,7 +73,7 @@ class Ideal(Plant):
         return np.full(dof, np.nan)
 
 
-@dataclass
+@dataclass(frozen=True)
 class ServoLag(Plant):
     """Joint velocity servo with lag (first or second order, time constant tau [s])."""
 
@@ -114,6 +114,8 @@ class ServoLag(Plant):
         return {"tau": self.tau, "order": self.order}
 
 
+TAU_RANGE = (1e-4, 10.0)
+"""Allowed servo time constant tau in a file [s]."""
 PLANTS = ("ideal", "servo_lag")
 PLANT_KEYS = ("type", "tau", "order")
 
@@ -123,7 +125,7 @@ def read_plant_table(t: Any, default_type: str | None = None) -> dict[str, Any]:
     kind = t.string("type", default_type if default_type is not None else ..., PLANTS)
     spec: dict[str, Any] = {"type": kind}
     if kind == "servo_lag":
-        spec["tau"] = t.number("tau", 0.05, positive=True)
+        spec["tau"] = t.number("tau", 0.05, positive=True, minimum=TAU_RANGE[0], maximum=TAU_RANGE[1], unit="s")
         spec["order"] = t.integer("order", 1, minimum=1)
         if spec["order"] > 2:
             raise t.error("order", f"expected 1 or 2, got {spec['order']}")

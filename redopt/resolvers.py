@@ -6,6 +6,12 @@ pyproject.toml::
 
     [project.entry-points."redopt.resolvers"]
     myname = "mypackage.module:MyResolver"
+
+Names must pass ``redopt.limits.check_name`` (they become parts of output paths). A name provided by
+two installed distributions (e.g. a plug-in that also declares ``qp``) is an error, not a silent
+choice of one of them: ``available()`` still lists it, ``clashes()`` explains it, and ``get`` /
+``make`` raise ConfigError naming both distributions. ``register`` refuses a name an installed
+distribution provides.
 """
 
 from __future__ import annotations
@@ -14,15 +20,17 @@ import collections.abc
 import enum
 import inspect
 import json
+import math
 import types
 import typing
 from importlib import metadata
 from typing import Any, Literal, get_args, get_origin
 
 from .errors import ConfigError, UnknownNameError
+from .limits import check_name
 from .resolver import Parameter, Resolver
 
-__all__ = ["available", "get", "make", "register", "coerce_param", "type_name", "ENTRY_POINT_GROUP"]
+__all__ = ["available", "clashes", "get", "make", "register", "coerce_param", "type_name", "ENTRY_POINT_GROUP"]
 
 ENTRY_POINT_GROUP = "redopt.resolvers"
 
@@ -37,22 +45,69 @@ class _Registry:
 _REGISTRY = _Registry()
 
 
-def _entry_points() -> dict[str, metadata.EntryPoint]:
-    return {ep.name: ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
+def _distribution(ep: metadata.EntryPoint) -> str:
+    """The name of the distribution that declares ``ep`` ("<unknown>" if not known)."""
+    dist = getattr(ep, "dist", None)
+    name = dist.metadata["Name"] if dist is not None else None
+    return str(name) if name else "<unknown>"
+
+
+def _providers() -> dict[str, list[metadata.EntryPoint]]:
+    """Entry points of the group by name; one entry per distinct (distribution, target)."""
+    out: dict[str, list[metadata.EntryPoint]] = {}
+    for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
+        same = [e for e in out.get(ep.name, []) if e.value == ep.value and _distribution(e) == _distribution(ep)]
+        if not same:
+            out.setdefault(ep.name, []).append(ep)
+    return out
+
+
+def _clash_message(name: str, eps: list[metadata.EntryPoint]) -> str:
+    who = " and ".join(f"{_distribution(e)} ({e.value})" for e in eps)
+    return (
+        f"resolver {name!r}: provided by {len(eps)} installed distributions: {who}; the name is ambiguous, "
+        "uninstall one of them or rename its entry point"
+    )
+
+
+def clashes() -> dict[str, str]:
+    """Resolver names that cannot be used, with the reason: provided by two or more distributions
+    (pointing at different classes), or not a valid name (``redopt.limits.check_name``)."""
+    out: dict[str, str] = {}
+    for name, eps in _providers().items():
+        bad = check_name(name)
+        if bad is not None:
+            out[name] = f"resolver entry point of {_distribution(eps[0])}: {bad}"
+        elif len({e.value for e in eps}) > 1:
+            out[name] = _clash_message(name, eps)
+    return out
 
 
 def available() -> tuple[str, ...]:
-    """Names of every installed or registered resolver, sorted."""
-    return tuple(sorted(set(_entry_points()) | set(_REGISTRY.runtime)))
+    """Names of every installed or registered resolver, sorted (a name two distributions provide is
+    listed; using it raises ConfigError, see ``clashes()``; invalid names are left out)."""
+    names = {n for n in _providers() if check_name(n) is None} | set(_REGISTRY.runtime)
+    return tuple(sorted(names))
 
 
 def register(cls: type[Resolver]) -> type[Resolver]:
-    """Register a Resolver subclass under ``cls.name`` (usable as a class decorator)."""
+    """Register a Resolver subclass under ``cls.name`` (usable as a class decorator). Registering a
+    name again replaces the earlier runtime registration (re-running a notebook cell); a name an
+    installed distribution provides is refused (ConfigError)."""
     if not (isinstance(cls, type) and issubclass(cls, Resolver)):
         raise TypeError(f"register: expected a Resolver subclass, got {cls!r}")
     name = getattr(cls, "name", None)
     if not isinstance(name, str) or not name:
         raise ConfigError(f"register: {cls.__name__} needs a class attribute `name` (a non-empty string)")
+    bad = check_name(name)
+    if bad is not None:
+        raise ConfigError(f"register: {cls.__name__}.name: {bad}")
+    eps = _providers().get(name)
+    if eps:
+        raise ConfigError(
+            f"register: resolver name {name!r} is already provided by {_distribution(eps[0])} ({eps[0].value}); "
+            "choose another name"
+        )
     _REGISTRY.runtime[name] = cls
     return cls
 
@@ -61,15 +116,19 @@ def get(name: str) -> type[Resolver]:
     """The resolver class registered as ``name``."""
     if name in _REGISTRY.runtime:
         return _REGISTRY.runtime[name]
-    eps = _entry_points()
-    if name not in eps:
-        raise UnknownNameError(f"resolver: unknown name {name!r}; available: {', '.join(available()) or '(none)'}")
+    providers = _providers()
+    if name not in providers:
+        raise UnknownNameError(f"resolver: unknown name {name[:80]!r}; available: {', '.join(available()) or '(none)'}")
+    problem = clashes().get(name)
+    if problem is not None:
+        raise ConfigError(problem)
+    ep = providers[name][0]
     try:
-        cls = eps[name].load()
+        cls = ep.load()
     except Exception as e:
-        raise ConfigError(f"resolver {name!r}: its entry point {eps[name].value!r} failed to load: {e}") from e
+        raise ConfigError(f"resolver {name!r}: its entry point {ep.value!r} failed to load: {e}") from e
     if not (isinstance(cls, type) and issubclass(cls, Resolver)):
-        raise ConfigError(f"resolver {name!r}: entry point {eps[name].value!r} is not a Resolver subclass")
+        raise ConfigError(f"resolver {name!r}: entry point {ep.value!r} is not a Resolver subclass")
     return cls
 
 
@@ -99,11 +158,34 @@ def coerce_param(resolver: str, spec: Parameter, value: Any) -> Any:
     ConfigError naming the resolver, parameter, value and expected type."""
     ann = spec.annotation
     try:
-        return _coerce(ann, value)
-    except (TypeError, ValueError) as e:
+        out = _coerce(ann, value)
+    except (TypeError, ValueError, OverflowError) as e:
         raise ConfigError(
-            f"resolver {resolver!r}: parameter {spec.name!r} expects {type_name(ann)}, got {value!r}"
+            f"resolver {resolver!r}: parameter {spec.name!r} expects {type_name(ann)}, got {_short(value)}"
         ) from e
+    if _has_nan(out):
+        raise ConfigError(f"resolver {resolver!r}: parameter {spec.name!r}: NaN is not allowed, got {_short(value)}")
+    return out
+
+
+def _short(value: Any) -> str:
+    """repr of a parameter value, cut to 80 characters."""
+    try:
+        text = repr(value)
+    except ValueError:  # an int beyond the interpreter's digit limit
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= 80 else text[:75] + "...]"
+
+
+def _has_nan(value: Any) -> bool:
+    """True if ``value`` is NaN or a list, tuple or dict holding NaN (one level)."""
+    if isinstance(value, float):
+        return math.isnan(value)
+    if isinstance(value, list | tuple):
+        return any(isinstance(x, float) and math.isnan(x) for x in value)
+    if isinstance(value, dict):
+        return any(isinstance(x, float) and math.isnan(x) for x in value.values())
+    return False
 
 
 def _coerce(ann: Any, value: Any) -> Any:
@@ -154,6 +236,8 @@ def _coerce(ann: Any, value: Any) -> Any:
     if ann is float:
         if isinstance(value, bool):
             raise TypeError(value)
+        if isinstance(value, str) and value.strip().lower() in ("nan", "+nan", "-nan"):
+            return math.nan  # reported as NaN by coerce_param
         return float(value)
     if ann is str:
         if not isinstance(value, str):

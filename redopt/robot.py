@@ -1,5 +1,9 @@
 """A serial manipulator of revolute joints built from a standard DH table, with its limits,
-collision capsules and avoidance points; presets ``pa10()`` and ``planar(n, lengths)``."""
+collision capsules and avoidance points; presets ``pa10()`` and ``planar(n, lengths)``.
+
+A Robot is immutable once built: its arrays are read-only and its attributes cannot be rebound
+(a plug-in that writes ``robot.lower[0] = 5`` gets an error instead of changing the next case).
+"""
 
 from __future__ import annotations
 
@@ -15,13 +19,29 @@ from .checks import as_configuration, as_vector, require_positive
 from .errors import ShapeError, ValueRangeError
 from .kinematics import DHTable
 
-__all__ = ["AvoidancePoint", "Link", "Robot", "pa10", "planar"]
+__all__ = [
+    "AvoidancePoint",
+    "Link",
+    "Robot",
+    "pa10",
+    "planar",
+    "freeze",
+    "MAX_PLANAR_LINKS",
+    "MAX_LINK_LENGTH",
+    "MAX_RADIUS",
+]
 
 Array = NDArray[np.float64]
 
 _SAME_POINT_TOL = 1e-9  # [m] frame origins closer than this at every sample coincide
 _RANK_TOL = 1e-7  # [m/rad] singular values above this count for the structural rank
 _RANK_SAMPLES = 24  # random configurations used to find structural ranks
+MAX_PLANAR_LINKS = 64
+"""Most links of a ``planar`` arm (its set-up cost grows with n^3)."""
+MAX_LINK_LENGTH = 10.0
+"""Longest link of a ``planar`` arm [m]."""
+MAX_RADIUS = 1.0
+"""Largest capsule radius of a ``planar`` arm [m]."""
 
 
 @dataclass(frozen=True)
@@ -58,6 +78,20 @@ class Link:
     radius: float
     fixed: bool
     is_hand: bool
+
+
+def freeze(*values: Any) -> None:
+    """Make numpy arrays read-only, in place: the given ones and those inside tuples, lists, dicts
+    or objects' ``__dict__`` among them (one level), so that shared scenario data cannot be changed."""
+    for v in values:
+        if isinstance(v, np.ndarray):
+            v.setflags(write=False)
+        elif isinstance(v, tuple | list):
+            freeze(*(x for x in v if isinstance(x, np.ndarray)))
+        elif isinstance(v, dict):
+            freeze(*(x for x in v.values() if isinstance(x, np.ndarray | tuple)))
+        elif hasattr(v, "__dict__"):
+            freeze(*(x for x in vars(v).values() if isinstance(x, np.ndarray)))
 
 
 class Robot:
@@ -149,6 +183,16 @@ class Robot:
         )
         self.ranks = np.array([p.rank for p in self.points], dtype=int)
         """Structural ranks of the avoidance points, (P,)."""
+        freeze(*vars(self).values())
+        self._frozen = True
+
+    def __setattr__(self, key: str, value: Any) -> None:
+        if getattr(self, "_frozen", False):
+            raise AttributeError(f"Robot is read-only: cannot set {key!r}")
+        super().__setattr__(key, value)
+
+    def __delattr__(self, key: str) -> None:
+        raise AttributeError(f"Robot is read-only: cannot delete {key!r}")
 
     # -- construction helpers -------------------------------------------------------------
     def _samples(self, count: int) -> Array:
@@ -271,16 +315,24 @@ def planar(n: int, lengths: Sequence[float] | None = None, radius: float = 0.03)
     """An n-link planar arm in the x-y plane (task rows x, y), joints within +-pi, 2 rad/s.
 
     Args:
-        n: Number of links (>= 1).
-        lengths: Link lengths [m]; default 1/n each (reach 1 m).
-        radius: Capsule radius of every link [m].
+        n: Number of links, 1 .. MAX_PLANAR_LINKS (64).
+        lengths: Link lengths [m], each in (0, 10]; default 1/n each (reach 1 m).
+        radius: Capsule radius of every link [m], in [0, 1].
     """
-    if int(n) != n or n < 1:
-        raise ValueRangeError(f"n: expected a whole number of links >= 1, got {n!r}")
+    try:
+        whole = int(n) == n
+    except (TypeError, ValueError, OverflowError):
+        whole = False
+    if not whole or not 1 <= n <= MAX_PLANAR_LINKS:
+        raise ValueRangeError(f"n: expected a whole number of links in [1, {MAX_PLANAR_LINKS}], got {n!r}")
     n = int(n)
     L = as_vector(lengths if lengths is not None else [1.0 / n] * n, n, "lengths")
     for i, x in enumerate(L):
         require_positive(x, f"lengths[{i}]")
+        if x > MAX_LINK_LENGTH:
+            raise ValueRangeError(f"lengths[{i}]: expected a link length in (0, {MAX_LINK_LENGTH:g}] m, got {x}")
+    if require_positive(radius, "radius", allow_zero=True) > MAX_RADIUS:
+        raise ValueRangeError(f"radius: expected a capsule radius in [0, {MAX_RADIUS:g}] m, got {radius}")
     return Robot(
         name=f"planar{n}",
         dh=DHTable(d=(0.0,) * n, a=tuple(L.tolist()), alpha=(0.0,) * n),

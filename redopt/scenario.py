@@ -5,6 +5,13 @@ If the hand at q0 is not on the path start (more than 1 mm away), ``start = "ik"
 it there before t = 0 by damped-least-squares IK from q0 (the redundant joints stay near q0, no
 simulated time passes); ``start = "as_is"`` starts at q0 and lets the tracking law close the gap.
 See docs/scenarios.md for the file format.
+
+Files are untrusted, so physical ranges are checked at load (ConfigError naming file and field):
+h in [1e-4, 1] s, durations in (0, 3600] s and at most ``redopt.limits.current().max_steps``
+control periods (``--max-steps`` raises it), body and path points within 100 m of the base, body
+sizes in (0, 10] m, at most 64 bodies and 1000 waypoints, a planar arm of at most 64 links, and a
+``name`` that passes ``redopt.limits.check_name`` (it becomes part of output paths).
+The Scenario returned is deeply frozen: every numpy array reachable from it is read-only.
 """
 
 from __future__ import annotations
@@ -17,15 +24,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from . import limits
 from .amsip import COMBINE_MODES, PotentialOptions
 from .config import Table, read_toml
 from .errors import ConfigError, RedoptError, UnknownNameError
 from .ik import solve_position
 from .perturb import Perturbation, read_perturbation
 from .plant import PLANT_KEYS, Plant, make_plant, read_plant_table
-from .robot import Robot, pa10, planar
+from .robot import MAX_PLANAR_LINKS, MAX_RADIUS, Robot, freeze, pa10, planar
 from .trajectory import SCALINGS, Arc, Path, Segment, Trajectory, Waypoints, as_point
-from .world import Body, Box, Capsule, Cylinder, Sphere, World
+from .world import MAX_BODIES, MAX_DISTANCE, MAX_SIZE, Body, Box, Capsule, Cylinder, Sphere, World
 
 __all__ = ["Scenario", "load_scenario", "shipped_scenarios", "START_MODES"]
 
@@ -33,6 +41,14 @@ Array = NDArray[np.float64]
 START_MODES = ("ik", "as_is")
 _ON_PATH_TOL = 1e-3  # [m]
 _REACH_SAMPLES = 41
+H_RANGE = (1e-4, 1.0)
+"""Allowed control period h [s]."""
+MAX_DURATION = 3600.0
+"""Longest simulated time and path duration [s] (and at most ``limits.current().max_steps`` periods)."""
+MAX_KP = 1e3
+"""Largest hand feedback gain Kp [1/s]."""
+MAX_WAYPOINTS = 1000
+"""Most points of a ``waypoints`` path."""
 
 
 @dataclass(frozen=True)
@@ -70,6 +86,9 @@ class Scenario:
     start: str = "ik"
     perturbation: Perturbation = field(default_factory=Perturbation)
     """How the seeds of a suite perturb this scene (``[perturb]``; none by default)."""
+
+    def __post_init__(self) -> None:
+        freeze(self.q0, self.q0_given)
 
     @property
     def path(self) -> Path:
@@ -124,6 +143,9 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
     """Build and validate a Scenario from parsed TOML (see docs/scenarios.md)."""
     top = Table(data, source, "", _TOP)
     name = top.string("name", FilePath(source).stem)
+    bad_name = limits.check_name(name)
+    if bad_name is not None:
+        raise top.error("name", bad_name)
     description = top.string("description", "")
     robot = _robot(top, source)
     q0_given = np.deg2rad(top.vector("q0_deg", robot.dof))
@@ -136,8 +158,8 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
             f"[{np.rad2deg(robot.lower[i]):.1f}, {np.rad2deg(robot.upper[i]):.1f}] deg",
         )
     start = top.string("start", "ik", START_MODES)
-    h = top.number("h", 0.03, positive=True)
-    kp = top.number("kp", 10.0, nonnegative=True)
+    h = top.number("h", 0.03, positive=True, minimum=H_RANGE[0], maximum=H_RANGE[1], unit="s")
+    kp = top.number("kp", 10.0, nonnegative=True, maximum=MAX_KP, unit="1/s")
     window = top.number("window", np.inf, positive=True) if top.has("window") else np.inf
     trajectory = _trajectory(
         top.sub(
@@ -156,12 +178,22 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
             ),
         )
     )
-    duration = top.number("duration", trajectory.duration, positive=True)
+    duration = top.number("duration", trajectory.duration, positive=True, maximum=MAX_DURATION, unit="s")
     if duration < h:
         raise top.error("duration", f"expected at least one control period h = {h} s, got {duration}")
+    steps = int(round(duration / h))
+    max_steps = limits.current().max_steps
+    if steps > max_steps:
+        raise top.error(
+            "duration",
+            f"duration / h = {duration:g} s / {h:g} s = {steps} control periods, more than the {max_steps} "
+            "allowed (raise the bound with --max-steps)",
+        )
     bodies = top.raw("bodies", [])
     if not isinstance(bodies, list):
         raise top.error("bodies", "expected an array of tables [[bodies]]")
+    if len(bodies) > MAX_BODIES:
+        raise top.error("bodies", f"expected at most {MAX_BODIES} bodies, got {len(bodies)}")
     world = World(robot, tuple(_body(b, source, i) for i, b in enumerate(bodies)), source)
     plant = _plant(top)
     potential = _potential(top)
@@ -201,9 +233,11 @@ def _robot(top: Table, source: str) -> Robot:
     if preset == "pa10":
         t.done()
         return pa10()
-    n = t.integer("n", minimum=1)
+    n = t.integer("n", minimum=1, maximum=MAX_PLANAR_LINKS)
     lengths = t.vector("lengths", n, None) if t.has("lengths") else None
-    radius = t.number("radius", 0.03, nonnegative=True)
+    if lengths is not None and not all(0 < x <= MAX_SIZE for x in lengths):
+        raise t.error("lengths", f"expected link lengths > 0 and <= {MAX_SIZE:g} [m], got {lengths}")
+    radius = t.number("radius", 0.03, nonnegative=True, maximum=MAX_RADIUS, unit="m")
     t.done()
     try:
         return planar(n, lengths, radius)
@@ -216,21 +250,27 @@ def _trajectory(t: Table) -> Trajectory:
     path: Path
     try:
         if kind == "segment":
-            path = Segment(as_point(t.vector("start", 3), "start"), as_point(t.vector("end", 3), "end"))
+            path = Segment(as_point(_point(t, "start"), "start"), as_point(_point(t, "end"), "end"))
         elif kind == "arc":
             path = Arc(
-                as_point(t.vector("center", 3), "center"),
-                t.number("radius", positive=True),
-                t.number("start_deg"),
-                t.number("end_deg"),
+                as_point(_point(t, "center"), "center"),
+                t.number("radius", positive=True, maximum=MAX_SIZE, unit="m"),
+                t.number("start_deg", minimum=-3600, maximum=3600, unit="deg"),
+                t.number("end_deg", minimum=-3600, maximum=3600, unit="deg"),
             )
         else:
             pts = t.raw("points")
             if not isinstance(pts, list) or len(pts) < 2:
-                raise t.error("points", f"expected at least 2 points [[x, y, z], ...], got {pts!r}")
-            rows = [Table({"p": p}, t.source, f"path.points[{i}]", ("p",)).vector("p", 3) for i, p in enumerate(pts)]
+                raise t.error("points", f"expected at least 2 points [[x, y, z], ...], got {_brief(pts)}")
+            if len(pts) > MAX_WAYPOINTS:
+                raise t.error("points", f"expected at most {MAX_WAYPOINTS} points, got {len(pts)}")
+            rows = [_point(Table({"p": p}, t.source, f"path.points[{i}]", ("p",)), "p") for i, p in enumerate(pts)]
             path = Waypoints(tuple(as_point(r, "points") for r in rows))
-        traj = Trajectory(path, t.number("duration", positive=True), t.string("scaling", "quintic", SCALINGS))  # type: ignore[arg-type]
+        traj = Trajectory(
+            path,
+            t.number("duration", positive=True, maximum=MAX_DURATION, unit="s"),
+            t.string("scaling", "quintic", SCALINGS),  # type: ignore[arg-type]
+        )
     except ConfigError:
         raise
     except RedoptError as e:
@@ -252,6 +292,26 @@ _SHAPES = {
 }
 
 
+def _brief(v: Any) -> str:
+    text = repr(v) if not isinstance(v, int) or abs(v) < 10**30 else "<a huge integer>"
+    return text if len(text) <= 60 else text[:55] + "..."
+
+
+def _point(t: Table, key: str) -> list[float]:
+    """A point [m] within MAX_DISTANCE of the base."""
+    p = t.vector(key, 3, bound=MAX_DISTANCE, unit="m")
+    if sum(x * x for x in p) > MAX_DISTANCE**2:
+        raise t.error(key, f"expected a point within {MAX_DISTANCE:g} m of the base, got {p}")
+    return p
+
+
+def _size(t: Table, key: str, *, allow_zero: bool = False) -> float:
+    """A body dimension [m] in (0, MAX_SIZE] ([0, MAX_SIZE] with ``allow_zero``)."""
+    if allow_zero:
+        return t.number(key, nonnegative=True, maximum=MAX_SIZE, unit="m")
+    return t.number(key, positive=True, maximum=MAX_SIZE, unit="m")
+
+
 def _body(data: Any, source: str, index: int) -> Body:
     t = Table(
         data,
@@ -264,18 +324,18 @@ def _body(data: Any, source: str, index: int) -> Body:
     kind = t.string("shape", choices=tuple(_SHAPES))
     shape: Sphere | Box | Cylinder | Capsule
     if kind == "sphere":
-        shape = Sphere(t.number("radius", positive=True))
+        shape = Sphere(_size(t, "radius"))
     elif kind == "box":
         size = t.vector("size", 3)
-        if min(size) <= 0:
-            raise t.error("size", f"expected three lengths > 0 [m], got {size}")
+        if not all(0 < x <= MAX_SIZE for x in size):
+            raise t.error("size", f"expected three lengths > 0 and <= {MAX_SIZE:g} [m], got {size}")
         shape = Box(tuple(size))  # type: ignore[arg-type]
     elif kind == "cylinder":
-        shape = Cylinder(t.number("radius", positive=True), t.number("height", positive=True))
+        shape = Cylinder(_size(t, "radius"), _size(t, "height"))
     else:
-        shape = Capsule(t.number("radius", positive=True), t.number("length", nonnegative=True))
-    position = t.vector("position", 3)
-    rpy = t.vector("rpy_deg", 3, [0.0, 0.0, 0.0])
+        shape = Capsule(_size(t, "radius"), _size(t, "length", allow_zero=True))
+    position = _point(t, "position")
+    rpy = t.vector("rpy_deg", 3, [0.0, 0.0, 0.0], bound=360.0, unit="deg")
     t.allowed = ("name", "role", "shape", "position", "rpy_deg") + _SHAPES[kind]
     t.done()
     return Body.from_rpy(name, shape, position, rpy, role)  # type: ignore[arg-type]
@@ -293,10 +353,10 @@ def _potential(top: Table) -> PotentialOptions:
         return PotentialOptions()
     t = top.sub("amsip", ("sigma", "combine", "weight", "cutoff", "exempt_target_links"))
     opts = PotentialOptions(
-        sigma=t.number("sigma", 0.07, positive=True),
+        sigma=t.number("sigma", 0.07, positive=True, maximum=MAX_SIZE, unit="m"),
         combine=t.string("combine", "product", COMBINE_MODES),  # type: ignore[arg-type]
-        weight=t.number("weight", 0.01, nonnegative=True),
-        cutoff=t.number("cutoff", positive=True) if t.has("cutoff") else None,
+        weight=t.number("weight", 0.01, nonnegative=True, maximum=1e6),
+        cutoff=t.number("cutoff", positive=True, maximum=MAX_DISTANCE, unit="m") if t.has("cutoff") else None,
         exempt_target_links=tuple(t.strings("exempt_target_links", [])),
     )
     t.done()

@@ -18,8 +18,9 @@ from scipy.interpolate import CubicSpline
 
 from .checks import as_vector, require_positive
 from .errors import ShapeError, UnknownNameError, ValueRangeError
+from .robot import freeze
 
-__all__ = ["Path", "Segment", "Arc", "Waypoints", "Trajectory", "SCALINGS"]
+__all__ = ["Path", "Segment", "Arc", "Waypoints", "Trajectory", "SCALINGS", "freeze"]
 
 Array = NDArray[np.float64]
 SCALINGS = ("quintic", "linear")
@@ -103,7 +104,9 @@ class Waypoints(Path):
         chord = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))]
         if np.any(np.diff(chord) <= 0):
             raise ValueRangeError("waypoints.points: consecutive points must differ")
-        object.__setattr__(self, "_spline", CubicSpline(chord / chord[-1], P, bc_type="natural"))
+        spline = CubicSpline(chord / chord[-1], P, bc_type="natural")
+        freeze(spline)  # its knots and coefficients: a frozen path stays the same path
+        object.__setattr__(self, "_spline", spline)
 
     def position(self, s: Array) -> Array:
         return np.asarray(self._spline(np.clip(s, 0, 1)))

@@ -5,8 +5,16 @@ object or an obstacle) and precomputes, once, the link-body pairs that can matte
 against every body, except the hand link against target objects (the hand must touch them). Fixed
 links (the base column) are not paired; a body that overlaps one is rejected at construction.
 
-Distances are signed (negative = penetration depth) as FCL's GJK/EPA gives them, accurate to about
-1e-6 m. Witness points are in the base frame; the normal points from the link towards the body.
+Distances are signed (negative = penetration depth) and exact: the SDFs of ``redopt.sdf`` along each
+link's axis segment, the numbers of ``distances_batch(method="analytic")`` and of the compiled kernel.
+FCL's GJK/EPA is not used for link-body pairs: it never returns (native code, no signal stops it) on
+some deep, symmetric penetrations, e.g. a sphere centred on the hand (a link's end point), a
+zero-length capsule there, or a large cylinder around a link. Witness points are in the base frame;
+the normal points from the link towards the body.
+
+Bodies are checked at construction (ConfigError): sizes in (0, 10] m (``MAX_SIZE``), centres within
+100 m of the base (``MAX_DISTANCE``), at most 64 bodies (``MAX_BODIES``). A World is immutable once
+built (read-only arrays, attributes cannot be rebound).
 """
 
 from __future__ import annotations
@@ -22,12 +30,39 @@ from scipy.spatial.transform import Rotation
 from . import sdf
 from .checks import as_vector, require_positive
 from .errors import ConfigError, ValueRangeError
-from .robot import Robot
+from .robot import Robot, freeze
 
-__all__ = ["Sphere", "Box", "Cylinder", "Capsule", "Body", "Distances", "World", "Shape", "body_distance"]
+__all__ = [
+    "Sphere",
+    "Box",
+    "Cylinder",
+    "Capsule",
+    "Body",
+    "Distances",
+    "World",
+    "Shape",
+    "body_distance",
+    "MAX_SIZE",
+    "MAX_DISTANCE",
+    "MAX_BODIES",
+]
 
 Array = NDArray[np.float64]
 Role = Literal["target", "obstacle"]
+MAX_SIZE = 10.0
+"""Largest body dimension (radius, edge, height, length) [m]."""
+MAX_DISTANCE = 100.0
+"""Farthest body centre (and path point) from the base [m]."""
+MAX_BODIES = 64
+"""Most bodies of a world."""
+
+
+def _check_size(value: float, name: str, *, allow_zero: bool = False) -> float:
+    """``value`` [m] if finite and in (0, MAX_SIZE] ([0, MAX_SIZE] with ``allow_zero``), else ValueRangeError."""
+    v = require_positive(value, name, allow_zero=allow_zero)
+    if v > MAX_SIZE:
+        raise ValueRangeError(f"{name}: expected at most {MAX_SIZE:g} m, got {v:g}")
+    return v
 
 
 @dataclass(frozen=True)
@@ -35,6 +70,10 @@ class Sphere:
     """Sphere of ``radius`` [m] centred on the body's position."""
 
     radius: float
+
+    def check(self) -> None:
+        """ValueRangeError unless the radius is in (0, 10] m."""
+        _check_size(self.radius, "sphere.radius")
 
     def geometry(self) -> Any:
         return fcl.Sphere(require_positive(self.radius, "sphere.radius"))
@@ -48,6 +87,11 @@ class Box:
     """Box of edge lengths ``size`` (x, y, z) [m] centred on the body's position."""
 
     size: tuple[float, float, float]
+
+    def check(self) -> None:
+        """ValueRangeError unless every edge is in (0, 10] m."""
+        for i, x in enumerate(as_vector(self.size, 3, "box.size")):
+            _check_size(x, f"box.size[{i}]")
 
     def geometry(self) -> Any:
         s = as_vector(self.size, 3, "box.size")
@@ -66,6 +110,11 @@ class Cylinder:
     radius: float
     height: float
 
+    def check(self) -> None:
+        """ValueRangeError unless radius and height are in (0, 10] m."""
+        _check_size(self.radius, "cylinder.radius")
+        _check_size(self.height, "cylinder.height")
+
     def geometry(self) -> Any:
         return fcl.Cylinder(
             require_positive(self.radius, "cylinder.radius"), require_positive(self.height, "cylinder.height")
@@ -81,6 +130,11 @@ class Capsule:
 
     radius: float
     length: float
+
+    def check(self) -> None:
+        """ValueRangeError unless the radius is in (0, 10] m and the length in [0, 10] m."""
+        _check_size(self.radius, "capsule.radius")
+        _check_size(self.length, "capsule.length", allow_zero=True)
 
     def geometry(self) -> Any:
         return fcl.Capsule(
@@ -169,39 +223,32 @@ class World:
     pairs: tuple[tuple[int, int], ...] = field(init=False)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.bodies, tuple):
+            object.__setattr__(self, "bodies", tuple(self.bodies))
+        if len(self.bodies) > MAX_BODIES:
+            raise ConfigError(f"{self.source}: bodies: expected at most {MAX_BODIES} bodies, got {len(self.bodies)}")
         names = [b.name for b in self.bodies]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
             raise ConfigError(f"{self.source}: bodies: duplicate names {dup}; every body needs its own name")
-        self._geoms: list[Any] = []  # FCL objects need their geometries kept alive
-        self._body_objs = []
         for b in self.bodies:
             try:
-                g = b.shape.geometry()
+                b.shape.check()
+                p = as_vector(b.position, 3, "position")
+                R = np.asarray(b.rotation, dtype=float)
+                if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+                    raise ValueRangeError(f"rotation: expected a finite 3x3 matrix, got {b.rotation!r}")
             except ValueRangeError as e:
                 raise ConfigError(f"{self.source}: body {b.name!r}: {e}") from e
-            self._geoms.append(g)
-            self._body_objs.append(
-                fcl.CollisionObject(g, fcl.Transform(np.asarray(b.rotation), np.asarray(b.position)))
-            )
+            if float(np.linalg.norm(p)) > MAX_DISTANCE:
+                raise ConfigError(
+                    f"{self.source}: body {b.name!r}: position {p.tolist()} is more than {MAX_DISTANCE:g} m "
+                    "from the base; expected a body within reach of the scene"
+                )
         links = self.robot.links
         self._link_start = np.array([l.start for l in links], dtype=int)
         self._link_end = np.array([l.end for l in links], dtype=int)
         self._link_radius = np.array([l.radius for l in links])
-        # a capsule joins two origins of one rigid body: its length and its pose in the body's
-        # frame (the link's end frame) are the same at every q, so find them once at q = 0
-        T0 = self.robot.fk(np.zeros(self.robot.dof))
-        self._link_local = np.empty((len(links), 4, 4))
-        self._link_objs = []
-        for li, l in enumerate(links):
-            p0, p1 = T0[l.start, :3, 3], T0[l.end, :3, 3]
-            pose = np.eye(4)
-            pose[:3, :3], pose[:3, 3] = _rotation_z_to(p1 - p0), (p0 + p1) / 2
-            self._link_local[li] = np.linalg.solve(T0[l.end], pose)
-            capsule = fcl.Capsule(max(l.radius, 1e-9), float(np.linalg.norm(p1 - p0)))
-            self._link_objs.append(fcl.CollisionObject(capsule, fcl.Transform()))
-        self._request = _REQUEST
-        self._check_base_clear()
         self.pairs = tuple(
             (li, bi)
             for li, link in enumerate(links)
@@ -216,7 +263,20 @@ class World:
         lo, hi = zip(*(b.aabb() for b in self.bodies), strict=True) if self.bodies else ((), ())
         self._body_lo = np.array(lo).reshape(-1, 3)
         self._body_hi = np.array(hi).reshape(-1, 3)
-        self._build_sdf_groups()
+        self._sdf_groups = self._build_sdf_groups(self.pairs, self._pair_link)
+        self._check_base_clear()
+        freeze(*vars(self).values())
+        for group in self._sdf_groups.values():
+            freeze(group)
+        self._frozen = True
+
+    def __setattr__(self, key: str, value: Any) -> None:
+        if getattr(self, "_frozen", False):
+            raise AttributeError(f"World is read-only: cannot set {key!r}")
+        super().__setattr__(key, value)
+
+    def __delattr__(self, key: str) -> None:
+        raise AttributeError(f"World is read-only: cannot delete {key!r}")
 
     @property
     def pair_names(self) -> tuple[str, ...]:
@@ -232,31 +292,91 @@ class World:
         return tuple(b for b in self.bodies if b.role == "obstacle")
 
     def _check_base_clear(self) -> None:
-        q = np.zeros(self.robot.dof)
-        self._place_links(self.robot.fk(q))
-        for li, link in enumerate(self.robot.links):
-            if not link.fixed:
-                continue
-            for bi, body in enumerate(self.bodies):
-                d = self._pair_distance(li, bi)[0]
-                if d <= 0:
-                    raise ConfigError(
-                        f"{self.source}: body {body.name!r} overlaps the robot's fixed link {link.name!r} "
-                        f"(signed distance {d:.3f} m); move it clear of the base"
-                    )
+        fixed = [(li, bi) for li, link in enumerate(self.robot.links) if link.fixed for bi in range(len(self.bodies))]
+        if not fixed:
+            return
+        link_index = np.array([li for li, _ in fixed], dtype=int)
+        groups = self._build_sdf_groups(tuple(fixed), link_index)
+        ends = self._ends(self.robot.fk(np.zeros(self.robot.dof)))
+        d = self._narrow(ends, groups, link_index, np.arange(len(fixed)))[0]
+        for k in np.flatnonzero(d <= 0):
+            li, bi = fixed[k]
+            raise ConfigError(
+                f"{self.source}: body {self.bodies[bi].name!r} overlaps the robot's fixed link "
+                f"{self.robot.links[li].name!r} (signed distance {d[k]:.3f} m); move it clear of the base"
+            )
 
-    def _place_links(self, T: Array) -> Array:
-        """Move the link capsules to the frames T (dof+1, 4, 4); return segment ends (L, 2, 3)."""
-        poses = T[self._link_end] @ self._link_local  # (L, 4, 4)
-        for obj, P in zip(self._link_objs, poses, strict=True):
-            obj.setTransform(fcl.Transform(P[:3, :3], P[:3, 3]))
-        O = T[:, :3, 3]
-        return np.stack((O[self._link_start], O[self._link_end]), axis=1)
+    def _ends(self, T: Array) -> Array:
+        """Segment ends (..., L, 2, 3) of the link capsules from the frames T (..., dof+1, 4, 4)."""
+        O = T[..., :3, 3]
+        return np.stack((O[..., self._link_start, :], O[..., self._link_end, :]), axis=-2)
 
-    def _pair_distance(self, li: int, bi: int) -> tuple[float, Array, Array]:
-        res = fcl.DistanceResult()
-        d = fcl.distance(self._link_objs[li], self._body_objs[bi], self._request, res)
-        return float(d), np.asarray(res.nearest_points[0], float), np.asarray(res.nearest_points[1], float)
+    def _narrow(
+        self, ends: Array, groups: dict[str, Any], pair_link: NDArray[np.int_], todo: NDArray[np.int_]
+    ) -> tuple[Array, Array, Array, Array]:
+        """Exact distances of pairs ``todo`` at one configuration, segment ends (L, 2, 3): signed
+        distance (k,), closest axis point (k, 3), unit normal link -> body (k, 3) and the body's
+        signed distance at that axis point (k,), by the SDFs of redopt.sdf."""
+        k = len(todo)
+        d_body, s, normal = np.empty(k), np.empty(k), np.empty((k, 3))
+        where = np.full(len(pair_link), -1)
+        where[todo] = np.arange(k)
+        # every kind's pairs in one golden-section search (one loop, not one per kind): the
+        # evaluator applies each kind's SDF to its slice of the stacked segments
+        parts: list[tuple[str, Array, Array, Array, NDArray[np.int_], NDArray[np.int_]]] = []
+        for kind, (ks, R, c, params) in groups.items():
+            pos = where[ks]
+            sel = pos >= 0
+            if np.any(sel):
+                parts.append((kind, R[sel], c[sel], params[sel], pos[sel], pair_link[ks[sel]]))
+        if not parts:
+            return np.empty(0), np.empty((0, 3)), np.empty((0, 3)), np.empty(0)
+        Rk = np.concatenate([part[1] for part in parts])
+        ck = np.concatenate([part[2] for part in parts])
+        out = np.concatenate([part[4] for part in parts])
+        li = np.concatenate([part[5] for part in parts])
+        a = np.einsum("ki,kij->kj", ends[li, 0] - ck, Rk)  # segment ends in the body frames
+        b = np.einsum("ki,kij->kj", ends[li, 1] - ck, Rk)
+        bounds = np.cumsum([0] + [len(part[4]) for part in parts])
+        slices = [slice(int(bounds[i]), int(bounds[i + 1])) for i in range(len(parts))]
+        kinds = [(part[0], part[3], sl) for part, sl in zip(parts, slices, strict=True)]
+
+        def evaluate(x: Array, grad: bool = False) -> Array:
+            res = np.empty(x.shape if grad else x.shape[:-1])
+            for kind, pk, sl in kinds:
+                xs = x[..., sl, :]
+                if kind == "sphere":
+                    v = sdf.sphere_grad(xs) if grad else sdf.sphere_sdf(xs, pk[:, 0])
+                elif kind == "box":
+                    v = sdf.box_grad(xs, pk) if grad else sdf.box_sdf(xs, pk)
+                elif kind == "cylinder":
+                    v = (sdf.cylinder_grad if grad else sdf.cylinder_sdf)(xs, pk[:, 0], pk[:, 1])
+                else:
+                    v = (sdf.capsule_grad if grad else sdf.capsule_sdf)(xs, pk[:, 0], pk[:, 1])
+                if grad:
+                    res[..., sl, :] = v
+                else:
+                    res[..., sl] = v
+            return res
+
+        if len(kinds) == 1 and kinds[0][0] == "sphere":  # closed form
+            sk = sdf.segment_closest(a, b, np.zeros(3))
+            dk = evaluate(a + sk[:, None] * (b - a))
+        else:
+            dk, sk = sdf.segment_argmin(evaluate, a, b)
+            for kind, _, sl in kinds:  # spheres: the exact closest point instead of the search's
+                if kind == "sphere":
+                    sk[sl] = sdf.segment_closest(a[sl], b[sl], np.zeros(3))
+            dk = evaluate(a + sk[:, None] * (b - a))
+        n = -np.einsum("kij,kj->ki", Rk, evaluate(a + sk[:, None] * (b - a), grad=True))  # towards the body
+        none = np.linalg.norm(n, axis=1) < 0.5  # the axis point is a centre: any direction across the link
+        if np.any(none):
+            n[none] = _across(ends[li[none], 1] - ends[li[none], 0])
+        d_body[out], s[out], normal[out] = dk, sk, n
+        li = pair_link[todo]
+        A, B = ends[li, 0], ends[li, 1]
+        axis = A + s[:, None] * (B - A)
+        return d_body - self._link_radius[li], axis, normal, d_body
 
     def distances(self, q: Any, cutoff: float = np.inf, frames: Array | None = None) -> Distances:
         """Signed distances of all pairs at configuration q (dof,).
@@ -270,29 +390,22 @@ class World:
             raise ValueRangeError(
                 f"q: World.distances takes one configuration (dof,), got shape {q.shape}; use distances_batch"
             )
-        ends = self._place_links(self.robot.fk(q) if frames is None else frames)
+        ends = self._ends(self.robot.fk(q) if frames is None else frames)
         K = len(self.pairs)
-        dist = np.empty(K)
-        on_link = np.full((K, 3), np.nan)
-        on_body = np.full((K, 3), np.nan)
         gap = self._aabb_gaps(ends)
         exact = gap <= cutoff
-        for k, (li, bi) in enumerate(self.pairs):
-            if not exact[k]:
-                dist[k] = gap[k]
-                continue
-            dist[k], on_link[k], on_body[k] = self._pair_distance(li, bi)
-        normal = on_body - on_link
-        norm = np.linalg.norm(normal, axis=-1, keepdims=True)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            normal = np.where(norm > 1e-12, normal / norm, np.nan)
-        # FCL's witness points of a penetrating pair run from the body into the link: flip so that
-        # the normal always points the way the body lies from the link
-        normal = np.where((dist < 0)[:, None], -normal, normal)
-        a, b = ends[self._pair_link, 0], ends[self._pair_link, 1]
-        ab = b - a
-        s = np.clip(np.sum((on_body - a) * ab, axis=1) / np.sum(ab * ab, axis=1), 0.0, 1.0)
-        return Distances(dist, on_link, on_body, normal, exact, a + s[:, None] * ab)
+        dist = gap.copy()
+        on_link = np.full((K, 3), np.nan)
+        on_body = np.full((K, 3), np.nan)
+        normal = np.full((K, 3), np.nan)
+        on_axis = np.full((K, 3), np.nan)
+        todo = np.flatnonzero(exact)
+        if todo.size:
+            d, axis, n, d_body = self._narrow(ends, self._sdf_groups, self._pair_link, todo)
+            dist[todo], normal[todo], on_axis[todo] = d, n, axis
+            on_link[todo] = axis + self._link_radius[self._pair_link[todo], None] * n
+            on_body[todo] = axis + d_body[:, None] * n
+        return Distances(dist, on_link, on_body, normal, exact, on_axis)
 
     def _aabb_gaps(self, ends: Array) -> Array:
         """Gap between each pair's capsule AABB and body AABB [m] (0 when they overlap), from
@@ -304,35 +417,22 @@ class World:
         sep = np.maximum(0.0, np.maximum(lo[..., li, :] - self._body_hi[bi], self._body_lo[bi] - hi[..., li, :]))
         return np.linalg.norm(sep, axis=-1)
 
-    def distances_batch(self, Q: Any, cutoff: float = np.inf, method: Literal["fcl", "analytic"] = "fcl") -> Array:
+    def distances_batch(
+        self, Q: Any, cutoff: float = np.inf, method: Literal["broad", "fcl", "analytic"] = "broad"
+    ) -> Array:
         """Signed distances (..., K) of a batch of configurations (..., dof), e.g. a GA population.
 
-        ``method="fcl"``: kinematics and the broad phase are vectorised, FCL's narrow phase is
-        called per pair and configuration; pairs skipped by ``cutoff`` carry their AABB gap, as in
-        :meth:`distances`. ``method="analytic"``: exact SDF distances of redopt.sdf, fully
-        vectorised (about 3x faster on a 90-individual population, and exact where FCL's GJK is
-        not, e.g. a segment parallel to a box face); ``cutoff`` is not used."""
-        if method == "analytic":
-            return self._analytic(Q)
-        if method != "fcl":
-            raise ValueRangeError(f"method: expected 'fcl' or 'analytic', got {method!r}")
-        Q = self.robot.check_q(Q)
-        flat = Q.reshape(-1, self.robot.dof)
-        T = self.robot.fk(flat)  # (B, dof+1, 4, 4)
-        poses = T[:, self._link_end] @ self._link_local  # (B, L, 4, 4)
-        O = T[..., :3, 3]
-        ends = np.stack((O[:, self._link_start], O[:, self._link_end]), axis=2)  # (B, L, 2, 3)
-        gaps = self._aabb_gaps(ends)  # (B, K)
-        out = gaps.copy()
-        todo = gaps <= cutoff
-        objs, bodies, pairs = self._link_objs, self._body_objs, self.pairs
-        for b in np.flatnonzero(todo.any(axis=1)):
-            for obj, P in zip(objs, poses[b], strict=True):
-                obj.setTransform(fcl.Transform(P[:3, :3], P[:3, 3]))
-            for k in np.flatnonzero(todo[b]):
-                li, bi = pairs[k]
-                out[b, k] = fcl.distance(objs[li], bodies[bi], self._request, fcl.DistanceResult())
-        return out.reshape(Q.shape[:-1] + (len(self.pairs),))
+        ``method="broad"`` (default; ``"fcl"`` is its old name, kept for callers): the exact SDF
+        distances, except that pairs whose capsule and body AABBs are more than ``cutoff`` apart
+        carry that gap (a lower bound), as in :meth:`distances`. ``method="analytic"``: the exact
+        SDF distances of every pair (``cutoff`` is not used). Both are fully vectorised."""
+        if method not in ("broad", "fcl", "analytic"):
+            raise ValueRangeError(f"method: expected 'broad', 'fcl' or 'analytic', got {method!r}")
+        out = self._analytic(Q)
+        if method == "analytic" or not np.isfinite(cutoff):
+            return out
+        gaps = self._aabb_gaps(self._ends(self.robot.fk(self.robot.check_q(Q))))
+        return np.where(gaps <= cutoff, out, gaps)
 
     def _analytic(self, Q: Any) -> Array:
         Q = self.robot.check_q(Q)
@@ -374,26 +474,29 @@ class World:
             n[sel] = -grad @ R.T
         return d, n
 
-    def _build_sdf_groups(self) -> None:
+    def _build_sdf_groups(
+        self, pairs: tuple[tuple[int, int], ...], pair_link: NDArray[np.int_]
+    ) -> dict[str, tuple[NDArray[np.int_], Array, Array, Array]]:
         """Per shape type: pair indices, body rotations and centres, and shape parameters."""
         groups: dict[str, list[int]] = {}
-        for k, (_, bi) in enumerate(self.pairs):
+        for k, (_, bi) in enumerate(pairs):
             groups.setdefault(type(self.bodies[bi].shape).__name__.lower(), []).append(k)
-        self._sdf_groups = {}
+        out = {}
         for kind, ks in groups.items():
-            bodies = [self.bodies[self.pairs[k][1]] for k in ks]
+            bodies = [self.bodies[pairs[k][1]] for k in ks]
             shapes: list[Any] = [b.shape for b in bodies]
             if kind == "sphere":
-                params = np.array([[s.radius] for s in shapes])
+                params = np.array([[s.radius] for s in shapes], dtype=float)
             elif kind == "box":
-                params = np.array([s.half_extent() for s in shapes])
+                params = np.array([s.half_extent() for s in shapes], dtype=float)
             elif kind == "cylinder":
-                params = np.array([[s.radius, s.height / 2] for s in shapes])
+                params = np.array([[s.radius, s.height / 2] for s in shapes], dtype=float)
             else:
-                params = np.array([[s.radius, s.length / 2] for s in shapes])
+                params = np.array([[s.radius, s.length / 2] for s in shapes], dtype=float)
             R = np.array([b.rotation for b in bodies], dtype=float)
             c = np.array([b.position for b in bodies], dtype=float)
-            self._sdf_groups[kind] = (np.array(ks), R, c, params)
+            out[kind] = (np.array(ks, dtype=int), R, c, params)
+        return out
 
     def pair_mask(self, exclude_target_links: tuple[str, ...] = ()) -> NDArray[np.bool_]:
         """(K,) True for the pairs kept when the named links' pairs with target objects are left out."""
@@ -450,13 +553,11 @@ def body_distance(a: Body, b: Body) -> tuple[float, Array, Array]:
     return float(d), np.asarray(res.nearest_points[0], float), np.asarray(res.nearest_points[1], float)
 
 
-def _rotation_z_to(axis: Array) -> Array:
-    """A rotation matrix whose z column is the unit vector along ``axis`` (identity for zero)."""
-    n = float(np.linalg.norm(axis))
-    if n < 1e-12:
-        return np.eye(3)
-    z = axis / n
-    helper = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    return np.column_stack((x, np.cross(z, x), z))
+def _across(axis: Array) -> Array:
+    """Unit vectors (k, 3) perpendicular to the link axes (k, 3) (any unit vector for a zero axis)."""
+    helper = np.where(
+        (np.abs(axis[:, :1]) < 0.9 * np.linalg.norm(axis, axis=1, keepdims=True)), [[1.0, 0, 0]], [[0, 1.0, 0]]
+    )
+    v = np.cross(helper, axis)
+    n = np.linalg.norm(v, axis=1, keepdims=True)
+    return np.where(n > 1e-15, v / np.maximum(n, 1e-300), [[1.0, 0, 0]])

@@ -68,6 +68,23 @@ class GASettings:
     switch_threshold: float = 0.25
 
     def __post_init__(self) -> None:
+        for name, low, high in _WHOLE:  # ranges of the whole-number fields
+            v = getattr(self, name)
+            try:
+                whole = not isinstance(v, bool) and int(v) == v
+            except (TypeError, ValueError, OverflowError):
+                whole = False
+            if not whole:
+                raise ValueRangeError(f"{name}: expected a whole number in [{low}, {high}], got {v!r}")
+            if not low <= v <= high:
+                bound = f"at least {low}" if v < low else f"at most {high}"
+                raise ValueRangeError(f"{name}: expected {bound} (a whole number in [{low}, {high}]), got {v}")
+        for name in ("crossover_rate", "mutation_rate", "blend_alpha", "mutation_sigma", "init_sigma"):
+            v = getattr(self, name)
+            try:
+                float(v)
+            except (TypeError, ValueError, OverflowError) as e:
+                raise ValueRangeError(f"{name}: expected a number, got {v!r}") from e
         if self.population < 2:
             raise ValueRangeError(f"population: expected at least 2 individuals, got {self.population}")
         if not 0 <= self.elite < self.population:
@@ -77,19 +94,38 @@ class GASettings:
                 f"immigrants: expected 0 <= immigrants <= population - elite ({self.population - self.elite}), "
                 f"got {self.immigrants}"
             )
-        if self.tournament < 1:
-            raise ValueRangeError(f"tournament: expected a size >= 1, got {self.tournament}")
+        if not 1 <= self.tournament <= self.population:
+            raise ValueRangeError(
+                f"tournament: expected a size in [1, population ({self.population})], got {self.tournament}"
+            )
         for name in ("crossover_rate", "mutation_rate"):
             v = getattr(self, name)
             if not 0 <= v <= 1:
                 raise ValueRangeError(f"{name}: expected a probability in [0, 1], got {v}")
-        for name in ("blend_alpha", "mutation_sigma", "init_sigma", "ik_damping", "switch_threshold"):
-            if not getattr(self, name) >= 0:
-                raise ValueRangeError(f"{name}: expected a number >= 0, got {getattr(self, name)}")
-        if self.hand_tolerance <= 0:
-            raise ValueRangeError(f"hand_tolerance: expected a number > 0 [m], got {self.hand_tolerance}")
-        if self.ik_iterations < 0 or self.generations_per_step < 1:
-            raise ValueRangeError("ik_iterations must be >= 0 and generations_per_step >= 1")
+        bounds: tuple[tuple[str, float], ...] = (
+            ("blend_alpha", 10.0),
+            ("mutation_sigma", 10.0),
+            ("init_sigma", 10.0),
+            ("ik_damping", 10.0),
+            ("switch_threshold", 100.0),
+        )
+        for name, top in bounds:
+            v = getattr(self, name)
+            if not (np.isfinite(v) and 0 <= v <= top):
+                raise ValueRangeError(f"{name}: expected a number in [0, {top:g}], got {v}")
+        if not (np.isfinite(self.hand_tolerance) and 0 < self.hand_tolerance <= 1):
+            raise ValueRangeError(f"hand_tolerance: expected a number in (0, 1] [m], got {self.hand_tolerance}")
+
+
+_WHOLE = (
+    ("population", 2, 10_000),
+    ("elite", 0, 10_000),
+    ("tournament", 1, 10_000),
+    ("immigrants", 0, 10_000),
+    ("ik_iterations", 0, 1000),
+    ("generations_per_step", 1, 100),
+)
+"""GASettings' whole-number fields and their ranges."""
 
 
 @dataclass(frozen=True)

@@ -42,18 +42,119 @@ import numpy as np
 from numpy.typing import NDArray
 
 from redopt import symbolic
-from redopt.checks import require_positive
 from redopt.compiled import compiled_nlpsol, warn_uncompiled
 from redopt.errors import ConfigError
 from redopt.kernel import GeometryKernel
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import Command, Observation, Resolver
 from redopt.scenario import Scenario
+from solvers.checks import number, optional_number, whole
 from solvers.pinv import potential_groups
 
-__all__ = ["MPC"]
+__all__ = ["MPC", "SOLVER_OPTIONS", "check_solver_options"]
 
 Array = NDArray[np.float64]
+
+_YES_NO = ("yes", "no")
+# The keys of ``solver_options`` a suite file may set: tolerances, iteration and time limits, print
+# levels and a few algorithmic choices, each with its kind ("float" >= 0, "int" >= 0, "bool") or
+# its allowed strings. Anything else (jit, compiler, jit_options, output_file, linear_solver,
+# qpsol, ...) could name a compiler, a command, a file or a library: refused.
+_COMMON_OPTIONS: dict[str, Any] = {"print_time": "bool", "expand": "bool"}
+_IPOPT_OPTIONS: dict[str, Any] = {
+    "ipopt.tol": "float",
+    "ipopt.max_iter": "int",
+    "ipopt.print_level": "int",
+    "ipopt.sb": _YES_NO,
+    "ipopt.acceptable_tol": "float",
+    "ipopt.acceptable_iter": "int",
+    "ipopt.acceptable_constr_viol_tol": "float",
+    "ipopt.acceptable_dual_inf_tol": "float",
+    "ipopt.acceptable_compl_inf_tol": "float",
+    "ipopt.acceptable_obj_change_tol": "float",
+    "ipopt.constr_viol_tol": "float",
+    "ipopt.dual_inf_tol": "float",
+    "ipopt.compl_inf_tol": "float",
+    "ipopt.max_wall_time": "float",
+    "ipopt.max_cpu_time": "float",
+    "ipopt.mu_strategy": ("monotone", "adaptive"),
+    "ipopt.mu_init": "float",
+    "ipopt.warm_start_init_point": _YES_NO,
+    "ipopt.warm_start_bound_push": "float",
+    "ipopt.warm_start_mult_bound_push": "float",
+    "ipopt.warm_start_slack_bound_push": "float",
+    "ipopt.bound_push": "float",
+    "ipopt.bound_frac": "float",
+    "ipopt.hessian_approximation": ("exact", "limited-memory"),
+    "ipopt.limited_memory_max_history": "int",
+    "ipopt.nlp_scaling_method": ("gradient-based", "none"),
+}
+_SQP_OPTIONS: dict[str, Any] = {
+    "max_iter": "int",
+    "tol_pr": "float",
+    "tol_du": "float",
+    "min_step_size": "float",
+    "max_iter_ls": "int",
+    "print_header": "bool",
+    "print_iteration": "bool",
+    "print_status": "bool",
+    "hessian_approximation": ("exact", "limited-memory"),
+    "lbfgs_memory": "int",
+}
+SOLVER_OPTIONS: dict[str, dict[str, Any]] = {
+    "ipopt": {**_COMMON_OPTIONS, **_IPOPT_OPTIONS},
+    "sqpmethod": {**_COMMON_OPTIONS, **_SQP_OPTIONS},
+}
+"""Per solver, the ``solver_options`` keys a user may set and their kinds."""
+_MAX_OPTION_INT = 10**7
+
+
+def _flatten(options: dict[str, Any]) -> dict[str, Any]:
+    """{"ipopt": {"tol": 1e-8}} (TOML's dotted keys) as {"ipopt.tol": 1e-8}; other keys as they are."""
+    out: dict[str, Any] = {}
+    for key, value in options.items():
+        if key == "ipopt" and isinstance(value, dict):
+            for sub, v in value.items():
+                out[f"ipopt.{sub}"] = v
+        else:
+            out[str(key)] = value
+    return out
+
+
+def check_solver_options(options: Any, solver: str) -> dict[str, Any]:
+    """The ``solver_options`` of ``solver`` ("ipopt" or "sqpmethod") as a flat dict, or ConfigError
+    naming the refused key (and listing the allowed ones) or the bad value."""
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise ConfigError(f"solver_options: expected a table of solver options, got {type(options).__name__}")
+    allowed = SOLVER_OPTIONS[solver]
+    out: dict[str, Any] = {}
+    for key, value in _flatten(options).items():
+        shown = key if len(key) <= 60 else key[:55] + "..."
+        if key not in allowed:
+            raise ConfigError(
+                f"solver_options: key {shown!r} is not allowed with solver {solver!r} (options that name a "
+                f"compiler, command, file or library are refused); allowed: {', '.join(sorted(allowed))}"
+            )
+        kind = allowed[key]
+        if kind == "bool":
+            if not isinstance(value, bool):
+                raise ConfigError(f"solver_options: {key}: expected true or false, got {value!r}"[:200])
+        elif kind == "int":
+            try:
+                value = whole(value, f"solver_options: {key}", 0, _MAX_OPTION_INT)
+            except ValueError as e:
+                raise ConfigError(str(e)) from e
+        elif kind == "float":
+            try:
+                value = number(value, f"solver_options: {key}", 0.0, 1e20)
+            except ValueError as e:
+                raise ConfigError(str(e)) from e
+        elif value not in kind:
+            raise ConfigError(f"solver_options: {key}: expected one of {', '.join(kind)}, got {value!r}"[:200])
+        out[key] = value
+    return out
 
 
 class MPC(Resolver):
@@ -78,7 +179,9 @@ class MPC(Resolver):
         hessian: "gauss-newton" (default), "exact" (about 7x more iterations) or "limited-memory"
             (which did not converge in 100 iterations on the PA10 scenes).
         solver_options: Options passed on to ``casadi.nlpsol`` (e.g. ``{"ipopt.tol": 1e-8}``);
-            they override redopt's.
+            they override redopt's. Only the keys of ``SOLVER_OPTIONS`` (tolerances, iteration and
+            time limits, print levels) are accepted: a file must not name a compiler, command,
+            file or library.
         early_stop: Stop at IPOPT's "acceptable" level (see the module docstring).
         compile: Compile the NLP to C (about 30 s once per problem, cached per machine).
         time_limit: Wall-time limit of one solve [s] (IPOPT), e.g. the period h for a real-time
@@ -108,34 +211,38 @@ class MPC(Resolver):
         compile: bool = False,
         time_limit: float | None = None,
     ) -> None:
-        if int(horizon) != horizon or horizon < 1:
-            raise ConfigError(f"horizon: expected a whole number N >= 1, got {horizon!r}")
-        if int(steps_per_interval) != steps_per_interval or steps_per_interval < 1:
-            raise ConfigError(f"steps_per_interval: expected a whole number >= 1, got {steps_per_interval!r}")
         if solver not in ("ipopt", "sqpmethod"):
             raise ConfigError(f"solver: expected 'ipopt' or 'sqpmethod', got {solver!r}")
-        self.horizon, self.steps_per_interval = int(horizon), int(steps_per_interval)
-        self.track_weight = require_positive(track_weight, "track_weight")
+        self.horizon = whole(horizon, "horizon", 1, 200)
+        self.steps_per_interval = whole(steps_per_interval, "steps_per_interval", 1, 100)
+        self.track_weight = number(track_weight, "track_weight", 0.0, 1e12, low_open=True)
         if objective not in ("amsip", "amsi", "omega"):
             raise ConfigError(f"objective: expected 'amsip', 'amsi' or 'omega', got {objective!r}")
         self.objective = objective
-        if index_weight is not None:
-            index_weight = require_positive(index_weight, "index_weight", allow_zero=True)
-        self.index_weight = index_weight
-        self.effort_weight = require_positive(effort_weight, "effort_weight", allow_zero=True)
-        self.smooth_weight = require_positive(smooth_weight, "smooth_weight", allow_zero=True)
+        self.index_weight = optional_number(index_weight, "index_weight", 0.0, 1e6)
+        self.effort_weight = number(effort_weight, "effort_weight", 0.0, 1e6)
+        self.smooth_weight = number(smooth_weight, "smooth_weight", 0.0, 1e6)
+        if not isinstance(collisions, bool | np.bool_):
+            raise ConfigError(f"collisions: expected true or false, got {collisions!r}")
         self.collisions = bool(collisions)
-        self.influence_distance = require_positive(influence_distance, "influence_distance")
-        self.safety_distance = require_positive(safety_distance, "safety_distance", allow_zero=True)
-        self.solver, self.max_iter = solver, int(max_iter)
+        self.influence_distance = number(influence_distance, "influence_distance", 0.0, 10.0, unit="m", low_open=True)
+        self.safety_distance = number(safety_distance, "safety_distance", 0.0, 10.0, unit="m")
+        if self.safety_distance >= self.influence_distance:
+            raise ConfigError(
+                f"safety_distance: expected less than influence_distance ({influence_distance} m), "
+                f"got {safety_distance}"
+            )
+        self.solver = solver
+        self.max_iter = whole(max_iter, "max_iter", 1, 100_000)
         if hessian not in ("gauss-newton", "exact", "limited-memory"):
             raise ConfigError(f"hessian: expected 'gauss-newton', 'exact' or 'limited-memory', got {hessian!r}")
         self.hessian = hessian
-        if solver_options is not None and not isinstance(solver_options, dict):
-            raise ConfigError(f"solver_options: expected a table of solver options, got {solver_options!r}")
-        self.solver_options = dict(solver_options or {})
+        self.solver_options = check_solver_options(solver_options, solver)
+        for name, flag in (("early_stop", early_stop), ("compile", compile)):
+            if not isinstance(flag, bool | np.bool_):
+                raise ConfigError(f"{name}: expected true or false, got {flag!r}")
         self.early_stop, self.compile = bool(early_stop), bool(compile)
-        self.time_limit = None if time_limit is None else require_positive(time_limit, "time_limit")
+        self.time_limit = optional_number(time_limit, "time_limit", 0.0, 3600.0, unit="s", low_open=True)
 
     # -- build once -----------------------------------------------------------------------------
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:

@@ -29,20 +29,24 @@ from redopt.manipulability import amsi
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import Command, Observation, Resolver
 from redopt.scenario import Scenario
+from solvers.checks import optional_number
 from solvers.ga import GASettings, OneStepGA
+from solvers.pinv import MAX_GAIN_KP
 
-__all__ = ["PreviewResolver", "MultiPreview"]
+__all__ = ["PreviewResolver", "MultiPreview", "MAX_PREVIEWS"]
 
 Array = NDArray[np.float64]
+MAX_PREVIEWS = 100
+"""Most preview times p (one GA population each)."""
 
 
 class PreviewResolver(Resolver):
     """Base of the paper's controllers: preview sampling, the GA, weights, mask, the law.
 
     Args:
-        interval: Preview interval t~ [s].
-        count: Number p of preview times.
-        kv: Null-space gain Kv [1/s].
+        interval: Preview interval t~ [s], in (0, 10].
+        count: Number p of preview times, 1 .. 100.
+        kv: Null-space gain Kv [1/s], in [0, 1000].
         weights: "normalised" (k_i = 1/p), "literal" (k_i = 1, Eq. 7 as printed) or p numbers.
         joints: Eq. (8): only joints 1..j use the redundancy (None: all).
         kp: Hand position gain Kp [1/s]; None takes the scenario's.
@@ -79,12 +83,26 @@ class PreviewResolver(Resolver):
         ik_iterations: int = 3,
         generations_per_step: int = 1,
     ) -> None:
-        if not (np.isfinite(interval) and interval > 0):
-            raise ValueRangeError(f"interval: expected a preview interval t~ > 0 [s], got {interval}")
-        if int(count) != count or count < 1:
-            raise ValueRangeError(f"count: expected a number p >= 1 of preview times, got {count}")
-        if not (np.isfinite(kv) and kv >= 0):
-            raise ValueRangeError(f"kv: expected a gain >= 0 [1/s], got {kv}")
+        try:
+            interval_ok = bool(np.isfinite(interval) and 0 < interval <= 10.0)
+        except TypeError:
+            interval_ok = False
+        if not interval_ok:
+            raise ValueRangeError(f"interval: expected a preview interval t~ > 0 and <= 10 [s], got {interval!r}")
+        try:
+            count_ok = int(count) == count and 1 <= count <= MAX_PREVIEWS
+        except (TypeError, ValueError, OverflowError):
+            count_ok = False
+        if not count_ok:
+            raise ValueRangeError(
+                f"count: expected a number p >= 1 and <= {MAX_PREVIEWS} of preview times, got {count!r}"
+            )
+        try:
+            kv_ok = bool(np.isfinite(kv) and 0 <= kv <= 1e3)
+        except TypeError:
+            kv_ok = False
+        if not kv_ok:
+            raise ValueRangeError(f"kv: expected a gain >= 0 and <= 1000 [1/s], got {kv!r}")
         self.interval, self.count, self.kv = float(interval), int(count), float(kv)
         if isinstance(weights, str):
             if weights not in ("normalised", "literal"):
@@ -93,16 +111,30 @@ class PreviewResolver(Resolver):
                 )
             self.weights: str | tuple[float, ...] = weights
         else:
-            w = tuple(float(x) for x in weights)
+            try:
+                w = tuple(float(x) for x in weights)
+            except (TypeError, ValueError, OverflowError) as e:
+                raise ValueRangeError(f"weights: expected {self.count} finite numbers, got {weights!r}") from e
             if len(w) != self.count:
                 raise ShapeError(
                     f"weights: expected {self.count} weights (one per preview time, count = {self.count}), got {len(w)}"
                 )
+            if not all(np.isfinite(x) for x in w):
+                raise ValueRangeError(f"weights: expected finite numbers, got {list(w)}")
             self.weights = w
-        if joints is not None and int(joints) != joints:
-            raise ValueRangeError(f"joints: expected the number j of joints 1..j that use the redundancy, got {joints}")
+        if joints is not None:
+            try:
+                joints_ok = int(joints) == joints and 1 <= joints <= 64
+            except (TypeError, ValueError, OverflowError):
+                joints_ok = False
+            if not joints_ok:
+                raise ValueRangeError(
+                    f"joints: expected the number j in [1, dof] of joints 1..j that use the redundancy, got {joints!r}"
+                )
         self.joints = None if joints is None else int(joints)
-        self.kp = kp
+        self.kp = optional_number(kp, "kp", 0.0, MAX_GAIN_KP, unit="1/s")
+        if not isinstance(hold_redundancy, bool | np.bool_):
+            raise ValueRangeError(f"hold_redundancy: expected true or false, got {hold_redundancy!r}")
         self.hold_redundancy = bool(hold_redundancy)
         self.population, self.elite, self.tournament = population, elite, tournament
         self.crossover_rate, self.blend_alpha = crossover_rate, blend_alpha

@@ -12,7 +12,6 @@ from numpy.typing import NDArray
 
 from redopt import symbolic
 from redopt.amsip import amsip_from_distances
-from redopt.checks import require_positive
 from redopt.errors import ConfigError
 from redopt.kinematics import point_jacobians
 from redopt.manipulability import amsi, damping
@@ -20,24 +19,27 @@ from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import Command, Observation, Resolver
 from redopt.scenario import Scenario
 from redopt.world import Distances
+from solvers.checks import number, optional_number
 
 __all__ = ["Pinv", "Gradient", "amsip_gradient", "amsi_gradient_function", "combine_gradient"]
 
 Array = NDArray[np.float64]
+MAX_GAIN_KP = 1e3
+"""Largest hand position gain Kp [1/s] a resolver accepts (as a scenario's kp)."""
 
 
 class Pinv(Resolver):
     """Resolved-rate control with the damped pseudo-inverse and no redundancy term (l = 0).
 
     Args:
-        kp: Hand position gain Kp [1/s]; None takes the scenario's.
+        kp: Hand position gain Kp [1/s], in [0, 1000]; None takes the scenario's.
     """
 
     name = "pinv"
     stochastic = False
 
     def __init__(self, kp: float | None = None) -> None:
-        self.kp = None if kp is None else require_positive(kp, "kp", allow_zero=True)
+        self.kp = optional_number(kp, "kp", 0.0, MAX_GAIN_KP, unit="1/s")
 
     def step(self, obs: Observation) -> Command:
         return Command(law=ResolvedRateLaw(obs, self.kp if self.kp is not None else self.scenario.kp))
@@ -68,13 +70,13 @@ class Gradient(Resolver):
         fd_step: float = 1e-3,
         max_speed: float = 1.0,
     ) -> None:
-        self.gain = require_positive(gain, "gain", allow_zero=True)
-        self.kp = None if kp is None else require_positive(kp, "kp", allow_zero=True)
+        self.gain = number(gain, "gain", 0.0, 1e6)
+        self.kp = optional_number(kp, "kp", 0.0, MAX_GAIN_KP, unit="1/s")
         if gradient not in ("analytic", "fd"):
             raise ConfigError(f"gradient: expected 'analytic' or 'fd', got {gradient!r}")
         self.gradient = gradient
-        self.fd_step = require_positive(fd_step, "fd_step")
-        self.max_speed = require_positive(max_speed, "max_speed")
+        self.fd_step = number(fd_step, "fd_step", 0.0, 1.0, unit="rad", low_open=True)
+        self.max_speed = number(max_speed, "max_speed", 0.0, 100.0, unit="rad/s", low_open=True)
 
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
         super().reset(scenario, rng)

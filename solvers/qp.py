@@ -39,7 +39,6 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from redopt import symbolic
-from redopt.checks import require_positive
 from redopt.compiled import fast
 from redopt.errors import ConfigError, UnknownNameError
 from redopt.kernel import Geometry, GeometryKernel
@@ -48,7 +47,8 @@ from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import Command, Observation, Resolver
 from redopt.scenario import Scenario
 from redopt.world import World
-from solvers.pinv import amsi_gradient_function, combine_gradient, potential_groups
+from solvers.checks import number, optional_number
+from solvers.pinv import MAX_GAIN_KP, amsi_gradient_function, combine_gradient, potential_groups
 
 __all__ = ["QP", "installed_backends"]
 
@@ -108,36 +108,38 @@ class QP(Resolver):
         joint_gain: float = 1.0,
         hold: bool = False,
     ) -> None:
-        if backend not in qpsolvers.available_solvers:
+        if not isinstance(backend, str) or backend not in qpsolvers.available_solvers:
+            shown = repr(backend) if len(repr(backend)) <= 60 else repr(backend)[:55] + "...'"
             raise UnknownNameError(
-                f"backend: {backend!r} is not installed; installed backends: {', '.join(installed_backends())}. "
+                f"backend: {shown} is not installed; installed backends: {', '.join(installed_backends())}. "
                 f"Install more with: {_INSTALL}"
             )
         if objective not in ("amsip", "omega", "none"):
             raise ConfigError(f"objective: expected 'amsip', 'omega' or 'none', got {objective!r}")
-        self.backend, self.kp, self.objective = backend, kp, objective
-        self.gain = require_positive(gain, "gain", allow_zero=True)
-        self.max_speed = require_positive(max_speed, "max_speed")
-        self.posture_gain = require_positive(posture_gain, "posture_gain", allow_zero=True)
-        self.velocity_weight = require_positive(velocity_weight, "velocity_weight")
-        self.slack_weight = require_positive(slack_weight, "slack_weight")
-        self.collisions = bool(collisions)
-        self.influence_distance = require_positive(influence_distance, "influence_distance")
-        self.safety_distance = require_positive(safety_distance, "safety_distance", allow_zero=True)
+        self.backend, self.objective = backend, objective
+        self.kp = optional_number(kp, "kp", 0.0, MAX_GAIN_KP, unit="1/s")
+        self.gain = number(gain, "gain", 0.0, 1e6)
+        self.max_speed = number(max_speed, "max_speed", 0.0, 100.0, unit="rad/s", low_open=True)
+        self.posture_gain = number(posture_gain, "posture_gain", 0.0, 1e3, unit="1/s")
+        self.velocity_weight = number(velocity_weight, "velocity_weight", 0.0, 1e12, low_open=True)
+        self.slack_weight = number(slack_weight, "slack_weight", 0.0, 1e12, low_open=True)
+        self.collisions = _flag(collisions, "collisions")
+        self.influence_distance = number(influence_distance, "influence_distance", 0.0, 10.0, unit="m", low_open=True)
+        self.safety_distance = number(safety_distance, "safety_distance", 0.0, 10.0, unit="m")
         if self.safety_distance >= self.influence_distance:
             raise ConfigError(
                 f"safety_distance: expected less than influence_distance ({influence_distance} m), "
                 f"got {safety_distance}"
             )
-        self.collision_gain = require_positive(collision_gain, "collision_gain")
-        self.joint_influence = require_positive(joint_influence, "joint_influence")
-        self.joint_margin = require_positive(joint_margin, "joint_margin", allow_zero=True)
+        self.collision_gain = number(collision_gain, "collision_gain", 0.0, 100.0, unit="m/s", low_open=True)
+        self.joint_influence = number(joint_influence, "joint_influence", 0.0, 2 * np.pi, unit="rad", low_open=True)
+        self.joint_margin = number(joint_margin, "joint_margin", 0.0, 2 * np.pi, unit="rad")
         if self.joint_margin >= self.joint_influence:
             raise ConfigError(
                 f"joint_margin: expected less than joint_influence ({joint_influence} rad), got {joint_margin}"
             )
-        self.joint_gain = require_positive(joint_gain, "joint_gain")
-        self.hold = bool(hold)
+        self.joint_gain = number(joint_gain, "joint_gain", 0.0, 100.0, unit="rad/s", low_open=True)
+        self.hold = _flag(hold, "hold")
 
     # -- set-up ---------------------------------------------------------------------------------
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
@@ -346,6 +348,13 @@ class QP(Resolver):
         if status not in (1, 2):  # solved, solved inaccurate
             return None
         return np.asarray(res.x)
+
+
+def _flag(value: Any, name: str) -> bool:
+    """A bool setting (numpy bools too); ConfigError for anything else (``bool("false")`` is True)."""
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    raise ConfigError(f"{name}: expected true or false, got {value!r}")
 
 
 def _csc_coordinates(M: sp.csc_matrix) -> tuple[NDArray[np.intp], NDArray[np.intp]]:

@@ -1,0 +1,53 @@
+"""Range checks of resolver constructor arguments: ValueRangeError naming the parameter, the
+allowed range (with its unit) and the value received. Resolvers are built when a suite loads, so
+these are load-time checks."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from redopt.errors import ValueRangeError
+
+__all__ = ["number", "whole", "optional_number"]
+
+
+def _show(value: Any) -> str:
+    try:
+        text = repr(value)
+    except ValueError:
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= 60 else text[:55] + "..."
+
+
+def number(
+    value: Any, name: str, low: float, high: float, *, unit: str = "", low_open: bool = False, high_open: bool = False
+) -> float:
+    """``value`` as a float if it is a finite number in the interval low..high (open ends on
+    request), else ValueRangeError: "name: expected a number in (low, high] unit, got value"."""
+    left, right = "(" if low_open else "[", ")" if high_open else "]"
+    allowed = f"{left}{low:g}, {high:g}{right}{' ' + unit if unit else ''}"
+    try:
+        v = float(value) if not isinstance(value, bool) else math.nan
+    except (TypeError, ValueError, OverflowError):
+        v = math.nan
+    ok = math.isfinite(v) and (v > low if low_open else v >= low) and (v < high if high_open else v <= high)
+    if not ok:
+        raise ValueRangeError(f"{name}: expected a finite number in {allowed}, got {_show(value)}")
+    return v
+
+
+def optional_number(value: Any, name: str, low: float, high: float, **kw: Any) -> float | None:
+    """None stays None; anything else goes through :func:`number`."""
+    return None if value is None else number(value, name, low, high, **kw)
+
+
+def whole(value: Any, name: str, low: int, high: int) -> int:
+    """``value`` as an int if it is a whole number in [low, high], else ValueRangeError."""
+    try:
+        ok = not isinstance(value, bool) and int(value) == value and low <= value <= high
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
+        raise ValueRangeError(f"{name}: expected a whole number in [{low}, {high}], got {_show(value)}")
+    return int(value)
