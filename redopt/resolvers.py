@@ -63,7 +63,9 @@ def _providers() -> dict[str, list[metadata.EntryPoint]]:
 
 
 def _clash_message(name: str, eps: list[metadata.EntryPoint]) -> str:
-    who = " and ".join(f"{_distribution(e)} ({e.value})" for e in eps)
+    who = " and ".join(
+        f"{_distribution(e)} ({e.value})" for e in sorted(eps, key=lambda e: (_distribution(e), e.value))
+    )
     return (
         f"resolver {name!r}: provided by {len(eps)} installed distributions: {who}; the name is ambiguous, "
         "uninstall one of them or rename its entry point"

@@ -82,7 +82,8 @@ class Link:
 
 def freeze(*values: Any) -> None:
     """Make numpy arrays read-only, in place: the given ones and those inside tuples, lists, dicts
-    or objects' ``__dict__`` among them (one level), so that shared scenario data cannot be changed."""
+    or objects' attributes (``__dict__`` and ``__slots__``) among them (one level), so that shared
+    scenario data cannot be changed."""
     for v in values:
         if isinstance(v, np.ndarray):
             v.setflags(write=False)
@@ -90,8 +91,14 @@ def freeze(*values: Any) -> None:
             freeze(*(x for x in v if isinstance(x, np.ndarray)))
         elif isinstance(v, dict):
             freeze(*(x for x in v.values() if isinstance(x, np.ndarray | tuple)))
-        elif hasattr(v, "__dict__"):
-            freeze(*(x for x in vars(v).values() if isinstance(x, np.ndarray)))
+        elif v is not None and not isinstance(v, str | int | float):
+            attrs = dict(getattr(v, "__dict__", {}))
+            for klass in type(v).__mro__:
+                slots = vars(klass).get("__slots__", ())
+                for name in (slots,) if isinstance(slots, str) else slots:
+                    if hasattr(v, name):
+                        attrs[name] = getattr(v, name)
+            freeze(*(x for x in attrs.values() if isinstance(x, np.ndarray)))
 
 
 class Robot:
