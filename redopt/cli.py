@@ -59,8 +59,9 @@ def _run(args: argparse.Namespace) -> int:
     from .bench.executors import execute
     from .bench.runner import check_out
     from .bench.suite import Case, _effective, _version
+    from .config import read_text
     from .fingerprint import code_fingerprint
-    from .perturb import load_instance, read_text, scenario_file
+    from .perturb import load_instance, scenario_file
     from .plot import save_run_figure
 
     if args.seed < 0 or args.seed > 2**63 - 1:
@@ -117,7 +118,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(scores))
     else:
-        print(f"{scenario.name} / {args.resolver} {params} seed {args.seed}: {run.status} {run.reason}")
+        print(f"{scenario.name} / {args.resolver} {case.params} seed {args.seed}: {run.status} {run.reason}")
         for key, value in scores.items():
             if key in ("status", "reason"):
                 continue

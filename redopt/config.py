@@ -32,6 +32,12 @@ def read_toml(path: Path | str) -> dict[str, Any]:
     """Parse a TOML file; ConfigError with the file name and the reason on any failure (missing,
     a directory or other non-regular file, unreadable, too large, not UTF-8, malformed, nested
     deeper than ``MAX_DEPTH``)."""
+    return parse_toml(read_text(path), str(path))
+
+
+def read_text(path: Path | str) -> str:
+    """The UTF-8 text of a scenario or suite file (ConfigError naming the file if it is missing,
+    not a regular file, unreadable, larger than ``MAX_FILE_BYTES`` or not UTF-8)."""
     path = Path(path)
     try:
         info = os.stat(path)  # stat first: opening a FIFO or a device could block or never end
@@ -55,17 +61,25 @@ def read_toml(path: Path | str) -> dict[str, Any]:
     if len(raw) > MAX_FILE_BYTES:
         raise ConfigError(f"{path}: larger than the {MAX_FILE_BYTES} bytes allowed for a TOML file")
     try:
-        text = raw.decode("utf-8")
+        return raw.decode("utf-8")
     except UnicodeDecodeError as e:
         raise ConfigError(f"{path}: not a UTF-8 text file (byte {e.start}: {raw[e.start : e.start + 1]!r})") from e
+
+
+def parse_toml(text: str, source: str) -> dict[str, Any]:
+    """Parse TOML ``text`` (ConfigError naming ``source`` if it is malformed or nested deeper than
+    ``MAX_DEPTH``)."""
+    path = Path(source)
+    if len(text) > MAX_FILE_BYTES:
+        raise ConfigError(f"{source}: larger than the {MAX_FILE_BYTES} bytes allowed for a TOML file")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{path}: malformed TOML: {e}") from e
+        raise ConfigError(f"{source}: malformed TOML: {e}") from e
     except ValueError as e:  # e.g. an integer of more than 4300 digits
-        raise ConfigError(f"{path}: malformed TOML: {str(e).split(':')[0]}") from e
+        raise ConfigError(f"{source}: malformed TOML: {str(e).split(':')[0]}") from e
     except RecursionError as e:
-        raise ConfigError(f"{path}: tables or arrays nested too deeply (at most {MAX_DEPTH} levels)") from e
+        raise ConfigError(f"{source}: tables or arrays nested too deeply (at most {MAX_DEPTH} levels)") from e
     _check_depth(data, path)
     return data
 

@@ -15,7 +15,6 @@ not, the next draw of the same stream is tried, so the instance of a seed is alw
 from __future__ import annotations
 
 import copy
-import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -23,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .config import Table
+from .config import Table, parse_toml
 from .errors import ConfigError, RedoptError, UnknownNameError
 
 if TYPE_CHECKING:
@@ -38,7 +37,6 @@ __all__ = [
     "describe",
     "load_instance",
     "scenario_file",
-    "read_text",
 ]
 
 PERTURB_KEYS = ("q0_deg", "bodies_m")
@@ -152,20 +150,6 @@ def scenario_file(name_or_path: str | Path) -> Path:
     return Path(str(resources.files("redopt") / "scenarios" / f"{text}.toml"))
 
 
-def read_text(path: Path) -> str:
-    """A scenario file's text (ConfigError, naming the file, if it cannot be read as UTF-8 text)."""
-    try:
-        return path.read_bytes().decode("utf-8")
-    except FileNotFoundError as e:
-        raise ConfigError(f"{path}: no such file") from e
-    except IsADirectoryError as e:
-        raise ConfigError(f"{path}: is a directory, expected a .toml file") from e
-    except UnicodeDecodeError as e:
-        raise ConfigError(f"{path}: not a UTF-8 text file (byte {e.start})") from e
-    except OSError as e:
-        raise ConfigError(f"{path}: cannot read ({e.strerror})") from e
-
-
 def load_instance(
     text: str, source: str, seed: int, perturbation: Perturbation | None = None
 ) -> tuple[Scenario, Perturbation]:
@@ -173,12 +157,7 @@ def load_instance(
     perturbation used: ``perturbation`` if given, else the file's own ``[perturb]``."""
     from .scenario import scenario_from_dict
 
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{source}: malformed TOML: {e}") from e
-    except RecursionError as e:
-        raise ConfigError(f"{source}: malformed TOML: nested too deeply") from e
+    data = parse_toml(text, source)
     own = read_perturbation(data["perturb"], source) if "perturb" in data else Perturbation()
     used = own if perturbation is None else perturbation
     return instance(scenario_from_dict, data, source, seed, used), used

@@ -15,12 +15,12 @@ from pathlib import Path
 from typing import Any
 
 from .. import limits, resolvers
-from ..config import Table, read_toml
+from ..config import Table, read_text, read_toml
 from ..errors import ConfigError, RedoptError
 from ..fingerprint import code_fingerprint
 from ..interrupt import is_real
 from ..limits import check_name
-from ..perturb import Perturbation, load_instance, read_perturbation, read_text, scenario_file
+from ..perturb import Perturbation, load_instance, read_perturbation, scenario_file
 from ..plant import PLANT_KEYS, read_plant_table
 
 __all__ = ["Case", "ResolverSpec", "Suite", "load_suite", "suite_from_dict", "case_id"]
