@@ -101,7 +101,19 @@ def freeze(*values: Any) -> None:
             freeze(*(x for x in attrs.values() if isinstance(x, np.ndarray)))
 
 
-class Robot:
+class ReadOnly:
+    """Instances refuse attribute assignment once ``self._frozen`` is set (the end of ``__init__``)."""
+
+    def __setattr__(self, key: str, value: Any) -> None:
+        if getattr(self, "_frozen", False):
+            raise AttributeError(f"{type(self).__name__} is read-only: cannot set {key!r}")
+        super().__setattr__(key, value)
+
+    def __delattr__(self, key: str) -> None:
+        raise AttributeError(f"{type(self).__name__} is read-only: cannot delete {key!r}")
+
+
+class Robot(ReadOnly):
     """Kinematic chain of revolute joints (standard DH) with limits, capsules and avoidance points.
 
     Args:
@@ -192,14 +204,6 @@ class Robot:
         """Structural ranks of the avoidance points, (P,)."""
         freeze(*vars(self).values())
         self._frozen = True
-
-    def __setattr__(self, key: str, value: Any) -> None:
-        if getattr(self, "_frozen", False):
-            raise AttributeError(f"Robot is read-only: cannot set {key!r}")
-        super().__setattr__(key, value)
-
-    def __delattr__(self, key: str) -> None:
-        raise AttributeError(f"Robot is read-only: cannot delete {key!r}")
 
     # -- construction helpers -------------------------------------------------------------
     def _samples(self, count: int) -> Array:

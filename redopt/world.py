@@ -30,7 +30,7 @@ from scipy.spatial.transform import Rotation
 from . import sdf
 from .checks import as_vector, require_positive
 from .errors import ConfigError, ValueRangeError
-from .robot import Robot, freeze
+from .robot import ReadOnly, Robot, freeze
 
 __all__ = [
     "Sphere",
@@ -208,7 +208,7 @@ class Distances:
 
 
 @dataclass
-class World:
+class World(ReadOnly):
     """Bodies around a robot, and the link-body pairs whose distances are computed.
 
     Args:
@@ -269,14 +269,6 @@ class World:
         for group in self._sdf_groups.values():
             freeze(group)
         self._frozen = True
-
-    def __setattr__(self, key: str, value: Any) -> None:
-        if getattr(self, "_frozen", False):
-            raise AttributeError(f"World is read-only: cannot set {key!r}")
-        super().__setattr__(key, value)
-
-    def __delattr__(self, key: str) -> None:
-        raise AttributeError(f"World is read-only: cannot delete {key!r}")
 
     @property
     def pair_names(self) -> tuple[str, ...]:

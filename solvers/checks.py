@@ -7,9 +7,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from redopt.errors import ValueRangeError
+from redopt.errors import ConfigError, ValueRangeError
 
-__all__ = ["number", "whole", "optional_number"]
+__all__ = ["number", "whole", "optional_number", "flag", "collision_distances"]
 
 
 def _show(value: Any) -> str:
@@ -51,3 +51,21 @@ def whole(value: Any, name: str, low: int, high: int) -> int:
     if not ok:
         raise ValueRangeError(f"{name}: expected a whole number in [{low}, {high}], got {_show(value)}")
     return int(value)
+
+
+def flag(value: Any, name: str) -> bool:
+    """A bool setting (numpy bools too); ConfigError for anything else (``bool("false")`` is True)."""
+    if isinstance(value, bool) or type(value).__name__ == "bool_":
+        return bool(value)
+    raise ConfigError(f"{name}: expected true or false, got {_show(value)}")
+
+
+def collision_distances(influence_distance: Any, safety_distance: Any) -> tuple[float, float]:
+    """(influence, safety) distances [m] of a collision damper: 0 < safety < influence <= 10 m."""
+    influence = number(influence_distance, "influence_distance", 0.0, 10.0, unit="m", low_open=True)
+    safety = number(safety_distance, "safety_distance", 0.0, 10.0, unit="m")
+    if safety >= influence:
+        raise ConfigError(
+            f"safety_distance: expected less than influence_distance ({influence_distance} m), got {safety_distance}"
+        )
+    return influence, safety

@@ -48,7 +48,7 @@ from redopt.kernel import GeometryKernel
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import Command, Observation, Resolver
 from redopt.scenario import Scenario
-from solvers.checks import number, optional_number, whole
+from solvers.checks import collision_distances, flag, number, optional_number, whole
 from solvers.pinv import potential_groups
 
 __all__ = ["MPC", "SOLVER_OPTIONS", "check_solver_options"]
@@ -222,26 +222,15 @@ class MPC(Resolver):
         self.index_weight = optional_number(index_weight, "index_weight", 0.0, 1e6)
         self.effort_weight = number(effort_weight, "effort_weight", 0.0, 1e6)
         self.smooth_weight = number(smooth_weight, "smooth_weight", 0.0, 1e6)
-        if not isinstance(collisions, bool | np.bool_):
-            raise ConfigError(f"collisions: expected true or false, got {collisions!r}")
-        self.collisions = bool(collisions)
-        self.influence_distance = number(influence_distance, "influence_distance", 0.0, 10.0, unit="m", low_open=True)
-        self.safety_distance = number(safety_distance, "safety_distance", 0.0, 10.0, unit="m")
-        if self.safety_distance >= self.influence_distance:
-            raise ConfigError(
-                f"safety_distance: expected less than influence_distance ({influence_distance} m), "
-                f"got {safety_distance}"
-            )
+        self.collisions = flag(collisions, "collisions")
+        self.influence_distance, self.safety_distance = collision_distances(influence_distance, safety_distance)
         self.solver = solver
         self.max_iter = whole(max_iter, "max_iter", 1, 100_000)
         if hessian not in ("gauss-newton", "exact", "limited-memory"):
             raise ConfigError(f"hessian: expected 'gauss-newton', 'exact' or 'limited-memory', got {hessian!r}")
         self.hessian = hessian
         self.solver_options = check_solver_options(solver_options, solver)
-        for name, flag in (("early_stop", early_stop), ("compile", compile)):
-            if not isinstance(flag, bool | np.bool_):
-                raise ConfigError(f"{name}: expected true or false, got {flag!r}")
-        self.early_stop, self.compile = bool(early_stop), bool(compile)
+        self.early_stop, self.compile = flag(early_stop, "early_stop"), flag(compile, "compile")
         self.time_limit = optional_number(time_limit, "time_limit", 0.0, 3600.0, unit="s", low_open=True)
 
     # -- build once -----------------------------------------------------------------------------

@@ -47,7 +47,7 @@ from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import Command, Observation, Resolver
 from redopt.scenario import Scenario
 from redopt.world import World
-from solvers.checks import number, optional_number
+from solvers.checks import collision_distances, flag, number, optional_number
 from solvers.pinv import MAX_GAIN_KP, amsi_gradient_function, combine_gradient, potential_groups
 
 __all__ = ["QP", "installed_backends"]
@@ -123,14 +123,8 @@ class QP(Resolver):
         self.posture_gain = number(posture_gain, "posture_gain", 0.0, 1e3, unit="1/s")
         self.velocity_weight = number(velocity_weight, "velocity_weight", 0.0, 1e12, low_open=True)
         self.slack_weight = number(slack_weight, "slack_weight", 0.0, 1e12, low_open=True)
-        self.collisions = _flag(collisions, "collisions")
-        self.influence_distance = number(influence_distance, "influence_distance", 0.0, 10.0, unit="m", low_open=True)
-        self.safety_distance = number(safety_distance, "safety_distance", 0.0, 10.0, unit="m")
-        if self.safety_distance >= self.influence_distance:
-            raise ConfigError(
-                f"safety_distance: expected less than influence_distance ({influence_distance} m), "
-                f"got {safety_distance}"
-            )
+        self.collisions = flag(collisions, "collisions")
+        self.influence_distance, self.safety_distance = collision_distances(influence_distance, safety_distance)
         self.collision_gain = number(collision_gain, "collision_gain", 0.0, 100.0, unit="m/s", low_open=True)
         self.joint_influence = number(joint_influence, "joint_influence", 0.0, 2 * np.pi, unit="rad", low_open=True)
         self.joint_margin = number(joint_margin, "joint_margin", 0.0, 2 * np.pi, unit="rad")
@@ -139,7 +133,7 @@ class QP(Resolver):
                 f"joint_margin: expected less than joint_influence ({joint_influence} rad), got {joint_margin}"
             )
         self.joint_gain = number(joint_gain, "joint_gain", 0.0, 100.0, unit="rad/s", low_open=True)
-        self.hold = _flag(hold, "hold")
+        self.hold = flag(hold, "hold")
 
     # -- set-up ---------------------------------------------------------------------------------
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
@@ -348,13 +342,6 @@ class QP(Resolver):
         if status not in (1, 2):  # solved, solved inaccurate
             return None
         return np.asarray(res.x)
-
-
-def _flag(value: Any, name: str) -> bool:
-    """A bool setting (numpy bools too); ConfigError for anything else (``bool("false")`` is True)."""
-    if isinstance(value, bool | np.bool_):
-        return bool(value)
-    raise ConfigError(f"{name}: expected true or false, got {value!r}")
 
 
 def _csc_coordinates(M: sp.csc_matrix) -> tuple[NDArray[np.intp], NDArray[np.intp]]:

@@ -15,30 +15,13 @@ import pytest
 
 import redopt
 from redopt.bench import load, load_run, load_suite, run_suite, write_report
-from redopt.bench.case import ROW_COLUMNS
+from redopt.bench.case import ROW_COLUMNS, TIMING_COLUMNS
 from redopt.bench.suite import suite_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "benchmarks" / "smoke.toml"
 SCENE = str(ROOT / "benchmarks" / "smoke_scene.toml")
-TIMING = [
-    "step_time_median_s",
-    "step_time_p95_s",
-    "step_time_max_s",
-    "step_cpu_median_s",
-    "cpu_share",
-    "deadline_misses",
-    "wall_time_s",
-    "timing",
-    "workers",
-    "worker",
-    "core",
-    "load_start",
-    "load_end",
-    "started_at",
-    "ended_at",
-    "compile_s",
-]
+TIMING = list(TIMING_COLUMNS)
 
 
 def test_expansion_and_ids_are_stable():

@@ -16,27 +16,11 @@ import pandas as pd
 import pytest
 
 from redopt.bench import run_suite
+from redopt.bench.case import TIMING_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "benchmarks" / "smoke.toml"
-TIMING = [
-    "step_time_median_s",
-    "step_time_p95_s",
-    "step_time_max_s",
-    "step_cpu_median_s",
-    "cpu_share",
-    "deadline_misses",
-    "wall_time_s",
-    "timing",
-    "workers",
-    "worker",
-    "core",
-    "load_start",
-    "load_end",
-    "started_at",
-    "ended_at",
-    "compile_s",
-]
+TIMING = list(TIMING_COLUMNS)
 
 pytest.importorskip("dask.distributed", reason="needs the 'distributed' extra")
 

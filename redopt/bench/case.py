@@ -30,29 +30,22 @@ from ..run import Run
 from ..scenario import Scenario
 from ..simulate import simulate
 
-__all__ = ["run_case", "warm_case", "failed_row", "ROW_COLUMNS", "case_scenario"]
+__all__ = ["run_case", "warm_case", "failed_row", "ROW_COLUMNS", "TIMING_COLUMNS", "case_scenario"]
 
 CASE_COLUMNS = ("case_id", "case_key", "scenario", "resolver", "label", "params", "seed", "plant")
+_RUN_COLUMNS = ("timing", "workers", "cpu_count", "worker", "core", "load_start", "load_end", "started_at", "ended_at")
 RECORD_COLUMNS = (
-    "seeds_represented",
-    "effective_params",
-    "fingerprint",
-    "redopt_version",
-    "scenario_hash",
-    "perturb",
-    "timing",
-    "workers",
-    "cpu_count",
-    "worker",
-    "core",
-    "load_start",
-    "load_end",
-    "started_at",
-    "ended_at",
-    "compile_s",
+    ("seeds_represented", "effective_params", "fingerprint", "redopt_version", "scenario_hash", "perturb")
+    + _RUN_COLUMNS
+    + ("compile_s",)
 )
 ROW_COLUMNS = CASE_COLUMNS + METRIC_NAMES + ("wall_time_s",) + RECORD_COLUMNS
 """Columns of the results table, in order (defined in docs/benchmarks.md)."""
+TIMING_COLUMNS = tuple(c for c in METRIC_NAMES if c.startswith("step_") or c in ("cpu_share", "deadline_misses")) + (
+    ("wall_time_s",) + tuple(c for c in _RUN_COLUMNS if c != "cpu_count") + ("compile_s",)
+)
+"""Columns that depend on when, where and how a case ran, not on the case: every other column is
+identical on every executor."""
 
 
 def case_scenario(case: dict[str, Any]) -> Scenario:
