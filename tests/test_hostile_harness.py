@@ -280,3 +280,19 @@ def test_resume_into_another_suites_directory_is_refused(tmp_path, capsys):
     other.write_text(SMOKE.read_text().replace('name = "smoke"', 'name = "other"').replace("smoke_scene.toml", SCENE))
     code, _, err = _cli(["bench", str(other), "--out", str(out), "--resume"], capsys)
     assert code == 2 and "holds results of suite 'smoke', not of 'other'" in err
+
+
+def test_a_full_file_system_is_one_line_and_keeps_what_was_written(tmp_path, capsys):
+    mnt = tmp_path / "full"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)], capture_output=True).returncode:
+        pytest.skip("needs permission to mount a small tmpfs (root)")
+    try:
+        code, _, err = _cli(["bench", str(SMOKE), "--out", str(mnt / "out"), "--executor", "inline"], capsys)
+        last = err.strip().splitlines()[-1]  # after the progress bars
+        assert code == 2 and last.startswith("redopt: error:") and "No space left on device" in last
+        assert err.count("redopt: error") == 1 and "Traceback" not in err
+        kept = load(mnt / "out")  # the cases journalled before the disk filled are readable
+        assert 1 <= len(kept) < 6 and (kept["status"] == "ok").all()
+    finally:
+        subprocess.run(["umount", str(mnt)], capture_output=True)
