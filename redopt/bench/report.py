@@ -399,14 +399,18 @@ def _compute_figure(runs: dict[str, Any], df: pd.DataFrame, figs: Path) -> str |
     fig, ax = plt.subplots(figsize=(max(6, 1.1 * len(groups)), 4.5), constrained_layout=True)
     boxes = ax.boxplot(groups, whis=(5, 95), showfliers=False, patch_artist=True)
     for patch, flag in zip(boxes["boxes"], bad, strict=True):
-        patch.set(facecolor="mistyrose" if flag else "white", hatch="//" if flag else None)
+        patch.set(
+            facecolor="mistyrose" if flag else "white",
+            edgecolor="red" if flag else "black",
+            hatch="//" if flag else None,
+        )
     ax.set_xticks(range(1, len(labels) + 1), labels, fontsize=7, rotation=30, ha="right")
     h = float(next(iter(runs.values())).h)
     ax.axhline(h * 1e6, color="r", lw=1, label=f"control period h = {h * 1e3:g} ms")
     ax.set(
         yscale="log",
         ylabel="compute time per step [us]",
-        title="compute time per step (box: quartiles, whiskers: p5-p95; hatched: collides)",
+        title="compute time per step (box: quartiles, whiskers: p5-p95; red, hatched: collides)",
     )
     ax.legend()
     name = "compute_time.png"
