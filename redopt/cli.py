@@ -58,7 +58,7 @@ def _run(args: argparse.Namespace) -> int:
     from . import resolvers
     from .bench.executors import execute
     from .bench.runner import check_out
-    from .bench.suite import Case, _effective, _version
+    from .bench.suite import Case, effective_params, redopt_version
     from .config import read_text
     from .fingerprint import code_fingerprint
     from .perturb import load_instance, scenario_file
@@ -74,7 +74,7 @@ def _run(args: argparse.Namespace) -> int:
     params = _parse_params(args.param)
     cls = resolvers.get(args.resolver)
     try:
-        effective = _effective(args.resolver, params)
+        effective = effective_params(args.resolver, params)
     except RedoptError:
         raise
     except BaseException as e:  # a plug-in's constructor that fails: a configuration error of this run
@@ -88,7 +88,7 @@ def _run(args: argparse.Namespace) -> int:
         params={k: resolvers.coerce_param(args.resolver, cls.parameters()[k], v) for k, v in params.items()},
         effective=effective,
         fingerprint=code_fingerprint(cls),
-        version=_version(),
+        version=redopt_version(),
         seed=args.seed,
         plant=_plant_of(scenario),
         time_limit=args.time_limit,
@@ -163,6 +163,9 @@ def _bench(args: argparse.Namespace) -> int:
     from .bench.executors import check_executor
 
     check_executor(args.executor, args.workers, args.scheduler)
+    for flag, value in (("--max-cases", args.max_cases), ("--max-steps", args.max_steps)):
+        if value < 1:
+            raise ConfigError(f"{flag}: expected a whole number >= 1, got {value}")
     if args.retry_failed and not args.resume:
         raise ConfigError("--retry-failed: only with --resume")
     with limits.raised(max_cases=args.max_cases, max_steps=args.max_steps):

@@ -47,7 +47,15 @@ from ..interrupt import ignore
 from ..run import Run
 from .case import failed_row, run_case, warm_case
 
-__all__ = ["EXECUTORS", "execute", "default_workers", "usable_cores", "warm_cases", "check_executor"]
+__all__ = [
+    "EXECUTORS",
+    "execute",
+    "default_workers",
+    "usable_cores",
+    "warm_cases",
+    "check_executor",
+    "timing_mode",
+]
 
 EXECUTORS = ("process", "serial", "inline", "dask")
 Result = Callable[[dict[str, Any], dict[str, Any], Run | None], None]
@@ -130,9 +138,12 @@ def execute(
         _dask(warm, cases, on_result, on_warm, workers or default_workers(), scheduler, scratch)
 
 
-def _timing(n: int) -> str:
-    cores = len(usable_cores())
-    return "isolated" if n <= max(1, cores - 1) else "shared"
+def timing_mode(executor: str, n: int) -> str:
+    """How ``executor`` with ``n`` workers takes step times: ``isolated`` (n at most the cores
+    less one, each pinned), ``shared`` (more), ``inline`` or ``dask``."""
+    if executor in ("inline", "dask"):
+        return executor
+    return "isolated" if n <= max(1, len(usable_cores()) - 1) else "shared"
 
 
 # -- inline -------------------------------------------------------------------------------------
@@ -250,7 +261,7 @@ def _processes(
     n_warm = min(max(n, len(cores)), max(n, len(warm)))  # the untimed warm-up may use every core
     pin = n_warm <= len(cores)
     slots = [cores[-(i + 1)] if pin else None for i in range(n_warm)]  # the timed workers keep core 0 free
-    timing = _timing(n)
+    timing = timing_mode("process", n)
     pool = [_Worker(ctx, core) for core in slots]
     try:
         _drain(ctx, pool, deque(("warm", c) for c in warm), on_result, on_warm)

@@ -15,7 +15,7 @@ from typing import Any
 import pandas as pd
 
 from ..errors import ConfigError
-from .executors import check_executor, default_workers, execute, usable_cores, warm_cases
+from .executors import check_executor, default_workers, execute, timing_mode, usable_cores, warm_cases
 from .lock import locked
 from .provenance import load_average, provenance, read_segments
 from .results import JOURNAL_FILE, RESULTS_FILE, ResultsStore
@@ -98,7 +98,7 @@ def _run_locked(
         "executor": executor,
         "workers": n,
         "scheduler": scheduler,
-        "timing": _timing_note(executor, n),
+        "timing": timing_mode(executor, n),
         "usable_cores": len(usable_cores()),
         "load_start": load_average(),
         "cases": len(todo),
@@ -155,14 +155,6 @@ def _run_locked(
     frame = store.frame()
     ids = {c.case_id for c in cases}
     return frame[frame["case_id"].isin(ids)].reset_index(drop=True)
-
-
-def _timing_note(executor: str, n: int) -> str:
-    if executor == "dask":
-        return "dask"
-    if executor == "inline":
-        return "inline"
-    return "isolated" if n <= max(1, len(usable_cores()) - 1) else "shared"
 
 
 def _write_provenance(out: Path, segments: list[dict[str, Any]]) -> None:

@@ -23,7 +23,16 @@ from ..limits import check_name
 from ..perturb import Perturbation, load_instance, read_perturbation, scenario_file
 from ..plant import PLANT_KEYS, read_plant_table
 
-__all__ = ["Case", "ResolverSpec", "Suite", "load_suite", "suite_from_dict", "case_id"]
+__all__ = [
+    "Case",
+    "ResolverSpec",
+    "Suite",
+    "load_suite",
+    "suite_from_dict",
+    "case_id",
+    "effective_params",
+    "redopt_version",
+]
 
 _TOP = (
     "name",
@@ -184,7 +193,7 @@ class Suite:
         for scn in self.scenarios:
             perturbation = self.perturbations.get(scn, Perturbation())
             for spec in self.resolvers:
-                effective = spec.effective or tuple(_effective(spec.name, c) for c in spec.combinations())
+                effective = spec.effective or tuple(effective_params(spec.name, c) for c in spec.combinations())
                 fingerprint = spec.fingerprint or code_fingerprint(resolvers.get(spec.name))
                 seeds = self.seeds[scn]
                 represented = 1
@@ -201,7 +210,7 @@ class Suite:
                                     params=params,
                                     effective=eff,
                                     fingerprint=fingerprint,
-                                    version=_version(),
+                                    version=redopt_version(),
                                     seed=seed,
                                     plant=plant,
                                     time_limit=self.time_limit,
@@ -226,7 +235,8 @@ class Suite:
         return sum(len(self.seeds[s]) for s in self.scenarios) * combos * len(self.plants)
 
 
-def _version() -> str:
+def redopt_version() -> str:
+    """The installed redopt's version (part of every case id)."""
     from .. import __version__
 
     return __version__
@@ -245,7 +255,7 @@ def _default(x: Any) -> Any:
     return str(x)
 
 
-def _effective(name: str, params: dict[str, Any]) -> dict[str, Any]:
+def effective_params(name: str, params: dict[str, Any]) -> dict[str, Any]:
     """Every parameter of resolver ``name`` built with ``params``, as the instance holds it."""
     instance = resolvers.make(name, **params)
     try:
@@ -427,7 +437,7 @@ def _resolvers(top: Table, source: str) -> list[ResolverSpec]:
         effective = []
         for combo in spec.combinations():
             try:
-                eff = _effective(spec.name, combo)
+                eff = effective_params(spec.name, combo)
             except BaseException as e:  # a constructor's refusal (or a plug-in's crash) is a load error
                 if is_real(e):
                     raise
