@@ -8,6 +8,7 @@ import warnings
 import casadi as ca
 import numpy as np
 import pytest
+from conftest import fcl_distances
 
 import redopt
 from redopt import compiled
@@ -40,11 +41,11 @@ def test_distances_are_the_numpy_sdf_distances_and_agree_with_fcl(world, kernel)
         g = kernel(q)
         np.testing.assert_allclose(g.distance, world.distances_batch(q[None], method="analytic")[0], atol=1e-12)
         D = world.distances(q)
-        apart = D.distance > 0  # penetration depths are defined differently (see redopt.sdf)
+        np.testing.assert_allclose(g.distance, D.distance, atol=1e-12)
+        apart = np.flatnonzero(D.distance > 1e-3)  # FCL only where it terminates (no penetration)
         # FCL's GJK: up to 1.3e-4 m off on the capsule-capsule pair, where dense sampling of both
         # axes agrees with the SDF distance to 1e-10 m
-        np.testing.assert_allclose(g.distance[apart], D.distance[apart], atol=2e-4)
-        assert np.array_equal(g.distance > 0, apart)
+        np.testing.assert_allclose(g.distance[apart], fcl_distances(world, q, apart), atol=2e-4)
         clear = D.distance > 0.01  # away from contact the witness geometry is well defined
         ends = g.ends[world._pair_link]
         axis = ends[:, 0] + g.axis_s[:, None] * (ends[:, 1] - ends[:, 0])

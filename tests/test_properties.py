@@ -4,6 +4,7 @@ distances, on configurations hypothesis draws within the PA10's limits."""
 from __future__ import annotations
 
 import numpy as np
+from conftest import fcl_distances
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -86,13 +87,12 @@ def test_exact_distances_agree_with_fcl_and_bound_it(u):
     q = _q(u)
     D = WORLD.distances(q)
     sdf = WORLD.distances_batch(q[None], method="analytic")[0]
+    np.testing.assert_allclose(D.distance, sdf, atol=1e-12)
     clear = D.distance > 1e-3
+    fcl = fcl_distances(WORLD, q, np.flatnonzero(clear))  # FCL only where it terminates
     # FCL's GJK points lie on the shapes: it never reports less than the exact distance
-    assert np.all(sdf[clear] <= D.distance[clear] + 1e-9)
-    np.testing.assert_allclose(sdf[clear], D.distance[clear], atol=1e-3)
-    np.testing.assert_array_equal(
-        np.sign(sdf[np.abs(D.distance) > 1e-3]), np.sign(D.distance[np.abs(D.distance) > 1e-3])
-    )
+    assert np.all(sdf[clear] <= fcl + 1e-9)
+    np.testing.assert_allclose(sdf[clear], fcl, atol=1e-3)
     # the witness points are the reported distance apart, and AMSIP lies in [0, AMSI]
     gap = np.linalg.norm(D.on_body - D.on_link, axis=1)
     np.testing.assert_allclose(gap[clear], D.distance[clear], atol=1e-5)

@@ -1,4 +1,4 @@
-"""FCL world: distances against closed forms, witness points, pairs, AMSIP, bad input."""
+"""World: exact SDF distances against closed forms, witness points, pairs, AMSIP, bad input."""
 
 from __future__ import annotations
 
