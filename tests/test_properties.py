@@ -54,9 +54,10 @@ def test_manipulability_measures_are_bounded(u):
     assert np.all(np.isfinite(w)) and np.all(w >= 0)
     assert 0 <= redopt.omega(ROBOT, q) <= 0.45  # product of three singular values of a <= 1 m arm
     assert redopt.amsi(ROBOT, q) <= 0.1
-    # each volume is bounded by the product of the point's own two largest singular values
+    # each volume is bounded by the product of the point's own two largest singular values (up to
+    # 1e-8 absolute: a vanishing volume is the square root of a rounding error, about 1e-9)
     s = np.linalg.svd(ROBOT.point_jacobians(q), compute_uv=False)
-    assert np.all(w <= s[:, 0] * s[:, 1] * (1 + 1e-9))
+    assert np.all(w <= s[:, 0] * s[:, 1] * (1 + 1e-9) + 1e-8)
 
 
 @settings(max_examples=60, deadline=None)
