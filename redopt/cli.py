@@ -46,6 +46,8 @@ def _parse_params(pairs: Sequence[str]) -> dict[str, str]:
         if "=" not in item:
             raise ConfigError(f"--param: expected key=value, got {item!r}")
         key, value = item.split("=", 1)
+        if key.strip() in out:
+            raise ConfigError(f"--param: {key.strip()!r} given twice")
         out[key.strip()] = value.strip()
     return out
 
@@ -151,7 +153,12 @@ def _list(args: argparse.Namespace) -> int:
             continue
         doc = (cls.__doc__ or "").strip().splitlines()[0] if cls.__doc__ else ""
         print(f"  {name:12s} {doc}")
-        for p in cls.parameters().values():
+        try:
+            params = cls.parameters()
+        except Exception as e:  # a plug-in's broken parameters(): listed with its error, not fatal
+            print(f"      (its parameters() failed: {type(e).__name__}: {e})")
+            continue
+        for p in params.values():
             print(f"      {p.name} : {type_name(p.annotation)} = {p.default!r}  {p.doc}")
     return 0
 
@@ -166,6 +173,9 @@ def _bench(args: argparse.Namespace) -> int:
     for flag, value in (("--max-cases", args.max_cases), ("--max-steps", args.max_steps)):
         if value < 1:
             raise ConfigError(f"{flag}: expected a whole number >= 1, got {value}")
+    for flag, text in (("--out", args.out), ("--only", args.only)):
+        if text is not None and not text.strip():
+            raise ConfigError(f"{flag}: expected a non-empty value")
     if args.retry_failed and not args.resume:
         raise ConfigError("--retry-failed: only with --resume")
     with limits.raised(max_cases=args.max_cases, max_steps=args.max_steps):

@@ -67,7 +67,7 @@ def read_perturbation(raw: Any, source: str, where: str = "perturb") -> Perturba
     for key in PERTURB_KEYS:
         v = t.number(key, 0.0, nonnegative=True)
         if v > _MAX[key]:
-            raise t.error(key, f"expected at most {_MAX[key]:g}, got {v:g}")
+            raise t.error(key, f"expected at most {_MAX[key]:g}, got {v!r}")
         values[key] = v
     t.done()
     return Perturbation(**values)

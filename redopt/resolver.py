@@ -97,10 +97,11 @@ class Command:
             raise ValueRangeError("Command: give exactly one of qdot (a held velocity) or law (a feedback law)")
 
     def evaluate(self, t: float, q: Array) -> Array:
-        """The joint velocity commanded at (t, q) [rad/s]."""
+        """The joint velocity commanded at (t, q) [rad/s] (as the resolver gave it: the simulator
+        checks that it is real, finite and of the right shape)."""
         if self.law is not None:
-            return np.asarray(self.law(t, q), dtype=float)
-        return np.asarray(self.qdot, dtype=float)
+            return np.asarray(self.law(t, q))
+        return np.asarray(self.qdot)
 
 
 @dataclass(frozen=True)

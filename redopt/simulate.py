@@ -49,6 +49,8 @@ def rk4_step(f: Callable[[float, Array], Array], t: float, x: Array, h: float) -
 
 
 def _checked(u: Any, dof: int, where: str) -> Array:
+    if np.iscomplexobj(u):
+        raise ResolverError(f"{where}: joint velocity is complex, expected real numbers")
     arr = np.asarray(u, dtype=float)
     if arr.shape != (dof,):
         raise ResolverError(f"{where}: expected a joint velocity of shape ({dof},), got shape {arr.shape}")

@@ -35,6 +35,10 @@ pseudo-inverse tracking step) and is counted in ``Command.info``.
 
 from __future__ import annotations
 
+import contextlib
+import io
+import os
+from collections.abc import Iterator
 from typing import Any, Literal
 
 import casadi as ca
@@ -154,7 +158,43 @@ def check_solver_options(options: Any, solver: str) -> dict[str, Any]:
         elif value not in kind:
             raise ConfigError(f"solver_options: {key}: expected one of {', '.join(kind)}, got {value!r}"[:200])
         out[key] = value
+    _probe(out, solver)
     return out
+
+
+@contextlib.contextmanager
+def _silenced(text: io.StringIO) -> Iterator[None]:
+    """What the solver prints, into ``text`` (CasADi prints through Python's sys.stdout) or, from
+    native code, to /dev/null."""
+    saved = [os.dup(1), os.dup(2)]
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        os.dup2(null, 2)
+        with contextlib.redirect_stdout(text), contextlib.redirect_stderr(text):
+            yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, null):
+            os.close(fd)
+
+
+def _probe(options: dict[str, Any], solver: str) -> None:
+    """ConfigError if ``solver`` itself refuses ``options`` (values outside its ranges): they are
+    tried on a one-variable problem, so that this is a load-time error, not a failure per case."""
+    if not options:
+        return
+    x = ca.SX.sym("x")
+    quiet = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False} if solver == "ipopt" else {}
+    said = io.StringIO()
+    try:
+        with _silenced(said):
+            ca.nlpsol("probe", solver, {"x": x, "f": x**2}, {**quiet, **options})
+    except RuntimeError as e:
+        lines = [line.strip() for line in said.getvalue().splitlines() if "not a valid" in line or "Option" in line]
+        detail = (lines[0] if lines else str(e).strip().splitlines()[-1])[:160]
+        raise ConfigError(f"solver_options: {solver} refuses {sorted(options)}: {detail}") from e
 
 
 class MPC(Resolver):

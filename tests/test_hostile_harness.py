@@ -61,6 +61,18 @@ def test_native_hang_is_killed_by_the_serial_watchdog(faulty_plugin, tmp_path):
     assert (df[df["label"] == "faulty(mode=ok)"]["status"] == "ok").all()
 
 
+def test_what_a_plugin_forked_dies_with_its_killed_worker(faulty_plugin, tmp_path, monkeypatch):
+    pidfile = tmp_path / "child.pid"
+    monkeypatch.setenv("REDOPT_FORK_PIDFILE", str(pidfile))
+    df = run_suite(_suite(tmp_path, ["fork"], time_limit=1.0), tmp_path / "out", executor="serial", progress=False)
+    assert "its worker was killed" in df["reason"].iloc[0]
+    child = int(pidfile.read_text())
+    deadline = time.time() + 10
+    while time.time() < deadline and Path(f"/proc/{child}").exists() and "Z" not in _state(child):
+        time.sleep(0.2)
+    assert not Path(f"/proc/{child}").exists() or "Z" in _state(child), "the forked child outlived its worker"
+
+
 def test_redopt_run_time_limit_holds_in_native_code(faulty_plugin, tmp_path, capsys):
     t0 = time.perf_counter()
     code, _, err = _cli(
@@ -181,6 +193,7 @@ def test_unreachable_scheduler_is_one_line(tmp_path, capsys):
         capsys,
     )
     assert code == 2 and "cannot connect" in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()  # refused before anything was written
 
 
 @pytest.mark.parametrize("where", ["file", "proc"])
@@ -296,3 +309,56 @@ def test_a_full_file_system_is_one_line_and_keeps_what_was_written(tmp_path, cap
         assert 1 <= len(kept) < 6 and (kept["status"] == "ok").all()
     finally:
         subprocess.run(["umount", str(mnt)], capture_output=True)
+
+
+def test_a_journal_with_garbage_lines_is_still_read(tmp_path, capsys):
+    out = tmp_path / "out"
+    run_suite(SMOKE, out, executor="inline", only="smoke/pinv/*", progress=False)
+    good = load(out)
+    rows = good.to_dict("records")
+    (out / "results.parquet").unlink()
+    (out / "results.csv").unlink()
+    with open(out / "results.jsonl", "wb") as f:  # one row, then what a crash or a stray write leaves
+        f.write(json.dumps(rows[0], default=str).encode() + b'\n\xff\xfe\n{"case_id": \n')
+    assert len(load(out)) == 1
+    code, _, err = _cli(["report", str(out)], capsys)
+    assert code == 0, err
+    code, _, err = _cli(["bench", str(SMOKE), "--out", str(out), "--resume", "--executor", "inline"], capsys)
+    assert code == 0 and len(load(out)) == 6
+
+
+def test_duplicates_in_disguise_and_solver_refusals_are_load_errors(tmp_path):
+    from redopt.bench.suite import suite_from_dict
+
+    base = {"name": "t", "scenarios": [SCENE], "seeds": [0], "resolvers": [{"name": "pinv"}]}
+    with pytest.raises(redopt.ConfigError, match=r"plants\[1\]: the plant .* is already plants\[0\]"):
+        suite_from_dict({**base, "plants": ["ideal", {"type": "ideal"}]}, "s.toml")
+    lag = [{"type": "servo_lag", "tau": 0.05}, {"type": "servo_lag", "tau": 0.05, "order": 1}]
+    with pytest.raises(redopt.ConfigError, match=r"plants\[1\]"):
+        suite_from_dict({**base, "plants": lag}, "s.toml")
+    with pytest.raises(redopt.ConfigError, match=r"seeds: scenario 'smoke' given twice"):
+        suite_from_dict({**base, "seeds": {"smoke": [0], SCENE: [1]}}, "s.toml")
+    options = {"name": "mpc", "params": {"solver_options": {"ipopt.bound_frac": 5.0}}}  # IPOPT allows <= 0.5
+    with pytest.raises(redopt.ConfigError, match=r"ipopt refuses \['ipopt.bound_frac'\]"):
+        suite_from_dict({**base, "resolvers": [options]}, "s.toml")
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--param", "gain=1", "--param", "gain=2"], "--param: 'gain' given twice"),
+        (["--param", 'solver_options={"ipopt.print_level": 99}', "--resolver", "mpc"], "ipopt refuses"),
+        (["--seed", "-1"], "--seed: expected a whole number from 0"),
+    ],
+)
+def test_bad_run_command_lines_write_nothing(tmp_path, capsys, argv, message):
+    resolver = [] if "--resolver" in argv else ["--resolver", "gradient"]
+    code, out, err = _cli(["run", SCENE, *resolver, *argv, "--out", str(tmp_path / "r"), "--json"], capsys)
+    assert code == 2 and message in err and err.count("\n") == 1 and out == ""
+    assert not (tmp_path / "r").exists()
+
+
+def test_empty_out_or_only_is_refused(tmp_path, capsys):
+    for argv in (["--out", ""], ["--out", str(tmp_path / "o"), "--only", ""]):
+        code, _, err = _cli(["bench", str(SMOKE), *argv], capsys)
+        assert code == 2 and "expected a non-empty value" in err

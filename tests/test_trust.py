@@ -128,7 +128,7 @@ def test_instances_that_would_not_load_are_redrawn(tmp_path):
         assert np.all((sc.q0_given >= sc.robot.lower) & (sc.q0_given <= sc.robot.upper))
         seen.add(round(float(np.rad2deg(sc.q0_given[3])), 6))
     assert len(seen) == 6 and max(seen) <= 137.0
-    with pytest.raises(redopt.ConfigError, match=r"x.toml: perturb.q0_deg: expected at most 30, got 31"):
+    with pytest.raises(redopt.ConfigError, match=r"x.toml: perturb.q0_deg: expected at most 30, got 31.0"):
         load_instance(text + "\n[perturb]\nq0_deg = 31.0\n", "x.toml", 1)
 
 

@@ -55,6 +55,7 @@ __all__ = [
     "warm_cases",
     "check_executor",
     "timing_mode",
+    "probe_scheduler",
 ]
 
 EXECUTORS = ("process", "serial", "inline", "dask")
@@ -98,6 +99,18 @@ def check_executor(executor: str, workers: int | None, scheduler: str | None) ->
             raise ConfigError("--scheduler: only with --executor dask")
         if not _SCHEDULER.match(scheduler):
             raise ConfigError(f"--scheduler: expected an address like tcp://HOST:PORT, got {scheduler!r}")
+
+
+def probe_scheduler(scheduler: str) -> None:
+    """ConfigError unless a Dask scheduler answers at ``scheduler`` (checked before anything is written)."""
+    try:
+        from dask.distributed import Client
+    except ImportError as e:
+        raise ConfigError("--executor dask needs Dask: pip install 'redopt[distributed]'") from e
+    try:
+        Client(scheduler, timeout=10).close()
+    except (OSError, TimeoutError, ValueError, TypeError) as e:
+        raise ConfigError(f"--scheduler {scheduler}: cannot connect ({e})") from e
 
 
 def warm_cases(cases: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -202,6 +215,8 @@ def _die_with_parent() -> None:
 
 def _worker_main(conn: Connection, core: int | None) -> None:
     ignore()  # the parent handles Ctrl-C: a KeyboardInterrupt here comes from resolver code
+    with contextlib.suppress(AttributeError, OSError):
+        os.setpgid(0, 0)  # a group of its own: killing it also kills what a plug-in forked
     _die_with_parent()
     os.dup2(2, 1)  # a resolver's prints (Python or native) go to stderr, never to the client's stdout
     sys.stdout = sys.stderr
@@ -246,10 +261,17 @@ class _Worker:
         self.conn.send(job)
 
     def kill(self) -> None:
+        self.kill_group()
         with contextlib.suppress(Exception):
             self.proc.kill()
         self.proc.join(timeout=5)
         self.conn.close()
+
+    def kill_group(self) -> None:
+        """Kill the worker's process group: whatever the resolver code forked goes with it."""
+        if self.proc.pid and hasattr(os, "killpg"):
+            with contextlib.suppress(OSError):  # no such group: nothing was left behind
+                os.killpg(self.proc.pid, signal.SIGKILL)
 
 
 def _processes(
@@ -282,6 +304,8 @@ def _retire(w: _Worker) -> None:
     w.proc.join(timeout=1)
     if w.proc.is_alive():
         w.kill()
+    else:
+        w.kill_group()  # what a plug-in forked and left behind
 
 
 def _drain(ctx: Any, pool: list[_Worker], pending: deque[Any], on_result: Result, on_warm: Tick | None) -> None:

@@ -149,10 +149,10 @@ _REQUIRED = ("case_id", "scenario", "label", "status", "seed")
 
 def _journal(path: Path) -> list[dict[str, Any]]:
     rows = []
-    for line in path.read_text().splitlines():
+    for raw in path.read_bytes().splitlines():
         try:
-            row = json.loads(line)
-        except json.JSONDecodeError:  # a line cut short by a crash: that case is simply not done
+            row = json.loads(raw.decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError):  # a line cut short by a crash, or garbage
             continue
         if isinstance(row, dict) and "case_id" in row:
             rows.append(row)

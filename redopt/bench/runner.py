@@ -15,7 +15,15 @@ from typing import Any
 import pandas as pd
 
 from ..errors import ConfigError
-from .executors import check_executor, default_workers, execute, timing_mode, usable_cores, warm_cases
+from .executors import (
+    check_executor,
+    default_workers,
+    execute,
+    probe_scheduler,
+    timing_mode,
+    usable_cores,
+    warm_cases,
+)
 from .lock import locked
 from .provenance import load_average, provenance, read_segments
 from .results import JOURNAL_FILE, RESULTS_FILE, ResultsStore
@@ -65,6 +73,8 @@ def run_suite(
     if has_results and not resume:
         raise ConfigError(f"{out}: already holds results; pass --resume to continue them or choose another --out")
     _check_runtime_resolvers(cases, executor)
+    if executor == "dask" and scheduler:
+        probe_scheduler(scheduler)
     check_out(out)
     with locked(out):
         if has_results:

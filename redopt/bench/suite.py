@@ -361,6 +361,11 @@ def _seeds(top: Table, scenarios: list[str], entries: list[str]) -> dict[str, tu
         unknown = sorted(set(v) - set(keys))
         if unknown:
             raise top.error("seeds", f"unknown scenario(s) {unknown}; the suite's scenarios: {', '.join(scenarios)}")
+        named = [keys[k] for k in v]
+        twice = sorted({n for n in named if named.count(n) > 1})
+        if twice:
+            given = [k for k in v if keys[k] == twice[0]]
+            raise top.error("seeds", f"scenario {twice[0]!r} given twice ({' and '.join(map(repr, given))})")
         per = {keys[k]: _seed_list(top, f"seeds.{k}", x) for k, x in v.items()}
         missing = sorted(set(scenarios) - set(per))
         if missing:
@@ -395,6 +400,8 @@ def _plants(top: Table) -> tuple[dict[str, Any], ...]:
         if isinstance(item, str):
             item = {"type": item}
         plant = read_plant_table(Table(item, top.source, f"plants[{i}]", PLANT_KEYS))
+        if plant in out:
+            raise top.error(f"plants[{i}]", f"the plant {plant} is already plants[{out.index(plant)}]")
         out.append(plant)
     return tuple(out)
 

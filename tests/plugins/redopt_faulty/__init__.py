@@ -19,10 +19,10 @@ class Faulty(Pinv):
     Args:
         mode: "ok", "raise", "nan", "shape", "hang" (sleeps in a step), "slow" (sleeps a little
             every step), "die" (kills its process), "exit" (sys.exit(0) in a step), "interrupt"
-            (raises KeyboardInterrupt), "native" (blocks in C: libc sleep, no return to Python),
-            "mutate" (writes into the scenario it was given), "print" (prints to stdout from
-            Python and from C every step), "ragged" (logs info of a changing shape), "init" (raises
-            in __init__).
+            (raises KeyboardInterrupt), "fork" (forks a busy child, then hangs), "native" (blocks
+            in C: libc sleep, no return to Python), "mutate" (writes into the scenario it was
+            given), "print" (prints to stdout from Python and from C every step), "ragged" (logs
+            info of a changing shape), "init" (raises in __init__).
         after: Number of good steps first.
         sleep: Seconds per step in "slow" mode.
     """
@@ -67,6 +67,14 @@ class Faulty(Pinv):
             sys.exit(0)
         if self.mode == "interrupt":
             raise KeyboardInterrupt
+        if self.mode == "fork":  # a busy child that would outlive its worker, then a hang
+            child = os.fork()
+            if child == 0:
+                while True:
+                    pass
+            with open(os.environ["REDOPT_FORK_PIDFILE"], "w") as f:
+                f.write(str(child))
+            time.sleep(3600)
         if self.mode == "native":
             ctypes.CDLL(None).sleep(3600)
         if self.mode == "mutate":  # the arrays are read-only: this raises (else the next case would see it)
