@@ -186,7 +186,9 @@ def _probe(options: dict[str, Any], solver: str) -> None:
     if not options:
         return
     x = ca.SX.sym("x")
-    quiet = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False} if solver == "ipopt" else {}
+    quiet: dict[str, Any] = (
+        {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False} if solver == "ipopt" else {}
+    )
     said = io.StringIO()
     try:
         with _silenced(said):

@@ -395,7 +395,7 @@ def _plants(top: Table) -> tuple[dict[str, Any], ...]:
     v = top.raw("plants", ["ideal"])
     if not isinstance(v, list) or not v:
         raise top.error("plants", f"expected a non-empty list of plant names or tables, got {v!r}")
-    out = []
+    out: list[dict[str, Any]] = []
     for i, item in enumerate(v):
         if isinstance(item, str):
             item = {"type": item}
