@@ -362,3 +362,16 @@ def test_empty_out_or_only_is_refused(tmp_path, capsys):
     for argv in (["--out", ""], ["--out", str(tmp_path / "o"), "--only", ""]):
         code, _, err = _cli(["bench", str(SMOKE), *argv], capsys)
         assert code == 2 and "expected a non-empty value" in err
+
+
+def test_a_complex_command_is_a_failed_run():
+    import numpy as np
+
+    class Complex(redopt.Resolver):
+        name = "complex-test"
+
+        def step(self, obs):
+            return redopt.Command(qdot=np.full(obs.robot.dof, 1e-3 + 1e-3j))
+
+    run = redopt.simulate(redopt.load_scenario(SCENE), Complex())
+    assert run.status == "failed" and "joint velocity is complex" in run.reason and run.steps == 0
