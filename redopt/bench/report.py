@@ -259,7 +259,10 @@ def _busy_warning(df: pd.DataFrame, segments: list[dict[str, Any]]) -> str:
             )
     busy = [s for s in segments if isinstance(s.get("load_start"), int | float) and s["load_start"] > 1.0]
     if busy:
-        parts.append(f"the load average was {busy[-1]['load_start']:.2f} when a segment started")
+        parts.append(
+            f"the 1-minute load average was {busy[-1]['load_start']:.2f} when a segment started "
+            "(it lags: work that ended in the last minutes counts too)"
+        )
     if "compile_s" in ok and (ok["compile_s"] > 0).any():
         parts.append(f"{int((ok['compile_s'] > 0).sum())} timed run(s) compiled code while timed")
     if "timing" in ok and (ok["timing"] == "shared").any():
