@@ -1,4 +1,4 @@
-"""AMSIP: AMSI with a potential from the link-object distances (METHOD.md section 3).
+"""AMSIP: AMSI with a potential from the link-object distances (docs/method.md section 3).
 
 Default (``combine="product"``)::
 

@@ -1,5 +1,5 @@
 """Hand manipulability, damped pseudo-inverse, null-space projector, first avoidance matrices,
-avoidance ellipsoid volumes and AMSI (paper Eqs. 1, 4, 6, 14; METHOD.md section 3).
+avoidance ellipsoid volumes and AMSI (paper Eqs. 1, 4, 6, 14; docs/method.md section 3).
 
 All functions are batched: q of shape (dof,) or (..., dof) [rad] gives results with the same
 leading dimensions.
@@ -157,7 +157,7 @@ def _e_r(A: Array, tr: Array, order: int) -> Array:
 def volumes_from_matrices(M: Array, ranks: Array, mode: str = "structural", task_dim: int = 3) -> Array:
     """Ellipsoid volumes (no ball constant) of avoidance matrices M (..., P, 3, n), shape (..., P).
 
-    Modes (METHOD.md section 3):
+    Modes (docs/method.md section 3):
       ``structural``: product of the first r_i singular values, r_i the point's structural rank,
         computed as ``sqrt(e_r(M M^T))`` (smooth, no SVD);
       ``nonzero_sv``: product of the singular values above NONZERO_TOL (discontinuous where a

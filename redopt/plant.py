@@ -3,7 +3,7 @@
 * ``ideal``: the joints move at the commanded velocity, q' = u.
 * ``servo_lag``: a joint velocity servo with lag, first order ``v' = (u - v) / tau`` or second
   order critically damped ``v'' = (u - v) / tau^2 - 2 v' / tau``; q' = v. Default tau = 0.05 s.
-  It emulates the arm's dynamics that the first-order prediction does not model (METHOD.md section 6).
+  It emulates the arm's dynamics that the first-order prediction does not model (docs/method.md section 6).
 
 Limits: the command is clipped to the joint speed limits, and the plant's velocity state too;
 after each period the joint angles are clipped into their limits (and, for ``servo_lag``, the

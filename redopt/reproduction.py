@@ -1,5 +1,5 @@
 """The reproduction of Hou et al.: tables and figures from a results directory of
-``benchmarks/paper.toml`` (``redopt reproduce DIR``), for the four claims of METHOD.md section 8.
+``benchmarks/paper.toml`` (``redopt reproduce DIR``), for the four claims of docs/method.md section 8.
 
 Conventions. For the predictive runs, ``q^_i(t)`` is the prediction made at t of q(t + i t~)
 (``info/q_hat``); its error is ``|q^_i(t) - q(t + i t~)|`` (2-norm over the joints [rad]) over the t

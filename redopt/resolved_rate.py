@@ -1,4 +1,4 @@
-"""The resolved-rate law of Eq. (1) with the hand feedback of METHOD.md section 2:
+"""The resolved-rate law of Eq. (1) with the hand feedback of docs/method.md section 2:
 
     q_dot(t, q) = J_n^+(q) (r_dot_d(t) + Kp (r_d(t) - r_n(q))) + (I - J_n^+ J_n)(q) l(t, q)
 

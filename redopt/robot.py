@@ -123,7 +123,7 @@ class Robot(ReadOnly):
         velocity_limit: Joint speed limits [rad/s], (dof,).
         link_radii: One capsule radius [m] per segment between consecutive distinct frame origins
             (from the base to the hand), see :attr:`links`.
-        task_rows: Rows of the hand position Jacobian that form the task (METHOD.md section 2):
+        task_rows: Rows of the hand position Jacobian that form the task (docs/method.md section 2):
             (0, 1, 2) for a 3-D position task, (0, 1) for a planar arm.
         point_names: Names of the avoidance points, base to hand; default "joint<k>".
         link_names: Names of the capsules, base to hand; default "link<i>".
@@ -300,7 +300,7 @@ class Robot(ReadOnly):
 
 
 def pa10() -> Robot:
-    """Mitsubishi PA10-7C with the DH table, limits and capsules of METHOD.md section 1.
+    """Mitsubishi PA10-7C with the DH table, limits and capsules of docs/method.md section 1.
 
     At q = 0 the arm points straight up with the flange at (0, 0, 1.317) m. Capsule radii: base
     column 0.08 m, upper arm and forearm 0.06 m, wrist 0.045 m. Joint speed 180 deg/s.

@@ -62,7 +62,7 @@ class Scenario:
         q0_given: q0 as written in the file [rad].
         duration: Simulated time [s].
         h: Control period [s] (also the RK4 step).
-        kp: Hand position feedback gain Kp [1/s] (METHOD.md section 2).
+        kp: Hand position feedback gain Kp [1/s] (docs/method.md section 2).
         window: How far ahead [s] the measurement block sees the path (inf: everything).
         plant: The default plant.
         potential: AMSIP options.

@@ -2,7 +2,7 @@
 code (for receding-horizon resolvers). Works with ``casadi.SX`` or ``casadi.MX`` column vectors.
 
 AMSI here is the smooth closed form ``w_i = sqrt(e_r(1M_i 1M_i^T))`` with r the point's structural
-rank (METHOD.md section 3) and the exact pseudo-inverse ``J^T (J J^T)^-1``: no SVD, so CasADi can
+rank (docs/method.md section 3) and the exact pseudo-inverse ``J^T (J J^T)^-1``: no SVD, so CasADi can
 differentiate it. It equals the numpy ``amsi(mode="structural")`` wherever the numpy damping is
 inactive (smallest singular value of J_n above ``DAMPING_EPS``).
 """

@@ -1,4 +1,4 @@
-"""The 1-step GA (METHOD.md section 4): one generation per control call on a time-varying fitness,
+"""The 1-step GA (docs/method.md section 4): one generation per control call on a time-varying fitness,
 populations carried across calls.
 
 For each preview index i there is one population of joint vectors (real-coded, within limits).

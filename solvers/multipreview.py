@@ -6,7 +6,7 @@ of Eq. (1) pulls the arm toward them::
 
     l(t) = Kv sum_i k_i (q~_d(t_i*) - q(t))            (Eq. 7 with weights k_i, Eq. 8 mask)
 
-Weights: ``weights="normalised"`` (default, k_i = 1/p, METHOD.md section 4) or ``"literal"``
+Weights: ``weights="normalised"`` (default, k_i = 1/p, docs/method.md section 4) or ``"literal"``
 (k_i = 1: Eq. 7 as printed, which pulls toward the *sum* of p shapes minus q), or an explicit list.
 
 Sampled data: with ``hold_redundancy=True`` (default) l is computed once at t from q(t) (and, for

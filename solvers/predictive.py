@@ -3,7 +3,7 @@
     l(t) = Kv sum_i k_i (q~_d(t_i*) - q^(t_i*)),   q^ from a predictor (Eq. 13 by default)
 
 With sum k_i = 1 and Eq. (13) this is the Multi-Preview law plus a null-space damping
--Kv tau qdot_bd, tau = t~ sum_i i k_i, qdot_bd the backward difference (METHOD.md section 5). The
+-Kv tau qdot_bd, tau = t~ sum_i i k_i, qdot_bd the backward difference (docs/method.md section 5). The
 sampled loop (l held over the period) is stable only for Kv < 1 / (tau + h/2); a larger Kv is
 accepted with a warning that names the bound.
 """
@@ -31,7 +31,7 @@ class StabilityWarning(UserWarning):
 
 
 def kv_bound(interval: float, weights: Array, h: float) -> float:
-    """1 / (tau + h/2) with tau = t~ sum_i i k_i [1/s] (METHOD.md section 5)."""
+    """1 / (tau + h/2) with tau = t~ sum_i i k_i [1/s] (docs/method.md section 5)."""
     tau = interval * float(np.sum(np.arange(1, len(weights) + 1) * weights))
     return 1.0 / (tau + h / 2)
 

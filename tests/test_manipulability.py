@@ -9,7 +9,7 @@ from conftest import DEG
 import redopt
 from redopt.manipulability import DAMPING_EPS, damped_pinv, elementary_symmetric, nullspace_projector
 
-# METHOD.md section 3: q [deg], omega, w_elbow, w_wrist, AMSI
+# docs/method.md section 3: q [deg], omega, w_elbow, w_wrist, AMSI
 SANITY = [
     ((0, 30, 0, 60, 0, 45, 0), 0.2023, 5.778e-3, 3.155e-3, 8.93e-3),
     ((45, 30, 0, 60, 0, 45, 0), 0.2023, 5.778e-3, 3.155e-3, 8.93e-3),
@@ -91,7 +91,7 @@ def test_amsi_does_not_depend_on_q1(pa10, rng):
 
 def test_amsi_distribution(pa10, rng):
     a = redopt.amsi(pa10, pa10.random_configurations(rng, 4000))
-    assert 0.011 < np.median(a) < 0.017  # METHOD.md: median near 0.014
+    assert 0.011 < np.median(a) < 0.017  # docs/method.md section 3: median near 0.014
     assert np.mean(a > 0.05) < 0.01  # "rarely exceeds 0.05"
 
 

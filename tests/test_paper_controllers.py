@@ -97,7 +97,7 @@ def test_kv_stability_bound_holds_in_simulation():
 def test_kv_bound_values_of_method_md():
     k = np.full(3, 1 / 3)
     got = [kv_bound(t, k, 0.03) for t in (0.15, 0.3, 0.6, 1.2)]
-    np.testing.assert_allclose(got, [3.17, 1.62, 0.82, 0.41], rtol=0.01)  # METHOD.md rounds 1.626 down
+    np.testing.assert_allclose(got, [3.17, 1.62, 0.82, 0.41], rtol=0.01)  # 1.626: docs/method.md section 5 says 1.63
 
 
 def test_kv_beyond_bound_warns(straight):
