@@ -63,8 +63,9 @@ def _run(args: argparse.Namespace) -> int:
     from .bench.suite import Case, effective_params, redopt_version
     from .config import read_text
     from .fingerprint import code_fingerprint
-    from .perturb import load_instance, scenario_file
+    from .perturb import load_instance
     from .plot import save_run_figure
+    from .scenario import scenario_file
 
     if args.seed < 0 or args.seed > 2**63 - 1:
         raise ConfigError(f"--seed: expected a whole number from 0 to 2^63 - 1, got {args.seed}")

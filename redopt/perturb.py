@@ -16,14 +16,12 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
-from importlib import resources
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .config import Table, parse_toml
-from .errors import ConfigError, RedoptError, UnknownNameError
+from .errors import ConfigError, RedoptError
 
 if TYPE_CHECKING:
     from .scenario import Scenario
@@ -36,7 +34,6 @@ __all__ = [
     "instance",
     "describe",
     "load_instance",
-    "scenario_file",
 ]
 
 PERTURB_KEYS = ("q0_deg", "bodies_m")
@@ -133,21 +130,6 @@ def describe(p: Perturbation) -> str:
     if p.bodies_m:
         parts.append(f"obstacles ±{p.bodies_m * 1e3:g} mm")
     return ", ".join(parts) if parts else "none"
-
-
-def scenario_file(name_or_path: str | Path) -> Path:
-    """The file of a shipped scenario name, or the given path."""
-    from .scenario import shipped_scenarios
-
-    text = str(name_or_path)
-    if text.endswith(".toml") or Path(text).exists():
-        return Path(text)
-    names = shipped_scenarios()
-    if text not in names:
-        raise UnknownNameError(
-            f"scenario: unknown name {text!r}; shipped scenarios: {', '.join(names)} (or give a path to a .toml file)"
-        )
-    return Path(str(resources.files("redopt") / "scenarios" / f"{text}.toml"))
 
 
 def load_instance(

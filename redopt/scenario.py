@@ -35,7 +35,7 @@ from .robot import MAX_PLANAR_LINKS, MAX_RADIUS, Robot, freeze, pa10, planar
 from .trajectory import SCALINGS, Arc, Path, Segment, Trajectory, Waypoints, as_point
 from .world import MAX_BODIES, MAX_DISTANCE, MAX_SIZE, Body, Box, Capsule, Cylinder, Sphere, World
 
-__all__ = ["Scenario", "load_scenario", "shipped_scenarios", "START_MODES"]
+__all__ = ["Scenario", "load_scenario", "scenario_file", "shipped_scenarios", "START_MODES"]
 
 Array = NDArray[np.float64]
 START_MODES = ("ik", "as_is")
@@ -106,18 +106,22 @@ def shipped_scenarios() -> tuple[str, ...]:
     return tuple(sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml")))
 
 
+def scenario_file(name_or_path: str | FilePath) -> FilePath:
+    """The file of a shipped scenario name, or the given path."""
+    text = str(name_or_path)
+    if text.endswith(".toml") or FilePath(text).exists():
+        return FilePath(text)
+    names = shipped_scenarios()
+    if text not in names:
+        raise UnknownNameError(
+            f"scenario: unknown name {text!r}; shipped scenarios: {', '.join(names)} (or give a path to a .toml file)"
+        )
+    return FilePath(str(resources.files("redopt") / "scenarios" / f"{text}.toml"))
+
+
 def load_scenario(name_or_path: str | FilePath) -> Scenario:
     """Load a shipped scenario by name, or a scenario TOML file by path."""
-    text = str(name_or_path)
-    candidate = FilePath(text)
-    if not (text.endswith(".toml") or candidate.exists()):
-        names = shipped_scenarios()
-        if text not in names:
-            raise UnknownNameError(
-                f"scenario: unknown name {text!r}; shipped scenarios: {', '.join(names)} "
-                "(or give a path to a .toml file)"
-            )
-        candidate = FilePath(str(resources.files("redopt") / "scenarios" / f"{text}.toml"))
+    candidate = scenario_file(name_or_path)
     return scenario_from_dict(read_toml(candidate), str(candidate))
 
 

@@ -29,6 +29,7 @@ from ..plant import make_plant
 from ..run import Run
 from ..scenario import Scenario
 from ..simulate import simulate
+from .provenance import load_average
 
 __all__ = ["run_case", "warm_case", "failed_row", "ROW_COLUMNS", "TIMING_COLUMNS", "case_scenario"]
 
@@ -98,13 +99,6 @@ def _core() -> int:
     return next(iter(cores)) if len(cores) == 1 else -1
 
 
-def _load() -> float:
-    try:
-        return os.getloadavg()[0]
-    except (AttributeError, OSError):
-        return float("nan")
-
-
 def failed_row(case: dict[str, Any], reason: str, wall_time: float = float("nan")) -> dict[str, Any]:
     """The row of a case that produced no run (e.g. its worker died)."""
     row: dict[str, Any] = {k: float("nan") for k in ROW_COLUMNS}
@@ -145,7 +139,7 @@ def _worker_mismatch(case: dict[str, Any]) -> str | None:
 def run_case(case: dict[str, Any]) -> tuple[dict[str, Any], Run | None]:
     """Simulate one case (a ``Case.to_dict()``); return its results row and its run log."""
     t0 = time.perf_counter()
-    load_start = _load()
+    load_start = load_average()
     try:
         mismatch = _worker_mismatch(case)
         if mismatch:
@@ -169,7 +163,7 @@ def run_case(case: dict[str, Any]) -> tuple[dict[str, Any], Run | None]:
     row.update(
         wall_time_s=time.perf_counter() - t0,
         load_start=load_start,
-        load_end=_load(),
+        load_end=load_average(),
         started_at=started,
         ended_at=ended,
         compile_s=compile_seconds() - compiled0,

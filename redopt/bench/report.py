@@ -350,8 +350,7 @@ def _runs(d: Path, df: pd.DataFrame) -> dict[str, Any]:
 
 
 def _collides(df: pd.DataFrame) -> set[tuple[str, str]]:
-    ok = df[df["status"] == "ok"]
-    return {(str(s), str(l)) for (s, l), g in ok.groupby(["scenario", "label"]) if (g["collision_steps"] > 0).any()}
+    return {(str(s), str(l)) for (s, l), g in df.groupby(["scenario", "label"]) if "COLLIDES" in _flag(g)}
 
 
 def _timeseries_figure(runs: dict[str, Any], df: pd.DataFrame, scn: str, figs: Path) -> str | None:

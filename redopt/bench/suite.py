@@ -20,8 +20,9 @@ from ..errors import ConfigError, RedoptError
 from ..fingerprint import code_fingerprint
 from ..interrupt import is_real
 from ..limits import check_name
-from ..perturb import Perturbation, load_instance, read_perturbation, scenario_file
+from ..perturb import Perturbation, load_instance, read_perturbation
 from ..plant import PLANT_KEYS, read_plant_table
+from ..scenario import scenario_file
 
 __all__ = [
     "Case",
