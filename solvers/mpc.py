@@ -46,6 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from redopt import symbolic
+from redopt.amsip_gradient import potential_groups
 from redopt.compiled import compiled_nlpsol, warn_uncompiled
 from redopt.errors import ConfigError
 from redopt.kernel import GeometryKernel
@@ -53,7 +54,6 @@ from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import Command, Observation, Resolver
 from redopt.scenario import Scenario
 from solvers.checks import collision_distances, flag, number, optional_number, whole
-from solvers.pinv import potential_groups
 
 __all__ = ["MPC", "SOLVER_OPTIONS", "check_solver_options"]
 

@@ -39,6 +39,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from redopt import symbolic
+from redopt.amsip_gradient import amsi_gradient_function, combine_gradient, potential_groups
 from redopt.compiled import fast
 from redopt.errors import ConfigError, UnknownNameError
 from redopt.kernel import Geometry, GeometryKernel
@@ -48,7 +49,7 @@ from redopt.resolver import Command, Observation, Resolver
 from redopt.scenario import Scenario
 from redopt.world import World
 from solvers.checks import collision_distances, flag, number, optional_number
-from solvers.pinv import MAX_GAIN_KP, amsi_gradient_function, combine_gradient, potential_groups
+from solvers.pinv import MAX_GAIN_KP
 
 __all__ = ["QP", "installed_backends"]
 

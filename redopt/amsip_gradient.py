@@ -1,0 +1,112 @@
+"""The gradient of AMSIP (docs/method.md section 3), analytic and by finite differences.
+
+grad AMSIP = prod_l g(d_l) grad AMSI + AMSI sum_l (prod_{l' != l} g(d_l')) g'(d_l) grad d_l (product
+mode), with d_l the distance of link l's closest pair and grad d_l = -n^T J of its closest axis
+point. The gradient and QP resolvers and the MPC use it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from . import symbolic
+from .amsip import amsip_from_distances
+from .kinematics import point_jacobians
+from .manipulability import amsi, damping
+
+if TYPE_CHECKING:
+    from .scenario import Scenario
+    from .world import Distances
+
+__all__ = ["amsi_gradient_function", "amsip_gradient", "combine_gradient", "potential_groups"]
+
+Array = NDArray[np.float64]
+_SQRT_EPS = 1e-9  # keeps d sqrt / d e finite where a volume vanishes; changes AMSI by < 1e-15
+
+
+def amsi_gradient_function(scenario: Scenario) -> Any:
+    """CasADi (q, lambda^2) -> (AMSI, grad AMSI), with the numpy damping passed in as lambda^2."""
+    q = ca.SX.sym("q", scenario.robot.dof)
+    lam2 = ca.SX.sym("lambda2")
+    a = symbolic.amsi(scenario.robot, q, sqrt_eps=_SQRT_EPS, damping2=lam2)
+    return ca.Function("amsi_grad", [q, lam2], [a, ca.gradient(a, q)])
+
+
+def amsip_gradient(
+    scenario: Scenario,
+    q: Array,
+    fd_step: float = 1e-3,
+    amsi_grad: Any = None,
+    distances: Distances | None = None,
+    frames: Array | None = None,
+) -> Array:
+    """Gradient of AMSIP at q (dof,): analytic when ``amsi_grad`` (a CasADi Function q -> (AMSI,
+    grad AMSI)) is given, else by central differences. The analytic form can reuse the world's
+    ``distances`` and the ``frames`` (FK) of q when the caller has them."""
+    robot, world, opts = scenario.robot, scenario.world, scenario.potential
+    cutoff = opts.broad_phase_cutoff
+    if amsi_grad is None:
+        E = np.eye(robot.dof) * fd_step
+        Q = np.concatenate([q + E, q - E])
+        d = world.distances_batch(Q, cutoff)
+        vals = amsip_from_distances(world, amsi(robot, Q), d, opts)
+        return (vals[: robot.dof] - vals[robot.dof :]) / (2 * fd_step)
+    T = frames if frames is not None else robot.fk(q)
+    J = point_jacobians(T, [robot.dof], T[-1:, :3, 3])[0][list(robot.task_rows)]
+    a, ga = amsi_grad(q, float(damping(J @ J.T)))
+    a, ga = float(a), np.asarray(ga).ravel()
+    D = distances if distances is not None else world.distances(q, cutoff, frames=T)
+    pair_link = np.asarray([li for li, _ in world.pairs], dtype=int)
+
+    def distance_gradients(k: NDArray[np.int_]) -> Array:
+        Jw = point_jacobians(T, [robot.links[li].end for li in pair_link[k]], D.on_axis[k])
+        return -np.einsum("ki,kij->kj", D.normal[k], Jw)  # moving towards the body shrinks d
+
+    return combine_gradient(scenario, a, ga, D.distance, D.exact, distance_gradients)
+
+
+def combine_gradient(
+    scenario: Scenario,
+    amsi_value: float,
+    amsi_grad: Array,
+    distance: Array,
+    exact: NDArray[np.bool_] | None,
+    distance_gradients: Callable[[NDArray[np.int_]], Array],
+    groups: list[list[int]] | None = None,
+) -> Array:
+    """grad AMSIP = prod g grad AMSI + AMSI sum_l (prod_{l' != l} g) g'(d_l) grad d_l (product mode).
+
+    ``distance`` and ``exact`` (K,) (None: all exact) describe every pair; ``distance_gradients(k)``
+    gives the rows d distance / dq (len(k), dof) [m/rad] of pairs k. Each link's potential uses its
+    closest pair among ``groups`` (``potential_groups``, computed here when None). Scalar
+    arithmetic over the few links: cheaper than numpy calls at this size.
+    """
+    two_s2 = 2 * scenario.potential.sigma**2
+    if groups is None:
+        groups = potential_groups(scenario.world, scenario.potential.exempt_target_links)
+    dl = distance.tolist()
+    k = [min(sel, key=dl.__getitem__) for sel in groups]
+    d = [dl[j] for j in k]
+    e = [math.exp(-(x * x) / two_s2) for x in d]
+    g = [1.0 - ei if x > 0 else 0.0 for x, ei in zip(d, e, strict=True)]  # flat 0 in contact
+    out = math.prod(g) * amsi_grad
+    live = [i for i, x in enumerate(d) if x > 0 and (exact is None or exact[k[i]])]
+    if live:
+        # g'(d) = d / sigma^2 exp(-d^2 / (2 sigma^2)), times the other links' potentials
+        w = [math.prod(g[:i] + g[i + 1 :]) * 2 * d[i] / two_s2 * e[i] for i in live]
+        out = out + amsi_value * (np.asarray(w) @ distance_gradients(np.asarray([k[i] for i in live])))
+    return out
+
+
+def potential_groups(world: Any, exempt: tuple[str, ...]) -> list[list[int]]:
+    """Per paired link (ascending) that keeps a pair in the potential, the indices of those pairs."""
+    pair_link = np.asarray([li for li, _ in world.pairs], dtype=int)
+    keep = world.pair_mask(exempt)
+    groups = [np.flatnonzero((pair_link == li) & keep).tolist() for li in world.paired_links]
+    return [sel for sel in groups if sel]
