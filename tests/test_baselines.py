@@ -7,9 +7,9 @@ import pytest
 
 import redopt
 from redopt import resolvers
+from redopt.amsip_gradient import amsip_gradient
 from redopt.scenario import load_scenario
 from redopt.simulate import simulate
-from redopt.amsip_gradient import amsip_gradient
 
 
 @pytest.fixture(scope="module")
