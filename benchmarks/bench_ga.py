@@ -27,7 +27,7 @@ def main() -> None:
     sc = redopt.load_scenario("straight")
     world, robot, opts = sc.world, sc.robot, sc.potential
     print(f"redopt {redopt.__version__}, numpy {np.__version__}, {platform.machine()}; scenario straight")
-    for method in ("analytic", "fcl"):
+    for method in ("analytic", "broad"):
 
         def fitness(Q, method=method):
             return amsip_from_distances(world, redopt.amsi(robot, Q), world.distances_batch(Q, method=method), opts)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from . import bench, plot, resolvers
 from .amsip import PotentialOptions, amsip
 from .errors import ConfigError, RedoptError, ResolverError, ShapeError, UnknownNameError, ValueRangeError
+from .geometry import Body, World
 from .kinematics import DHTable
 from .manipulability import (
     amsi,
@@ -20,7 +21,6 @@ from .robot import AvoidancePoint, Link, Robot, pa10, planar
 from .run import Run
 from .scenario import Scenario, load_scenario
 from .simulate import simulate
-from .world import Body, World
 
 __version__ = "0.1.0"
 

@@ -5,7 +5,7 @@ Default (``combine="product"``)::
     AMSIP = AMSI * prod_l g(d_l),   g(d) = 1 - exp(-d^2 / (2 sigma^2)) for d > 0, 0 for d <= 0
 
 with d_l the signed minimum distance of moving link l to every body it is paired with in the
-:class:`~redopt.world.World` (target objects and obstacles; the hand link is not paired with
+:class:`~redopt.geometry.World` (target objects and obstacles; the hand link is not paired with
 target objects because the hand must touch them). So AMSIP <= AMSI, equal far from everything
 and 0 in contact. Options: ``combine="mean"`` (AMSI times the weighted mean of g over links) and
 ``combine="additive"`` (AMSI - weight * sum_l (1 - g(d_l)), which can go negative).
@@ -24,8 +24,8 @@ from .errors import UnknownNameError
 from .manipulability import amsi
 
 if TYPE_CHECKING:
+    from .geometry import World
     from .robot import Robot
-    from .world import World
 
 __all__ = [
     "PotentialOptions",
@@ -95,7 +95,7 @@ def potential_distances(world: World, distance: Array, options: PotentialOptions
     """Per-link minimum over the pairs that enter the potential, from pair distances (..., K),
     shape (..., L'): one column per link with at least one such pair, in ascending link order."""
     mask = world.pair_mask(exclude_target_links=options.exempt_target_links)
-    return world.link_clearance(distance, mask)
+    return world.pairs.per_link_min(distance, mask)
 
 
 def amsip_from_distances(world: World, amsi_value: Array, distance: Array, options: PotentialOptions) -> Array:

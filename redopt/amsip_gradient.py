@@ -21,8 +21,9 @@ from .kinematics import point_jacobians
 from .manipulability import amsi, damping
 
 if TYPE_CHECKING:
+    from .geometry import Distances, World
+    from .geometry.pairs import LinkGroups
     from .scenario import Scenario
-    from .world import Distances
 
 __all__ = ["amsi_gradient_function", "amsip_gradient", "combine_gradient", "potential_groups"]
 
@@ -62,10 +63,9 @@ def amsip_gradient(
     a, ga = amsi_grad(q, float(damping(J @ J.T)))
     a, ga = float(a), np.asarray(ga).ravel()
     D = distances if distances is not None else world.distances(q, cutoff, frames=T)
-    pair_link = np.asarray([li for li, _ in world.pairs], dtype=int)
 
     def distance_gradients(k: NDArray[np.int_]) -> Array:
-        Jw = point_jacobians(T, [robot.links[li].end for li in pair_link[k]], D.on_axis[k])
+        Jw = point_jacobians(T, [robot.links[li].end for li in world.pairs.link[k]], D.on_axis[k])
         return -np.einsum("ki,kij->kj", D.normal[k], Jw)  # moving towards the body shrinks d
 
     return combine_gradient(scenario, a, ga, D.distance, D.exact, distance_gradients)
@@ -78,7 +78,7 @@ def combine_gradient(
     distance: Array,
     exact: NDArray[np.bool_] | None,
     distance_gradients: Callable[[NDArray[np.int_]], Array],
-    groups: list[list[int]] | None = None,
+    groups: LinkGroups | None = None,
 ) -> Array:
     """grad AMSIP = prod g grad AMSI + AMSI sum_l (prod_{l' != l} g) g'(d_l) grad d_l (product mode).
 
@@ -90,9 +90,8 @@ def combine_gradient(
     two_s2 = 2 * scenario.potential.sigma**2
     if groups is None:
         groups = potential_groups(scenario.world, scenario.potential.exempt_target_links)
-    dl = distance.tolist()
-    k = [min(sel, key=dl.__getitem__) for sel in groups]
-    d = [dl[j] for j in k]
+    k = groups.closest(distance)
+    d = [float(distance[j]) for j in k]
     e = [math.exp(-(x * x) / two_s2) for x in d]
     g = [1.0 - ei if x > 0 else 0.0 for x, ei in zip(d, e, strict=True)]  # flat 0 in contact
     out = math.prod(g) * amsi_grad
@@ -104,9 +103,7 @@ def combine_gradient(
     return out
 
 
-def potential_groups(world: Any, exempt: tuple[str, ...]) -> list[list[int]]:
-    """Per paired link (ascending) that keeps a pair in the potential, the indices of those pairs."""
-    pair_link = np.asarray([li for li, _ in world.pairs], dtype=int)
-    keep = world.pair_mask(exempt)
-    groups = [np.flatnonzero((pair_link == li) & keep).tolist() for li in world.paired_links]
-    return [sel for sel in groups if sel]
+def potential_groups(world: World, exempt: tuple[str, ...]) -> LinkGroups:
+    """The pairs of each link that enter the potential (all but the ``exempt`` links' pairs with
+    target objects)."""
+    return world.pairs.link_groups(world.pair_mask(exempt))

@@ -73,39 +73,11 @@ def save_run_figure(run: Run, path: str | Path) -> Path:
 
 
 def _body_surface(ax: Any, body: Any, color: str) -> None:
-    """Draw a body of the world on a 3-D axis (wireframe/surface, in the base frame)."""
-    from .world import Box, Capsule, Cylinder, Sphere
-
+    """Draw a body of the world on a 3-D axis (its shape's outline, in the base frame)."""
     R, c = np.asarray(body.rotation), np.asarray(body.position)
-    u = np.linspace(0, 2 * np.pi, 24)
-    shape = body.shape
-    if isinstance(shape, Sphere):
-        v = np.linspace(0, np.pi, 12)
-        pts = shape.radius * np.stack(
-            [np.outer(np.cos(u), np.sin(v)), np.outer(np.sin(u), np.sin(v)), np.outer(np.ones_like(u), np.cos(v))], -1
-        )
-    elif isinstance(shape, Cylinder | Capsule):
-        half = shape.height / 2 if isinstance(shape, Cylinder) else shape.length / 2 + shape.radius
-        z = np.linspace(-half, half, 6)
-        pts = np.stack(
-            [
-                shape.radius * np.outer(np.cos(u), np.ones_like(z)),
-                shape.radius * np.outer(np.sin(u), np.ones_like(z)),
-                np.outer(np.ones_like(u), z),
-            ],
-            -1,
-        )
-    else:
-        assert isinstance(shape, Box)
-        h = shape.half_extent()
-        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h
-        edges = [(i, j) for i in range(8) for j in range(i + 1, 8) if np.sum(corners[i] != corners[j]) == 1]
-        world = corners @ R.T + c
-        for i, j in edges:
-            ax.plot(*zip(world[i], world[j], strict=True), color=color, lw=1)
-        return
-    world = pts @ R.T + c
-    ax.plot_wireframe(world[..., 0], world[..., 1], world[..., 2], color=color, lw=0.5, alpha=0.6)
+    for line in body.shape.outline():
+        world = line @ R.T + c
+        ax.plot(world[:, 0], world[:, 1], world[:, 2], color=color, lw=0.6, alpha=0.7)
 
 
 def draw_arm(ax: Any, robot: Any, q: Any, world: Any = None, color: str = "C0", alpha: float = 1.0) -> None:

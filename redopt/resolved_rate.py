@@ -13,7 +13,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from .kernel import hand_kernel
+from .geometry import hand_kernel
 from .manipulability import damped_pinv
 from .resolver import Observation
 

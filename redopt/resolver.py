@@ -22,10 +22,10 @@ from numpy.typing import NDArray
 from .errors import ValueRangeError
 
 if TYPE_CHECKING:
+    from .geometry import World
     from .robot import Robot
     from .scenario import Scenario
     from .trajectory import Trajectory
-    from .world import World
 
 __all__ = ["Observation", "Command", "Resolver", "Parameter", "FeedbackLaw"]
 

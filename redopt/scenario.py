@@ -27,13 +27,13 @@ from numpy.typing import NDArray
 from . import limits
 from .amsip import COMBINE_MODES, PotentialOptions
 from .config import Table, read_toml
-from .errors import ConfigError, RedoptError, UnknownNameError
+from .errors import ConfigError, RedoptError, UnknownNameError, ValueRangeError
+from .geometry import MAX_BODIES, MAX_DISTANCE, MAX_SIZE, SHAPES, Body, World
 from .ik import solve_position
 from .perturb import Perturbation, read_perturbation
 from .plant import PLANT_KEYS, Plant, make_plant, read_plant_table
 from .robot import MAX_PLANAR_LINKS, MAX_RADIUS, Robot, freeze, pa10, planar
 from .trajectory import SCALINGS, Arc, Path, Segment, Trajectory, Waypoints, as_point
-from .world import MAX_BODIES, MAX_DISTANCE, MAX_SIZE, Body, Box, Capsule, Cylinder, Sphere, World
 
 __all__ = ["Scenario", "load_scenario", "scenario_file", "shipped_scenarios", "START_MODES"]
 
@@ -288,14 +288,6 @@ def _trajectory(t: Table) -> Trajectory:
     return traj
 
 
-_SHAPES = {
-    "sphere": ("radius",),
-    "box": ("size",),
-    "cylinder": ("radius", "height"),
-    "capsule": ("radius", "length"),
-}
-
-
 def _brief(v: Any) -> str:
     text = repr(v) if not isinstance(v, int) or abs(v) < 10**30 else "<a huge integer>"
     return text if len(text) <= 60 else text[:55] + "..."
@@ -309,38 +301,21 @@ def _point(t: Table, key: str) -> list[float]:
     return p
 
 
-def _size(t: Table, key: str, *, allow_zero: bool = False) -> float:
-    """A body dimension [m] in (0, MAX_SIZE] ([0, MAX_SIZE] with ``allow_zero``)."""
-    if allow_zero:
-        return t.number(key, nonnegative=True, maximum=MAX_SIZE, unit="m")
-    return t.number(key, positive=True, maximum=MAX_SIZE, unit="m")
-
-
 def _body(data: Any, source: str, index: int) -> Body:
-    t = Table(
-        data,
-        source,
-        f"bodies[{index}]",
-        ("name", "role", "shape", "position", "rpy_deg", "radius", "size", "height", "length"),
-    )
+    """A body of a scenario file: its shape's dimensions are checked by the shape's constructor."""
+    dims = {d.name for kind in SHAPES.values() for d in kind.dimensions}
+    t = Table(data, source, f"bodies[{index}]", ("name", "role", "shape", "position", "rpy_deg", *sorted(dims)))
     name = t.string("name", f"body{index}")
     role = t.string("role", "obstacle", ("target", "obstacle"))
-    kind = t.string("shape", choices=tuple(_SHAPES))
-    shape: Sphere | Box | Cylinder | Capsule
-    if kind == "sphere":
-        shape = Sphere(_size(t, "radius"))
-    elif kind == "box":
-        size = t.vector("size", 3)
-        if not all(0 < x <= MAX_SIZE for x in size):
-            raise t.error("size", f"expected three lengths > 0 and <= {MAX_SIZE:g} [m], got {size}")
-        shape = Box(tuple(size))  # type: ignore[arg-type]
-    elif kind == "cylinder":
-        shape = Cylinder(_size(t, "radius"), _size(t, "height"))
-    else:
-        shape = Capsule(_size(t, "radius"), _size(t, "length", allow_zero=True))
+    kind = SHAPES[t.string("shape", choices=tuple(sorted(SHAPES)))]
+    values = {d.name: t.number(d.name) if d.count == 1 else t.vector(d.name, d.count) for d in kind.dimensions}
+    try:
+        shape = kind(**values)
+    except ValueRangeError as e:  # its message starts with the field name
+        raise t.error(str(e).split(":", 1)[0], str(e).split(": ", 1)[1]) from e
     position = _point(t, "position")
     rpy = t.vector("rpy_deg", 3, [0.0, 0.0, 0.0], bound=360.0, unit="deg")
-    t.allowed = ("name", "role", "shape", "position", "rpy_deg") + _SHAPES[kind]
+    t.allowed = ("name", "role", "shape", "position", "rpy_deg", *(d.name for d in kind.dimensions))
     t.done()
     return Body.from_rpy(name, shape, position, rpy, role)  # type: ignore[arg-type]
 

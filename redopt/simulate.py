@@ -92,9 +92,9 @@ def simulate(
         seed=int(seed),
         plant=plant.name,
         h=h,
-        pair_names=world.pair_names,
+        pair_names=world.pairs.names,
         link_names=tuple(l.name for l in robot.links),
-        pair_links=tuple(int(li) for li, _ in world.pairs),
+        pair_links=tuple(world.pairs.link.tolist()),
         scenario_source=scenario.source,
     )
     log: dict[str, list[Any]] = {

@@ -12,7 +12,7 @@ previewed path points the measurement block sees (beyond the window: its edge).
 
 Distances: CasADi cannot differentiate FCL, so the distances are linearised about the shifted
 previous plan q^ (distance and d d / dq = -n^T J_axis, passed as parameters), all N stages in one
-call of the compiled geometry kernel (``redopt.kernel``: exact SDF distances of the primitive
+call of the compiled geometry kernel (``redopt.geometry.kernel``: exact SDF distances of the primitive
 shapes, the numbers of ``World.distances_batch(method="analytic")``, within about 1e-5 m of FCL).
 The model's error is second order in |q_k - q^_k|; the plan moves little between periods. On
 `cluttered`, against the true distances of the solved plans: median 2e-9 m, p99 3e-5 m, max
@@ -49,7 +49,7 @@ from redopt import symbolic
 from redopt.amsip_gradient import potential_groups
 from redopt.compiled import compiled_nlpsol, warn_uncompiled
 from redopt.errors import ConfigError
-from redopt.kernel import GeometryKernel
+from redopt.geometry import GeometryKernel
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import Command, Observation, Resolver
 from redopt.scenario import Scenario
@@ -286,7 +286,7 @@ class MPC(Resolver):
         if self.objective == "amsip" and opts_p.combine != "product":
             raise ConfigError("mpc: objective 'amsip' supports the AMSIP combine mode 'product' only")
         # the links whose closest pair enters the potential: their pairs, padded with K
-        groups = potential_groups(world, opts_p.exempt_target_links)
+        groups = [list(m) for m in potential_groups(world, opts_p.exempt_target_links).members]
         L = len(groups) if self.objective == "amsip" else 0
         width = max((len(g) for g in groups), default=0)
         self._groups = np.array([g + [K] * (width - len(g)) for g in groups[:L]], dtype=int).reshape(L, width)

@@ -16,7 +16,7 @@ A start beyond a limit or inside an obstacle gives bounds that point back, clipp
 stays feasible.
 
 Kinematics, distances, normals and the rows n^T J come from one call of the compiled geometry
-kernel (``redopt.kernel``): the exact SDF distances of the world's primitive shapes, which agree
+kernel (``redopt.geometry.kernel``): the exact SDF distances of the world's primitive shapes, which agree
 with FCL to about 1e-5 m (FCL itself cost 150-220 us a step here, the kernel about 50 us). The
 AMSI gradient is compiled too (``redopt.compiled``); the QP data live in preallocated arrays.
 
@@ -42,12 +42,11 @@ from redopt import symbolic
 from redopt.amsip_gradient import amsi_gradient_function, combine_gradient, potential_groups
 from redopt.compiled import fast
 from redopt.errors import ConfigError, UnknownNameError
-from redopt.kernel import Geometry, GeometryKernel
+from redopt.geometry import Geometry, GeometryKernel, World
 from redopt.manipulability import damping
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import Command, Observation, Resolver
 from redopt.scenario import Scenario
-from redopt.world import World
 from solvers.checks import collision_distances, flag, number, optional_number
 from solvers.pinv import MAX_GAIN_KP
 
@@ -153,7 +152,7 @@ class QP(Resolver):
             qs = ca.SX.sym("q", n)
             w = symbolic.omega(robot, qs, sqrt_eps=1e-9)  # finite gradient at a singularity
             self._grad = fast(ca.Function("omega_grad", [qs], [w, ca.gradient(w, qs)]))
-        # kinematics, distances, normals and Jacobians in one compiled call (redopt.kernel)
+        # kinematics, distances, normals and Jacobians in one compiled call (redopt.geometry.kernel)
         needs_geometry = K and (self.collisions or (self.objective == "amsip" and self.gain > 0))
         self._kernel = GeometryKernel(world if needs_geometry else World(robot, (), source=world.source))
         self._groups = potential_groups(world, scenario.potential.exempt_target_links)

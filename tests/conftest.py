@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import redopt
+from redopt.geometry import FCLDistances
 
 DEG = np.pi / 180
 
@@ -53,25 +54,4 @@ def fcl_distances(world: redopt.World, q: np.ndarray, pairs: np.ndarray) -> np.n
     """Independent truth for the exact SDF distances: python-fcl's GJK distance of the link capsule
     and the body of each pair in ``pairs`` at q. Call it only on pairs that are apart: FCL's
     GJK/EPA may never return on deep penetrations (docs/reliability.md)."""
-    import fcl
-
-    T = world.robot.fk(q)
-    out = np.empty(len(pairs))
-    request = fcl.DistanceRequest(enable_nearest_points=True)
-    for i, k in enumerate(pairs):
-        li, bi = world.pairs[int(k)]
-        link, body = world.robot.links[li], world.bodies[bi]
-        p0, p1 = T[link.start, :3, 3], T[link.end, :3, 3]
-        axis = p1 - p0
-        length = float(np.linalg.norm(axis))
-        z = axis / length if length > 0 else np.array([0.0, 0.0, 1.0])
-        helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-        x = np.cross(helper, z)
-        x /= np.linalg.norm(x)
-        R = np.column_stack([x, np.cross(z, x), z])
-        capsule = fcl.CollisionObject(fcl.Capsule(max(link.radius, 1e-9), length), fcl.Transform(R, (p0 + p1) / 2))
-        shape = fcl.CollisionObject(
-            body.shape.geometry(), fcl.Transform(np.asarray(body.rotation), np.asarray(body.position))
-        )
-        out[i] = fcl.distance(capsule, shape, request, fcl.DistanceResult())
-    return out
+    return FCLDistances(world).distances(q, np.asarray(pairs)).distance[np.asarray(pairs, dtype=int)]

@@ -20,9 +20,9 @@ from redopt import limits, resolvers
 from redopt.cli import main
 from redopt.config import read_toml
 from redopt.errors import ConfigError, RedoptError
+from redopt.geometry import Body, Sphere, World
 from redopt.resolver import Command, Resolver
 from redopt.scenario import scenario_from_dict
-from redopt.world import Body, Sphere, World
 
 CLASH_SITE = str(Path(__file__).parent / "plugins" / "redopt_clash_site")
 
@@ -182,10 +182,12 @@ def test_step_count_is_bounded_and_the_flag_named(tmp_path):
 
 def test_world_refuses_bodies_out_of_range_from_python():
     robot = redopt.planar(3)
-    with pytest.raises(ConfigError, match=r"body 'far': sphere.radius: expected at most 10 m"):
-        World(robot, (Body("far", Sphere(1e200), (1e300, 0.0, 0.0)),))
-    with pytest.raises(ConfigError, match=r"body 'far': position .* more than 100 m from the base"):
-        World(robot, (Body("far", Sphere(0.1), (0.0, 1e3, 0.0)),))
+    with pytest.raises(redopt.ValueRangeError, match=r"^radius: expected a number <= 10 m, got 1e\+200"):
+        Sphere(1e200)
+    with pytest.raises(redopt.ValueRangeError, match=r"^position: .* more than 100 m from the base"):
+        Body("far", Sphere(0.1), (0.0, 1e3, 0.0))
+    with pytest.raises(ConfigError, match=r"<world>: bodies: duplicate names \['a'\]"):
+        World(robot, (Body("a", Sphere(0.1), (0.0, 1.0, 0.0)), Body("a", Sphere(0.1), (0.0, -1.0, 0.0))))
     with pytest.raises(redopt.ValueRangeError, match=r"n: expected a whole number of links in \[1, 64\]"):
         redopt.planar(10**6)
 
@@ -195,7 +197,7 @@ def test_world_refuses_bodies_out_of_range_from_python():
 _HANG_CHECK = textwrap.dedent(
     """
     import time, numpy as np, redopt
-    from redopt.world import Body, Capsule, Cylinder, Sphere, World
+    from redopt.geometry import Body, Capsule, Cylinder, Sphere, World
     robot = redopt.pa10()
     q = np.deg2rad([0, 30, 0, 60, 0, 45, 0])
     hand = tuple(robot.hand_position(q).tolist())
@@ -206,7 +208,7 @@ _HANG_CHECK = textwrap.dedent(
         D = world.distances(q)
         batch = world.distances_batch(q[None], cutoff=0.1)[0]
         took = time.perf_counter() - t0
-        k = world.pair_names.index("wrist/b")
+        k = world.pairs.names.index("wrist/b")
         print(type(shape).__name__, D.distance[k], batch[k], bool(np.all(np.isfinite(D.normal))), took)
     """
 )
@@ -235,7 +237,7 @@ def test_scene_with_a_sphere_on_the_hand_loads(tmp_path):
     data["bodies"] = [{"name": "on_hand", "shape": "sphere", "radius": 0.04, "position": hand}]
     sc = redopt.load_scenario(_write(tmp_path, data))
     D = sc.world.distances(sc.q0)
-    k = sc.world.pair_names.index("link3/on_hand")
+    k = sc.world.pairs.names.index("link3/on_hand")
     assert D.distance[k] == pytest.approx(-(0.04 + 0.03), abs=1e-9)
 
 
@@ -253,8 +255,8 @@ def test_scenario_is_deeply_frozen(tmp_path):
         lambda: sc.q0_given.__setitem__(0, 1.0),
         lambda: sc.robot.lower.__setitem__(0, 5.0),
         lambda: sc.robot.velocity_limit.__setitem__(0, 99.0),
-        lambda: sc.world._body_lo.__setitem__(0, 0.0),
-        lambda: sc.world._sdf_groups["sphere"][3].__setitem__(0, 9.0),
+        lambda: sc.world.pairs.link.__setitem__(0, 5),
+        lambda: sc.world.pairs.radius.__setitem__(0, 9.0),
         lambda: sc.trajectory.path._spline.c.__setitem__((0, 0, 0), 9.0),
     ]
     for write in writes:

@@ -12,8 +12,7 @@ from conftest import fcl_distances
 
 import redopt
 from redopt import compiled
-from redopt.kernel import GeometryKernel, hand_kernel
-from redopt.world import Body, Capsule, World
+from redopt.geometry import Body, Capsule, GeometryKernel, World, hand_kernel
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +46,7 @@ def test_distances_are_the_numpy_sdf_distances_and_agree_with_fcl(world, kernel)
         # axes agrees with the SDF distance to 1e-10 m
         np.testing.assert_allclose(g.distance[apart], fcl_distances(world, q, apart), atol=2e-4)
         clear = D.distance > 0.01  # away from contact the witness geometry is well defined
-        ends = g.ends[world._pair_link]
+        ends = g.ends[world.pairs.link]
         axis = ends[:, 0] + g.axis_s[:, None] * (ends[:, 1] - ends[:, 0])
         assert np.all(np.linalg.norm(g.normal - D.normal, axis=1)[clear] < 0.05)
         assert np.all(np.linalg.norm(axis - D.on_axis, axis=1)[clear] < 5e-3)
@@ -58,8 +57,8 @@ def test_end_spheres_match_point_distances(world, kernel):
     for q in _samples(world, 10):
         g = kernel(q)
         for e in (0, 1):
-            pts = g.ends[world._pair_link, e]
-            d, n = world.point_distances(pts, world._pair_body)
+            pts = g.ends[world.pairs.link, e]
+            d, n = world.point_distances(pts, world.pairs.body)
             np.testing.assert_allclose(g.end_distance[:, e], d - radius, atol=1e-12)
             np.testing.assert_allclose(g.end_normal[:, e], n, atol=1e-6)
 

@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import redopt
+from redopt.geometry import Body, Box, Cylinder, Sphere, World
 from redopt.manipulability import DAMPING_EPS, nullspace_projector
-from redopt.world import Body, Box, Cylinder, Sphere, World
 
 ROBOT = redopt.pa10()
 unit = arrays(np.float64, 7, elements=st.floats(0.0, 1.0, allow_nan=False))

@@ -7,7 +7,7 @@ import pytest
 
 import redopt
 from redopt.amsip import PotentialOptions, amsip, potential
-from redopt.world import Body, Box, Capsule, Cylinder, Sphere, World, body_distance
+from redopt.geometry import Body, Box, Capsule, Cylinder, Sphere, World, body_distance
 
 TOL = 1e-4  # FCL's GJK/EPA: within 5e-5 m on random placements (docs/world.md)
 
@@ -85,7 +85,7 @@ def planar_world(planar3):
 
 
 def test_world_pairs_exclude_hand_target(planar_world):
-    names = planar_world.pair_names
+    names = planar_world.pairs.names
     assert "link3/plate" not in names and "link3/ball" in names
     assert names == ("link1/ball", "link1/plate", "link2/ball", "link2/plate", "link3/ball")
 
@@ -161,11 +161,32 @@ def test_amsip_batched(pa10, rng):
 def test_exempt_target_links(pa10):
     world = World(pa10, (Body("t", Sphere(0.1), (0.6, 0, 0.3), role="target"), Body("o", Sphere(0.1), (0, 0.6, 0.3))))
     mask = world.pair_mask(("forearm",))
-    assert [n for n, keep in zip(world.pair_names, mask, strict=True) if not keep] == ["forearm/t"]
+    assert [n for n, keep in zip(world.pairs.names, mask, strict=True) if not keep] == ["forearm/t"]
     with pytest.raises(redopt.ConfigError, match="unknown link name"):
         world.pair_mask(("elbow",))
 
 
-def test_bad_shapes(pa10):
-    with pytest.raises(redopt.ConfigError, match="sphere.radius"):
-        World(pa10, (Body("s", Sphere(-1.0), (1, 0, 0)),))
+@pytest.mark.parametrize(
+    "make, match",
+    [
+        (lambda: Sphere(-1.0), r"^radius: expected a number > 0 m, got -1.0"),
+        (lambda: Sphere(float("nan")), r"^radius: expected a finite length"),
+        (lambda: Box((0.1, 0.0, 0.1)), r"^size\[1\]: expected a number > 0 m"),
+        (lambda: Box((0.1, 0.1)), r"^size: expected 3 lengths"),
+        (lambda: Cylinder(0.1, 11.0), r"^height: expected a number <= 10 m, got 11"),
+        (lambda: Capsule(0.1, -0.1), r"^length: expected a number >= 0 m"),
+        (lambda: Body("s", Sphere(0.1), (1.0, float("inf"), 0.0)), r"^position: every entry must be finite"),
+        (
+            lambda: Body("s", Sphere(0.1), (1.0, 0.0, 0.0), ((1.0, 0.0), (0.0, 1.0))),
+            r"^rotation: expected a 3x3 matrix",
+        ),
+    ],
+)
+def test_bad_shapes_and_bodies(make, match):
+    """The constructors check every field once; the message starts with the field's name."""
+    with pytest.raises(redopt.ValueRangeError, match=match):
+        make()
+
+
+def test_capsule_of_zero_length_is_a_sphere():
+    assert Capsule(0.1, 0.0).half_extent().tolist() == [0.1, 0.1, 0.1]

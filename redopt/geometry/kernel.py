@@ -17,9 +17,9 @@
 | end_distance_gradient | (K, 2, dof) | the same for the start and end spheres |
 
 (with a leading batch axis when batched). The distances are the exact SDF distances of
-``World.distances_batch(method="analytic")`` (the same samples and golden-section steps), which
-agree with FCL to about 1e-5 m (FCL's GJK was 1.3e-4 m off on a capsule-capsule pair where these
-are exact). The Jacobian of the axis point at ``axis_s`` is ``(1 - s) J_start + s J_end`` (s held:
+``World.distances_batch(method="analytic")`` (the same samples and golden-section steps). The
+result is a :class:`~redopt.geometry.distances.Distances` record (with ``exact`` all True) plus the
+kinematics and gradients above. The Jacobian of the axis point at ``axis_s`` is ``(1 - s) J_start + s J_end`` (s held:
 the first-order change of the distance). The arrays returned are the kernel's buffers, reused by
 the next call.
 """
@@ -34,10 +34,13 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from . import symbolic, symbolic_sdf
-from .compiled import FastFunction, fast
-from .robot import Robot
-from .world import Box, Capsule, Cylinder, Sphere, World
+from .. import symbolic
+from ..compiled import FastFunction, fast
+from ..robot import Robot
+from .distances import Distances
+from .segment import sdf_normal_symbolic, segment_argmin_symbolic
+from .shapes import Shape
+from .world import World
 
 __all__ = ["GeometryKernel", "Geometry", "hand_kernel"]
 
@@ -45,61 +48,37 @@ Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class Geometry:
-    """The kernel's outputs at one configuration or a batch (see the module docstring)."""
+class Geometry(Distances):
+    """The kernel's outputs at one configuration or a batch (see the module docstring): the pair
+    distances of every backend plus the hand kinematics and the distance gradients."""
 
     hand: Array
     jacobian: Array
-    ends: Array
-    distance: Array
-    axis_s: Array
-    normal: Array
     end_distance: Array
     end_normal: Array
     distance_gradient: Array
     end_distance_gradient: Array
 
 
-def _shape_params(shape: Any) -> tuple[str, list[float]]:
-    """(kind, parameters padded to 3) of a body shape."""
-    if isinstance(shape, Sphere):
-        return "sphere", [shape.radius, 0.0, 0.0]
-    if isinstance(shape, Box):
-        return "box", [float(x) for x in shape.half_extent()]
-    if isinstance(shape, Cylinder):
-        return "cylinder", [shape.radius, shape.height / 2, 0.0]
-    if isinstance(shape, Capsule):
-        return "capsule", [shape.radius, shape.length / 2, 0.0]
-    raise TypeError(f"GeometryKernel: no SDF for shape {type(shape).__name__}")
-
-
-def _kind_sdf(kind: str, params: Any) -> Any:
-    if kind == "sphere":
-        return lambda p: symbolic_sdf.sphere_sdf(p, params[0])
-    if kind == "box":
-        return lambda p: symbolic_sdf.box_sdf(p, params)
-    if kind == "cylinder":
-        return lambda p: symbolic_sdf.cylinder_sdf(p, params[0], params[1])
-    return lambda p: symbolic_sdf.capsule_sdf(p, params[0], params[1])
-
-
-def _pair_function(kind: str) -> ca.Function:
+def _pair_function(kind: type[Shape], n_params: int) -> ca.Function:
     """(a, b, R, c, params, radius) -> (d, s, normal, end_d, end_n) of one capsule-body pair of a
     shape kind: a, b the segment ends and R, c the body's rotation and centre (world frame)."""
     a_w, b_w, c = ca.SX.sym("a", 3), ca.SX.sym("b", 3), ca.SX.sym("c", 3)
-    R, params, radius = ca.SX.sym("R", 3, 3), ca.SX.sym("params", 3), ca.SX.sym("radius")
+    R, params, radius = ca.SX.sym("R", 3, 3), ca.SX.sym("params", n_params), ca.SX.sym("radius")
     a, b = ca.mtimes(R.T, a_w - c), ca.mtimes(R.T, b_w - c)  # the segment in the body frame
-    f = _kind_sdf(kind, params)
-    if kind == "sphere":
-        ab = b - a
-        s = ca.fmin(ca.fmax(-ca.dot(a, ab) / ca.fmax(ca.dot(ab, ab), 1e-300), 0), 1)
-        d = f(a + s * ab)
+
+    def f(p: Any) -> Any:
+        return kind.sdf_symbolic(p, params)
+
+    s = kind.closest_point_symbolic(a, b)
+    if s is not None:
+        d = f(a + s * (b - a))
     else:
-        d, s = symbolic_sdf.segment_min(f, a, b)
-    normal = ca.mtimes(R, symbolic_sdf.sdf_normal(f, a + s * (b - a)))
+        d, s = segment_argmin_symbolic(f, a, b)
+    normal = ca.mtimes(R, sdf_normal_symbolic(f, a + s * (b - a)))
     end_d = ca.vertcat(f(a), f(b)) - radius
-    end_n = ca.vertcat(ca.mtimes(R, symbolic_sdf.sdf_normal(f, a)), ca.mtimes(R, symbolic_sdf.sdf_normal(f, b)))
-    return ca.Function(f"pair_{kind}", [a_w, b_w, R, c, params, radius], [d - radius, s, normal, end_d, end_n])
+    end_n = ca.vertcat(ca.mtimes(R, sdf_normal_symbolic(f, a)), ca.mtimes(R, sdf_normal_symbolic(f, b)))
+    return ca.Function(f"pair_{kind.kind}", [a_w, b_w, R, c, params, radius], [d - radius, s, normal, end_d, end_n])
 
 
 def _rowmajor(M: Any) -> Any:
@@ -114,6 +93,8 @@ class GeometryKernel:
         batch: None for one configuration per call, or B for a batch of B (a CasADi map).
         compile: Compile to C (cached per machine) when a compiler is present.
     """
+
+    name = "kernel"
 
     def __init__(self, world: World, batch: int | None = None, compile: bool = True) -> None:
         robot = world.robot
@@ -132,9 +113,9 @@ class GeometryKernel:
         }
         end_jac = [(ca.jacobian(a, q), ca.jacobian(b, q)) for a, b in ends]
         # per shape kind, one pair function evaluated over its pairs (inlined in the graph), in pair order
-        kinds: dict[str, list[int]] = {}
+        kinds: dict[type[Shape], list[int]] = {}
         for k, (_, bi) in enumerate(world.pairs):
-            kinds.setdefault(_shape_params(world.bodies[bi].shape)[0], []).append(k)
+            kinds.setdefault(type(world.bodies[bi].shape), []).append(k)
         per_pair: list[list[Any]] = [[] for _ in range(K)]
         for kind, ks in kinds.items():
             bodies = [world.bodies[world.pairs[k][1]] for k in ks]
@@ -143,10 +124,10 @@ class GeometryKernel:
                 ca.horzcat(*[ends[world.pairs[k][0]][1] for k in ks]),
                 ca.DM(np.hstack([np.asarray(b.rotation, dtype=float) for b in bodies])),
                 ca.DM(np.array([b.position for b in bodies], dtype=float).T),
-                ca.DM(np.array([_shape_params(b.shape)[1] for b in bodies]).T),
+                ca.DM(np.array([b.shape.params for b in bodies], dtype=float).T),
                 ca.DM(np.array([[links[world.pairs[k][0]].radius for k in ks]])),
             ]
-            results = _pair_function(kind).map(len(ks), "serial")(*args)
+            results = _pair_function(kind, len(bodies[0].shape.params)).map(len(ks), "serial")(*args)
             for j, k in enumerate(ks):
                 per_pair[k] = [r[:, j] for r in results]
         dist, s_out, normal, end_d, end_n = (list(col) for col in zip(*per_pair, strict=True)) if K else ([],) * 5
@@ -187,7 +168,8 @@ class GeometryKernel:
             views = {k: o.reshape(shapes[k]) for k, o in zip(names, outs, strict=True)}
         else:
             views = {k: o.T.reshape((int(batch), *shapes[k])) for k, o in zip(names, outs, strict=True)}
-        self._geometry = Geometry(**views)
+        exact = np.ones((K,) if batch is None else (int(batch), K), dtype=bool)
+        self._geometry = Geometry(pairs=world.pairs, exact=exact, **views)
 
     @property
     def compiled(self) -> bool:
@@ -198,6 +180,10 @@ class GeometryKernel:
         """The geometry at q (dof,), or at a batch (B, dof) for a batched kernel (its buffers)."""
         self._f(q if self.batch is None else np.asarray(q).T)
         return self._geometry
+
+    def distances(self, q: Any) -> Geometry:
+        """The distance-backend contract: the same as calling the kernel."""
+        return self(q)
 
 
 _HAND_KERNELS: weakref.WeakKeyDictionary[Robot, FastFunction] = weakref.WeakKeyDictionary()

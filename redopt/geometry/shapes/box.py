@@ -1,0 +1,81 @@
+"""Box: the exact SDF of an axis-aligned box in its own frame (Quilez's form)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import casadi as ca
+import fcl
+import numpy as np
+
+from .shape import Array, Dimension, Shape, Sym, unit
+
+__all__ = ["Box", "box_sdf", "box_grad", "box_sdf_symbolic", "box_edges"]
+
+
+def box_sdf(p: Array, half: Array) -> Array:
+    """SDF of boxes of half extents ``half`` (k, 3) centred at the origin, points (..., k, 3)."""
+    q = np.abs(p) - half
+    outside = np.linalg.norm(np.maximum(q, 0.0), axis=-1)
+    inside = np.minimum(np.max(q, axis=-1), 0.0)
+    return outside + inside
+
+
+def box_grad(p: Array, half: Array) -> Array:
+    """Unit gradient of ``box_sdf``: towards the closest face inside, from the closest surface
+    point outside."""
+    p = np.asarray(p, dtype=float)
+    sign = np.where(p >= 0, 1.0, -1.0)
+    q = np.abs(p) - half
+    outside = np.max(q, axis=-1, keepdims=True) > 0
+    g_out = unit(sign * np.maximum(q, 0.0))
+    face = np.argmax(q, axis=-1)[..., None]
+    g_in = np.where(np.arange(3) == face, sign, 0.0)
+    return np.where(outside, g_out, g_in)
+
+
+def box_sdf_symbolic(p: Sym, half: Sym) -> Sym:
+    """The CasADi twin of ``box_sdf`` (p and half 3x1)."""
+    q = ca.fabs(p) - half
+    return ca.norm_2(ca.fmax(q, 0)) + ca.fmin(ca.mmax(q), 0)
+
+
+def box_edges(half: Array) -> list[Array]:
+    """The 12 edges (2, 3) of a box of half extents ``half`` centred at the origin."""
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
+    return [corners[[i, j]] for i in range(8) for j in range(i + 1, 8) if np.sum(corners[i] != corners[j]) == 1]
+
+
+@dataclass(frozen=True)
+class Box(Shape):
+    """Box of edge lengths ``size`` (x, y, z) [m] centred on the body's position."""
+
+    size: tuple[float, float, float]
+    kind: ClassVar[str] = "box"
+    dimensions: ClassVar[tuple[Dimension, ...]] = (Dimension("size", count=3),)
+
+    @property
+    def params(self) -> tuple[float, ...]:
+        return tuple(float(x) for x in self.half_extent())
+
+    def half_extent(self) -> Array:
+        return np.asarray(self.size, dtype=float) / 2
+
+    @staticmethod
+    def sdf(p: Array, params: Array) -> Array:
+        return box_sdf(p, params)
+
+    @staticmethod
+    def grad(p: Array, params: Array) -> Array:
+        return box_grad(p, params)
+
+    @staticmethod
+    def sdf_symbolic(p: Sym, params: Sym) -> Sym:
+        return box_sdf_symbolic(p, params)
+
+    def fcl_geometry(self) -> Any:
+        return fcl.Box(*self.size)
+
+    def outline(self) -> list[Array]:
+        return box_edges(self.half_extent())
