@@ -188,5 +188,10 @@ def test_bad_shapes_and_bodies(make, match):
         make()
 
 
+def test_unknown_role_is_an_unknown_name():
+    with pytest.raises(redopt.UnknownNameError, match=r"^role: unknown value 'wall'; valid: target, obstacle"):
+        Body("s", Sphere(0.1), (1.0, 0.0, 0.0), role="wall")  # type: ignore[arg-type]
+
+
 def test_capsule_of_zero_length_is_a_sphere():
     assert Capsule(0.1, 0.0).half_extent().tolist() == [0.1, 0.1, 0.1]

@@ -9,13 +9,14 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..checks import as_vector
-from ..errors import RedoptError, ValueRangeError
+from ..errors import RedoptError, UnknownNameError, ValueRangeError
 from .shapes import Shape
 from .shapes.shape import Array
 
 __all__ = ["Body", "Role", "MAX_DISTANCE"]
 
 Role = Literal["target", "obstacle"]
+ROLES = ("target", "obstacle")
 MAX_DISTANCE = 100.0
 """Farthest body centre (and path point) from the base [m]."""
 _IDENTITY = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
@@ -32,7 +33,8 @@ class Body:
         rotation: Rotation matrix (3x3) of the body frame in the base frame.
         role: "target" (the hand works on it) or "obstacle".
 
-    Raises ValueRangeError (the message starts with the field name) on a bad field.
+    Raises ValueRangeError on a bad dimension, position or rotation and UnknownNameError on an
+    unknown role (the message starts with the field name).
     """
 
     name: str
@@ -56,8 +58,8 @@ class Body:
         R = np.asarray(self.rotation, dtype=float)
         if R.shape != (3, 3) or not np.all(np.isfinite(R)):
             raise ValueRangeError(f"rotation: expected a 3x3 matrix of finite numbers, got {self.rotation!r}")
-        if self.role not in ("target", "obstacle"):
-            raise ValueRangeError(f"role: expected 'target' or 'obstacle', got {self.role!r}")
+        if self.role not in ROLES:
+            raise UnknownNameError(f"role: unknown value {self.role!r}; valid: {', '.join(ROLES)}")
         object.__setattr__(self, "position", tuple(p.tolist()))
         object.__setattr__(self, "rotation", tuple(map(tuple, R.tolist())))
 
