@@ -35,6 +35,7 @@ __all__ = [
     "cache_dir",
     "compile_library",
     "compile_seconds",
+    "compiler",
 ]
 
 Array = NDArray[np.float64]
@@ -63,7 +64,8 @@ def compile_seconds() -> float:
     return _CLOCK.seconds
 
 
-def _compiler() -> str | None:
+def compiler() -> str | None:
+    """The C compiler compiled kernels use ($CC, gcc or cc), or None (none, or REDOPT_COMPILE=0)."""
     if os.environ.get("REDOPT_COMPILE", "1") == "0":
         return None
     return os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
@@ -72,7 +74,7 @@ def _compiler() -> str | None:
 def compile_library(source: str, stem: str, optimise: str = "-O2") -> Path | None:
     """Compile C ``source`` to a shared library in the cache (reused when present); None when there
     is no compiler or the compile failed (with a warning). ``optimise``: the gcc -O flag."""
-    cc = _compiler()
+    cc = compiler()
     if cc is None:
         return None
     flags = (optimise, *_FLAGS)

@@ -28,7 +28,7 @@ def kernel(world: World) -> GeometryKernel:
     return GeometryKernel(world)
 
 
-needs_compiler = pytest.mark.skipif(compiled._compiler() is None, reason="no C compiler (or REDOPT_COMPILE=0)")
+needs_compiler = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler (or REDOPT_COMPILE=0)")
 
 
 def _samples(world: World, count: int = 40) -> np.ndarray:

@@ -145,7 +145,7 @@ def test_other_objectives_and_hessians_solve_in_time(params):
     assert redopt.metrics(run)["tracking_rms_m"] < 5e-4
 
 
-@pytest.mark.skipif(compiled._compiler() is None, reason="no C compiler (or REDOPT_COMPILE=0)")
+@pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler (or REDOPT_COMPILE=0)")
 def test_compiled_nlp_gives_the_same_control():
     sc = _free()
     vm = _first(sc, horizon=2)[2]
