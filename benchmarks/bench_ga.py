@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 import redopt
-from redopt import resolvers
+from redopt import registry
 from redopt.amsip import amsip_from_distances
 from redopt.simulate import _observation
 from solvers.ga import GASettings, OneStepGA
@@ -42,7 +42,7 @@ def main() -> None:
             times.append(time.perf_counter() - t0)
         print(f"GA step, p = 3 x 30 individuals, distances {method:8s}: {stats(times[5:])}")
     for name in ("multipreview", "predictive"):
-        r = resolvers.make(name, interval=0.3)
+        r = registry.make(name, interval=0.3)
         r.reset(sc, np.random.default_rng(0))
         times = []
         q_prev = sc.q0

@@ -18,7 +18,7 @@ import platform
 import numpy as np
 
 import redopt
-from redopt import resolvers
+from redopt import registry
 from redopt.simulate import simulate
 
 
@@ -42,7 +42,7 @@ def main() -> None:
                     print(f"{scene:9s} {solver:10s} {N:3d} | skipped: over 1 s per step (qrqp with many active rows)")
                     continue
                 with contextlib.redirect_stdout(io.StringIO()):
-                    run = simulate(sc, resolvers.make("mpc", horizon=N, solver=solver, compile=compiled))
+                    run = simulate(sc, registry.make("mpc", horizon=N, solver=solver, compile=compiled))
                 keep = run["t"] >= start
                 t = run["compute_time"][keep][3:] * 1e3
                 m = redopt.metrics(run)

@@ -16,7 +16,7 @@ import warnings
 import numpy as np
 
 import redopt
-from redopt import resolvers
+from redopt import registry
 from redopt.simulate import simulate
 from solvers.qp import installed_backends
 
@@ -26,7 +26,7 @@ def step_times(scenario: str, steps: int | None = None, **params: object) -> tup
     sc = redopt.load_scenario(scenario)
     if steps is not None:
         sc = dataclasses.replace(sc, duration=steps * sc.h)
-    run = simulate(sc, resolvers.make("qp", **params))
+    run = simulate(sc, registry.make("qp", **params))
     return run["compute_time"][5:], int(run.info["qp_fallback"].sum())
 
 

@@ -13,13 +13,13 @@ from __future__ import annotations
 import numpy as np
 
 import redopt
-from redopt import resolvers
+from redopt import registry
 from redopt.simulate import simulate
 
 
 def main() -> None:
     sc = redopt.load_scenario("cluttered")
-    mpc = resolvers.make("mpc")
+    mpc = registry.make("mpc")
     errors: list[float] = []
     close: list[float] = []
     step = mpc.step

@@ -52,7 +52,7 @@ def main() -> None:
     sc = redopt.load_scenario(args.scenario)
     rng = np.random.default_rng(0)
     stop = sc.duration if args.stop is None else args.stop
-    pinv = redopt.simulate(sc, redopt.resolvers.make("pinv"))
+    pinv = redopt.simulate(sc, redopt.registry.make("pinv"))
     print(f"{sc.name}: best attainable smallest pair distance [m], and pinv's run")
     for t in np.arange(args.start, stop + 1e-9, args.step):
         k = min(int(round(t / sc.h)), pinv.steps - 1)

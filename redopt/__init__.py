@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from . import bench, plot, resolvers
+from . import bench, plot, registry
 from .amsip import PotentialOptions, amsip
 from .errors import ConfigError, RedoptError, ResolverError, ShapeError, UnknownNameError, ValueRangeError
 from .kinematics import DHTable
@@ -56,6 +56,6 @@ __all__ = [
     "pa10",
     "planar",
     "plot",
-    "resolvers",
+    "registry",
     "simulate",
 ]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -57,7 +58,7 @@ def _run(args: argparse.Namespace) -> int:
 
     The run happens in a worker process (``serial`` executor), so the time limit holds even inside
     native code, and the resolver's prints never reach stdout (``--json`` prints one object)."""
-    from . import resolvers
+    from . import registry
     from .bench.executors import execute
     from .bench.runner import check_out
     from .bench.suite import Case, effective_params, redopt_version
@@ -75,7 +76,7 @@ def _run(args: argparse.Namespace) -> int:
     text = read_text(file)
     scenario, perturbation = load_instance(text, str(file), args.seed)
     params = _parse_params(args.param)
-    cls = resolvers.get(args.resolver)
+    cls = registry.get(args.resolver)
     try:
         effective = effective_params(args.resolver, params)
     except RedoptError:
@@ -88,7 +89,7 @@ def _run(args: argparse.Namespace) -> int:
         scenario=scenario.name,
         scenario_hash="",
         resolver=args.resolver,
-        params={k: resolvers.coerce_param(args.resolver, cls.parameters()[k], v) for k, v in params.items()},
+        params={k: registry.coerce_param(args.resolver, cls.parameters()[k], v) for k, v in params.items()},
         effective=effective,
         fingerprint=code_fingerprint(cls),
         version=redopt_version(),
@@ -137,8 +138,8 @@ def _plant_of(scenario: Scenario) -> dict[str, object]:
 
 def _list(args: argparse.Namespace) -> int:
     """List shipped scenarios and registered resolvers with their parameters."""
-    from . import resolvers
-    from .resolvers import type_name
+    from . import registry
+    from .registry import type_name
     from .scenario import load_scenario, shipped_scenarios
 
     print("scenarios:")
@@ -146,9 +147,9 @@ def _list(args: argparse.Namespace) -> int:
         sc = load_scenario(name)
         print(f"  {name:12s} {sc.description} ({sc.duration:g} s, h = {sc.h:g} s)")
     print("resolvers:")
-    for name in resolvers.available():
+    for name in registry.available():
         try:
-            cls = resolvers.get(name)
+            cls = registry.get(name)
         except Exception as e:  # a broken plug-in is listed with its error, not fatal
             print(f"  {name:12s} (failed to load: {e})")
             continue
@@ -159,8 +160,10 @@ def _list(args: argparse.Namespace) -> int:
         except Exception as e:  # a plug-in's broken parameters(): listed with its error, not fatal
             print(f"      (its parameters() failed: {type(e).__name__}: {e})")
             continue
-        for p in params.values():
-            print(f"      {p.name} : {type_name(p.annotation)} = {p.default!r}  {p.doc}")
+        for p in params.values():  # name, type, default, range and unit; then the doc, wrapped
+            print(f"      {p.name} : {type_name(p.annotation)} = {p.default!r}  {p.describe()}".rstrip())
+            for line in textwrap.wrap(p.doc, 92):
+                print(f"          {line}")
     return 0
 
 

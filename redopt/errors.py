@@ -1,4 +1,23 @@
-"""The exceptions redopt raises: one base class, one subclass per kind of failure."""
+"""The exceptions redopt raises: one base class, one subclass per kind of failure.
+
+One kind of mistake, one type, wherever it is made (a resolver setting, a scenario or suite file,
+an API argument); the message names the setting or field, what it accepts and the value received:
+
+=================  ================================================================================
+UnknownNameError   a name or option value not among the allowed ones (a scenario, resolver,
+                   parameter or backend name; a setting's choice such as ``gradient="exact"``);
+                   the message lists the valid ones
+ValueRangeError    a number that is NaN, infinite or outside its range, also a range set by another
+                   setting (``safety_distance`` below ``influence_distance``)
+ConfigError        a value of the wrong type or form (text for a number, 2.5 for a whole number, a
+                   list for a table), or a malformed file
+ShapeError         an array or sequence of the wrong shape or length
+ResolverError      a resolver's unusable command during a run
+=================  ================================================================================
+
+A loader that adds where a value came from (file and field) keeps the kind: :func:`same_kind`.
+The command line prints any of them as one line and exits with status 2.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +28,7 @@ __all__ = [
     "ConfigError",
     "UnknownNameError",
     "ResolverError",
+    "same_kind",
 ]
 
 
@@ -17,19 +37,21 @@ class RedoptError(Exception):
 
 
 class ShapeError(RedoptError, ValueError):
-    """An array argument has the wrong shape (the message names the argument and both shapes)."""
+    """An array or sequence has the wrong shape or length (the message names it and both shapes)."""
 
 
 class ValueRangeError(RedoptError, ValueError):
-    """A value is NaN, infinite or outside its allowed range."""
+    """A number is NaN, infinite or outside its allowed range (which may depend on another setting)."""
 
 
 class ConfigError(RedoptError, ValueError):
-    """A scenario or suite file is malformed: the message names the file, field and allowed values."""
+    """A value of the wrong type or form, or a malformed scenario or suite file: the message names
+    the file (if any), field and what it accepts."""
 
 
 class UnknownNameError(RedoptError, KeyError):
-    """An unknown scenario, resolver, parameter or backend name; the message lists the valid ones."""
+    """An unknown scenario, resolver, parameter or backend name, or an option value not among the
+    allowed ones; the message lists the valid ones."""
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0]) if self.args else ""
@@ -37,3 +59,15 @@ class UnknownNameError(RedoptError, KeyError):
 
 class ResolverError(RedoptError, RuntimeError):
     """A resolver returned an unusable command (NaN, infinite, wrong shape) or raised."""
+
+
+_KINDS: tuple[type[RedoptError], ...] = (UnknownNameError, ValueRangeError, ShapeError, ResolverError, ConfigError)
+
+
+def same_kind(error: BaseException, message: str) -> RedoptError:
+    """A new error of the kind of ``error`` (one of this module's classes) with ``message``, e.g.
+    the same message with the file and field in front; ConfigError for any other exception."""
+    for kind in _KINDS:
+        if isinstance(error, kind):
+            return kind(message)
+    return ConfigError(message)

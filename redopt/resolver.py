@@ -1,17 +1,16 @@
 """The resolver interface: what the simulator gives a resolver each control period
 (:class:`Observation`) and what it gets back (:class:`Command`).
 
-A resolver subclasses :class:`Resolver`, sets ``name``, takes its settings as typed keyword
-arguments of ``__init__`` stored under the same attribute names (units in the docstring), and
-implements :meth:`Resolver.step`. The simulator calls ``reset`` once per run and ``step`` once per
+A resolver subclasses :class:`Resolver`, sets ``name``, declares its settings once with
+:func:`~redopt.settings.setting` (type, default, doc, unit, bounds; checked by the generated
+keyword-only constructor and stored as attributes of the same names), and implements
+:meth:`Resolver.step`. The simulator calls ``reset`` once per run and ``step`` once per
 control period h; only ``step`` (plus one evaluation of a returned feedback law) is timed.
 """
 
 from __future__ import annotations
 
 import abc
-import inspect
-import typing
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
@@ -20,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import ValueRangeError
+from .settings import Parameter, Settings, setting
 
 if TYPE_CHECKING:
     from .robot import Robot
@@ -27,7 +27,16 @@ if TYPE_CHECKING:
     from .trajectory import Trajectory
     from .world import World
 
-__all__ = ["Observation", "Command", "Resolver", "Parameter", "FeedbackLaw"]
+__all__ = [
+    "Observation",
+    "Command",
+    "Resolver",
+    "Parameter",
+    "FeedbackLaw",
+    "setting",
+    "KP_SETTING",
+    "MAX_GAIN_KP",
+]
 
 Array = NDArray[np.float64]
 FeedbackLaw = Callable[[float, Array], Array]
@@ -104,23 +113,25 @@ class Command:
         return np.asarray(self.qdot)
 
 
-@dataclass(frozen=True)
-class Parameter:
-    """A resolver setting: name, type annotation (as text), default, and its docstring line."""
+MAX_GAIN_KP = 1e3
+"""Largest hand position gain Kp [1/s] a resolver accepts (as a scenario's kp)."""
 
-    name: str
-    annotation: Any
-    default: Any
-    doc: str = ""
+KP_SETTING: float | None = setting(
+    "Hand position gain Kp; none takes the scenario's", default=None, unit="1/s", low=0.0, high=MAX_GAIN_KP
+)
+"""The ``kp`` setting of a resolver with its own hand gain (``kp: float | None = KP_SETTING``); read
+it through :attr:`Resolver.hand_gain`."""
 
 
-class Resolver(abc.ABC):
-    """Base class of every resolver. Subclasses set ``name`` and implement ``step``."""
+class Resolver(Settings, abc.ABC):
+    """Base of every resolver. Subclasses set ``name``, declare their settings with
+    :func:`~redopt.settings.setting` and implement ``step``."""
 
     name: ClassVar[str]
     stochastic: ClassVar[bool] = True
     """Whether runs differ with the seed on one scene (draws from ``rng``). A deterministic
     resolver (False) on a scene without perturbations runs once per suite, not once per seed."""
+    _instance_names: ClassVar[frozenset[str]] = frozenset({"scenario", "robot", "rng"})
 
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
         """Prepare for a run; every random draw must come from ``rng``. Stores scenario, robot, rng."""
@@ -132,56 +143,9 @@ class Resolver(abc.ABC):
     def step(self, obs: Observation) -> Command:
         """The command for the period [t, t + h)."""
 
-    @classmethod
-    def parameters(cls) -> dict[str, Parameter]:
-        """The constructor's keyword parameters, with types, defaults and docstring lines.
-
-        An ``__init__`` that passes ``**kwargs`` on to its parent also lists the parent's
-        parameters; a parameter without a docstring line takes the nearest parent's."""
-        out: dict[str, Parameter] = {}
-        docs: dict[str, str] = {}
-        for klass in cls.__mro__:
-            if not (isinstance(klass, type) and issubclass(klass, Resolver)):
-                continue
-            for k, v in _arg_docs((inspect.getdoc(klass) or "") if klass.__doc__ else "").items():
-                docs.setdefault(k, v)
-        for klass in cls.__mro__:
-            init = vars(klass).get("__init__")
-            if init is None or klass in (Resolver, object):
-                continue
-            sig = inspect.signature(init)
-            try:
-                hints = typing.get_type_hints(init)
-            except Exception:  # unresolved forward references: fall back to the raw annotations
-                hints = {}
-            for p in list(sig.parameters.values())[1:]:
-                if p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD) or p.name in out:
-                    continue
-                out[p.name] = Parameter(p.name, hints.get(p.name, p.annotation), p.default, docs.get(p.name, ""))
-            if not any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
-                break
-        return out
-
-    def get_params(self) -> dict[str, Any]:
-        """Current values of the constructor parameters (stored as attributes of the same name)."""
-        return {k: getattr(self, k) for k in self.parameters()}
-
-    def __repr__(self) -> str:
-        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
-        return f"{type(self).__name__}({args})"
-
-
-def _arg_docs(doc: str) -> dict[str, str]:
-    """``name: text`` entries of the ``Args:`` block of a Google-style docstring (first line each)."""
-    out: dict[str, str] = {}
-    lines = doc.splitlines()
-    if "Args:" not in (line.strip() for line in lines):
-        return out
-    start = [line.strip() for line in lines].index("Args:") + 1
-    for line in lines[start:]:
-        if line.strip() and not line.startswith(" "):
-            break  # the next section
-        if line.startswith("    ") and not line.startswith("     ") and ":" in line:
-            key, text = line.strip().split(":", 1)
-            out[key.strip()] = text.strip()
-    return out
+    @property
+    def hand_gain(self) -> float:
+        """Kp [1/s] of the hand feedback: the resolver's ``kp`` setting if it has one and it is set,
+        else the scenario's (after ``reset``)."""
+        kp = getattr(self, "kp", None)
+        return float(self.scenario.kp if kp is None else kp)

@@ -1,6 +1,8 @@
-"""Range checks of resolver constructor arguments: ValueRangeError naming the parameter, the
-allowed range (with its unit) and the value received. Resolvers are built when a suite loads, so
-these are load-time checks."""
+"""Hand-written range checks of the constructor arguments of a resolver that writes its own
+``__init__`` (today ``solvers.qp``): ValueRangeError naming the parameter, the allowed range (with
+its unit) and the value received. Resolvers that declare their settings
+(``redopt.settings.setting``) are checked by the generic constructor instead; these go once the
+last such ``__init__`` is converted."""
 
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ from typing import Any
 
 from redopt.errors import ConfigError, ValueRangeError
 
-__all__ = ["number", "whole", "optional_number", "flag", "collision_distances"]
+__all__ = ["number", "optional_number", "flag", "collision_distances"]
 
 
 def _show(value: Any) -> str:
@@ -40,17 +42,6 @@ def number(
 def optional_number(value: Any, name: str, low: float, high: float, **kw: Any) -> float | None:
     """None stays None; anything else goes through :func:`number`."""
     return None if value is None else number(value, name, low, high, **kw)
-
-
-def whole(value: Any, name: str, low: int, high: int) -> int:
-    """``value`` as an int if it is a whole number in [low, high], else ValueRangeError."""
-    try:
-        ok = not isinstance(value, bool) and int(value) == value and low <= value <= high
-    except (TypeError, ValueError, OverflowError):
-        ok = False
-    if not ok:
-        raise ValueRangeError(f"{name}: expected a whole number in [{low}, {high}], got {_show(value)}")
-    return int(value)
 
 
 def flag(value: Any, name: str) -> bool:

@@ -20,112 +20,92 @@ from numpy.typing import NDArray
 from redopt.errors import ValueRangeError
 from redopt.ik import solve_position
 from redopt.robot import Robot
+from redopt.settings import Settings, setting
 
-__all__ = ["GASettings", "GAStep", "OneStepGA"]
+__all__ = ["GAOptions", "GASettings", "GAStep", "OneStepGA"]
 
 Array = NDArray[np.float64]
 Fitness = Callable[[Array], Array]
 """AMSIP-like score of configurations (..., dof) -> (...)."""
 
 
-@dataclass(frozen=True)
-class GASettings:
-    """Operators and rates of the 1-step GA.
+class GAOptions(Settings):
+    """The settings of the 1-step GA that a resolver exposes (declared once here; the preview
+    resolvers take them as their own settings and pass them on, see :meth:`GASettings.of`)."""
 
-    Attributes:
-        population: Individuals per population.
-        elite: Best individuals copied unchanged into the next generation.
-        tournament: Tournament size of parent selection.
-        crossover_rate: Probability that a child is a blend of two parents (else a copy of one).
-        blend_alpha: BLX-alpha: each gene of a child is drawn uniformly from the parents' interval
-            widened by alpha times its length on both sides.
-        mutation_rate: Probability that a gene is mutated.
-        mutation_sigma: Standard deviation of a Gaussian mutation [rad].
-        immigrants: Individuals replaced every generation: the first by the current q(t), the
-            others by uniform random configurations.
-        init_sigma: Spread of the first population around q(0) [rad].
-        ik_iterations: DLS iterations of the repair onto the hand target.
-        ik_damping: Damping of the repair [m].
-        hand_tolerance: Hand error [m] above which an individual's fitness is 0.
-        generations_per_step: Generations per control call (1: the 1-step GA).
-        switch_threshold: Largest joint change [rad] of the best individual between calls that
-            still counts as the same basin.
-    """
+    population: int = setting("GA individuals per preview time", default=30, low=2, high=10_000)
+    elite: int = setting(
+        "GA elite count: the best individuals copied unchanged into the next generation (< population)",
+        default=2,
+        low=0,
+        high=10_000,
+    )
+    tournament: int = setting("GA tournament size of parent selection (<= population)", default=3, low=1, high=10_000)
+    crossover_rate: float = setting(
+        "GA probability that a child is a blend of two parents (else a copy of one)", default=0.9, low=0.0, high=1.0
+    )
+    blend_alpha: float = setting(
+        "GA BLX-alpha: each gene of a child is drawn uniformly from the parents' interval widened by "
+        "alpha times its length on both sides",
+        default=0.3,
+        low=0.0,
+        high=10.0,
+    )
+    mutation_rate: float = setting("GA per-gene mutation probability", default=0.15, low=0.0, high=1.0)
+    mutation_sigma: float = setting(
+        "GA standard deviation of a Gaussian mutation", default=0.1, unit="rad", low=0.0, high=10.0
+    )
+    immigrants: int = setting(
+        "GA individuals replaced every generation: the first by the current q(t), the others by uniform "
+        "random configurations (<= population - elite)",
+        default=2,
+        low=0,
+        high=10_000,
+    )
+    ik_iterations: int = setting(
+        "GA repair iterations (damped least squares onto the hand target)", default=3, low=0, high=1000
+    )
+    generations_per_step: int = setting(
+        "GA generations per control call (1: the 1-step GA)", default=1, low=1, high=100
+    )
 
-    population: int = 30
-    elite: int = 2
-    tournament: int = 3
-    crossover_rate: float = 0.9
-    blend_alpha: float = 0.3
-    mutation_rate: float = 0.15
-    mutation_sigma: float = 0.1
-    immigrants: int = 2
-    init_sigma: float = 0.3
-    ik_iterations: int = 3
-    ik_damping: float = 0.05
-    hand_tolerance: float = 1e-3
-    generations_per_step: int = 1
-    switch_threshold: float = 0.25
-
-    def __post_init__(self) -> None:
-        for name, low, high in _WHOLE:  # ranges of the whole-number fields
-            v = getattr(self, name)
-            try:
-                whole = not isinstance(v, bool) and int(v) == v
-            except (TypeError, ValueError, OverflowError):
-                whole = False
-            if not whole:
-                raise ValueRangeError(f"{name}: expected a whole number in [{low}, {high}], got {v!r}")
-            if not low <= v <= high:
-                bound = f"at least {low}" if v < low else f"at most {high}"
-                raise ValueRangeError(f"{name}: expected {bound} (a whole number in [{low}, {high}]), got {v}")
-        for name in ("crossover_rate", "mutation_rate", "blend_alpha", "mutation_sigma", "init_sigma"):
-            v = getattr(self, name)
-            try:
-                float(v)
-            except (TypeError, ValueError, OverflowError) as e:
-                raise ValueRangeError(f"{name}: expected a number, got {v!r}") from e
-        if self.population < 2:
-            raise ValueRangeError(f"population: expected at least 2 individuals, got {self.population}")
-        if not 0 <= self.elite < self.population:
+    def check_settings(self) -> None:
+        super().check_settings()
+        if not self.elite < self.population:
             raise ValueRangeError(f"elite: expected 0 <= elite < population ({self.population}), got {self.elite}")
-        if not 0 <= self.immigrants <= self.population - self.elite:
+        if not self.immigrants <= self.population - self.elite:
             raise ValueRangeError(
                 f"immigrants: expected 0 <= immigrants <= population - elite ({self.population - self.elite}), "
                 f"got {self.immigrants}"
             )
-        if not 1 <= self.tournament <= self.population:
+        if not self.tournament <= self.population:
             raise ValueRangeError(
                 f"tournament: expected a size in [1, population ({self.population})], got {self.tournament}"
             )
-        for name in ("crossover_rate", "mutation_rate"):
-            v = getattr(self, name)
-            if not 0 <= v <= 1:
-                raise ValueRangeError(f"{name}: expected a probability in [0, 1], got {v}")
-        bounds: tuple[tuple[str, float], ...] = (
-            ("blend_alpha", 10.0),
-            ("mutation_sigma", 10.0),
-            ("init_sigma", 10.0),
-            ("ik_damping", 10.0),
-            ("switch_threshold", 100.0),
-        )
-        for name, top in bounds:
-            v = getattr(self, name)
-            if not (np.isfinite(v) and 0 <= v <= top):
-                raise ValueRangeError(f"{name}: expected a number in [0, {top:g}], got {v}")
-        if not (np.isfinite(self.hand_tolerance) and 0 < self.hand_tolerance <= 1):
-            raise ValueRangeError(f"hand_tolerance: expected a number in (0, 1] [m], got {self.hand_tolerance}")
 
 
-_WHOLE = (
-    ("population", 2, 10_000),
-    ("elite", 0, 10_000),
-    ("tournament", 1, 10_000),
-    ("immigrants", 0, 10_000),
-    ("ik_iterations", 0, 1000),
-    ("generations_per_step", 1, 100),
-)
-"""GASettings' whole-number fields and their ranges."""
+class GASettings(GAOptions):
+    """Every setting of the 1-step GA: those a resolver exposes (:class:`GAOptions`) and the engine's own."""
+
+    init_sigma: float = setting(
+        "Spread of the first population around q(0)", default=0.3, unit="rad", low=0.0, high=10.0
+    )
+    ik_damping: float = setting("Damping of the repair", default=0.05, unit="m", low=0.0, high=10.0)
+    hand_tolerance: float = setting(
+        "Hand error above which an individual's fitness is 0", default=1e-3, unit="m", low=0.0, high=1.0, low_open=True
+    )
+    switch_threshold: float = setting(
+        "Largest joint change of the best individual between calls that still counts as the same basin",
+        default=0.25,
+        unit="rad",
+        low=0.0,
+        high=100.0,
+    )
+
+    @classmethod
+    def of(cls, options: GAOptions) -> GASettings:
+        """The settings with ``options``' exposed values (e.g. a resolver's) and the engine's defaults."""
+        return cls(**{k: getattr(options, k) for k in GAOptions.parameters()})
 
 
 @dataclass(frozen=True)

@@ -38,7 +38,8 @@ from __future__ import annotations
 import contextlib
 import io
 import os
-from collections.abc import Iterator
+import types
+from collections.abc import Iterator, Mapping
 from typing import Any, Literal
 
 import casadi as ca
@@ -48,12 +49,12 @@ from numpy.typing import NDArray
 from redopt import symbolic
 from redopt.amsip_gradient import potential_groups
 from redopt.compiled import compiled_nlpsol, warn_uncompiled
-from redopt.errors import ConfigError
+from redopt.errors import ConfigError, UnknownNameError
 from redopt.kernel import GeometryKernel
 from redopt.resolved_rate import ResolvedRateLaw
-from redopt.resolver import Command, Observation, Resolver
+from redopt.resolver import Command, Observation, Resolver, setting
 from redopt.scenario import Scenario
-from solvers.checks import collision_distances, flag, number, optional_number, whole
+from redopt.settings import Parameter, require_less
 
 __all__ = ["MPC", "SOLVER_OPTIONS", "check_solver_options"]
 
@@ -125,9 +126,22 @@ def _flatten(options: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _option(key: str, kind: Any) -> Parameter:
+    """The declaration of solver option ``key`` of kind "float" (>= 0), "int" (>= 0), "bool" or its allowed strings."""
+    name = f"solver_options: {key}"
+    if kind == "float":
+        return Parameter(name, float, None, low=0.0, high=1e20)
+    if kind == "int":
+        return Parameter(name, int, None, low=0, high=_MAX_OPTION_INT)
+    if kind == "bool":
+        return Parameter(name, bool, None)
+    return Parameter(name, str, None, choices=tuple(kind))
+
+
 def check_solver_options(options: Any, solver: str) -> dict[str, Any]:
-    """The ``solver_options`` of ``solver`` ("ipopt" or "sqpmethod") as a flat dict, or ConfigError
-    naming the refused key (and listing the allowed ones) or the bad value."""
+    """The ``solver_options`` of ``solver`` ("ipopt" or "sqpmethod") as a flat dict; UnknownNameError
+    for a refused key (listing the allowed ones) or string value, ValueRangeError for a number out of
+    range, ConfigError for a value of the wrong type or options the solver itself refuses."""
     if options is None:
         return {}
     if not isinstance(options, dict):
@@ -135,29 +149,13 @@ def check_solver_options(options: Any, solver: str) -> dict[str, Any]:
     allowed = SOLVER_OPTIONS[solver]
     out: dict[str, Any] = {}
     for key, value in _flatten(options).items():
-        shown = key if len(key) <= 60 else key[:55] + "..."
         if key not in allowed:
-            raise ConfigError(
+            shown = key if len(key) <= 60 else key[:55] + "..."
+            raise UnknownNameError(
                 f"solver_options: key {shown!r} is not allowed with solver {solver!r} (options that name a "
                 f"compiler, command, file or library are refused); allowed: {', '.join(sorted(allowed))}"
             )
-        kind = allowed[key]
-        if kind == "bool":
-            if not isinstance(value, bool):
-                raise ConfigError(f"solver_options: {key}: expected true or false, got {value!r}"[:200])
-        elif kind == "int":
-            try:
-                value = whole(value, f"solver_options: {key}", 0, _MAX_OPTION_INT)
-            except ValueError as e:
-                raise ConfigError(str(e)) from e
-        elif kind == "float":
-            try:
-                value = number(value, f"solver_options: {key}", 0.0, 1e20)
-            except ValueError as e:
-                raise ConfigError(str(e)) from e
-        elif value not in kind:
-            raise ConfigError(f"solver_options: {key}: expected one of {', '.join(kind)}, got {value!r}"[:200])
-        out[key] = value
+        out[key] = _option(key, allowed[key]).check(value)
     _probe(out, solver)
     return out
 
@@ -200,80 +198,71 @@ def _probe(options: dict[str, Any], solver: str) -> None:
 
 
 class MPC(Resolver):
-    """CasADi receding-horizon resolver.
-
-    Args:
-        horizon: Number N of steps.
-        steps_per_interval: dt = steps_per_interval * h [s].
-        track_weight: w_track [per m^2].
-        objective: The index pushed up: "amsip" (default: AMSI times the potential of each link's
-            closest pair, its distance linearised about the previous plan), "amsi" or "omega".
-        index_weight: w_index, weight of that index (0: pure tracking); None: 1 for "amsip" and
-            "amsi", 0.1 for "omega" (whose values are about 20x AMSI's: at 1, half the solves on
-            `cluttered` ran past the period).
-        effort_weight: w_u [per (rad/s)^2].
-        smooth_weight: w_du [per (rad/s)^2].
-        collisions: Whether to add the linearised clearance constraints.
-        influence_distance: d_i [m]: pairs within it at the previous plan get a constraint.
-        safety_distance: d_s [m].
-        solver: "ipopt" (default) or "sqpmethod" (see the module docstring).
-        max_iter: Iteration limit of the solver.
-        hessian: "gauss-newton" (default), "exact" (about 7x more iterations) or "limited-memory"
-            (which did not converge in 100 iterations on the PA10 scenes).
-        solver_options: Options passed on to ``casadi.nlpsol`` (e.g. ``{"ipopt.tol": 1e-8}``);
-            they override redopt's. Only the keys of ``SOLVER_OPTIONS`` (tolerances, iteration and
-            time limits, print levels) are accepted: a file must not name a compiler, command,
-            file or library.
-        early_stop: Stop at IPOPT's "acceptable" level (see the module docstring).
-        compile: Compile the NLP to C (about 30 s once per problem, cached per machine).
-        time_limit: Wall-time limit of one solve [s] (IPOPT), e.g. the period h for a real-time
-            controller; None (default): no limit, reproducible results.
-    """
+    """CasADi receding-horizon resolver."""
 
     name = "mpc"
     stochastic = False
 
-    def __init__(
-        self,
-        horizon: int = 10,
-        steps_per_interval: int = 1,
-        track_weight: float = 1e4,
-        objective: Literal["amsip", "amsi", "omega"] = "amsip",
-        index_weight: float | None = None,
-        effort_weight: float = 1e-3,
-        smooth_weight: float = 1e-2,
-        collisions: bool = True,
-        influence_distance: float = 0.1,
-        safety_distance: float = 0.005,
-        solver: Literal["ipopt", "sqpmethod"] = "ipopt",
-        max_iter: int = 100,
-        hessian: Literal["gauss-newton", "exact", "limited-memory"] = "gauss-newton",
-        solver_options: dict[str, Any] | None = None,
-        early_stop: bool = True,
-        compile: bool = False,
-        time_limit: float | None = None,
-    ) -> None:
-        if solver not in ("ipopt", "sqpmethod"):
-            raise ConfigError(f"solver: expected 'ipopt' or 'sqpmethod', got {solver!r}")
-        self.horizon = whole(horizon, "horizon", 1, 200)
-        self.steps_per_interval = whole(steps_per_interval, "steps_per_interval", 1, 100)
-        self.track_weight = number(track_weight, "track_weight", 0.0, 1e12, low_open=True)
-        if objective not in ("amsip", "amsi", "omega"):
-            raise ConfigError(f"objective: expected 'amsip', 'amsi' or 'omega', got {objective!r}")
-        self.objective = objective
-        self.index_weight = optional_number(index_weight, "index_weight", 0.0, 1e6)
-        self.effort_weight = number(effort_weight, "effort_weight", 0.0, 1e6)
-        self.smooth_weight = number(smooth_weight, "smooth_weight", 0.0, 1e6)
-        self.collisions = flag(collisions, "collisions")
-        self.influence_distance, self.safety_distance = collision_distances(influence_distance, safety_distance)
-        self.solver = solver
-        self.max_iter = whole(max_iter, "max_iter", 1, 100_000)
-        if hessian not in ("gauss-newton", "exact", "limited-memory"):
-            raise ConfigError(f"hessian: expected 'gauss-newton', 'exact' or 'limited-memory', got {hessian!r}")
-        self.hessian = hessian
-        self.solver_options = check_solver_options(solver_options, solver)
-        self.early_stop, self.compile = flag(early_stop, "early_stop"), flag(compile, "compile")
-        self.time_limit = optional_number(time_limit, "time_limit", 0.0, 3600.0, unit="s", low_open=True)
+    horizon: int = setting("Number N of steps", default=10, low=1, high=200)
+    steps_per_interval: int = setting(
+        "Periods per MPC step: dt = steps_per_interval * h [s]", default=1, low=1, high=100
+    )
+    track_weight: float = setting("w_track", default=1e4, unit="per m^2", low=0.0, high=1e12, low_open=True)
+    objective: Literal["amsip", "amsi", "omega"] = setting(
+        'The index pushed up: "amsip" (AMSI times the potential of each link\'s closest pair, its '
+        'distance linearised about the previous plan), "amsi" or "omega"',
+        default="amsip",
+    )
+    index_weight: float | None = setting(
+        'w_index, weight of that index (0: pure tracking); none: 1 for "amsip" and "amsi", 0.1 for "omega" '
+        "(whose values are about 20x AMSI's: at 1, half the solves on `cluttered` ran past the period)",
+        default=None,
+        low=0.0,
+        high=1e6,
+    )
+    effort_weight: float = setting("w_u", default=1e-3, unit="per (rad/s)^2", low=0.0, high=1e6)
+    smooth_weight: float = setting("w_du", default=1e-2, unit="per (rad/s)^2", low=0.0, high=1e6)
+    collisions: bool = setting("Whether to add the linearised clearance constraints", default=True)
+    influence_distance: float = setting(
+        "d_i: pairs within it at the previous plan get a constraint",
+        default=0.1,
+        unit="m",
+        low=0.0,
+        high=10.0,
+        low_open=True,
+    )
+    safety_distance: float = setting("d_s (< influence_distance)", default=0.005, unit="m", low=0.0, high=10.0)
+    solver: Literal["ipopt", "sqpmethod"] = setting(
+        '"ipopt" or "sqpmethod" (see the module docstring)', default="ipopt"
+    )
+    max_iter: int = setting("Iteration limit of the solver", default=100, low=1, high=100_000)
+    hessian: Literal["gauss-newton", "exact", "limited-memory"] = setting(
+        '"gauss-newton", "exact" (about 7x more iterations) or "limited-memory" (which did not converge in '
+        "100 iterations on the PA10 scenes)",
+        default="gauss-newton",
+    )
+    solver_options: Mapping[str, Any] = setting(
+        'Options passed on to ``casadi.nlpsol`` (e.g. ``{"ipopt.tol": 1e-8}``; JSON on a command line); they '
+        "override redopt's. Only the keys of ``SOLVER_OPTIONS`` (tolerances, iteration and time limits, print "
+        "levels) are accepted: a file must not name a compiler, command, file or library",
+        default=types.MappingProxyType({}),
+    )
+    early_stop: bool = setting('Stop at IPOPT\'s "acceptable" level (see the module docstring)', default=True)
+    compile: bool = setting("Compile the NLP to C (about 30 s once per problem, cached per machine)", default=False)
+    time_limit: float | None = setting(
+        "Wall-time limit of one solve (IPOPT), e.g. the period h for a real-time controller; none: no "
+        "limit, reproducible results",
+        default=None,
+        unit="s",
+        low=0.0,
+        high=3600.0,
+        low_open=True,
+    )
+
+    def check_settings(self) -> None:
+        super().check_settings()
+        require_less(self, "safety_distance", "influence_distance")
+        self.solver_options = check_solver_options(self.solver_options, self.solver)
 
     # -- build once -----------------------------------------------------------------------------
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:

@@ -17,8 +17,7 @@ stage's q (GA outputs and q(t - h) still held), a continuous null-space feedback
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,11 +26,9 @@ from redopt.amsip import amsip_from_distances
 from redopt.errors import ShapeError, ValueRangeError
 from redopt.manipulability import amsi
 from redopt.resolved_rate import ResolvedRateLaw
-from redopt.resolver import Command, Observation, Resolver
+from redopt.resolver import KP_SETTING, Command, Observation, Resolver, setting
 from redopt.scenario import Scenario
-from solvers.checks import optional_number
-from solvers.ga import GASettings, OneStepGA
-from solvers.pinv import MAX_GAIN_KP
+from solvers.ga import GAOptions, GASettings, OneStepGA
 
 __all__ = ["PreviewResolver", "MultiPreview", "MAX_PREVIEWS"]
 
@@ -40,118 +37,42 @@ MAX_PREVIEWS = 100
 """Most preview times p (one GA population each)."""
 
 
-class PreviewResolver(Resolver):
+class PreviewResolver(Resolver, GAOptions):
     """Base of the paper's controllers: preview sampling, the GA, weights, mask, the law.
 
-    Args:
-        interval: Preview interval t~ [s], in (0, 10].
-        count: Number p of preview times, 1 .. 100.
-        kv: Null-space gain Kv [1/s], in [0, 1000].
-        weights: "normalised" (k_i = 1/p), "literal" (k_i = 1, Eq. 7 as printed) or p numbers.
-        joints: Eq. (8): only joints 1..j use the redundancy (None: all).
-        kp: Hand position gain Kp [1/s]; None takes the scenario's.
-        hold_redundancy: Hold l over the period (sampled data) or re-evaluate it at RK4 stages.
-        population: GA individuals per preview time.
-        elite: GA elite count.
-        tournament: GA tournament size.
-        crossover_rate: GA probability of blend crossover.
-        blend_alpha: GA BLX-alpha.
-        mutation_rate: GA per-gene mutation probability.
-        mutation_sigma: GA mutation standard deviation [rad].
-        immigrants: GA immigrants per generation (current q, then random).
-        ik_iterations: GA repair iterations.
-        generations_per_step: GA generations per control call (1: the 1-step GA).
-    """
+    Its settings: the preview and the law's below, then the GA's (``solvers.ga.GAOptions``)."""
 
-    def __init__(
-        self,
-        interval: float = 0.3,
-        count: int = 3,
-        kv: float = 0.3,
-        weights: str | Sequence[float] = "normalised",
-        joints: int | None = None,
-        kp: float | None = None,
-        hold_redundancy: bool = True,
-        population: int = 30,
-        elite: int = 2,
-        tournament: int = 3,
-        crossover_rate: float = 0.9,
-        blend_alpha: float = 0.3,
-        mutation_rate: float = 0.15,
-        mutation_sigma: float = 0.1,
-        immigrants: int = 2,
-        ik_iterations: int = 3,
-        generations_per_step: int = 1,
-    ) -> None:
-        try:
-            interval_ok = bool(np.isfinite(interval) and 0 < interval <= 10.0)
-        except TypeError:
-            interval_ok = False
-        if not interval_ok:
-            raise ValueRangeError(f"interval: expected a preview interval t~ > 0 and <= 10 [s], got {interval!r}")
-        try:
-            count_ok = int(count) == count and 1 <= count <= MAX_PREVIEWS
-        except (TypeError, ValueError, OverflowError):
-            count_ok = False
-        if not count_ok:
-            raise ValueRangeError(
-                f"count: expected a number p >= 1 and <= {MAX_PREVIEWS} of preview times, got {count!r}"
+    interval: float = setting("Preview interval t~", default=0.3, unit="s", low=0.0, high=10.0, low_open=True)
+    count: int = setting("Number p of preview times", default=3, low=1, high=MAX_PREVIEWS)
+    kv: float = setting(
+        "Null-space gain Kv; predictive control's sampled loop is stable below 1 / (t~ sum_i i k_i + h/2)",
+        default=0.3,
+        unit="1/s",
+        low=0.0,
+        high=1e3,
+    )
+    weights: Literal["normalised", "literal"] | tuple[float, ...] = setting(
+        '"normalised" (k_i = 1/p), "literal" (k_i = 1, Eq. 7 as printed) or p numbers', default="normalised"
+    )
+    joints: int | None = setting(
+        "Eq. (8): only joints 1..j use the redundancy (none: all; at most the robot's dof)",
+        default=None,
+        low=1,
+        high=64,
+    )
+    kp: float | None = KP_SETTING
+    hold_redundancy: bool = setting(
+        "Hold l over the period (sampled data) or re-evaluate it at RK4 stages", default=True
+    )
+
+    def check_settings(self) -> None:
+        super().check_settings()
+        if isinstance(self.weights, tuple) and len(self.weights) != self.count:
+            raise ShapeError(
+                f"weights: expected {self.count} weights (one per preview time, count = {self.count}), "
+                f"got {len(self.weights)}"
             )
-        try:
-            kv_ok = bool(np.isfinite(kv) and 0 <= kv <= 1e3)
-        except TypeError:
-            kv_ok = False
-        if not kv_ok:
-            raise ValueRangeError(f"kv: expected a gain >= 0 and <= 1000 [1/s], got {kv!r}")
-        self.interval, self.count, self.kv = float(interval), int(count), float(kv)
-        if isinstance(weights, str):
-            if weights not in ("normalised", "literal"):
-                raise ValueRangeError(
-                    f"weights: expected 'normalised', 'literal' or {self.count} numbers, got {weights!r}"
-                )
-            self.weights: str | tuple[float, ...] = weights
-        else:
-            try:
-                w = tuple(float(x) for x in weights)
-            except (TypeError, ValueError, OverflowError) as e:
-                raise ValueRangeError(f"weights: expected {self.count} finite numbers, got {weights!r}") from e
-            if len(w) != self.count:
-                raise ShapeError(
-                    f"weights: expected {self.count} weights (one per preview time, count = {self.count}), got {len(w)}"
-                )
-            if not all(np.isfinite(x) for x in w):
-                raise ValueRangeError(f"weights: expected finite numbers, got {list(w)}")
-            self.weights = w
-        if joints is not None:
-            try:
-                joints_ok = int(joints) == joints and 1 <= joints <= 64
-            except (TypeError, ValueError, OverflowError):
-                joints_ok = False
-            if not joints_ok:
-                raise ValueRangeError(
-                    f"joints: expected the number j in [1, dof] of joints 1..j that use the redundancy, got {joints!r}"
-                )
-        self.joints = None if joints is None else int(joints)
-        self.kp = optional_number(kp, "kp", 0.0, MAX_GAIN_KP, unit="1/s")
-        if not isinstance(hold_redundancy, bool | np.bool_):
-            raise ValueRangeError(f"hold_redundancy: expected true or false, got {hold_redundancy!r}")
-        self.hold_redundancy = bool(hold_redundancy)
-        self.population, self.elite, self.tournament = population, elite, tournament
-        self.crossover_rate, self.blend_alpha = crossover_rate, blend_alpha
-        self.mutation_rate, self.mutation_sigma, self.immigrants = mutation_rate, mutation_sigma, immigrants
-        self.ik_iterations, self.generations_per_step = ik_iterations, generations_per_step
-        self.ga_settings = GASettings(
-            population=population,
-            elite=elite,
-            tournament=tournament,
-            crossover_rate=crossover_rate,
-            blend_alpha=blend_alpha,
-            mutation_rate=mutation_rate,
-            mutation_sigma=mutation_sigma,
-            immigrants=immigrants,
-            ik_iterations=ik_iterations,
-            generations_per_step=generations_per_step,
-        )
+        self.ga_settings = GASettings.of(self)
 
     @property
     def k(self) -> Array:
@@ -214,8 +135,7 @@ class PreviewResolver(Resolver):
         else:
             law_l = redundancy
         info.update(self.extra_info(obs))
-        kp = self.kp if self.kp is not None else self.scenario.kp
-        return Command(law=ResolvedRateLaw(obs, kp, law_l), info=info)
+        return Command(law=ResolvedRateLaw(obs, self.hand_gain, law_l), info=info)
 
     def extra_info(self, obs: Observation) -> dict[str, Any]:
         return {}

@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from redopt.prediction import make_predictor
-from redopt.resolver import Observation
+from redopt.prediction import PREDICTORS, make_predictor
+from redopt.resolver import Observation, setting
 from redopt.scenario import Scenario
 from solvers.multipreview import PreviewResolver
 
@@ -37,21 +37,19 @@ def kv_bound(interval: float, weights: Array, h: float) -> float:
 
 
 class Predictive(PreviewResolver):
-    """First-order predictive control, Eqs. (9)-(13).
-
-    Takes every setting of Multi-Preview control (``redopt list``), and:
-
-    Args:
-        kv: Null-space gain Kv [1/s]; the sampled loop is stable below 1 / (t~ sum_i i k_i + h/2).
-        predictor: "first_order" (Eq. 13) or "hold" (which gives Multi-Preview control).
-    """
+    """First-order predictive control, Eqs. (9)-(13): Multi-Preview control's settings and a predictor."""
 
     name = "predictive"
 
-    def __init__(self, predictor: str = "first_order", **kwargs: Any) -> None:
-        super().__init__(**kwargs)
-        self.predictor = predictor
-        self._predictor = make_predictor(predictor)
+    predictor: str = setting(
+        '"first_order" (Eq. 13) or "hold" (which gives Multi-Preview control)',
+        default="first_order",
+        choices=tuple(PREDICTORS),
+    )
+
+    def check_settings(self) -> None:
+        super().check_settings()
+        self._predictor = make_predictor(self.predictor)
 
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
         super().reset(scenario, rng)

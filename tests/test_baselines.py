@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import redopt
-from redopt import resolvers
+from redopt import registry
 from redopt.amsip_gradient import amsip_gradient
 from redopt.scenario import load_scenario
 from redopt.simulate import simulate
@@ -18,7 +18,7 @@ def runs():
     for scn in ("straight", "curve"):
         sc = load_scenario(scn)
         for name in ("pinv", "gradient"):
-            out[scn, name] = redopt.metrics(simulate(sc, resolvers.make(name), seed=0))
+            out[scn, name] = redopt.metrics(simulate(sc, registry.make(name), seed=0))
     return out
 
 
@@ -40,7 +40,7 @@ def test_gradient_raises_mean_amsip(runs, scn):
 def test_obstacle_within_potential_range_under_pinv():
     for scn in ("straight", "curve"):
         sc = load_scenario(scn)
-        run = simulate(sc, resolvers.make("pinv"))
+        run = simulate(sc, registry.make("pinv"))
         pole = [k for k, n in enumerate(run.pair_names) if n.endswith("/pole")]
         assert run["distance"][:, pole].min() < 0.15
 
@@ -48,7 +48,7 @@ def test_obstacle_within_potential_range_under_pinv():
 @pytest.mark.parametrize("scn", ["straight", "curve", "cluttered"])
 def test_analytic_gradient_matches_finite_differences(scn):
     sc = load_scenario(scn)
-    g = resolvers.make("gradient")
+    g = registry.make("gradient")
     g.reset(sc, np.random.default_rng(0))
     rng = np.random.default_rng(1)
     checked = 0

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import redopt
-from redopt import resolvers
+from redopt import registry
 from redopt.scenario import scenario_from_dict
 from redopt.simulate import simulate
 
@@ -79,7 +79,7 @@ def test_the_edge_cases_are_what_they_claim(scenes):
 @pytest.mark.parametrize("scene", list(SCENES))
 @pytest.mark.parametrize("name", BUILTIN)
 def test_outputs_stay_finite(scenes, scene, name):
-    run = simulate(scenes[scene], resolvers.make(name), seed=0)
+    run = simulate(scenes[scene], registry.make(name), seed=0)
     assert run.status == "ok", run.reason
     for key in ("qdot", "q", "amsi", "amsip", "omega"):
         assert np.all(np.isfinite(run[key])), f"{name} on {scene}: non-finite {key}"

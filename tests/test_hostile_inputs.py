@@ -16,7 +16,7 @@ import pytest
 import tomli_w
 
 import redopt
-from redopt import limits, resolvers
+from redopt import limits, registry
 from redopt.cli import main
 from redopt.config import read_toml
 from redopt.errors import ConfigError, RedoptError
@@ -311,7 +311,7 @@ def test_a_mutating_plugin_gets_an_error(tmp_path):
 )
 def test_resolver_parameters_are_checked_when_built(name, params, match):
     with pytest.raises(RedoptError, match=match):
-        resolvers.make(name, **params)
+        registry.make(name, **params)
 
 
 # -- 6. MPC solver options ----------------------------------------------------------------------
@@ -333,18 +333,18 @@ def test_resolver_parameters_are_checked_when_built(name, params, match):
 )
 def test_mpc_solver_options_are_allow_listed(options, match):
     with pytest.raises(ConfigError, match=match) as err:
-        resolvers.make("mpc", solver_options=options)
+        registry.make("mpc", solver_options=options)
     if "is not allowed with solver" in str(err.value):
         assert "allowed: " in str(err.value) and "ipopt.tol" in str(err.value)
 
 
 def test_mpc_allowed_solver_options_pass():
-    r = resolvers.make("mpc", solver_options={"ipopt": {"tol": 1e-7}, "ipopt.print_level": 0, "print_time": False})
+    r = registry.make("mpc", solver_options={"ipopt": {"tol": 1e-7}, "ipopt.print_level": 0, "print_time": False})
     assert r.solver_options == {"ipopt.tol": 1e-7, "ipopt.print_level": 0, "print_time": False}
-    r = resolvers.make("mpc", solver="sqpmethod", solver_options={"tol_pr": 1e-7, "max_iter": 20})
+    r = registry.make("mpc", solver="sqpmethod", solver_options={"tol_pr": 1e-7, "max_iter": 20})
     assert r.solver_options == {"tol_pr": 1e-7, "max_iter": 20}
     with pytest.raises(ConfigError, match=r"key 'ipopt.tol' is not allowed with solver 'sqpmethod'"):
-        resolvers.make("mpc", solver="sqpmethod", solver_options={"ipopt.tol": 1e-7})
+        registry.make("mpc", solver="sqpmethod", solver_options={"ipopt.tol": 1e-7})
 
 
 # -- 7. resolver name clashes -------------------------------------------------------------------
@@ -359,22 +359,22 @@ def clash_plugin(monkeypatch):
 
 
 def test_a_name_two_distributions_provide_is_an_error(clash_plugin):
-    assert "qp" in resolvers.available() and "bad/name" not in resolvers.available()
-    problems = resolvers.clashes()
+    assert "qp" in registry.available() and "bad/name" not in registry.available()
+    problems = registry.clashes()
     assert "redopt-clash" in problems["qp"] and "redopt (solvers.qp:QP)" in problems["qp"]
     assert "not a valid name" in problems["bad/name"]
     with pytest.raises(
         ConfigError, match=r"resolver 'qp': provided by 2 installed distributions: redopt .*redopt-clash"
     ):
-        resolvers.get("qp")
+        registry.get("qp")
     with pytest.raises(ConfigError, match=r"provided by 2 installed distributions"):
-        resolvers.make("qp")
-    assert resolvers.get("pinv").__name__ == "Pinv"  # other names are unaffected
+        registry.make("qp")
+    assert registry.get("pinv").__name__ == "Pinv"  # other names are unaffected
 
 
 def test_without_the_plugin_qp_is_the_builtin():
-    assert "qp" not in resolvers.clashes()
-    assert resolvers.get("qp").__module__ == "solvers.qp"
+    assert "qp" not in registry.clashes()
+    assert registry.get("qp").__module__ == "solvers.qp"
 
 
 def test_register_checks_names():
@@ -383,10 +383,10 @@ def test_register_checks_names():
             return Command(qdot=np.zeros(obs.robot.dof))
 
     with pytest.raises(ConfigError, match=r"'../evil' is not a valid name"):
-        resolvers.register(type("Evil", (Base,), {"name": "../evil"}))
+        registry.register(type("Evil", (Base,), {"name": "../evil"}))
     with pytest.raises(ConfigError, match=r"resolver name 'qp' is already provided by redopt"):
-        resolvers.register(type("MyQP", (Base,), {"name": "qp"}))
-    assert "../evil" not in resolvers.available()
+        registry.register(type("MyQP", (Base,), {"name": "qp"}))
+    assert "../evil" not in registry.available()
 
 
 # -- 8. the command line ------------------------------------------------------------------------

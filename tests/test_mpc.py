@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import redopt
-from redopt import compiled, resolvers
+from redopt import compiled, registry
 from redopt.manipulability import damped_pinv
 from redopt.scenario import load_scenario, scenario_from_dict
 from redopt.simulate import _observation, simulate
@@ -28,7 +28,7 @@ def _free():
 
 
 def _first(sc, q=None, t=2.0, **params):
-    r = resolvers.make("mpc", **params)
+    r = registry.make("mpc", **params)
     r.reset(sc, np.random.default_rng(0))
     q = sc.q0 if q is None else q
     obs = _observation(sc, t, q, q)
@@ -70,7 +70,7 @@ def test_warm_start_reduces_iterations():
 
 def test_constraints_hold_on_the_solution():
     sc = dataclasses.replace(load_scenario("cluttered"), duration=0.6)
-    run = simulate(sc, resolvers.make("mpc"))
+    run = simulate(sc, registry.make("mpc"))
     assert run.status == "ok"
     assert np.all(np.abs(run["qdot"]) <= sc.robot.velocity_limit + 1e-9)
     assert np.all(sc.robot.within_limits(run["q"]))
@@ -79,7 +79,7 @@ def test_constraints_hold_on_the_solution():
 
 def test_failed_solve_falls_back_and_is_counted(monkeypatch):
     sc = _free()
-    r = resolvers.make("mpc")
+    r = registry.make("mpc")
     r.reset(sc, np.random.default_rng(0))
 
     def broken(**kwargs):
@@ -94,7 +94,7 @@ def test_failed_solve_falls_back_and_is_counted(monkeypatch):
 @pytest.mark.parametrize("solver", ["ipopt", "sqpmethod"])
 def test_tracks_the_straight_path(solver):
     sc = dataclasses.replace(load_scenario("straight"), duration=1.5)
-    run = simulate(sc, resolvers.make("mpc", solver=solver))
+    run = simulate(sc, registry.make("mpc", solver=solver))
     m = redopt.metrics(run)
     assert m["status"] == "ok" and m["tracking_rms_m"] < 5e-4 and m["collision_steps"] == 0
     assert run.info["mpc_failed"].sum() == 0
@@ -103,7 +103,7 @@ def test_tracks_the_straight_path(solver):
 def test_a_late_solve_uses_the_shifted_plan():
     sc = _free()
     r, obs, first = _first(sc)
-    late = resolvers.make("mpc", time_limit=1e-9)
+    late = registry.make("mpc", time_limit=1e-9)
     late.reset(sc, np.random.default_rng(0))
     late._X, late._U = r._X.copy(), r._U.copy()  # a previous plan to fall back on
     q_next = obs.q + sc.h * first.qdot
@@ -124,15 +124,15 @@ def test_a_late_solve_uses_the_shifted_plan():
 )
 def test_bad_settings(kwargs, match):
     with pytest.raises(redopt.RedoptError, match=match):
-        resolvers.make("mpc", **kwargs)
+        registry.make("mpc", **kwargs)
 
 
 @pytest.mark.parametrize("scn", ["straight", "curve", "cluttered"])
 def test_tracks_without_collisions_and_keeps_amsip_above_pinv(scn):
     # measured: RMS 1.2 / 0.7 / 2.6 um; AMSIP +2.1 / +1.3 / +6.4 % over pinv
     sc = load_scenario(scn)
-    run = simulate(sc, resolvers.make("mpc"))
-    m, base = redopt.metrics(run), redopt.metrics(simulate(sc, resolvers.make("pinv")))
+    run = simulate(sc, registry.make("mpc"))
+    m, base = redopt.metrics(run), redopt.metrics(simulate(sc, registry.make("pinv")))
     assert m["status"] == "ok" and m["tracking_rms_m"] < 5e-4 and m["collision_steps"] == 0
     assert m["amsip_mean"] >= base["amsip_mean"] and run.info["mpc_failed"].sum() == 0
 
@@ -140,7 +140,7 @@ def test_tracks_without_collisions_and_keeps_amsip_above_pinv(scn):
 @pytest.mark.parametrize("params", [{"objective": "amsi"}, {"objective": "omega"}, {"hessian": "exact"}])
 def test_other_objectives_and_hessians_solve_in_time(params):
     sc = dataclasses.replace(load_scenario("cluttered"), duration=0.6)
-    run = simulate(sc, resolvers.make("mpc", **params))
+    run = simulate(sc, registry.make("mpc", **params))
     assert run.status == "ok" and run.info["mpc_failed"].sum() == 0
     assert redopt.metrics(run)["tracking_rms_m"] < 5e-4
 

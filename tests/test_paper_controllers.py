@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import redopt
-from redopt import resolvers
+from redopt import registry
 from redopt.manipulability import nullspace_projector
 from redopt.scenario import load_scenario, scenario_from_dict
 from redopt.simulate import _observation, simulate
@@ -121,7 +121,7 @@ def test_kv_beyond_bound_warns(straight):
 @pytest.mark.parametrize("name", ["multipreview", "predictive"])
 def test_bad_settings(name, kwargs, match):
     with pytest.raises(redopt.RedoptError, match=match):
-        resolvers.make(name, **kwargs)
+        registry.make(name, **kwargs)
 
 
 def test_weights_and_mask(straight):
@@ -137,7 +137,7 @@ def paper_runs():
     for scn in ("straight", "curve"):
         sc = dataclasses.replace(load_scenario(scn), duration=6.0)
         for name in ("multipreview", "predictive"):
-            out[scn, name] = simulate(sc, resolvers.make(name, interval=0.6), seed=3)
+            out[scn, name] = simulate(sc, registry.make(name, interval=0.6), seed=3)
     return out
 
 
@@ -158,6 +158,6 @@ def test_hand_stays_on_path(paper_runs, scn, name):
 
 def test_paper_controllers_raise_amsip_over_pinv(paper_runs):
     sc = dataclasses.replace(load_scenario("straight"), duration=6.0)
-    base = redopt.metrics(simulate(sc, resolvers.make("pinv")))["amsi_mean"]
+    base = redopt.metrics(simulate(sc, registry.make("pinv")))["amsi_mean"]
     for name in ("multipreview", "predictive"):
         assert redopt.metrics(paper_runs["straight", name])["amsi_mean"] > base

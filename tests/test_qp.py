@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import redopt
-from redopt import resolvers
+from redopt import registry
 from redopt.manipulability import damped_pinv
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.scenario import load_scenario, scenario_from_dict
@@ -38,7 +38,7 @@ def _step(resolver, sc, t=3.0, q=None):
 
 def test_qp_equals_pinv_without_obstacles_or_active_limits():
     sc = _free_scene()
-    obs, cmd, qdot = _step(resolvers.make("qp", objective="none"), sc)
+    obs, cmd, qdot = _step(registry.make("qp", objective="none"), sc)
     J = sc.robot.hand_jacobian(obs.q)
     rdot = obs.target_velocity + sc.kp * (obs.target - sc.robot.hand_position(obs.q))
     # the slack makes the QP the pseudo-inverse damped by w_q / w_s = 1e-6 (exactly) ...
@@ -52,8 +52,8 @@ def test_qp_equals_pinv_without_obstacles_or_active_limits():
 def test_every_backend_gives_the_same_step(backend):
     sc = load_scenario("cluttered")
     q = load_scenario("cluttered").q0
-    ref = _step(resolvers.make("qp", backend="daqp", hold=True), sc, t=6.0, q=q)[2]
-    _, cmd, qdot = _step(resolvers.make("qp", backend=backend, hold=True), sc, t=6.0, q=q)
+    ref = _step(registry.make("qp", backend="daqp", hold=True), sc, t=6.0, q=q)[2]
+    _, cmd, qdot = _step(registry.make("qp", backend=backend, hold=True), sc, t=6.0, q=q)
     assert cmd.info["qp_fallback"] == 0, f"{backend} failed (status {cmd.info['qp_status']})"
     np.testing.assert_allclose(qdot, ref, atol=2e-4)
 
@@ -62,12 +62,12 @@ def test_unknown_backend_lists_installed_and_install_line():
     with pytest.raises(
         redopt.UnknownNameError, match=r"'nope' is not installed; installed backends: .*daqp.*pip install"
     ):
-        resolvers.make("qp", backend="nope")
+        registry.make("qp", backend="nope")
 
 
 def test_active_collision_constraint_holds_after_the_step():
     sc = load_scenario("cluttered")
-    run = simulate(dataclasses.replace(sc, duration=8.0), resolvers.make("qp", hold=True))
+    run = simulate(dataclasses.replace(sc, duration=8.0), registry.make("qp", hold=True))
     d = run["distance"]
     assert run.info["qp_active_collisions"].max() > 0
     # wherever a pair was within the influence distance, it stays clear after the step
@@ -79,14 +79,14 @@ def test_start_beyond_a_joint_limit_is_feasible():
     sc = _free_scene()
     q = sc.q0.copy()
     q[3] = sc.robot.upper[3] + 0.05  # 0.05 rad past the elbow's limit
-    _, cmd, qdot = _step(resolvers.make("qp", objective="none", hold=True), sc, q=q)
+    _, cmd, qdot = _step(registry.make("qp", objective="none", hold=True), sc, q=q)
     assert cmd.info["qp_fallback"] == 0
     assert qdot[3] < 0  # the damper drives the joint back
 
 
 def test_solver_failure_falls_back_and_is_counted(monkeypatch):
     sc = _free_scene()
-    r = resolvers.make("qp", objective="none", hold=True)
+    r = registry.make("qp", objective="none", hold=True)
     r.reset(sc, np.random.default_rng(0))
     monkeypatch.setattr(r, "_solve_daqp", lambda: (_ for _ in ()).throw(RuntimeError("solver crashed")))
     obs = _observation(sc, 3.0, sc.q0, sc.q0)
@@ -101,8 +101,8 @@ def test_solver_failure_falls_back_and_is_counted(monkeypatch):
 def test_tracks_without_collisions_and_raises_amsip(scn):
     # measured: RMS 1.5e-7 / 1.6e-7 / 2.5e-6 m; AMSIP +1.1 % / +1.1 % / +1.8 % over pinv
     sc = load_scenario(scn)
-    m = redopt.metrics(simulate(sc, resolvers.make("qp")))
-    base = redopt.metrics(simulate(sc, resolvers.make("pinv")))
+    m = redopt.metrics(simulate(sc, registry.make("qp")))
+    base = redopt.metrics(simulate(sc, registry.make("pinv")))
     assert m["status"] == "ok" and m["tracking_rms_m"] < 1e-4 and m["collision_steps"] == 0
     assert m["amsip_mean"] >= base["amsip_mean"]
     if scn == "cluttered":  # pinv's forearm passes through the ball
@@ -111,7 +111,7 @@ def test_tracks_without_collisions_and_raises_amsip(scn):
 
 def test_the_law_at_t_is_the_qp_step():
     sc = load_scenario("cluttered")
-    r = resolvers.make("qp")
+    r = registry.make("qp")
     r.reset(sc, np.random.default_rng(0))
     obs = _observation(sc, 5.0, sc.q0, sc.q0)
     cmd = r.step(obs)
@@ -130,7 +130,7 @@ def test_the_law_at_t_is_the_qp_step():
 )
 def test_bad_settings(kwargs, match):
     with pytest.raises(redopt.RedoptError, match=match):
-        resolvers.make("qp", **kwargs)
+        registry.make("qp", **kwargs)
 
 
 def test_solver_failures_inside_a_run_fall_back_without_failing_the_case(monkeypatch):
@@ -147,7 +147,7 @@ def test_solver_failures_inside_a_run_fall_back_without_failing_the_case(monkeyp
 
     monkeypatch.setattr(qp_module.QP, "_solve_daqp", flaky)
     sc = dataclasses.replace(load_scenario("straight"), duration=1.5)
-    run = simulate(sc, resolvers.make("qp"))
+    run = simulate(sc, registry.make("qp"))
     m = redopt.metrics(run)
     assert m["status"] == "ok" and m["steps"] == 50
     assert run.info["qp_fallback"].sum() == 16  # every third of 50 solves

@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 
 import redopt
-from redopt import resolvers
+from redopt import registry
 from redopt.resolver import Command, Resolver
 from redopt.scenario import load_scenario
 from redopt.simulate import simulate
 
 
 def test_builtins_available():
-    assert {"pinv", "gradient"} <= set(resolvers.available())
+    assert {"pinv", "gradient"} <= set(registry.available())
 
 
 def test_entry_point_plugin_is_found_and_runs(tmp_path, monkeypatch):
@@ -45,8 +45,8 @@ def test_entry_point_plugin_is_found_and_runs(tmp_path, monkeypatch):
     (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: redopt-test-plugin\nVersion: 0.1\n")
     (dist / "entry_points.txt").write_text("[redopt.resolvers]\nstill = redopt_test_plugin:Still\n")
     monkeypatch.syspath_prepend(str(tmp_path))
-    assert "still" in resolvers.available()
-    r = resolvers.make("still", scale="2.5")
+    assert "still" in registry.available()
+    r = registry.make("still", scale="2.5")
     assert r.scale == 2.5
     sc = load_scenario("straight")
     run = simulate(sc, r)
@@ -56,49 +56,49 @@ def test_entry_point_plugin_is_found_and_runs(tmp_path, monkeypatch):
 
 
 def test_runtime_register():
-    @resolvers.register
+    @registry.register
     class Zero(Resolver):
         name = "zero_test"
 
         def step(self, obs):
             return Command(qdot=np.zeros(obs.robot.dof))
 
-    assert "zero_test" in resolvers.available()
-    assert isinstance(resolvers.make("zero_test"), Zero)
+    assert "zero_test" in registry.available()
+    assert isinstance(registry.make("zero_test"), Zero)
     with pytest.raises(redopt.ConfigError, match="needs a class attribute `name`"):
-        resolvers.register(type("Nameless", (Zero,), {"name": ""}))
+        registry.register(type("Nameless", (Zero,), {"name": ""}))
 
 
 def test_unknown_name_and_parameter_messages():
     with pytest.raises(redopt.UnknownNameError, match=r"unknown name 'nope'; available: .*gradient.*pinv"):
-        resolvers.make("nope")
+        registry.make("nope")
     with pytest.raises(
         redopt.UnknownNameError,
         match=r"unknown parameter\(s\) \['gane'\]; valid parameters: gain: float = 200.0",
     ):
-        resolvers.make("gradient", gane=1)
+        registry.make("gradient", gane=1)
     with pytest.raises(redopt.ConfigError, match="parameter 'gain' expects float, got 'fast'"):
-        resolvers.make("gradient", gain="fast")
+        registry.make("gradient", gain="fast")
     with pytest.raises(redopt.ConfigError, match="parameter 'gradient' expects 'analytic' | 'fd', got 'exact'"):
-        resolvers.make("gradient", gradient="exact")
+        registry.make("gradient", gradient="exact")
 
 
 def test_coercion_of_strings():
-    g = resolvers.make("gradient", gain="10", kp="none", gradient="fd")
+    g = registry.make("gradient", gain="10", kp="none", gradient="fd")
     assert g.gain == 10.0 and g.kp is None and g.gradient == "fd"
-    assert resolvers.make("pinv", kp="3").kp == 3.0
+    assert registry.make("pinv", kp="3").kp == 3.0
 
 
 def test_parameters_are_documented():
     for name in ("pinv", "gradient"):
-        for p in resolvers.get(name).parameters().values():
+        for p in registry.get(name).parameters().values():
             assert p.doc, f"{name}.{p.name} has no docstring line"
 
 
 def test_table_parameters_take_json_on_the_command_line():
-    from redopt.resolvers import coerce_param
+    from redopt.registry import coerce_param
 
-    spec = resolvers.get("mpc").parameters()["solver_options"]
+    spec = registry.get("mpc").parameters()["solver_options"]
     assert coerce_param("mpc", spec, '{"ipopt.tol": 1e-8}') == {"ipopt.tol": 1e-8}
     assert coerce_param("mpc", spec, {"max_iter": 3}) == {"max_iter": 3}
     assert coerce_param("mpc", spec, "none") is None

@@ -111,7 +111,7 @@ def test_perturbed_seeds_differ_and_seed_zero_is_the_scene(tmp_path):
     )
     df = run_suite(suite, tmp_path / "out", executor="inline", progress=False)
     assert len(df) == 3 and df["amsip_mean"].nunique() == 3 and df["min_clearance_m"].nunique() == 3
-    alone = redopt.metrics(redopt.simulate(plain, redopt.resolvers.make("pinv")))
+    alone = redopt.metrics(redopt.simulate(plain, redopt.registry.make("pinv")))
     seed0 = df[df["seed"] == 0].iloc[0]
     assert seed0["amsip_mean"] == alone["amsip_mean"] and seed0["tracking_rms_m"] == alone["tracking_rms_m"]
 

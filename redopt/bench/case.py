@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from .. import limits, resolvers
+from .. import limits, registry
 from ..compiled import compile_seconds
 from ..fingerprint import code_fingerprint
 from ..interrupt import is_real
@@ -124,7 +124,7 @@ def _worker_mismatch(case: dict[str, Any]) -> str | None:
     if case["version"] != __version__:
         return f"worker {host} has redopt {__version__}, the client {case['version']}: install the same version"
     try:
-        cls = resolvers.get(case["resolver"])
+        cls = registry.get(case["resolver"])
     except Exception as e:
         return f"worker {host} cannot load resolver {case['resolver']!r}: {e}"
     mine = code_fingerprint(cls)
@@ -147,7 +147,7 @@ def run_case(case: dict[str, Any]) -> tuple[dict[str, Any], Run | None]:
         scenario = case_scenario(case)
         plant_spec = dict(case["plant"])
         plant = make_plant(plant_spec.pop("type"), "plant", **plant_spec)
-        resolver = resolvers.make(case["resolver"], **case["params"])
+        resolver = registry.make(case["resolver"], **case["params"])
         compiled0, started = compile_seconds(), time.time()
         run = simulate(scenario, resolver, seed=case["seed"], plant=plant, time_limit=case.get("time_limit"))
         ended = time.time()
@@ -181,7 +181,7 @@ def warm_case(case: dict[str, Any]) -> float:
     try:
         if _worker_mismatch(case) is None:
             scenario = case_scenario(case)
-            resolver = resolvers.make(case["resolver"], **case["params"])
+            resolver = registry.make(case["resolver"], **case["params"])
             simulate(scenario, resolver, seed=case["seed"], time_limit=case.get("time_limit"), max_periods=1)
     except BaseException as e:
         if is_real(e):

@@ -12,7 +12,7 @@ cached before any timed case starts. **Timed runs**: the cases themselves.
   has its worker killed, even inside native code; a worker that dies (segfault, os._exit, out
   of memory) gives its case a ``failed`` row; either way a fresh worker replaces it. Workers die with their parent.
 * ``serial``: the same with one worker: one case at a time.
-* ``inline``: in this process (resolvers registered at run time with ``redopt.resolvers.register``
+* ``inline``: in this process (resolvers registered at run time with ``redopt.registry.register``
   exist only here). The time limit is cooperative (checked between control periods) plus a
   SIGALRM for a step that never returns to Python; native code that never returns cannot be
   stopped.

@@ -189,13 +189,13 @@ def _check_runtime_resolvers(cases: list[Case], executor: str) -> None:
         return
     from importlib import metadata
 
-    from ..resolvers import ENTRY_POINT_GROUP
+    from ..registry import ENTRY_POINT_GROUP
 
     installed = {ep.name for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
     local = sorted({c.resolver for c in cases} - installed)
     if local:
         raise ConfigError(
-            f"resolver(s) {', '.join(local)}: registered in this process only (redopt.resolvers.register), "
+            f"resolver(s) {', '.join(local)}: registered in this process only (redopt.registry.register), "
             f"so the {executor} executor's workers cannot build them: use executor='inline', or install them "
             "as a plug-in (entry point group redopt.resolvers)"
         )

@@ -14,9 +14,9 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from .. import limits, resolvers
+from .. import limits, registry
 from ..config import Table, read_text, read_toml
-from ..errors import ConfigError, RedoptError
+from ..errors import ConfigError, RedoptError, same_kind
 from ..fingerprint import code_fingerprint
 from ..interrupt import is_real
 from ..limits import check_name
@@ -195,7 +195,7 @@ class Suite:
             perturbation = self.perturbations.get(scn, Perturbation())
             for spec in self.resolvers:
                 effective = spec.effective or tuple(effective_params(spec.name, c) for c in spec.combinations())
-                fingerprint = spec.fingerprint or code_fingerprint(resolvers.get(spec.name))
+                fingerprint = spec.fingerprint or code_fingerprint(registry.get(spec.name))
                 seeds = self.seeds[scn]
                 represented = 1
                 if not spec.stochastic and not perturbation.active:
@@ -258,7 +258,7 @@ def _default(x: Any) -> Any:
 
 def effective_params(name: str, params: dict[str, Any]) -> dict[str, Any]:
     """Every parameter of resolver ``name`` built with ``params``, as the instance holds it."""
-    instance = resolvers.make(name, **params)
+    instance = registry.make(name, **params)
     try:
         values = instance.get_params()
     except Exception:  # a plug-in without attributes of its parameters' names: defaults + given
@@ -420,7 +420,7 @@ def _resolvers(top: Table, source: str) -> list[ResolverSpec]:
         t = Table(entry, source, f"resolvers[{i}]", ("name", "params", "grid"))
         name = t.string("name")
         try:
-            cls = resolvers.get(name)
+            cls = registry.get(name)
         except RedoptError as e:
             raise t.error("name", str(e)) from e
         accepted = cls.parameters()
@@ -431,7 +431,7 @@ def _resolvers(top: Table, source: str) -> list[ResolverSpec]:
         where.append(f"resolvers[{i}]")
     if all_resolvers:
         listed = {s.name for s in specs}
-        for n in resolvers.available():
+        for n in registry.available():
             if n not in listed:
                 specs.append(ResolverSpec(n))
                 where.append(f"all_resolvers ({n})")
@@ -449,13 +449,13 @@ def _resolvers(top: Table, source: str) -> list[ResolverSpec]:
             except BaseException as e:  # a constructor's refusal (or a plug-in's crash) is a load error
                 if is_real(e):
                     raise
-                raise ConfigError(f"{source}: {at}: {spec.name} with {combo or 'its defaults'}: {e}") from e
+                raise same_kind(e, f"{source}: {at}: {spec.name} with {combo or 'its defaults'}: {e}") from e
             key = spec.name + json.dumps(eff, sort_keys=True)
             if key in seen:
                 raise ConfigError(f"{source}: {at}: {spec.name} with {combo or 'its defaults'} repeats {seen[key]}")
             seen[key] = f"{at} ({spec.name} with {combo or 'its defaults'})"
             effective.append(eff)
-        cls = resolvers.get(spec.name)
+        cls = registry.get(spec.name)
         built.append(
             replace(
                 spec,
@@ -482,12 +482,12 @@ def _check_params(t: Table, key: str, name: str, spec: dict[str, Any], grid: boo
             raise t.error(f"{key}.{k}", f"more than {limits.current().max_cases} values (--max-cases)")
         try:
             out[k] = (
-                [resolvers.coerce_param(name, spec[k], x) for x in v]
+                [registry.coerce_param(name, spec[k], x) for x in v]
                 if grid
-                else resolvers.coerce_param(name, spec[k], v)
+                else registry.coerce_param(name, spec[k], v)
             )
-        except ConfigError as e:
-            raise t.error(f"{key}.{k}", str(e)) from e
+        except RedoptError as e:  # the setting's own check (redopt.settings), of the same kind, with file and field
+            raise same_kind(e, str(t.error(f"{key}.{k}", str(e)))) from e
         if grid:
             texts = [json.dumps(_jsonable(x), sort_keys=True) for x in out[k]]
             dup = next((x for x in texts if texts.count(x) > 1), None)

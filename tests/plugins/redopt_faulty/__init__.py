@@ -9,33 +9,34 @@ import time
 
 import numpy as np
 
-from redopt.resolver import Command, Resolver
+from redopt.resolver import Command, Resolver, setting
 from solvers.pinv import Pinv
+
+MODES = ("ok", "raise", "nan", "shape", "hang", "slow", "die", "exit", "interrupt", "fork", "native", "mutate", "print")
+MODES += ("ragged", "init")
 
 
 class Faulty(Pinv):
-    """Tracks like pinv for ``after`` steps, then fails in the chosen way.
-
-    Args:
-        mode: "ok", "raise", "nan", "shape", "hang" (sleeps in a step), "slow" (sleeps a little
-            every step), "die" (kills its process), "exit" (sys.exit(0) in a step), "interrupt"
-            (raises KeyboardInterrupt), "fork" (forks a busy child, then hangs), "native" (blocks
-            in C: libc sleep, no return to Python), "mutate" (writes into the scenario it was
-            given), "print" (prints to stdout from Python and from C every step), "ragged" (logs
-            info of a changing shape), "init" (raises in __init__).
-        after: Number of good steps first.
-        sleep: Seconds per step in "slow" mode.
-    """
+    """Tracks like pinv for ``after`` steps, then fails in the chosen way (``mode``)."""
 
     name = "faulty"
 
-    def __init__(self, mode: str = "ok", after: int = 3, sleep: float = 0.01) -> None:
-        super().__init__()
-        if mode == "init":
+    mode: str = setting(
+        '"ok", "raise", "nan", "shape", "hang" (sleeps in a step), "slow" (sleeps a little every step), '
+        '"die" (kills its process), "exit" (sys.exit(0) in a step), "interrupt" (raises KeyboardInterrupt), '
+        '"fork" (forks a busy child, then hangs), "native" (blocks in C: libc sleep, no return to Python), '
+        '"mutate" (writes into the scenario it was given), "print" (prints to stdout from Python and from C '
+        'every step), "ragged" (logs info of a changing shape), "init" (raises when built)',
+        default="ok",
+        choices=MODES,
+    )
+    after: int = setting("Number of good steps first", default=3, low=0, high=10**6)
+    sleep: float = setting('Time per step in "slow" mode', default=0.01, unit="s", low=0.0, high=3600.0)
+
+    def check_settings(self):
+        super().check_settings()
+        if self.mode == "init":
             raise RuntimeError("injected failure in __init__")
-        self.mode = mode
-        self.after = after
-        self.sleep = sleep
 
     def reset(self, scenario, rng):
         super().reset(scenario, rng)
@@ -85,16 +86,11 @@ class Faulty(Pinv):
 
 
 class Noisy(Resolver):
-    """Random joint jitter from the seeded generator (for determinism tests).
-
-    Args:
-        scale: Standard deviation of the joint velocity [rad/s].
-    """
+    """Random joint jitter from the seeded generator (for determinism tests)."""
 
     name = "noisy"
 
-    def __init__(self, scale: float = 0.05) -> None:
-        self.scale = scale
+    scale: float = setting("Standard deviation of the joint velocity", default=0.05, unit="rad/s", low=0.0)
 
     def step(self, obs):
         return Command(qdot=self.rng.normal(0.0, self.scale, obs.robot.dof))

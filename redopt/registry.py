@@ -16,19 +16,13 @@ distribution provides.
 
 from __future__ import annotations
 
-import collections.abc
-import enum
-import inspect
-import json
-import math
-import types
-import typing
 from importlib import metadata
-from typing import Any, Literal, get_args, get_origin
+from typing import Any
 
-from .errors import ConfigError, UnknownNameError
+from .errors import ConfigError, RedoptError, UnknownNameError, same_kind
 from .limits import check_name
 from .resolver import Parameter, Resolver
+from .settings import type_name
 
 __all__ = ["available", "clashes", "get", "make", "register", "coerce_param", "type_name", "ENTRY_POINT_GROUP"]
 
@@ -135,7 +129,8 @@ def get(name: str) -> type[Resolver]:
 
 
 def make(name: str, **params: Any) -> Resolver:
-    """Build resolver ``name`` with keyword ``params`` (strings are converted to the parameter's type)."""
+    """Build resolver ``name`` with keyword ``params``; strings (a command line's) are converted to
+    each setting's type and every value is checked against its declaration (see ``coerce_param``)."""
     cls = get(name)
     spec = cls.parameters()
     unknown = sorted(set(params) - set(spec))
@@ -146,110 +141,15 @@ def make(name: str, **params: Any) -> Resolver:
     return cls(**kwargs)
 
 
-def type_name(annotation: Any) -> str:
-    """A parameter's annotation as users read it (``float``, ``'a' | 'b'``, ``float | None``)."""
-    if annotation is Any or annotation is inspect.Parameter.empty:
-        return "any"
-    if get_origin(annotation) is Literal:
-        return " | ".join(repr(a) for a in get_args(annotation))
-    return getattr(annotation, "__name__", None) or str(annotation).replace("typing.", "")
-
-
 def coerce_param(resolver: str, spec: Parameter, value: Any) -> Any:
-    """Convert ``value`` (e.g. a command-line string) to the parameter's annotated type, or raise
-    ConfigError naming the resolver, parameter, value and expected type."""
-    ann = spec.annotation
+    """``value`` (e.g. a command-line string: ``"0.5"``, ``"none"``, ``"a,b,c"``, ``"true"``, JSON
+    for a table) converted to the setting's type and checked against its declaration, or the
+    error of that kind (``redopt.settings``), its message prefixed with the resolver's name."""
     try:
-        out = _coerce(ann, value)
-    except (TypeError, ValueError, OverflowError) as e:
-        raise ConfigError(
-            f"resolver {resolver!r}: parameter {spec.name!r} expects {type_name(ann)}, got {_short(value)}"
-        ) from e
-    if _has_nan(out):
-        raise ConfigError(f"resolver {resolver!r}: parameter {spec.name!r}: NaN is not allowed, got {_short(value)}")
-    return out
-
-
-def _short(value: Any) -> str:
-    """repr of a parameter value, cut to 80 characters."""
+        parsed = spec.parse(value)
+    except (TypeError, ValueError, OverflowError):
+        parsed = value  # unreadable as the type: the check says what is wrong with it
     try:
-        text = repr(value)
-    except ValueError:  # an int beyond the interpreter's digit limit
-        text = f"<{type(value).__name__}>"
-    return text if len(text) <= 80 else text[:75] + "...]"
-
-
-def _has_nan(value: Any) -> bool:
-    """True if ``value`` is NaN or a list, tuple or dict holding NaN (one level)."""
-    if isinstance(value, float):
-        return math.isnan(value)
-    if isinstance(value, list | tuple):
-        return any(isinstance(x, float) and math.isnan(x) for x in value)
-    if isinstance(value, dict):
-        return any(isinstance(x, float) and math.isnan(x) for x in value.values())
-    return False
-
-
-def _coerce(ann: Any, value: Any) -> Any:
-    origin = get_origin(ann)
-    if ann is Any or ann is inspect.Parameter.empty:
-        return value
-    if origin in (typing.Union, types.UnionType):
-        options = get_args(ann)
-        if value is None and type(None) in options:
-            return None
-        if isinstance(value, str) and value.lower() == "none" and type(None) in options:
-            return None
-        has_seq = any(get_origin(o) in (tuple, list, collections.abc.Sequence) for o in options)
-        for opt in options:
-            if opt is type(None):
-                continue
-            if opt is str and isinstance(value, str) and "," in value and has_seq:
-                continue  # "1,2,3" on a command line means the sequence
-            try:
-                return _coerce(opt, value)
-            except (TypeError, ValueError):
-                continue
-        raise ValueError(value)
-    if origin is Literal:
-        allowed = get_args(ann)
-        for a in allowed:
-            if value == a or (isinstance(value, str) and str(a) == value):
-                return a
-        raise ValueError(value)
-    if origin in (tuple, list, collections.abc.Sequence):
-        args = get_args(ann)
-        items = value.split(",") if isinstance(value, str) else list(value)
-        elem = args[0] if args else Any
-        conv = [_coerce(elem, x.strip() if isinstance(x, str) else x) for x in items]
-        return conv if origin is list else tuple(conv)
-    if ann is bool:
-        if isinstance(value, bool):
-            return value
-        if isinstance(value, str) and value.lower() in ("true", "1", "yes", "false", "0", "no"):
-            return value.lower() in ("true", "1", "yes")
-        raise ValueError(value)
-    if ann is int:
-        if isinstance(value, bool):
-            raise TypeError(value)
-        if isinstance(value, float) and not value.is_integer():
-            raise ValueError(value)
-        return int(value)
-    if ann is float:
-        if isinstance(value, bool):
-            raise TypeError(value)
-        if isinstance(value, str) and value.strip().lower() in ("nan", "+nan", "-nan"):
-            return math.nan  # reported as NaN by coerce_param
-        return float(value)
-    if ann is str:
-        if not isinstance(value, str):
-            raise TypeError(value)
-        return value
-    if origin is dict or ann is dict:  # a table: a mapping, or JSON text on a command line
-        table = json.loads(value) if isinstance(value, str) else value
-        if not isinstance(table, dict):
-            raise TypeError(value)
-        return dict(table)
-    if isinstance(ann, type) and issubclass(ann, enum.Enum):
-        return ann(value)
-    return value
+        return spec.check(parsed)
+    except RedoptError as e:
+        raise same_kind(e, f"resolver {resolver!r}: {e}") from e
