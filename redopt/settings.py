@@ -353,6 +353,11 @@ def _parse(ann: Any, value: Any) -> Any:
     if ann is int:
         if isinstance(value, bool):
             raise TypeError(value)
+        if isinstance(value, str):
+            number = float(value)  # "3", "3.0", "1e3"; "nan" and "inf" are refused by the check, as numbers
+            if math.isfinite(number) and not number.is_integer():
+                raise ValueError(value)
+            return int(number) if math.isfinite(number) else number
         if isinstance(value, float) and not value.is_integer():
             raise ValueError(value)
         return int(value)
@@ -531,7 +536,9 @@ def _declarations(cls: type[Settings]) -> dict[str, Parameter]:
         if not value.doc or not isinstance(value.doc, str):
             raise TypeError(f"{where}.{name}: a setting needs a doc line")
         if isinstance(value.default, list | dict | set | bytearray):
-            raise TypeError(f"{where}.{name}: the default must be immutable (a tuple, not a list; None for a table)")
+            raise TypeError(
+                f"{where}.{name}: the default must be immutable (a tuple, not a list; a MappingProxyType for a table)"
+            )
         p = replace(value, name=name, annotation=_resolve(cls, name, annotations[name]))
         _check_declaration(where, p)
         try:

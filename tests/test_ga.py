@@ -28,12 +28,29 @@ def _ga(sc, seed, count=3, **settings):
 def test_settings_validation():
     with pytest.raises(redopt.ValueRangeError, match=r"elite: expected 0 <= elite < population \(4\), got 4"):
         GASettings(population=4, elite=4)
-    with pytest.raises(redopt.ValueRangeError, match="population: expected at least 2"):
+    with pytest.raises(redopt.ValueRangeError, match=r"population: expected a whole number in \[2, 10000\], got 1"):
         GASettings(population=1, elite=0, immigrants=0)
     with pytest.raises(redopt.ValueRangeError, match="immigrants"):
         GASettings(population=5, elite=2, immigrants=4)
-    with pytest.raises(redopt.ValueRangeError, match="mutation_rate: expected a probability"):
+    with pytest.raises(redopt.ValueRangeError, match=r"mutation_rate: expected a finite number in \[0, 1\], got 1.5"):
         GASettings(mutation_rate=1.5)
+    with pytest.raises(redopt.ValueRangeError, match=r"tournament: expected a size in \[1, population \(4\)\], got 5"):
+        GASettings(population=4, elite=1, immigrants=1, tournament=5)
+    with pytest.raises(redopt.ConfigError, match=r"ik_iterations: expected a whole number in \[0, 1000\], got 2.5"):
+        GASettings(ik_iterations=2.5)
+
+
+def test_the_preview_resolvers_pass_the_declared_ga_settings_on():
+    from solvers.ga import GAOptions
+    from solvers.multipreview import MultiPreview
+
+    r = MultiPreview(population=12, elite=1, ik_iterations=5)
+    assert r.ga_settings.population == 12 and r.ga_settings.elite == 1 and r.ga_settings.ik_iterations == 5
+    assert set(GAOptions.parameters()) <= set(MultiPreview.parameters())  # declared once, in solvers.ga
+    engine_only = set(GASettings.parameters()) - set(GAOptions.parameters())
+    assert engine_only == {"init_sigma", "ik_damping", "hand_tolerance", "switch_threshold"}
+    assert not engine_only & set(MultiPreview.parameters())
+    assert r.ga_settings.init_sigma == GASettings.parameters()["init_sigma"].default
 
 
 def test_repaired_individuals_reach_their_targets(straight):

@@ -19,7 +19,7 @@ import redopt
 from redopt import limits, registry
 from redopt.cli import main
 from redopt.config import read_toml
-from redopt.errors import ConfigError, RedoptError
+from redopt.errors import ConfigError, ShapeError, UnknownNameError, ValueRangeError
 from redopt.resolver import Command, Resolver
 from redopt.scenario import scenario_from_dict
 from redopt.world import Body, Sphere, World
@@ -291,26 +291,47 @@ def test_a_mutating_plugin_gets_an_error(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "name, params, match",
+    "name, params, kind, match",
     [
-        ("qp", {"kp": -5}, r"kp: expected a finite number in \[0, 1000\] 1/s, got -5"),
-        ("qp", {"backend": "nope"}, r"backend: 'nope' is not installed; installed backends: .*daqp"),
-        ("qp", {"gain": "nan"}, r"parameter 'gain': NaN is not allowed"),
-        ("qp", {"collision_gain": 0}, r"collision_gain: expected a finite number in \(0, 100\] m/s"),
-        ("mpc", {"horizon": -3}, r"horizon: expected a whole number in \[1, 200\], got -3"),
-        ("mpc", {"max_iter": 0}, r"max_iter: expected a whole number in \[1, 100000\]"),
-        ("mpc", {"track_weight": -1.0}, r"track_weight: expected a finite number in \(0, 1e\+12\]"),
-        ("pinv", {"kp": float("nan")}, r"parameter 'kp': NaN is not allowed"),
-        ("gradient", {"max_speed": 0}, r"max_speed: expected a finite number in \(0, 100\] rad/s"),
-        ("multipreview", {"count": 10**6}, r"count: expected a number p >= 1 and <= 100"),
-        ("multipreview", {"population": 10**9}, r"population: expected at most 10000"),
-        ("predictive", {"interval": -0.1}, r"interval: expected a preview interval t~ > 0"),
-        ("predictive", {"kp": -1.0}, r"kp: expected a finite number in \[0, 1000\]"),
-        ("multipreview", {"joints": 0}, r"joints: expected the number j in \[1, dof\]"),
+        ("qp", {"kp": -5}, ValueRangeError, r"kp: expected a finite number in \[0, 1000\] 1/s, got -5"),
+        ("qp", {"backend": "nope"}, UnknownNameError, r"backend: 'nope' is not installed; installed backends: .*daqp"),
+        ("qp", {"gain": "nan"}, ValueRangeError, r"gain: expected a finite number, got nan"),
+        ("qp", {"collision_gain": 0}, ValueRangeError, r"collision_gain: expected a finite number in \(0, 100\] m/s"),
+        ("mpc", {"horizon": -3}, ValueRangeError, r"horizon: expected a whole number in \[1, 200\], got -3"),
+        ("mpc", {"horizon": 2.5}, ConfigError, r"horizon: expected a whole number in \[1, 200\], got 2.5"),
+        ("mpc", {"max_iter": 0}, ValueRangeError, r"max_iter: expected a whole number in \[1, 100000\]"),
+        ("mpc", {"track_weight": -1.0}, ValueRangeError, r"track_weight: expected a finite number in \(0, 1e\+12\]"),
+        ("mpc", {"collisions": "maybe"}, ConfigError, r"collisions: expected true or false, got 'maybe'"),
+        ("mpc", {"hessian": "bfgs"}, UnknownNameError, r"hessian: unknown value 'bfgs'; allowed: 'gauss-newton'"),
+        ("pinv", {"kp": float("nan")}, ValueRangeError, r"kp: expected a finite number in \[0, 1000\] 1/s, got nan"),
+        ("gradient", {"max_speed": 0}, ValueRangeError, r"max_speed: expected a finite number in \(0, 100\] rad/s"),
+        ("gradient", {"gradient": "exact"}, UnknownNameError, r"gradient: unknown value 'exact'; allowed: 'analytic'"),
+        (
+            "multipreview",
+            {"count": 10**6},
+            ValueRangeError,
+            r"count: expected a whole number in \[1, 100\], got 1000000",
+        ),
+        (
+            "multipreview",
+            {"population": 10**9},
+            ValueRangeError,
+            r"population: expected a whole number in \[2, 10000\]",
+        ),
+        ("predictive", {"interval": -0.1}, ValueRangeError, r"interval: expected a finite number in \(0, 10\] s"),
+        ("predictive", {"kp": -1.0}, ValueRangeError, r"kp: expected a finite number in \[0, 1000\]"),
+        (
+            "predictive",
+            {"predictor": "linear"},
+            UnknownNameError,
+            r"predictor: unknown value 'linear'; allowed: 'first",
+        ),
+        ("multipreview", {"joints": 0}, ValueRangeError, r"joints: expected a whole number in \[1, 64\], got 0"),
+        ("multipreview", {"weights": "0.5,0.5"}, ShapeError, r"weights: expected 3 weights"),
     ],
 )
-def test_resolver_parameters_are_checked_when_built(name, params, match):
-    with pytest.raises(RedoptError, match=match):
+def test_resolver_parameters_are_checked_when_built(name, params, kind, match):
+    with pytest.raises(kind, match=match):
         registry.make(name, **params)
 
 
@@ -318,21 +339,35 @@ def test_resolver_parameters_are_checked_when_built(name, params, match):
 
 
 @pytest.mark.parametrize(
-    "options, match",
+    "options, kind, match",
     [
-        ({"jit": True, "compiler": "shell"}, r"key 'compiler' is not allowed|key 'jit' is not allowed"),
-        ({"jit_options": {"compiler": "sh -c 'touch /tmp/x'"}}, r"key 'jit_options' is not allowed"),
-        ({"ipopt.output_file": "/tmp/owned"}, r"key 'ipopt.output_file' is not allowed"),
-        ({"ipopt": {"output_file": "/tmp/owned"}}, r"key 'ipopt.output_file' is not allowed"),
-        ({"ipopt.linear_solver": "ma27"}, r"key 'ipopt.linear_solver' is not allowed"),
-        ({"qpsol": "qpoases"}, r"key 'qpsol' is not allowed with solver 'ipopt'"),
-        ({"ipopt.mu_strategy": "adaptive; rm -rf ~"}, r"ipopt.mu_strategy: expected one of monotone, adaptive"),
-        ({"ipopt.tol": float("nan")}, r"NaN is not allowed"),
-        ({"ipopt.max_iter": -1}, r"ipopt.max_iter: expected a whole number in \[0, 10000000\]"),
+        (
+            {"jit": True, "compiler": "shell"},
+            UnknownNameError,
+            r"key 'compiler' is not allowed|key 'jit' is not allowed",
+        ),
+        ({"jit_options": {"compiler": "sh -c 'touch /tmp/x'"}}, UnknownNameError, r"key 'jit_options' is not allowed"),
+        ({"ipopt.output_file": "/tmp/owned"}, UnknownNameError, r"key 'ipopt.output_file' is not allowed"),
+        ({"ipopt": {"output_file": "/tmp/owned"}}, UnknownNameError, r"key 'ipopt.output_file' is not allowed"),
+        ({"ipopt.linear_solver": "ma27"}, UnknownNameError, r"key 'ipopt.linear_solver' is not allowed"),
+        ({"qpsol": "qpoases"}, UnknownNameError, r"key 'qpsol' is not allowed with solver 'ipopt'"),
+        (
+            {"ipopt.mu_strategy": "adaptive; rm -rf ~"},
+            UnknownNameError,
+            r"ipopt.mu_strategy: unknown value 'adaptive; rm -rf ~'; allowed: 'monotone', 'adaptive'",
+        ),
+        (
+            {"ipopt.tol": float("nan")},
+            ValueRangeError,
+            r"ipopt.tol: expected a finite number in \[0, 1e\+20\], got nan",
+        ),
+        ({"ipopt.max_iter": -1}, ValueRangeError, r"ipopt.max_iter: expected a whole number in \[0, 10000000\]"),
+        ({"ipopt.max_iter": "many"}, ConfigError, r"ipopt.max_iter: expected a whole number in \[0, 10000000\]"),
+        ({"print_time": "no"}, ConfigError, r"print_time: expected true or false, got 'no'"),
     ],
 )
-def test_mpc_solver_options_are_allow_listed(options, match):
-    with pytest.raises(ConfigError, match=match) as err:
+def test_mpc_solver_options_are_allow_listed(options, kind, match):
+    with pytest.raises(kind, match=match) as err:
         registry.make("mpc", solver_options=options)
     if "is not allowed with solver" in str(err.value):
         assert "allowed: " in str(err.value) and "ipopt.tol" in str(err.value)
@@ -343,7 +378,7 @@ def test_mpc_allowed_solver_options_pass():
     assert r.solver_options == {"ipopt.tol": 1e-7, "ipopt.print_level": 0, "print_time": False}
     r = registry.make("mpc", solver="sqpmethod", solver_options={"tol_pr": 1e-7, "max_iter": 20})
     assert r.solver_options == {"tol_pr": 1e-7, "max_iter": 20}
-    with pytest.raises(ConfigError, match=r"key 'ipopt.tol' is not allowed with solver 'sqpmethod'"):
+    with pytest.raises(UnknownNameError, match=r"key 'ipopt.tol' is not allowed with solver 'sqpmethod'"):
         registry.make("mpc", solver="sqpmethod", solver_options={"ipopt.tol": 1e-7})
 
 

@@ -113,17 +113,26 @@ def test_a_late_solve_uses_the_shifted_plan():
 
 
 @pytest.mark.parametrize(
-    "kwargs, match",
+    "kwargs, kind, match",
     [
-        ({"horizon": 0}, "horizon"),
-        ({"solver": "fatrop"}, "solver"),
-        ({"time_limit": 0}, "time_limit"),
-        ({"objective": "volume"}, "objective"),
-        ({"hessian": "bfgs"}, "hessian"),
+        ({"horizon": 0}, redopt.ValueRangeError, "horizon"),
+        (
+            {"solver": "fatrop"},
+            redopt.UnknownNameError,
+            "solver: unknown value 'fatrop'; allowed: 'ipopt', 'sqpmethod'",
+        ),
+        ({"time_limit": 0}, redopt.ValueRangeError, r"time_limit: expected a finite number in \(0, 3600\] s"),
+        ({"objective": "volume"}, redopt.UnknownNameError, "objective"),
+        ({"hessian": "bfgs"}, redopt.UnknownNameError, "hessian"),
+        (
+            {"safety_distance": 0.2},
+            redopt.ValueRangeError,
+            r"safety_distance: expected less than influence_distance \(0.1 m\), got 0.2 m",
+        ),
     ],
 )
-def test_bad_settings(kwargs, match):
-    with pytest.raises(redopt.RedoptError, match=match):
+def test_bad_settings(kwargs, kind, match):
+    with pytest.raises(kind, match=match):
         registry.make("mpc", **kwargs)
 
 

@@ -107,20 +107,24 @@ def test_kv_beyond_bound_warns(straight):
 
 
 @pytest.mark.parametrize(
-    "kwargs, match",
+    "kwargs, kind, match",
     [
-        ({"interval": 0.0}, r"interval: expected a preview interval t~ > 0"),
-        ({"interval": -1.0}, r"interval: expected"),
-        ({"count": 0}, r"count: expected a number p >= 1"),
-        ({"weights": (0.5, 0.5)}, r"weights: expected 3 weights"),
-        ({"weights": "equal"}, r"weights: expected 'normalised', 'literal'"),
-        ({"population": 4, "elite": 5}, r"elite: expected 0 <= elite < population \(4\)"),
-        ({"kv": -1.0}, r"kv: expected a gain >= 0"),
+        ({"interval": 0.0}, redopt.ValueRangeError, r"interval: expected a finite number in \(0, 10\] s, got 0.0"),
+        ({"interval": -1.0}, redopt.ValueRangeError, r"interval: expected"),
+        ({"count": 0}, redopt.ValueRangeError, r"count: expected a whole number in \[1, 100\], got 0"),
+        ({"weights": (0.5, 0.5)}, redopt.ShapeError, r"weights: expected 3 weights"),
+        (
+            {"weights": "equal"},
+            redopt.UnknownNameError,
+            r"weights: unknown value 'equal'; allowed: 'normalised', 'literal'",
+        ),
+        ({"population": 4, "elite": 5}, redopt.ValueRangeError, r"elite: expected 0 <= elite < population \(4\)"),
+        ({"kv": -1.0}, redopt.ValueRangeError, r"kv: expected a finite number in \[0, 1000\] 1/s, got -1.0"),
     ],
 )
 @pytest.mark.parametrize("name", ["multipreview", "predictive"])
-def test_bad_settings(name, kwargs, match):
-    with pytest.raises(redopt.RedoptError, match=match):
+def test_bad_settings(name, kwargs, kind, match):
+    with pytest.raises(kind, match=match):
         registry.make(name, **kwargs)
 
 

@@ -1,4 +1,4 @@
-"""Registry: entry points, runtime registration, parameter checking and coercion."""
+"""The registry (redopt.registry): entry points, runtime registration, parameter checking and coercion."""
 
 from __future__ import annotations
 
@@ -77,9 +77,15 @@ def test_unknown_name_and_parameter_messages():
         match=r"unknown parameter\(s\) \['gane'\]; valid parameters: gain: float = 200.0",
     ):
         registry.make("gradient", gane=1)
-    with pytest.raises(redopt.ConfigError, match="parameter 'gain' expects float, got 'fast'"):
+    with pytest.raises(
+        redopt.ConfigError,
+        match=r"resolver 'gradient': gain: expected a finite number in \[0, 1e\+06\] rad\^2/s .*, got 'fast'",
+    ):
         registry.make("gradient", gain="fast")
-    with pytest.raises(redopt.ConfigError, match="parameter 'gradient' expects 'analytic' | 'fd', got 'exact'"):
+    with pytest.raises(
+        redopt.UnknownNameError,
+        match=r"resolver 'gradient': gradient: unknown value 'exact'; allowed: 'analytic', 'fd'",
+    ):
         registry.make("gradient", gradient="exact")
 
 
@@ -90,9 +96,9 @@ def test_coercion_of_strings():
 
 
 def test_parameters_are_documented():
-    for name in ("pinv", "gradient"):
+    for name in ("pinv", "gradient", "multipreview", "predictive", "mpc"):
         for p in registry.get(name).parameters().values():
-            assert p.doc, f"{name}.{p.name} has no docstring line"
+            assert p.doc, f"{name}.{p.name} has no doc line"
 
 
 def test_table_parameters_take_json_on_the_command_line():
@@ -101,8 +107,8 @@ def test_table_parameters_take_json_on_the_command_line():
     spec = registry.get("mpc").parameters()["solver_options"]
     assert coerce_param("mpc", spec, '{"ipopt.tol": 1e-8}') == {"ipopt.tol": 1e-8}
     assert coerce_param("mpc", spec, {"max_iter": 3}) == {"max_iter": 3}
-    assert coerce_param("mpc", spec, "none") is None
-    with pytest.raises(redopt.RedoptError, match="solver_options' expects dict"):
+    assert coerce_param("mpc", spec, "{}") == {}
+    with pytest.raises(redopt.ConfigError, match=r"resolver 'mpc': solver_options: expected a table, got '\[1\]'"):
         coerce_param("mpc", spec, "[1]")
 
 
