@@ -268,7 +268,8 @@ def effective_params(name: str, params: dict[str, Any]) -> dict[str, Any]:
 
 
 def load_suite(path: str | Path) -> Suite:
-    """Parse and validate a suite file (ConfigError naming file, field and allowed values)."""
+    """Parse and validate a suite file: a redopt error naming file, field and allowed values
+    (ConfigError, or the kind of a refused resolver setting, see ``redopt.errors``)."""
     p = Path(path)
     return suite_from_dict(read_toml(p), str(p), _file_hash(p))
 
