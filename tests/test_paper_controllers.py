@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import redopt
-from redopt import resolvers
+from redopt import registry
 from redopt.manipulability import nullspace_projector
 from redopt.scenario import load_scenario, scenario_from_dict
 from redopt.simulate import _observation, simulate
@@ -107,21 +107,25 @@ def test_kv_beyond_bound_warns(straight):
 
 
 @pytest.mark.parametrize(
-    "kwargs, match",
+    "kwargs, kind, match",
     [
-        ({"interval": 0.0}, r"interval: expected a preview interval t~ > 0"),
-        ({"interval": -1.0}, r"interval: expected"),
-        ({"count": 0}, r"count: expected a number p >= 1"),
-        ({"weights": (0.5, 0.5)}, r"weights: expected 3 weights"),
-        ({"weights": "equal"}, r"weights: expected 'normalised', 'literal'"),
-        ({"population": 4, "elite": 5}, r"elite: expected 0 <= elite < population \(4\)"),
-        ({"kv": -1.0}, r"kv: expected a gain >= 0"),
+        ({"interval": 0.0}, redopt.ValueRangeError, r"interval: expected a finite number in \(0, 10\] s, got 0.0"),
+        ({"interval": -1.0}, redopt.ValueRangeError, r"interval: expected"),
+        ({"count": 0}, redopt.ValueRangeError, r"count: expected a whole number in \[1, 100\], got 0"),
+        ({"weights": (0.5, 0.5)}, redopt.ShapeError, r"weights: expected 3 weights"),
+        (
+            {"weights": "equal"},
+            redopt.UnknownNameError,
+            r"weights: unknown value 'equal'; allowed: 'normalised', 'literal'",
+        ),
+        ({"population": 4, "elite": 5}, redopt.ValueRangeError, r"elite: expected 0 <= elite < population \(4\)"),
+        ({"kv": -1.0}, redopt.ValueRangeError, r"kv: expected a finite number in \[0, 1000\] 1/s, got -1.0"),
     ],
 )
 @pytest.mark.parametrize("name", ["multipreview", "predictive"])
-def test_bad_settings(name, kwargs, match):
-    with pytest.raises(redopt.RedoptError, match=match):
-        resolvers.make(name, **kwargs)
+def test_bad_settings(name, kwargs, kind, match):
+    with pytest.raises(kind, match=match):
+        registry.make(name, **kwargs)
 
 
 def test_weights_and_mask(straight):
@@ -137,7 +141,7 @@ def paper_runs():
     for scn in ("straight", "curve"):
         sc = dataclasses.replace(load_scenario(scn), duration=6.0)
         for name in ("multipreview", "predictive"):
-            out[scn, name] = simulate(sc, resolvers.make(name, interval=0.6), seed=3)
+            out[scn, name] = simulate(sc, registry.make(name, interval=0.6), seed=3)
     return out
 
 
@@ -158,6 +162,6 @@ def test_hand_stays_on_path(paper_runs, scn, name):
 
 def test_paper_controllers_raise_amsip_over_pinv(paper_runs):
     sc = dataclasses.replace(load_scenario("straight"), duration=6.0)
-    base = redopt.metrics(simulate(sc, resolvers.make("pinv")))["amsi_mean"]
+    base = redopt.metrics(simulate(sc, registry.make("pinv")))["amsi_mean"]
     for name in ("multipreview", "predictive"):
         assert redopt.metrics(paper_runs["straight", name])["amsi_mean"] > base

@@ -183,9 +183,7 @@ def test_rounded_box_in_a_scenario_file_every_backend_and_a_run(tmp_path):
     sc = redopt.load_scenario(path)
     assert isinstance(sc.world.bodies[0].shape, RoundedBox)
     _backends_agree(sc.world)
-    run = redopt.simulate(
-        sc, redopt.registry.make("qp") if hasattr(redopt, "registry") else redopt.resolvers.make("qp")
-    )
+    run = redopt.simulate(sc, redopt.registry.make("qp"))
     assert run.status == "ok" and np.all(np.isfinite(run["distance"]))
 
 
