@@ -374,7 +374,7 @@ def test_a_name_two_distributions_provide_is_an_error(clash_plugin):
 
 def test_without_the_plugin_qp_is_the_builtin():
     assert "qp" not in resolvers.clashes()
-    assert resolvers.get("qp").__module__ == "solvers.qp"
+    assert resolvers.get("qp").__module__ == "solvers.qp.resolver"
 
 
 def test_register_checks_names():

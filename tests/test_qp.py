@@ -13,7 +13,7 @@ from redopt.manipulability import damped_pinv
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.scenario import load_scenario, scenario_from_dict
 from redopt.simulate import _observation, simulate
-from solvers.qp import installed_backends
+from solvers.qp import DAQPBackend, installed_backends
 
 
 def _free_scene():
@@ -88,7 +88,7 @@ def test_solver_failure_falls_back_and_is_counted(monkeypatch):
     sc = _free_scene()
     r = resolvers.make("qp", objective="none", hold=True)
     r.reset(sc, np.random.default_rng(0))
-    monkeypatch.setattr(r, "_solve_daqp", lambda: (_ for _ in ()).throw(RuntimeError("solver crashed")))
+    monkeypatch.setattr(r._backend, "_solve", lambda problem: (_ for _ in ()).throw(RuntimeError("solver crashed")))
     obs = _observation(sc, 3.0, sc.q0, sc.q0)
     cmd = r.step(obs)
     assert cmd.info["qp_fallback"] == 1 and cmd.info["qp_status"] == 3 and np.all(np.isfinite(cmd.qdot))
@@ -134,18 +134,16 @@ def test_bad_settings(kwargs, match):
 
 
 def test_solver_failures_inside_a_run_fall_back_without_failing_the_case(monkeypatch):
-    import solvers.qp as qp_module
-
     calls = {"n": 0}
-    real = qp_module.QP._solve_daqp
+    real = DAQPBackend._solve
 
-    def flaky(self):
+    def flaky(self, problem):
         calls["n"] += 1
         if calls["n"] % 3 == 0:
             raise RuntimeError("injected solver failure")
-        return real(self)
+        return real(self, problem)
 
-    monkeypatch.setattr(qp_module.QP, "_solve_daqp", flaky)
+    monkeypatch.setattr(DAQPBackend, "_solve", flaky)
     sc = dataclasses.replace(load_scenario("straight"), duration=1.5)
     run = simulate(sc, resolvers.make("qp"))
     m = redopt.metrics(run)

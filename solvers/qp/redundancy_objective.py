@@ -1,0 +1,101 @@
+"""The QP's objective: track l in the joint velocity, keep the task slack small.
+
+    1/2 w_q |q_dot - l|^2 + 1/2 w_s |delta|^2  =  1/2 x^T P x + c^T x + const,
+    P = diag(w_q I_n, w_s I_m),  c = (-w_q l, 0)
+
+with l = gain * grad I(q), capped at ``max_speed`` [rad/s], plus ``posture_gain`` (q0 - q): I is
+AMSIP (docs/method.md section 3; its gradient from ``redopt.amsip_gradient``) or omega (Eq. (14)),
+pushed up inside the null space of the task, since the heavy slack weight puts tracking first.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from redopt import symbolic
+from redopt.amsip_gradient import amsi_gradient_function, combine_gradient, potential_groups
+from redopt.compiled import fast
+from redopt.errors import ConfigError
+from redopt.kernel import Geometry
+from redopt.manipulability import damping
+from redopt.scenario import Scenario
+from solvers.qp.problem import Objective
+
+__all__ = ["RedundancyObjective"]
+
+Array = NDArray[np.float64]
+
+
+class RedundancyObjective:
+    """The objective's P (fixed) and c = (-w_q l, 0), l computed at each configuration.
+
+    Args:
+        scenario: The scenario (its robot, world, potential and start posture q0).
+        objective: "amsip", "omega" or "none": the index I whose gradient makes l.
+        gain: k in l = k grad I [rad/s per unit of the index gradient].
+        max_speed: Cap on |k grad I| [rad/s].
+        posture_gain: Pull toward q0 [1/s] (0: off).
+        velocity_weight: w_q [per (rad/s)^2].
+        slack_weight: w_s [per (m/s)^2].
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        objective: Literal["amsip", "omega", "none"],
+        gain: float,
+        max_speed: float,
+        posture_gain: float,
+        velocity_weight: float,
+        slack_weight: float,
+    ) -> None:
+        robot = scenario.robot
+        n, m = robot.dof, len(robot.task_rows)
+        self.scenario, self.objective = scenario, objective
+        self.gain, self.max_speed, self.posture_gain = gain, max_speed, posture_gain
+        self.velocity_weight = velocity_weight
+        self._grad: Any = None
+        if objective == "amsip":
+            if scenario.potential.combine != "product":
+                raise ConfigError("qp: objective 'amsip' supports the AMSIP combine mode 'product' only")
+            self._grad = fast(amsi_gradient_function(scenario))
+        elif objective == "omega":
+            qs = ca.SX.sym("q", n)
+            w = symbolic.omega(robot, qs, sqrt_eps=1e-9)  # finite gradient at a singularity
+            self._grad = fast(ca.Function("omega_grad", [qs], [w, ca.gradient(w, qs)]))
+        self._groups = potential_groups(scenario.world, scenario.potential.exempt_target_links)
+        self._n = n
+        P = np.diag(np.r_[np.full(n, velocity_weight), np.full(m, slack_weight)])
+        self._record = Objective(P=P, c=np.zeros(n + m), l=np.zeros(n))
+
+    @property
+    def record(self) -> Objective:
+        """The arrays :meth:`compute` fills."""
+        return self._record
+
+    def compute(self, q: Array, J: Array, geo: Geometry) -> Objective:
+        """The objective at q, with J the task rows of the hand Jacobian (m, n) [m/rad] and geo
+        the kernel's geometry at q (AMSIP's distances and their gradients)."""
+        rec = self._record
+        l = rec.l
+        if self._grad is not None and self.gain > 0:
+            if self.objective == "amsip":
+                a, ga = self._grad(q, damping(J @ J.T))
+                grad = geo.distance_gradient
+                g = combine_gradient(self.scenario, float(a[0]), ga, geo.distance, None, grad.__getitem__, self._groups)
+            else:
+                g = self._grad(q)[1]
+            np.multiply(g, self.gain, out=l)
+            norm = np.linalg.norm(l)
+            if norm > self.max_speed:
+                l *= self.max_speed / norm
+        else:
+            l.fill(0.0)
+        if self.posture_gain:
+            l += self.posture_gain * (self.scenario.q0 - q)
+        np.multiply(l, -self.velocity_weight, out=rec.c[: self._n])
+        return rec
