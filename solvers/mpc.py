@@ -39,7 +39,7 @@ import contextlib
 import io
 import os
 from collections.abc import Iterator
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -52,6 +52,7 @@ from redopt.errors import ConfigError
 from redopt.kernel import GeometryKernel
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import Command, Observation, Resolver
+from redopt.robot import Robot
 from redopt.scenario import Scenario
 from solvers.checks import collision_distances, flag, number, optional_number, whole
 
@@ -111,6 +112,22 @@ SOLVER_OPTIONS: dict[str, dict[str, Any]] = {
 }
 """Per solver, the ``solver_options`` keys a user may set and their kinds."""
 _MAX_OPTION_INT = 10**7
+
+
+class _Symbols(NamedTuple):
+    """The NLP's CasADi symbols: decision variables X, U; parameters q(t), the previous control,
+    the targets R and the linearisation (D, G about Xbar; DL, GL of the potential's links)."""
+
+    X: Any
+    U: Any
+    x0: Any
+    u_prev: Any
+    R: Any
+    Dlin: Any
+    Glin: Any
+    Xbar: Any
+    DL: Any
+    GL: Any
 
 
 def _flatten(options: dict[str, Any]) -> dict[str, Any]:
@@ -277,62 +294,102 @@ class MPC(Resolver):
 
     # -- build once -----------------------------------------------------------------------------
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
+        """Build the NLP of ``scenario`` once (variables, objective, rows, solver) and reset the plan."""
         super().reset(scenario, rng)
         robot, world = scenario.robot, scenario.world
         n, N, K = robot.dof, self.horizon, len(world.pairs)
         self._n, self._N, self._K = n, N, K
         self._dt = self.steps_per_interval * scenario.h
+        self._potential_links(scenario)
+        # distances and their gradients at all N stages in one compiled call
+        self._kernel = GeometryKernel(world, batch=N) if K and (self.collisions or self._L) else None
+        f_hand, f_index = self._stage_functions(robot)
+        v = self._variables()
+        hands = [f_hand(v.X[:, k + 1]) for k in range(N)]  # the tracking residuals' hand positions
+        cost, effort = self._objective(v, hands, f_index)
+        g = self._dynamics(v) + self._clearance(v)
+        w = ca.veccat(v.X, v.U)
+        p = ca.veccat(v.x0, v.u_prev, v.R, v.Dlin, v.Glin, v.Xbar, v.DL, v.GL)
+        gg = ca.vertcat(*g)
+        nlp = {"x": w, "f": cost, "g": gg, "p": p}
+        opts = self._solver_options()
+        opts.update(self._hessian_options(w, p, gg, hands, effort))
+        opts.update(self.solver_options)
+        self._solve = self._build_solver(nlp, opts)
+        self._bounds(robot)
+        self._reset_plan(scenario)
+
+    def _potential_links(self, scenario: Scenario) -> None:
+        """The links whose closest pair enters AMSIP (L of them), as rows of pair indices padded with K."""
         opts_p = scenario.potential
         if self.objective == "amsip" and opts_p.combine != "product":
             raise ConfigError("mpc: objective 'amsip' supports the AMSIP combine mode 'product' only")
-        # the links whose closest pair enters the potential: their pairs, padded with K
-        groups = potential_groups(world, opts_p.exempt_target_links)
+        K = self._K
+        groups = potential_groups(scenario.world, opts_p.exempt_target_links)
         L = len(groups) if self.objective == "amsip" else 0
         width = max((len(g) for g in groups), default=0)
         self._groups = np.array([g + [K] * (width - len(g)) for g in groups[:L]], dtype=int).reshape(L, width)
         self._L, self._sigma = L, opts_p.sigma
-        # distances and their gradients at all N stages in one compiled call
-        self._kernel = GeometryKernel(world, batch=N) if K and (self.collisions or L) else None
-        qs = ca.SX.sym("q", n)
+
+    def _stage_functions(self, robot: Robot) -> tuple[ca.Function, ca.Function]:
+        """The hand position r(q) [m] and the index (smooth AMSI or omega) as CasADi functions of q."""
+        qs = ca.SX.sym("q", self._n)
         f_hand = ca.Function("hand", [qs], [symbolic.hand_position(robot, qs)])
         if self.objective == "omega":
             index = symbolic.omega(robot, qs, sqrt_eps=1e-9)
         else:
             index = symbolic.amsi(robot, qs, sqrt_eps=1e-9, damping2=1e-8)
-        f_index = ca.Function("index", [qs], [index])
+        return f_hand, ca.Function("index", [qs], [index])
+
+    def _variables(self) -> _Symbols:
+        """The decision variables X (n, N+1), U (n, N) and the parameters, as CasADi symbols."""
+        n, N, K, L = self._n, self._N, self._K, self._L
         X = ca.MX.sym("X", n, N + 1)
         U = ca.MX.sym("U", n, N)
         x0, u_prev = ca.MX.sym("x0", n), ca.MX.sym("u_prev", n)
         R = ca.MX.sym("R", 3, N)
         Dlin, Glin, Xbar = ca.MX.sym("D", K, N), ca.MX.sym("G", K * n, N), ca.MX.sym("Xbar", n, N)
         DL, GL = ca.MX.sym("DL", L, N), ca.MX.sym("GL", L * n, N)
+        return _Symbols(X, U, x0, u_prev, R, Dlin, Glin, Xbar, DL, GL)
+
+    def _objective(self, v: _Symbols, hands: list[Any], f_index: ca.Function) -> tuple[Any, Any]:
+        """(cost, effort): tracking minus w_index times the index, plus effort; effort alone (quadratic in U)."""
+        n, L = self._n, self._L
         w_index = self.index_weight if self.index_weight is not None else (0.1 if self.objective == "omega" else 1.0)
         cost: Any = 0
         effort: Any = 0  # quadratic in U: its Hessian is exact in the Gauss-Newton one
-        g = [X[:, 0] - x0]
-        hands = [f_hand(X[:, k + 1]) for k in range(N)]  # the tracking residuals' hand positions
-        for k in range(N):
-            g.append(X[:, k + 1] - X[:, k] - self._dt * U[:, k])
-            e = hands[k] - R[:, k]
-            value = f_index(X[:, k + 1])
+        for k in range(self._N):
+            e = hands[k] - v.R[:, k]
+            value = f_index(v.X[:, k + 1])
             if L:  # AMSIP = AMSI * prod_l g(d_l), d_l linearised about the previous plan
-                d = DL[:, k] + ca.mtimes(ca.reshape(GL[:, k], n, L).T, X[:, k + 1] - Xbar[:, k])
+                d = v.DL[:, k] + ca.mtimes(ca.reshape(v.GL[:, k], n, L).T, v.X[:, k + 1] - v.Xbar[:, k])
                 pot = 1 - ca.exp(-(ca.fmax(d, 0) ** 2) / (2 * self._sigma**2))
                 for i in range(L):
                     value = value * pot[i]
             cost += self.track_weight * ca.sumsqr(e) - w_index * value
-            du = U[:, k] - (u_prev if k == 0 else U[:, k - 1])
-            effort += self.effort_weight * ca.sumsqr(U[:, k]) + self.smooth_weight * ca.sumsqr(du)
-        cost += effort
-        n_eq = n * (N + 1)
-        if self.collisions and K:
-            for k in range(N):
-                Gk = ca.reshape(Glin[:, k], n, K).T  # (K, n)
-                g.append(Dlin[:, k] + ca.mtimes(Gk, X[:, k + 1] - Xbar[:, k]))
-        w = ca.veccat(X, U)
-        p = ca.veccat(x0, u_prev, R, Dlin, Glin, Xbar, DL, GL)
-        gg = ca.vertcat(*g)
-        nlp = {"x": w, "f": cost, "g": gg, "p": p}
+            du = v.U[:, k] - (v.u_prev if k == 0 else v.U[:, k - 1])
+            effort += self.effort_weight * ca.sumsqr(v.U[:, k]) + self.smooth_weight * ca.sumsqr(du)
+        return cost + effort, effort
+
+    def _dynamics(self, v: _Symbols) -> list[Any]:
+        """The equality rows: X_0 = q(t), then X_{k+1} = X_k + dt U_k (N + 1 blocks of n)."""
+        g = [v.X[:, 0] - v.x0]
+        for k in range(self._N):
+            g.append(v.X[:, k + 1] - v.X[:, k] - self._dt * v.U[:, k])
+        return g
+
+    def _clearance(self, v: _Symbols) -> list[Any]:
+        """The linearised clearance rows d(X^_k) + grad d (X_k - X^_k) (N blocks of K; none if off)."""
+        n, K = self._n, self._K
+        if not (self.collisions and K):
+            return []
+        return [
+            v.Dlin[:, k] + ca.mtimes(ca.reshape(v.Glin[:, k], n, K).T, v.X[:, k + 1] - v.Xbar[:, k])
+            for k in range(self._N)
+        ]
+
+    def _solver_options(self) -> dict[str, Any]:
+        """redopt's options of IPOPT or sqpmethod: quiet, warm-started, tolerances, early stop."""
         opts: dict[str, Any] = {"print_time": False, "expand": True}
         if self.solver == "ipopt":
             opts.update(
@@ -367,6 +424,10 @@ class MPC(Resolver):
                     "error_on_fail": False,
                 }
             )
+        return opts
+
+    def _hessian_options(self, w: Any, p: Any, gg: Any, hands: list[Any], effort: Any) -> dict[str, Any]:
+        """The Hessian: a Gauss-Newton ``hess_lag`` function, or the solver's own approximation."""
         if self.hessian == "gauss-newton":
             # tracking: 2 w J^T J per stage; effort and smoothness exact; the index term and the
             # (linear) constraints add nothing
@@ -374,19 +435,26 @@ class MPC(Resolver):
             Jt = ca.jacobian(ca.vertcat(*hands), w)
             H = sigma_f * (2 * self.track_weight * ca.mtimes(Jt.T, Jt) + ca.hessian(effort, w)[0])
             H = ca.triu(H) if self.solver == "ipopt" else H  # IPOPT takes the upper triangle
-            opts["hess_lag"] = ca.Function("gn_hess", [w, p, sigma_f, lam_g], [H]).expand()
-        elif self.solver == "ipopt":
-            opts["ipopt.hessian_approximation"] = self.hessian
-        else:
-            opts["hessian_approximation"] = self.hessian
-        opts.update(self.solver_options)
-        self._solve = ca.nlpsol("mpc", self.solver, nlp, opts)
+            return {"hess_lag": ca.Function("gn_hess", [w, p, sigma_f, lam_g], [H]).expand()}
+        if self.solver == "ipopt":
+            return {"ipopt.hessian_approximation": self.hessian}
+        return {"hessian_approximation": self.hessian}
+
+    def _build_solver(self, nlp: dict[str, Any], opts: dict[str, Any]) -> Any:
+        """The CasADi NLP solver, compiled to C when ``compile`` (uncompiled, with a warning, if it cannot be)."""
+        solver = ca.nlpsol("mpc", self.solver, nlp, opts)
         if self.compile:
-            fast_solver = compiled_nlpsol(self._solve, self.solver, opts)
+            fast_solver = compiled_nlpsol(solver, self.solver, opts)
             if fast_solver is None:
                 warn_uncompiled()
             else:
-                self._solve = fast_solver
+                solver = fast_solver
+        return solver
+
+    def _bounds(self, robot: Robot) -> None:
+        """Bounds of the rows (dynamics = 0, clearance >= d_s) and of the variables (joint and speed limits)."""
+        n, N, K = self._n, self._N, self._K
+        n_eq = n * (N + 1)
         n_g = n_eq + (K * N if self.collisions and K else 0)
         self._lbg = np.zeros(n_g)
         self._ubg = np.zeros(n_g)
@@ -396,6 +464,10 @@ class MPC(Resolver):
         vmax = robot.velocity_limit
         self._lbx = np.concatenate([np.tile(robot.lower, N + 1), np.tile(-vmax, N)])
         self._ubx = np.concatenate([np.tile(robot.upper, N + 1), np.tile(vmax, N)])
+
+    def _reset_plan(self, scenario: Scenario) -> None:
+        """The plan to warm-start from: q0 held, zero controls, no multipliers, no failures."""
+        n, N = self._n, self._N
         self._X = np.tile(scenario.q0[:, None], (1, N + 1))
         self._U = np.zeros((n, N))
         self._lam_g: Any = None
