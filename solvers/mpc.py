@@ -1,36 +1,35 @@
 """Receding-horizon redundancy resolution with CasADi (multiple shooting), built once per scenario.
 
-State q, control q_dot, N steps of length dt (a multiple of h)::
+State q [rad], control u = q_dot [rad/s], N steps of length dt (a multiple of h) [s]::
 
     min  sum_k  w_track |r(q_k) - r_d(t + k dt)|^2 - w_index I(q_k) + w_u |u_k|^2 + w_du |u_k - u_{k-1}|^2
     s.t. q_{k+1} = q_k + dt u_k,  q_0 = q(t),  joint limits on q_k,  speed limits on u_k,
          d_p(q_k) ~ d_p(q^_k) + grad d_p(q^_k) (q_k - q^_k) >= d_s   for pairs within d_i at q^_k
 
-I is AMSIP by default: the smooth AMSI of ``redopt.symbolic`` times the potential g(d_l) of each
-link's closest pair, d_l linearised like the constraints (or AMSI, or omega). The targets are the
-previewed path points the measurement block sees (beyond the window: its edge).
+I is AMSIP by default (docs/method.md section 3): the smooth AMSI of ``redopt.symbolic`` times the
+potential g(d_l) of each link's closest pair, d_l linearised like the constraints; or AMSI, or
+omega (Eq. (14)). The targets r_d are the previewed path points the measurement block sees
+(beyond the window: its edge).
 
-Distances: CasADi cannot differentiate FCL, so the distances are linearised about the shifted
-previous plan q^ (distance and d d / dq = -n^T J_axis, passed as parameters), all N stages in one
-call of the compiled geometry kernel (``redopt.kernel``: exact SDF distances of the primitive
-shapes, the numbers of ``World.distances_batch(method="analytic")``, within about 1e-5 m of FCL).
-The model's error is second order in |q_k - q^_k|; the plan moves little between periods. On
-`cluttered`, against the true distances of the solved plans: median 2e-9 m, p99 3e-5 m, max
-1.6e-4 m (``benchmarks/mpc_linearisation.py``), against the 5 mm safety distance.
+Distances: linearised about the shifted previous plan q^ (the distance [m] and d d / dq =
+-n^T J_axis [m/rad], passed as parameters), all N stages in one call of the compiled geometry
+kernel (``redopt.kernel``, the numbers of ``World.distances_batch(method="analytic")``). The
+model's error is second order in |q_k - q^_k|, and the plan moves little between periods.
 
 Solver: IPOPT (default) with a Gauss-Newton Hessian (2 w_track J^T J of the tracking residuals,
-the exact quadratic effort terms; the index's curvature is left out, the constraints are linear):
-4 iterations per period on a free path, against 28 with the exact Hessian (whose evaluation was 60
-% of the time). Warm start: the shifted plan and multipliers, barrier mu_init 1e-5 (1e-3 loses
-the plan). ``early_stop`` ends a solve at IPOPT's "acceptable" level (tol 1e-4) once the dynamics
-and constraints hold to 1e-9: a truncated, real-time solve. ``solver="sqpmethod"``: CasADi's SQP
-with its active-set QP solver qrqp and the same Gauss-Newton Hessian; faster on free paths, with a
-long tail (p95 0.19 s) when clearance constraints are active. ``compile=True`` compiles the NLP's
-functions to C (``redopt.compiled``; about 30 s once per problem, cached), about 1.5 ms less per
-step. A solve that fails, or is stopped by ``time_limit`` (off by default: a wall-clock limit makes
-results depend on the machine's load; the harness counts steps past the period as deadline misses
-either way), applies the shifted previous plan's next control (or, at the first step, the damped
+the exact quadratic effort terms; the index's curvature is left out, the constraints are
+linear), warm-started with the shifted plan and its multipliers (barrier mu_init 1e-5).
+``early_stop`` ends a solve at IPOPT's "acceptable" level (tol 1e-4) once the dynamics and
+constraints hold to 1e-9: a truncated, real-time solve. ``solver="sqpmethod"``: CasADi's SQP with
+its active-set QP solver qrqp and the same Gauss-Newton Hessian. ``compile=True`` compiles the
+NLP's functions to C (``redopt.compiled``, cached). A solve that fails, or is stopped by
+``time_limit`` (off by default: a wall-clock limit makes results depend on the machine's load),
+applies the shifted previous plan's next control (or, at the first step, the damped
 pseudo-inverse tracking step) and is counted in ``Command.info``.
+
+``MPC.reset`` builds the NLP in named parts: ``_variables``, ``_objective``, ``_dynamics``,
+``_clearance``, then ``_solver_options``, ``_hessian_options``, ``_build_solver`` and ``_bounds``.
+Speeds, iteration counts and the linearisation's measured error: docs/resolvers.md.
 """
 
 from __future__ import annotations
@@ -226,8 +225,7 @@ class MPC(Resolver):
         objective: The index pushed up: "amsip" (default: AMSI times the potential of each link's
             closest pair, its distance linearised about the previous plan), "amsi" or "omega".
         index_weight: w_index, weight of that index (0: pure tracking); None: 1 for "amsip" and
-            "amsi", 0.1 for "omega" (whose values are about 20x AMSI's: at 1, half the solves on
-            `cluttered` ran past the period).
+            "amsi", 0.1 for "omega" (whose values are about 20x AMSI's).
         effort_weight: w_u [per (rad/s)^2].
         smooth_weight: w_du [per (rad/s)^2].
         collisions: Whether to add the linearised clearance constraints.
@@ -235,14 +233,13 @@ class MPC(Resolver):
         safety_distance: d_s [m].
         solver: "ipopt" (default) or "sqpmethod" (see the module docstring).
         max_iter: Iteration limit of the solver.
-        hessian: "gauss-newton" (default), "exact" (about 7x more iterations) or "limited-memory"
-            (which did not converge in 100 iterations on the PA10 scenes).
+        hessian: "gauss-newton" (default), "exact" or "limited-memory" (see docs/resolvers.md).
         solver_options: Options passed on to ``casadi.nlpsol`` (e.g. ``{"ipopt.tol": 1e-8}``);
             they override redopt's. Only the keys of ``SOLVER_OPTIONS`` (tolerances, iteration and
             time limits, print levels) are accepted: a file must not name a compiler, command,
             file or library.
         early_stop: Stop at IPOPT's "acceptable" level (see the module docstring).
-        compile: Compile the NLP to C (about 30 s once per problem, cached per machine).
+        compile: Compile the NLP to C (once per problem, cached per machine).
         time_limit: Wall-time limit of one solve [s] (IPOPT), e.g. the period h for a real-time
             controller; None (default): no limit, reproducible results.
     """

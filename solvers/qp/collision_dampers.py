@@ -4,9 +4,9 @@
 
 d [m]: the signed distance at a witness point p of the link's axis segment, n the unit normal
 from p towards the body, J_p the position Jacobian of p [m/rad], so that n^T J_p = -d d / dq (the
-kernel's ``distance_gradient``). The rows of each pair: its closest axis point, its segment start
-and its segment end (a capsule nearly parallel to a face has its closest point jump between the
-ends). The bound is clipped below at -xi: a start inside a body gets a row that points out. Rows
+kernel's ``distance_gradient``). Rows k, K + k and 2 K + k are pair k's closest axis point,
+segment start and segment end (a capsule nearly parallel to a face has its closest point jump
+between the ends). The bound is clipped below at -xi: a start inside a body gets a row that points out. Rows
 with d >= d_i are inactive: G = 0, h = 1e9.
 """
 

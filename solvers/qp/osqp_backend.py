@@ -2,8 +2,9 @@
 set up once with a fixed sparsity pattern, then updated and warm-started every period.
 
 OSQP takes l <= A x <= u only. Rows: the task (l = u = b, m rows), every collision row (l = -inf,
-3 K rows), the joint velocity bounds (n rows, identity); the slack's box is left to the task
-equality. The task and collision blocks keep a full, fixed sparsity pattern (their zeros are
+3 K rows), the joint velocity bounds (n rows, identity). The slack has no row: it is bounded by the
+task equality only, so a task that no bounded q_dot can meet gives a large slack here, not "no
+solution". The task and collision blocks keep a full, fixed sparsity pattern (their zeros are
 stored), so that each period updates the values only.
 """
 

@@ -70,8 +70,9 @@ class Problem:
         P, c, l: The objective (:class:`Objective`).
         A, b: The hand task (:class:`Equalities`).
         lb, ub: The bounds (:class:`Bounds`).
-        G, h, active: The collision dampers (:class:`Inequalities`), three rows per link-body
-            pair: every pair's closest axis point, then every pair's segment start and end.
+        G, h, active: The collision dampers (:class:`Inequalities`), 3 K rows for K link-body
+            pairs: rows k, K + k and 2 K + k are pair k's closest axis point, segment start and
+            segment end.
     """
 
     n: int
