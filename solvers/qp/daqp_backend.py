@@ -31,6 +31,7 @@ class DAQPBackend(Backend):
     def __init__(self, problem: Problem) -> None:
         super().__init__(problem)
         nx, m, rows = problem.size, problem.m, problem.m + len(problem.h)
+        self._m = m
         self._A = np.zeros((rows, nx))
         self._up = np.zeros(nx + rows)
         self._lo = np.full(nx + rows, _UNBOUNDED)
@@ -38,7 +39,7 @@ class DAQPBackend(Backend):
         self._sense[nx : nx + m] = _EQUALITY
 
     def _solve(self, problem: Problem) -> Array | None:
-        nx, m = problem.size, problem.m
+        nx, m = self.size, self._m
         A, up, lo = self._A, self._up, self._lo
         A[:m] = problem.A
         A[m:] = problem.G
