@@ -296,8 +296,8 @@ def test_a_mutating_plugin_gets_an_error(tmp_path):
     "name, params, kind, match",
     [
         ("qp", {"kp": -5}, ValueRangeError, r"kp: expected a finite number in \[0, 1000\] 1/s, got -5"),
-        ("qp", {"backend": "nope"}, UnknownNameError, r"backend: 'nope' is not installed; installed backends: .*daqp"),
-        ("qp", {"gain": "nan"}, ValueRangeError, r"gain: expected a finite number, got nan"),
+        ("qp", {"backend": "nope"}, UnknownNameError, r"backend: unknown value 'nope'; allowed: .*'daqp'"),
+        ("qp", {"gain": "nan"}, ValueRangeError, r"gain: expected a finite number in \[0, 1e\+06\] .*, got nan"),
         ("qp", {"collision_gain": 0}, ValueRangeError, r"collision_gain: expected a finite number in \(0, 100\] m/s"),
         ("mpc", {"horizon": -3}, ValueRangeError, r"horizon: expected a whole number in \[1, 200\], got -3"),
         ("mpc", {"horizon": 2.5}, ConfigError, r"horizon: expected a whole number in \[1, 200\], got 2.5"),
@@ -411,7 +411,7 @@ def test_a_name_two_distributions_provide_is_an_error(clash_plugin):
 
 def test_without_the_plugin_qp_is_the_builtin():
     assert "qp" not in registry.clashes()
-    assert registry.get("qp").__module__ == "solvers.qp"
+    assert registry.get("qp").__module__ == "solvers.qp.resolver"
 
 
 def test_register_checks_names():

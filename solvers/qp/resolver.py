@@ -1,0 +1,207 @@
+"""The QP resolver: constrained differential IK in x = (q_dot, delta), NEO-style.
+
+At each period, with delta a slack on the hand task (docs/resolvers.md, "The QP resolver")::
+
+    min  1/2 w_q |q_dot - l|^2 + 1/2 w_s |delta|^2                  RedundancyObjective
+    s.t. J q_dot + delta = r_dot_d + Kp (r_d - r)                    HandTask
+         n_k^T J_k q_dot <= xi (d_k - d_s) / (d_i - d_s),  d_k < d_i  CollisionDampers
+         max(-v_max, damper_lower) <= q_dot <= min(v_max, damper_upper)  JointDampers
+
+``QP.problem(obs)`` builds this :class:`~solvers.qp.problem.Problem` from the pieces without
+solving it; ``step`` solves it with the backend adapter (``make_backend``: DAQP and OSQP native,
+every other installed solver through qpsolvers). Kinematics, distances and the rows n^T J come
+from one call of the compiled geometry kernel (``redopt.geometry.kernel``). A failed solve (status 1 no
+solution, 2 non-finite, 3 the backend raised) falls back to the damped pseudo-inverse tracking
+step plus the clipped redundancy term, counted in ``Command.info["qp_fallback"]``. By default
+(``hold=False``) the command is a feedback law that equals the QP's q_dot at t and keeps the hand
+feedback alive at the RK4 stages (see ``hold``).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+import qpsolvers
+
+from redopt.errors import UnknownNameError
+from redopt.geometry import Geometry, GeometryKernel, World
+from redopt.resolved_rate import ResolvedRateLaw
+from redopt.resolver import KP_SETTING, Command, Observation, Resolver, setting
+from redopt.scenario import Scenario
+from redopt.settings import require_less
+from solvers.qp.backend import Backend
+from solvers.qp.collision_dampers import CollisionDampers
+from solvers.qp.daqp_backend import DAQPBackend
+from solvers.qp.hand_task import HandTask
+from solvers.qp.joint_dampers import JointDampers
+from solvers.qp.osqp_backend import OSQPBackend
+from solvers.qp.problem import Problem
+from solvers.qp.qpsolvers_backend import QpsolversBackend
+from solvers.qp.redundancy_objective import RedundancyObjective
+
+__all__ = ["QP", "installed_backends", "make_backend", "NATIVE_BACKENDS"]
+
+_INSTALL = "pip install qpsolvers[open_source_solvers]  (or the backend's own package, e.g. pip install daqp)"
+
+NATIVE_BACKENDS: dict[str, type[Backend]] = {"daqp": DAQPBackend, "osqp": OSQPBackend}
+"""The backends with a native adapter; every other installed one goes through qpsolvers."""
+
+
+def installed_backends() -> tuple[str, ...]:
+    """qpsolvers backends installed here."""
+    return tuple(sorted(qpsolvers.available_solvers))
+
+
+def make_backend(name: str, problem: Problem) -> Backend:
+    """The adapter of backend ``name``, set up for problems of the shape of ``problem``; an
+    UnknownNameError lists the installed ones and how to install more."""
+    if name not in qpsolvers.available_solvers:
+        raise UnknownNameError(
+            f"backend: {name!r} is not installed; installed backends: {', '.join(installed_backends())}. "
+            f"Install more with: {_INSTALL}"
+        )
+    native = NATIVE_BACKENDS.get(name)
+    return native(problem) if native is not None else QpsolversBackend(problem, name)
+
+
+class QP(Resolver):
+    """Constrained differential IK as a QP with collision velocity dampers and an AMSIP objective."""
+
+    name = "qp"
+    stochastic = False
+
+    backend: str = setting(
+        "qpsolvers backend (see installed_backends())",
+        default="daqp",
+        choices=installed_backends,
+        hint=f"Install more with: {_INSTALL}",
+    )
+    kp: float | None = KP_SETTING
+    objective: Literal["amsip", "omega", "none"] = setting("The index pushed up in the null space", default="amsip")
+    gain: float = setting(
+        "Gain k of the objective's gradient",
+        default=200.0,
+        unit="rad/s per unit of the index gradient",
+        low=0.0,
+        high=1e6,
+    )
+    max_speed: float = setting("Cap on |k grad|", default=1.0, unit="rad/s", low=0.0, high=100.0, low_open=True)
+    posture_gain: float = setting(
+        "Pull toward the start posture q0 (0: off)", default=0.0, unit="1/s", low=0.0, high=1e3
+    )
+    velocity_weight: float = setting("w_q, weight of |q_dot - l|^2", default=1.0, low=0.0, high=1e12, low_open=True)
+    slack_weight: float = setting(
+        "w_s, weight of the hand-task slack; large: tracking first",
+        default=1e6,
+        unit="per (m/s)^2",
+        low=0.0,
+        high=1e12,
+        low_open=True,
+    )
+    collisions: bool = setting("Whether to add the collision rows", default=True)
+    influence_distance: float = setting(
+        "d_i: pairs closer than this get a collision row", default=0.1, unit="m", low=0.0, high=10.0, low_open=True
+    )
+    safety_distance: float = setting("d_s: the distance the damper keeps", default=0.005, unit="m", low=0.0, high=10.0)
+    collision_gain: float = setting(
+        "xi: approach speed allowed at d_i", default=0.2, unit="m/s", low=0.0, high=100.0, low_open=True
+    )
+    joint_influence: float = setting(
+        "rho_i: joints closer than this to a limit get a damper",
+        default=0.3,
+        unit="rad",
+        low=0.0,
+        high=2 * np.pi,
+        low_open=True,
+    )
+    joint_margin: float = setting(
+        "rho_s: the distance to a limit the damper keeps", default=0.05, unit="rad", low=0.0, high=2 * np.pi
+    )
+    joint_gain: float = setting(
+        "xi_q: joint speed toward the limit allowed at rho_i",
+        default=1.0,
+        unit="rad/s",
+        low=0.0,
+        high=100.0,
+        low_open=True,
+    )
+    hold: bool = setting(
+        "Hold the QP's q_dot over the period (true), or (false) re-apply its task velocity at the RK4 stages: "
+        "q_dot* + J^+ (r_dot_ref - delta - J q_dot*), the QP's own command at t with the hand feedback kept",
+        default=False,
+    )
+
+    def check_settings(self) -> None:
+        super().check_settings()
+        require_less(self, "safety_distance", "influence_distance")
+        require_less(self, "joint_margin", "joint_influence")
+
+    # -- set-up ---------------------------------------------------------------------------------
+    def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
+        super().reset(scenario, rng)
+        robot, world = scenario.robot, scenario.world
+        n, m, K = robot.dof, len(robot.task_rows), len(world.pairs)
+        self._n, self._K = n, K
+        self._rows = list(robot.task_rows)
+        self._kp = self.hand_gain
+        self._objective = RedundancyObjective(
+            scenario,
+            self.objective,
+            self.gain,
+            self.max_speed,
+            self.posture_gain,
+            self.velocity_weight,
+            self.slack_weight,
+        )
+        # kinematics, distances, normals and Jacobians in one compiled call (redopt.geometry.kernel)
+        needs_geometry = K and (self.collisions or (self.objective == "amsip" and self.gain > 0))
+        self._kernel = GeometryKernel(world if needs_geometry else World(robot, (), source=world.source))
+        self._task = HandTask(n, robot.task_rows, self._kp)
+        self._joint_dampers = JointDampers(robot, m, self.joint_influence, self.joint_margin, self.joint_gain)
+        self._collision_dampers = CollisionDampers(
+            K, n, m, self.influence_distance, self.safety_distance, self.collision_gain
+        )
+        self._problem = Problem.assemble(
+            self._objective.record, self._task.record, self._joint_dampers.record, self._collision_dampers.record
+        )
+        self._backend = make_backend(self.backend, self._problem)
+        self._fallbacks = 0
+
+    # -- each period --------------------------------------------------------------------------
+    def problem(self, obs: Observation) -> Problem:
+        """The QP at ``obs`` (after ``reset``), built but not solved. Its arrays are the
+        resolver's buffers, overwritten by the next call or step (``Problem.copy`` keeps one)."""
+        q = obs.q
+        geo: Geometry = self._kernel(q)
+        J = geo.jacobian[self._rows]
+        self._objective.compute(q, J, geo)
+        self._task.compute(obs, J, geo.hand)
+        self._joint_dampers.compute(q)
+        if self.collisions and self._K:
+            self._collision_dampers.compute(geo)
+        return self._problem
+
+    def step(self, obs: Observation) -> Command:
+        robot, q, n = self.robot, obs.q, self._n
+        problem = self.problem(obs)
+        x, status = self._backend.solve(problem)
+        info = {"qp_fallback": 0, "qp_active_collisions": int(problem.active.sum()), "qp_slack_norm": 0.0}
+        if x is None:
+            self._fallbacks += 1
+            l = problem.l
+            qdot = ResolvedRateLaw(obs, self._kp, lambda t, qq: l)(obs.t, q)
+            info["qp_fallback"] = 1
+        else:
+            qdot = x[:n]
+            info["qp_slack_norm"] = float(np.linalg.norm(x[n:]))
+        info["qp_fallbacks_total"] = self._fallbacks
+        info["qp_status"] = status
+        vmax = robot.velocity_limit
+        qdot = np.clip(qdot, -vmax, vmax)
+        if self.hold or x is None:
+            return Command(qdot=qdot, info=info)
+        slack = x[n:].copy()
+        # at (t, q(t)) the law equals the QP's q_dot (J q_dot + slack = task): returned as is
+        law = ResolvedRateLaw(obs, self._kp, lambda t, qq: qdot, task_offset=slack, at_start=qdot)
+        return Command(law=law, info=info)
