@@ -1,8 +1,15 @@
-"""redopt: compare redundancy-resolution methods for redundant manipulators."""
+"""redopt: compare redundancy-resolution methods for redundant manipulators.
+
+``import redopt`` loads the core only; the harness (``redopt.bench``, with pandas), the figures
+(``redopt.plot``, with matplotlib) and the paper's reproduction (``redopt.paper``) load on first use.
+"""
 
 from __future__ import annotations
 
-from . import bench, plot, resolvers
+import importlib
+from typing import TYPE_CHECKING, Any
+
+from . import resolvers
 from .amsip import PotentialOptions, amsip
 from .errors import ConfigError, RedoptError, ResolverError, ShapeError, UnknownNameError, ValueRangeError
 from .kinematics import DHTable
@@ -15,33 +22,58 @@ from .manipulability import (
     omega,
 )
 from .metrics import metrics
+from .resolved_rate import ResolvedRateLaw
 from .resolver import Command, Observation, Resolver
 from .robot import AvoidancePoint, Link, Robot, pa10, planar
 from .run import Run
 from .scenario import Scenario, load_scenario
 from .simulate import simulate
+from .trajectory import Arc, HandPath, Segment, Trajectory, Waypoints
 from .world import Body, World
+
+if TYPE_CHECKING:
+    from . import bench, paper, plot
 
 __version__ = "0.1.0"
 
+_LAZY = ("bench", "paper", "plot")
+"""Subpackages imported on first attribute access (they pull in pandas or matplotlib)."""
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
+
 __all__ = [
+    "Arc",
     "AvoidancePoint",
     "Body",
     "Command",
     "ConfigError",
     "DHTable",
+    "HandPath",
     "Link",
     "Observation",
     "PotentialOptions",
     "RedoptError",
+    "ResolvedRateLaw",
     "Resolver",
     "ResolverError",
     "Robot",
     "Run",
     "Scenario",
+    "Segment",
     "ShapeError",
+    "Trajectory",
     "UnknownNameError",
     "ValueRangeError",
+    "Waypoints",
     "World",
     "amsi",
     "amsip",
@@ -54,6 +86,7 @@ __all__ = [
     "nullspace_projector",
     "omega",
     "pa10",
+    "paper",
     "planar",
     "plot",
     "resolvers",

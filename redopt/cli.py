@@ -63,9 +63,8 @@ def _run(args: argparse.Namespace) -> int:
     from .bench.suite import Case, effective_params, redopt_version
     from .config import read_text
     from .fingerprint import code_fingerprint
-    from .perturb import load_instance
     from .plot import save_run_figure
-    from .scenario import scenario_file
+    from .scenario import load_instance, scenario_file
 
     if args.seed < 0 or args.seed > 2**63 - 1:
         raise ConfigError(f"--seed: expected a whole number from 0 to 2^63 - 1, got {args.seed}")
@@ -209,7 +208,7 @@ def _report(args: argparse.Namespace) -> int:
 
 def _reproduce(args: argparse.Namespace) -> int:
     """Tables and figures of the paper's claims from a results directory of benchmarks/paper.toml."""
-    from .reproduction import write_reproduction
+    from .paper import write_reproduction
 
     print(f"reproduction: {write_reproduction(args.directory, args.out)}")
     return 0

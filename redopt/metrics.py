@@ -1,89 +1,155 @@
 """Scores of a run, named as the benchmark harness's results table names them.
 
-| name | definition |
-| --- | --- |
-| tracking_rms_m, _max_m, _final_m | hand error |r_n(q(t_k)) - r_d(t_k)| over the steps [m] |
-| amsi_mean, amsi_min, amsip_mean, amsip_min | AMSI / AMSIP of q(t_k) over the steps |
-| omega_mean, omega_min | hand manipulability over the steps |
-| min_clearance_m | smallest signed link-body distance over all pairs and steps [m] |
-| min_clearance_<link>_m | the same for one link |
-| collision_steps | steps with some pair at distance <= 0 |
-| limit_hits | periods in which a joint position or speed limit acted |
-| step_time_median_s, step_time_p95_s, step_time_max_s | compute (wall) time per step [s] |
-| step_cpu_median_s | CPU time per step of the thread that ran it [s] |
-| cpu_share | total CPU time / total wall time of the steps: below about 0.9 the steps shared their core |
-| deadline_misses | steps whose compute (wall) time exceeded the control period h |
-| steps, status, reason | completed periods; "ok" or "failed" and why |
+:data:`METRICS` declares every score once: its name (the results table's column), its type, its
+definition with unit, whether it depends on how the time was taken, and how it is computed from
+the run's log. ``metrics(run)`` returns them in that order, followed by ``min_clearance_<link>_m``
+(the smallest signed distance [m] of each link that has a pair), which the results table leaves out.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Literal
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .run import Run
 
-__all__ = ["metrics", "METRIC_NAMES"]
+__all__ = ["metrics", "Metric", "METRICS", "METRIC_NAMES"]
 
-METRIC_NAMES = (
-    "status",
-    "reason",
-    "steps",
-    "tracking_rms_m",
-    "tracking_max_m",
-    "tracking_final_m",
-    "amsi_mean",
-    "amsi_min",
-    "amsip_mean",
-    "amsip_min",
-    "omega_mean",
-    "omega_min",
-    "min_clearance_m",
-    "collision_steps",
-    "limit_hits",
-    "step_time_median_s",
-    "step_time_p95_s",
-    "step_time_max_s",
-    "step_cpu_median_s",
-    "cpu_share",
-    "deadline_misses",
-)
+Kind = Literal["str", "int", "float"]
 
 
-def _stat(x: np.ndarray, fn: Any) -> float:
+@dataclass(frozen=True)
+class _Log:
+    """What several metrics share, computed once per run."""
+
+    run: Run
+    err: NDArray[np.float64]  # hand error per step [m]
+    d: NDArray[np.float64]  # distances (K, pairs) [m]
+    ct: NDArray[np.float64]  # compute (wall) time per step [s]
+    cpu: NDArray[np.float64]  # CPU time per step [s]
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One score: ``kind`` is the column type ("str", "int" or "float"); ``timing`` marks scores
+    that depend on when, where and how the case ran rather than on the case."""
+
+    name: str
+    kind: Kind
+    doc: str
+    compute: Callable[[_Log], Any] = field(repr=False, compare=False)
+    timing: bool = False
+
+    @property
+    def empty(self) -> Any:
+        """The value of a case that produced no run: 0 for counts, NaN for measures."""
+        return {"int": 0, "float": float("nan"), "str": ""}[self.kind]
+
+
+def _stat(x: NDArray[Any], fn: Any) -> float:
     return float(fn(x)) if x.size else float("nan")
 
 
+def _cpu_share(s: _Log) -> float:
+    return float(np.sum(s.cpu) / np.sum(s.ct)) if s.cpu.size and np.sum(s.ct) > 0 else float("nan")
+
+
+METRICS: tuple[Metric, ...] = (
+    Metric("status", "str", '"ok" or "failed"', lambda s: s.run.status),
+    Metric("reason", "str", "why a run failed (empty if ok)", lambda s: s.run.reason),
+    Metric("steps", "int", "completed control periods", lambda s: s.run.steps),
+    Metric(
+        "tracking_rms_m",
+        "float",
+        "RMS over the steps of the hand error |r_n(q(t_k)) - r_d(t_k)| [m]",
+        lambda s: float(np.sqrt(np.mean(s.err**2))) if s.err.size else float("nan"),
+    ),
+    Metric("tracking_max_m", "float", "largest hand error over the steps [m]", lambda s: _stat(s.err, np.max)),
+    Metric(
+        "tracking_final_m",
+        "float",
+        "hand error at the last step [m]",
+        lambda s: float(s.err[-1]) if s.err.size else float("nan"),
+    ),
+    Metric("amsi_mean", "float", "mean AMSI of q(t_k) over the steps", lambda s: _stat(s.run["amsi"], np.mean)),
+    Metric("amsi_min", "float", "smallest AMSI over the steps", lambda s: _stat(s.run["amsi"], np.min)),
+    Metric("amsip_mean", "float", "mean AMSIP of q(t_k) over the steps", lambda s: _stat(s.run["amsip"], np.mean)),
+    Metric("amsip_min", "float", "smallest AMSIP over the steps", lambda s: _stat(s.run["amsip"], np.min)),
+    Metric("omega_mean", "float", "mean hand manipulability over the steps", lambda s: _stat(s.run["omega"], np.mean)),
+    Metric("omega_min", "float", "smallest hand manipulability", lambda s: _stat(s.run["omega"], np.min)),
+    Metric(
+        "min_clearance_m",
+        "float",
+        "smallest signed link-body distance over all pairs and steps [m]",
+        lambda s: _stat(s.d, np.min) if s.d.size else float("nan"),
+    ),
+    Metric(
+        "collision_steps",
+        "int",
+        "steps with some pair at distance <= 0",
+        lambda s: int(np.sum(np.any(s.d <= 0, axis=-1))) if s.d.size else 0,
+    ),
+    Metric(
+        "limit_hits",
+        "int",
+        "periods in which a joint position or speed limit acted",
+        lambda s: int(np.sum(s.run["limit_hit"])),
+    ),
+    Metric(
+        "step_time_median_s",
+        "float",
+        "median compute (wall) time per step [s]",
+        lambda s: _stat(s.ct, np.median),
+        timing=True,
+    ),
+    Metric(
+        "step_time_p95_s",
+        "float",
+        "95th percentile of the compute time per step [s]",
+        lambda s: _stat(s.ct, lambda x: np.percentile(x, 95)),
+        timing=True,
+    ),
+    Metric(
+        "step_time_max_s", "float", "largest compute time of a step [s]", lambda s: _stat(s.ct, np.max), timing=True
+    ),
+    Metric(
+        "step_cpu_median_s",
+        "float",
+        "median CPU time per step of the thread that ran it [s]",
+        lambda s: _stat(s.cpu, np.median),
+        timing=True,
+    ),
+    Metric(
+        "cpu_share",
+        "float",
+        "total CPU time / total wall time of the steps: below about 0.9 the steps shared their core",
+        _cpu_share,
+        timing=True,
+    ),
+    Metric(
+        "deadline_misses",
+        "int",
+        "steps whose compute (wall) time exceeded the control period h",
+        lambda s: int(np.sum(s.ct > s.run.h)),
+        timing=True,
+    ),
+)
+"""Every score of a run, in the order of the results table's columns."""
+METRIC_NAMES = tuple(m.name for m in METRICS)
+
+
 def metrics(run: Run) -> dict[str, Any]:
-    """The scores of ``run`` (see the module docstring); NaN where a run has no steps."""
+    """The scores of ``run`` (:data:`METRICS`, then the clearance of each link); NaN where a run
+    has no steps."""
     err = np.linalg.norm(run["hand"] - run["target"], axis=-1) if run.steps else np.empty(0)
-    d = run["distance"]
-    ct = run["compute_time"]
     cpu = run.arrays.get("compute_cpu", np.empty(0))  # logs written before it existed have none
-    out: dict[str, Any] = {
-        "status": run.status,
-        "reason": run.reason,
-        "steps": run.steps,
-        "tracking_rms_m": float(np.sqrt(np.mean(err**2))) if err.size else float("nan"),
-        "tracking_max_m": _stat(err, np.max),
-        "tracking_final_m": float(err[-1]) if err.size else float("nan"),
-        "amsi_mean": _stat(run["amsi"], np.mean),
-        "amsi_min": _stat(run["amsi"], np.min),
-        "amsip_mean": _stat(run["amsip"], np.mean),
-        "amsip_min": _stat(run["amsip"], np.min),
-        "omega_mean": _stat(run["omega"], np.mean),
-        "omega_min": _stat(run["omega"], np.min),
-        "min_clearance_m": _stat(d, np.min) if d.size else float("nan"),
-        "collision_steps": int(np.sum(np.any(d <= 0, axis=-1))) if d.size else 0,
-        "limit_hits": int(np.sum(run["limit_hit"])),
-        "step_time_median_s": _stat(ct, np.median),
-        "step_time_p95_s": _stat(ct, lambda x: np.percentile(x, 95)),
-        "step_time_max_s": _stat(ct, np.max),
-        "step_cpu_median_s": _stat(cpu, np.median),
-        "cpu_share": float(np.sum(cpu) / np.sum(ct)) if cpu.size and np.sum(ct) > 0 else float("nan"),
-        "deadline_misses": int(np.sum(ct > run.h)),
-    }
+    log = _Log(run, err, run["distance"], run["compute_time"], cpu)
+    out: dict[str, Any] = {m.name: m.compute(log) for m in METRICS}
+    d = log.d
     links = np.asarray(run.pair_links)
     for li, name in enumerate(run.link_names):
         sel = links == li

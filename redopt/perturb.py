@@ -10,21 +10,19 @@ Seed 0 is always the unperturbed scene. Seed s > 0 draws from ``numpy.random.def
 0x9E27])`` (a stream of its own, independent of the resolver's). An instance must load like any
 scenario (start angles within limits, path reachable, no body in the robot's base); if it does
 not, the next draw of the same stream is tried, so the instance of a seed is always the same.
+``redopt.scenario.load_instance`` builds a seed's instance of a scenario file.
 """
 
 from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from .config import Table, parse_toml
+from .config import Table
 from .errors import ConfigError, RedoptError
-
-if TYPE_CHECKING:
-    from .scenario import Scenario
 
 __all__ = [
     "Perturbation",
@@ -33,7 +31,6 @@ __all__ = [
     "perturbed_data",
     "instance",
     "describe",
-    "load_instance",
 ]
 
 PERTURB_KEYS = ("q0_deg", "bodies_m")
@@ -130,16 +127,3 @@ def describe(p: Perturbation) -> str:
     if p.bodies_m:
         parts.append(f"obstacles ±{p.bodies_m * 1e3:g} mm")
     return ", ".join(parts) if parts else "none"
-
-
-def load_instance(
-    text: str, source: str, seed: int, perturbation: Perturbation | None = None
-) -> tuple[Scenario, Perturbation]:
-    """Seed ``seed``'s instance of the scenario TOML ``text`` (a fresh object every call), and the
-    perturbation used: ``perturbation`` if given, else the file's own ``[perturb]``."""
-    from .scenario import scenario_from_dict
-
-    data = parse_toml(text, source)
-    own = read_perturbation(data["perturb"], source) if "perturb" in data else Perturbation()
-    used = own if perturbation is None else perturbation
-    return instance(scenario_from_dict, data, source, seed, used), used

@@ -9,10 +9,11 @@ import numpy as np
 
 from .run import Run
 
-__all__ = ["run_figure", "save_run_figure", "draw_arm", "arm_figure", "save_animation"]
+__all__ = ["pyplot", "run_figure", "save_run_figure", "draw_arm", "arm_figure", "save_animation"]
 
 
-def _pyplot() -> Any:
+def pyplot() -> Any:
+    """``matplotlib.pyplot``, on the headless 'Agg' backend unless an interactive or inline one is in use."""
     import matplotlib
 
     if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
@@ -27,7 +28,7 @@ def _pyplot() -> Any:
 
 def run_figure(run: Run) -> Any:
     """Four panels: hand path vs target (x-y), tracking error, AMSIP and omega, clearance per link."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(2, 2, figsize=(11, 7.5), constrained_layout=True)
     t = run["t"]
     hand, target = run["hand"], run["target"]
@@ -65,7 +66,7 @@ def run_figure(run: Run) -> Any:
 
 def save_run_figure(run: Run, path: str | Path) -> Path:
     """Draw :func:`run_figure` into ``path`` (PNG) and close it."""
-    plt = _pyplot()
+    plt = pyplot()
     fig = run_figure(run)
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -126,7 +127,7 @@ def draw_arm(ax: Any, robot: Any, q: Any, world: Any = None, color: str = "C0", 
 
 def arm_figure(run: Run, scenario: Any, times: Any = (0.0, 2.5, 5.0, 7.5, 10.0)) -> Any:
     """The arm at chosen instants [s] of a run among its bodies, with the hand path (like Fig. 6)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig = plt.figure(figsize=(8, 7), constrained_layout=True)
     ax = fig.add_subplot(projection="3d")
     t = run["t"]
@@ -145,7 +146,7 @@ def save_animation(run: Run, scenario: Any, path: str | Path, every: int = 10, f
     """Write a GIF of the arm moving among the bodies (one frame every ``every`` steps)."""
     from matplotlib.animation import FuncAnimation, PillowWriter
 
-    plt = _pyplot()
+    plt = pyplot()
     fig = plt.figure(figsize=(6, 5.5))
     ax = fig.add_subplot(projection="3d")
     frames = list(range(0, run.steps, every))

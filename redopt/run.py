@@ -1,12 +1,17 @@
 """The record of one simulation: per-step arrays plus what produced them; saved as ``run.npz``
-(arrays) and ``run.json`` (everything else) in a directory."""
+(arrays) and ``run.json`` (everything else) in a directory.
+
+The schema is declared once: :data:`STEP_ARRAYS` lists the per-step arrays (the simulator logs
+exactly these, in this order), and the fields of :class:`Run` other than ``arrays`` and
+``q_final`` are the keys of ``run.json``, in their order.
+"""
 
 from __future__ import annotations
 
 import json
 import os
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -15,28 +20,51 @@ from numpy.typing import NDArray
 
 from .errors import ConfigError
 
-__all__ = ["Run", "STEP_ARRAYS"]
+__all__ = ["Run", "StepArray", "STEP_ARRAYS", "STEP_ARRAY_NAMES"]
 
-STEP_ARRAYS = {
-    "t": "time at the start of the period [s], (K,)",
-    "q": "joint angles q(t) [rad], (K, dof)",
-    "qdot": "commanded joint velocity at t after clipping [rad/s], (K, dof)",
-    "hand": "hand position [m], (K, 3)",
-    "target": "hand target r_d(t) [m], (K, 3)",
-    "compute_time": "wall time of step() plus one evaluation of its law [s], (K,)",
-    "compute_cpu": "CPU time of the same, of the thread that ran it [s], (K,)",
-    "amsi": "AMSI at q(t), (K,)",
-    "amsip": "AMSIP at q(t), (K,)",
-    "omega": "hand manipulability at q(t), (K,)",
-    "distance": "signed distance of every link-body pair [m], (K, pairs)",
-    "limit_hit": "whether a joint position or speed limit acted during the period, (K,)",
-}
+
+@dataclass(frozen=True)
+class StepArray:
+    """One per-step array of a run: shape (K,) when ``width`` is None, else (K, width) with
+    ``width`` a number or ``"dof"`` (joints) or ``"pairs"`` (link-body pairs)."""
+
+    name: str
+    doc: str
+    width: int | str | None = None
+
+    def empty(self, dof: int, pairs: int) -> NDArray[np.float64]:
+        """The array of a run without steps."""
+        if self.width is None:
+            return np.empty((0,))
+        width = {"dof": dof, "pairs": pairs}.get(str(self.width), self.width)
+        return np.empty((0, int(width)))
+
+
+STEP_ARRAYS: tuple[StepArray, ...] = (
+    StepArray("t", "time at the start of the period [s]"),
+    StepArray("q", "joint angles q(t) [rad]", "dof"),
+    StepArray("qdot", "commanded joint velocity at t after clipping [rad/s]", "dof"),
+    StepArray("hand", "hand position [m]", 3),
+    StepArray("target", "hand target r_d(t) [m]", 3),
+    StepArray("compute_time", "wall time of step() plus one evaluation of its law [s]"),
+    StepArray("compute_cpu", "CPU time of the same, of the thread that ran it [s]"),
+    StepArray("amsi", "AMSI at q(t)"),
+    StepArray("amsip", "AMSIP at q(t)"),
+    StepArray("omega", "hand manipulability at q(t)"),
+    StepArray("distance", "signed distance of every link-body pair [m]", "pairs"),
+    StepArray("limit_hit", "whether a joint position or speed limit acted during the period"),
+)
+"""The per-step arrays of every run, in the order they are saved."""
+STEP_ARRAY_NAMES = tuple(a.name for a in STEP_ARRAYS)
+
+_NOT_META = ("arrays", "q_final")  # the fields saved in run.npz, not run.json
 
 
 @dataclass
 class Run:
-    """One simulation's log. ``arrays`` holds the STEP_ARRAYS and ``info/<name>`` entries (one row per
-    step, from ``Command.info``); ``q_final`` is q at the end of the last completed period."""
+    """One simulation's log. ``arrays`` holds the :data:`STEP_ARRAYS` and ``info/<name>`` entries
+    (one row per step, from ``Command.info``); ``q_final`` is q at the end of the last completed
+    period."""
 
     scenario: str
     resolver: str
@@ -68,19 +96,11 @@ class Run:
         return {k[5:]: v for k, v in self.arrays.items() if k.startswith("info/")}
 
     def meta(self) -> dict[str, Any]:
+        """What ``run.json`` holds: every field but the arrays, in field order (tuples as lists)."""
         return {
-            "scenario": self.scenario,
-            "resolver": self.resolver,
-            "params": self.params,
-            "seed": self.seed,
-            "plant": self.plant,
-            "h": self.h,
-            "pair_names": list(self.pair_names),
-            "link_names": list(self.link_names),
-            "pair_links": list(self.pair_links),
-            "status": self.status,
-            "reason": self.reason,
-            "scenario_source": self.scenario_source,
+            f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v
+            for f in fields(self)
+            if f.name not in _NOT_META
         }
 
     def save(self, directory: str | Path) -> Path:
@@ -96,20 +116,35 @@ class Run:
 
     @classmethod
     def load(cls, directory: str | Path) -> Run:
-        """Read a run written by :meth:`save`."""
+        """Read a run written by :meth:`save` (ConfigError naming the file and field if malformed)."""
         d = Path(directory)
         try:
-            meta = json.loads((d / "run.json").read_text())
+            text = (d / "run.json").read_text()
             with np.load(d / "run.npz") as z:
                 arrays = {k: z[k] for k in z.files}
         except FileNotFoundError as e:
             raise ConfigError(f"{d}: not a run directory (needs run.json and run.npz)") from e
-        q_final = arrays.pop("q_final", None)
-        meta["pair_names"] = tuple(meta["pair_names"])
-        meta["link_names"] = tuple(meta["link_names"])
-        meta["pair_links"] = tuple(meta["pair_links"])
-        meta.setdefault("scenario_source", "")
-        return cls(**meta, arrays=arrays, q_final=q_final)
+        try:
+            meta = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise ConfigError(f"{d / 'run.json'}: not JSON ({e})") from e
+        if not isinstance(meta, dict):
+            raise ConfigError(f"{d / 'run.json'}: expected a JSON object, got {type(meta).__name__}")
+        known = [f for f in fields(cls) if f.name not in _NOT_META]
+        unknown = sorted(set(meta) - {f.name for f in known})
+        if unknown:
+            raise ConfigError(f"{d / 'run.json'}: unknown field(s) {unknown}; a run has {[f.name for f in known]}")
+        missing = [f.name for f in known if f.name not in meta and _required(f)]
+        if missing:
+            raise ConfigError(f"{d / 'run.json'}: {missing[0]}: required field is missing")
+        for f in known:
+            if f.name in meta and str(f.type).startswith("tuple"):
+                meta[f.name] = tuple(meta[f.name])
+        return cls(**meta, arrays=arrays, q_final=arrays.pop("q_final", None))
+
+
+def _required(f: Any) -> bool:
+    return f.default is MISSING and f.default_factory is MISSING
 
 
 def _jsonable(x: Any) -> Any:

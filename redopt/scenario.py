@@ -26,16 +26,16 @@ from numpy.typing import NDArray
 
 from . import limits
 from .amsip import COMBINE_MODES, PotentialOptions
-from .config import Table, read_toml
+from .config import Table, parse_toml, read_toml
 from .errors import ConfigError, RedoptError, UnknownNameError
 from .ik import solve_position
-from .perturb import Perturbation, read_perturbation
+from .perturb import Perturbation, instance, read_perturbation
 from .plant import PLANT_KEYS, Plant, make_plant, read_plant_table
 from .robot import MAX_PLANAR_LINKS, MAX_RADIUS, Robot, freeze, pa10, planar
-from .trajectory import SCALINGS, Arc, Path, Segment, Trajectory, Waypoints, as_point
+from .trajectory import SCALINGS, Arc, HandPath, Segment, Trajectory, Waypoints, as_point
 from .world import MAX_BODIES, MAX_DISTANCE, MAX_SIZE, Body, Box, Capsule, Cylinder, Sphere, World
 
-__all__ = ["Scenario", "load_scenario", "scenario_file", "shipped_scenarios", "START_MODES"]
+__all__ = ["Scenario", "load_scenario", "load_instance", "scenario_file", "shipped_scenarios", "START_MODES"]
 
 Array = NDArray[np.float64]
 START_MODES = ("ik", "as_is")
@@ -91,7 +91,7 @@ class Scenario:
         freeze(self.q0, self.q0_given)
 
     @property
-    def path(self) -> Path:
+    def path(self) -> HandPath:
         return self.trajectory.path
 
     @property
@@ -251,7 +251,7 @@ def _robot(top: Table, source: str) -> Robot:
 
 def _trajectory(t: Table) -> Trajectory:
     kind = t.string("type", choices=("segment", "arc", "waypoints"))
-    path: Path
+    path: HandPath
     try:
         if kind == "segment":
             path = Segment(as_point(_point(t, "start"), "start"), as_point(_point(t, "end"), "end"))
@@ -393,3 +393,15 @@ def _check_reachable(robot: Robot, trajectory: Trajectory, q0: Array, source: st
                 f"(IK from the previous path point stopped {res.error:.4f} m away)"
             )
         q = res.q
+
+
+def load_instance(
+    text: str, source: str, seed: int, perturbation: Perturbation | None = None
+) -> tuple[Scenario, Perturbation]:
+    """Seed ``seed``'s instance of the scenario TOML ``text`` (a fresh object every call), and the
+    perturbation used: ``perturbation`` if given, else the file's own ``[perturb]``
+    (``redopt.perturb``)."""
+    data = parse_toml(text, source)
+    own = read_perturbation(data["perturb"], source) if "perturb" in data else Perturbation()
+    used = own if perturbation is None else perturbation
+    return instance(scenario_from_dict, data, source, seed, used), used

@@ -31,10 +31,10 @@ from .manipulability import amsi as amsi_fn
 from .manipulability import omega as omega_fn
 from .plant import Plant
 from .resolver import Command, Observation, Resolver
-from .run import Run
+from .run import STEP_ARRAYS, Run
 from .scenario import Scenario
 
-__all__ = ["simulate", "rk4_step"]
+__all__ = ["simulate", "rk4_step", "observe"]
 
 Array = NDArray[np.float64]
 
@@ -97,23 +97,7 @@ def simulate(
         pair_links=tuple(int(li) for li, _ in world.pairs),
         scenario_source=scenario.source,
     )
-    log: dict[str, list[Any]] = {
-        k: []
-        for k in (
-            "t",
-            "q",
-            "qdot",
-            "hand",
-            "target",
-            "compute_time",
-            "compute_cpu",
-            "amsi",
-            "amsip",
-            "omega",
-            "distance",
-            "limit_hit",
-        )
-    }
+    log: dict[str, list[Any]] = {a.name: [] for a in STEP_ARRAYS}
     info_log: dict[str, list[Any]] = {}
     x = plant.initial_state(scenario.q0.copy())
     q_prev = scenario.q0.copy()
@@ -129,7 +113,7 @@ def simulate(
     for k in range(K):
         t = k * h
         q = x[:dof].copy()
-        obs = _observation(scenario, t, q, q_prev)
+        obs = observe(scenario, t, q, q_prev)
         try:
             c0 = time.thread_time()
             t0 = time.perf_counter()
@@ -151,9 +135,9 @@ def simulate(
                 raise
             run.status, run.reason = "failed", f"step at t = {t:.3f} s: {type(e).__name__}: {e}"
             break
-        _log_step(log, scenario, obs, np.clip(u0, -vmax, vmax), elapsed)
-        log["compute_cpu"].append(cpu)
-        log["limit_hit"].append(pos_hit or stage.speed_limited)
+        record = _step_record(scenario, obs, np.clip(u0, -vmax, vmax), elapsed, cpu, pos_hit or stage.speed_limited)
+        for a in STEP_ARRAYS:
+            log[a.name].append(record[a.name])
         for name, value in info.items():
             info_log.setdefault(name, []).append(value)
         q_prev, x = q, x_next
@@ -224,7 +208,9 @@ def _progress(total: int, label: str) -> Any:
     return tqdm(total=total, desc=label, unit="step", leave=False)
 
 
-def _observation(scenario: Scenario, t: float, q: Array, q_prev: Array) -> Observation:
+def observe(scenario: Scenario, t: float, q: Array, q_prev: Array) -> Observation:
+    """The observation the simulator hands a resolver at time t [s], with joint angles q and the
+    previous period's q_prev [rad] (read-only copies)."""
     q = q.copy()
     qp = q_prev.copy()
     q.setflags(write=False)
@@ -236,31 +222,37 @@ def _observation(scenario: Scenario, t: float, q: Array, q_prev: Array) -> Obser
     return Observation(t, scenario.h, q, qp, r, v, scenario.robot, scenario.world, scenario.window, traj)
 
 
-def _log_step(log: dict[str, list[Any]], scenario: Scenario, obs: Observation, u: Array, elapsed: float) -> None:
+_observation = observe  # the former private name, still imported by tests of other modules
+
+
+def _step_record(
+    scenario: Scenario, obs: Observation, u: Array, elapsed: float, cpu: float, limit_hit: bool
+) -> dict[str, Any]:
+    """One step's entry of every STEP_ARRAYS array."""
     robot, world, q = scenario.robot, scenario.world, obs.q
     T = robot.fk(q)
     d = world.distances(q, frames=T).distance  # exact for every pair: the log is the truth the metrics use
     a = float(amsi_fn(robot, q))
-    log["t"].append(obs.t)
-    log["q"].append(np.array(q))
-    log["qdot"].append(u)
-    log["hand"].append(T[-1, :3, 3].copy())
-    log["target"].append(np.array(obs.target))
-    log["compute_time"].append(elapsed)
-    log["amsi"].append(a)
-    log["amsip"].append(float(amsip_from_distances(world, np.asarray(a), d, scenario.potential)))
-    log["omega"].append(float(omega_fn(robot, q)))
-    log["distance"].append(d)
+    return {
+        "t": obs.t,
+        "q": np.array(q),
+        "qdot": u,
+        "hand": T[-1, :3, 3].copy(),
+        "target": np.array(obs.target),
+        "compute_time": elapsed,
+        "compute_cpu": cpu,
+        "amsi": a,
+        "amsip": float(amsip_from_distances(world, np.asarray(a), d, scenario.potential)),
+        "omega": float(omega_fn(robot, q)),
+        "distance": d,
+        "limit_hit": limit_hit,
+    }
 
 
 def _finish(run: Run, log: dict[str, list[Any]], info_log: dict[str, list[Any]], q_final: Array) -> Run:
-    dims = {"q": 1, "qdot": 1, "hand": 1, "target": 1, "distance": 1}
-    for key, values in log.items():
-        if values:
-            run.arrays[key] = np.asarray(values)
-        else:
-            width = {"distance": len(run.pair_names), "hand": 3, "target": 3}.get(key, q_final.size)
-            run.arrays[key] = np.empty((0, width) if key in dims else (0,))
+    for a in STEP_ARRAYS:
+        values = log[a.name]
+        run.arrays[a.name] = np.asarray(values) if values else a.empty(q_final.size, len(run.pair_names))
     n = run.steps
     for name, values in info_log.items():  # same shapes every step (checked as they came)
         run.arrays[f"info/{name}"] = np.asarray(values[:n])

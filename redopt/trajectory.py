@@ -1,6 +1,6 @@
 """Hand target paths with time scaling, and preview sampling.
 
-A :class:`Path` maps a path parameter s in [0, 1] to a position [m] and its derivative dp/ds. A
+A :class:`HandPath` maps a path parameter s in [0, 1] to a position [m] and its derivative dp/ds. A
 :class:`Trajectory` runs a path over ``duration`` [s] with a time scaling (quintic by default:
 zero velocity and acceleration at both ends), holds the start before t = 0 and the end after the
 duration, and samples previews r_d(t + i t~) within a visibility window.
@@ -20,13 +20,13 @@ from .checks import as_vector, require_positive
 from .errors import ShapeError, UnknownNameError, ValueRangeError
 from .robot import freeze
 
-__all__ = ["Path", "Segment", "Arc", "Waypoints", "Trajectory", "SCALINGS", "freeze"]
+__all__ = ["HandPath", "Segment", "Arc", "Waypoints", "Trajectory", "SCALINGS", "freeze"]
 
 Array = NDArray[np.float64]
 SCALINGS = ("quintic", "linear")
 
 
-class Path(abc.ABC):
+class HandPath(abc.ABC):
     """A curve p(s), s in [0, 1], in the base frame [m]."""
 
     @abc.abstractmethod
@@ -47,7 +47,7 @@ class Path(abc.ABC):
 
 
 @dataclass(frozen=True)
-class Segment(Path):
+class Segment(HandPath):
     """Straight segment from ``start_point`` to ``end_point`` [m]."""
 
     start_point: tuple[float, float, float]
@@ -63,7 +63,7 @@ class Segment(Path):
 
 
 @dataclass(frozen=True)
-class Arc(Path):
+class Arc(HandPath):
     """Circular arc in a horizontal plane: centre + radius (cos phi, sin phi, 0), phi from
     ``start_deg`` to ``end_deg`` [deg]."""
 
@@ -90,7 +90,7 @@ class Arc(Path):
 
 
 @dataclass(frozen=True)
-class Waypoints(Path):
+class Waypoints(HandPath):
     """Smooth path through ``points`` (N >= 2, each [m]): a C2 cubic spline in the normalised
     chord length, with zero curvature ("natural") at the ends."""
 
@@ -125,7 +125,7 @@ class Trajectory:
         scaling: "quintic" (s = 10 u^3 - 15 u^4 + 6 u^5, u = t / duration) or "linear".
     """
 
-    path: Path
+    path: HandPath
     duration: float
     scaling: Literal["quintic", "linear"] = "quintic"
 

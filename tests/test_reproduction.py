@@ -10,7 +10,7 @@ import pytest
 import tomli_w
 
 from redopt.bench import run_suite
-from redopt.reproduction import comparison_table, jump_table, load_paper, prediction_table, write_reproduction
+from redopt.paper import comparison_table, jump_table, load_paper, prediction_table, write_reproduction
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "redopt" / "scenarios"
 

@@ -14,7 +14,8 @@ import pytest
 
 import redopt
 from redopt.bench import load, load_suite, run_suite, write_report
-from redopt.perturb import Perturbation, load_instance
+from redopt.perturb import Perturbation
+from redopt.scenario import load_instance
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "benchmarks" / "smoke_scene.toml"

@@ -8,7 +8,8 @@ df = redopt.bench.load("results/default"); run = redopt.bench.load_run("results/
 
 from __future__ import annotations
 
-from .case import ROW_COLUMNS, run_case
+from .case import run_case
+from .columns import COLUMNS, ROW_COLUMNS, TIMING_COLUMNS, Column
 from .executors import EXECUTORS
 from .report import summary_table, write_report
 from .results import load, load_run
@@ -16,9 +17,12 @@ from .runner import run_suite
 from .suite import Case, ResolverSpec, Suite, load_suite, suite_from_dict
 
 __all__ = [
+    "COLUMNS",
     "Case",
+    "Column",
     "EXECUTORS",
     "ROW_COLUMNS",
+    "TIMING_COLUMNS",
     "ResolverSpec",
     "Suite",
     "load",

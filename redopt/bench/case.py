@@ -23,50 +23,34 @@ from .. import limits, resolvers
 from ..compiled import compile_seconds
 from ..fingerprint import code_fingerprint
 from ..interrupt import is_real
-from ..metrics import METRIC_NAMES, metrics
-from ..perturb import Perturbation, load_instance
+from ..metrics import METRICS, metrics
+from ..perturb import Perturbation
 from ..plant import make_plant
 from ..run import Run
-from ..scenario import Scenario
+from ..scenario import Scenario, load_instance
 from ..simulate import simulate
+from .columns import ROW_COLUMNS, TIMING_COLUMNS
 from .provenance import load_average
+from .suite import Case
 
 __all__ = ["run_case", "warm_case", "failed_row", "ROW_COLUMNS", "TIMING_COLUMNS", "case_scenario"]
 
-CASE_COLUMNS = ("case_id", "case_key", "scenario", "resolver", "label", "params", "seed", "plant")
-_RUN_COLUMNS = ("timing", "workers", "cpu_count", "worker", "core", "load_start", "load_end", "started_at", "ended_at")
-RECORD_COLUMNS = (
-    ("seeds_represented", "effective_params", "fingerprint", "redopt_version", "scenario_hash", "perturb")
-    + _RUN_COLUMNS
-    + ("compile_s",)
-)
-ROW_COLUMNS = CASE_COLUMNS + METRIC_NAMES + ("wall_time_s",) + RECORD_COLUMNS
-"""Columns of the results table, in order (defined in docs/benchmarks.md)."""
-TIMING_COLUMNS = tuple(c for c in METRIC_NAMES if c.startswith("step_") or c in ("cpu_share", "deadline_misses")) + (
-    ("wall_time_s",) + tuple(c for c in _RUN_COLUMNS if c != "cpu_count") + ("compile_s",)
-)
-"""Columns that depend on when, where and how a case ran, not on the case: every other column is
-identical on every executor."""
+CaseData = dict[str, Any]
+"""A ``Case.to_dict()``, plus the executor's ``timing`` and ``workers`` (how the time is taken)."""
 
 
-def case_scenario(case: dict[str, Any]) -> Scenario:
+def case_scenario(case: Case | CaseData) -> Scenario:
     """The case's scenario instance (its seed's perturbation), built afresh from the text."""
-    with limits.raised(max_steps=int(case.get("max_steps") or limits.current().max_steps)):
+    c = case if isinstance(case, Case) else Case.from_dict(case)
+    with limits.raised(max_steps=int(c.max_steps or limits.current().max_steps)):
         scenario, _ = load_instance(
-            case["scenario_text"],
-            case.get("scenario_source") or case["scenario"],
-            int(case["seed"]),
-            Perturbation(**case.get("perturb", {})),
+            c.scenario_text, c.scenario_source or c.scenario, int(c.seed), Perturbation(**c.perturb)
         )
     return scenario
 
 
-def _base_row(case: dict[str, Any]) -> dict[str, Any]:
-    from dataclasses import fields
-
-    from .suite import Case
-
-    c = Case(**{f.name: case[f.name] for f in fields(Case) if f.name in case})
+def _base_row(case: CaseData) -> dict[str, Any]:
+    c = Case.from_dict(case)
     return {
         "case_id": c.case_id,
         "case_key": c.case_key,
@@ -99,57 +83,51 @@ def _core() -> int:
     return next(iter(cores)) if len(cores) == 1 else -1
 
 
-def failed_row(case: dict[str, Any], reason: str, wall_time: float = float("nan")) -> dict[str, Any]:
-    """The row of a case that produced no run (e.g. its worker died)."""
+def failed_row(case: CaseData, reason: str, wall_time: float = float("nan")) -> dict[str, Any]:
+    """The row of a case that produced no run (e.g. its worker died): every metric at its value
+    for no steps (0 for counts, NaN for measures)."""
     row: dict[str, Any] = {k: float("nan") for k in ROW_COLUMNS}
     row.update(_base_row(case))
-    row.update(
-        status="failed",
-        reason=reason,
-        steps=0,
-        collision_steps=0,
-        limit_hits=0,
-        deadline_misses=0,
-        wall_time_s=wall_time,
-        compile_s=0.0,
-    )
+    row.update({m.name: m.empty for m in METRICS if m.kind != "str"})
+    row.update(status="failed", reason=reason, wall_time_s=wall_time, compile_s=0.0)
     return row
 
 
-def _worker_mismatch(case: dict[str, Any]) -> str | None:
-    """Why this worker cannot run ``case`` faithfully, or None."""
+def _worker_mismatch(c: Case) -> str | None:
+    """Why this worker cannot run case ``c`` faithfully, or None."""
     from .. import __version__
 
     host = socket.gethostname()
-    if case["version"] != __version__:
-        return f"worker {host} has redopt {__version__}, the client {case['version']}: install the same version"
+    if c.version != __version__:
+        return f"worker {host} has redopt {__version__}, the client {c.version}: install the same version"
     try:
-        cls = resolvers.get(case["resolver"])
+        cls = resolvers.get(c.resolver)
     except Exception as e:
-        return f"worker {host} cannot load resolver {case['resolver']!r}: {e}"
+        return f"worker {host} cannot load resolver {c.resolver!r}: {e}"
     mine = code_fingerprint(cls)
-    if mine != case["fingerprint"]:
+    if mine != c.fingerprint:
         return (
-            f"worker {host} has other code for resolver {case['resolver']!r} "
-            f"(fingerprint {mine}, the client's {case['fingerprint']}): install the same version"
+            f"worker {host} has other code for resolver {c.resolver!r} "
+            f"(fingerprint {mine}, the client's {c.fingerprint}): install the same version"
         )
     return None
 
 
-def run_case(case: dict[str, Any]) -> tuple[dict[str, Any], Run | None]:
+def run_case(case: CaseData) -> tuple[dict[str, Any], Run | None]:
     """Simulate one case (a ``Case.to_dict()``); return its results row and its run log."""
     t0 = time.perf_counter()
     load_start = load_average()
     try:
-        mismatch = _worker_mismatch(case)
+        c = Case.from_dict(case)
+        mismatch = _worker_mismatch(c)
         if mismatch:
             return failed_row(case, mismatch, time.perf_counter() - t0), None
-        scenario = case_scenario(case)
-        plant_spec = dict(case["plant"])
+        scenario = case_scenario(c)
+        plant_spec = dict(c.plant)
         plant = make_plant(plant_spec.pop("type"), "plant", **plant_spec)
-        resolver = resolvers.make(case["resolver"], **case["params"])
+        resolver = resolvers.make(c.resolver, **c.params)
         compiled0, started = compile_seconds(), time.time()
-        run = simulate(scenario, resolver, seed=case["seed"], plant=plant, time_limit=case.get("time_limit"))
+        run = simulate(scenario, resolver, seed=c.seed, plant=plant, time_limit=c.time_limit)
         ended = time.time()
     except BaseException as e:  # configuration errors at case time (e.g. a plug-in vanished)
         if is_real(e):
@@ -174,15 +152,16 @@ def run_case(case: dict[str, Any]) -> tuple[dict[str, Any], Run | None]:
     return row, run
 
 
-def warm_case(case: dict[str, Any]) -> float:
+def warm_case(case: CaseData) -> float:
     """Build what ``case`` needs (its resolver's reset and first step compile and cache their
     kernels), untimed; return the seconds spent compiling. Failures are left to the timed run."""
     compiled0 = compile_seconds()
     try:
-        if _worker_mismatch(case) is None:
-            scenario = case_scenario(case)
-            resolver = resolvers.make(case["resolver"], **case["params"])
-            simulate(scenario, resolver, seed=case["seed"], time_limit=case.get("time_limit"), max_periods=1)
+        c = Case.from_dict(case)
+        if _worker_mismatch(c) is None:
+            scenario = case_scenario(c)
+            resolver = resolvers.make(c.resolver, **c.params)
+            simulate(scenario, resolver, seed=c.seed, time_limit=c.time_limit, max_periods=1)
     except BaseException as e:
         if is_real(e):
             raise

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from ..plot import _pyplot
+from ..plot import pyplot
 from .provenance import read_segments
 from .results import load, load_run
 
@@ -357,7 +357,7 @@ def _timeseries_figure(runs: dict[str, Any], df: pd.DataFrame, scn: str, figs: P
     if not any(str(c) in runs for c in df["case_id"]):
         return None
     colliding = _collides(df)
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(1, 2, figsize=(12, 4.2), constrained_layout=True)
     for label, g in df.groupby("label", sort=True):
         series = [runs[c] for c in g["case_id"] if c in runs and runs[c].steps]
@@ -397,7 +397,7 @@ def _compute_figure(runs: dict[str, Any], df: pd.DataFrame, figs: Path) -> str |
             bad.append(flag)
     if not groups:
         return None
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(max(6, 1.1 * len(groups)), 4.5), constrained_layout=True)
     boxes = ax.boxplot(groups, whis=(5, 95), showfliers=False, patch_artist=True)
     for patch, flag in zip(boxes["boxes"], bad, strict=True):
@@ -436,7 +436,7 @@ def _scatter_figure(df: pd.DataFrame, figs: Path) -> str | None:
         return None
     colliding = _collides(df)
     scenes = sorted(ok["scenario"].unique())
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(scenes), figsize=(5.2 * len(scenes), 4.6), constrained_layout=True, squeeze=False)
     colors: dict[str, str] = {}
     for label in sorted(ok["label"].unique()):

@@ -4,7 +4,7 @@ are always whole), and the per-step logs under ``runs/<case_id>/``.
 
 Layout of a results directory::
 
-    results.parquet, results.csv   the table (ROW_COLUMNS)
+    results.parquet, results.csv   the table (redopt.bench.columns.COLUMNS)
     results.jsonl                  rows finished since the table was last written (one JSON a line)
     .lock                          held by the run writing here (its PID inside)
     runs/<case_id>/run.npz, run.json   per-step log of each case (see redopt.run)
@@ -26,51 +26,20 @@ import pandas as pd
 
 from ..errors import ConfigError
 from ..run import Run
-from .case import ROW_COLUMNS
+from .columns import COLUMNS, PANDAS_DTYPES, ROW_COLUMNS
 
 __all__ = ["ResultsStore", "load", "load_run", "RESULTS_FILE", "JOURNAL_FILE"]
 
 RESULTS_FILE = "results.parquet"
 JOURNAL_FILE = "results.jsonl"
-_INT_COLUMNS = (
-    "seed",
-    "steps",
-    "collision_steps",
-    "limit_hits",
-    "deadline_misses",
-    "seeds_represented",
-    "workers",
-    "cpu_count",
-    "core",
-)
-_STR_COLUMNS = (
-    "case_id",
-    "case_key",
-    "scenario",
-    "resolver",
-    "label",
-    "params",
-    "plant",
-    "status",
-    "reason",
-    "effective_params",
-    "fingerprint",
-    "redopt_version",
-    "scenario_hash",
-    "perturb",
-    "timing",
-    "worker",
-)
 
 
 def _typed(df: pd.DataFrame) -> pd.DataFrame:
+    """The table in the columns of :data:`~redopt.bench.columns.COLUMNS`, with their types."""
     df = df.reindex(columns=list(ROW_COLUMNS))
-    for c in _STR_COLUMNS:
-        df[c] = df[c].astype("string")
-    for c in _INT_COLUMNS:
-        df[c] = pd.to_numeric(df[c]).astype("Int64")
-    for c in set(ROW_COLUMNS) - set(_STR_COLUMNS) - set(_INT_COLUMNS):
-        df[c] = pd.to_numeric(df[c]).astype("float64")
+    for c in COLUMNS:
+        values = df[c.name] if c.kind == "str" else pd.to_numeric(df[c.name])
+        df[c.name] = values.astype(PANDAS_DTYPES[c.kind])
     return df
 
 

@@ -10,6 +10,7 @@ import inspect
 import itertools
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -20,9 +21,9 @@ from ..errors import ConfigError, RedoptError
 from ..fingerprint import code_fingerprint
 from ..interrupt import is_real
 from ..limits import check_name
-from ..perturb import Perturbation, load_instance, read_perturbation
+from ..perturb import Perturbation, read_perturbation
 from ..plant import PLANT_KEYS, read_plant_table
-from ..scenario import scenario_file
+from ..scenario import load_instance, scenario_file
 
 __all__ = [
     "Case",
@@ -125,7 +126,14 @@ class Case:
         return f"{self.plant['type']}({extra})" if extra else str(self.plant["type"])
 
     def to_dict(self) -> dict[str, Any]:
+        """The case as plain data, one entry per field (what the executors hand their workers)."""
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Case:
+        """The case of a :meth:`to_dict`; entries that are not fields (the executor's ``timing``
+        and ``workers``) are left out."""
+        return cls(**{f.name: data[f.name] for f in fields(cls) if f.name in data})
 
 
 def _short(v: Any) -> str:

@@ -1,5 +1,5 @@
-"""The reproduction of Hou et al.: tables and figures from a results directory of
-``benchmarks/paper.toml`` (``redopt reproduce DIR``), for the four claims of docs/method.md section 8.
+"""The tables of the reproduction of Hou et al. for the four claims of docs/method.md section 8,
+and ``reproduction.md`` with them and the figures (``redopt reproduce DIR``).
 
 Conventions. For the predictive runs, ``q^_i(t)`` is the prediction made at t of q(t + i t~)
 (``info/q_hat``); its error is ``|q^_i(t) - q(t + i t~)|`` (2-norm over the joints [rad]) over the t
@@ -11,8 +11,6 @@ two controllers, so the pairing controls only for the seed).
 
 from __future__ import annotations
 
-import json
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -20,43 +18,17 @@ import pandas as pd
 from numpy.typing import NDArray
 from scipy import stats
 
-from .bench.report import markdown_table
-from .bench.results import load, load_run
-from .manipulability import omega
-from .robot import pa10
-from .run import Run
+from ..bench.report import markdown_table
+from ..errors import UnknownNameError
+from ..manipulability import omega
+from ..metrics import METRIC_NAMES
+from ..run import Run
+from .figures import paper_figures
+from .results import INTERVALS, PaperResults, load_paper
 
-__all__ = ["PaperResults", "load_paper", "prediction_table", "comparison_table", "jump_table", "write_reproduction"]
+__all__ = ["prediction_table", "comparison_table", "jump_table", "write_reproduction"]
 
 Array = NDArray[np.float64]
-INTERVALS = (1.2, 0.6, 0.3, 0.15)
-
-
-@dataclass
-class PaperResults:
-    """The results table (with an ``interval`` column) and a lazy cache of run logs."""
-
-    directory: Path
-    table: pd.DataFrame
-
-    def run(self, case_id: str) -> Run:
-        cache = self.__dict__.setdefault("_cache", {})
-        if case_id not in cache:
-            cache[case_id] = load_run(self.directory, case_id)
-        return cache[case_id]
-
-    def select(self, scenario: str, resolver: str, plant: str, interval: float) -> pd.DataFrame:
-        t = self.table
-        sel = (t["scenario"] == scenario) & (t["resolver"] == resolver) & (t["plant"] == plant)
-        sel &= np.isclose(t["interval"], interval) & (t["status"] == "ok")
-        return t[sel].sort_values("seed")
-
-
-def load_paper(directory: str | Path) -> PaperResults:
-    """Load a results directory of the paper suite."""
-    df = load(directory)
-    df["interval"] = [json.loads(p).get("interval", np.nan) for p in df["params"]]
-    return PaperResults(Path(directory), df)
 
 
 def _future(run: Run, interval: float, i: int) -> tuple[Array, Array, Array]:
@@ -87,7 +59,6 @@ def _lead(run: Run, interval: float, i: int) -> float:
 def prediction_table(res: PaperResults, scenario: str, plant: str = "ideal") -> pd.DataFrame:
     """Per t~ and i: prediction error of q^ [rad] and of omega(q^), against the error of not
     predicting (q(t) for q(t + i t~)), and the lead [s]; means over the seeds."""
-    robot = pa10()
     rows = []
     for tt in INTERVALS:
         sel = res.select(scenario, "predictive", plant, tt)
@@ -95,6 +66,7 @@ def prediction_table(res: PaperResults, scenario: str, plant: str = "ideal") -> 
             e_pred, e_hold, e_om, lead = [], [], [], []
             for cid in sel["case_id"]:
                 run = res.run(str(cid))
+                robot = res.robot(run)
                 q_hat, q_future, q_now = _future(run, tt, i)
                 e_pred.append(_rms(q_hat - q_future))
                 e_hold.append(_rms(q_now - q_future))
@@ -121,6 +93,8 @@ def prediction_table(res: PaperResults, scenario: str, plant: str = "ideal") -> 
 def comparison_table(res: PaperResults, scenario: str, metric: str, plant: str = "ideal") -> pd.DataFrame:
     """Multi-Preview against predictive on ``metric`` (e.g. amsip_mean), paired by seed, per t~:
     means, spreads, mean paired difference, wins of predictive, Wilcoxon and paired-t p-values."""
+    if metric not in METRIC_NAMES:
+        raise UnknownNameError(f"metric: unknown name {metric!r}; valid: {', '.join(METRIC_NAMES)}")
     rows = []
     for tt in INTERVALS:
         mp = res.select(scenario, "multipreview", plant, tt).set_index("seed")[metric]
@@ -191,8 +165,6 @@ def jump_table(
 def write_reproduction(directory: str | Path, out: str | Path | None = None) -> Path:
     """Write ``reproduction.md`` (the tables) and the paper's figures into ``out``
     (default DIRECTORY/reproduction); return the Markdown path."""
-    from .plot_paper import paper_figures
-
     res = load_paper(directory)
     out = Path(out) if out else Path(directory) / "reproduction"
     out.mkdir(parents=True, exist_ok=True)

@@ -3,19 +3,18 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .manipulability import omega
-from .plot import _pyplot
-from .reproduction import INTERVALS
-from .robot import pa10
+from ..errors import UnknownNameError
+from ..manipulability import omega
+from ..plot import pyplot
+from .results import INTERVALS, PaperResults
 
-if TYPE_CHECKING:
-    from .reproduction import PaperResults
+__all__ = ["paper_figures", "angle_figure", "velocity_figure", "index_figure", "omega_figure", "INDEX_KEYS"]
 
-__all__ = ["paper_figures", "angle_figure", "velocity_figure", "index_figure", "omega_figure"]
+INDEX_KEYS = ("amsip", "amsi", "omega")
+"""The per-step indices :func:`index_figure` draws."""
 
 
 def _legend(ax, **kwargs) -> None:  # noqa: ANN001
@@ -30,7 +29,7 @@ def _first(res: PaperResults, scenario: str, resolver: str, plant: str, tt: floa
 
 def _predictive_panels(res: PaperResults, scenario: str, plant: str):  # noqa: ANN202
     """A 2 x 2 figure, and (axis, t~, first predictive run) for each t~ that has a run."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True, constrained_layout=True)
     panels = []
     for ax, tt in zip(axes.flat, INTERVALS, strict=True):
@@ -60,7 +59,7 @@ def angle_figure(res: PaperResults, scenario: str, joint: int, plant: str = "ide
 
 def velocity_figure(res: PaperResults, scenario: str = "straight", plant: str = "ideal", tt: float = 1.2):  # noqa: ANN201
     """Commanded angular velocity of joints 1 and 2 (Fig. 9)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
     run = _first(res, scenario, "predictive", plant, tt)
     if run is not None:
@@ -76,8 +75,11 @@ def velocity_figure(res: PaperResults, scenario: str = "straight", plant: str = 
 
 
 def index_figure(res: PaperResults, scenario: str, key: str, plant: str = "ideal"):  # noqa: ANN201
-    """AMSIP or AMSI over time, mean and +-1 std band over the seeds, both controllers, per t~ (Figs. 10, 25)."""
-    plt = _pyplot()
+    """AMSIP or AMSI (``key``: "amsip", "amsi" or "omega") over time, mean and +-1 std band over
+    the seeds, both controllers, per t~ (Figs. 10, 25)."""
+    if key not in INDEX_KEYS:
+        raise UnknownNameError(f"key: unknown index {key!r}; valid: {', '.join(INDEX_KEYS)}")
+    plt = pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True, constrained_layout=True)
     for ax, tt in zip(axes.flat, INTERVALS, strict=True):
         for name, color in (("multipreview", "C0"), ("predictive", "C3")):
@@ -98,9 +100,9 @@ def index_figure(res: PaperResults, scenario: str, key: str, plant: str = "ideal
 
 def omega_figure(res: PaperResults, scenario: str, plant: str = "ideal"):  # noqa: ANN201
     """omega of the actual and of the predicted configurations, per t~ (Figs. 11, 13, 15, 17, 23, 24)."""
-    robot = pa10()
     fig, axes, panels = _predictive_panels(res, scenario, plant)
     for ax, tt, run in panels:
+        robot = res.robot(run)
         ax.plot(run["t"], run["omega"], "k", lw=2, label="omega(q(t))")
         for i in range(3):
             q_hat = np.clip(run.info["q_hat"][:, i], robot.lower, robot.upper)
@@ -113,7 +115,7 @@ def omega_figure(res: PaperResults, scenario: str, plant: str = "ideal"):  # noq
 
 def paper_figures(res: PaperResults, out: Path, plant: str = "ideal") -> list[Path]:
     """Draw every figure of the reproduction into ``out``; return the files."""
-    plt = _pyplot()
+    plt = pyplot()
     jobs = [
         ("angles_straight_q1.png", lambda: angle_figure(res, "straight", 0, plant)),
         ("angles_straight_q2.png", lambda: angle_figure(res, "straight", 1, plant)),
