@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .errors import ConfigError, RedoptError
+from .errors import ConfigError, RedoptError, ValueRangeError
 
 if TYPE_CHECKING:
     from .scenario import Scenario
@@ -67,9 +67,9 @@ def _run(args: argparse.Namespace) -> int:
     from .scenario import load_instance, scenario_file
 
     if args.seed < 0 or args.seed > 2**63 - 1:
-        raise ConfigError(f"--seed: expected a whole number from 0 to 2^63 - 1, got {args.seed}")
+        raise ValueRangeError(f"--seed: expected a whole number from 0 to 2^63 - 1, got {args.seed}")
     if not args.time_limit > 0:
-        raise ConfigError(f"--time-limit: expected a number of seconds > 0, got {args.time_limit}")
+        raise ValueRangeError(f"--time-limit: expected a number of seconds > 0, got {args.time_limit}")
     file = scenario_file(args.scenario)
     text = read_text(file)
     scenario, perturbation = load_instance(text, str(file), args.seed)
@@ -172,7 +172,7 @@ def _bench(args: argparse.Namespace) -> int:
     check_executor(args.executor, args.workers, args.scheduler)
     for flag, value in (("--max-cases", args.max_cases), ("--max-steps", args.max_steps)):
         if value < 1:
-            raise ConfigError(f"{flag}: expected a whole number >= 1, got {value}")
+            raise ValueRangeError(f"{flag}: expected a whole number >= 1, got {value}")
     for flag, text in (("--out", args.out), ("--only", args.only)):
         if text is not None and not text.strip():
             raise ConfigError(f"{flag}: expected a non-empty value")
@@ -243,7 +243,6 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--executor",
         default="process",
-        choices=("process", "serial", "inline", "dask"),
         help="process (default: pinned workers), serial (one worker), inline (this process), dask",
     )
     bench.add_argument("--workers", type=int, help="worker processes (default: the cores less one, at least 1)")

@@ -4,7 +4,8 @@ what is allowed (shared by scenario and suite files).
 Files are untrusted: :func:`read_toml` accepts only a regular, readable, UTF-8 file of at most
 ``MAX_FILE_BYTES`` whose tables and arrays nest at most ``MAX_DEPTH`` deep, and :class:`Table`
 refuses numbers that do not fit a float or a 64-bit integer; every refusal is one ConfigError
-line naming the file (and the field).
+line naming the file (and the field). An unknown choice or key is a ``ConfigNameError`` and a
+number out of range a ``ConfigRangeError`` (both ConfigErrors; see ``redopt.errors``).
 """
 
 from __future__ import annotations
@@ -16,9 +17,9 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from .errors import ConfigError
+from .errors import ConfigError, ConfigNameError, ConfigRangeError, UnknownNameError, ValueRangeError
 
-__all__ = ["Table", "read_toml", "MAX_FILE_BYTES", "MAX_DEPTH", "INT_MIN", "INT_MAX"]
+__all__ = ["Table", "read_toml", "file_error", "MAX_FILE_BYTES", "MAX_DEPTH", "INT_MIN", "INT_MAX"]
 
 MAX_FILE_BYTES = 4 * 1024 * 1024
 """Largest scenario or suite file read [bytes] (the shipped ones are about 1 kB)."""
@@ -26,6 +27,16 @@ MAX_DEPTH = 16
 """Deepest nesting of tables and arrays in a file (a scenario needs 3)."""
 INT_MIN, INT_MAX = -(2**63), 2**63 - 1
 """Whole numbers must fit a signed 64-bit integer (they are stored in result tables)."""
+
+
+def file_error(message: str, cause: BaseException | None = None) -> ConfigError:
+    """A ConfigError with ``message`` (which names the file and field) of the kind of ``cause``:
+    a ConfigNameError for an unknown name, a ConfigRangeError for a number out of range."""
+    if isinstance(cause, UnknownNameError):
+        return ConfigNameError(message)
+    if isinstance(cause, ValueRangeError):
+        return ConfigRangeError(message)
+    return ConfigError(message)
 
 
 def read_toml(path: Path | str) -> dict[str, Any]:
@@ -126,8 +137,22 @@ class Table:
     def field(self, key: str) -> str:
         return f"{self.where}.{key}" if self.where else key
 
-    def error(self, key: str, message: str) -> ConfigError:
-        return ConfigError(f"{self.source}: {self.field(key)}: {message}")
+    def error(self, key: str, message: str, kind: type[ConfigError] = ConfigError) -> ConfigError:
+        """``kind`` (ConfigError, ConfigNameError or ConfigRangeError) naming the file and field."""
+        return kind(f"{self.source}: {self.field(key)}: {message}")
+
+    def error_from(self, key: str, cause: BaseException) -> ConfigError:
+        """``cause`` (e.g. a constructor's refusal) as an error of field ``key``, of its kind
+        (:func:`file_error`)."""
+        return file_error(f"{self.source}: {self.field(key)}: {cause}", cause)
+
+    def unknown(self, key: str, message: str) -> ConfigError:
+        """An unknown name in field ``key`` (the message lists the valid ones)."""
+        return self.error(key, message, ConfigNameError)
+
+    def out_of_range(self, key: str, message: str) -> ConfigError:
+        """A number of field ``key`` outside its range (the message gives it)."""
+        return self.error(key, message, ConfigRangeError)
 
     def has(self, key: str) -> bool:
         return key in self.data
@@ -158,16 +183,16 @@ class Table:
         try:
             v = _as_float(v)
         except ValueError as e:
-            raise self.error(
+            raise self.out_of_range(
                 key, f"expected a finite number, got an integer too large for a float ({_short(v)})"
             ) from e
         if math.isnan(v) or math.isinf(v):
-            raise self.error(key, f"expected a finite number, got {v}")
+            raise self.out_of_range(key, f"expected a finite number, got {v}")
         u = f" {unit}" if unit else ""
         if positive and v <= 0:
-            raise self.error(key, f"expected a number > 0, got {v}")
+            raise self.out_of_range(key, f"expected a number > 0, got {v}")
         if nonnegative and v < 0:
-            raise self.error(key, f"expected a number >= 0, got {v}")
+            raise self.out_of_range(key, f"expected a number >= 0, got {v}")
         lo = "" if minimum is None else f"{minimum:g}"
         hi = "" if maximum is None else f"{maximum:g}"
         if (minimum is not None and v < minimum) or (maximum is not None and v > maximum):
@@ -177,7 +202,7 @@ class Table:
                 allowed = f">= {lo}{u}"
             else:
                 allowed = f"<= {hi}{u}"
-            raise self.error(key, f"expected a number {allowed}, got {v:g}")
+            raise self.out_of_range(key, f"expected a number {allowed}, got {v:g}")
         return v
 
     def integer(self, key: str, default: Any = ..., minimum: int | None = None, maximum: int | None = None) -> int:
@@ -189,10 +214,10 @@ class Table:
         hi = INT_MAX if maximum is None else min(maximum, INT_MAX)
         if v < lo or v > hi:
             if minimum is None and maximum is None:
-                raise self.error(key, f"expected a whole number that fits 64 bits [{lo}, {hi}], got {_short(v)}")
+                raise self.out_of_range(key, f"expected a whole number that fits 64 bits [{lo}, {hi}], got {_short(v)}")
             if maximum is None:
-                raise self.error(key, f"expected a whole number >= {lo} (and <= {hi}), got {_short(v)}")
-            raise self.error(key, f"expected a whole number in [{lo}, {hi}], got {_short(v)}")
+                raise self.out_of_range(key, f"expected a whole number >= {lo} (and <= {hi}), got {_short(v)}")
+            raise self.out_of_range(key, f"expected a whole number in [{lo}, {hi}], got {_short(v)}")
         return v
 
     def string(
@@ -202,9 +227,9 @@ class Table:
         if not isinstance(v, str):
             raise self.error(key, f"expected a string, got {_short(v)}")
         if choices is not None and v not in choices:
-            raise self.error(key, f"unknown value {_short(v)}; allowed: {', '.join(choices)}")
+            raise self.unknown(key, f"unknown value {_short(v)}; allowed: {', '.join(choices)}")
         if len(v) > max_length:
-            raise self.error(key, f"expected at most {max_length} characters, got {len(v)}")
+            raise self.out_of_range(key, f"expected at most {max_length} characters, got {len(v)}")
         return v
 
     def vector(
@@ -225,12 +250,12 @@ class Table:
         try:
             out = [_as_float(x) for x in v]
         except ValueError as e:
-            raise self.error(key, "expected finite numbers, got an integer too large for a float") from e
+            raise self.out_of_range(key, "expected finite numbers, got an integer too large for a float") from e
         if any(math.isnan(x) or math.isinf(x) for x in out):
-            raise self.error(key, f"expected finite numbers, got {_short(out)}")
+            raise self.out_of_range(key, f"expected finite numbers, got {_short(out)}")
         if bound is not None and any(abs(x) > bound for x in out):
             u = f" {unit}" if unit else ""
-            raise self.error(key, f"expected numbers in [-{bound:g}, {bound:g}]{u}, got {_short(out)}")
+            raise self.out_of_range(key, f"expected numbers in [-{bound:g}, {bound:g}]{u}, got {_short(out)}")
         return out
 
     def strings(self, key: str, default: Any = ...) -> list[str]:
@@ -249,4 +274,4 @@ class Table:
             shown = [_short(k, 40) for k in unknown[:10]]
             more = f" and {len(unknown) - 10} more" if len(unknown) > 10 else ""
             keys, allowed = ", ".join(shown), ", ".join(self.allowed)
-            raise ConfigError(f"{self.source}: unknown key(s) [{keys}]{more}{where}; allowed keys: {allowed}")
+            raise ConfigNameError(f"{self.source}: unknown key(s) [{keys}]{more}{where}; allowed keys: {allowed}")

@@ -1,4 +1,16 @@
-"""The exceptions redopt raises: one base class, one subclass per kind of failure."""
+"""The exceptions redopt raises: one base class, one subclass per kind of mistake.
+
+* an unknown choice (a name outside its allowed set: a scenario, resolver, executor, mode, key):
+  :class:`UnknownNameError`, whose message lists the valid values;
+* a number out of its range (or NaN, or infinite): :class:`ValueRangeError`;
+* an array of the wrong shape: :class:`ShapeError`;
+* a malformed file or setting: :class:`ConfigError`, whose message names the file (or flag) and
+  field. A mistake of one of the kinds above inside a file is both: :class:`ConfigNameError` is a
+  ConfigError and an UnknownNameError, :class:`ConfigRangeError` a ConfigError and a
+  ValueRangeError, so that ``except UnknownNameError`` catches every unknown name, wherever it
+  was written, and ``except ConfigError`` every mistake of a file;
+* a resolver that misbehaves: :class:`ResolverError`.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +20,8 @@ __all__ = [
     "ValueRangeError",
     "ConfigError",
     "UnknownNameError",
+    "ConfigNameError",
+    "ConfigRangeError",
     "ResolverError",
 ]
 
@@ -25,7 +39,8 @@ class ValueRangeError(RedoptError, ValueError):
 
 
 class ConfigError(RedoptError, ValueError):
-    """A scenario or suite file is malformed: the message names the file, field and allowed values."""
+    """A scenario, suite or results file, or a command-line setting, is malformed: the message names
+    the file (or flag), the field and what is allowed."""
 
 
 class UnknownNameError(RedoptError, KeyError):
@@ -37,3 +52,13 @@ class UnknownNameError(RedoptError, KeyError):
 
 class ResolverError(RedoptError, RuntimeError):
     """A resolver returned an unusable command (NaN, infinite, wrong shape) or raised."""
+
+
+class ConfigNameError(ConfigError, UnknownNameError):
+    """A file names an unknown choice or key: the message names the file and field, and lists the
+    valid values."""
+
+
+class ConfigRangeError(ConfigError, ValueRangeError):
+    """A number in a file is outside its allowed range: the message names the file and field, and
+    gives the range."""

@@ -1,9 +1,9 @@
 """Bounds on what a scenario or suite file may ask of the machine, checked at load time.
 
 Files from others are untrusted: a suite of 10^6 cases or a scenario of 10^12 steps is refused up
-front (``ConfigError``, exit status 2) instead of running for a day. Each bound can be raised for
-one command with the CLI flag named here (``--max-cases``, ``--max-steps``), or in Python with
-:func:`raised`.
+front (``ConfigRangeError``, a ``ConfigError``; exit status 2) instead of running for a day. Each
+bound can be raised for one command with the CLI flag named here (``--max-cases``,
+``--max-steps``), or in Python with :func:`raised`.
 """
 
 from __future__ import annotations
@@ -11,7 +11,9 @@ from __future__ import annotations
 import contextlib
 import re
 from collections.abc import Iterator
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
+
+from .errors import UnknownNameError, ValueRangeError
 
 __all__ = ["Limits", "current", "raised", "check_name", "NAME_PATTERN"]
 
@@ -48,7 +50,14 @@ def current() -> Limits:
 
 @contextlib.contextmanager
 def raised(**bounds: int) -> Iterator[Limits]:
-    """Within the block, the given bounds replace the defaults, e.g. ``raised(max_cases=10**6)``."""
+    """Within the block, the given bounds replace the defaults, e.g. ``raised(max_cases=10**6)``
+    (UnknownNameError for another name, ValueRangeError for a bound below 1)."""
+    names = [f.name for f in fields(Limits)]
+    for name, value in bounds.items():
+        if name not in names:
+            raise UnknownNameError(f"limits: unknown bound {name!r}; valid: {', '.join(names)}")
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueRangeError(f"limits: {name}: expected a whole number >= 1, got {value!r}")
     previous = _CURRENT.limits
     _CURRENT.limits = replace(previous, **bounds)
     try:

@@ -61,7 +61,7 @@ def read_perturbation(raw: Any, source: str, where: str = "perturb") -> Perturba
     for key in PERTURB_KEYS:
         v = t.number(key, 0.0, nonnegative=True)
         if v > _MAX[key]:
-            raise t.error(key, f"expected at most {_MAX[key]:g}, got {v!r}")
+            raise t.out_of_range(key, f"expected at most {_MAX[key]:g}, got {v!r}")
         values[key] = v
     t.done()
     return Perturbation(**values)

@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .checks import require_positive
-from .errors import ConfigError
+from .errors import UnknownNameError, ValueRangeError
 
 __all__ = ["Plant", "Ideal", "ServoLag", "make_plant", "read_plant_table", "PLANTS", "PLANT_KEYS"]
 
@@ -84,7 +84,7 @@ class ServoLag(Plant):
     def __post_init__(self) -> None:
         require_positive(self.tau, "plant.tau")
         if self.order not in (1, 2):
-            raise ConfigError(f"plant.order: expected 1 or 2, got {self.order!r}")
+            raise ValueRangeError(f"plant.order: expected 1 or 2, got {self.order!r}")
 
     def initial_state(self, q0: Array) -> Array:
         return np.concatenate([q0, np.zeros(q0.size * self.order)])
@@ -128,7 +128,7 @@ def read_plant_table(t: Any, default_type: str | None = None) -> dict[str, Any]:
         spec["tau"] = t.number("tau", 0.05, positive=True, minimum=TAU_RANGE[0], maximum=TAU_RANGE[1], unit="s")
         spec["order"] = t.integer("order", 1, minimum=1)
         if spec["order"] > 2:
-            raise t.error("order", f"expected 1 or 2, got {spec['order']}")
+            raise t.out_of_range("order", f"expected 1 or 2, got {spec['order']}")
     t.done()
     return spec
 
@@ -137,11 +137,11 @@ def make_plant(name: str, source: str = "plant", **params: Any) -> Plant:
     """Build a plant by name (``ideal`` or ``servo_lag``) with its parameters."""
     if name == "ideal":
         if params:
-            raise ConfigError(f"{source}: plant 'ideal' takes no parameters, got {sorted(params)}")
+            raise UnknownNameError(f"{source}: plant 'ideal' takes no parameters, got {sorted(params)}")
         return Ideal()
     if name == "servo_lag":
         unknown = sorted(set(params) - {"tau", "order"})
         if unknown:
-            raise ConfigError(f"{source}: plant 'servo_lag': unknown parameter(s) {unknown}; valid: tau, order")
+            raise UnknownNameError(f"{source}: plant 'servo_lag': unknown parameter(s) {unknown}; valid: tau, order")
         return ServoLag(**params)
-    raise ConfigError(f"{source}: unknown plant {name!r}; valid plants: {', '.join(PLANTS)}")
+    raise UnknownNameError(f"{source}: unknown plant {name!r}; valid plants: {', '.join(PLANTS)}")

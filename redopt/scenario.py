@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from . import limits
 from .amsip import COMBINE_MODES, PotentialOptions
-from .config import Table, parse_toml, read_toml
+from .config import Table, file_error, parse_toml, read_toml
 from .errors import ConfigError, RedoptError, UnknownNameError
 from .ik import solve_position
 from .perturb import Perturbation, instance, read_perturbation
@@ -156,7 +156,7 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
     outside = np.flatnonzero((q0_given < robot.lower) | (q0_given > robot.upper))
     if outside.size:
         i = int(outside[0])
-        raise top.error(
+        raise top.out_of_range(
             "q0_deg",
             f"joint {i + 1} = {np.rad2deg(q0_given[i]):.2f} deg is outside its limits "
             f"[{np.rad2deg(robot.lower[i]):.1f}, {np.rad2deg(robot.upper[i]):.1f}] deg",
@@ -184,11 +184,11 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
     )
     duration = top.number("duration", trajectory.duration, positive=True, maximum=MAX_DURATION, unit="s")
     if duration < h:
-        raise top.error("duration", f"expected at least one control period h = {h} s, got {duration}")
+        raise top.out_of_range("duration", f"expected at least one control period h = {h} s, got {duration}")
     steps = int(round(duration / h))
     max_steps = limits.current().max_steps
     if steps > max_steps:
-        raise top.error(
+        raise top.out_of_range(
             "duration",
             f"duration / h = {duration:g} s / {h:g} s = {steps} control periods, more than the {max_steps} "
             "allowed (raise the bound with --max-steps)",
@@ -197,7 +197,7 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
     if not isinstance(bodies, list):
         raise top.error("bodies", "expected an array of tables [[bodies]]")
     if len(bodies) > MAX_BODIES:
-        raise top.error("bodies", f"expected at most {MAX_BODIES} bodies, got {len(bodies)}")
+        raise top.out_of_range("bodies", f"expected at most {MAX_BODIES} bodies, got {len(bodies)}")
     world = World(robot, tuple(_body(b, source, i) for i, b in enumerate(bodies)), source)
     plant = _plant(top)
     potential = _potential(top)
@@ -230,7 +230,7 @@ def _robot(top: Table, source: str) -> Robot:
     spec = top.raw("robot", "pa10")
     if isinstance(spec, str):
         if spec != "pa10":
-            raise top.error("robot", f'unknown preset {spec!r}; allowed: pa10, or a table with preset = "planar"')
+            raise top.unknown("robot", f'unknown preset {spec!r}; allowed: pa10, or a table with preset = "planar"')
         return pa10()
     t = Table(spec, source, "robot", ("preset", "n", "lengths", "radius"))
     preset = t.string("preset", choices=("pa10", "planar"))
@@ -240,13 +240,13 @@ def _robot(top: Table, source: str) -> Robot:
     n = t.integer("n", minimum=1, maximum=MAX_PLANAR_LINKS)
     lengths = t.vector("lengths", n, None) if t.has("lengths") else None
     if lengths is not None and not all(0 < x <= MAX_SIZE for x in lengths):
-        raise t.error("lengths", f"expected link lengths > 0 and <= {MAX_SIZE:g} [m], got {lengths}")
+        raise t.out_of_range("lengths", f"expected link lengths > 0 and <= {MAX_SIZE:g} [m], got {lengths}")
     radius = t.number("radius", 0.03, nonnegative=True, maximum=MAX_RADIUS, unit="m")
     t.done()
     try:
         return planar(n, lengths, radius)
     except RedoptError as e:
-        raise ConfigError(f"{source}: robot: {e}") from e
+        raise file_error(f"{source}: robot: {e}", e) from e
 
 
 def _trajectory(t: Table) -> Trajectory:
@@ -267,7 +267,7 @@ def _trajectory(t: Table) -> Trajectory:
             if not isinstance(pts, list) or len(pts) < 2:
                 raise t.error("points", f"expected at least 2 points [[x, y, z], ...], got {_brief(pts)}")
             if len(pts) > MAX_WAYPOINTS:
-                raise t.error("points", f"expected at most {MAX_WAYPOINTS} points, got {len(pts)}")
+                raise t.out_of_range("points", f"expected at most {MAX_WAYPOINTS} points, got {len(pts)}")
             rows = [_point(Table({"p": p}, t.source, f"path.points[{i}]", ("p",)), "p") for i, p in enumerate(pts)]
             path = Waypoints(tuple(as_point(r, "points") for r in rows))
         traj = Trajectory(
@@ -278,7 +278,7 @@ def _trajectory(t: Table) -> Trajectory:
     except ConfigError:
         raise
     except RedoptError as e:
-        raise ConfigError(f"{t.source}: path: {e}") from e
+        raise file_error(f"{t.source}: path: {e}", e) from e
     t.allowed = {
         "segment": ("type", "start", "end", "duration", "scaling"),
         "arc": ("type", "center", "radius", "start_deg", "end_deg", "duration", "scaling"),

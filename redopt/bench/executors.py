@@ -42,7 +42,7 @@ from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
+from ..errors import ConfigError, UnknownNameError, ValueRangeError
 from ..interrupt import ignore
 from ..run import Run
 from .case import failed_row, run_case, warm_case
@@ -80,20 +80,22 @@ def default_workers() -> int:
 
 
 def check_executor(executor: str, workers: int | None, scheduler: str | None) -> None:
-    """ConfigError (before anything runs or is written) for an executor setting that cannot work."""
+    """Refuse (before anything runs or is written) an executor setting that cannot work: an unknown
+    executor (UnknownNameError), a number of workers out of range (ValueRangeError), a scheduler
+    that does not fit (ConfigError)."""
     if executor not in EXECUTORS:
-        raise ConfigError(f"--executor: unknown executor {executor!r}; valid: {', '.join(EXECUTORS)}")
+        raise UnknownNameError(f"--executor: unknown executor {executor!r}; valid: {', '.join(EXECUTORS)}")
     if workers is not None:
         cores = len(usable_cores())
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-            raise ConfigError(f"--workers: expected a whole number >= 1, got {workers!r}")
+            raise ValueRangeError(f"--workers: expected a whole number >= 1, got {workers!r}")
         if executor in ("process", "dask") and not (executor == "dask" and scheduler) and workers > cores:
-            raise ConfigError(
+            raise ValueRangeError(
                 f"--workers: at most {cores} (this machine's cores), got {workers}: more workers than cores "
                 "would make timed cases share cores"
             )
         if executor in ("serial", "inline") and workers != 1:
-            raise ConfigError(f"--workers: the {executor} executor runs one case at a time, got {workers}")
+            raise ValueRangeError(f"--workers: the {executor} executor runs one case at a time, got {workers}")
     if scheduler is not None:
         if executor != "dask":
             raise ConfigError("--scheduler: only with --executor dask")

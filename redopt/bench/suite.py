@@ -16,8 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from .. import limits, resolvers
-from ..config import Table, read_text, read_toml
-from ..errors import ConfigError, RedoptError
+from ..config import Table, file_error, read_text, read_toml
+from ..errors import ConfigError, ConfigRangeError, RedoptError
 from ..fingerprint import code_fingerprint
 from ..interrupt import is_real
 from ..limits import check_name
@@ -312,7 +312,7 @@ def suite_from_dict(data: dict[str, Any], source: str = "<suite>", source_hash: 
             text = read_text(file)
             sc, own = load_instance(text, str(file), 0)
         except RedoptError as e:
-            raise ConfigError(f"{source}: scenarios: {entry!r}: {e}") from e
+            raise file_error(f"{source}: scenarios: {entry!r}: {e}", e) from e
         if sc.name in refs:
             raise top.error("scenarios", f"two entries name the scenario {sc.name!r} ({refs[sc.name]!r} and {entry!r})")
         scenarios.append(sc.name)
@@ -343,7 +343,7 @@ def suite_from_dict(data: dict[str, Any], source: str = "<suite>", source_hash: 
     )
     n, bound = suite.count(), limits.current().max_cases
     if n > bound:
-        raise ConfigError(
+        raise ConfigRangeError(
             f"{source}: the suite expands to {n} cases, more than the limit of {bound} "
             "(raise it with --max-cases N if you mean it)"
         )
@@ -369,7 +369,7 @@ def _seeds(top: Table, scenarios: list[str], entries: list[str]) -> dict[str, tu
         keys = dict(zip(entries, scenarios, strict=True)) | {s: s for s in scenarios}
         unknown = sorted(set(v) - set(keys))
         if unknown:
-            raise top.error("seeds", f"unknown scenario(s) {unknown}; the suite's scenarios: {', '.join(scenarios)}")
+            raise top.unknown("seeds", f"unknown scenario(s) {unknown}; the suite's scenarios: {', '.join(scenarios)}")
         named = [keys[k] for k in v]
         twice = sorted({n for n in named if named.count(n) > 1})
         if twice:
@@ -388,13 +388,13 @@ def _seed_list(top: Table, field: str, v: Any) -> tuple[int, ...]:
     bound = limits.current().max_cases
     if isinstance(v, int) and not isinstance(v, bool):
         if v < 1 or v > bound:
-            raise top.error(field, f"expected a count from 1 to {bound} (--max-cases), got {v}")
+            raise top.out_of_range(field, f"expected a count from 1 to {bound} (--max-cases), got {v}")
         return tuple(range(v))
     if not isinstance(v, list) or not v or any(isinstance(s, bool) or not isinstance(s, int) for s in v):
         raise top.error(field, f"expected a count >= 1 or a non-empty list of whole numbers >= 0, got {v!r:.80}")
     bad = [s for s in v if not 0 <= s <= _MAX_SEED]
     if bad:
-        raise top.error(field, f"seeds must be whole numbers from 0 to 2^63 - 1, got {bad[0]}")
+        raise top.out_of_range(field, f"seeds must be whole numbers from 0 to 2^63 - 1, got {bad[0]}")
     if len(set(v)) != len(v):
         raise top.error(field, f"duplicate seeds in {v}")
     return tuple(v)
@@ -430,7 +430,7 @@ def _resolvers(top: Table, source: str) -> list[ResolverSpec]:
         try:
             cls = resolvers.get(name)
         except RedoptError as e:
-            raise t.error("name", str(e)) from e
+            raise t.error_from("name", e) from e
         accepted = cls.parameters()
         params = _check_params(t, "params", name, accepted, grid=False)
         grid = _check_params(t, "grid", name, accepted, grid=True)
@@ -446,7 +446,9 @@ def _resolvers(top: Table, source: str) -> list[ResolverSpec]:
     if not specs:
         raise top.error("resolvers", "expected at least one [[resolvers]] entry or all_resolvers = true")
     if sum(s.count() for s in specs) > limits.current().max_cases:
-        raise top.error("resolvers", f"the parameter grids hold more than {limits.current().max_cases} combinations")
+        raise top.out_of_range(
+            "resolvers", f"the parameter grids hold more than {limits.current().max_cases} combinations"
+        )
     built: list[ResolverSpec] = []
     seen: dict[str, str] = {}
     for spec, at in zip(specs, where, strict=True):
@@ -457,7 +459,7 @@ def _resolvers(top: Table, source: str) -> list[ResolverSpec]:
             except BaseException as e:  # a constructor's refusal (or a plug-in's crash) is a load error
                 if is_real(e):
                     raise
-                raise ConfigError(f"{source}: {at}: {spec.name} with {combo or 'its defaults'}: {e}") from e
+                raise file_error(f"{source}: {at}: {spec.name} with {combo or 'its defaults'}: {e}", e) from e
             key = spec.name + json.dumps(eff, sort_keys=True)
             if key in seen:
                 raise ConfigError(f"{source}: {at}: {spec.name} with {combo or 'its defaults'} repeats {seen[key]}")
@@ -483,19 +485,19 @@ def _check_params(t: Table, key: str, name: str, spec: dict[str, Any], grid: boo
     for k, v in raw.items():
         if k not in spec:
             valid = ", ".join(spec) or "(none)"
-            raise t.error(f"{key}.{k}", f"resolver {name!r} has no parameter {k!r}; valid parameters: {valid}")
+            raise t.unknown(f"{key}.{k}", f"resolver {name!r} has no parameter {k!r}; valid parameters: {valid}")
         if grid and (not isinstance(v, list) or not v):
             raise t.error(f"{key}.{k}", f"expected a non-empty list of values, got {v!r:.80}")
         if grid and len(v) > limits.current().max_cases:
-            raise t.error(f"{key}.{k}", f"more than {limits.current().max_cases} values (--max-cases)")
+            raise t.out_of_range(f"{key}.{k}", f"more than {limits.current().max_cases} values (--max-cases)")
         try:
             out[k] = (
                 [resolvers.coerce_param(name, spec[k], x) for x in v]
                 if grid
                 else resolvers.coerce_param(name, spec[k], v)
             )
-        except ConfigError as e:
-            raise t.error(f"{key}.{k}", str(e)) from e
+        except RedoptError as e:
+            raise t.error_from(f"{key}.{k}", e) from e
         if grid:
             texts = [json.dumps(_jsonable(x), sort_keys=True) for x in out[k]]
             dup = next((x for x in texts if texts.count(x) > 1), None)
