@@ -7,11 +7,13 @@ user's only if SIGINT actually arrived. Without it (a notebook, a script) every
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import threading
+from collections.abc import Iterator
 from typing import Any
 
-__all__ = ["install", "ignore", "is_real"]
+__all__ = ["install", "installed", "ignore", "is_real"]
 
 
 class _State:
@@ -33,6 +35,22 @@ def install() -> None:
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, _handler)
         _STATE.installed = True
+
+
+@contextlib.contextmanager
+def installed() -> Iterator[None]:
+    """:func:`install` for the duration of the block (a ``KeyboardInterrupt`` then counts as the
+    user's only if SIGINT arrived, as under the command line), then the previous SIGINT handler
+    and state again."""
+    previous = signal.getsignal(signal.SIGINT)
+    state = (_STATE.installed, _STATE.received)
+    install()
+    try:
+        yield
+    finally:
+        if previous is not None and threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, previous)
+        _STATE.installed, _STATE.received = state
 
 
 def ignore() -> None:

@@ -1,8 +1,10 @@
-"""Shared fixtures: robots and seeded random configurations."""
+"""Shared fixtures: robots, seeded random configurations, the pinv baseline runs of the shipped
+scenarios (simulated once per session), and the undoing of runtime resolver registrations."""
 
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +39,49 @@ def planar3() -> redopt.Robot:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20261213)
+
+
+class _BaselineRuns(Mapping[str, redopt.Run]):
+    """Scenario name -> the run of ``pinv`` on that shipped scenario (seed 0), simulated on first
+    use; the arrays are read-only, since every test of the session shares them."""
+
+    def __init__(self, resolver: str) -> None:
+        self.resolver = resolver
+        self._runs: dict[str, redopt.Run] = {}
+
+    def __getitem__(self, scenario: str) -> redopt.Run:
+        if scenario not in self._runs:
+            run = redopt.simulate(redopt.load_scenario(scenario), redopt.resolvers.make(self.resolver), seed=0)
+            for a in run.arrays.values():
+                a.setflags(write=False)
+            self._runs[scenario] = run
+        return self._runs[scenario]
+
+    def __iter__(self) -> Iterator[str]:
+        from redopt.scenario import shipped_scenarios
+
+        return iter(shipped_scenarios())
+
+    def __len__(self) -> int:
+        return len(list(iter(self)))
+
+
+@pytest.fixture(scope="session")
+def pinv_runs() -> Mapping[str, redopt.Run]:
+    """``pinv_runs["straight"]``: the pinv baseline on a shipped scenario, simulated once per session."""
+    return _BaselineRuns("pinv")
+
+
+@pytest.fixture(autouse=True)
+def _forget_runtime_registrations() -> Iterator[None]:
+    """Resolvers a test registers at run time (``redopt.resolvers.register``) are gone after it.
+
+    The registry has no public way to unregister, so this restores its runtime table directly."""
+    runtime = redopt.resolvers._REGISTRY.runtime
+    saved = dict(runtime)
+    yield
+    runtime.clear()
+    runtime.update(saved)
 
 
 def fd_jacobian(f, q: np.ndarray, h: float = 1e-6) -> np.ndarray:

@@ -7,18 +7,17 @@ import pytest
 
 import redopt
 from redopt import resolvers
-from redopt.amsip_gradient import amsip_gradient
+from redopt.amsip_gradient import amsi_gradient_function, amsip_gradient
 from redopt.scenario import load_scenario
 from redopt.simulate import simulate
 
 
 @pytest.fixture(scope="module")
-def runs():
+def runs(pinv_runs):
     out = {}
     for scn in ("straight", "curve"):
-        sc = load_scenario(scn)
-        for name in ("pinv", "gradient"):
-            out[scn, name] = redopt.metrics(simulate(sc, resolvers.make(name), seed=0))
+        out[scn, "pinv"] = redopt.metrics(pinv_runs[scn])
+        out[scn, "gradient"] = redopt.metrics(simulate(load_scenario(scn), resolvers.make("gradient"), seed=0))
     return out
 
 
@@ -37,10 +36,9 @@ def test_gradient_raises_mean_amsip(runs, scn):
     assert runs[scn, "gradient"]["amsi_mean"] > runs[scn, "pinv"]["amsi_mean"]
 
 
-def test_obstacle_within_potential_range_under_pinv():
+def test_obstacle_within_potential_range_under_pinv(pinv_runs):
     for scn in ("straight", "curve"):
-        sc = load_scenario(scn)
-        run = simulate(sc, resolvers.make("pinv"))
+        run = pinv_runs[scn]
         pole = [k for k, n in enumerate(run.pair_names) if n.endswith("/pole")]
         assert run["distance"][:, pole].min() < 0.15
 
@@ -48,8 +46,7 @@ def test_obstacle_within_potential_range_under_pinv():
 @pytest.mark.parametrize("scn", ["straight", "curve", "cluttered"])
 def test_analytic_gradient_matches_finite_differences(scn):
     sc = load_scenario(scn)
-    g = resolvers.make("gradient")
-    g.reset(sc, np.random.default_rng(0))
+    amsi_grad = amsi_gradient_function(sc)  # what the gradient resolver builds in reset
     rng = np.random.default_rng(1)
     checked = 0
     while checked < 3:
@@ -57,7 +54,7 @@ def test_analytic_gradient_matches_finite_differences(scn):
         if sc.world.distances(q).distance.min() < 0.004:  # the potential is flat (0) in contact
             continue
         checked += 1
-        analytic = amsip_gradient(sc, q, amsi_grad=g._amsi_grad)
+        analytic = amsip_gradient(sc, q, amsi_grad=amsi_grad)
         # FCL distances are noisy at ~1e-5 m near contact: a 1e-3 rad step keeps the FD honest
         fd = amsip_gradient(sc, q, fd_step=1e-3)
         np.testing.assert_allclose(analytic, fd, rtol=0.02, atol=0.04 * np.abs(fd).max() + 1e-12)

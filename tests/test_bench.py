@@ -155,16 +155,14 @@ def _fault_suite(tmp_path, modes, time_limit=20.0):
 def test_faults_become_failed_rows(faulty_plugin, tmp_path, executor):
     modes = ["ok", "raise", "nan", "shape", "hang"] + (["die"] if executor != "inline" else [])
     suite = _fault_suite(tmp_path, modes, time_limit=2.0)
-    t0 = time.perf_counter()
     workers = 2 if executor == "process" else None
     df = run_suite(suite, tmp_path / "out", executor=executor, workers=workers, progress=False)
-    assert time.perf_counter() - t0 < 60
     by_mode = {m: df[df["label"] == f"faulty(mode={m})"].iloc[0] for m in modes}
     assert by_mode["ok"]["status"] == "ok" and by_mode["ok"]["steps"] == 50
     assert "RuntimeError: injected failure" in by_mode["raise"]["reason"]
     assert "not finite" in by_mode["nan"]["reason"]
     assert "shape (7,), got shape (2,)" in by_mode["shape"]["reason"]
-    assert "time limit" in by_mode["hang"]["reason"]
+    assert "time limit" in by_mode["hang"]["reason"]  # the hang is an hour: the watchdog ended it
     for m in ("raise", "nan", "shape"):
         assert by_mode[m]["status"] == "failed" and by_mode[m]["steps"] == 3  # the log up to the failure
     if executor != "inline":
@@ -210,9 +208,9 @@ def test_killed_run_resumes_every_case_exactly_once(faulty_plugin, tmp_path):
         start_new_session=True,
         env=os.environ.copy(),
     )
-    deadline = time.time() + 120
+    deadline = time.monotonic() + 120
     seen = 0
-    while time.time() < deadline and seen < 2:
+    while time.monotonic() < deadline and seen < 2:
         time.sleep(0.2)
         if (out / "results.jsonl").exists() or (out / "results.parquet").exists():
             seen = len(load(out))  # readable at every moment

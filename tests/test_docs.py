@@ -1,11 +1,17 @@
-"""The Python examples of the docs and the README run as written."""
+"""The Python examples of the docs and the README run as written, and the README's quick start
+says what the default suite runs and writes."""
 
 from __future__ import annotations
 
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
+
+import redopt
+from redopt.bench import load_suite
+from redopt.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGES = [ROOT / "README.md", ROOT / "docs" / "resolvers.md", ROOT / "docs" / "getting_started.md"]
@@ -18,3 +24,52 @@ def test_python_blocks_run(page, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     for code in blocks:
         exec(compile(code, str(page), "exec"), {})
+
+
+README = (ROOT / "README.md").read_text()
+DEFAULT = ROOT / "benchmarks" / "default.toml"
+
+
+def _flat(text: str) -> str:
+    return " ".join(text.split())
+
+
+def test_readme_says_what_the_default_suite_runs():
+    text = _flat(README)
+    stated = re.search(r"every registered resolver on the (.*?) scenes with (\w+) seeds", text)
+    assert stated, "the README no longer says what the default suite runs"
+    scenes = tuple(re.findall(r"`(\w+)`", stated.group(1)))
+    seeds = {"one": 1, "two": 2, "three": 3, "four": 4, "five": 5}[stated.group(2)]
+    suite = load_suite(DEFAULT)
+    assert suite.scenarios == scenes == ("straight", "curve", "cluttered")
+    assert all(suite.seeds[s] == tuple(range(seeds)) for s in scenes)
+    assert all(suite.perturbations[s].active for s in scenes)  # "seeds 1 and 2 perturbed instances"
+    listed = re.search(r"Resolvers today: (.*?) Micro-benchmarks", text)
+    assert listed, "the README no longer lists the resolvers"
+    names = {n for n in re.findall(r"`(\w+)`", listed.group(1)) if n != "N"}
+    assert {spec.name for spec in suite.resolvers} == names == set(redopt.resolvers.available())
+    assert len(suite.cases()) == len(scenes) * seeds * len(names)
+
+
+def test_readme_quick_start_writes_what_it_says(tmp_path, monkeypatch, capsys):
+    """``redopt bench benchmarks/default.toml``, cut to one case: the report and the figure land
+    where the README says, and the last line names the report."""
+    paths = sorted(set(re.findall(r"`(results/default/[\w/.]+)`", README)))
+    assert paths == ["results/default/figures/quality_cost.png", "results/default/report.md"]
+    monkeypatch.chdir(tmp_path)
+    assert main(["bench", str(DEFAULT), "--only", "straight/pinv/0", "--executor", "serial"]) == 0
+    assert capsys.readouterr().out.strip().endswith("report: results/default/report.md")
+    for path in paths:
+        assert (tmp_path / path).stat().st_size > 0, path
+
+
+def test_readme_use_example_prints_what_its_comments_say():
+    text = README.split("## Use", 1)[1]
+    omega_text, amsi_text = re.search(r"redopt\.amsi\(robot, q\)\s+# ([\d.e-]+), ([\d.e-]+)", text).groups()
+    rms_text = re.search(r'\["tracking_rms_m"\]\s+# ([\d.e-]+)', text).group(1)
+    robot = redopt.pa10()
+    q = np.deg2rad([0, 30, 0, 60, 0, 45, 0])
+    assert float(redopt.omega(robot, q)) == pytest.approx(float(omega_text), abs=5e-5)
+    assert float(redopt.amsi(robot, q)) == pytest.approx(float(amsi_text), rel=1e-3)
+    run = redopt.simulate(redopt.load_scenario("straight"), redopt.resolvers.make("gradient", gain=200.0), seed=0)
+    assert redopt.metrics(run)["tracking_rms_m"] == pytest.approx(float(rms_text), rel=0.05)

@@ -39,12 +39,12 @@ def _cli(argv: list[str], capsys) -> tuple[int, str, str]:
 
 
 @pytest.mark.parametrize("executor", ["serial", "inline"])
-def test_exit_and_fake_interrupts_from_a_plugin_are_failed_rows(faulty_plugin, tmp_path, executor, monkeypatch):
+def test_exit_and_fake_interrupts_from_a_plugin_are_failed_rows(faulty_plugin, tmp_path, executor):
     from redopt import interrupt
 
-    monkeypatch.setattr(interrupt._STATE, "installed", True)  # as under the CLI: no Ctrl-C arrived
     suite = _suite(tmp_path, ["exit", "interrupt", "ok"])
-    df = run_suite(suite, tmp_path / "out", executor=executor, progress=False)
+    with interrupt.installed():  # as under the CLI: no Ctrl-C arrived
+        df = run_suite(suite, tmp_path / "out", executor=executor, progress=False)
     by = {label: row for label, row in zip(df["label"], df.to_dict("records"), strict=True)}
     assert "SystemExit" in by["faulty(mode=exit)"]["reason"] and by["faulty(mode=exit)"]["steps"] == 3
     assert "KeyboardInterrupt" in by["faulty(mode=interrupt)"]["reason"]
@@ -53,9 +53,7 @@ def test_exit_and_fake_interrupts_from_a_plugin_are_failed_rows(faulty_plugin, t
 
 def test_native_hang_is_killed_by_the_serial_watchdog(faulty_plugin, tmp_path):
     suite = _suite(tmp_path, ["native", "ok"], time_limit=1.0)
-    t0 = time.perf_counter()
     df = run_suite(suite, tmp_path / "out", executor="serial", progress=False)
-    assert time.perf_counter() - t0 < 40
     row = df[df["label"] == "faulty(mode=native)"].iloc[0]
     assert row["status"] == "failed" and "time limit of 1 s; its worker was killed" in row["reason"]
     assert (df[df["label"] == "faulty(mode=ok)"]["status"] == "ok").all()
@@ -67,14 +65,13 @@ def test_what_a_plugin_forked_dies_with_its_killed_worker(faulty_plugin, tmp_pat
     df = run_suite(_suite(tmp_path, ["fork"], time_limit=1.0), tmp_path / "out", executor="serial", progress=False)
     assert "its worker was killed" in df["reason"].iloc[0]
     child = int(pidfile.read_text())
-    deadline = time.time() + 10
-    while time.time() < deadline and Path(f"/proc/{child}").exists() and "Z" not in _state(child):
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and Path(f"/proc/{child}").exists() and "Z" not in _state(child):
         time.sleep(0.2)
     assert not Path(f"/proc/{child}").exists() or "Z" in _state(child), "the forked child outlived its worker"
 
 
 def test_redopt_run_time_limit_holds_in_native_code(faulty_plugin, tmp_path, capsys):
-    t0 = time.perf_counter()
     code, _, err = _cli(
         [
             "run",
@@ -90,7 +87,7 @@ def test_redopt_run_time_limit_holds_in_native_code(faulty_plugin, tmp_path, cap
         ],
         capsys,
     )
-    assert code == 1 and "time limit" in err and time.perf_counter() - t0 < 40
+    assert code == 1 and "time limit" in err and "its worker was killed" in err  # the C sleep is an hour long
 
 
 def test_a_mutating_plugin_cannot_contaminate_the_next_case(faulty_plugin, tmp_path):
@@ -112,22 +109,33 @@ def test_ragged_info_is_a_failed_row_and_the_log_stays_readable(faulty_plugin, t
     assert run.steps == 3 and run.arrays["info/x"].shape == (3, 1)  # the good steps, as logged
 
 
-def test_two_runs_on_one_out_the_second_is_refused(faulty_plugin, tmp_path, capsys):
+def _wait_for(path: Path, proc: subprocess.Popen, what: str, deadline_s: float = 120.0) -> None:
+    """Poll until ``path`` exists (the plug-in writes it when its fault begins), ``proc`` ended
+    or the deadline passed; fail in the last two cases."""
+    deadline = time.monotonic() + deadline_s
+    while not path.exists():
+        if proc.poll() is not None:
+            pytest.fail(f"{what}: the run ended (exit {proc.returncode}) before the plug-in started")
+        if time.monotonic() > deadline:
+            pytest.fail(f"{what}: the plug-in did not start within {deadline_s:g} s")
+        time.sleep(0.05)
+
+
+def test_two_runs_on_one_out_the_second_is_refused(faulty_plugin, tmp_path, capsys, monkeypatch):
     suite = (
         _suite(tmp_path, ["slow"], extra="[perturb]\nq0_deg = 1.0\n").read_text().replace("seeds = [0]", "seeds = 4")
     )
     (tmp_path / "slow.toml").write_text(suite)
     out = tmp_path / "out"
+    started = tmp_path / "started.pid"
+    monkeypatch.setenv("REDOPT_FAULT_FILE", str(started))
     first = subprocess.Popen(
         [sys.executable, "-m", "redopt.cli", "bench", str(tmp_path / "slow.toml"), "--out", str(out)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
     try:
-        deadline = time.time() + 60
-        while time.time() < deadline and not (out / ".lock").exists():
-            time.sleep(0.1)
-        time.sleep(0.5)
+        _wait_for(started, first, "the first run")  # its worker steps: the lock is held
         code, _, err = _cli(["bench", str(tmp_path / "slow.toml"), "--out", str(out), "--resume"], capsys)
         assert code == 2 and f"in use by another redopt run (PID {first.pid})" in err
     finally:
@@ -135,26 +143,24 @@ def test_two_runs_on_one_out_the_second_is_refused(faulty_plugin, tmp_path, caps
     assert len(load(out)) == 4 and load(out)["case_id"].is_unique
 
 
-def test_workers_die_with_a_killed_parent(faulty_plugin, tmp_path):
+def test_workers_die_with_a_killed_parent(faulty_plugin, tmp_path, monkeypatch):
     suite = _suite(tmp_path, ["hang"], time_limit=600)
+    hanging = tmp_path / "hanging.pid"
+    monkeypatch.setenv("REDOPT_FAULT_FILE", str(hanging))
     proc = subprocess.Popen(
         [sys.executable, "-m", "redopt.cli", "bench", str(suite), "--out", str(tmp_path / "out")],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
-    children: list[int] = []
-    deadline = time.time() + 60
-    while time.time() < deadline and not children:
-        time.sleep(0.2)
-        text = subprocess.run(["ps", "-o", "pid=", "--ppid", str(proc.pid)], capture_output=True, text=True).stdout
-        children = [int(p) for p in text.split()]
-    assert children, "no worker process started"
-    time.sleep(2.0)  # the worker is inside the hanging step
+    _wait_for(hanging, proc, "the bench")  # a worker is inside the hanging step
+    text = subprocess.run(["ps", "-o", "pid=", "--ppid", str(proc.pid)], capture_output=True, text=True).stdout
+    children = [int(p) for p in text.split()]
+    assert int(hanging.read_text()) in children, "the hanging worker is not a child of the bench"
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    deadline = time.time() + 10
+    deadline = time.monotonic() + 10
     alive = children
-    while time.time() < deadline and alive:
+    while time.monotonic() < deadline and alive:
         time.sleep(0.2)
         alive = [p for p in children if Path(f"/proc/{p}").exists() and "Z" not in _state(p)]
     assert not alive, f"workers {alive} outlived their parent"

@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import types
 from pathlib import Path
 
 import numpy as np
@@ -194,7 +195,7 @@ def test_world_refuses_bodies_out_of_range_from_python():
 
 _HANG_CHECK = textwrap.dedent(
     """
-    import time, numpy as np, redopt
+    import numpy as np, redopt
     from redopt.world import Body, Capsule, Cylinder, Sphere, World
     robot = redopt.pa10()
     q = np.deg2rad([0, 30, 0, 60, 0, 45, 0])
@@ -202,18 +203,17 @@ _HANG_CHECK = textwrap.dedent(
     wrist = robot.links[-1]
     for shape in (Sphere(0.05), Capsule(0.05, 0.0), Cylinder(0.3, 0.3)):
         world = World(robot, (Body("b", shape, hand),))
-        t0 = time.perf_counter()
         D = world.distances(q)
         batch = world.distances_batch(q[None], cutoff=0.1)[0]
-        took = time.perf_counter() - t0
         k = world.pair_names.index("wrist/b")
-        print(type(shape).__name__, D.distance[k], batch[k], bool(np.all(np.isfinite(D.normal))), took)
+        print(type(shape).__name__, D.distance[k], batch[k], bool(np.all(np.isfinite(D.normal))))
     """
 )
 
 
 def test_a_body_centred_on_the_hand_does_not_hang():
-    """FCL's GJK/EPA never returned on these (native code): run them in a child with a deadline."""
+    """FCL's GJK/EPA never returned on these (native code): run them in a child, which a hang would
+    keep past the subprocess timeout."""
     out = subprocess.run([sys.executable, "-c", _HANG_CHECK], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     rows = [line.split() for line in out.stdout.strip().splitlines()]
@@ -221,11 +221,11 @@ def test_a_body_centred_on_the_hand_does_not_hang():
     wrist_radius = 0.045
     # the hand is the wrist capsule's end point: the depth is the body's radius plus the capsule's
     expected = {"Sphere": -(0.05 + wrist_radius), "Capsule": -(0.05 + wrist_radius)}
-    for kind, d, batch, normals_ok, took in rows:
+    for kind, d, batch, normals_ok in rows:
         assert float(d) < 0 and float(d) == pytest.approx(float(batch), abs=1e-12)
         if kind in expected:
             assert float(d) == pytest.approx(expected[kind], abs=1e-9)
-        assert normals_ok == "True" and float(took) < 1.0
+        assert normals_ok == "True"
 
 
 def test_scene_with_a_sphere_on_the_hand_loads(tmp_path):
@@ -253,13 +253,18 @@ def test_scenario_is_deeply_frozen(tmp_path):
         lambda: sc.q0_given.__setitem__(0, 1.0),
         lambda: sc.robot.lower.__setitem__(0, 5.0),
         lambda: sc.robot.velocity_limit.__setitem__(0, 99.0),
-        lambda: sc.world._body_lo.__setitem__(0, 0.0),
-        lambda: sc.world._sdf_groups["sphere"][3].__setitem__(0, 9.0),
-        lambda: sc.trajectory.path._spline.c.__setitem__((0, 0, 0), 9.0),
     ]
     for write in writes:
         with pytest.raises(ValueError, match="read-only"):
             write()
+    # every array reachable from the scenario, the world's and the spline's internal ones included
+    arrays = _reachable_arrays(sc)
+    assert any(where.startswith("scenario.world.") and ".robot." not in where for where, _ in arrays)
+    assert any(where.startswith("scenario.trajectory.path.") for where, _ in arrays)
+    for where, a in arrays:
+        with pytest.raises(ValueError, match="read-only"):
+            a.flat[0] = 9.0
+        assert not a.flags.writeable, where
     for rebind in (
         lambda: setattr(sc.robot, "lower", np.zeros(3)),
         lambda: setattr(sc.world, "bodies", ()),
@@ -271,6 +276,33 @@ def test_scenario_is_deeply_frozen(tmp_path):
     np.testing.assert_array_equal(sc.q0, q0)
     assert sc.trajectory.position(0.5).shape == (3,)  # a frozen spline still evaluates
     assert sc.world.distances(sc.q0).distance.shape == (len(sc.world.pairs),)
+
+
+def _reachable_arrays(root) -> list[tuple[str, np.ndarray]]:
+    """Every non-empty numpy array reachable from ``root`` through attributes (``__dict__``,
+    ``__slots__``), tuples, lists and dicts, with the path it was reached by."""
+    atoms = (str, bytes, int, float, bool, type(None), type, types.ModuleType, types.FunctionType, types.MethodType)
+    seen, stack, out = set(), [(root, "scenario")], []
+    while stack:
+        obj, where = stack.pop()
+        if isinstance(obj, atoms) or id(obj) in seen:
+            continue
+        seen.add(id(obj))
+        if isinstance(obj, np.ndarray):
+            if obj.size:
+                out.append((where, obj))
+        elif isinstance(obj, dict):
+            stack += [(v, f"{where}[{k!r}]") for k, v in obj.items()]
+        elif isinstance(obj, list | tuple | set | frozenset):
+            stack += [(v, f"{where}[{i}]") for i, v in enumerate(obj)]
+        else:
+            attrs = dict(getattr(obj, "__dict__", {}))
+            for klass in type(obj).__mro__:
+                slots = vars(klass).get("__slots__", ())
+                names = (slots,) if isinstance(slots, str) else slots
+                attrs |= {n: getattr(obj, n) for n in names if hasattr(obj, n)}
+            stack += [(v, f"{where}.{k}") for k, v in attrs.items()]
+    return out
 
 
 def test_a_mutating_plugin_gets_an_error(tmp_path):

@@ -12,7 +12,7 @@ import redopt
 from redopt import resolvers
 from redopt.manipulability import nullspace_projector
 from redopt.scenario import load_scenario, scenario_from_dict
-from redopt.simulate import _observation, simulate
+from redopt.simulate import observe, simulate
 from solvers.multipreview import MultiPreview
 from solvers.predictive import Predictive, StabilityWarning, kv_bound
 
@@ -36,7 +36,7 @@ def test_predictive_equals_multipreview_plus_damping(straight):
     q_tilde = straight.q0 + 0.1
     q = straight.q0 + np.array([0.01, -0.02, 0.0, 0.01, 0.02, 0.0, 0.01])
     q_prev = q - np.array([0.003, 0.001, -0.002, 0.0, 0.001, 0.002, -0.001])
-    obs = _observation(straight, 1.0, q, q_prev)
+    obs = observe(straight, 1.0, q, q_prev)
     laws = {}
     for cls in (MultiPreview, Predictive):
         r = cls(interval=0.6, count=1, kv=0.5)
@@ -156,8 +156,8 @@ def test_hand_stays_on_path(paper_runs, scn, name):
         np.testing.assert_allclose(q_hat[1:], expected, atol=1e-9)
 
 
-def test_paper_controllers_raise_amsip_over_pinv(paper_runs):
-    sc = dataclasses.replace(load_scenario("straight"), duration=6.0)
-    base = redopt.metrics(simulate(sc, resolvers.make("pinv")))["amsi_mean"]
+def test_paper_controllers_raise_amsip_over_pinv(paper_runs, pinv_runs):
+    steps = paper_runs["straight", "multipreview"].steps  # the paper runs' 6 s: the first 200 periods
+    base = float(np.mean(pinv_runs["straight"]["amsi"][:steps]))
     for name in ("multipreview", "predictive"):
         assert redopt.metrics(paper_runs["straight", name])["amsi_mean"] > base

@@ -1,4 +1,9 @@
-"""A test plug-in: a resolver that misbehaves on purpose, found through its entry point."""
+"""A test plug-in: a resolver that misbehaves on purpose, found through its entry point.
+
+With ``REDOPT_FAULT_FILE`` set, a "hang", "native" or "slow" resolver writes its process id to
+that file when its fault begins (the hang is entered, the first slow step starts), so that a test
+can wait for that moment instead of sleeping.
+"""
 
 from __future__ import annotations
 
@@ -11,6 +16,16 @@ import numpy as np
 
 from redopt.resolver import Command, Resolver
 from solvers.pinv import Pinv
+
+
+def _announce() -> None:
+    """Write this process's id to $REDOPT_FAULT_FILE (if set): the fault has begun."""
+    path = os.environ.get("REDOPT_FAULT_FILE")
+    if path:
+        tmp = f"{path}.{os.getpid()}.tmp"
+        with open(tmp, "w") as f:
+            f.write(str(os.getpid()))
+        os.replace(tmp, path)  # whole or absent, never half written
 
 
 class Faulty(Pinv):
@@ -44,6 +59,8 @@ class Faulty(Pinv):
     def step(self, obs):
         self.calls += 1
         if self.mode == "slow":
+            if self.calls == 1:
+                _announce()
             time.sleep(self.sleep)
         if self.mode == "print":
             print("noise from a plug-in")
@@ -60,6 +77,7 @@ class Faulty(Pinv):
         if self.mode == "shape":
             return Command(qdot=np.zeros(2))
         if self.mode == "hang":
+            _announce()
             time.sleep(3600)
         if self.mode == "die":
             os._exit(3)
@@ -76,6 +94,7 @@ class Faulty(Pinv):
                 f.write(str(child))
             time.sleep(3600)
         if self.mode == "native":
+            _announce()
             ctypes.CDLL(None).sleep(3600)
         if self.mode == "mutate":  # the arrays are read-only: this raises (else the next case would see it)
             self.scenario.robot.lower[0] = 5.0

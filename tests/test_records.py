@@ -1,0 +1,184 @@
+"""The record schemas (run log, metrics, results table, case) and their files: each is declared once,
+and files written before that change still load (tests/data/legacy_results)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import redopt
+from redopt.bench import COLUMNS, ROW_COLUMNS, TIMING_COLUMNS, load, load_run, load_suite, run_suite
+from redopt.bench.case import failed_row
+from redopt.bench.columns import PANDAS_DTYPES
+from redopt.bench.suite import Case
+from redopt.metrics import METRIC_NAMES, METRICS
+from redopt.resolver import Command, Resolver
+from redopt.run import STEP_ARRAY_NAMES, STEP_ARRAYS, Run
+
+ROOT = Path(__file__).resolve().parents[1]
+SMOKE = ROOT / "benchmarks" / "smoke.toml"
+SCENE = ROOT / "benchmarks" / "smoke_scene.toml"
+LEGACY = Path(__file__).parent / "data" / "legacy_results"
+LEGACY_RUN = "938cb29942b4e65e"  # pinv, seed 0: in the table and with its run folder
+LEGACY_JOURNALLED = "98fcb51fb85d0c60"  # gradient(gain=50), seed 1: in the journal only
+
+
+def _case(**over) -> Case:
+    fixed = {
+        "scenario": "straight",
+        "scenario_hash": "0123456789abcdef",
+        "resolver": "pinv",
+        "params": {"kp": 5.0},
+        "effective": {"kp": 5.0},
+        "fingerprint": "fedcba9876543210",
+        "version": "0.1.0",
+        "seed": 3,
+        "plant": {"type": "servo_lag", "tau": 0.05, "order": 1},
+        "time_limit": 600.0,
+        "perturb": {"q0_deg": 2.0, "bodies_m": 0.01},
+    }
+    return Case(**{**fixed, **over})
+
+
+# -- case ids ------------------------------------------------------------------------------------
+
+
+def test_case_id_of_a_fixed_case_is_pinned():
+    """The literal ids of a fixed case: a change of the id scheme (what is hashed, how) fails here,
+    and would make every stored results directory stale."""
+    case = _case()
+    assert case.case_id == "18d71bf19ce1c141"
+    assert case.case_key == "f140d7946a06871a"
+    assert case.label == "pinv(kp=5)" and case.plant_label == "servo_lag(order=1,tau=0.05)"
+    # what the id leaves out: the time limit, the scenario text and file, the load-time bounds
+    same = _case(time_limit=5.0, scenario_text="x", scenario_source="elsewhere.toml", max_steps=9)
+    assert same.case_id == case.case_id
+
+
+def test_case_goes_to_plain_data_and_back():
+    case = _case(scenario_text="name = 'x'", seeds_represented=3, max_steps=100)
+    data = case.to_dict()
+    assert json.loads(json.dumps(data)) == data  # plain data, what a worker receives
+    assert Case.from_dict({**data, "timing": "isolated", "workers": 2}) == case  # executor entries left out
+
+
+# -- the run log -----------------------------------------------------------------------------------
+
+
+def test_simulate_logs_exactly_the_step_arrays():
+    run = redopt.simulate(redopt.load_scenario(SCENE), redopt.resolvers.make("pinv"), max_periods=3)
+    assert list(run.arrays) == list(STEP_ARRAY_NAMES)
+    dof, pairs = run.q_final.size, len(run.pair_names)
+    widths = {"dof": dof, "pairs": pairs}
+    for a in STEP_ARRAYS:
+        expected = (3,) if a.width is None else (3, widths.get(str(a.width), a.width))
+        assert run[a.name].shape == expected, a.name
+
+
+def test_a_run_without_steps_has_empty_arrays_of_the_right_widths():
+    class Refuses(Resolver):
+        name = "refuses"
+
+        def reset(self, scenario, rng):
+            raise RuntimeError("no")
+
+        def step(self, obs):
+            return Command(qdot=np.zeros(obs.robot.dof))
+
+    run = redopt.simulate(redopt.load_scenario(SCENE), Refuses())
+    assert run.status == "failed" and run.steps == 0 and list(run.arrays) == list(STEP_ARRAY_NAMES)
+    assert run["q"].shape == (0, 7) and run["distance"].shape == (0, len(run.pair_names)) and run["t"].shape == (0,)
+    m = redopt.metrics(run)
+    assert all(m[x.name] == 0 for x in METRICS if x.kind == "int")
+
+
+def test_a_run_folder_of_the_earlier_version_loads_and_saves_the_same_bytes(tmp_path):
+    run = load_run(LEGACY, LEGACY_RUN)
+    assert run.steps == 50 and run.status == "ok" and run.resolver == "pinv"
+    assert list(run.arrays) == list(STEP_ARRAY_NAMES) and run.q_final.shape == (7,)
+    assert isinstance(run.pair_names, tuple) and run.scenario_source.endswith("smoke_scene.toml")
+    run.save(tmp_path / "again")
+    folder = LEGACY / "runs" / LEGACY_RUN
+    assert (tmp_path / "again" / "run.json").read_bytes() == (folder / "run.json").read_bytes()
+    with np.load(folder / "run.npz") as old, np.load(tmp_path / "again" / "run.npz") as new:
+        assert old.files == new.files
+        for k in old.files:
+            assert old[k].dtype == new[k].dtype and np.array_equal(old[k], new[k]), k
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("{", r"run.json: not JSON"),
+        ("[1, 2]", r"run.json: expected a JSON object, got list"),
+        ('{"scenario": "s"}', r"run.json: resolver: required field is missing"),
+        ('{"scenario": "s", "colour": 1}', r"run.json: unknown field\(s\) \['colour'\]"),
+    ],
+)
+def test_a_malformed_run_json_is_a_config_error(tmp_path, text, match):
+    folder = tmp_path / "r"
+    shutil.copytree(LEGACY / "runs" / LEGACY_RUN, folder)
+    (folder / "run.json").write_text(text)
+    with pytest.raises(redopt.ConfigError, match=match):
+        Run.load(folder)
+
+
+# -- metrics and the results table -----------------------------------------------------------------
+
+
+def test_metrics_come_in_the_declared_order(pinv_runs):
+    run = pinv_runs["cluttered"]
+    m = redopt.metrics(run)
+    assert list(m)[: len(METRICS)] == list(METRIC_NAMES)
+    assert list(m)[len(METRICS) :] == [f"min_clearance_{run.link_names[i]}_m" for i in sorted(set(run.pair_links))]
+    for metric in METRICS:
+        kind = {"str": str, "int": int, "float": float}[metric.kind]
+        assert isinstance(m[metric.name], kind), metric.name
+
+
+def test_columns_are_declared_once_and_documented():
+    assert len(set(ROW_COLUMNS)) == len(ROW_COLUMNS) == len(COLUMNS)
+    assert [c for c in ROW_COLUMNS if c in METRIC_NAMES] == list(METRIC_NAMES)
+    assert set(TIMING_COLUMNS) == {c.name for c in COLUMNS if c.timing}
+    columns_section = (ROOT / "docs" / "benchmarks.md").read_text().split("### Columns", 1)[1].split("\n## ", 1)[0]
+    undocumented = [c for c in ROW_COLUMNS if f"`{c}`" not in columns_section]
+    assert not undocumented, f"docs/benchmarks.md, Columns, does not define {undocumented}"
+
+
+def test_a_failed_row_has_every_column_and_no_steps():
+    case = load_suite(SMOKE).cases()[0]
+    row = failed_row(case.to_dict(), "worker died", 1.5)
+    assert list(row) == list(ROW_COLUMNS)
+    assert row["status"] == "failed" and row["reason"] == "worker died" and row["wall_time_s"] == 1.5
+    for metric in METRICS:
+        if metric.kind == "int":
+            assert row[metric.name] == 0
+        elif metric.kind == "float":
+            assert np.isnan(row[metric.name])
+
+
+def test_a_results_directory_of_the_earlier_version_loads():
+    df = load(LEGACY)
+    assert list(df.columns) == list(ROW_COLUMNS)
+    assert {c.name: str(df[c.name].dtype) for c in COLUMNS} == {c.name: PANDAS_DTYPES[c.kind] for c in COLUMNS}
+    assert sorted(df["case_id"]) == sorted(["938cb29942b4e65e", "8d053418bcffc8ed", LEGACY_JOURNALLED])
+    assert (df["status"] == "ok").all() and (df["steps"] == 50).all()
+    table = pd.read_parquet(LEGACY / "results.parquet")
+    pd.testing.assert_frame_equal(df.iloc[: len(table)], table, check_exact=True)  # the table, as written
+
+
+def test_resume_of_a_results_directory_of_the_earlier_version(tmp_path):
+    out = tmp_path / "legacy"
+    shutil.copytree(LEGACY, out)
+    df = run_suite(SMOKE, out, executor="inline", resume=True, only="smoke/pinv/*", progress=False)
+    assert len(df) == 2 and (df["status"] == "ok").all()
+    everything = load(out)
+    assert LEGACY_JOURNALLED in set(everything["case_id"])  # the journalled row was consolidated, not lost
+    assert not (out / "results.jsonl").exists()
+    segments = json.loads((out / "provenance.json").read_text())
+    assert [s["suite_name"] for s in segments] == ["smoke", "smoke"]
