@@ -3,8 +3,9 @@
 
 Run: ``python benchmarks/bench_mpc.py [--steps 120] [--compiled]``. Goal: N = 10 with the default
 solver (IPOPT), median under 10 ms and p95 under 30 ms (the control period). ``--compiled`` adds
-rows with the NLP compiled to C (about 30 s of compiling per problem the first time, cached).
-sqpmethod at N = 20 on `cluttered` is skipped: over a second per step.
+rows with the NLP compiled to C (compiled once per problem, cached). sqpmethod at N = 20 on
+`cluttered` is skipped (far beyond the control period). docs/resolvers.md (The MPC resolver) has
+the figures.
 """
 
 from __future__ import annotations

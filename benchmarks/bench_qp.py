@@ -3,7 +3,8 @@ backend: on `cluttered` with everything on, and on `straight` with the collision
 objective off (the plain position task with joint limits that pink and mink solve).
 
 Run: ``python benchmarks/bench_qp.py``. Goals: median under 250 us on `cluttered` for the default
-backend; on the plain task no slower than pink or mink (about 80 us median on this machine).
+backend; on the plain task no slower than pink or mink (docs/resolvers.md, The QP resolver, has
+their figure and this script's).
 """
 
 from __future__ import annotations

@@ -4,8 +4,9 @@ At each period the clearance constraints use d(q^) + grad d(q^) (q - q^) about t
 previous plan q^; this compares that model with the true distance at the plan the solver returned,
 for every pair that had a constraint, over a closed-loop run of `cluttered`.
 
-Run: ``python benchmarks/mpc_linearisation.py``. Measured: median 1.8e-6 m, p99 1.2e-4 m, max
-1.6e-4 m (pairs closer than 2 cm alike), against the 5 mm safety distance.
+Run: ``python benchmarks/mpc_linearisation.py``. Prints the median, 99th percentile and largest
+error [m], over all pairs and over the pairs closer than 2 cm, to compare with the 5 mm safety
+distance (docs/resolvers.md, The MPC resolver, has the figures).
 """
 
 from __future__ import annotations

@@ -6,9 +6,9 @@ by their smallest pair distance; the best few are improved by SLSQP (maximise s 
 pair distance >= s and the hand on r_d(t)). The printed value is the largest smallest-distance
 found: a lower bound on what is attainable, and in practice close to it.
 
-Run: ``python benchmarks/scene_clearance.py cluttered [--from 3.6 --to 7.2 --step 0.3]``. On the
-shipped `cluttered` it is 0.010 m at every time (bounded by the forearm's reach to the target box,
-see ``PotentialOptions.exempt_target_links``), against -0.085 m for `pinv`'s own run.
+Run: ``python benchmarks/scene_clearance.py cluttered [--from 3.6 --to 7.2 --step 0.3]``; it
+prints `pinv`'s own clearance beside it. docs/scenarios.md (Is a scene solvable?) has the figures
+for the shipped `cluttered`.
 """
 
 from __future__ import annotations

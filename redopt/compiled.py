@@ -3,10 +3,9 @@
 ``fast(f)`` generates C for the CasADi Function ``f``, compiles it with the C compiler into a
 cache directory (``$REDOPT_CACHE``, else ``~/.cache/redopt``), keyed by a hash of the source, and
 returns a :class:`FastFunction`: inputs and outputs are preallocated numpy arrays bound to the
-function's memory, so a call costs the arithmetic plus about 0.1 us, against 15 us for a CasADi
-call from Python with numpy arguments. Without a compiler (or with ``REDOPT_COMPILE=0``) the same
-interface runs CasADi's virtual machine after one warning: 1.5x slower for the geometry kernel,
-10x for the AMSI gradient (measured).
+function's memory, so a call costs the arithmetic and no conversion of its arguments. Without a
+compiler (or with ``REDOPT_COMPILE=0``) the same interface runs CasADi's virtual machine after one
+warning. docs/world.md (The geometry kernel) gives the measured call costs of both.
 
 The arrays a call returns are the function's own buffers: the next call overwrites them.
 """
@@ -170,7 +169,7 @@ def compiled_nlpsol(solver: ca.Function, plugin: str, options: dict[str, Any]) -
     and their derivatives, cached per machine), with ``options`` (Function-valued options, e.g.
     hess_lag, compiled too); None without a compiler."""
     name = solver.name()
-    # -O1: as fast as -O2 on these sources and compiles in half the time (about 30 s for N = 10)
+    # -O1: the generated NLP code runs as fast as with -O2 and compiles faster (docs/world.md)
     functions = [solver.oracle()] + [solver.get_function(f) for f in solver.get_function()]
     library = compile_library(_source(functions, f"{name}_nlp"), f"{name}_nlp", "-O1")
     if library is None:
