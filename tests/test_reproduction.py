@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import tomllib
 from pathlib import Path
 
@@ -9,6 +10,7 @@ import numpy as np
 import pytest
 import tomli_w
 
+import redopt
 from redopt.bench import run_suite
 from redopt.paper import comparison_table, jump_table, load_paper, prediction_table, write_reproduction
 
@@ -53,3 +55,15 @@ def test_write_reproduction(paper_dir, tmp_path):
     assert "### straight: amsip_mean, Multi-Preview against predictive" in text
     for f in ("angles_straight_q1.png", "amsip_straight.png", "omega_curve.png", "amsi_curve.png"):
         assert (tmp_path / "rep" / f).stat().st_size > 1000
+
+
+def test_each_run_is_analysed_with_its_own_robot(paper_dir):
+    res = load_paper(paper_dir)
+    run = res.run(str(res.table["case_id"].iloc[0]))
+    assert run.scenario_source.endswith(f"{run.scenario}.toml")
+    robot = res.robot(run)
+    assert robot is res.robot(run)  # loaded once
+    assert robot.dof == redopt.load_scenario(run.scenario_source).robot.dof
+    lost = dataclasses.replace(run, scenario_source="/nowhere/gone.toml", scenario="gone")
+    with pytest.raises(redopt.ConfigError, match=r"of the gone/.* runs \('/nowhere/gone.toml'\) does not load"):
+        res.robot(lost)

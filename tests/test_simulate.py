@@ -174,9 +174,11 @@ def test_run_save_load_roundtrip(straight, tmp_path):
 
 def test_make_plant_errors():
     assert isinstance(make_plant("ideal"), Ideal)
-    with pytest.raises(redopt.ConfigError, match="valid plants: ideal, servo_lag"):
+    with pytest.raises(redopt.UnknownNameError, match="valid plants: ideal, servo_lag"):
         make_plant("rigid")
-    with pytest.raises(redopt.ConfigError, match="unknown parameter"):
+    with pytest.raises(redopt.UnknownNameError, match="unknown parameter"):
         make_plant("servo_lag", zeta=1)
-    with pytest.raises(redopt.RedoptError, match="plant.tau"):
+    with pytest.raises(redopt.ValueRangeError, match="plant.tau"):
         ServoLag(tau=-1)
+    with pytest.raises(redopt.ValueRangeError, match="plant.order: expected 1 or 2"):
+        ServoLag(order=3)

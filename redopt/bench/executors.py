@@ -46,6 +46,7 @@ from ..errors import ConfigError, UnknownNameError, ValueRangeError
 from ..interrupt import ignore
 from ..run import Run
 from .case import failed_row, run_case, warm_case
+from .suite import Case
 
 __all__ = [
     "EXECUTORS",
@@ -119,11 +120,9 @@ def warm_cases(cases: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """One case per distinct (scene instance, resolver settings): what the warm-up builds."""
     seen: dict[str, dict[str, Any]] = {}
     for case in cases:
-        perturb = case.get("perturb") or {}
-        instance = case["seed"] if perturb.get("bodies_m") else 0  # only moved bodies change the kernels
-        key = json.dumps(
-            [case["scenario_hash"], perturb, instance, case["resolver"], case["params"]], sort_keys=True, default=str
-        )
+        c = Case.from_dict(case)
+        instance = c.seed if c.perturb.get("bodies_m") else 0  # only moved bodies change the kernels
+        key = json.dumps([c.scenario_hash, c.perturb, instance, c.resolver, c.params], sort_keys=True, default=str)
         seen.setdefault(key, case)
     return list(seen.values())
 
@@ -183,13 +182,13 @@ def _alarm(seconds: float) -> Iterator[None]:
 
 def _inline(warm: list[dict[str, Any]], cases: list[dict[str, Any]], on_result: Result, on_warm: Tick | None) -> None:
     for case in warm:
-        with _alarm(case.get("time_limit") or 0):
+        with _alarm(Case.from_dict(case).time_limit or 0):
             warm_case(case)
         if on_warm:
             on_warm()
     for case in cases:
         case = {**case, "timing": "inline", "workers": 1}
-        with _alarm(case.get("time_limit") or 0):
+        with _alarm(Case.from_dict(case).time_limit or 0):
             row, run = run_case(case)
         on_result(case, row, run)
 
@@ -336,7 +335,7 @@ def _drain(ctx: Any, pool: list[_Worker], pending: deque[Any], on_result: Result
                     else:
                         on_result(case, *result)
                     continue
-            limit = case.get("time_limit") or float("inf")
+            limit = Case.from_dict(case).time_limit or float("inf")
             dead = not w.proc.is_alive()
             late = now - w.started > limit + _GRACE
             if dead or late:
