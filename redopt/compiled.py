@@ -34,6 +34,7 @@ __all__ = [
     "cache_dir",
     "compile_library",
     "compile_seconds",
+    "compiler",
 ]
 
 Array = NDArray[np.float64]
@@ -62,16 +63,21 @@ def compile_seconds() -> float:
     return _CLOCK.seconds
 
 
-def _compiler() -> str | None:
+def compiler() -> str | None:
+    """The C compiler functions are compiled with (``$CC``, else gcc, else cc), or None when there
+    is none or ``REDOPT_COMPILE=0`` (CasADi's virtual machine runs them then)."""
     if os.environ.get("REDOPT_COMPILE", "1") == "0":
         return None
     return os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
 
 
+_compiler = compiler  # the former private name, still used by tests of other modules
+
+
 def compile_library(source: str, stem: str, optimise: str = "-O2") -> Path | None:
     """Compile C ``source`` to a shared library in the cache (reused when present); None when there
     is no compiler or the compile failed (with a warning). ``optimise``: the gcc -O flag."""
-    cc = _compiler()
+    cc = compiler()
     if cc is None:
         return None
     flags = (optimise, *_FLAGS)

@@ -32,7 +32,7 @@ def test_expansion_and_ids_are_stable():
     assert len({c.case_id for c in ca}) == 6
     labels = sorted({c.label for c in ca})
     assert labels == ["gradient(gain=200)", "gradient(gain=50)", "pinv"]
-    # the id is a hash of the configuration: a known value guards against accidental changes
+    # the id is a hash of the configuration (tests/test_records.py pins the literal id of a fixed case)
     pinv0 = next(c for c in ca if c.label == "pinv" and c.seed == 0)
     assert pinv0.case_id == redopt.bench.suite.case_id(pinv0.identity())
     assert len(pinv0.case_id) == 16

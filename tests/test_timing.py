@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from redopt import compiled
 from redopt.bench import run_suite
 from redopt.bench.executors import default_workers, usable_cores
 
@@ -24,10 +25,8 @@ def cold_cache(tmp_path, monkeypatch):
 
 
 def test_no_timed_case_overlaps_a_compile_or_another_case_on_its_core(cold_cache, tmp_path):
-    import shutil
-
-    if shutil.which("gcc") is None and shutil.which("cc") is None:
-        pytest.skip("needs a C compiler (the compiled kernels)")
+    if compiled.compiler() is None:
+        pytest.skip("needs a C compiler (the compiled kernels), and REDOPT_COMPILE not 0")
     suite = tmp_path / "t.toml"
     suite.write_text(
         f'name = "t"\nscenarios = ["{SCENE}"]\nseeds = 2\n[perturb]\nbodies_m = 0.01\n'
