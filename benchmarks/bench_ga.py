@@ -14,7 +14,7 @@ import numpy as np
 import redopt
 from redopt import registry
 from redopt.amsip import amsip_from_distances
-from redopt.simulate import _observation
+from redopt.simulate import observe
 from solvers.ga import GASettings, OneStepGA
 
 
@@ -47,7 +47,7 @@ def main() -> None:
         times = []
         q_prev = sc.q0
         for k in range(200):
-            obs = _observation(sc, 0.03 * k, sc.q0, q_prev)
+            obs = observe(sc, 0.03 * k, sc.q0, q_prev)
             t0 = time.perf_counter()
             cmd = r.step(obs)
             cmd.evaluate(obs.t, obs.q)

@@ -1,11 +1,18 @@
-"""redopt: compare redundancy-resolution methods for redundant manipulators."""
+"""redopt: compare redundancy-resolution methods for redundant manipulators.
+
+``import redopt`` loads the core only; the harness (``redopt.bench``, with pandas), the figures
+(``redopt.plot``, with matplotlib) and the paper's reproduction (``redopt.paper``) load on first use.
+"""
 
 from __future__ import annotations
 
-from . import bench, plot, registry
+import importlib
+from typing import TYPE_CHECKING, Any
+
+from . import registry
 from .amsip import PotentialOptions, amsip
 from .errors import ConfigError, RedoptError, ResolverError, ShapeError, UnknownNameError, ValueRangeError
-from .geometry import Body, World
+from .geometry import Body, Box, Capsule, Cylinder, RoundedBox, Shape, Sphere, World
 from .kinematics import DHTable
 from .manipulability import (
     amsi,
@@ -16,32 +23,63 @@ from .manipulability import (
     omega,
 )
 from .metrics import metrics
-from .resolver import Command, Observation, Resolver
+from .resolved_rate import ResolvedRateLaw
+from .resolver import Command, Observation, Resolver, setting
 from .robot import AvoidancePoint, Link, Robot, pa10, planar
 from .run import Run
 from .scenario import Scenario, load_scenario
 from .simulate import simulate
+from .trajectory import Arc, HandPath, Segment, Trajectory, Waypoints
+
+if TYPE_CHECKING:
+    from . import bench, paper, plot
 
 __version__ = "0.1.0"
 
+_LAZY = ("bench", "paper", "plot")
+"""Subpackages imported on first attribute access (they pull in pandas or matplotlib)."""
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
+
 __all__ = [
+    "Arc",
     "AvoidancePoint",
     "Body",
+    "Box",
+    "Capsule",
     "Command",
     "ConfigError",
+    "Cylinder",
     "DHTable",
+    "HandPath",
     "Link",
     "Observation",
     "PotentialOptions",
     "RedoptError",
+    "ResolvedRateLaw",
     "Resolver",
     "ResolverError",
     "Robot",
+    "RoundedBox",
     "Run",
     "Scenario",
+    "Segment",
+    "Shape",
     "ShapeError",
+    "Sphere",
+    "Trajectory",
     "UnknownNameError",
     "ValueRangeError",
+    "Waypoints",
     "World",
     "amsi",
     "amsip",
@@ -54,8 +92,10 @@ __all__ = [
     "nullspace_projector",
     "omega",
     "pa10",
+    "paper",
     "planar",
     "plot",
     "registry",
+    "setting",
     "simulate",
 ]

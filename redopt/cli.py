@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .errors import ConfigError, RedoptError
+from .errors import ConfigError, RedoptError, ValueRangeError
 
 if TYPE_CHECKING:
     from .scenario import Scenario
@@ -64,14 +64,13 @@ def _run(args: argparse.Namespace) -> int:
     from .bench.suite import Case, effective_params, redopt_version
     from .config import read_text
     from .fingerprint import code_fingerprint
-    from .perturb import load_instance
     from .plot import save_run_figure
-    from .scenario import scenario_file
+    from .scenario import load_instance, scenario_file
 
     if args.seed < 0 or args.seed > 2**63 - 1:
-        raise ConfigError(f"--seed: expected a whole number from 0 to 2^63 - 1, got {args.seed}")
+        raise ValueRangeError(f"--seed: expected a whole number from 0 to 2^63 - 1, got {args.seed}")
     if not args.time_limit > 0:
-        raise ConfigError(f"--time-limit: expected a number of seconds > 0, got {args.time_limit}")
+        raise ValueRangeError(f"--time-limit: expected a number of seconds > 0, got {args.time_limit}")
     file = scenario_file(args.scenario)
     text = read_text(file)
     scenario, perturbation = load_instance(text, str(file), args.seed)
@@ -176,7 +175,7 @@ def _bench(args: argparse.Namespace) -> int:
     check_executor(args.executor, args.workers, args.scheduler)
     for flag, value in (("--max-cases", args.max_cases), ("--max-steps", args.max_steps)):
         if value < 1:
-            raise ConfigError(f"{flag}: expected a whole number >= 1, got {value}")
+            raise ValueRangeError(f"{flag}: expected a whole number >= 1, got {value}")
     for flag, text in (("--out", args.out), ("--only", args.only)):
         if text is not None and not text.strip():
             raise ConfigError(f"{flag}: expected a non-empty value")
@@ -212,7 +211,7 @@ def _report(args: argparse.Namespace) -> int:
 
 def _reproduce(args: argparse.Namespace) -> int:
     """Tables and figures of the paper's claims from a results directory of benchmarks/paper.toml."""
-    from .reproduction import write_reproduction
+    from .paper import write_reproduction
 
     print(f"reproduction: {write_reproduction(args.directory, args.out)}")
     return 0
@@ -247,7 +246,6 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--executor",
         default="process",
-        choices=("process", "serial", "inline", "dask"),
         help="process (default: pinned workers), serial (one worker), inline (this process), dask",
     )
     bench.add_argument("--workers", type=int, help="worker processes (default: the cores less one, at least 1)")

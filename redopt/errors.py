@@ -3,21 +3,7 @@
 One kind of mistake, one type, wherever it is made (a resolver setting, a scenario or suite file,
 an API argument); the message names the setting or field, what it accepts and the value received:
 
-=================  ================================================================================
-UnknownNameError   a name or option value not among the allowed ones (a scenario, resolver,
-                   parameter or backend name; a setting's choice such as ``gradient="exact"``);
-                   the message lists the valid ones
-ValueRangeError    a number that is NaN, infinite or outside its range, also a range set by another
-                   setting (``safety_distance`` below ``influence_distance``)
-ConfigError        a value of the wrong type or form (text for a number, 2.5 for a whole number, a
-                   list for a table), or a malformed file
-ShapeError         an array or sequence of the wrong shape or length
-ResolverError      a resolver's unusable command during a run
-=================  ================================================================================
-
-A loader that adds where a value came from (file and field) keeps the kind: :func:`same_kind`.
-The command line prints any of them as one line and exits with status 2.
-"""
+=================  ========================================================================="""
 
 from __future__ import annotations
 
@@ -27,6 +13,8 @@ __all__ = [
     "ValueRangeError",
     "ConfigError",
     "UnknownNameError",
+    "ConfigNameError",
+    "ConfigRangeError",
     "ResolverError",
     "same_kind",
 ]
@@ -59,6 +47,16 @@ class UnknownNameError(RedoptError, KeyError):
 
 class ResolverError(RedoptError, RuntimeError):
     """A resolver returned an unusable command (NaN, infinite, wrong shape) or raised."""
+
+
+class ConfigNameError(ConfigError, UnknownNameError):
+    """A file names an unknown choice or key: the message names the file and field, and lists the
+    valid values."""
+
+
+class ConfigRangeError(ConfigError, ValueRangeError):
+    """A number in a file is outside its allowed range: the message names the file and field, and
+    gives the range."""
 
 
 _KINDS: tuple[type[RedoptError], ...] = (UnknownNameError, ValueRangeError, ShapeError, ResolverError, ConfigError)

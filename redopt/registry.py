@@ -24,7 +24,18 @@ from .limits import check_name
 from .resolver import Parameter, Resolver
 from .settings import type_name
 
-__all__ = ["available", "clashes", "get", "make", "register", "coerce_param", "type_name", "ENTRY_POINT_GROUP"]
+__all__ = [
+    "registered",
+    "unregister",
+    "available",
+    "clashes",
+    "get",
+    "make",
+    "register",
+    "coerce_param",
+    "type_name",
+    "ENTRY_POINT_GROUP",
+]
 
 ENTRY_POINT_GROUP = "redopt.resolvers"
 
@@ -106,6 +117,20 @@ def register(cls: type[Resolver]) -> type[Resolver]:
         )
     _REGISTRY.runtime[name] = cls
     return cls
+
+
+def registered() -> dict[str, type[Resolver]]:
+    """The resolvers registered at run time (``register``), by name (a copy)."""
+    return dict(_REGISTRY.runtime)
+
+
+def unregister(name: str) -> None:
+    """Forget the runtime registration ``name`` (UnknownNameError if there is none; installed
+    resolvers cannot be unregistered)."""
+    if name not in _REGISTRY.runtime:
+        known = ", ".join(sorted(_REGISTRY.runtime)) or "(none)"
+        raise UnknownNameError(f"unregister: no resolver {name[:80]!r} registered at run time; registered: {known}")
+    del _REGISTRY.runtime[name]
 
 
 def get(name: str) -> type[Resolver]:

@@ -12,7 +12,7 @@ import redopt
 from redopt import compiled, registry
 from redopt.manipulability import damped_pinv
 from redopt.scenario import load_scenario, scenario_from_dict
-from redopt.simulate import _observation, simulate
+from redopt.simulate import observe, simulate
 
 
 def _free():
@@ -31,7 +31,7 @@ def _first(sc, q=None, t=2.0, **params):
     r = registry.make("mpc", **params)
     r.reset(sc, np.random.default_rng(0))
     q = sc.q0 if q is None else q
-    obs = _observation(sc, t, q, q)
+    obs = observe(sc, t, q, q)
     return r, obs, r.step(obs)
 
 
@@ -64,7 +64,7 @@ def test_warm_start_reduces_iterations():
     sc = _free()
     r, obs, cold = _first(sc)
     q_next = obs.q + sc.h * cold.qdot
-    warm = r.step(_observation(sc, obs.t + sc.h, q_next, obs.q))
+    warm = r.step(observe(sc, obs.t + sc.h, q_next, obs.q))
     assert warm.info["mpc_iterations"] < cold.info["mpc_iterations"]
 
 
@@ -86,7 +86,7 @@ def test_failed_solve_falls_back_and_is_counted(monkeypatch):
         raise RuntimeError("injected NLP failure")
 
     monkeypatch.setattr(r, "_solve", broken)
-    obs = _observation(sc, 0.0, sc.q0, sc.q0)
+    obs = observe(sc, 0.0, sc.q0, sc.q0)
     cmd = r.step(obs)
     assert cmd.info["mpc_failed"] == 1 and cmd.info["mpc_failures_total"] == 1 and np.all(np.isfinite(cmd.qdot))
 
@@ -107,7 +107,7 @@ def test_a_late_solve_uses_the_shifted_plan():
     late.reset(sc, np.random.default_rng(0))
     late._X, late._U = r._X.copy(), r._U.copy()  # a previous plan to fall back on
     q_next = obs.q + sc.h * first.qdot
-    cmd = late.step(_observation(sc, obs.t + sc.h, q_next, obs.q))
+    cmd = late.step(observe(sc, obs.t + sc.h, q_next, obs.q))
     assert cmd.info["mpc_failed"] == 1
     np.testing.assert_allclose(cmd.qdot, np.clip(r._U[:, 1], -sc.robot.velocity_limit, sc.robot.velocity_limit))
 

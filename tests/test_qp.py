@@ -12,7 +12,7 @@ from redopt import registry
 from redopt.manipulability import damped_pinv
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.scenario import load_scenario, scenario_from_dict
-from redopt.simulate import _observation, simulate
+from redopt.simulate import observe, simulate
 from solvers.qp import DAQPBackend, installed_backends
 
 
@@ -31,7 +31,7 @@ def _free_scene():
 def _step(resolver, sc, t=3.0, q=None):
     resolver.reset(sc, np.random.default_rng(0))
     q = sc.q0 if q is None else q
-    obs = _observation(sc, t, q, q)
+    obs = observe(sc, t, q, q)
     cmd = resolver.step(obs)
     return obs, cmd, cmd.evaluate(t, np.asarray(q))
 
@@ -90,7 +90,7 @@ def test_solver_failure_falls_back_and_is_counted(monkeypatch):
     r = registry.make("qp", objective="none", hold=True)
     r.reset(sc, np.random.default_rng(0))
     monkeypatch.setattr(r._backend, "_solve", lambda problem: (_ for _ in ()).throw(RuntimeError("solver crashed")))
-    obs = _observation(sc, 3.0, sc.q0, sc.q0)
+    obs = observe(sc, 3.0, sc.q0, sc.q0)
     cmd = r.step(obs)
     assert cmd.info["qp_fallback"] == 1 and cmd.info["qp_status"] == 3 and np.all(np.isfinite(cmd.qdot))
     J = sc.robot.hand_jacobian(obs.q)
@@ -114,7 +114,7 @@ def test_the_law_at_t_is_the_qp_step():
     sc = load_scenario("cluttered")
     r = registry.make("qp")
     r.reset(sc, np.random.default_rng(0))
-    obs = _observation(sc, 5.0, sc.q0, sc.q0)
+    obs = observe(sc, 5.0, sc.q0, sc.q0)
     cmd = r.step(obs)
     full = ResolvedRateLaw(obs, sc.kp, lambda t, q: cmd.law.at_start, task_offset=cmd.law.task_offset)
     np.testing.assert_allclose(cmd.evaluate(obs.t, obs.q), full(obs.t, obs.q), atol=1e-9)

@@ -17,7 +17,7 @@ from redopt import registry
 from redopt.fingerprint import source_files
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.scenario import load_scenario, scenario_from_dict
-from redopt.simulate import _observation
+from redopt.simulate import observe
 from solvers.qp import (
     NATIVE_BACKENDS,
     NO_SOLUTION,
@@ -45,7 +45,7 @@ def cluttered():
 
 def _problem(resolver, scenario, t, q):
     """The resolver's problem at (t, q), copied (the next call overwrites the buffers)."""
-    return resolver.problem(_observation(scenario, t, q, q)).copy()
+    return resolver.problem(observe(scenario, t, q, q)).copy()
 
 
 def _reset(scenario, **params):
@@ -60,7 +60,7 @@ def test_task_rows_are_the_hand_jacobian_and_the_feedback(cluttered, rng):
     r = _reset(sc)
     n, rows = robot.dof, list(robot.task_rows)
     for q in robot.random_configurations(rng, 4):
-        obs = _observation(sc, 2.5, q, q)
+        obs = observe(sc, 2.5, q, q)
         p = r.problem(obs)
         J = fd_jacobian(robot.hand_position, q)[rows]
         np.testing.assert_allclose(p.A[:, :n], J, atol=1e-8)
@@ -87,7 +87,7 @@ def test_collision_rows_are_minus_the_distance_gradients(cluttered, rng):
     K, n = len(world.pairs), sc.robot.dof
     r = _reset(sc, influence_distance=2.0)  # every row active
     for q in sc.robot.random_configurations(rng, 4):
-        p = r.problem(_observation(sc, 1.0, q, q))
+        p = r.problem(observe(sc, 1.0, q, q))
         assert p.active.all()
         grad = fd_jacobian(lambda x: world.distances(x).distance, q)
         np.testing.assert_allclose(p.G[:K, :n], -grad, atol=2e-6)  # n^T J = -d d / dq
@@ -105,7 +105,7 @@ def test_collision_bounds_and_activity_follow_the_damper(near_start, cluttered, 
     Q = sc.q0 + 0.05 * rng.standard_normal((4, 7)) if near_start else sc.robot.random_configurations(rng, 6)
     seen, clipped = 0, 0
     for q in Q:
-        p = r.problem(_observation(sc, 0.0, q, q))
+        p = r.problem(observe(sc, 0.0, q, q))
         d = np.r_[world.distances(q).distance, _end_distances(world, q)]
         active = d < d_i
         np.testing.assert_array_equal(p.active, active)
@@ -131,7 +131,7 @@ def test_joint_bounds_follow_the_damper_near_a_limit(side, free):
         for j in (1, 3):
             q = free.q0.copy()
             q[j] = robot.upper[j] - rho if side == "upper" else robot.lower[j] + rho
-            p = r.problem(_observation(free, 0.0, q, q))
+            p = r.problem(observe(free, 0.0, q, q))
             gap = robot.upper[j] - q[j] if side == "upper" else q[j] - robot.lower[j]  # rho as computed
             toward = v[j] if gap >= ri else max(min(v[j], xi * (gap - rs) / (ri - rs)), -v[j])  # closed form
             lb, ub = (-v[j], toward) if side == "upper" else (-toward, v[j])
@@ -153,20 +153,20 @@ def test_joint_bounds_follow_the_damper_near_a_limit(side, free):
 def test_objective_is_the_weighted_pull_toward_l(cluttered):
     r = _reset(cluttered, velocity_weight=2.0, slack_weight=1e5, posture_gain=0.5)
     q = cluttered.q0 + 0.01
-    p = r.problem(_observation(cluttered, 0.0, q, q))
+    p = r.problem(observe(cluttered, 0.0, q, q))
     n, m = p.n, p.m
     np.testing.assert_array_equal(p.P, np.diag(np.r_[np.full(n, 2.0), np.full(m, 1e5)]))
     np.testing.assert_array_equal(p.c[:n], -2.0 * p.l)
     np.testing.assert_array_equal(p.c[n:], 0.0)
     # l = gain grad AMSIP capped at max_speed, plus the posture pull
     assert np.linalg.norm(p.l - 0.5 * (cluttered.q0 - q)) <= r.max_speed + 1e-12
-    flat = _reset(cluttered, objective="none", posture_gain=0.5).problem(_observation(cluttered, 0.0, q, q))
+    flat = _reset(cluttered, objective="none", posture_gain=0.5).problem(observe(cluttered, 0.0, q, q))
     np.testing.assert_allclose(flat.l, 0.5 * (cluttered.q0 - q), atol=1e-15)
 
 
 def test_problem_does_not_solve_and_step_solves_that_problem(cluttered, monkeypatch):
     r = _reset(cluttered, hold=True)
-    obs = _observation(cluttered, 0.0, cluttered.q0, cluttered.q0)
+    obs = observe(cluttered, 0.0, cluttered.q0, cluttered.q0)
     monkeypatch.setattr(r._backend, "_solve", lambda problem: pytest.fail("problem() solved"))
     p = r.problem(obs).copy()
     assert isinstance(p, Problem) and (p.n, p.m, p.size) == (7, 3, 10) and p.active.any()
@@ -180,9 +180,9 @@ def test_problem_does_not_solve_and_step_solves_that_problem(cluttered, monkeypa
 
 def test_problem_copy_is_not_overwritten(cluttered):
     r = _reset(cluttered)
-    a = r.problem(_observation(cluttered, 0.0, cluttered.q0, cluttered.q0))
+    a = r.problem(observe(cluttered, 0.0, cluttered.q0, cluttered.q0))
     kept = a.copy()
-    b = r.problem(_observation(cluttered, 1.0, cluttered.q0 + 0.02, cluttered.q0))
+    b = r.problem(observe(cluttered, 1.0, cluttered.q0 + 0.02, cluttered.q0))
     assert b is a  # the same buffers ...
     assert not np.array_equal(kept.b, b.b) and not np.array_equal(kept.A, b.A)  # ... but the copy kept its values
 
@@ -239,7 +239,7 @@ def test_an_infeasible_step_falls_back_with_every_backend(backend, cluttered, mo
     r = _reset(cluttered, backend=backend, hold=True)
     build = r.problem
     monkeypatch.setattr(r, "problem", lambda obs: _make_infeasible(build(obs)))
-    obs = _observation(cluttered, 0.0, cluttered.q0, cluttered.q0)
+    obs = observe(cluttered, 0.0, cluttered.q0, cluttered.q0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         cmd = r.step(obs)

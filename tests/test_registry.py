@@ -115,11 +115,11 @@ def test_table_parameters_take_json_on_the_command_line():
 def test_target_at_takes_arrays_and_refuses_to_peek():
     import dataclasses
 
-    from redopt.simulate import _observation
+    from redopt.simulate import observe
 
     sc = dataclasses.replace(load_scenario("straight"), window=1.0)
 
-    obs = _observation(sc, 1.0, sc.q0, sc.q0)
+    obs = observe(sc, 1.0, sc.q0, sc.q0)
     times = np.array([1.0, 1.5, 2.0])
     r, v = obs.target_at(times)
     assert r.shape == (3, 3) and v.shape == (3, 3)

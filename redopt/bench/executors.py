@@ -42,10 +42,11 @@ from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
+from ..errors import ConfigError, UnknownNameError, ValueRangeError
 from ..interrupt import ignore
 from ..run import Run
 from .case import failed_row, run_case, warm_case
+from .suite import Case
 
 __all__ = [
     "EXECUTORS",
@@ -80,20 +81,22 @@ def default_workers() -> int:
 
 
 def check_executor(executor: str, workers: int | None, scheduler: str | None) -> None:
-    """ConfigError (before anything runs or is written) for an executor setting that cannot work."""
+    """Refuse (before anything runs or is written) an executor setting that cannot work: an unknown
+    executor (UnknownNameError), a number of workers out of range (ValueRangeError), a scheduler
+    that does not fit (ConfigError)."""
     if executor not in EXECUTORS:
-        raise ConfigError(f"--executor: unknown executor {executor!r}; valid: {', '.join(EXECUTORS)}")
+        raise UnknownNameError(f"--executor: unknown executor {executor!r}; valid: {', '.join(EXECUTORS)}")
     if workers is not None:
         cores = len(usable_cores())
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-            raise ConfigError(f"--workers: expected a whole number >= 1, got {workers!r}")
+            raise ValueRangeError(f"--workers: expected a whole number >= 1, got {workers!r}")
         if executor in ("process", "dask") and not (executor == "dask" and scheduler) and workers > cores:
-            raise ConfigError(
+            raise ValueRangeError(
                 f"--workers: at most {cores} (this machine's cores), got {workers}: more workers than cores "
                 "would make timed cases share cores"
             )
         if executor in ("serial", "inline") and workers != 1:
-            raise ConfigError(f"--workers: the {executor} executor runs one case at a time, got {workers}")
+            raise ValueRangeError(f"--workers: the {executor} executor runs one case at a time, got {workers}")
     if scheduler is not None:
         if executor != "dask":
             raise ConfigError("--scheduler: only with --executor dask")
@@ -117,11 +120,9 @@ def warm_cases(cases: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """One case per distinct (scene instance, resolver settings): what the warm-up builds."""
     seen: dict[str, dict[str, Any]] = {}
     for case in cases:
-        perturb = case.get("perturb") or {}
-        instance = case["seed"] if perturb.get("bodies_m") else 0  # only moved bodies change the kernels
-        key = json.dumps(
-            [case["scenario_hash"], perturb, instance, case["resolver"], case["params"]], sort_keys=True, default=str
-        )
+        c = Case.from_dict(case)
+        instance = c.seed if c.perturb.get("bodies_m") else 0  # only moved bodies change the kernels
+        key = json.dumps([c.scenario_hash, c.perturb, instance, c.resolver, c.params], sort_keys=True, default=str)
         seen.setdefault(key, case)
     return list(seen.values())
 
@@ -181,13 +182,13 @@ def _alarm(seconds: float) -> Iterator[None]:
 
 def _inline(warm: list[dict[str, Any]], cases: list[dict[str, Any]], on_result: Result, on_warm: Tick | None) -> None:
     for case in warm:
-        with _alarm(case.get("time_limit") or 0):
+        with _alarm(Case.from_dict(case).time_limit or 0):
             warm_case(case)
         if on_warm:
             on_warm()
     for case in cases:
         case = {**case, "timing": "inline", "workers": 1}
-        with _alarm(case.get("time_limit") or 0):
+        with _alarm(Case.from_dict(case).time_limit or 0):
             row, run = run_case(case)
         on_result(case, row, run)
 
@@ -334,7 +335,7 @@ def _drain(ctx: Any, pool: list[_Worker], pending: deque[Any], on_result: Result
                     else:
                         on_result(case, *result)
                     continue
-            limit = case.get("time_limit") or float("inf")
+            limit = Case.from_dict(case).time_limit or float("inf")
             dead = not w.proc.is_alive()
             late = now - w.started > limit + _GRACE
             if dead or late:
