@@ -131,6 +131,9 @@ class Resolver(Settings, abc.ABC):
     stochastic: ClassVar[bool] = True
     """Whether runs differ with the seed on one scene (draws from ``rng``). A deterministic
     resolver (False) on a scene without perturbations runs once per suite, not once per seed."""
+    geometry: ClassVar[str] = ""
+    """The distance backend ``step`` optimises on (a key of ``redopt.geometry.BACKENDS``: "sdf",
+    "kernel" or "fcl"; "" if it uses no distances). Runs and result rows record it."""
     _instance_names: ClassVar[frozenset[str]] = frozenset({"scenario", "robot", "rng"})
 
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:

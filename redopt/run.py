@@ -81,6 +81,9 @@ class Run:
     q_final: NDArray[np.float64] | None = None
     scenario_source: str = ""
     """The scenario's file (``redopt.load_scenario(run.scenario_source)`` gives it back)."""
+    geometry: str = ""
+    """The distance backend the resolver optimised on (``Resolver.geometry``: "sdf", "kernel",
+    "fcl"; "" for none)."""
 
     @property
     def steps(self) -> int:

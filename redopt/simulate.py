@@ -96,6 +96,7 @@ def simulate(
         link_names=tuple(l.name for l in robot.links),
         pair_links=tuple(world.pairs.link.tolist()),
         scenario_source=scenario.source,
+        geometry=str(getattr(resolver, "geometry", "")),
     )
     log: dict[str, list[Any]] = {a.name: [] for a in STEP_ARRAYS}
     info_log: dict[str, list[Any]] = {}

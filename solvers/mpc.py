@@ -217,6 +217,7 @@ class MPC(Resolver):
     """CasADi receding-horizon resolver."""
 
     name = "mpc"
+    geometry = "kernel"
     stochastic = False
 
     horizon: int = setting("Number N of steps", default=10, low=1, high=200)

@@ -42,6 +42,8 @@ class PreviewResolver(Resolver, GAOptions):
 
     Its settings: the preview and the law's below, then the GA's (``solvers.ga.GAOptions``)."""
 
+    geometry = "sdf"
+
     interval: float = setting("Preview interval t~", default=0.3, unit="s", low=0.0, high=10.0, low_open=True)
     count: int = setting("Number p of preview times", default=3, low=1, high=MAX_PREVIEWS)
     kv: float = setting(

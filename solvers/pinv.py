@@ -34,6 +34,7 @@ class Gradient(Resolver):
     """Gradient projection: l = gain * grad AMSIP(q(t)), held over the period (Liegeois 1977)."""
 
     name = "gradient"
+    geometry = "sdf"
     stochastic = False
 
     gain: float = setting(

@@ -97,14 +97,20 @@ def test_a_run_without_steps_has_empty_arrays_of_the_right_widths():
     assert all(m[x.name] == 0 for x in METRICS if x.kind == "int")
 
 
-def test_a_run_folder_of_the_earlier_version_loads_and_saves_the_same_bytes(tmp_path):
+def test_a_run_folder_of_the_earlier_version_loads_and_saves_the_same(tmp_path):
     run = load_run(LEGACY, LEGACY_RUN)
     assert run.steps == 50 and run.status == "ok" and run.resolver == "pinv"
     assert list(run.arrays) == list(STEP_ARRAY_NAMES) and run.q_final.shape == (7,)
     assert isinstance(run.pair_names, tuple) and run.scenario_source.endswith("smoke_scene.toml")
     run.save(tmp_path / "again")
     folder = LEGACY / "runs" / LEGACY_RUN
-    assert (tmp_path / "again" / "run.json").read_bytes() == (folder / "run.json").read_bytes()
+    # the same record, plus the fields added since, at their defaults ("geometry": the backend)
+    again, old_meta = (
+        json.loads((tmp_path / "again" / "run.json").read_text()),
+        json.loads((folder / "run.json").read_text()),
+    )
+    assert list(again)[: len(old_meta)] == list(old_meta) and {k: again[k] for k in old_meta} == old_meta
+    assert {k: again[k] for k in again if k not in old_meta} == {"geometry": ""}
     with np.load(folder / "run.npz") as old, np.load(tmp_path / "again" / "run.npz") as new:
         assert old.files == new.files
         for k in old.files:
@@ -169,7 +175,9 @@ def test_a_results_directory_of_the_earlier_version_loads():
     assert sorted(df["case_id"]) == sorted(["938cb29942b4e65e", "8d053418bcffc8ed", LEGACY_JOURNALLED])
     assert (df["status"] == "ok").all() and (df["steps"] == 50).all()
     table = pd.read_parquet(LEGACY / "results.parquet")
-    pd.testing.assert_frame_equal(df.iloc[: len(table)], table, check_exact=True)  # the table, as written
+    # the table as written, plus the columns added since, empty ("geometry")
+    pd.testing.assert_frame_equal(df.iloc[: len(table)][list(table.columns)], table, check_exact=True)
+    assert set(df.columns) - set(table.columns) == {"geometry"} and df["geometry"].isna().all()
 
 
 def test_resume_of_a_results_directory_of_the_earlier_version(tmp_path):
@@ -182,3 +190,14 @@ def test_resume_of_a_results_directory_of_the_earlier_version(tmp_path):
     assert not (out / "results.jsonl").exists()
     segments = json.loads((out / "provenance.json").read_text())
     assert [s["suite_name"] for s in segments] == ["smoke", "smoke"]
+
+
+def test_a_run_records_the_distance_backend_its_resolver_optimised_on():
+    from redopt.geometry import BACKENDS
+
+    sc = redopt.load_scenario(SCENE)
+    for name, backend in (("pinv", ""), ("gradient", "sdf"), ("qp", "kernel")):
+        run = redopt.simulate(sc, redopt.registry.make(name), max_periods=2)
+        assert run.geometry == backend == redopt.registry.get(name).geometry
+    for name in redopt.registry.available():
+        assert redopt.registry.get(name).geometry in ("", *BACKENDS), name

@@ -145,6 +145,7 @@ def run_case(case: CaseData) -> tuple[dict[str, Any], Run | None]:
         started_at=started,
         ended_at=ended,
         compile_s=compile_seconds() - compiled0,
+        geometry=run.geometry,
     )
     for k, v in row.items():
         if isinstance(v, np.generic):

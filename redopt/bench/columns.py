@@ -40,6 +40,7 @@ _RECORD = (
     Column("seeds_represented", "int"),
     Column("effective_params", "str"),
     Column("fingerprint", "str"),
+    Column("geometry", "str"),
     Column("redopt_version", "str"),
     Column("scenario_hash", "str"),
     Column("perturb", "str"),

@@ -69,6 +69,7 @@ class QP(Resolver):
     """Constrained differential IK as a QP with collision velocity dampers and an AMSIP objective."""
 
     name = "qp"
+    geometry = "kernel"
     stochastic = False
 
     backend: str = setting(
