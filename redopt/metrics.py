@@ -149,10 +149,6 @@ def metrics(run: Run) -> dict[str, Any]:
     cpu = run.arrays.get("compute_cpu", np.empty(0))  # logs written before it existed have none
     log = _Log(run, err, run["distance"], run["compute_time"], cpu)
     out: dict[str, Any] = {m.name: m.compute(log) for m in METRICS}
-    d = log.d
-    links = np.asarray(run.pair_links)
-    for li, name in enumerate(run.link_names):
-        sel = links == li
-        if np.any(sel):
-            out[f"min_clearance_{name}_m"] = float(d[:, sel].min()) if d.size else float("nan")
+    for name, clearance in run.link_clearance().items():
+        out[f"min_clearance_{name}_m"] = float(clearance.min()) if clearance.size else float("nan")
     return out

@@ -51,12 +51,9 @@ def run_figure(run: Run) -> Any:
     b.set_ylabel("omega", color="g")
     a.legend(loc="upper left")
     a = ax[1, 1]
-    d = run["distance"]
-    links = np.asarray(run.pair_links)
-    for li, name in enumerate(run.link_names):
-        sel = links == li
-        if d.size and np.any(sel):
-            a.plot(t, d[:, sel].min(axis=1), label=name)
+    for name, clearance in run.link_clearance().items():
+        if clearance.size:
+            a.plot(t, clearance, label=name)
     a.axhline(0, color="r", lw=0.8)
     a.set(xlabel="t [s]", ylabel="min distance [m]", title="clearance per link")
     a.legend()

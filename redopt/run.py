@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import ConfigError
+from .geometry.pairs import per_link_min
 
 __all__ = ["Run", "StepArray", "STEP_ARRAYS", "STEP_ARRAY_NAMES"]
 
@@ -92,6 +93,14 @@ class Run:
 
     def __getitem__(self, key: str) -> NDArray[Any]:
         return self.arrays[key]
+
+    def link_clearance(self) -> dict[str, NDArray[np.float64]]:
+        """Per link with at least one pair (ascending), its smallest pair distance at each step
+        (steps,) [m], by link name."""
+        d = self.arrays.get("distance", np.empty((0, len(self.pair_names))))
+        links = sorted(set(self.pair_links))
+        per_link = per_link_min(d, self.pair_links)
+        return {self.link_names[li]: per_link[:, i] for i, li in enumerate(links)}
 
     @property
     def info(self) -> dict[str, NDArray[Any]]:

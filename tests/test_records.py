@@ -201,3 +201,17 @@ def test_a_run_records_the_distance_backend_its_resolver_optimised_on():
         assert run.geometry == backend == redopt.registry.get(name).geometry
     for name in redopt.registry.available():
         assert redopt.registry.get(name).geometry in ("", *BACKENDS), name
+
+
+def test_link_clearance_is_the_minimum_over_each_links_pairs(pinv_runs):
+    run = pinv_runs["cluttered"]
+    clearance = run.link_clearance()
+    d = run["distance"]
+    by_name: dict[str, list[int]] = {}
+    for k, pair in enumerate(run.pair_names):  # "link/body"
+        by_name.setdefault(pair.split("/")[0], []).append(k)
+    assert list(clearance) == [n for n in run.link_names if n in by_name]
+    for name, cols in by_name.items():
+        np.testing.assert_array_equal(clearance[name], d[:, cols].min(axis=1))
+    scores = redopt.metrics(run)
+    assert all(scores[f"min_clearance_{n}_m"] == clearance[n].min() for n in clearance)
