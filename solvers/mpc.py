@@ -48,7 +48,7 @@ from numpy.typing import NDArray
 from redopt import symbolic
 from redopt.amsip_gradient import potential_groups
 from redopt.compiled import compiled_nlpsol, warn_uncompiled
-from redopt.errors import ConfigError, UnknownNameError
+from redopt.errors import ConfigError, ShapeError, UnknownNameError
 from redopt.geometry import GeometryKernel
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import Command, Observation, Resolver, setting
@@ -460,6 +460,20 @@ class MPC(Resolver):
         self._lam_x: Any = None
         self._u_last = np.zeros(n)
         self._failures = 0
+
+    @property
+    def plan(self) -> tuple[Array, Array]:
+        """The last plan (X (n, N+1) [rad], U (n, N) [rad/s]), copies (after ``reset``)."""
+        return self._X.copy(), self._U.copy()
+
+    def warm_start(self, X: Array, U: Array) -> None:
+        """Take the plan (X (n, N+1) [rad], U (n, N) [rad/s]) as the previous one: the next step
+        warm-starts from it shifted, and falls back on it if its solve fails."""
+        n, N = self._n, self._N
+        X, U = np.array(X, dtype=float), np.array(U, dtype=float)
+        if X.shape != (n, N + 1) or U.shape != (n, N):
+            raise ShapeError(f"warm_start: expected X {(n, N + 1)} and U {(n, N)}, got {X.shape} and {U.shape}")
+        self._X, self._U = X, U
 
     # -- each period ------------------------------------------------------------------------------
     def shifted_plan(self) -> tuple[Array, Array]:

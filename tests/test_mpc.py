@@ -105,11 +105,13 @@ def test_a_late_solve_uses_the_shifted_plan():
     r, obs, first = _first(sc)
     late = registry.make("mpc", time_limit=1e-9)
     late.reset(sc, np.random.default_rng(0))
-    late._X, late._U = r._X.copy(), r._U.copy()  # a previous plan to fall back on
+    late.warm_start(*r.plan)  # a previous plan to fall back on
     q_next = obs.q + sc.h * first.qdot
     cmd = late.step(observe(sc, obs.t + sc.h, q_next, obs.q))
     assert cmd.info["mpc_failed"] == 1
-    np.testing.assert_allclose(cmd.qdot, np.clip(r._U[:, 1], -sc.robot.velocity_limit, sc.robot.velocity_limit))
+    np.testing.assert_allclose(cmd.qdot, np.clip(r.plan[1][:, 1], -sc.robot.velocity_limit, sc.robot.velocity_limit))
+    with pytest.raises(redopt.ShapeError, match="warm_start: expected X"):
+        late.warm_start(r.plan[0][:, 1:], r.plan[1])
 
 
 @pytest.mark.parametrize(
@@ -137,11 +139,11 @@ def test_bad_settings(kwargs, kind, match):
 
 
 @pytest.mark.parametrize("scn", ["straight", "curve", "cluttered"])
-def test_tracks_without_collisions_and_keeps_amsip_above_pinv(scn):
+def test_tracks_without_collisions_and_keeps_amsip_above_pinv(scn, pinv_runs):
     # measured: RMS 1.2 / 0.7 / 2.6 um; AMSIP +2.1 / +1.3 / +6.4 % over pinv
     sc = load_scenario(scn)
     run = simulate(sc, registry.make("mpc"))
-    m, base = redopt.metrics(run), redopt.metrics(simulate(sc, registry.make("pinv")))
+    m, base = redopt.metrics(run), redopt.metrics(pinv_runs[scn])
     assert m["status"] == "ok" and m["tracking_rms_m"] < 5e-4 and m["collision_steps"] == 0
     assert m["amsip_mean"] >= base["amsip_mean"] and run.info["mpc_failed"].sum() == 0
 

@@ -99,11 +99,11 @@ def test_solver_failure_falls_back_and_is_counted(monkeypatch):
 
 
 @pytest.mark.parametrize("scn", ["straight", "curve", "cluttered"])
-def test_tracks_without_collisions_and_raises_amsip(scn):
+def test_tracks_without_collisions_and_raises_amsip(scn, pinv_runs):
     # measured: RMS 1.5e-7 / 1.6e-7 / 2.5e-6 m; AMSIP +1.1 % / +1.1 % / +1.8 % over pinv
     sc = load_scenario(scn)
     m = redopt.metrics(simulate(sc, registry.make("qp")))
-    base = redopt.metrics(simulate(sc, registry.make("pinv")))
+    base = redopt.metrics(pinv_runs[scn])
     assert m["status"] == "ok" and m["tracking_rms_m"] < 1e-4 and m["collision_steps"] == 0
     assert m["amsip_mean"] >= base["amsip_mean"]
     if scn == "cluttered":  # pinv's forearm passes through the ball
