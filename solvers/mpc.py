@@ -232,7 +232,7 @@ class MPC(Resolver):
     )
     index_weight: float | None = setting(
         'w_index, weight of that index (0: pure tracking); none: 1 for "amsip" and "amsi", 0.1 for "omega" '
-        "(whose values are about 20x AMSI's: at 1, half the solves on `cluttered` ran past the period)",
+        "(whose values are larger; docs/resolvers.md)",
         default=None,
         low=0.0,
         high=1e6,
@@ -254,8 +254,7 @@ class MPC(Resolver):
     )
     max_iter: int = setting("Iteration limit of the solver", default=100, low=1, high=100_000)
     hessian: Literal["gauss-newton", "exact", "limited-memory"] = setting(
-        '"gauss-newton", "exact" (about 7x more iterations) or "limited-memory" (which did not converge in '
-        "100 iterations on the PA10 scenes)",
+        'The NLP\'s Hessian: "gauss-newton", "exact" or "limited-memory" (docs/resolvers.md compares them)',
         default="gauss-newton",
     )
     solver_options: Mapping[str, Any] = setting(

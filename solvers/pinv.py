@@ -47,8 +47,7 @@ class Gradient(Resolver):
         default="analytic",
     )
     fd_step: float = setting(
-        "Finite-difference step; FCL distances carry noise of about 1e-5 m near contact, so steps much "
-        "below 1e-3 rad give noise, not slopes",
+        'Central-difference step of gradient="fd"',
         default=1e-3,
         unit="rad",
         low=0.0,
