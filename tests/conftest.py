@@ -88,6 +88,20 @@ def _forget_runtime_registrations() -> Iterator[None]:
             registry.register(cls)
 
 
+def free_scene(duration: float | None = None) -> redopt.Scenario:
+    """The PA10 on the straight path (10 s) with no bodies at all; ``duration`` [s] shortens the run."""
+    from redopt.scenario import scenario_from_dict
+
+    data = {
+        "name": "free",
+        "q0_deg": [0, 30, 0, 60, 0, 45, 0],
+        "path": {"type": "segment", "start": [0.55, -0.3, 0.35], "end": [0.55, 0.3, 0.35], "duration": 10.0},
+    }
+    if duration is not None:
+        data["duration"] = duration
+    return scenario_from_dict(data, "free")
+
+
 def fd_jacobian(f, q: np.ndarray, h: float = 1e-6) -> np.ndarray:
     """Central finite-difference Jacobian of f: (dof,) -> (..., k), shape (..., k, dof)."""
     cols = []

@@ -7,24 +7,13 @@ import dataclasses
 
 import numpy as np
 import pytest
+from conftest import free_scene
 
 import redopt
 from redopt import compiled, registry
 from redopt.manipulability import damped_pinv
-from redopt.scenario import load_scenario, scenario_from_dict
+from redopt.scenario import load_scenario
 from redopt.simulate import observe, simulate
-
-
-def _free():
-    return scenario_from_dict(
-        {
-            "name": "free",
-            "q0_deg": [0, 30, 0, 60, 0, 45, 0],
-            "duration": 1.0,
-            "path": {"type": "segment", "start": [0.55, -0.3, 0.35], "end": [0.55, 0.3, 0.35], "duration": 10.0},
-        },
-        "free",
-    )
 
 
 def _first(sc, q=None, t=2.0, **params):
@@ -36,7 +25,7 @@ def _first(sc, q=None, t=2.0, **params):
 
 
 def test_first_control_matches_the_pinv_tracking_step():
-    sc = _free()
+    sc = free_scene(1.0)
     q = redopt.ik.solve_position(sc.robot, sc.trajectory.position(2.0), sc.q0, iterations=200, tol=1e-10).q
     J = sc.robot.hand_jacobian(q)
     target_step = (sc.trajectory.position(2.0 + sc.h) - sc.robot.hand_position(q)) / sc.h
@@ -54,14 +43,14 @@ def test_first_control_matches_the_pinv_tracking_step():
 
 
 def test_repeated_solve_gives_the_same_answer():
-    sc = _free()
+    sc = free_scene(1.0)
     a = _first(sc)[2].qdot
     b = _first(sc)[2].qdot
     np.testing.assert_array_equal(a, b)
 
 
 def test_warm_start_reduces_iterations():
-    sc = _free()
+    sc = free_scene(1.0)
     r, obs, cold = _first(sc)
     q_next = obs.q + sc.h * cold.qdot
     warm = r.step(observe(sc, obs.t + sc.h, q_next, obs.q))
@@ -78,7 +67,7 @@ def test_constraints_hold_on_the_solution():
 
 
 def test_failed_solve_falls_back_and_is_counted(monkeypatch):
-    sc = _free()
+    sc = free_scene(1.0)
     r = registry.make("mpc")
     r.reset(sc, np.random.default_rng(0))
 
@@ -101,7 +90,7 @@ def test_tracks_the_straight_path(solver):
 
 
 def test_a_late_solve_uses_the_shifted_plan():
-    sc = _free()
+    sc = free_scene(1.0)
     r, obs, first = _first(sc)
     late = registry.make("mpc", time_limit=1e-9)
     late.reset(sc, np.random.default_rng(0))
@@ -158,7 +147,7 @@ def test_other_objectives_and_hessians_solve_in_time(params):
 
 @pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler (or REDOPT_COMPILE=0)")
 def test_compiled_nlp_gives_the_same_control():
-    sc = _free()
+    sc = free_scene(1.0)
     vm = _first(sc, horizon=2)[2]
     c = _first(sc, horizon=2, compile=True)[2]
     assert vm.info["mpc_failed"] == 0 and c.info["mpc_failed"] == 0

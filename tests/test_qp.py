@@ -6,26 +6,15 @@ import dataclasses
 
 import numpy as np
 import pytest
+from conftest import free_scene
 
 import redopt
 from redopt import registry
 from redopt.manipulability import damped_pinv
 from redopt.resolved_rate import ResolvedRateLaw
-from redopt.scenario import load_scenario, scenario_from_dict
+from redopt.scenario import load_scenario
 from redopt.simulate import observe, simulate
 from solvers.qp import DAQPBackend, installed_backends
-
-
-def _free_scene():
-    """The straight path with no bodies at all."""
-    return scenario_from_dict(
-        {
-            "name": "free",
-            "q0_deg": [0, 30, 0, 60, 0, 45, 0],
-            "path": {"type": "segment", "start": [0.55, -0.3, 0.35], "end": [0.55, 0.3, 0.35], "duration": 10.0},
-        },
-        "free",
-    )
 
 
 def _step(resolver, sc, t=3.0, q=None):
@@ -37,7 +26,7 @@ def _step(resolver, sc, t=3.0, q=None):
 
 
 def test_qp_equals_pinv_without_obstacles_or_active_limits():
-    sc = _free_scene()
+    sc = free_scene()
     obs, cmd, qdot = _step(registry.make("qp", objective="none"), sc)
     J = sc.robot.hand_jacobian(obs.q)
     rdot = obs.target_velocity + sc.kp * (obs.target - sc.robot.hand_position(obs.q))
@@ -77,7 +66,7 @@ def test_active_collision_constraint_holds_after_the_step():
 
 
 def test_start_beyond_a_joint_limit_is_feasible():
-    sc = _free_scene()
+    sc = free_scene()
     q = sc.q0.copy()
     q[3] = sc.robot.upper[3] + 0.05  # 0.05 rad past the elbow's limit
     _, cmd, qdot = _step(registry.make("qp", objective="none", hold=True), sc, q=q)
@@ -86,7 +75,7 @@ def test_start_beyond_a_joint_limit_is_feasible():
 
 
 def test_solver_failure_falls_back_and_is_counted(monkeypatch):
-    sc = _free_scene()
+    sc = free_scene()
     r = registry.make("qp", objective="none", hold=True)
     r.reset(sc, np.random.default_rng(0))
     monkeypatch.setattr(r._backend, "_solve", lambda problem: (_ for _ in ()).throw(RuntimeError("solver crashed")))

@@ -10,13 +10,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import fd_jacobian
+from conftest import fd_jacobian, free_scene
 
 import redopt
 from redopt import registry
 from redopt.fingerprint import source_files
 from redopt.resolved_rate import ResolvedRateLaw
-from redopt.scenario import load_scenario, scenario_from_dict
+from redopt.scenario import load_scenario
 from redopt.simulate import observe
 from solvers.qp import (
     NATIVE_BACKENDS,
@@ -118,7 +118,7 @@ def test_collision_bounds_and_activity_follow_the_damper(near_start, cluttered, 
 
 @pytest.fixture(scope="module")
 def free():
-    return _free_scene()
+    return free_scene()
 
 
 @pytest.mark.parametrize("side", ["upper", "lower"])
@@ -195,7 +195,7 @@ def problems(cluttered):
     r = _reset(cluttered)
     rng = np.random.default_rng(7)
     out = [_problem(r, cluttered, 0.0, cluttered.q0 + 0.02 * rng.standard_normal(7)) for _ in range(3)]
-    free = _free_scene()
+    free = free_scene()
     out.append(_problem(_reset(free), free, 3.0, free.q0))
     assert all(p.active.any() for p in out[:3]) and not out[3].active.any()
     return out
@@ -301,15 +301,3 @@ def test_the_code_fingerprint_covers_every_file_of_the_package():
     package = Path(sys.modules["solvers.qp"].__file__).parent
     files = {f.resolve() for f in source_files(QP) if f.resolve().parent == package.resolve()}
     assert files == {f.resolve() for f in package.glob("*.py")} - {(package / "__init__.py").resolve()}
-
-
-def _free_scene():
-    """The straight path with no bodies at all."""
-    return scenario_from_dict(
-        {
-            "name": "free",
-            "q0_deg": [0, 30, 0, 60, 0, 45, 0],
-            "path": {"type": "segment", "start": [0.55, -0.3, 0.35], "end": [0.55, 0.3, 0.35], "duration": 10.0},
-        },
-        "free",
-    )
