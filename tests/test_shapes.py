@@ -154,6 +154,12 @@ def _scene(tmp_path, bodies: list[dict]) -> str:
     return str(path)
 
 
+def test_backends_are_named_by_their_registry_key():
+    from redopt.geometry import BACKENDS
+
+    assert {name: cls.name for name, cls in BACKENDS.items()} == {name: name for name in BACKENDS}
+
+
 def _backends_agree(world: World) -> None:
     """The three backends' Distances on one world: the same record, the same numbers."""
     sdf, kernel, ref = SDFDistances(world), GeometryKernel(world), FCLDistances(world)

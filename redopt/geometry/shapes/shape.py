@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import abc
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
@@ -97,10 +97,6 @@ class Shape(abc.ABC):
 
     def check(self) -> None:  # noqa: B027 (a hook: most kinds have no rule)
         """Rules between dimensions (ValueRangeError naming the field); none by default."""
-
-    @classmethod
-    def field_names(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in fields(cls))
 
     @property
     @abc.abstractmethod
