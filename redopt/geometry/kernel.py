@@ -19,9 +19,9 @@
 (with a leading batch axis when batched). The distances are the exact SDF distances of
 ``World.distances_batch(method="analytic")`` (the same samples and golden-section steps). The
 result is a :class:`~redopt.geometry.distances.Distances` record (with ``exact`` all True) plus the
-kinematics and gradients above. The Jacobian of the axis point at ``axis_s`` is ``(1 - s) J_start + s J_end`` (s held:
-the first-order change of the distance). The arrays returned are the kernel's buffers, reused by
-the next call.
+kinematics and gradients above. The Jacobian of the axis point at ``axis_s`` is
+``(1 - s) J_start + s J_end`` (s held: the first-order change of the distance). The arrays
+returned are the kernel's buffers, reused by the next call.
 """
 
 from __future__ import annotations
