@@ -537,7 +537,7 @@ class MPC(Resolver):
             failed = True
         if failed:
             self._failures += 1
-            u = U0[:, 0] if np.any(self._U) else ResolvedRateLaw(obs, self.scenario.kp)(obs.t, q)
+            u = U0[:, 0] if np.any(self._U) else ResolvedRateLaw(obs, self.hand_gain)(obs.t, q)
         else:
             Xs = wopt[: n * (N + 1)].reshape((n, N + 1), order="F")
             Us = wopt[n * (N + 1) :].reshape((n, N), order="F")

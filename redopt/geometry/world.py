@@ -19,7 +19,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import ConfigError, UnknownNameError, ValueRangeError
+from ..errors import ConfigError, ConfigNameError, ConfigRangeError, UnknownNameError, ValueRangeError
 from ..robot import ReadOnly, Robot, freeze
 from .body import Body
 from .distances import Distances
@@ -53,7 +53,9 @@ class World(ReadOnly):
         if not isinstance(self.bodies, tuple):
             object.__setattr__(self, "bodies", tuple(self.bodies))
         if len(self.bodies) > MAX_BODIES:
-            raise ConfigError(f"{self.source}: bodies: expected at most {MAX_BODIES} bodies, got {len(self.bodies)}")
+            raise ConfigRangeError(
+                f"{self.source}: bodies: expected at most {MAX_BODIES} bodies, got {len(self.bodies)}"
+            )
         for b in self.bodies:
             if not isinstance(b, Body):
                 raise ConfigError(f"{self.source}: bodies: expected Body objects, got {type(b).__name__}")
@@ -142,7 +144,7 @@ class World(ReadOnly):
         names = {l.name for l in self.robot.links}
         unknown = sorted(set(exclude_target_links) - names)
         if unknown:
-            raise ConfigError(f"{self.source}: unknown link name(s) {unknown}; links: {', '.join(sorted(names))}")
+            raise ConfigNameError(f"{self.source}: unknown link name(s) {unknown}; links: {', '.join(sorted(names))}")
         return np.array(
             [
                 not (self.robot.links[li].name in exclude_target_links and self.bodies[bi].role == "target")
