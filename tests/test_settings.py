@@ -224,7 +224,7 @@ def test_the_hand_gain_setting_is_declared_once():
 def test_the_class_docstring_lists_the_settings_with_units():
     doc = registry.get("gradient").__doc__ or ""
     assert doc.splitlines()[0].startswith("Gradient projection")  # redopt list's line
-    assert "fd_step: Finite-difference step" in doc and "(in (0, 1] rad)" in doc
+    assert "fd_step: Central-difference step" in doc and "(in (0, 1] rad)" in doc
 
 
 def test_hand_gain_is_the_resolver_kp_else_the_scenario_kp():
