@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -9,7 +11,18 @@ import numpy as np
 
 from .run import Run
 
-__all__ = ["pyplot", "run_figure", "save_run_figure", "draw_arm", "arm_figure", "save_animation"]
+__all__ = [
+    "pyplot",
+    "run_figure",
+    "run_scenario",
+    "save_run_figure",
+    "legend_outside",
+    "draw_arm",
+    "arm_figure",
+    "save_animation",
+    "TARGET_COLOR",
+    "OBSTACLE_COLOR",
+]
 
 
 def pyplot() -> Any:
@@ -26,45 +39,159 @@ def pyplot() -> Any:
     return plt
 
 
-def run_figure(run: Run) -> Any:
-    """Four panels: hand path vs target (x-y), tracking error, AMSIP and omega, clearance per link."""
+TARGET_COLOR = "tab:green"
+"""Colour of target objects in every figure."""
+OBSTACLE_COLOR = "0.45"
+"""Colour of obstacles in every figure."""
+
+
+def legend_outside(ax: Any, **kwargs: Any) -> Any:
+    """A legend to the right of ``ax``, outside it, so that it never hides data (none if nothing is labelled)."""
+    if not ax.get_legend_handles_labels()[0]:
+        return None
+    kwargs.setdefault("fontsize", 8)
+    return ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, **kwargs)
+
+
+def run_scenario(run: Run, perturb: Mapping[str, float] | str | None = None) -> Any:
+    """The scene instance ``run`` ran on: its scenario file (``run.scenario_source``, else the shipped
+    scenario of its name) at the run's seed, perturbed as ``perturb`` says (a suite's ``[perturb]``,
+    e.g. the results table's ``perturb`` column, a dict or its JSON text) or, if None, as the file's
+    own ``[perturb]`` says (what ``redopt run`` ran). ConfigError if the file does not load."""
+    from .config import read_text
+    from .perturb import Perturbation
+    from .scenario import load_instance, scenario_file
+
+    file = scenario_file(run.scenario_source or run.scenario)
+    if isinstance(perturb, str):
+        perturb = json.loads(perturb) if perturb.strip() else {}
+    used = None if perturb is None else Perturbation(**dict(perturb))
+    scenario, _ = load_instance(read_text(file), str(file), int(run.seed), used)
+    return scenario
+
+
+def _top_view(ax: Any, run: Run, world: Any) -> None:
+    """Hand path and target path on the x-y plane, with the bodies' outlines projected on it."""
+    hand, target = run["hand"], run["target"]
+    drawn: set[str] = set()
+    if world is not None:
+        for body in world.bodies:
+            R, c = np.asarray(body.rotation), np.asarray(body.position)
+            lines = [line @ R.T + c for line in body.shape.outline()]
+            color = TARGET_COLOR if body.role == "target" else OBSTACLE_COLOR
+            role = "target object" if body.role == "target" else "obstacle"
+            xy = np.concatenate(lines)[:, :2]
+            try:  # the shapes are convex: the hull of the projected outline is the silhouette
+                from scipy.spatial import ConvexHull
+
+                hull = xy[ConvexHull(xy).vertices]
+                ax.fill(hull[:, 0], hull[:, 1], color=color, alpha=0.25, lw=0, label=None if role in drawn else role)
+                drawn.add(role)
+            except Exception:  # a degenerate outline (a flat body seen edge-on): its lines only
+                pass
+            for line in lines:
+                ax.plot(line[:, 0], line[:, 1], color=color, lw=0.5, alpha=0.8)
+            z = np.concatenate(lines)[:, 2]
+            ax.text(
+                c[0], c[1], f"{body.name}\nz {z.min():.2f} to {z.max():.2f}", fontsize=6.5, ha="center", va="center"
+            )
+    # the paths above the bodies' names (zorder 3), so that no text hides them
+    ax.plot(hand[:, 0], hand[:, 1], color="C0", lw=2, alpha=0.8, label="hand", zorder=4)
+    ax.plot(target[:, 0], target[:, 1], "k--", lw=1, label="target path r_d", zorder=5)
+    if len(hand):
+        ax.plot(*hand[0, :2], "o", color="C0", ms=5, label="hand at t = 0", zorder=5)
+    ax.plot(0.0, 0.0, "k+", ms=8, label="arm base")
+    title = "hand path (top view; bodies projected)"
+    if world is None:
+        title = "hand path (top view; scene not found: bodies not drawn)"
+    ax.set(xlabel="x [m]", ylabel="y [m]", title=title)
+    ax.set_aspect("equal", adjustable="datalim")
+    legend_outside(ax)
+
+
+def run_figure(run: Run, scenario: Any = None) -> Any:
+    """Six panels: the hand path seen from above among the scene's bodies, tracking error and
+    compute time per step (log scales: they span decades), AMSI and AMSIP (log), omega, and the
+    clearance of each link. ``scenario`` draws its bodies; None loads the run's own
+    (:func:`run_scenario`, the file's own perturbation): pass the instance for a run of a suite
+    that perturbs its scenes (``run_scenario(run, row["perturb"])``)."""
     plt = pyplot()
-    fig, ax = plt.subplots(2, 2, figsize=(11, 7.5), constrained_layout=True)
+    if scenario is None:
+        try:
+            scenario = run_scenario(run)
+        except Exception:  # the scene's file is gone or no longer loads: the figure says so
+            scenario = None
+    world = scenario.world if scenario is not None else None
+    fig, ax = plt.subplots(2, 3, figsize=(16, 8.2), constrained_layout=True)
     t = run["t"]
     hand, target = run["hand"], run["target"]
-    a = ax[0, 0]
-    a.plot(target[:, 0], target[:, 1], "k--", lw=1, label="target r_d")
-    a.plot(hand[:, 0], hand[:, 1], lw=1.5, label="hand")
-    a.set(xlabel="x [m]", ylabel="y [m]", title="hand path (top view)")
-    a.axis("equal")
-    a.legend()
+    _top_view(ax[0, 0], run, world)
     a = ax[0, 1]
     err = np.linalg.norm(hand - target, axis=-1)
     a.semilogy(t, np.maximum(err, 1e-12))
-    a.set(xlabel="t [s]", ylabel="|r - r_d| [m]", title="tracking error")
+    a.set(
+        xlabel="t [s]",
+        ylabel="|r - r_d| [m]",
+        title=f"tracking error (max {_si(err.max() if err.size else np.nan, 'm')})",
+    )
+    a = ax[0, 2]
+    ct = run["compute_time"]
+    a.semilogy(t, np.maximum(ct, 1e-9), lw=0.8, label="step")
+    a.axhline(run.h, color="r", lw=1, label=f"period h = {run.h * 1e3:g} ms")
+    misses = int(np.sum(ct > run.h))
+    a.set(xlabel="t [s]", ylabel="compute time [s]", title=f"compute time per step ({misses} deadline misses)")
+    legend_outside(a)
     a = ax[1, 0]
-    a.semilogy(t, np.maximum(run["amsip"], 1e-12), label="AMSIP")
-    a.semilogy(t, run["amsi"], label="AMSI", alpha=0.7)
-    a.set(xlabel="t [s]", ylabel="AMSI, AMSIP", title="AMSI, AMSIP and omega")
-    b = a.twinx()
-    b.plot(t, run["omega"], "g:", label="omega")
-    b.set_ylabel("omega", color="g")
-    a.legend(loc="upper left")
+    amsip = run["amsip"]
+    a.semilogy(t, np.where(run["amsi"] > 0, run["amsi"], np.nan), label="AMSI")
+    a.semilogy(t, np.where(amsip > 0, amsip, np.nan), label="AMSIP")
+    zero = [(t[i], t[min(j, len(t) - 1)]) for i, j in _runs_of(amsip <= 0)]
+    for k, (t0, t1) in enumerate(zero):
+        a.axvspan(t0, t1, color="r", alpha=0.12, lw=0, label="AMSIP = 0 (contact)" if k == 0 else None)
+    a.set(xlabel="t [s]", ylabel="index", title="AMSI and AMSIP")
+    legend_outside(a)
     a = ax[1, 1]
+    a.plot(t, run["omega"], color="C2")
+    a.set(xlabel="t [s]", ylabel="omega", title="hand manipulability omega")
+    a = ax[1, 2]
     for name, clearance in run.link_clearance().items():
         if clearance.size:
-            a.plot(t, clearance, label=name)
-    a.axhline(0, color="r", lw=0.8)
-    a.set(xlabel="t [s]", ylabel="min distance [m]", title="clearance per link")
-    a.legend()
-    fig.suptitle(f"{run.scenario} / {run.resolver} (seed {run.seed}, plant {run.plant}): {run.status}")
+            a.plot(t, clearance * 1e3, label=name)
+    a.axhline(0, color="r", lw=0.8, label="contact")
+    a.set(xlabel="t [s]", ylabel="min distance [mm]", title="clearance per link (below 0: inside a body)")
+    legend_outside(a)
+    d = run["distance"]
+    contact = int(np.sum(np.any(d <= 0, axis=-1))) if d.size else 0
+    depth = f", deepest {d.min() * 1e3:.1f} mm" if contact else ""
+    fig.suptitle(
+        f"{run.scenario} / {run.resolver} (seed {run.seed}, plant {run.plant}): {run.status}"
+        + (f" {run.reason}" if run.reason else "")
+        + f"; {contact} collision steps{depth}"
+    )
     return fig
 
 
-def save_run_figure(run: Run, path: str | Path) -> Path:
+def _runs_of(mask: Any) -> list[tuple[int, int]]:
+    """(start, end) index pairs of the runs of True in ``mask``, end exclusive."""
+    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
+    edges = np.flatnonzero(np.diff(m.astype(int)))
+    return [(int(i), int(j)) for i, j in zip(edges[::2], edges[1::2], strict=True)]
+
+
+def _si(x: float, unit: str) -> str:
+    """``x`` with an SI prefix, e.g. 1.2e-6 m -> "1.2 um"."""
+    if not np.isfinite(x):
+        return "n/a"
+    for scale, prefix in ((1.0, ""), (1e-3, "m"), (1e-6, "u"), (1e-9, "n")):
+        if abs(x) >= scale:
+            return f"{x / scale:.3g} {prefix}{unit}"
+    return f"{x:.3g} {unit}"
+
+
+def save_run_figure(run: Run, path: str | Path, scenario: Any = None) -> Path:
     """Draw :func:`run_figure` into ``path`` (PNG) and close it."""
     plt = pyplot()
-    fig = run_figure(run)
+    fig = run_figure(run, scenario)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
@@ -91,7 +218,7 @@ def draw_arm(ax: Any, robot: Any, q: Any, world: Any = None, color: str = "C0", 
     ax.scatter(P[:, 0], P[:, 1], P[:, 2], color="k", s=12, alpha=alpha)
     if world is not None:
         for body in world.bodies:
-            _body_surface(ax, body, "tab:green" if body.role == "target" else "0.5")
+            _body_surface(ax, body, TARGET_COLOR if body.role == "target" else OBSTACLE_COLOR)
 
 
 def arm_figure(run: Run, scenario: Any, times: Any = (0.0, 2.5, 5.0, 7.5, 10.0)) -> Any:

@@ -73,3 +73,44 @@ def test_readme_use_example_prints_what_its_comments_say():
     assert float(redopt.amsi(robot, q)) == pytest.approx(float(amsi_text), rel=1e-3)
     run = redopt.simulate(redopt.load_scenario("straight"), redopt.registry.make("gradient", gain=200.0), seed=0)
     assert redopt.metrics(run)["tracking_rms_m"] == pytest.approx(float(rms_text), rel=0.05)
+
+
+METRICS_PAGE = ROOT / "docs" / "metrics.md"
+
+
+def _metric_rows() -> dict[str, list[str]]:
+    """The rows of docs/metrics.md's tables of columns: name -> (unit, better, range, meaning)."""
+    rows, header = {}, []
+    for line in METRICS_PAGE.read_text().splitlines():
+        if not line.startswith("|"):
+            header = []
+            continue
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if not header:
+            header = cells
+        elif header[1:3] == ["unit", "better"] and re.fullmatch(r"`[\w<>]+`", cells[0]):
+            rows[cells[0].strip("`")] = cells[1:]
+    return rows
+
+
+def test_metrics_page_reads_every_column_and_score():
+    """docs/metrics.md has an entry for every column of the results table and every score of
+    redopt.metrics: a unit, a direction, the range on the shipped scenes and what it says."""
+    from redopt.bench.columns import ROW_COLUMNS
+    from redopt.metrics import METRIC_NAMES
+
+    rows = _metric_rows()
+    missing = [c for c in (*ROW_COLUMNS, *METRIC_NAMES, "min_clearance_<link>_m") if c not in rows]
+    assert not missing, f"docs/metrics.md has no entry for {missing}"
+    for name, (unit, better, typical, meaning) in rows.items():
+        assert unit and typical and meaning, name
+        assert re.match(r"(higher|lower|neither|`ok`|empty)", better), f"{name}: direction {better!r}"
+
+
+def test_the_report_names_the_metrics_page(tmp_path):
+    from redopt.bench import write_report
+    from redopt.bench.report import METRICS_DOC
+
+    assert (ROOT / METRICS_DOC).is_file()
+    text = write_report(ROOT / "tests" / "data" / "legacy_results", tmp_path).read_text()
+    assert f"{METRICS_DOC} in the redopt repository" in text

@@ -15,11 +15,19 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from ..plot import pyplot
+from ..plot import legend_outside, pyplot
 from .provenance import read_segments
 from .results import load, load_run
 
-__all__ = ["write_report", "summary_table", "markdown_table", "COLUMN_DEFINITIONS", "clean_labels"]
+__all__ = [
+    "write_report",
+    "summary_table",
+    "markdown_table",
+    "markdown_cell",
+    "METRICS_DOC",
+    "COLUMN_DEFINITIONS",
+    "clean_labels",
+]
 
 _QUALITY = [
     ("tracking_rms_m", "track RMS [um]", 1e6, "{:.3g}"),
@@ -29,6 +37,13 @@ _QUALITY = [
     ("omega_mean", "omega mean", 1.0, "{:.4f}"),
 ]
 _BUSY_SHARE = 0.85  # a timed run that got less of its core than this shared it
+METRICS_DOC = "docs/metrics.md"
+"""The page, in the redopt repository, that says how to read every column and score."""
+# a report sits in a results directory anywhere, so the page is named, not linked relatively
+_READING = (
+    f"How to read each column and score (unit, which direction is better, typical ranges on the shipped "
+    f"scenes): {METRICS_DOC} in the redopt repository."
+)
 
 COLUMN_DEFINITIONS = {
     "runs ok": "runs that completed / runs; a deterministic resolver on an unperturbed scene runs once for all seeds",
@@ -113,8 +128,14 @@ def summary_table(df: pd.DataFrame) -> pd.DataFrame:
     return table
 
 
+def markdown_cell(v: Any) -> str:
+    """One cell (or header) of a Markdown table: ``|`` escaped, line breaks as spaces."""
+    return " ".join(str(v).split("\n")).replace("|", "\\|")
+
+
 def markdown_table(table: pd.DataFrame) -> str:
-    """A DataFrame as a Markdown table (floats to 4 significant digits, NaN as n/a)."""
+    """A DataFrame as a Markdown table (floats to 4 significant digits, NaN as n/a; ``|`` in a
+    header or cell escaped)."""
     if table.empty:
         return "(no runs)"
     cols = list(table.columns)
@@ -122,9 +143,9 @@ def markdown_table(table: pd.DataFrame) -> str:
     def cell(v: Any) -> str:
         if isinstance(v, float):
             return "n/a" if np.isnan(v) else f"{v:.4g}"
-        return str(v).replace("|", "/")
+        return markdown_cell(v)
 
-    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join(" --- " for _ in cols) + "|"]
+    lines = ["| " + " | ".join(markdown_cell(c) for c in cols) + " |", "|" + "|".join(" --- " for _ in cols) + "|"]
     lines += ["| " + " | ".join(cell(r[c]) for c in cols) + " |" for _, r in table.iterrows()]
     return "\n".join(lines)
 
@@ -290,7 +311,7 @@ def write_report(directory: str | Path, out: str | Path | None = None) -> Path:
         "Quality columns: mean ± standard deviation over seeds; compute time: median over seeds of each "
         "run's median (p95) time of one control step; x fastest: relative to the fastest resolver of the scenario. "
         "Only resolvers whose every run on a scene is ok and collision-free are ranked there; the columns are "
-        "defined at the end.",
+        f"defined at the end. {_READING}",
         "",
     ]
     lines += _setting(segments, df)
@@ -327,13 +348,11 @@ def write_report(directory: str | Path, out: str | Path | None = None) -> Path:
             "| --- | --- | --- | --- | --- |",
         ]
         for _, r in failed.iterrows():
-            lines.append(
-                f"| {r['case_id']} | {r['scenario']} | {r['label']} | {r['seed']} | "
-                f"{str(r['reason']).replace('|', '/')} |"
-            )
+            cells = (markdown_cell(r[c]) for c in ("case_id", "scenario", "label", "seed", "reason"))
+            lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
     lines += ["## Columns", ""] + [f"- **{k}**: {v}" for k, v in COLUMN_DEFINITIONS.items()]
-    lines += ["", "Every column of results.csv is defined in the redopt documentation (docs/benchmarks.md).", ""]
+    lines += ["", f"Every column of results.csv: {_READING}", ""]
     path = dest / "report.md"
     path.write_text("\n".join(lines))
     return path
@@ -358,7 +377,7 @@ def _timeseries_figure(runs: dict[str, Any], df: pd.DataFrame, scn: str, figs: P
         return None
     colliding = _collides(df)
     plt = pyplot()
-    fig, ax = plt.subplots(1, 2, figsize=(12, 4.2), constrained_layout=True)
+    fig, ax = plt.subplots(1, 2, figsize=(13.5, 4.2), constrained_layout=True)
     for label, g in df.groupby("label", sort=True):
         series = [runs[c] for c in g["case_id"] if c in runs and runs[c].steps]
         if not series:
@@ -378,7 +397,7 @@ def _timeseries_figure(runs: dict[str, Any], df: pd.DataFrame, scn: str, figs: P
     ax[1].set(
         xlabel="t [s]", ylabel="|r - r_d| [m]", title=f"{scn}: tracking error (mean over seeds; dashed: collides)"
     )
-    ax[0].legend(fontsize=8)
+    legend_outside(ax[1])  # one legend for both panels (same colours), outside them: it hides no data
     name = f"timeseries_{scn}.png"
     fig.savefig(figs / name, dpi=100)
     plt.close(fig)
@@ -414,7 +433,7 @@ def _compute_figure(runs: dict[str, Any], df: pd.DataFrame, figs: Path) -> str |
         ylabel="compute time per step [us]",
         title="compute time per step (box: quartiles, whiskers: p5-p95; red, hatched: collides)",
     )
-    ax.legend()
+    ax.legend(loc="best", framealpha=0.9)
     name = "compute_time.png"
     fig.savefig(figs / name, dpi=100)
     plt.close(fig)
@@ -437,7 +456,9 @@ def _scatter_figure(df: pd.DataFrame, figs: Path) -> str | None:
     colliding = _collides(df)
     scenes = sorted(ok["scenario"].unique())
     plt = pyplot()
-    fig, axes = plt.subplots(1, len(scenes), figsize=(5.2 * len(scenes), 4.6), constrained_layout=True, squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(scenes), figsize=(5.2 * len(scenes) + 1.8, 4.6), constrained_layout=True, squeeze=False
+    )
     colors: dict[str, str] = {}
     for label in sorted(ok["label"].unique()):
         colors[label] = f"C{len(colors) % 10}"
@@ -449,22 +470,28 @@ def _scatter_figure(df: pd.DataFrame, figs: Path) -> str | None:
             a = float(x["amsip_mean"].mean())
             bad = (scn, str(label)) in colliding
             if bad:
-                ax.scatter(
-                    t, a, marker="X", s=70, facecolor="none", edgecolor=colors[label], label=f"{label} (COLLIDES)"
-                )
+                ax.scatter(t, a, marker="X", s=70, facecolor="none", edgecolor=colors[label])
             else:
-                ax.scatter(t, a, marker="o", s=50, color=colors[label], label=label)
+                ax.scatter(t, a, marker="o", s=50, color=colors[label])
                 clean_points.append((t, a))
         front = _pareto(clean_points)
         if len(front) > 1:
             fx, fy = zip(*front, strict=True)
-            ax.step(fx, fy, where="post", color="0.5", lw=1, ls=":", label="Pareto front (clean runs)")
+            ax.step(fx, fy, where="post", color="0.5", lw=1, ls=":")
         elif front:
-            ax.scatter(*front[0], s=160, facecolor="none", edgecolor="0.5", label="Pareto front (clean runs)")
+            ax.scatter(*front[0], s=160, facecolor="none", edgecolor="0.5")
         values = g["amsip_mean"].dropna()
         yscale = "log" if len(values) and values.min() > 0 and values.max() / values.min() > 10 else "linear"
         ax.set(xscale="log", yscale=yscale, xlabel="median compute time per step [us]", ylabel="mean AMSIP", title=scn)
-        ax.legend(fontsize=7)
+    # one legend for every panel (a resolver has one colour throughout), outside them: it hides no data
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], ls="", marker="o", ms=7, color=c, label=label) for label, c in colors.items()]
+    handles += [
+        Line2D([], [], ls="", marker="X", ms=8, mfc="none", mec="0.3", label="collides on that scene"),
+        Line2D([], [], color="0.5", lw=1, ls=":", label="Pareto front (clean runs)"),
+    ]
+    fig.legend(handles=handles, loc="outside right upper", fontsize=8)
     fig.suptitle("quality against cost (filled: clean runs; hollow X: collides)")
     name = "quality_cost.png"
     fig.savefig(figs / name, dpi=100)

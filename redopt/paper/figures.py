@@ -17,9 +17,33 @@ INDEX_KEYS = ("amsip", "amsi", "omega")
 """The per-step indices :func:`index_figure` draws."""
 
 
-def _legend(ax, **kwargs) -> None:  # noqa: ANN001
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(**kwargs)
+def _legend(fig, axes) -> None:  # noqa: ANN001
+    """One legend for the figure, right of its panels (so that it hides no data), from the first
+    panel that has labelled lines (the panels share their labels)."""
+    for ax in np.ravel(axes):
+        handles, labels = ax.get_legend_handles_labels()
+        if handles:
+            fig.legend(handles, labels, loc="outside right upper", fontsize=8)
+            return
+
+
+def _finish(axes, found: list[float]) -> None:  # noqa: ANN001
+    """Time labels under the bottom panels; a panel whose t~ has no run says so."""
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    for ax, tt in zip(axes.flat, INTERVALS, strict=True):
+        if tt not in found:
+            ax.set_title(f"t~ = {tt} s")
+            ax.text(
+                0.5,
+                0.5,
+                f"no run with t~ = {tt} s\nin this results directory",
+                ha="center",
+                va="center",
+                transform=ax.transAxes,
+                color="0.4",
+            )
+            ax.set_yticks([])
 
 
 def _first(res: PaperResults, scenario: str, resolver: str, plant: str, tt: float):  # noqa: ANN202
@@ -30,7 +54,7 @@ def _first(res: PaperResults, scenario: str, resolver: str, plant: str, tt: floa
 def _predictive_panels(res: PaperResults, scenario: str, plant: str):  # noqa: ANN202
     """A 2 x 2 figure, and (axis, t~, first predictive run) for each t~ that has a run."""
     plt = pyplot()
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True, constrained_layout=True)
+    fig, axes = plt.subplots(2, 2, figsize=(12.5, 7), sharex=True, constrained_layout=True)
     panels = []
     for ax, tt in zip(axes.flat, INTERVALS, strict=True):
         run = _first(res, scenario, "predictive", plant, tt)
@@ -49,9 +73,8 @@ def angle_figure(res: PaperResults, scenario: str, joint: int, plant: str = "ide
         for i in range(3):
             ax.plot(t, np.rad2deg(run.info["q_hat"][:, i, joint]), lw=1, label=f"q^{joint + 1}(t{i + 1}*)")
         ax.set(title=f"t~ = {tt} s", ylabel="angle [deg]")
-    axes[1, 0].set_xlabel("t [s]")
-    axes[1, 1].set_xlabel("t [s]")
-    _legend(axes[0, 0], fontsize=8)
+    _finish(axes, [tt for _, tt, _ in panels])
+    _legend(fig, axes)
     seed = run.seed if run is not None else "-"
     fig.suptitle(f"{scenario}: actual and predicted angle of joint {joint + 1} (predictive control, seed {seed})")
     return fig
@@ -60,17 +83,27 @@ def angle_figure(res: PaperResults, scenario: str, joint: int, plant: str = "ide
 def velocity_figure(res: PaperResults, scenario: str = "straight", plant: str = "ideal", tt: float = 1.2):  # noqa: ANN201
     """Commanded angular velocity of joints 1 and 2 (Fig. 9)."""
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(9, 4), constrained_layout=True)
     run = _first(res, scenario, "predictive", plant, tt)
     if run is not None:
         for j in (0, 1):
             ax.plot(run["t"], np.rad2deg(run["qdot"][:, j]), label=f"joint {j + 1}")
+    else:
+        ax.text(
+            0.5,
+            0.5,
+            f"no predictive run with t~ = {tt} s\nin this results directory",
+            ha="center",
+            va="center",
+            transform=ax.transAxes,
+            color="0.4",
+        )
     ax.set(
         xlabel="t [s]",
         ylabel="angular velocity [deg/s]",
         title=f"{scenario}: joint velocities, predictive, t~ = {tt} s",
     )
-    _legend(ax)
+    _legend(fig, ax)
     return fig
 
 
@@ -80,7 +113,8 @@ def index_figure(res: PaperResults, scenario: str, key: str, plant: str = "ideal
     if key not in INDEX_KEYS:
         raise UnknownNameError(f"key: unknown index {key!r}; valid: {', '.join(INDEX_KEYS)}")
     plt = pyplot()
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True, constrained_layout=True)
+    fig, axes = plt.subplots(2, 2, figsize=(12.5, 7), sharex=True, constrained_layout=True)
+    found = []
     for ax, tt in zip(axes.flat, INTERVALS, strict=True):
         for name, color in (("multipreview", "C0"), ("predictive", "C3")):
             sel = res.select(scenario, name, plant, tt)
@@ -90,11 +124,16 @@ def index_figure(res: PaperResults, scenario: str, key: str, plant: str = "ideal
             n = min(len(s) for s in series)
             Y = np.array([s[:n] for s in series])
             t = res.run(str(sel["case_id"].iloc[0]))["t"][:n]
-            ax.plot(t, Y.mean(0), color=color, label=f"{name} ({len(series)} runs)")
-            ax.fill_between(t, Y.mean(0) - Y.std(0), Y.mean(0) + Y.std(0), color=color, alpha=0.2)
-        ax.set(title=f"t~ = {tt} s", ylabel=key.upper())
-        _legend(ax, fontsize=8)
-    fig.suptitle(f"{scenario}: mean {key.upper()} over the runs (band: +-1 std)")
+            found.append(tt)
+            ax.plot(t, Y.mean(0), color=color, label=f"{name} (mean)")
+            if len(series) > 1:  # a band of one run would be a line of zero width: none
+                ax.fill_between(t, Y.mean(0) - Y.std(0), Y.mean(0) + Y.std(0), color=color, alpha=0.2)
+        a, b = (len(res.select(scenario, n, plant, tt)) for n in ("multipreview", "predictive"))
+        runs = f"{a} run{'s' if a != 1 else ''} each" if a == b else f"{a} multipreview, {b} predictive runs"
+        ax.set(title=f"t~ = {tt} s ({runs})", ylabel=key.upper())
+    _finish(axes, found)
+    _legend(fig, axes)
+    fig.suptitle(f"{scenario}: mean {key.upper()} over the runs (band: +-1 standard deviation over seeds)")
     return fig
 
 
@@ -108,7 +147,8 @@ def omega_figure(res: PaperResults, scenario: str, plant: str = "ideal"):  # noq
             q_hat = np.clip(run.info["q_hat"][:, i], robot.lower, robot.upper)
             ax.plot(run["t"], omega(robot, q_hat), lw=1, label=f"omega(q^(t{i + 1}*))")
         ax.set(title=f"t~ = {tt} s", ylabel="omega")
-    _legend(axes[0, 0], fontsize=8)
+    _finish(axes, [tt for _, tt, _ in panels])
+    _legend(fig, axes)
     fig.suptitle(f"{scenario}: manipulability of actual and predicted configurations")
     return fig
 

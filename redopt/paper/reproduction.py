@@ -39,6 +39,13 @@ def _future(run: Run, interval: float, i: int) -> tuple[Array, Array, Array]:
     return q_hat[:n], q[shift:], q[:n]
 
 
+def _mean_sd(x: Array) -> str:
+    """"mean ± standard deviation" over seeds; "mean (n < 2)" when one value has no spread."""
+    if len(x) < 2:
+        return f"{x.mean():.4g} (n < 2)" if len(x) else "n/a"
+    return f"{x.mean():.4g} ± {x.std(ddof=1):.2g}"
+
+
 def _rms(x: Array) -> float:
     return float(np.sqrt(np.mean(np.sum(x * x, axis=-1)))) if len(x) else float("nan")
 
@@ -68,6 +75,8 @@ def prediction_table(res: PaperResults, scenario: str, plant: str = "ideal") -> 
                 run = res.run(str(cid))
                 robot = res.robot(run)
                 q_hat, q_future, q_now = _future(run, tt, i)
+                if not len(q_future):  # the run ends before t + i t~: nothing to compare
+                    continue
                 e_pred.append(_rms(q_hat - q_future))
                 e_hold.append(_rms(q_now - q_future))
                 e_om.append(float(np.sqrt(np.mean((omega(robot, q_hat) - omega(robot, q_future)) ** 2))))
@@ -105,15 +114,15 @@ def comparison_table(res: PaperResults, scenario: str, metric: str, plant: str =
         a, b = mp.loc[seeds].to_numpy(float), pr.loc[seeds].to_numpy(float)
         d = b - a
         wil = stats.wilcoxon(d).pvalue if len(d) > 1 and np.any(d != 0) else float("nan")
-        tt_p = stats.ttest_rel(b, a).pvalue if len(d) > 1 else float("nan")
+        tt_p = stats.ttest_rel(b, a).pvalue if len(d) > 1 and np.any(d != d[0]) else float("nan")
         rows.append(
             {
                 "t~ [s]": tt,
                 "seeds": len(seeds),
-                "Multi-Preview": f"{a.mean():.4g} ± {a.std(ddof=1):.2g}",
-                "predictive": f"{b.mean():.4g} ± {b.std(ddof=1):.2g}",
+                "Multi-Preview": _mean_sd(a),
+                "predictive": _mean_sd(b),
                 "mean diff": d.mean(),
-                "rel diff": d.mean() / a.mean(),
+                "rel diff": d.mean() / a.mean() if a.mean() != 0 else float("nan"),
                 "predictive wins": f"{int(np.sum(d > 0))}/{len(d)}",
                 "Wilcoxon p": wil,
                 "paired t p": tt_p,
