@@ -40,7 +40,7 @@ def _future(run: Run, interval: float, i: int) -> tuple[Array, Array, Array]:
 
 
 def _mean_sd(x: Array) -> str:
-    """"mean ± standard deviation" over seeds; "mean (n < 2)" when one value has no spread."""
+    """Mean ± standard deviation over seeds, or "mean (n < 2)" when one value has no spread."""
     if len(x) < 2:
         return f"{x.mean():.4g} (n < 2)" if len(x) else "n/a"
     return f"{x.mean():.4g} ± {x.std(ddof=1):.2g}"
