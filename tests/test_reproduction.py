@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 import tomllib
+import warnings
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 import tomli_w
 
@@ -67,3 +70,59 @@ def test_each_run_is_analysed_with_its_own_robot(paper_dir):
     lost = dataclasses.replace(run, scenario_source="/nowhere/gone.toml", scenario="gone")
     with pytest.raises(redopt.ConfigError, match=r"of the gone/.* runs \('/nowhere/gone.toml'\) does not load"):
         res.robot(lost)
+
+
+@pytest.fixture(scope="module")
+def one_seed_dir(tmp_path_factory):
+    """Two 1.5 s cases, one seed, t~ = 1.2 s: every spread has n < 2 and the previews of i = 2, 3
+    (2.4 s, 3.6 s) end after the run."""
+    d = tmp_path_factory.mktemp("one_seed")
+    data = tomllib.loads((SCENARIOS / "straight.toml").read_text())
+    data["duration"] = 1.5
+    (d / "straight.toml").write_text(tomli_w.dumps(data))
+    suite = {
+        "name": "one_seed_paper",
+        "scenarios": ["straight.toml"],
+        "seeds": 1,
+        "resolvers": [{"name": n, "params": {"count": 3, "interval": 1.2}} for n in ("multipreview", "predictive")],
+    }
+    (d / "suite.toml").write_text(tomli_w.dumps(suite))
+    run_suite(d / "suite.toml", d / "out", executor="inline", progress=False)
+    return d / "out"
+
+
+def _table_blocks(text: str) -> list[list[str]]:
+    blocks: list[list[str]] = [[]]
+    for line in text.splitlines():
+        if line.startswith("|"):
+            blocks[-1].append(line)
+        elif blocks[-1]:
+            blocks.append([])
+    return [b for b in blocks if b]
+
+
+def test_reproduce_of_one_seed_warns_of_nothing_and_says_n_lt_2(one_seed_dir, tmp_path, capsys):
+    """`redopt reproduce` on one seed: no numpy warning (each turned into an error here), no
+    "± nan", and every Markdown table has as many cells in each row as in its header."""
+    from redopt.cli import main
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert main(["reproduce", str(one_seed_dir), "--out", str(tmp_path / "rep")]) == 0
+    captured = capsys.readouterr()
+    assert "Warning" not in captured.err and "nan" not in captured.out
+    text = (tmp_path / "rep" / "reproduction.md").read_text()
+    assert "nan" not in text and "(n < 2)" in text
+    pred = prediction_table(load_paper(one_seed_dir), "straight")
+    assert list(pred["i"]) == [1]  # i = 2, 3 look past the end of a 1.5 s run: no row
+    for block in _table_blocks(text):
+        widths = {len(re.split(r"(?<!\\)\|", row)) for row in block}
+        assert len(widths) == 1, block
+
+
+def test_markdown_tables_escape_the_pipe():
+    from redopt.bench.report import markdown_table
+
+    table = markdown_table(pd.DataFrame({"max |dq| near 9 s": ["a|b"], "n": [1.0]}))
+    header, _, row = table.splitlines()
+    assert header == "| max \\|dq\\| near 9 s | n |" and row == "| a\\|b | 1 |"

@@ -35,7 +35,7 @@ def _future(run: Run, interval: float, i: int) -> tuple[Array, Array, Array]:
     """(q^_i(t), q(t + i t~), q(t)) over the t where t + i t~ lies inside the run."""
     shift = int(round(i * interval / run.h))
     q, q_hat = run["q"], run.info["q_hat"][:, i - 1]
-    n = len(q) - shift
+    n = max(len(q) - shift, 0)  # 0: the run ends before t + i t~
     return q_hat[:n], q[shift:], q[:n]
 
 
