@@ -168,8 +168,20 @@ def make_figures(default_results: Path, paper_results: Path, out: Path, settings
         "figures": dict(sorted(figures.items())),
         "runs": dict(sorted(runs.items())),
     }
-    (out / "figures.json").write_text(json.dumps(record, indent=1) + "\n")
+    (out / "figures.json").write_text(_dumps(record))
     return record
+
+
+def _dumps(record: dict[str, Any]) -> str:
+    """JSON with one line per figure and per run, so that a diff names what changed."""
+    parts = []
+    for key, value in record.items():
+        if isinstance(value, dict) and key in ("figures", "runs"):
+            inner = ",\n".join(f"  {json.dumps(k)}: {json.dumps(v)}" for k, v in value.items())
+            parts.append(f" {json.dumps(key)}: {{\n{inner}\n }}")
+        else:
+            parts.append(f" {json.dumps(key)}: {json.dumps(value)}")
+    return "{\n" + ",\n".join(parts) + "\n}\n"
 
 
 def main(argv: list[str] | None = None) -> int:

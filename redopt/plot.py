@@ -8,7 +8,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
+from .errors import RedoptError
 from .run import Run
 
 __all__ = [
@@ -82,12 +84,10 @@ def _top_view(ax: Any, run: Run, world: Any) -> None:
             role = "target object" if body.role == "target" else "obstacle"
             xy = np.concatenate(lines)[:, :2]
             try:  # the shapes are convex: the hull of the projected outline is the silhouette
-                from scipy.spatial import ConvexHull
-
                 hull = xy[ConvexHull(xy).vertices]
                 ax.fill(hull[:, 0], hull[:, 1], color=color, alpha=0.25, lw=0, label=None if role in drawn else role)
                 drawn.add(role)
-            except Exception:  # a degenerate outline (a flat body seen edge-on): its lines only
+            except QhullError:  # a degenerate outline (a flat body seen edge-on): its lines only
                 pass
             for line in lines:
                 ax.plot(line[:, 0], line[:, 1], color=color, lw=0.5, alpha=0.8)
@@ -119,7 +119,7 @@ def run_figure(run: Run, scenario: Any = None) -> Any:
     if scenario is None:
         try:
             scenario = run_scenario(run)
-        except Exception:  # the scene's file is gone or no longer loads: the figure says so
+        except RedoptError:  # the scene's file is gone or no longer loads: the figure says so
             scenario = None
     world = scenario.world if scenario is not None else None
     fig, ax = plt.subplots(2, 3, figsize=(16, 8.2), constrained_layout=True)

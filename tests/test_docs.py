@@ -114,3 +114,13 @@ def test_the_report_names_the_metrics_page(tmp_path):
     assert (ROOT / METRICS_DOC).is_file()
     text = write_report(ROOT / "tests" / "data" / "legacy_results", tmp_path).read_text()
     assert f"{METRICS_DOC} in the redopt repository" in text
+
+
+def test_every_page_gives_the_mpc_time_limit_its_declared_default():
+    """The MPC's ``time_limit`` is off (None) unless set: every page that speaks of its default says so."""
+    assert redopt.registry.get("mpc").parameters()["time_limit"].default is None
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    for page in pages:
+        for line in page.read_text().splitlines():
+            if "`time_limit`" in line and "default" in line:
+                assert "off by default" in line, f"{page.name}: {line.strip()}"

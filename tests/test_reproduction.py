@@ -126,3 +126,16 @@ def test_markdown_tables_escape_the_pipe():
     table = markdown_table(pd.DataFrame({"max |dq| near 9 s": ["a|b"], "n": [1.0]}))
     header, _, row = table.splitlines()
     assert header == "| max \\|dq\\| near 9 s | n |" and row == "| a\\|b | 1 |"
+
+
+def test_paper_figures_keep_legends_off_the_data_and_name_missing_intervals(one_seed_dir):
+    from redopt.paper import angle_figure, index_figure
+    from redopt.plot import pyplot
+
+    res = load_paper(one_seed_dir)
+    for fig in (angle_figure(res, "straight", 0), index_figure(res, "straight", "amsip")):
+        assert fig.legends and not any(ax.get_legend() for ax in fig.axes)  # one legend, beside the panels
+        empty = [ax for ax in fig.axes if any("no run with t~" in t.get_text() for t in ax.texts)]
+        assert len(empty) == 3  # only t~ = 1.2 s has runs
+        assert all(ax.get_xlabel() == "t [s]" for ax in fig.axes[2:])
+        pyplot().close(fig)
