@@ -4,6 +4,13 @@
 
 built as a feedback law the simulator re-evaluates at every RK4 stage; the redundancy term l is
 given by the resolver (held values, or a function of the stage's q).
+
+Damping. By default J_n^+ is ``redopt.manipulability.damped_pinv``: the variable damping of
+Nakamura and Hanafusa / Maciejewski, zero unless the smallest singular value of J_n falls below
+``DAMPING_EPS`` (0.02 m/rad), then rising to ``DAMPING_MAX`` (0.02 m/rad) at a singularity
+(docs/method.md, Damped pseudo-inverse). ``damping=lambda`` instead damps every configuration by a
+constant lambda [m/rad]: J_n^T (J_n J_n^T + lambda^2 I)^-1, the damped least squares of Wampler
+(1986) and Nakamura and Hanafusa (1986), whose hand error grows as lambda^2 / s_min^2.
 """
 
 from __future__ import annotations
@@ -13,6 +20,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from .checks import require_positive
 from .geometry import hand_kernel
 from .manipulability import damped_pinv
 from .resolver import Observation
@@ -33,6 +41,9 @@ class ResolvedRateLaw:
             that the law gives up the same part of the task as the QP did.
         at_start: The law's value at (obs.t, obs.q) when the resolver has it already (e.g. a QP's
             q_dot, which satisfies the task equality); returned there without re-evaluation.
+        damping: None for the variable damping of ``damped_pinv`` (the default, see the module
+            docstring), or a constant damping factor lambda >= 0 [m/rad] (damped least squares);
+            ValueRangeError for a negative or non-finite one.
     """
 
     def __init__(
@@ -42,12 +53,14 @@ class ResolvedRateLaw:
         redundancy: Callable[[float, Array], Array] | None = None,
         task_offset: Array | None = None,
         at_start: Array | None = None,
+        damping: float | None = None,
     ) -> None:
         self.obs = obs
         self.kp = kp
         self.redundancy = redundancy
         self.task_offset = task_offset
         self.at_start = at_start
+        self.damping = None if damping is None else require_positive(damping, "damping", allow_zero=True)
         self._rows = list(obs.robot.task_rows)
         self._kernel = hand_kernel(obs.robot)
         self._all_rows = self._rows == [0, 1, 2]
@@ -62,7 +75,7 @@ class ResolvedRateLaw:
             r, v = self.obs.target, self.obs.target_velocity
         else:
             r, v = self.obs.target_at(t)
-        Jp = damped_pinv(J)
+        Jp = damped_pinv(J) if self.damping is None else _constant_damping(J, self.damping)
         task = (v + self.kp * (r - hand))[self._rows]
         if self.task_offset is not None:
             task = task - self.task_offset
@@ -70,3 +83,10 @@ class ResolvedRateLaw:
         if l is not None:
             qdot = qdot + l - Jp @ (J @ l)
         return qdot
+
+
+def _constant_damping(J: Array, damping: float) -> Array:
+    """J^T (J J^T + lambda^2 I)^-1 for lambda = ``damping`` [m/rad], (n, m)."""
+    G = J @ J.T
+    G[np.diag_indices(G.shape[0])] += damping**2
+    return np.asarray(np.linalg.solve(G, J).T, dtype=float)
