@@ -3,7 +3,25 @@
 One kind of mistake, one type, wherever it is made (a resolver setting, a scenario or suite file,
 an API argument); the message names the setting or field, what it accepts and the value received:
 
-=================  ========================================================================="""
+=================  ================================================================================
+UnknownNameError   a name or option value not among the allowed ones (a scenario, resolver,
+                   parameter or backend name; a setting's choice such as ``gradient="exact"``);
+                   the message lists the valid ones
+ValueRangeError    a number that is NaN, infinite or outside its range, also a range set by another
+                   setting (``safety_distance`` below ``influence_distance``)
+ConfigError        a value of the wrong type or form (text for a number, 2.5 for a whole number, a
+                   list for a table), or a malformed file
+ShapeError         an array or sequence of the wrong shape or length
+ResolverError      a resolver's unusable command during a run, or a step that cannot give one
+ConfigNameError    an UnknownNameError inside a file (also a ConfigError): file and field named
+ConfigRangeError   a ValueRangeError inside a file (also a ConfigError): file and field named
+=================  ================================================================================
+
+So ``except UnknownNameError`` catches every unknown name, wherever it was written, and
+``except ConfigError`` every mistake of a file. A loader that adds where a value came from (file
+and field) keeps the kind: :func:`same_kind`. The command line prints any of them as one line and
+exits with status 2. docs/resolvers.md (Errors) says which of them a resolver raises, and where.
+"""
 
 from __future__ import annotations
 

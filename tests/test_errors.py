@@ -116,3 +116,10 @@ def test_the_command_line_gives_one_line_and_exit_2(tmp_path, capsys, argv, mess
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
     assert not out.exists()
+
+
+def test_the_module_docstring_names_every_kind():
+    """The table of ``redopt.errors`` lists every exception class it exports, once, in its first column."""
+    first_column = [line.split()[0] for line in (errors.__doc__ or "").splitlines() if line[:1].isupper()]
+    kinds = [n for n in errors.__all__ if isinstance(getattr(errors, n), type) and n != "RedoptError"]
+    assert sorted(n for n in first_column if n in kinds) == sorted(kinds)
