@@ -11,11 +11,14 @@ Names must pass ``redopt.limits.check_name`` (they become parts of output paths)
 two installed distributions (e.g. a plug-in that also declares ``qp``) is an error, not a silent
 choice of one of them: ``available()`` still lists it, ``clashes()`` explains it, and ``get`` /
 ``make`` raise ConfigError naming both distributions. ``register`` refuses a name an installed
-distribution provides.
+distribution provides. ``using(*classes)`` registers classes for the length of a ``with`` block
+only (what a suite built with ``resolvers=[...]`` does while it loads and runs).
 """
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from importlib import metadata
 from typing import Any
 
@@ -32,6 +35,7 @@ __all__ = [
     "get",
     "make",
     "register",
+    "using",
     "coerce_param",
     "type_name",
     "ENTRY_POINT_GROUP",
@@ -117,6 +121,30 @@ def register(cls: type[Resolver]) -> type[Resolver]:
         )
     _REGISTRY.runtime[name] = cls
     return cls
+
+
+@contextlib.contextmanager
+def using(*classes: type[Resolver]) -> Iterator[None]:
+    """Register ``classes`` (Resolver subclasses, by their ``name``; the checks of ``register``)
+    for the length of a ``with`` block; afterwards each name is as it was before (unregistered, or
+    registered to the class it had). Two classes of one name are a ConfigError."""
+    names = [getattr(cls, "name", None) for cls in classes]
+    twice = sorted({str(n) for n in names if names.count(n) > 1})
+    if twice:
+        raise ConfigError(f"using: two classes named {twice[0]!r}; a resolver name stands for one class")
+    saved = {n: _REGISTRY.runtime[n] for n in names if isinstance(n, str) and n in _REGISTRY.runtime}
+    added: list[str] = []
+    try:
+        for cls in classes:
+            register(cls)
+            added.append(cls.name)
+        yield
+    finally:
+        for n in added:
+            if n in saved:
+                _REGISTRY.runtime[n] = saved[n]
+            else:
+                _REGISTRY.runtime.pop(n, None)
 
 
 def registered() -> dict[str, type[Resolver]]:

@@ -1,8 +1,17 @@
-"""The Python examples of the docs and the README run as written, and the README's quick start
-says what the default suite runs and writes."""
+"""The Python examples of the docs and the README run as written and print what the pages say they
+print, and the README's quick start says what the default suite runs and writes.
+
+A page's ```python blocks run one after another, each in a fresh namespace as a script of its own
+(``__name__ == "__main__"``), from an empty folder that holds a link to the repository's
+``benchmarks/`` (as from the root of a clone). A ```text
+block that directly follows a ```python block is what that block prints: compared line by line
+(trailing spaces aside). Blocks that show the files of examples/plugin are checked against those
+files instead (tests/test_example_plugin.py)."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import re
 from pathlib import Path
 
@@ -14,16 +23,47 @@ from redopt.bench import load_suite
 from redopt.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-PAGES = [ROOT / "README.md", ROOT / "docs" / "resolvers.md", ROOT / "docs" / "getting_started.md"]
+PAGES = [
+    ROOT / "README.md",
+    ROOT / "docs" / "resolvers.md",
+    ROOT / "docs" / "getting_started.md",
+    ROOT / "docs" / "cookbook.md",
+]
+EXAMPLE_FILES = {p.read_text() for p in (ROOT / "examples" / "plugin").rglob("*.py")}
+
+
+def python_blocks(text: str) -> list[tuple[str, str | None]]:
+    """(code, the output it states or None) of each ```python block of a page, in order."""
+    found = re.finditer(r"```python\n(.*?)```(?:\s*?\n```text\n(.*?)```)?", text, flags=re.S)
+    return [(m.group(1), m.group(2)) for m in found]
+
+
+def _lines(text: str) -> list[str]:
+    return [line.rstrip() for line in text.strip("\n").splitlines()]
 
 
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
 def test_python_blocks_run(page, tmp_path, monkeypatch):
-    blocks = re.findall(r"```python\n(.*?)```", page.read_text(), flags=re.S)
+    blocks = python_blocks(page.read_text())
     assert blocks, f"{page} has no python example"
+    (tmp_path / "benchmarks").symlink_to(ROOT / "benchmarks")
     monkeypatch.chdir(tmp_path)
-    for code in blocks:
-        exec(compile(code, str(page), "exec"), {})
+    for i, (code, stated) in enumerate(blocks):
+        if code in EXAMPLE_FILES:
+            continue
+        printed = io.StringIO()
+        with contextlib.redirect_stdout(printed):
+            exec(compile(code, f"{page.name}, python block {i + 1}", "exec"), {"__name__": "__main__"})
+        if stated is not None:
+            assert _lines(printed.getvalue()) == _lines(stated), f"{page.name}, python block {i + 1}"
+
+
+def test_stated_outputs_are_found():
+    """The pattern pairs a block with the text block right after it, and with nothing else."""
+    text = "```python\nprint(1)\n```\n\n```text\n1\n```\n\n```python\nx = 2\n```\nprose\n\n```text\nno\n```\n"
+    assert python_blocks(text) == [("print(1)\n", "1\n"), ("x = 2\n", None)]
+    cookbook = python_blocks((ROOT / "docs" / "cookbook.md").read_text())
+    assert all(stated for _, stated in cookbook), "every cookbook recipe states what it prints"
 
 
 README = (ROOT / "README.md").read_text()

@@ -4,12 +4,16 @@ suite = redopt.bench.load_suite("benchmarks/default.toml")
 table = redopt.bench.run_suite(suite, "results/default")
 redopt.bench.write_report("results/default")
 df = redopt.bench.load("results/default"); run = redopt.bench.load_run("results/default", case_id)
+redopt.bench.compare("results/before", "results/after")  # the metrics of two directories side by side
+
+docs/cookbook.md: suites built in Python, resolver classes without registering, comparisons.
 """
 
 from __future__ import annotations
 
 from .case import run_case
 from .columns import COLUMNS, ROW_COLUMNS, TIMING_COLUMNS, Column
+from .compare import compare
 from .executors import EXECUTORS
 from .report import summary_table, write_report
 from .results import load, load_run
@@ -25,6 +29,7 @@ __all__ = [
     "TIMING_COLUMNS",
     "ResolverSpec",
     "Suite",
+    "compare",
     "load",
     "load_run",
     "load_suite",

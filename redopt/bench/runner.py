@@ -14,6 +14,7 @@ from typing import Any
 
 import pandas as pd
 
+from .. import registry
 from ..errors import ConfigError
 from .executors import (
     check_executor,
@@ -80,7 +81,8 @@ def run_suite(
         if has_results:
             _check_same_suite(out, s)
         store = ResultsStore(out)
-        return _run_locked(s, out, store, cases, executor, workers, scheduler, retry_failed, progress)
+        with registry.using(*s.classes):  # the suite's own resolver classes (suite_from_dict(resolvers=...))
+            return _run_locked(s, out, store, cases, executor, workers, scheduler, retry_failed, progress)
 
 
 def _run_locked(
@@ -195,9 +197,9 @@ def _check_runtime_resolvers(cases: list[Case], executor: str) -> None:
     local = sorted({c.resolver for c in cases} - installed)
     if local:
         raise ConfigError(
-            f"resolver(s) {', '.join(local)}: registered in this process only (redopt.registry.register), "
-            f"so the {executor} executor's workers cannot build them: use executor='inline', or install them "
-            "as a plug-in (entry point group redopt.resolvers)"
+            f"resolver(s) {', '.join(local)}: known to this process only (redopt.registry.register, or a suite's "
+            f"resolvers=[...]), so the {executor} executor's workers cannot build them: use executor='inline', "
+            "or install them as a plug-in (entry point group redopt.resolvers, docs/resolvers.md)"
         )
 
 

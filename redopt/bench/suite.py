@@ -1,6 +1,12 @@
 """Benchmark suites: a TOML file of scenarios x resolvers (with parameter grids) x seeds x plants,
 expanded into :class:`Case` objects with stable ids. Everything is validated at load time, before
-anything runs. See docs/benchmarks.md for the format."""
+anything runs. See docs/benchmarks.md for the format, docs/cookbook.md for suites built in Python.
+
+``load_suite(path)`` reads a file; ``suite_from_dict(data, source)`` takes the same tables as Python
+data and goes through the same checks (``load_suite`` is ``suite_from_dict`` of the parsed file).
+Both accept ``resolvers=[MyResolver, ...]``: resolver classes the suite may name without their
+being registered or installed; such a suite runs on the inline executor only.
+"""
 
 from __future__ import annotations
 
@@ -10,7 +16,7 @@ import inspect
 import itertools
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -23,6 +29,7 @@ from ..interrupt import is_real
 from ..limits import check_name
 from ..perturb import Perturbation, read_perturbation
 from ..plant import PLANT_KEYS, read_plant_table
+from ..resolver import Resolver
 from ..scenario import load_instance, scenario_file
 
 __all__ = [
@@ -193,11 +200,25 @@ class Suite:
     scenario_texts: dict[str, str] = field(default_factory=dict)
     perturbations: dict[str, Perturbation] = field(default_factory=dict)
     """Per scenario: the suite's ``[perturb]`` if it has one, else the scenario file's."""
+    classes: tuple[type[Resolver], ...] = ()
+    """Resolver classes given with ``resolvers=`` (named by their ``name``), known to this suite
+    without being registered; ``run_suite`` runs such a suite on the inline executor only."""
 
     def cases(self, only: str | None = None) -> list[Case]:
         """Every case, in a stable order; ``only`` keeps those whose id or
         ``scenario/label/seed`` matches the glob pattern. A deterministic resolver on a scene
         without perturbations gets one case (the first seed) standing for all the seeds."""
+        with registry.using(*self.classes):
+            out = self._cases()
+        if only:
+            out = [
+                c
+                for c in out
+                if fnmatch.fnmatch(c.case_id, only) or fnmatch.fnmatch(f"{c.scenario}/{c.label}/{c.seed}", only)
+            ]
+        return out
+
+    def _cases(self) -> list[Case]:
         out = []
         for scn in self.scenarios:
             perturbation = self.perturbations.get(scn, Perturbation())
@@ -230,12 +251,6 @@ class Suite:
                                     max_steps=limits.current().max_steps,
                                 )
                             )
-        if only:
-            out = [
-                c
-                for c in out
-                if fnmatch.fnmatch(c.case_id, only) or fnmatch.fnmatch(f"{c.scenario}/{c.label}/{c.seed}", only)
-            ]
         return out
 
     def count(self) -> int:
@@ -275,11 +290,12 @@ def effective_params(name: str, params: dict[str, Any]) -> dict[str, Any]:
     return {str(k): _jsonable(v) for k, v in values.items()}
 
 
-def load_suite(path: str | Path) -> Suite:
+def load_suite(path: str | Path, resolvers: Iterable[type[Resolver]] = ()) -> Suite:
     """Parse and validate a suite file: a redopt error naming file, field and allowed values
-    (ConfigError, or the kind of a refused resolver setting, see ``redopt.errors``)."""
+    (ConfigError, or the kind of a refused resolver setting, see ``redopt.errors``). ``resolvers``:
+    as for :func:`suite_from_dict`."""
     p = Path(path)
-    return suite_from_dict(read_toml(p), str(p), _file_hash(p))
+    return suite_from_dict(read_toml(p), str(p), _file_hash(p), resolvers=resolvers)
 
 
 def _file_hash(p: Path) -> str:
@@ -289,7 +305,51 @@ def _file_hash(p: Path) -> str:
         return ""
 
 
-def suite_from_dict(data: dict[str, Any], source: str = "<suite>", source_hash: str = "") -> Suite:
+def suite_from_dict(
+    data: dict[str, Any],
+    source: str = "<suite>",
+    source_hash: str = "",
+    resolvers: Iterable[type[Resolver]] = (),
+) -> Suite:
+    """A suite from the tables of a suite file given as Python data (``{"name": ..., "scenarios":
+    [...], "resolvers": [{"name": ..., "params": {...}, "grid": {...}}]}``), through exactly the
+    checks of :func:`load_suite` (docs/benchmarks.md), the same errors included.
+
+    Args:
+        data: The suite's tables (what ``tomllib`` gives for a suite file).
+        source: Where it came from, for messages; relative scenario paths are taken from its
+            folder (the current directory for the default).
+        source_hash: The SHA-256 of the source file, for the provenance ("" for none).
+        resolvers: Resolver classes the suite may name (by their ``name``) without their being
+            registered or installed: known to this suite only, while it loads, expands and runs.
+            Give classes, not instances: every case builds its own resolver from the suite's
+            params and grid. Such a suite runs on the inline executor only (``run_suite`` says so
+            otherwise); installed as a plug-in, a resolver runs on every executor.
+    """
+    classes = _local_classes(resolvers)
+    with registry.using(*classes):
+        return _suite_from_dict(data, source, source_hash, classes)
+
+
+def _local_classes(resolvers: Iterable[type[Resolver]]) -> tuple[type[Resolver], ...]:
+    """The ``resolvers=`` argument as a tuple of Resolver subclasses, or a ConfigError naming the bad entry."""
+    if isinstance(resolvers, Mapping | str | type):
+        raise ConfigError(
+            f"resolvers: expected a list of Resolver classes (named by their `name`), got {resolvers!r:.80}"
+        )
+    out = tuple(resolvers)
+    for i, cls in enumerate(out):
+        if isinstance(cls, Resolver):
+            raise ConfigError(
+                f"resolvers[{i}]: got an instance of {type(cls).__name__}; give the class "
+                f"({type(cls).__name__}): every case builds its own resolver from the suite's params and grid"
+            )
+        if not (isinstance(cls, type) and issubclass(cls, Resolver)):
+            raise ConfigError(f"resolvers[{i}]: expected a Resolver subclass, got {cls!r:.80}")
+    return out
+
+
+def _suite_from_dict(data: dict[str, Any], source: str, source_hash: str, classes: tuple[type[Resolver], ...]) -> Suite:
     top = Table(data, source, "", _TOP)
     name = top.string("name", Path(source).stem)
     problem = check_name(name)
@@ -341,6 +401,7 @@ def suite_from_dict(data: dict[str, Any], source: str = "<suite>", source_hash: 
         source_hash,
         texts,
         perturbations,
+        classes,
     )
     n, bound = suite.count(), limits.current().max_cases
     if n > bound:
