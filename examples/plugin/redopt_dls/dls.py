@@ -1,7 +1,5 @@
 """Damped least squares (Wampler 1986; Nakamura and Hanafusa 1986), held over the period:
-
-    q_dot = J^T (J J^T + lambda^2 I)^-1 (r_dot_d + Kp (r_d - r))
-"""
+q_dot = J^T (J J^T + lambda^2 I)^-1 (r_dot_d + Kp (r_d - r)), J the hand Jacobian's task rows."""
 
 from __future__ import annotations
 
