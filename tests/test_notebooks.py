@@ -1,4 +1,5 @@
-"""Every notebook runs top to bottom in the small setting (REDOPT_NOTEBOOK_SMALL=1)."""
+"""Every notebook runs top to bottom in the small setting (REDOPT_NOTEBOOK_SMALL=1), and the ones
+that run suites of their own write them into folders of their own."""
 
 from __future__ import annotations
 
@@ -26,3 +27,10 @@ def test_notebook_runs(path, tmp_path, monkeypatch):
         o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.get("output_type") == "error"
     ]
     assert not errors
+    if path.stem in OWN_FOLDERS:  # under results/notebooks/, apart from the docs' example folders
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["notebooks"]
+        assert (tmp_path / OWN_FOLDERS[path.stem] / "results.parquet").is_file()
+
+
+OWN_FOLDERS = {"03_your_own_resolver": "notebooks/03_your_own_resolver"}
+"""Where a notebook writes the suite it runs itself, under its REDOPT_NOTEBOOK_OUT (``results/``)."""
