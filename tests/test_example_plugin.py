@@ -103,3 +103,26 @@ def test_a_one_case_suite_runs_it_in_a_worker_process(installed, tmp_path):
     assert row["status"] == "ok", row["reason"]
     assert row["steps"] == 50 and row["tracking_rms_m"] < 1e-3
     assert row["fingerprint"] not in ("", "unknown")  # the plug-in's source files, read from disk
+
+
+def test_the_page_states_what_dls_tracks_to(installed):
+    """``redopt run straight --resolver dls --param damping=0.02`` tracks as the page says."""
+    stated = re.search(r"prints, among the metrics, `tracking_rms_m ([\d.e-]+)`", " ".join(PAGE.read_text().split()))
+    assert stated, "the page no longer states what dls tracks to"
+    run = redopt.simulate(redopt.load_scenario("straight"), redopt.registry.make("dls", damping=0.02), seed=0)
+    assert redopt.metrics(run)["tracking_rms_m"] == pytest.approx(float(stated.group(1)), rel=1e-4)
+
+
+def test_the_benchmark_of_the_page_runs(capsys, monkeypatch):
+    """benchmarks/bench_hand_kernel.py (the page's ratio of step times) runs; one round, nothing timed
+    for a claim. It checks itself that the numpy and the kernel step give the same command."""
+    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))
+    import bench_hand_kernel
+
+    try:
+        bench_hand_kernel.main(rounds=1, calls=1)
+    finally:
+        for name in ("bench_hand_kernel", "redopt_dls", "redopt_dls.dls"):
+            sys.modules.pop(name, None)
+    out = capsys.readouterr().out
+    assert "numpy DLS / pinv = " in out and "hand_kernel DLS / pinv = " in out
