@@ -268,3 +268,69 @@ def test_cli_bench_and_report(tmp_path, capsys):
     assert main(["report", str(tmp_path / "nothing")]) == 2
     assert "no results.parquet here" in capsys.readouterr().err
     assert np.isfinite(load(tmp_path / "c")["amsip_mean"]).all()
+
+
+# -- resolver classes given to a suite (suite_from_dict / load_suite resolvers=[...]) ------------
+class _Slow(redopt.Resolver):
+    """pinv with a hand gain of its own: a resolver class that nothing registers."""
+
+    name = "local_slow"
+    stochastic = False
+
+    kp: float = redopt.setting("Hand gain", default=2.0, unit="1/s", low=0.0, high=100.0)
+
+    def step(self, obs):
+        from redopt.resolved_rate import ResolvedRateLaw
+
+        return redopt.Command(law=ResolvedRateLaw(obs, self.hand_gain))
+
+
+def _local(**over):
+    data = {"name": "local", "scenarios": [SCENE], "resolvers": [{"name": "local_slow", "grid": {"kp": [1.0, 4.0]}}]}
+    data.update(over)
+    return data
+
+
+def test_a_suite_names_a_class_it_was_given_and_registers_nothing(tmp_path):
+    suite = suite_from_dict(_local(), "local.toml", resolvers=[_Slow])
+    assert suite.classes == (_Slow,)
+    assert [c.label for c in suite.cases()] == ["local_slow(kp=1)", "local_slow(kp=4)"]
+    assert "local_slow" not in redopt.registry.available()
+    table = run_suite(suite, tmp_path / "out", executor="inline", progress=False)
+    assert list(table["status"]) == ["ok", "ok"]
+    assert table["tracking_rms_m"].iloc[0] != table["tracking_rms_m"].iloc[1]  # its setting took effect
+    assert "local_slow" not in redopt.registry.available()
+    # the same suite from a file
+    path = tmp_path / "local.toml"
+    path.write_text(f'name = "local"\nscenarios = ["{SCENE}"]\n[[resolvers]]\nname = "local_slow"\n')
+    assert [c.label for c in load_suite(path, resolvers=[_Slow]).cases()] == ["local_slow"]
+
+
+def test_a_suite_checks_a_given_class_as_it_checks_a_registered_one():
+    with pytest.raises(redopt.errors.ConfigRangeError, match=r"local.toml: resolvers\[0\].grid.kp: .*got -1"):
+        suite_from_dict(
+            _local(resolvers=[{"name": "local_slow", "grid": {"kp": [-1.0]}}]), "local.toml", resolvers=[_Slow]
+        )
+    with pytest.raises(redopt.UnknownNameError, match=r"resolver: unknown name 'local_slow'; available:"):
+        suite_from_dict(_local(), "local.toml")  # not given: unknown, as before
+
+
+@pytest.mark.parametrize(
+    "given, match",
+    [
+        ([_Slow()], r"resolvers\[0\]: got an instance of _Slow; give the class \(_Slow\)"),
+        ([dict], r"resolvers\[0\]: expected a Resolver subclass, got <class 'dict'>"),
+        ({"local_slow": _Slow}, r"resolvers: expected a list of Resolver classes"),
+    ],
+)
+def test_a_suite_refuses_what_is_not_a_resolver_class(given, match):
+    with pytest.raises(redopt.ConfigError, match=match):
+        suite_from_dict(_local(), "local.toml", resolvers=given)
+
+
+@pytest.mark.parametrize("executor", ["serial", "process"])
+def test_a_given_class_needs_the_inline_executor(tmp_path, executor):
+    suite = suite_from_dict(_local(), "local.toml", resolvers=[_Slow])
+    with pytest.raises(redopt.ConfigError, match=rf"local_slow: known to this process only .* the {executor} executor"):
+        run_suite(suite, tmp_path / "out", executor=executor, progress=False)
+    assert not (tmp_path / "out").exists()  # refused before anything was written

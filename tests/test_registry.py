@@ -126,3 +126,47 @@ def test_target_at_takes_arrays_and_refuses_to_peek():
     np.testing.assert_allclose(r[1], sc.trajectory.position(1.5))
     with pytest.raises(redopt.RedoptError, match="visibility window"):
         obs.target_at(np.array([1.0, 2.1]))
+
+
+class _Held(Resolver):
+    name = "held_for_a_block"
+
+    def step(self, obs):
+        return Command(qdot=np.zeros(obs.robot.dof))
+
+
+def test_using_registers_for_a_with_block_only():
+    assert "held_for_a_block" not in registry.available()
+    with registry.using(_Held):
+        assert registry.get("held_for_a_block") is _Held
+        assert "held_for_a_block" in registry.available()
+    assert "held_for_a_block" not in registry.available()
+    with pytest.raises(RuntimeError), registry.using(_Held):  # restored when the block raises too
+        raise RuntimeError("inside")
+    assert "held_for_a_block" not in registry.registered()
+
+
+def test_using_restores_the_registration_it_replaced():
+    class Other(_Held):
+        pass
+
+    registry.register(_Held)
+    with registry.using(Other):
+        assert registry.get("held_for_a_block") is Other
+    assert registry.get("held_for_a_block") is _Held
+
+
+def test_using_refuses_what_register_refuses():
+    class Pinv2(_Held):
+        name = "pinv"  # an installed distribution provides it
+
+    class Twin(_Held):
+        pass
+
+    with pytest.raises(redopt.ConfigError, match=r"register: resolver name 'pinv' is already provided by"):
+        with registry.using(_Held, Pinv2):
+            pass
+    assert "held_for_a_block" not in registry.registered()  # the first one undone as well
+    with pytest.raises(redopt.ConfigError, match=r"using: two classes named 'held_for_a_block'"):
+        with registry.using(_Held, Twin):
+            pass
