@@ -182,7 +182,7 @@ class ResolverSpec:
 
 @dataclass(frozen=True)
 class Suite:
-    """A parsed suite file."""
+    """A checked suite: from a file (:func:`load_suite`) or from data (:func:`suite_from_dict`)."""
 
     name: str
     title: str
