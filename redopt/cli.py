@@ -1,14 +1,19 @@
-"""The ``redopt`` command line."""
+"""The ``redopt`` command line (docs/cli.md): one simulation, a benchmark suite and its report,
+the paper's reproduction, and the list of scenarios and resolvers."""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import inspect
 import json
+import os
+import shutil
 import sys
 import textwrap
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -17,7 +22,18 @@ from .errors import ConfigError, RedoptError, ValueRangeError
 if TYPE_CHECKING:
     from .scenario import Scenario
 
-__all__ = ["main"]
+__all__ = ["main", "DESCRIPTION"]
+
+DESCRIPTION = (
+    "redopt compares redundancy-resolution methods for redundant robot arms: simulate one scenario "
+    "with one resolver (run), run a benchmark suite and write its report (bench, report), reproduce "
+    "the paper's claims (reproduce), and list what is installed (list)."
+)
+EPILOG = (
+    "Start with `redopt list`, then `redopt run straight --resolver pinv`. Every command has --help; "
+    "docs/cli.md describes them all."
+)
+_RUN_FILES = ("run.npz", "run.json", "metrics.json", "run.png")
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -71,6 +87,8 @@ def _run(args: argparse.Namespace) -> int:
         raise ValueRangeError(f"--seed: expected a whole number from 0 to 2^63 - 1, got {args.seed}")
     if not args.time_limit > 0:
         raise ValueRangeError(f"--time-limit: expected a number of seconds > 0, got {args.time_limit}")
+    if args.out is not None and not args.out.strip():
+        raise ConfigError("--out: expected a non-empty value")
     file = scenario_file(args.scenario)
     text = read_text(file)
     scenario, perturbation = load_instance(text, str(file), args.seed)
@@ -82,8 +100,6 @@ def _run(args: argparse.Namespace) -> int:
         raise
     except BaseException as e:  # a plug-in's constructor that fails: a configuration error of this run
         raise ConfigError(f"resolver {args.resolver!r} with {params or 'its defaults'}: {type(e).__name__}: {e}") from e
-    out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}-{args.resolver}-s{args.seed}"
-    check_out(out)
     case = Case(
         scenario=scenario.name,
         scenario_hash="",
@@ -99,9 +115,12 @@ def _run(args: argparse.Namespace) -> int:
         scenario_text=text,
         scenario_source=str(file),
     )
+    out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}-{args.resolver}-s{args.seed}-{case.case_id}"
+    _refuse_nonempty(out, args.force)
+    check_out(out)
     results: list[tuple[dict[str, object], object]] = []
-    if not args.json:
-        print(f"running {scenario.name} / {args.resolver} seed {args.seed} ...", file=sys.stderr)
+    if not (args.json or args.quiet):
+        print(f"running {scenario.name} / {args.resolver} seed {args.seed} into {out} ...", file=sys.stderr)
     execute([case.to_dict()], lambda c, row, run: results.append((row, run)), "serial")
     row, run = results[0]
     if run is None:
@@ -120,14 +139,27 @@ def _run(args: argparse.Namespace) -> int:
     save_run_figure(run, out / "run.png")
     if args.json:
         print(json.dumps(scores))
+    elif args.quiet:
+        reason = f" ({run.reason})" if run.reason else ""
+        print(f"{scenario.name} / {args.resolver} seed {args.seed}: {run.status}{reason}; wrote {out}/")
     else:
         print(f"{scenario.name} / {args.resolver} {case.params} seed {args.seed}: {run.status} {run.reason}")
         for key, value in scores.items():
             if key in ("status", "reason"):
                 continue
             print(f"  {key:28s} {value:.6g}" if isinstance(value, float) else f"  {key:28s} {value}")
-        print(f"wrote {out}/run.npz, run.json, metrics.json, run.png")
+        print(f"wrote {out}/{', '.join(_RUN_FILES)}")
     return 0 if run.status == "ok" else 1
+
+
+def _refuse_nonempty(out: Path, force: bool) -> None:
+    """ConfigError if ``out`` holds anything and ``force`` is not given (``--force`` overwrites
+    the run's own files there and touches nothing else)."""
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise ConfigError(
+            f"--out {out}: exists and is not empty; pass --force to overwrite its {', '.join(_RUN_FILES)}, "
+            "or choose another --out"
+        )
 
 
 def _plant_of(scenario: Scenario) -> dict[str, object]:
@@ -138,32 +170,43 @@ def _plant_of(scenario: Scenario) -> dict[str, object]:
 def _list(args: argparse.Namespace) -> int:
     """List shipped scenarios and registered resolvers with their parameters."""
     from . import registry
-    from .registry import type_name
     from .scenario import load_scenario, shipped_scenarios
+    from .settings import command_line_value, readable_type
+
+    width = max(60, min(shutil.get_terminal_size((100, 24)).columns, 120)) - 1
+
+    def say(text: str, first: str, rest: str) -> None:  # whole lines: wrapped, never cut
+        for line in textwrap.wrap(text, width, initial_indent=first, subsequent_indent=rest) or [first.rstrip()]:
+            print(line)
 
     print("scenarios:")
     for name in shipped_scenarios():
         sc = load_scenario(name)
-        print(f"  {name:12s} {sc.description} ({sc.duration:g} s, h = {sc.h:g} s)")
+        say(f"{name:12s} {sc.description} ({sc.duration:g} s, h = {sc.h:g} s)", "  ", " " * 15)
     print("resolvers:")
     for name in registry.available():
         try:
             cls = registry.get(name)
         except Exception as e:  # a broken plug-in is listed with its error, not fatal
-            print(f"  {name:12s} (failed to load: {e})")
+            say(f"{name:12s} (failed to load: {e})", "  ", " " * 15)
             continue
-        doc = (cls.__doc__ or "").strip().splitlines()[0] if cls.__doc__ else ""
-        print(f"  {name:12s} {doc}")
+        say(f"{name:12s} {_summary(cls.__doc__)}".rstrip(), "  ", " " * 15)
         try:
             params = cls.parameters()
         except Exception as e:  # a plug-in's broken parameters(): listed with its error, not fatal
-            print(f"      (its parameters() failed: {type(e).__name__}: {e})")
+            say(f"(its parameters() failed: {type(e).__name__}: {e})", " " * 6, " " * 6)
             continue
         for p in params.values():  # name, type, default, range and unit; then the doc, wrapped
-            print(f"      {p.name} : {type_name(p.annotation)} = {p.default!r}  {p.describe()}".rstrip())
-            for line in textwrap.wrap(p.doc, 92):
-                print(f"          {line}")
+            default = "" if p.default is inspect.Parameter.empty else f" = {command_line_value(p.default)}"
+            say(f"{p.name} : {readable_type(p.annotation)}{default}  {p.describe()}".rstrip(), " " * 6, " " * 10)
+            say(p.doc, " " * 10, " " * 10)
     return 0
+
+
+def _summary(doc: str | None) -> str:
+    """The first paragraph of a docstring, on one line."""
+    paragraph = (doc or "").strip().split("\n\n", 1)[0]
+    return " ".join(paragraph.split())
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -171,6 +214,7 @@ def _bench(args: argparse.Namespace) -> int:
     from . import limits
     from .bench import load_suite, run_suite, write_report
     from .bench.executors import check_executor
+    from .bench.runner import plan_suite
 
     check_executor(args.executor, args.workers, args.scheduler)
     for flag, value in (("--max-cases", args.max_cases), ("--max-steps", args.max_steps)):
@@ -184,6 +228,12 @@ def _bench(args: argparse.Namespace) -> int:
     with limits.raised(max_cases=args.max_cases, max_steps=args.max_steps):
         suite = load_suite(args.suite)
         out = Path(args.out) if args.out else Path("results") / suite.name
+        if args.dry_run:
+            plan = plan_suite(suite, out, args.resume, args.only, args.retry_failed, args.force)
+            if not args.quiet:
+                _print_plan(plan)
+            print(plan.summary())
+            return 0
         table = run_suite(
             suite,
             out,
@@ -193,12 +243,26 @@ def _bench(args: argparse.Namespace) -> int:
             resume=args.resume,
             only=args.only,
             retry_failed=args.retry_failed,
-            progress=True,
+            progress=not (args.quiet or args.no_progress),
+            force=args.force,
+            messages=not args.quiet,
         )
     report = write_report(out)
     failed = int((table["status"] != "ok").sum())
     print(f"{len(table)} cases ({failed} failed); report: {report}")
     return 0
+
+
+def _print_plan(plan: Any) -> None:
+    """One line per case of a ``SuitePlan``: id, scenario, resolver label, seed, plant, action."""
+    rows = [("case id", "scenario", "resolver", "seed", "plant", "action")]
+    for pc in plan.cases:
+        c = pc.case
+        action = "run" if pc.why == "new" else f"{pc.action} ({pc.why})"
+        rows.append((c.case_id, c.scenario, c.label, str(c.seed), c.plant_label, action))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]) - 1)]
+    for r in rows:
+        print("  ".join(f"{v:{w}s}" for v, w in zip(r[:-1], widths, strict=True)) + "  " + r[-1])
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -218,31 +282,47 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="redopt", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+    from . import __version__
+
+    parser = argparse.ArgumentParser(prog="redopt", description=DESCRIPTION, epilog=EPILOG)
+    parser.add_argument("--version", action="version", version=f"redopt {__version__}", help="print the version")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", help="what to do (each has --help):")
+    output = argparse.ArgumentParser(add_help=False)  # what run, bench and reproduce print
+    output.add_argument(
+        "-q", "--quiet", action="store_true", help="print only errors and the final summary line (no bars, no notes)"
+    )
+    output.add_argument("--no-progress", action="store_true", help="no progress bars (the messages stay)")
+
     demo = sub.add_parser("demo", help="print hand position, omega and AMSI along a PA10 motion")
-    demo.add_argument("--steps", type=int, default=11, help="number of samples along the motion")
+    demo.add_argument("--steps", type=int, default=11, help="number of samples along the motion (11)")
     demo.set_defaults(func=_demo)
 
-    run = sub.add_parser("run", help="simulate one scenario with one resolver")
+    run = sub.add_parser("run", parents=[output], help="simulate one scenario with one resolver")
     run.add_argument("scenario", help="a shipped scenario name or a path to a scenario .toml")
     run.add_argument("--resolver", required=True, help="a registered resolver name (see `redopt list`)")
     run.add_argument(
-        "--param", action="append", default=[], metavar="KEY=VALUE", help="resolver parameter (repeatable)"
+        "--param",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="resolver parameter (repeatable); a list as 0.5,0.3,0.2, a table as JSON, none, true/false",
     )
     run.add_argument(
         "--seed", type=int, default=0, help="seed: the GA's draws and the scene's perturbation (default 0)"
     )
-    run.add_argument("--out", help="output directory (default runs/SCENARIO-RESOLVER-sSEED)")
+    run.add_argument(
+        "--out", help="output directory (default runs/SCENARIO-RESOLVER-sSEED-CASEID); must be new or empty"
+    )
+    run.add_argument("--force", action="store_true", help="write into a non-empty --out, overwriting the run's files")
     run.add_argument(
         "--time-limit", type=float, default=600.0, help="seconds before the run is stopped, native code too (600)"
     )
     run.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     run.set_defaults(func=_run)
 
-    bench = sub.add_parser("bench", help="run a benchmark suite and write its report")
+    bench = sub.add_parser("bench", parents=[output], help="run a benchmark suite and write its report")
     bench.add_argument("suite", help="suite file (TOML), e.g. benchmarks/default.toml")
-    bench.add_argument("--out", help="results directory (default results/SUITE_NAME)")
+    bench.add_argument("--out", help="results directory (default results/SUITE_NAME); must be new or empty")
     bench.add_argument(
         "--executor",
         default="process",
@@ -250,8 +330,14 @@ def _parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--workers", type=int, help="worker processes (default: the cores less one, at least 1)")
     bench.add_argument("--scheduler", help="Dask scheduler address tcp://HOST:PORT (with --executor dask)")
-    bench.add_argument("--resume", action="store_true", help="skip cases already in the results directory")
+    bench.add_argument("--resume", action="store_true", help="continue: skip cases already in the results directory")
     bench.add_argument("--retry-failed", action="store_true", help="with --resume, run failed cases again")
+    bench.add_argument(
+        "--force",
+        action="store_true",
+        help="start over: delete what redopt wrote in --out first (refused if it holds other files)",
+    )
+    bench.add_argument("--dry-run", action="store_true", help="list the cases it would run and skip, and write nothing")
     bench.add_argument("--only", metavar="PATTERN", help="glob on case id or scenario/label/seed")
     bench.add_argument("--max-cases", type=int, default=5000, metavar="N", help="refuse suites of more cases (5000)")
     bench.add_argument(
@@ -260,11 +346,13 @@ def _parser() -> argparse.ArgumentParser:
     bench.set_defaults(func=_bench)
 
     report = sub.add_parser("report", help="write report.md and figures for a results directory")
-    report.add_argument("directory")
+    report.add_argument("directory", help="a results directory of `redopt bench`")
     report.set_defaults(func=_report)
 
     rep = sub.add_parser(
-        "reproduce", help="tables and figures of the paper's claims from a paper-suite results directory"
+        "reproduce",
+        parents=[output],
+        help="tables and figures of the paper's claims from a paper-suite results directory",
     )
     rep.add_argument("directory", help="results of `redopt bench benchmarks/paper.toml`")
     rep.add_argument("--out", help="output directory (default DIRECTORY/reproduction)")
@@ -275,6 +363,18 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+@contextlib.contextmanager
+def _notes(quiet: bool) -> Iterator[None]:
+    """With ``--quiet``, drop the notes on compiling (here and in the workers)."""
+    from .compiled import notes_to
+
+    if quiet:
+        with notes_to(None):
+            yield
+    else:
+        yield
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status (2 for a usage or configuration error)."""
     from .interrupt import install
@@ -282,10 +382,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     install()
     try:
-        return int(args.func(args))
+        with _notes(getattr(args, "quiet", False)):
+            return int(args.func(args))
     except RedoptError as e:
         print(f"redopt: error: {e}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader went away (`redopt list | head`): not an error
+        with contextlib.suppress(OSError, ValueError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except OSError as e:  # a file system that refuses (read-only, full, gone): one line, not a traceback
         where = f"{e.filename}: " if e.filename else ""
         print(f"redopt: error: {where}{e.strerror or e}", file=sys.stderr)

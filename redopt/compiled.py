@@ -7,18 +7,28 @@ function's memory, so a call costs the arithmetic and no conversion of its argum
 compiler (or with ``REDOPT_COMPILE=0``) the same interface runs CasADi's virtual machine after one
 warning. docs/world.md (The geometry kernel) gives the measured call costs of both.
 
+A compile (a cache miss) is announced in one line, ``compiling the geometry kernel for 'cluttered'
+(once; cached in ~/.cache/redopt/casadi)``, naming what is compiled by the ``label`` its creator
+gave; a cache hit says nothing. The line goes to stderr (through ``tqdm.write`` when tqdm is loaded,
+so that a progress bar stays whole), or to the function installed by :func:`notes_to` (a bench
+worker sends it to its parent; ``notes_to(None)`` drops it). Processes that need the same function
+at the same time compile it once: the others wait for it (a lock per cached file) and say nothing.
+
 The arrays a call returns are the function's own buffers: the next call overwrites them.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 import time
 import warnings
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +45,9 @@ __all__ = [
     "compile_library",
     "compile_seconds",
     "compiler",
+    "notes_to",
+    "notes_dropped",
+    "note",
 ]
 
 Array = NDArray[np.float64]
@@ -63,6 +76,74 @@ def compile_seconds() -> float:
     return _CLOCK.seconds
 
 
+Note = Callable[[str], None]
+
+
+def _to_stderr(text: str) -> None:
+    """Print ``text`` on stderr, above any tqdm bar of this process (which tqdm then redraws)."""
+    tqdm = sys.modules.get("tqdm")
+    if tqdm is not None:
+        tqdm.tqdm.write(text, file=sys.stderr)
+    else:
+        print(text, file=sys.stderr, flush=True)
+
+
+class _Notes:
+    """Where this process's one-line notes on compiling go (stderr unless :func:`notes_to` says)."""
+
+    def __init__(self) -> None:
+        self.sink: Note | None = _to_stderr
+
+
+_NOTES = _Notes()
+
+
+@contextlib.contextmanager
+def notes_to(sink: Note | None) -> Iterator[None]:
+    """Send the notes on compiling to ``sink`` (None: drop them) within the block."""
+    saved, _NOTES.sink = _NOTES.sink, sink
+    try:
+        yield
+    finally:
+        _NOTES.sink = saved
+
+
+def notes_dropped() -> bool:
+    """Whether notes are dropped here (``notes_to(None)``)."""
+    return _NOTES.sink is None
+
+
+def note(text: str) -> None:
+    """Pass one line to the current sink (see :func:`notes_to`)."""
+    if _NOTES.sink is not None:
+        _NOTES.sink(text)
+
+
+def _shown(path: Path) -> str:
+    """``path`` with the home directory written ``~``."""
+    try:
+        return str(Path("~") / path.relative_to(Path.home()))
+    except ValueError:
+        return str(path)
+
+
+@contextlib.contextmanager
+def _exclusive(path: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``path`` (created), released when the block ends or the process
+    dies; no lock where fcntl does not exist."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: parallel compiles of one function stay possible (and harmless)
+        yield
+        return
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)
+
+
 def compiler() -> str | None:
     """The C compiler functions are compiled with (``$CC``, else gcc, else cc), or None when there
     is none or ``REDOPT_COMPILE=0`` (CasADi's virtual machine runs them then)."""
@@ -71,9 +152,11 @@ def compiler() -> str | None:
     return os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
 
 
-def compile_library(source: str, stem: str, optimise: str = "-O2") -> Path | None:
+def compile_library(source: str, stem: str, optimise: str = "-O2", label: str | None = None) -> Path | None:
     """Compile C ``source`` to a shared library in the cache (reused when present); None when there
-    is no compiler or the compile failed (with a warning). ``optimise``: the gcc -O flag."""
+    is no compiler or the compile failed (with a warning). ``optimise``: the gcc -O flag;
+    ``label``: what is compiled, in words, for the one line that announces a compile (default: the
+    stem)."""
     cc = compiler()
     if cc is None:
         return None
@@ -84,26 +167,33 @@ def compile_library(source: str, stem: str, optimise: str = "-O2") -> Path | Non
         return target
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory() as tmp:
-            c_file = Path(tmp) / f"{stem}.c"
-            c_file.write_text(source)
-            built = Path(tmp) / f"{stem}.so"
-            t0 = time.perf_counter()
-            try:
-                proc = subprocess.run(
-                    [cc, *flags, str(c_file), "-o", str(built), "-lm"], capture_output=True, text=True
-                )
-            finally:
-                _CLOCK.seconds += time.perf_counter() - t0
-            if proc.returncode != 0:
-                raise OSError(f"{cc} failed: {proc.stderr.strip()[:200]}")
-            partial = target.with_suffix(f".{os.getpid()}.tmp")
-            shutil.copyfile(built, partial)
-            os.replace(partial, target)  # atomic: parallel workers may compile the same function
+        with _exclusive(target.with_suffix(".lock")):
+            if target.exists():  # another process compiled it while this one waited
+                return target
+            note(f"compiling {label or repr(stem)} (once; cached in {_shown(target.parent)})")
+            _build(cc, flags, source, stem, target)
     except OSError as e:  # no compiler that works, or a cache directory that cannot be written
         warnings.warn(f"redopt.compiled: {stem} not compiled ({e}); using CasADi's VM", stacklevel=2)
         return None
     return target
+
+
+def _build(cc: str, flags: tuple[str, ...], source: str, stem: str, target: Path) -> None:
+    """Run the compiler on ``source`` and move the library to ``target`` (OSError if it fails)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        c_file = Path(tmp) / f"{stem}.c"
+        c_file.write_text(source)
+        built = Path(tmp) / f"{stem}.so"
+        t0 = time.perf_counter()
+        try:
+            proc = subprocess.run([cc, *flags, str(c_file), "-o", str(built), "-lm"], capture_output=True, text=True)
+        finally:
+            _CLOCK.seconds += time.perf_counter() - t0
+        if proc.returncode != 0:
+            raise OSError(f"{cc} failed: {proc.stderr.strip()[:200]}")
+        partial = target.with_suffix(f".{os.getpid()}.tmp")
+        shutil.copyfile(built, partial)
+        os.replace(partial, target)  # atomic: a process without the lock (no fcntl) may read it
 
 
 _warned = False
@@ -159,28 +249,31 @@ def _source(functions: list[ca.Function], name: str) -> str:
         return (Path(tmp) / f"{name}.c").read_text()
 
 
-def compiled(function: ca.Function) -> ca.Function | None:
+def compiled(function: ca.Function, label: str | None = None) -> ca.Function | None:
     """``function`` as compiled C (an external Function, cached per machine), or None without a
-    compiler."""
+    compiler. ``label``: what it is, in words (see :func:`compile_library`)."""
     name = function.name()
-    library = compile_library(_source([function], name), name)
+    library = compile_library(_source([function], name), name, label=label or f"the CasADi function {name!r}")
     return None if library is None else ca.external(name, str(library))
 
 
-def compiled_nlpsol(solver: ca.Function, plugin: str, options: dict[str, Any]) -> ca.Function | None:
+def compiled_nlpsol(
+    solver: ca.Function, plugin: str, options: dict[str, Any], label: str | None = None
+) -> ca.Function | None:
     """The NLP solver ``solver`` rebuilt from its functions compiled to C (objective, constraints
     and their derivatives, cached per machine), with ``options`` (Function-valued options, e.g.
-    hess_lag, compiled too); None without a compiler."""
+    hess_lag, compiled too); None without a compiler. ``label``: what the NLP is, in words."""
     name = solver.name()
+    label = label or f"the NLP {name!r}"
     # -O1: the generated NLP code runs as fast as with -O2 and compiles faster (docs/world.md)
     functions = [solver.oracle()] + [solver.get_function(f) for f in solver.get_function()]
-    library = compile_library(_source(functions, f"{name}_nlp"), f"{name}_nlp", "-O1")
+    library = compile_library(_source(functions, f"{name}_nlp"), f"{name}_nlp", "-O1", label)
     if library is None:
         return None
     opts = {k: v for k, v in options.items() if k != "expand"}
     for key, value in options.items():
         if isinstance(value, ca.Function):
-            external = compiled(value)
+            external = compiled(value, f"{key} of {label}")
             if external is None:
                 return None
             opts[key] = external
@@ -197,11 +290,12 @@ def warn_uncompiled() -> None:
         )
 
 
-def fast(function: ca.Function, compile: bool = True) -> FastFunction:
+def fast(function: ca.Function, compile: bool = True, label: str | None = None) -> FastFunction:
     """``function`` compiled (cached per machine) when ``compile`` and a C compiler allow, else on
-    CasADi's virtual machine; see the module docstring."""
+    CasADi's virtual machine; see the module docstring. ``label``: what the function is, in words,
+    for the line that announces a compile (e.g. "the geometry kernel for 'cluttered'")."""
     if compile:
-        external = compiled(function)
+        external = compiled(function, label)
         if external is not None:
             return FastFunction(external, True)
         warn_uncompiled()

@@ -17,6 +17,7 @@ __all__ = [
     "ConfigRangeError",
     "ResolverError",
     "same_kind",
+    "did_you_mean",
 ]
 
 
@@ -57,6 +58,22 @@ class ConfigNameError(ConfigError, UnknownNameError):
 class ConfigRangeError(ConfigError, ValueRangeError):
     """A number in a file is outside its allowed range: the message names the file and field, and
     gives the range."""
+
+
+def did_you_mean(names: str | list[str], valid: list[str] | tuple[str, ...]) -> str:
+    """``"; did you mean 'cluttered'?"`` for a misspelled name (or several: ``"; did you mean 'gain'
+    (for 'gian'), 'kp' (for 'kpp')?"``), from the ``valid`` names; "" when none is close."""
+    import difflib
+
+    wrong = [names] if isinstance(names, str) else list(names)
+    choices = [str(v) for v in valid]
+    close = {w: difflib.get_close_matches(str(w), choices, n=1, cutoff=0.5) for w in wrong[:10]}
+    found = {w: m[0] for w, m in close.items() if m}
+    if not found:
+        return ""
+    if len(wrong) == 1:
+        return f"; did you mean {found[wrong[0]]!r}?"
+    return "; did you mean " + ", ".join(f"{m!r} (for {w[:80]!r})" for w, m in found.items()) + "?"
 
 
 _KINDS: tuple[type[RedoptError], ...] = (UnknownNameError, ValueRangeError, ShapeError, ResolverError, ConfigError)

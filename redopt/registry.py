@@ -19,7 +19,7 @@ from __future__ import annotations
 from importlib import metadata
 from typing import Any
 
-from .errors import ConfigError, RedoptError, UnknownNameError, same_kind
+from .errors import ConfigError, RedoptError, UnknownNameError, did_you_mean, same_kind
 from .limits import check_name
 from .resolver import Parameter, Resolver
 from .settings import type_name
@@ -139,7 +139,11 @@ def get(name: str) -> type[Resolver]:
         return _REGISTRY.runtime[name]
     providers = _providers()
     if name not in providers:
-        raise UnknownNameError(f"resolver: unknown name {name[:80]!r}; available: {', '.join(available()) or '(none)'}")
+        names = available()
+        raise UnknownNameError(
+            f"resolver: unknown name {name[:80]!r}; available: {', '.join(names) or '(none)'}"
+            + did_you_mean(name, names)
+        )
     problem = clashes().get(name)
     if problem is not None:
         raise ConfigError(problem)
@@ -161,7 +165,10 @@ def make(name: str, **params: Any) -> Resolver:
     unknown = sorted(set(params) - set(spec))
     if unknown:
         listing = ", ".join(f"{p.name}: {type_name(p.annotation)} = {p.default!r}" for p in spec.values()) or "(none)"
-        raise UnknownNameError(f"resolver {name!r}: unknown parameter(s) {unknown}; valid parameters: {listing}")
+        raise UnknownNameError(
+            f"resolver {name!r}: unknown parameter(s) {unknown}; valid parameters: {listing}"
+            + did_you_mean(unknown, list(spec))
+        )
     kwargs = {k: coerce_param(name, spec[k], v) for k, v in params.items()}
     return cls(**kwargs)
 

@@ -9,8 +9,6 @@ exactly these, in this order), and the fields of :class:`Run` other than ``array
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -19,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import ConfigError
+from .files import atomic_path
 from .geometry.pairs import per_link_min
 
 __all__ = ["Run", "StepArray", "STEP_ARRAYS", "STEP_ARRAY_NAMES"]
@@ -168,12 +167,7 @@ def _jsonable(x: Any) -> Any:
 
 
 def _atomic(path: Path, write: Any, binary: bool = False) -> None:
-    """Write through a temporary file in the same directory, then rename over ``path``."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb" if binary else "w") as f:
-            write(f)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """Write through a temporary file in the same directory, then rename over ``path``
+    (``redopt.files.atomic_path``: the file gets the mode of every other output file)."""
+    with atomic_path(path) as tmp, open(tmp, "wb" if binary else "w") as f:
+        write(f)

@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from . import limits
 from .amsip import COMBINE_MODES, PotentialOptions
 from .config import Table, file_error, parse_toml, read_toml
-from .errors import ConfigError, RedoptError, UnknownNameError, ValueRangeError
+from .errors import ConfigError, RedoptError, UnknownNameError, ValueRangeError, did_you_mean
 from .geometry import MAX_BODIES, MAX_DISTANCE, MAX_SIZE, SHAPES, Body, World
 from .ik import solve_position
 from .perturb import Perturbation, instance, read_perturbation
@@ -115,6 +115,7 @@ def scenario_file(name_or_path: str | FilePath) -> FilePath:
     if text not in names:
         raise UnknownNameError(
             f"scenario: unknown name {text!r}; shipped scenarios: {', '.join(names)} (or give a path to a .toml file)"
+            + did_you_mean(text, names)
         )
     return FilePath(str(resources.files("redopt") / "scenarios" / f"{text}.toml"))
 

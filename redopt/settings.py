@@ -45,7 +45,16 @@ import numpy as np
 
 from .errors import ConfigError, ShapeError, UnknownNameError, ValueRangeError
 
-__all__ = ["Parameter", "Settings", "setting", "type_name", "show_value", "require_less"]
+__all__ = [
+    "Parameter",
+    "Settings",
+    "setting",
+    "type_name",
+    "readable_type",
+    "command_line_value",
+    "show_value",
+    "require_less",
+]
 
 T = TypeVar("T")
 Choices = Iterable[Any] | Callable[[], Iterable[Any]]
@@ -76,6 +85,60 @@ def type_name(annotation: Any) -> str:
     if isinstance(name, str) and not get_args(annotation):
         return name
     return str(annotation).replace("typing.", "").replace("collections.abc.", "")
+
+
+def readable_type(annotation: Any) -> str:
+    """An annotation in words, as ``redopt list`` shows it: ``number``, ``whole number``,
+    ``true/false``, ``text``, ``analytic or fd``, ``list of numbers``, ``table (JSON)``, ``number
+    or none``."""
+    origin = get_origin(annotation)
+    if annotation is Any or annotation is inspect.Parameter.empty:
+        return "any value"
+    if origin is Literal:
+        words = [str(a) for a in get_args(annotation)]
+        return words[0] if len(words) == 1 else f"{', '.join(words[:-1])} or {words[-1]}"
+    if origin in (typing.Union, types.UnionType):
+        words = []
+        for a in get_args(annotation):  # the choices of a Literal member one by one, none last
+            if a is not type(None):
+                words += [str(x) for x in get_args(a)] if get_origin(a) is Literal else [readable_type(a)]
+        words += ["none"] if type(None) in get_args(annotation) else []
+        return words[0] if len(words) == 1 else f"{', '.join(words[:-1])} or {words[-1]}"
+    simple = {type(None): "none", bool: "true/false", int: "whole number", float: "number", str: "text"}
+    if annotation in simple:
+        return simple[annotation]
+    if origin in _SEQUENCES or annotation in _SEQUENCES:
+        args = [a for a in get_args(annotation) if a is not Ellipsis]
+        if not args or any(a != args[0] for a in args):
+            return "list of values"
+        item = readable_type(args[0])
+        plural = {
+            "number": "numbers",
+            "whole number": "whole numbers",
+            "text": "texts",
+            "true/false": "true/false values",
+        }
+        return f"list of {plural.get(item, item)}"
+    if origin in (dict, collections.abc.Mapping) or annotation in (dict, collections.abc.Mapping):
+        return "table (JSON)"
+    return type_name(annotation)
+
+
+def command_line_value(value: Any) -> str:
+    """``value`` as it is written after ``--param NAME=`` (``none``, ``true``, ``0.5,0.3``, JSON
+    for a table, text as it is)."""
+    if value is None:
+        return "none"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, Mapping):
+        try:
+            return json.dumps(dict(value))
+        except TypeError:
+            return show_value(value)
+    if isinstance(value, list | tuple):
+        return ",".join(command_line_value(v) for v in value)
+    return value if isinstance(value, str) else show_value(value)
 
 
 @dataclass(frozen=True)

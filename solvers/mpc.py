@@ -290,7 +290,11 @@ class MPC(Resolver):
         self._dt = self.steps_per_interval * scenario.h
         self._potential_links(scenario)
         # distances and their gradients at all N stages in one compiled call
-        self._kernel = GeometryKernel(world, batch=N) if K and (self.collisions or self._L) else None
+        self._kernel = (
+            GeometryKernel(world, batch=N, label=f"the MPC's {N}-stage geometry kernel for {scenario.name!r}")
+            if K and (self.collisions or self._L)
+            else None
+        )
         f_hand, f_index = self._stage_functions(robot)
         v = self._variables()
         hands = [f_hand(v.X[:, k + 1]) for k in range(N)]  # the tracking residuals' hand positions
@@ -303,7 +307,7 @@ class MPC(Resolver):
         opts = self._solver_options()
         opts.update(self._hessian_options(w, p, gg, hands, effort))
         opts.update(self.solver_options)
-        self._solve = self._build_solver(nlp, opts)
+        self._solve = self._build_solver(nlp, opts, f"the MPC's NLP for {scenario.name!r} (N = {N})")
         self._bounds(robot)
         self._reset_plan(scenario)
 
@@ -425,11 +429,11 @@ class MPC(Resolver):
             return {"ipopt.hessian_approximation": self.hessian}
         return {"hessian_approximation": self.hessian}
 
-    def _build_solver(self, nlp: dict[str, Any], opts: dict[str, Any]) -> Any:
+    def _build_solver(self, nlp: dict[str, Any], opts: dict[str, Any], label: str | None = None) -> Any:
         """The CasADi NLP solver, compiled to C when ``compile`` (uncompiled, with a warning, if it cannot be)."""
         solver = ca.nlpsol("mpc", self.solver, nlp, opts)
         if self.compile:
-            fast_solver = compiled_nlpsol(solver, self.solver, opts)
+            fast_solver = compiled_nlpsol(solver, self.solver, opts, label)
             if fast_solver is None:
                 warn_uncompiled()
             else:

@@ -27,6 +27,7 @@ def test_errors_exit_2_without_traceback(capsys, tmp_path):
     cases = [
         (["run", "nowhere", "--resolver", "pinv"], "unknown name 'nowhere'"),
         (["run", "straight", "--resolver", "qq"], "unknown name 'qq'; available:"),
+        (["run", "straigt", "--resolver", "pinv"], "unknown name 'straigt'; shipped scenarios:"),
         (["run", "straight", "--resolver", "gradient", "--param", "gain"], "expected key=value"),
         (["run", "straight", "--resolver", "gradient", "--param", "x=1"], "unknown parameter(s) ['x']"),
     ]
@@ -39,6 +40,6 @@ def test_errors_exit_2_without_traceback(capsys, tmp_path):
 def test_list_and_demo(capsys):
     assert main(["list"]) == 0
     out = capsys.readouterr().out
-    assert "straight" in out and "cluttered" in out and "gain : float = 200.0" in out
+    assert "straight" in out and "cluttered" in out and "gain : number = 200.0" in out
     assert main(["demo", "--steps", "3"]) == 0
     assert "8.933e-03" in capsys.readouterr().out

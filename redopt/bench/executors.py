@@ -22,7 +22,9 @@ cached before any timed case starts. **Timed runs**: the cases themselves.
   keeps killing workers, becomes a ``failed`` row (``timing = "dask"``).
 
 Worker processes use one BLAS thread each. The same case gives the same numbers on every executor
-(timing columns aside).
+(timing columns aside). A worker process's notes on compiling (``redopt.compiled.note``) are sent
+to the client, which passes them on to its own (``redopt.compiled.notes_to``): printed above the
+progress bars, or dropped; Dask workers print theirs, unless the client drops its own.
 """
 
 from __future__ import annotations
@@ -38,10 +40,12 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any
 
+from ..compiled import note, notes_dropped, notes_to
 from ..errors import ConfigError, UnknownNameError, ValueRangeError
 from ..interrupt import ignore
 from ..run import Run
@@ -214,6 +218,13 @@ def _die_with_parent() -> None:
     threading.Thread(target=watch, daemon=True).start()
 
 
+@dataclass(frozen=True)
+class _Note:
+    """A line a worker sends its client while running a job (e.g. that it compiles a kernel)."""
+
+    text: str
+
+
 def _worker_main(conn: Connection, core: int | None) -> None:
     ignore()  # the parent handles Ctrl-C: a KeyboardInterrupt here comes from resolver code
     with contextlib.suppress(AttributeError, OSError):
@@ -224,12 +235,13 @@ def _worker_main(conn: Connection, core: int | None) -> None:
     if core is not None:
         with contextlib.suppress(AttributeError, OSError):
             os.sched_setaffinity(0, {core})
-    while True:
-        message = conn.recv()
-        if message is None:
-            return
-        kind, case = message
-        conn.send(warm_case(case) if kind == "warm" else run_case(case))
+    with notes_to(lambda text: conn.send(_Note(text))):
+        while True:
+            message = conn.recv()
+            if message is None:
+                return
+            kind, case = message
+            conn.send(warm_case(case) if kind == "warm" else run_case(case))
 
 
 @contextlib.contextmanager
@@ -328,6 +340,9 @@ def _drain(ctx: Any, pool: list[_Worker], pending: deque[Any], on_result: Result
                 except (EOFError, OSError):
                     pass  # died while sending: handled as a dead worker below
                 else:
+                    if isinstance(result, _Note):  # the job goes on
+                        note(result.text)
+                        continue
                     w.job = None
                     if kind == "warm":
                         if on_warm:
@@ -388,13 +403,14 @@ def _dask(
         raise ConfigError(f"--scheduler {scheduler or '(local cluster)'}: cannot connect ({e})") from e
     try:
         workers = len(client.scheduler_info().get("workers", {})) or n
-        warmups = [client.submit(warm_case, c, pure=False) for c in warm]
+        quiet = notes_dropped()
+        warmups = [client.submit(_dask_task, warm_case, c, quiet, pure=False) for c in warm]
         for _ in as_completed(warmups):
             if on_warm:
                 on_warm()
         wait(warmups)
         tagged = [{**c, "timing": "dask", "workers": workers} for c in cases]
-        futures = {client.submit(run_case, case, pure=False): case for case in tagged}
+        futures = {client.submit(_dask_task, run_case, case, quiet, pure=False): case for case in tagged}
         for fut in as_completed(futures):
             case = futures[fut]
             try:
@@ -406,3 +422,9 @@ def _dask(
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _dask_task(job: Callable[[dict[str, Any]], Any], case: dict[str, Any], quiet: bool) -> Any:
+    """``job(case)`` on a Dask worker, its notes on compiling dropped when ``quiet``."""
+    with notes_to(None) if quiet else contextlib.nullcontext():
+        return job(case)

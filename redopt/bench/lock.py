@@ -21,7 +21,7 @@ __all__ = ["locked"]
 def locked(directory: Path) -> Iterator[None]:
     """Hold the lock of ``directory`` (ConfigError naming the holder's PID if another run has it)."""
     path = directory / ".lock"
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)  # less the umask: the mode of every output file
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)

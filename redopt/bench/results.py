@@ -1,13 +1,15 @@
 """The results table of a benchmark directory: one row per case, journalled as each case finishes
 and consolidated into Parquet and CSV (each file written to a temporary name and renamed, so both
-are always whole), and the per-step logs under ``runs/<case_id>/``.
+are always whole), and the per-step logs under ``runs/``, one folder per case named for it and ending
+in its id (``runs/cluttered-qp-s0-<case_id>/``; folders of older directories, ``runs/<case_id>/``,
+load too).
 
 Layout of a results directory::
 
     results.parquet, results.csv   the table (redopt.bench.columns.COLUMNS)
     results.jsonl                  rows finished since the table was last written (one JSON a line)
     .lock                          held by the run writing here (its PID inside)
-    runs/<case_id>/run.npz, run.json   per-step log of each case (see redopt.run)
+    runs/SCENARIO-RESOLVER-sSEED-<case_id>/run.npz, run.json   per-step log of each case (redopt.run)
     provenance.json                one record per run segment: versions, commit, CPU, date, executor
     suite.toml                     the suite file as run
     report.md, figures/            written by ``redopt report``
@@ -15,9 +17,9 @@ Layout of a results directory::
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -25,10 +27,11 @@ from typing import Any
 import pandas as pd
 
 from ..errors import ConfigError
+from ..files import atomic_path
 from ..run import Run
 from .columns import COLUMNS, PANDAS_DTYPES, ROW_COLUMNS
 
-__all__ = ["ResultsStore", "load", "load_run", "RESULTS_FILE", "JOURNAL_FILE"]
+__all__ = ["ResultsStore", "load", "load_run", "run_folder", "run_folder_name", "RESULTS_FILE", "JOURNAL_FILE"]
 
 RESULTS_FILE = "results.parquet"
 JOURNAL_FILE = "results.jsonl"
@@ -44,15 +47,14 @@ def _typed(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def _atomic_write(path: Path, write: Any) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         write(tmp)
-        os.chmod(tmp, 0o644)  # mkstemp's 0600 would differ from every other output file
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+
+
+def run_folder_name(row: dict[str, Any]) -> str:
+    """The folder under ``runs/`` of a case's log: ``SCENARIO-RESOLVER-sSEED-<case_id>``, e.g.
+    ``cluttered-qp-s0-6f1c0e2a9b3d4c5e`` (the names are safe path parts, checked at load time)."""
+    return f"{row['scenario']}-{row['resolver']}-s{row['seed']}-{row['case_id']}"
 
 
 class ResultsStore:
@@ -84,7 +86,7 @@ class ResultsStore:
     def add(self, row: dict[str, Any], run: Run | None) -> None:
         """Save the run log (if any), then journal the row: a crash in between only redoes this case."""
         if run is not None:
-            run.save(self.dir / "runs" / str(row["case_id"]))
+            run.save(self.dir / "runs" / run_folder_name(row))
         self.rows[str(row["case_id"])] = row
         with open(self.dir / JOURNAL_FILE, "a") as f:
             f.write(json.dumps(row, default=_plain) + "\n")
@@ -154,6 +156,43 @@ def load(directory: str | Path) -> pd.DataFrame:
         raise ConfigError(f"{path}: not a redopt results table ({e})") from e
 
 
+class _Folders:
+    """The run folders of the last ``runs/`` directory scanned, by case id (one directory kept, so
+    that loading every log of a results directory scans it once)."""
+
+    def __init__(self) -> None:
+        self.runs: Path | None = None
+        self.by_id: dict[str, Path] = {}
+
+    def find(self, runs: Path, case_id: str) -> Path | None:
+        found = self.by_id.get(case_id) if runs == self.runs else None
+        if found is not None and found.is_dir():
+            return found
+        self.runs, self.by_id = runs, {}
+        with os.scandir(runs) as entries:
+            for e in entries:
+                if e.is_dir():
+                    self.by_id[e.name.rsplit("-", 1)[-1]] = Path(e.path)
+        return self.by_id.get(case_id)
+
+
+_FOLDERS = _Folders()
+
+
+def run_folder(directory: str | Path, case_id: str) -> Path:
+    """The folder of case ``case_id``'s log in a results directory: ``runs/...-<case_id>/``, or
+    ``runs/<case_id>/`` in a directory written before the folders had names (ConfigError if none)."""
+    runs = Path(directory) / "runs"
+    if (runs / case_id).is_dir():
+        return runs / case_id
+    found = None
+    with contextlib.suppress(FileNotFoundError, NotADirectoryError):
+        found = _FOLDERS.find(runs, case_id)
+    if found is None:
+        raise ConfigError(f"{runs}: no run folder of case {case_id!r} (runs/...-{case_id}/)")
+    return found
+
+
 def load_run(directory: str | Path, case_id: str) -> Run:
-    """The per-step log of one case of a benchmark directory."""
-    return Run.load(Path(directory) / "runs" / case_id)
+    """The per-step log of one case of a results directory."""
+    return Run.load(run_folder(directory, case_id))

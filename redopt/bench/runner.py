@@ -1,14 +1,17 @@
 """``run_suite``: expand a suite, skip what is done, warm up, run the rest on an executor, save as
-it goes. The results directory is locked for the whole run (one writer)."""
+it goes. The results directory is locked for the whole run (one writer). ``plan_suite`` says what
+a run would do, writing nothing."""
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import sys
 import time
 from collections import Counter
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -26,10 +29,19 @@ from .executors import (
 )
 from .lock import locked
 from .provenance import load_average, provenance, read_segments
-from .results import JOURNAL_FILE, RESULTS_FILE, ResultsStore
+from .results import JOURNAL_FILE, RESULTS_FILE, ResultsStore, load
 from .suite import Case, Suite, load_suite
 
-__all__ = ["run_suite", "check_out"]
+__all__ = ["run_suite", "plan_suite", "SuitePlan", "PlannedCase", "check_out", "own_entries"]
+
+_OWN_FILES = ("results.parquet", "results.csv", JOURNAL_FILE, "provenance.json", "suite.toml", "report.md", ".lock")
+_OWN_DIRS = {  # what redopt writes in each of its folders of a results directory
+    "runs": None,  # run folders: checked by _run_folder
+    "figures": (".png",),
+    "reproduction": (".png", ".md"),
+    ".dask-scratch": (),  # a local Dask cluster's scratch space: anything
+}
+_TEMPORARY = re.compile(r"^\..+\.tmp$|^\.probe\.\d+$")  # a write cut short (atomic writes, the probe)
 
 
 def check_out(out: Path) -> None:
@@ -45,6 +57,85 @@ def check_out(out: Path) -> None:
         raise ConfigError(f"--out {out}: cannot write there ({e.strerror or e})") from e
 
 
+def own_entries(out: Path) -> list[Path]:
+    """The entries of the results directory ``out`` that redopt wrote (what ``force`` deletes);
+    ConfigError naming the others if it holds anything else."""
+    own, other = [], []
+    for entry in sorted(out.iterdir()):
+        name = entry.name
+        if entry.is_dir() and not entry.is_symlink() and name in _OWN_DIRS:
+            kinds = _OWN_DIRS[name]
+            inside = sorted(entry.iterdir())
+            if name == "runs":
+                stray = [f for f in inside if not _run_folder(f)]
+            else:
+                stray = [f for f in inside if kinds and not (f.is_file() and f.suffix in kinds)]
+            (other.extend(stray) if stray else own.append(entry))
+        elif entry.is_file() and (name in _OWN_FILES or _TEMPORARY.match(name)):
+            own.append(entry)
+        else:
+            other.append(entry)
+    if other:
+        shown = ", ".join(str(p.relative_to(out)) for p in other[:5]) + (
+            f" and {len(other) - 5} more" if len(other) > 5 else ""
+        )
+        raise ConfigError(
+            f"--force {out}: holds files redopt did not write ({shown}); --force deletes only redopt's own: "
+            "move them away or choose another --out"
+        )
+    return own
+
+
+def _run_folder(folder: Path) -> bool:
+    """Whether ``folder`` is a run folder redopt wrote (run.npz, run.json, temporary files)."""
+    return folder.is_dir() and all(
+        f.is_file() and (f.name in ("run.npz", "run.json") or _TEMPORARY.match(f.name)) for f in folder.iterdir()
+    )
+
+
+def _described(out: Path, entries: list[Path]) -> str:
+    """What ``entries`` of ``out`` are, in one line: ``results.parquet, runs/ (6 run folders)``."""
+    parts = []
+    for e in entries:
+        if e.name == ".lock":
+            continue
+        if e.is_dir():
+            n = sum(1 for _ in e.iterdir())
+            parts.append(f"{e.name}/ ({n} {'run folder' if e.name == 'runs' else 'file'}{'s' if n != 1 else ''})")
+        else:
+            parts.append(e.name)
+    return ", ".join(parts)
+
+
+def _nonempty(out: Path) -> list[Path]:
+    """The entries of ``out`` (none if it does not exist), the lock file aside."""
+    if not out.is_dir():
+        return []
+    return [e for e in sorted(out.iterdir()) if e.name != ".lock"]
+
+
+def _refuse_or_doom(out: Path, resume: bool, force: bool) -> list[Path]:
+    """What ``force`` would delete in ``out`` (ConfigError when the run must not go there)."""
+    if resume and force:
+        raise ConfigError("--force and --resume: choose one (--force starts over, --resume continues)")
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out}: exists and is not a directory")
+    entries = _nonempty(out)
+    if resume or not entries:
+        return []
+    if force:
+        return own_entries(out)
+    if (out / RESULTS_FILE).exists() or (out / JOURNAL_FILE).exists():
+        raise ConfigError(
+            f"{out}: already holds results; pass --resume to continue them, --force to delete them and start "
+            "over, or choose another --out"
+        )
+    raise ConfigError(
+        f"--out {out}: exists and is not empty ({_described(out, entries[:5])}"
+        f"{', ...' if len(entries) > 5 else ''}); choose another --out (--force deletes only what redopt wrote)"
+    )
+
+
 def run_suite(
     suite: Suite | str | Path,
     out: str | Path,
@@ -55,32 +146,118 @@ def run_suite(
     only: str | None = None,
     retry_failed: bool = False,
     progress: bool = True,
+    force: bool = False,
+    messages: bool | None = None,
 ) -> pd.DataFrame:
     """Run every case of ``suite`` into the results directory ``out``; return the results table.
 
-    Without ``resume`` an existing results table in ``out`` is an error (nothing is overwritten);
-    with it, cases already in the table are skipped (``retry_failed`` runs the failed ones again),
-    cases whose resolver code, defaults or redopt version changed are run again (the stale rows
-    dropped), and a directory of another suite is refused.
+    ``out`` must be new or empty. With ``resume``, cases already in its table are skipped
+    (``retry_failed`` runs the failed ones again), cases whose resolver code, defaults or redopt
+    version changed are run again (the stale rows dropped), and a directory of another suite is
+    refused. With ``force``, what redopt wrote there (results, run folders, report, figures) is
+    deleted first, and a directory that holds anything else is refused. ``progress``: show
+    progress bars; ``messages`` (default: as ``progress``): print what is rerun, what is deleted
+    and the closing line on stderr.
     """
     s = suite if isinstance(suite, Suite) else load_suite(suite)
     check_executor(executor, workers, scheduler)
     out = Path(out)
+    talk = progress if messages is None else messages
     cases = s.cases(only)
     if only and not cases:
         raise ConfigError(f"--only {only!r}: matched 0 of {len(s.cases())} cases")
-    has_results = (out / RESULTS_FILE).exists() or (out / JOURNAL_FILE).exists()
-    if has_results and not resume:
-        raise ConfigError(f"{out}: already holds results; pass --resume to continue them or choose another --out")
+    doomed = _refuse_or_doom(out, resume, force)
+    has_results = resume and ((out / RESULTS_FILE).exists() or (out / JOURNAL_FILE).exists())
     _check_runtime_resolvers(cases, executor)
     if executor == "dask" and scheduler:
         probe_scheduler(scheduler)
     check_out(out)
     with locked(out):
+        if doomed:
+            doomed = own_entries(out)  # again, under the lock
+            if talk:
+                print(f"--force: deleting what redopt wrote in {out}: {_described(out, doomed)}", file=sys.stderr)
+            for entry in doomed:
+                if entry.name == ".lock":
+                    continue
+                if entry.is_dir():
+                    shutil.rmtree(entry)
+                else:
+                    entry.unlink()
         if has_results:
             _check_same_suite(out, s)
         store = ResultsStore(out)
-        return _run_locked(s, out, store, cases, executor, workers, scheduler, retry_failed, progress)
+        return _run_locked(s, out, store, cases, executor, workers, scheduler, retry_failed, progress, talk)
+
+
+@dataclass(frozen=True)
+class PlannedCase:
+    """A case of a plan and what the run would do with it: ``action`` "run" or "skip", and why
+    (``"new"``, ``"done"``, ``"stale: gradient code"``, ``"failed before"``)."""
+
+    case: Case
+    action: str
+    why: str
+
+
+@dataclass(frozen=True)
+class SuitePlan:
+    """What ``run_suite`` would do (``plan_suite``): every case with its action, and what ``force``
+    would delete."""
+
+    suite: Suite
+    out: Path
+    cases: tuple[PlannedCase, ...]
+    deleted: tuple[Path, ...] = ()
+
+    def count(self, action: str) -> int:
+        return sum(1 for c in self.cases if c.action == action)
+
+    def summary(self) -> str:
+        """One line: how many cases would run, how many are skipped and why."""
+        why = Counter(c.why.split(":")[0] for c in self.cases)
+        parts = [f"{why[k]} {k}" for k in ("new", "stale", "failed before", "done") if why[k]]
+        deleted = f"; --force would delete {_described(self.out, list(self.deleted))}" if self.deleted else ""
+        return (
+            f"{self.suite.name}: would run {self.count('run')} of {len(self.cases)} case(s) into {self.out} "
+            f"({', '.join(parts) or 'no cases'}){deleted}; nothing written (--dry-run)"
+        )
+
+
+def plan_suite(
+    suite: Suite | str | Path,
+    out: str | Path,
+    resume: bool = False,
+    only: str | None = None,
+    retry_failed: bool = False,
+    force: bool = False,
+) -> SuitePlan:
+    """What ``run_suite`` with these arguments would run and skip, without writing anything; the
+    same ConfigError as ``run_suite`` where it would refuse ``out``."""
+    s = suite if isinstance(suite, Suite) else load_suite(suite)
+    out = Path(out)
+    cases = s.cases(only)
+    if only and not cases:
+        raise ConfigError(f"--only {only!r}: matched 0 of {len(s.cases())} cases")
+    doomed = _refuse_or_doom(out, resume, force)
+    rows: dict[str, dict[str, Any]] = {}
+    if resume and ((out / RESULTS_FILE).exists() or (out / JOURNAL_FILE).exists()):
+        _check_same_suite(out, s)
+        rows = {str(r["case_id"]): r for r in load(out).to_dict("records")}
+    failed = {cid for cid, r in rows.items() if r["status"] != "ok"} if retry_failed else set()
+    stale_rows = {rows[cid]["case_key"]: cid for cid in _stale(rows, cases)}
+    planned = []
+    for c in cases:
+        if c.case_id in rows and c.case_id not in failed:
+            planned.append(PlannedCase(c, "skip", "done"))
+        elif c.case_id in failed:
+            planned.append(PlannedCase(c, "run", "failed before"))
+        elif c.case_key in stale_rows:
+            why = _why(rows, [stale_rows[c.case_key]], cases).removesuffix(" (1)")
+            planned.append(PlannedCase(c, "run", f"stale: {why}"))
+        else:
+            planned.append(PlannedCase(c, "run", "new"))
+    return SuitePlan(s, out, tuple(planned), tuple(doomed))
 
 
 def _run_locked(
@@ -93,11 +270,12 @@ def _run_locked(
     scheduler: str | None,
     retry_failed: bool,
     progress: bool,
+    talk: bool,
 ) -> pd.DataFrame:
     if retry_failed:
         store.drop({cid for cid, r in store.rows.items() if r["status"] != "ok"})
-    stale = _stale(store, cases)
-    why = _why(store, stale, cases)
+    stale = _stale(store.rows, cases)
+    why = _why(store.rows, stale, cases)
     if stale:
         store.drop(set(stale))
     done = store.done_ids()
@@ -118,7 +296,7 @@ def _run_locked(
     _write_provenance(out, read_segments(out) + [segment])
     if Path(s.source).is_file() and Path(s.source).resolve() != (out / "suite.toml").resolve():
         shutil.copyfile(s.source, out / "suite.toml")
-    if progress and stale:
+    if talk and stale:
         print(f"rerunning {len(stale)} case(s) whose {why} changed", file=sys.stderr)
     dicts = [c.to_dict() for c in todo]
     warm_bar = (
@@ -156,7 +334,7 @@ def _run_locked(
         segment["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
         _write_provenance(out, read_segments(out)[:-1] + [segment])
         shutil.rmtree(out / ".dask-scratch", ignore_errors=True)
-    if progress:
+    if talk:
         print(
             f"{len(todo)} case(s) run in {time.perf_counter() - t0:.1f} s, {failures[0]} failed; "
             f"{len(cases) - len(todo)} already done; results in {out}",
@@ -201,22 +379,22 @@ def _check_runtime_resolvers(cases: list[Case], executor: str) -> None:
         )
 
 
-def _stale(store: ResultsStore, cases: list[Case]) -> list[str]:
+def _stale(rows: dict[str, dict[str, Any]], cases: list[Case]) -> list[str]:
     """Ids of stored rows asked for again by ``cases`` under another id (code, defaults, version
     or scenario changed)."""
     wanted = {c.case_key: c.case_id for c in cases}
     return [
         cid
-        for cid, r in store.rows.items()
+        for cid, r in rows.items()
         if isinstance(r.get("case_key"), str) and r["case_key"] in wanted and wanted[r["case_key"]] != cid
     ]
 
 
-def _why(store: ResultsStore, stale: list[str], cases: list[Case]) -> str:
+def _why(rows: dict[str, dict[str, Any]], stale: list[str], cases: list[Case]) -> str:
     by_key = {c.case_key: c for c in cases}
     reasons: Counter[str] = Counter()
     for cid in stale:
-        r = store.rows.get(cid)
+        r = rows.get(cid)
         if r is None:
             continue
         c = by_key.get(r["case_key"])

@@ -92,11 +92,13 @@ class GeometryKernel:
         world: The robot and bodies.
         batch: None for one configuration per call, or B for a batch of B (a CasADi map).
         compile: Compile to C (cached per machine) when a compiler is present.
+        label: What the kernel is, in words, for the line that announces its compile (default
+            "the geometry kernel of" the world's source).
     """
 
     name = "kernel"
 
-    def __init__(self, world: World, batch: int | None = None, compile: bool = True) -> None:
+    def __init__(self, world: World, batch: int | None = None, compile: bool = True, label: str | None = None) -> None:
         robot = world.robot
         n, links, K = robot.dof, robot.links, len(world.pairs)
         self.world, self.batch = world, batch
@@ -161,7 +163,7 @@ class GeometryKernel:
         f = ca.Function("geometry_kernel", [q], [ca.densify(outputs[k]) for k in names], ["q"], names)
         if batch is not None:
             f = f.map(int(batch), "serial")
-        self._f: FastFunction = fast(f, compile=compile)
+        self._f: FastFunction = fast(f, compile=compile, label=label or f"the geometry kernel of {world.source}")
         # the output buffers never move: shape them once
         outs = self._f.outputs
         if batch is None:
@@ -197,6 +199,9 @@ def hand_kernel(robot: Robot) -> FastFunction:
     if kernel is None:
         q = ca.SX.sym("q", robot.dof)
         hand = symbolic.hand_position(robot, q)
-        kernel = fast(ca.Function("hand_kernel", [q], [hand, ca.densify(ca.jacobian(hand, q))]))
+        kernel = fast(
+            ca.Function("hand_kernel", [q], [hand, ca.densify(ca.jacobian(hand, q))]),
+            label=f"the hand kinematics of {robot.name}",
+        )
         _HAND_KERNELS[robot] = kernel
     return kernel

@@ -62,11 +62,13 @@ class RedundancyObjective:
         if objective == "amsip":
             if scenario.potential.combine != "product":
                 raise ConfigError("qp: objective 'amsip' supports the AMSIP combine mode 'product' only")
-            self._grad = fast(amsi_gradient_function(scenario))
+            self._grad = fast(amsi_gradient_function(scenario), label=f"the AMSI gradient of {robot.name}")
         elif objective == "omega":
             qs = ca.SX.sym("q", n)
             w = symbolic.omega(robot, qs, sqrt_eps=1e-9)  # finite gradient at a singularity
-            self._grad = fast(ca.Function("omega_grad", [qs], [w, ca.gradient(w, qs)]))
+            self._grad = fast(
+                ca.Function("omega_grad", [qs], [w, ca.gradient(w, qs)]), label=f"the omega gradient of {robot.name}"
+            )
         self._groups = potential_groups(scenario.world, scenario.potential.exempt_target_links)
         self._n = n
         P = np.diag(np.r_[np.full(n, velocity_weight), np.full(m, slack_weight)])

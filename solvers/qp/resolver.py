@@ -157,7 +157,10 @@ class QP(Resolver):
         )
         # kinematics, distances, normals and Jacobians in one compiled call (redopt.geometry.kernel)
         needs_geometry = K and (self.collisions or (self.objective == "amsip" and self.gain > 0))
-        self._kernel = GeometryKernel(world if needs_geometry else World(robot, (), source=world.source))
+        self._kernel = GeometryKernel(
+            world if needs_geometry else World(robot, (), source=world.source),
+            label=f"the QP's {'geometry' if needs_geometry else 'kinematics'} kernel for {scenario.name!r}",
+        )
         self._task = HandTask(n, robot.task_rows, self._kp)
         self._joint_dampers = JointDampers(robot, m, self.joint_influence, self.joint_margin, self.joint_gain)
         self._collision_dampers = CollisionDampers(
