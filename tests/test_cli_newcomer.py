@@ -163,10 +163,13 @@ def test_dry_run_lists_the_cases_and_writes_nothing(tmp_path, capsys):
     assert header.split() == ["case", "id", "scenario", "resolver", "seed", "plant", "action"]
     cases = redopt.bench.load_suite(SMOKE).cases()
     assert [r.split()[0] for r in rows] == [c.case_id for c in cases]
-    assert all(r.split()[1:5] == [c.scenario, c.label, str(c.seed), c.plant_label] for r, c in zip(rows, cases))
+    assert all(
+        r.split()[1:5] == [c.scenario, c.label, str(c.seed), c.plant_label] for r, c in zip(rows, cases, strict=True)
+    )
     assert summary.startswith("smoke: would run 6 of 6 case(s)") and "nothing written" in summary
-    # with --resume: two done (skipped), one stale (its code "changed"), three new
-    code, _, err = _cli(["bench", str(SMOKE), "--out", str(out), "--only", "smoke/pinv/*", "--executor", "inline"], capsys)
+    # with --resume: one done (skipped), one stale (its code "changed"), four new
+    pinv = ["--only", "smoke/pinv/*", "--executor", "inline"]
+    code, _, err = _cli(["bench", str(SMOKE), "--out", str(out), *pinv], capsys)
     assert code == 0, err
     table = pd.read_parquet(out / RESULTS_FILE)
     stale = table.index[table["seed"] == 1][0]
