@@ -1,6 +1,7 @@
 """The benchmark harness: suites of cases, executors, a results table, reports.
 
 suite = redopt.bench.load_suite("benchmarks/default.toml")
+plan = redopt.bench.plan_suite(suite, "results/default")  # what would run, nothing written
 table = redopt.bench.run_suite(suite, "results/default")
 redopt.bench.write_report("results/default")
 df = redopt.bench.load("results/default"); run = redopt.bench.load_run("results/default", case_id)
@@ -13,7 +14,7 @@ from .columns import COLUMNS, ROW_COLUMNS, TIMING_COLUMNS, Column
 from .executors import EXECUTORS
 from .report import summary_table, write_report
 from .results import load, load_run
-from .runner import run_suite
+from .runner import plan_suite, run_suite
 from .suite import Case, ResolverSpec, Suite, load_suite, suite_from_dict
 
 __all__ = [
@@ -28,6 +29,7 @@ __all__ = [
     "load",
     "load_run",
     "load_suite",
+    "plan_suite",
     "run_case",
     "run_suite",
     "suite_from_dict",
