@@ -13,13 +13,14 @@ import sys
 import textwrap
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import ConfigError, RedoptError, ValueRangeError
 
 if TYPE_CHECKING:
+    from .bench.runner import SuitePlan
     from .scenario import Scenario
 
 __all__ = ["main", "DESCRIPTION"]
@@ -116,7 +117,7 @@ def _run(args: argparse.Namespace) -> int:
         scenario_source=str(file),
     )
     out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}-{args.resolver}-s{args.seed}-{case.case_id}"
-    _refuse_nonempty(out, args.force)
+    _refuse_nonempty(out, args.force, given=bool(args.out))
     check_out(out)
     results: list[tuple[dict[str, object], object]] = []
     if not (args.json or args.quiet):
@@ -152,12 +153,13 @@ def _run(args: argparse.Namespace) -> int:
     return 0 if run.status == "ok" else 1
 
 
-def _refuse_nonempty(out: Path, force: bool) -> None:
+def _refuse_nonempty(out: Path, force: bool, given: bool) -> None:
     """ConfigError if ``out`` holds anything and ``force`` is not given (``--force`` overwrites
-    the run's own files there and touches nothing else)."""
+    the run's own files there and touches nothing else). ``given``: whether --out named it."""
     if out.is_dir() and any(out.iterdir()) and not force:
+        what = f"--out {out}" if given else f"{out} (the default folder: this case ran before)"
         raise ConfigError(
-            f"--out {out}: exists and is not empty; pass --force to overwrite its {', '.join(_RUN_FILES)}, "
+            f"{what}: exists and is not empty; pass --force to overwrite its {', '.join(_RUN_FILES)}, "
             "or choose another --out"
         )
 
@@ -253,7 +255,7 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def _print_plan(plan: Any) -> None:
+def _print_plan(plan: SuitePlan) -> None:
     """One line per case of a ``SuitePlan``: id, scenario, resolver label, seed, plant, action."""
     rows = [("case id", "scenario", "resolver", "seed", "plant", "action")]
     for pc in plan.cases:

@@ -257,6 +257,8 @@ def test_run_folders_have_readable_names_and_old_ones_still_load(tmp_path, capsy
     (folder,) = (tmp_path / "runs").iterdir()
     name, case_id = folder.name.rsplit("-", 1)
     assert name == "smoke-pinv-s0" and CASE_ID.match(case_id)
+    code, _, err = _cli(["run", SCENE, "--resolver", "pinv"], capsys)  # the same case again: its folder
+    assert code == 2 and f"{Path('runs') / folder.name} (the default folder: this case ran before)" in err
     out = tmp_path / "results"
     assert _cli(["bench", str(SMOKE), "--only", "smoke/*/0", "--executor", "inline", "--out", str(out)], capsys)[0] == 0
     table = load(out)

@@ -70,7 +70,10 @@ def own_entries(out: Path) -> list[Path]:
                 stray = [f for f in inside if not _run_folder(f)]
             else:
                 stray = [f for f in inside if kinds and not (f.is_file() and f.suffix in kinds)]
-            (other.extend(stray) if stray else own.append(entry))
+            if stray:
+                other.extend(stray)
+            else:
+                own.append(entry)
         elif entry.is_file() and (name in _OWN_FILES or _TEMPORARY.match(name)):
             own.append(entry)
         else:
@@ -192,8 +195,10 @@ def run_suite(
 
 @dataclass(frozen=True)
 class PlannedCase:
-    """A case of a plan and what the run would do with it: ``action`` "run" or "skip", and why
-    (``"new"``, ``"done"``, ``"stale: gradient code"``, ``"failed before"``)."""
+    """A case of a plan and what the run would do with it: ``action`` "run" or "skip", and why:
+    ``"new"``, ``"stale: gradient code"`` (stored under another id: code, defaults, version or
+    scenario changed), ``"failed before"`` (run again: ``retry_failed``), ``"done"``, ``"failed"``
+    (skipped: stored as failed)."""
 
     case: Case
     action: str
@@ -216,7 +221,7 @@ class SuitePlan:
     def summary(self) -> str:
         """One line: how many cases would run, how many are skipped and why."""
         why = Counter(c.why.split(":")[0] for c in self.cases)
-        parts = [f"{why[k]} {k}" for k in ("new", "stale", "failed before", "done") if why[k]]
+        parts = [f"{why[k]} {k}" for k in ("new", "stale", "failed before", "done", "failed") if why[k]]
         deleted = f"; --force would delete {_described(self.out, list(self.deleted))}" if self.deleted else ""
         return (
             f"{self.suite.name}: would run {self.count('run')} of {len(self.cases)} case(s) into {self.out} "
@@ -244,14 +249,14 @@ def plan_suite(
     if resume and ((out / RESULTS_FILE).exists() or (out / JOURNAL_FILE).exists()):
         _check_same_suite(out, s)
         rows = {str(r["case_id"]): r for r in load(out).to_dict("records")}
-    failed = {cid for cid, r in rows.items() if r["status"] != "ok"} if retry_failed else set()
+    failed = {cid for cid, r in rows.items() if r["status"] != "ok"}
     stale_rows = {rows[cid]["case_key"]: cid for cid in _stale(rows, cases)}
     planned = []
     for c in cases:
-        if c.case_id in rows and c.case_id not in failed:
+        if c.case_id in failed:
+            planned.append(PlannedCase(c, "run", "failed before") if retry_failed else PlannedCase(c, "skip", "failed"))
+        elif c.case_id in rows:
             planned.append(PlannedCase(c, "skip", "done"))
-        elif c.case_id in failed:
-            planned.append(PlannedCase(c, "run", "failed before"))
         elif c.case_key in stale_rows:
             why = _why(rows, [stale_rows[c.case_key]], cases).removesuffix(" (1)")
             planned.append(PlannedCase(c, "run", f"stale: {why}"))
