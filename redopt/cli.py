@@ -20,7 +20,7 @@ import numpy as np
 from .errors import ConfigError, RedoptError, ValueRangeError
 
 if TYPE_CHECKING:
-    from .bench.runner import SuitePlan
+    from .bench.plan import SuitePlan
     from .scenario import Scenario
 
 __all__ = ["main", "DESCRIPTION"]
@@ -216,7 +216,7 @@ def _bench(args: argparse.Namespace) -> int:
     from . import limits
     from .bench import load_suite, run_suite, write_report
     from .bench.executors import check_executor
-    from .bench.runner import plan_suite
+    from .bench.plan import plan_suite
 
     check_executor(args.executor, args.workers, args.scheduler)
     for flag, value in (("--max-cases", args.max_cases), ("--max-steps", args.max_steps)):

@@ -12,9 +12,10 @@ from __future__ import annotations
 from .case import run_case
 from .columns import COLUMNS, ROW_COLUMNS, TIMING_COLUMNS, Column
 from .executors import EXECUTORS
+from .plan import plan_suite
 from .report import summary_table, write_report
 from .results import load, load_run
-from .runner import plan_suite, run_suite
+from .runner import run_suite
 from .suite import Case, ResolverSpec, Suite, load_suite, suite_from_dict
 
 __all__ = [

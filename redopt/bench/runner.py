@@ -1,17 +1,14 @@
 """``run_suite``: expand a suite, skip what is done, warm up, run the rest on an executor, save as
-it goes. The results directory is locked for the whole run (one writer). ``plan_suite`` says what
-a run would do, writing nothing."""
+it goes. The results directory is locked for the whole run (one writer)."""
 
 from __future__ import annotations
 
 import json
 import os
-import re
 import shutil
 import sys
 import time
 from collections import Counter
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -28,20 +25,12 @@ from .executors import (
     warm_cases,
 )
 from .lock import locked
+from .outdir import check_out_dir, start_over
 from .provenance import load_average, provenance, read_segments
-from .results import JOURNAL_FILE, RESULTS_FILE, ResultsStore, load
+from .results import JOURNAL_FILE, RESULTS_FILE, ResultsStore
 from .suite import Case, Suite, load_suite
 
-__all__ = ["run_suite", "plan_suite", "SuitePlan", "PlannedCase", "check_out", "own_entries"]
-
-_OWN_FILES = ("results.parquet", "results.csv", JOURNAL_FILE, "provenance.json", "suite.toml", "report.md", ".lock")
-_OWN_DIRS = {  # what redopt writes in each of its folders of a results directory
-    "runs": None,  # run folders: checked by _run_folder
-    "figures": (".png",),
-    "reproduction": (".png", ".md"),
-    ".dask-scratch": (),  # a local Dask cluster's scratch space: anything
-}
-_TEMPORARY = re.compile(r"^\..+\.tmp$|^\.probe\.\d+$")  # a write cut short (atomic writes, the probe)
+__all__ = ["run_suite", "check_out"]
 
 
 def check_out(out: Path) -> None:
@@ -55,88 +44,6 @@ def check_out(out: Path) -> None:
         probe.unlink()
     except OSError as e:
         raise ConfigError(f"--out {out}: cannot write there ({e.strerror or e})") from e
-
-
-def own_entries(out: Path) -> list[Path]:
-    """The entries of the results directory ``out`` that redopt wrote (what ``force`` deletes);
-    ConfigError naming the others if it holds anything else."""
-    own, other = [], []
-    for entry in sorted(out.iterdir()):
-        name = entry.name
-        if entry.is_dir() and not entry.is_symlink() and name in _OWN_DIRS:
-            kinds = _OWN_DIRS[name]
-            inside = sorted(entry.iterdir())
-            if name == "runs":
-                stray = [f for f in inside if not _run_folder(f)]
-            else:
-                stray = [f for f in inside if kinds and not (f.is_file() and f.suffix in kinds)]
-            if stray:
-                other.extend(stray)
-            else:
-                own.append(entry)
-        elif entry.is_file() and (name in _OWN_FILES or _TEMPORARY.match(name)):
-            own.append(entry)
-        else:
-            other.append(entry)
-    if other:
-        shown = ", ".join(str(p.relative_to(out)) for p in other[:5]) + (
-            f" and {len(other) - 5} more" if len(other) > 5 else ""
-        )
-        raise ConfigError(
-            f"--force {out}: holds files redopt did not write ({shown}); --force deletes only redopt's own: "
-            "move them away or choose another --out"
-        )
-    return own
-
-
-def _run_folder(folder: Path) -> bool:
-    """Whether ``folder`` is a run folder redopt wrote (run.npz, run.json, temporary files)."""
-    return folder.is_dir() and all(
-        f.is_file() and (f.name in ("run.npz", "run.json") or _TEMPORARY.match(f.name)) for f in folder.iterdir()
-    )
-
-
-def _described(out: Path, entries: list[Path]) -> str:
-    """What ``entries`` of ``out`` are, in one line: ``results.parquet, runs/ (6 run folders)``."""
-    parts = []
-    for e in entries:
-        if e.name == ".lock":
-            continue
-        if e.is_dir():
-            n = sum(1 for _ in e.iterdir())
-            parts.append(f"{e.name}/ ({n} {'run folder' if e.name == 'runs' else 'file'}{'s' if n != 1 else ''})")
-        else:
-            parts.append(e.name)
-    return ", ".join(parts)
-
-
-def _nonempty(out: Path) -> list[Path]:
-    """The entries of ``out`` (none if it does not exist), the lock file aside."""
-    if not out.is_dir():
-        return []
-    return [e for e in sorted(out.iterdir()) if e.name != ".lock"]
-
-
-def _refuse_or_doom(out: Path, resume: bool, force: bool) -> list[Path]:
-    """What ``force`` would delete in ``out`` (ConfigError when the run must not go there)."""
-    if resume and force:
-        raise ConfigError("--force and --resume: choose one (--force starts over, --resume continues)")
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out}: exists and is not a directory")
-    entries = _nonempty(out)
-    if resume or not entries:
-        return []
-    if force:
-        return own_entries(out)
-    if (out / RESULTS_FILE).exists() or (out / JOURNAL_FILE).exists():
-        raise ConfigError(
-            f"{out}: already holds results; pass --resume to continue them, --force to delete them and start "
-            "over, or choose another --out"
-        )
-    raise ConfigError(
-        f"--out {out}: exists and is not empty ({_described(out, entries[:5])}"
-        f"{', ...' if len(entries) > 5 else ''}); choose another --out (--force deletes only what redopt wrote)"
-    )
 
 
 def run_suite(
@@ -169,7 +76,7 @@ def run_suite(
     cases = s.cases(only)
     if only and not cases:
         raise ConfigError(f"--only {only!r}: matched 0 of {len(s.cases())} cases")
-    doomed = _refuse_or_doom(out, resume, force)
+    doomed = check_out_dir(out, resume, force)
     has_results = resume and ((out / RESULTS_FILE).exists() or (out / JOURNAL_FILE).exists())
     _check_runtime_resolvers(cases, executor)
     if executor == "dask" and scheduler:
@@ -177,92 +84,11 @@ def run_suite(
     check_out(out)
     with locked(out):
         if doomed:
-            doomed = own_entries(out)  # again, under the lock
-            if talk:
-                print(f"--force: deleting what redopt wrote in {out}: {_described(out, doomed)}", file=sys.stderr)
-            for entry in doomed:
-                if entry.name == ".lock":
-                    continue
-                if entry.is_dir():
-                    shutil.rmtree(entry)
-                else:
-                    entry.unlink()
+            start_over(out, talk)  # checked again, under the lock
         if has_results:
             _check_same_suite(out, s)
         store = ResultsStore(out)
         return _run_locked(s, out, store, cases, executor, workers, scheduler, retry_failed, progress, talk)
-
-
-@dataclass(frozen=True)
-class PlannedCase:
-    """A case of a plan and what the run would do with it: ``action`` "run" or "skip", and why:
-    ``"new"``, ``"stale: gradient code"`` (stored under another id: code, defaults, version or
-    scenario changed), ``"failed before"`` (run again: ``retry_failed``), ``"done"``, ``"failed"``
-    (skipped: stored as failed)."""
-
-    case: Case
-    action: str
-    why: str
-
-
-@dataclass(frozen=True)
-class SuitePlan:
-    """What ``run_suite`` would do (``plan_suite``): every case with its action, and what ``force``
-    would delete."""
-
-    suite: Suite
-    out: Path
-    cases: tuple[PlannedCase, ...]
-    deleted: tuple[Path, ...] = ()
-
-    def count(self, action: str) -> int:
-        return sum(1 for c in self.cases if c.action == action)
-
-    def summary(self) -> str:
-        """One line: how many cases would run, how many are skipped and why."""
-        why = Counter(c.why.split(":")[0] for c in self.cases)
-        parts = [f"{why[k]} {k}" for k in ("new", "stale", "failed before", "done", "failed") if why[k]]
-        deleted = f"; --force would delete {_described(self.out, list(self.deleted))}" if self.deleted else ""
-        return (
-            f"{self.suite.name}: would run {self.count('run')} of {len(self.cases)} case(s) into {self.out} "
-            f"({', '.join(parts) or 'no cases'}){deleted}; nothing written (--dry-run)"
-        )
-
-
-def plan_suite(
-    suite: Suite | str | Path,
-    out: str | Path,
-    resume: bool = False,
-    only: str | None = None,
-    retry_failed: bool = False,
-    force: bool = False,
-) -> SuitePlan:
-    """What ``run_suite`` with these arguments would run and skip, without writing anything; the
-    same ConfigError as ``run_suite`` where it would refuse ``out``."""
-    s = suite if isinstance(suite, Suite) else load_suite(suite)
-    out = Path(out)
-    cases = s.cases(only)
-    if only and not cases:
-        raise ConfigError(f"--only {only!r}: matched 0 of {len(s.cases())} cases")
-    doomed = _refuse_or_doom(out, resume, force)
-    rows: dict[str, dict[str, Any]] = {}
-    if resume and ((out / RESULTS_FILE).exists() or (out / JOURNAL_FILE).exists()):
-        _check_same_suite(out, s)
-        rows = {str(r["case_id"]): r for r in load(out).to_dict("records")}
-    failed = {cid for cid, r in rows.items() if r["status"] != "ok"}
-    stale_rows = {rows[cid]["case_key"]: cid for cid in _stale(rows, cases)}
-    planned = []
-    for c in cases:
-        if c.case_id in failed:
-            planned.append(PlannedCase(c, "run", "failed before") if retry_failed else PlannedCase(c, "skip", "failed"))
-        elif c.case_id in rows:
-            planned.append(PlannedCase(c, "skip", "done"))
-        elif c.case_key in stale_rows:
-            why = _why(rows, [stale_rows[c.case_key]], cases).removesuffix(" (1)")
-            planned.append(PlannedCase(c, "run", f"stale: {why}"))
-        else:
-            planned.append(PlannedCase(c, "run", "new"))
-    return SuitePlan(s, out, tuple(planned), tuple(doomed))
 
 
 def _run_locked(

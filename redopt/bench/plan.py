@@ -1,0 +1,89 @@
+"""What ``run_suite`` would do, without doing it (``redopt bench --dry-run``): every case with
+``run`` or ``skip`` and why, and what ``force`` would delete. Nothing is written."""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..errors import ConfigError
+from .outdir import check_out_dir, described
+from .results import JOURNAL_FILE, RESULTS_FILE, load
+from .runner import _check_same_suite, _stale, _why
+from .suite import Case, Suite, load_suite
+
+__all__ = ["plan_suite", "SuitePlan", "PlannedCase"]
+
+
+@dataclass(frozen=True)
+class PlannedCase:
+    """A case of a plan and what the run would do with it: ``action`` "run" or "skip", and why:
+    ``"new"``, ``"stale: gradient code"`` (stored under another id: code, defaults, version or
+    scenario changed), ``"failed before"`` (run again: ``retry_failed``), ``"done"``, ``"failed"``
+    (skipped: stored as failed)."""
+
+    case: Case
+    action: str
+    why: str
+
+
+@dataclass(frozen=True)
+class SuitePlan:
+    """What ``run_suite`` would do (``plan_suite``): every case with its action, and what ``force``
+    would delete."""
+
+    suite: Suite
+    out: Path
+    cases: tuple[PlannedCase, ...]
+    deleted: tuple[Path, ...] = ()
+
+    def count(self, action: str) -> int:
+        return sum(1 for c in self.cases if c.action == action)
+
+    def summary(self) -> str:
+        """One line: how many cases would run, how many are skipped and why."""
+        why = Counter(c.why.split(":")[0] for c in self.cases)
+        parts = [f"{why[k]} {k}" for k in ("new", "stale", "failed before", "done", "failed") if why[k]]
+        deleted = f"; --force would delete {described(self.out, list(self.deleted))}" if self.deleted else ""
+        return (
+            f"{self.suite.name}: would run {self.count('run')} of {len(self.cases)} case(s) into {self.out} "
+            f"({', '.join(parts) or 'no cases'}){deleted}; nothing written (--dry-run)"
+        )
+
+
+def plan_suite(
+    suite: Suite | str | Path,
+    out: str | Path,
+    resume: bool = False,
+    only: str | None = None,
+    retry_failed: bool = False,
+    force: bool = False,
+) -> SuitePlan:
+    """What ``run_suite`` with these arguments would run and skip, without writing anything; the
+    same ConfigError as ``run_suite`` where it would refuse ``out``."""
+    s = suite if isinstance(suite, Suite) else load_suite(suite)
+    out = Path(out)
+    cases = s.cases(only)
+    if only and not cases:
+        raise ConfigError(f"--only {only!r}: matched 0 of {len(s.cases())} cases")
+    doomed = check_out_dir(out, resume, force)
+    rows: dict[str, dict[str, Any]] = {}
+    if resume and ((out / RESULTS_FILE).exists() or (out / JOURNAL_FILE).exists()):
+        _check_same_suite(out, s)
+        rows = {str(r["case_id"]): r for r in load(out).to_dict("records")}
+    failed = {cid for cid, r in rows.items() if r["status"] != "ok"}
+    stale_rows = {rows[cid]["case_key"]: cid for cid in _stale(rows, cases)}
+    planned = []
+    for c in cases:
+        if c.case_id in failed:
+            planned.append(PlannedCase(c, "run", "failed before") if retry_failed else PlannedCase(c, "skip", "failed"))
+        elif c.case_id in rows:
+            planned.append(PlannedCase(c, "skip", "done"))
+        elif c.case_key in stale_rows:
+            why = _why(rows, [stale_rows[c.case_key]], cases).removesuffix(" (1)")
+            planned.append(PlannedCase(c, "run", f"stale: {why}"))
+        else:
+            planned.append(PlannedCase(c, "run", "new"))
+    return SuitePlan(s, out, tuple(planned), tuple(doomed))
