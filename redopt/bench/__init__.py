@@ -1,6 +1,7 @@
 """The benchmark harness: suites of cases, executors, a results table, reports.
 
 suite = redopt.bench.load_suite("benchmarks/default.toml")
+plan = redopt.bench.plan_suite(suite, "results/default")  # what would run, nothing written
 table = redopt.bench.run_suite(suite, "results/default")
 redopt.bench.write_report("results/default")
 df = redopt.bench.load("results/default"); run = redopt.bench.load_run("results/default", case_id)
@@ -15,6 +16,7 @@ from .case import run_case
 from .columns import COLUMNS, ROW_COLUMNS, TIMING_COLUMNS, Column
 from .compare import compare
 from .executors import EXECUTORS
+from .plan import plan_suite
 from .report import summary_table, write_report
 from .results import load, load_run
 from .runner import run_suite
@@ -33,6 +35,7 @@ __all__ = [
     "load",
     "load_run",
     "load_suite",
+    "plan_suite",
     "run_case",
     "run_suite",
     "suite_from_dict",
