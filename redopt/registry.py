@@ -11,15 +11,18 @@ Names must pass ``redopt.limits.check_name`` (they become parts of output paths)
 two installed distributions (e.g. a plug-in that also declares ``qp``) is an error, not a silent
 choice of one of them: ``available()`` still lists it, ``clashes()`` explains it, and ``get`` /
 ``make`` raise ConfigError naming both distributions. ``register`` refuses a name an installed
-distribution provides.
+distribution provides. ``using(*classes)`` registers classes for the length of a ``with`` block
+only (what a suite built with ``resolvers=[...]`` does while it loads and runs).
 """
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from importlib import metadata
 from typing import Any
 
-from .errors import ConfigError, RedoptError, UnknownNameError, same_kind
+from .errors import ConfigError, RedoptError, UnknownNameError, did_you_mean, same_kind
 from .limits import check_name
 from .resolver import Parameter, Resolver
 from .settings import type_name
@@ -32,6 +35,7 @@ __all__ = [
     "get",
     "make",
     "register",
+    "using",
     "coerce_param",
     "type_name",
     "ENTRY_POINT_GROUP",
@@ -119,6 +123,30 @@ def register(cls: type[Resolver]) -> type[Resolver]:
     return cls
 
 
+@contextlib.contextmanager
+def using(*classes: type[Resolver]) -> Iterator[None]:
+    """Register ``classes`` (Resolver subclasses, by their ``name``; the checks of ``register``)
+    for the length of a ``with`` block; afterwards each name is as it was before (unregistered, or
+    registered to the class it had). Two classes of one name are a ConfigError."""
+    names = [getattr(cls, "name", None) for cls in classes]
+    twice = sorted({str(n) for n in names if names.count(n) > 1})
+    if twice:
+        raise ConfigError(f"using: two classes named {twice[0]!r}; a resolver name stands for one class")
+    saved = {n: _REGISTRY.runtime[n] for n in names if isinstance(n, str) and n in _REGISTRY.runtime}
+    added: list[str] = []
+    try:
+        for cls in classes:
+            register(cls)
+            added.append(cls.name)
+        yield
+    finally:
+        for n in added:
+            if n in saved:
+                _REGISTRY.runtime[n] = saved[n]
+            else:
+                _REGISTRY.runtime.pop(n, None)
+
+
 def registered() -> dict[str, type[Resolver]]:
     """The resolvers registered at run time (``register``), by name (a copy)."""
     return dict(_REGISTRY.runtime)
@@ -139,7 +167,11 @@ def get(name: str) -> type[Resolver]:
         return _REGISTRY.runtime[name]
     providers = _providers()
     if name not in providers:
-        raise UnknownNameError(f"resolver: unknown name {name[:80]!r}; available: {', '.join(available()) or '(none)'}")
+        names = available()
+        raise UnknownNameError(
+            f"resolver: unknown name {name[:80]!r}; available: {', '.join(names) or '(none)'}"
+            + did_you_mean(name, names)
+        )
     problem = clashes().get(name)
     if problem is not None:
         raise ConfigError(problem)
@@ -161,7 +193,10 @@ def make(name: str, **params: Any) -> Resolver:
     unknown = sorted(set(params) - set(spec))
     if unknown:
         listing = ", ".join(f"{p.name}: {type_name(p.annotation)} = {p.default!r}" for p in spec.values()) or "(none)"
-        raise UnknownNameError(f"resolver {name!r}: unknown parameter(s) {unknown}; valid parameters: {listing}")
+        raise UnknownNameError(
+            f"resolver {name!r}: unknown parameter(s) {unknown}; valid parameters: {listing}"
+            + did_you_mean(unknown, list(spec))
+        )
     kwargs = {k: coerce_param(name, spec[k], v) for k, v in params.items()}
     return cls(**kwargs)
 

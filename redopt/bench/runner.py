@@ -14,6 +14,7 @@ from typing import Any
 
 import pandas as pd
 
+from .. import registry
 from ..errors import ConfigError
 from .executors import (
     check_executor,
@@ -25,6 +26,7 @@ from .executors import (
     warm_cases,
 )
 from .lock import locked
+from .outdir import check_out_dir, start_over
 from .provenance import load_average, provenance, read_segments
 from .results import JOURNAL_FILE, RESULTS_FILE, ResultsStore
 from .suite import Case, Suite, load_suite
@@ -55,32 +57,40 @@ def run_suite(
     only: str | None = None,
     retry_failed: bool = False,
     progress: bool = True,
+    force: bool = False,
+    messages: bool | None = None,
 ) -> pd.DataFrame:
     """Run every case of ``suite`` into the results directory ``out``; return the results table.
 
-    Without ``resume`` an existing results table in ``out`` is an error (nothing is overwritten);
-    with it, cases already in the table are skipped (``retry_failed`` runs the failed ones again),
-    cases whose resolver code, defaults or redopt version changed are run again (the stale rows
-    dropped), and a directory of another suite is refused.
+    ``out`` must be new or empty. With ``resume``, cases already in its table are skipped
+    (``retry_failed`` runs the failed ones again), cases whose resolver code, defaults or redopt
+    version changed are run again (the stale rows dropped), and a directory of another suite is
+    refused. With ``force``, what redopt wrote there (results, run folders, report, figures) is
+    deleted first, and a directory that holds anything else is refused. ``progress``: show
+    progress bars; ``messages`` (default: as ``progress``): print what is rerun, what is deleted
+    and the closing line on stderr.
     """
     s = suite if isinstance(suite, Suite) else load_suite(suite)
     check_executor(executor, workers, scheduler)
     out = Path(out)
+    talk = progress if messages is None else messages
     cases = s.cases(only)
     if only and not cases:
         raise ConfigError(f"--only {only!r}: matched 0 of {len(s.cases())} cases")
-    has_results = (out / RESULTS_FILE).exists() or (out / JOURNAL_FILE).exists()
-    if has_results and not resume:
-        raise ConfigError(f"{out}: already holds results; pass --resume to continue them or choose another --out")
+    doomed = check_out_dir(out, resume, force)
+    has_results = resume and ((out / RESULTS_FILE).exists() or (out / JOURNAL_FILE).exists())
     _check_runtime_resolvers(cases, executor)
     if executor == "dask" and scheduler:
         probe_scheduler(scheduler)
     check_out(out)
     with locked(out):
+        if doomed:
+            start_over(out, talk)  # checked again, under the lock
         if has_results:
             _check_same_suite(out, s)
         store = ResultsStore(out)
-        return _run_locked(s, out, store, cases, executor, workers, scheduler, retry_failed, progress)
+        with registry.using(*s.classes):  # the suite's own resolver classes (suite_from_dict(resolvers=...))
+            return _run_locked(s, out, store, cases, executor, workers, scheduler, retry_failed, progress, talk)
 
 
 def _run_locked(
@@ -93,11 +103,12 @@ def _run_locked(
     scheduler: str | None,
     retry_failed: bool,
     progress: bool,
+    talk: bool,
 ) -> pd.DataFrame:
     if retry_failed:
         store.drop({cid for cid, r in store.rows.items() if r["status"] != "ok"})
-    stale = _stale(store, cases)
-    why = _why(store, stale, cases)
+    stale = _stale(store.rows, cases)
+    why = _why(store.rows, stale, cases)
     if stale:
         store.drop(set(stale))
     done = store.done_ids()
@@ -118,7 +129,7 @@ def _run_locked(
     _write_provenance(out, read_segments(out) + [segment])
     if Path(s.source).is_file() and Path(s.source).resolve() != (out / "suite.toml").resolve():
         shutil.copyfile(s.source, out / "suite.toml")
-    if progress and stale:
+    if talk and stale:
         print(f"rerunning {len(stale)} case(s) whose {why} changed", file=sys.stderr)
     dicts = [c.to_dict() for c in todo]
     warm_bar = (
@@ -156,7 +167,7 @@ def _run_locked(
         segment["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
         _write_provenance(out, read_segments(out)[:-1] + [segment])
         shutil.rmtree(out / ".dask-scratch", ignore_errors=True)
-    if progress:
+    if talk:
         print(
             f"{len(todo)} case(s) run in {time.perf_counter() - t0:.1f} s, {failures[0]} failed; "
             f"{len(cases) - len(todo)} already done; results in {out}",
@@ -195,28 +206,28 @@ def _check_runtime_resolvers(cases: list[Case], executor: str) -> None:
     local = sorted({c.resolver for c in cases} - installed)
     if local:
         raise ConfigError(
-            f"resolver(s) {', '.join(local)}: registered in this process only (redopt.registry.register), "
-            f"so the {executor} executor's workers cannot build them: use executor='inline', or install them "
-            "as a plug-in (entry point group redopt.resolvers)"
+            f"resolver(s) {', '.join(local)}: known to this process only (redopt.registry.register, or a suite's "
+            f"resolvers=[...]), so the {executor} executor's workers cannot build them: use executor='inline', "
+            "or install them as a plug-in (entry point group redopt.resolvers, docs/resolvers.md)"
         )
 
 
-def _stale(store: ResultsStore, cases: list[Case]) -> list[str]:
+def _stale(rows: dict[str, dict[str, Any]], cases: list[Case]) -> list[str]:
     """Ids of stored rows asked for again by ``cases`` under another id (code, defaults, version
     or scenario changed)."""
     wanted = {c.case_key: c.case_id for c in cases}
     return [
         cid
-        for cid, r in store.rows.items()
+        for cid, r in rows.items()
         if isinstance(r.get("case_key"), str) and r["case_key"] in wanted and wanted[r["case_key"]] != cid
     ]
 
 
-def _why(store: ResultsStore, stale: list[str], cases: list[Case]) -> str:
+def _why(rows: dict[str, dict[str, Any]], stale: list[str], cases: list[Case]) -> str:
     by_key = {c.case_key: c for c in cases}
     reasons: Counter[str] = Counter()
     for cid in stale:
-        r = store.rows.get(cid)
+        r = rows.get(cid)
         if r is None:
             continue
         c = by_key.get(r["case_key"])
