@@ -7,9 +7,10 @@ function's memory, so a call costs the arithmetic and no conversion of its argum
 compiler (or with ``REDOPT_COMPILE=0``) the same interface runs CasADi's virtual machine after one
 warning. docs/world.md (The geometry kernel) gives the measured call costs of both.
 
-A compile (a cache miss) is announced in one line, ``compiling the geometry kernel for 'cluttered'
-(once; cached in ~/.cache/redopt/casadi)``, naming what is compiled by the ``label`` its creator
-gave; a cache hit says nothing. The line goes to stderr (through ``tqdm.write`` when tqdm is loaded,
+A compile (a cache miss) is announced in one line, ``compiling the geometry kernel for 'cluttered',
+code 1a2b3c4d (once; cached in ~/.cache/redopt/casadi)``, naming what is compiled by the ``label``
+its creator gave and the code's key (perturbed instances of one scene each have their own); a
+cache hit says nothing. The line goes to stderr (through ``tqdm.write`` when tqdm is loaded,
 so that a progress bar stays whole), or to the function installed by :func:`notes_to` (a bench
 worker sends it to its parent; ``notes_to(None)`` drops it). Processes that need the same function
 at the same time compile it once: the others wait for it (a lock per cached file) and say nothing.
@@ -170,7 +171,8 @@ def compile_library(source: str, stem: str, optimise: str = "-O2", label: str | 
         with _exclusive(target.with_suffix(".lock")):
             if target.exists():  # another process compiled it while this one waited
                 return target
-            note(f"compiling {label or repr(stem)} (once; cached in {_shown(target.parent)})")
+            # the code's key tells apart kernels of one scene's perturbed instances (one each)
+            note(f"compiling {label or repr(stem)}, code {key[:8]} (once; cached in {_shown(target.parent)})")
             _build(cc, flags, source, stem, target)
     except OSError as e:  # no compiler that works, or a cache directory that cannot be written
         warnings.warn(f"redopt.compiled: {stem} not compiled ({e}); using CasADi's VM", stacklevel=2)

@@ -50,7 +50,7 @@ shape = "sphere"
 radius = 0.05
 position = [0.0, -0.6, 0.0]
 """
-KERNEL_NOTE = "compiling the QP's geometry kernel for 'tiny' (once; cached in "
+KERNEL_NOTE = "compiling the QP's geometry kernel for 'tiny', code "
 
 
 def _cli(argv, capsys):
@@ -81,6 +81,7 @@ def test_a_compile_is_announced_once_on_a_cold_cache_and_not_on_a_warm_one(tiny,
     code, out, err = _cli([*args, "--out", str(tmp_path / "cold")], capsys)
     assert code == 0, err
     assert err.count(KERNEL_NOTE) == 1 and f"cached in {cache / 'casadi'})" in err
+    assert re.search(KERNEL_NOTE + r"[0-9a-f]{8} \(once; cached in ", err), err
     notes = [line for line in err.splitlines() if line.startswith("compiling ")]
     assert len(notes) == len(set(notes)) >= 1  # each compiled function once
     assert "compiling" not in out  # stdout stays the metrics
