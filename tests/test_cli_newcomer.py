@@ -353,3 +353,14 @@ def test_every_command_and_option_is_in_cli_md():
                     assert option in text, f"{name} {option}"
     assert "--version" in text
     assert os.path.exists(ROOT / ".gitignore")
+
+
+def test_a_suite_file_suggests_the_parameter_it_misspells(tmp_path):
+    from redopt.bench.suite import load_suite
+
+    suite = tmp_path / "typo.toml"
+    lines = ['name = "typo"', 'scenarios = ["straight"]', "seeds = [0]", "[[resolvers]]", 'name = "gradient"']
+    suite.write_text("\n".join([*lines, "params = { gian = 5.0 }", ""]))
+    expected = r"has no parameter 'gian'; valid parameters: .*; did you mean 'gain'\?$"
+    with pytest.raises(redopt.UnknownNameError, match=expected):
+        load_suite(suite)

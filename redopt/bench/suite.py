@@ -23,7 +23,7 @@ from typing import Any
 
 from .. import limits, registry
 from ..config import Table, file_error, read_text, read_toml
-from ..errors import ConfigError, ConfigRangeError, RedoptError
+from ..errors import ConfigError, ConfigRangeError, RedoptError, did_you_mean
 from ..fingerprint import code_fingerprint
 from ..interrupt import is_real
 from ..limits import check_name
@@ -431,7 +431,10 @@ def _seeds(top: Table, scenarios: list[str], entries: list[str]) -> dict[str, tu
         keys = dict(zip(entries, scenarios, strict=True)) | {s: s for s in scenarios}
         unknown = sorted(set(v) - set(keys))
         if unknown:
-            raise top.unknown("seeds", f"unknown scenario(s) {unknown}; the suite's scenarios: {', '.join(scenarios)}")
+            hint = did_you_mean(unknown, list(scenarios))
+            raise top.unknown(
+                "seeds", f"unknown scenario(s) {unknown}; the suite's scenarios: {', '.join(scenarios)}{hint}"
+            )
         named = [keys[k] for k in v]
         twice = sorted({n for n in named if named.count(n) > 1})
         if twice:
@@ -547,7 +550,8 @@ def _check_params(t: Table, key: str, name: str, spec: dict[str, Any], grid: boo
     for k, v in raw.items():
         if k not in spec:
             valid = ", ".join(spec) or "(none)"
-            raise t.unknown(f"{key}.{k}", f"resolver {name!r} has no parameter {k!r}; valid parameters: {valid}")
+            hint = did_you_mean(k, list(spec))
+            raise t.unknown(f"{key}.{k}", f"resolver {name!r} has no parameter {k!r}; valid parameters: {valid}{hint}")
         if grid and (not isinstance(v, list) or not v):
             raise t.error(f"{key}.{k}", f"expected a non-empty list of values, got {v!r:.80}")
         if grid and len(v) > limits.current().max_cases:
