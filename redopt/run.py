@@ -84,6 +84,9 @@ class Run:
     geometry: str = ""
     """The distance backend the resolver optimised on (``Resolver.geometry``: "sdf", "kernel",
     "fcl"; "" for none)."""
+    perturb: dict[str, float] | None = None
+    """The perturbation the scene instance was drawn with at ``seed`` (a bench case's: the suite's
+    ``[perturb]`` or the file's); None: the scenario file's own (``redopt run``)."""
 
     @property
     def steps(self) -> int:

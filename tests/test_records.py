@@ -110,7 +110,7 @@ def test_a_run_folder_of_the_earlier_version_loads_and_saves_the_same(tmp_path):
         json.loads((folder / "run.json").read_text()),
     )
     assert list(again)[: len(old_meta)] == list(old_meta) and {k: again[k] for k in old_meta} == old_meta
-    assert {k: again[k] for k in again if k not in old_meta} == {"geometry": ""}
+    assert {k: again[k] for k in again if k not in old_meta} == {"geometry": "", "perturb": None}
     with np.load(folder / "run.npz") as old, np.load(tmp_path / "again" / "run.npz") as new:
         assert old.files == new.files
         for k in old.files:
@@ -215,3 +215,16 @@ def test_link_clearance_is_the_minimum_over_each_links_pairs(pinv_runs):
         np.testing.assert_array_equal(clearance[name], d[:, cols].min(axis=1))
     scores = redopt.metrics(run)
     assert all(scores[f"min_clearance_{n}_m"] == clearance[n].min() for n in clearance)
+
+
+def test_a_bench_run_records_its_perturbation_and_its_figure_rebuilds_that_instance(tmp_path):
+    from redopt.plot import run_scenario
+
+    df = run_suite(SMOKE, tmp_path / "out", executor="inline", only="smoke/pinv/*", progress=False)
+    row = df[df["seed"] == 1].iloc[0]
+    run = load_run(tmp_path / "out", str(row["case_id"]))
+    assert run.perturb == json.loads(row["perturb"]) == {"q0_deg": 2.0, "bodies_m": 0.01}
+    drawn = run_scenario(run)  # no argument: the instance the run recorded
+    np.testing.assert_allclose(drawn.q0, run["q"][0], atol=1e-12)  # the start it ran from
+    plain = run_scenario(run, {})
+    assert any(a.position != b.position for a, b in zip(drawn.world.bodies, plain.world.bodies, strict=True))

@@ -128,6 +128,7 @@ def run_case(case: CaseData) -> tuple[dict[str, Any], Run | None]:
         resolver = registry.make(c.resolver, **c.params)
         compiled0, started = compile_seconds(), time.time()
         run = simulate(scenario, resolver, seed=c.seed, plant=plant, time_limit=c.time_limit)
+        run.perturb = dict(c.perturb)  # the instance's draw, for whoever rebuilds the scene
         ended = time.time()
     except BaseException as e:  # configuration errors at case time (e.g. a plug-in vanished)
         if is_real(e):
