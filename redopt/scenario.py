@@ -313,7 +313,7 @@ def _body(data: Any, source: str, index: int) -> Body:
     try:
         shape = kind(**values)
     except ValueRangeError as e:  # its message starts with the field name
-        raise t.error(str(e).split(":", 1)[0], str(e).split(": ", 1)[1]) from e
+        raise file_error(f"{t.source}: {t.where}.{e}", e) from e
     position = _point(t, "position")
     rpy = t.vector("rpy_deg", 3, [0.0, 0.0, 0.0], bound=360.0, unit="deg")
     t.allowed = ("name", "role", "shape", "position", "rpy_deg", *(d.name for d in kind.dimensions))

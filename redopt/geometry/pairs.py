@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -82,12 +83,15 @@ class LinkGroups:
     def __len__(self) -> int:
         return len(self.members)
 
-    @property
+    @cached_property
     def table(self) -> Index:
-        """``members`` as an (L', S) array padded with K (an index past the last pair)."""
+        """``members`` as an (L', S) array padded with K (an index past the last pair); built once
+        (the MPC's linearisation reads it every period)."""
         width = max((len(m) for m in self.members), default=0)
         rows = [list(m) + [self.count] * (width - len(m)) for m in self.members]
-        return np.array(rows, dtype=int).reshape(len(rows), width)
+        table = np.array(rows, dtype=int).reshape(len(rows), width)
+        table.setflags(write=False)
+        return table
 
     def closest(self, distance: Array) -> list[int] | Index:
         """Index of the closest pair of each link (the first one on ties): for distances (K,) a
