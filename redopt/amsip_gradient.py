@@ -17,7 +17,6 @@ from numpy.typing import NDArray
 
 from . import symbolic
 from .amsip import amsip_from_distances
-from .kinematics import point_jacobians
 from .manipulability import amsi, damping
 
 if TYPE_CHECKING:
@@ -59,13 +58,13 @@ def amsip_gradient(
         vals = amsip_from_distances(world, amsi(robot, Q), d, opts)
         return (vals[: robot.dof] - vals[robot.dof :]) / (2 * fd_step)
     T = frames if frames is not None else robot.fk(q)
-    J = point_jacobians(T, [robot.dof], T[-1:, :3, 3])[0][list(robot.task_rows)]
+    J = robot.jacobians_from_frames(T, robot.task_rows)
     a, ga = amsi_grad(q, float(damping(J @ J.T)))
     a, ga = float(a), np.asarray(ga).ravel()
     D = distances if distances is not None else world.distances(q, cutoff, frames=T)
 
     def distance_gradients(k: NDArray[np.int_]) -> Array:
-        Jw = point_jacobians(T, [robot.links[li].end for li in world.pairs.link[k]], D.on_axis[k])
+        Jw = robot.jacobians_at(T, [robot.links[li].end for li in world.pairs.link[k]], D.on_axis[k])
         return -np.einsum("ki,kij->kj", D.normal[k], Jw)  # moving towards the body shrinks d
 
     return combine_gradient(scenario, a, ga, D.distance, D.exact, distance_gradients)

@@ -8,8 +8,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .kinematics import point_jacobians
-
 if TYPE_CHECKING:
     from .robot import Robot
 
@@ -52,7 +50,7 @@ def solve_position(
         err = np.linalg.norm(e, axis=-1)
         if done == iterations or np.all(err < tol):
             break
-        J = point_jacobians(T, [robot.dof], T[..., -1:, :3, 3])[..., 0, rows, :]
+        J = robot.jacobians_from_frames(T, rows)
         G = J @ np.swapaxes(J, -1, -2) + damping**2 * eye
         dq = (np.swapaxes(J, -1, -2) @ np.linalg.solve(G, e[..., None]))[..., 0]
         scale = np.maximum(1.0, np.max(np.abs(dq), axis=-1, keepdims=True) / max_step)

@@ -1,7 +1,5 @@
-"""Batched forward kinematics and position Jacobians from a standard DH table.
-
-Every function accepts joint angles q of shape (dof,) or (..., dof) [rad] and returns arrays with
-the same leading dimensions; the only Python loop runs over the joints, never over the batch.
+"""The standard DH table (one way to build a :class:`redopt.chain.Chain`) and the small vector
+helpers of the kinematics.
 
 Standard DH (Craig's "distal" convention as in Spong): the transform of link k is
 ``A_k = Rz(q_k + offset_k) Tz(d_k) Tx(a_k) Rx(alpha_k)`` and frame k is ``A_1 ... A_k``; frame 0 is
@@ -11,8 +9,6 @@ moved by joints 1..k only.
 
 from __future__ import annotations
 
-import functools
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,7 +17,7 @@ from numpy.typing import NDArray
 from .checks import as_vector
 from .errors import ShapeError
 
-__all__ = ["DHTable", "frames", "point_jacobians", "cross"]
+__all__ = ["DHTable", "cross"]
 
 Array = NDArray[np.float64]
 
@@ -63,63 +59,8 @@ class DHTable:
         return len(self.d)
 
 
-def frames(dh: DHTable, q: Array) -> Array:
-    """Homogeneous transforms of the base and of every DH frame, shape (..., dof+1, 4, 4).
-
-    ``q`` must already be a checked float array of shape (..., dof) [rad].
-    """
-    theta = q + np.asarray(dh.offset)
-    ct, st = np.cos(theta), np.sin(theta)
-    Rz = np.zeros(theta.shape + (4, 4))
-    Rz[..., 0, 0] = ct
-    Rz[..., 0, 1] = -st
-    Rz[..., 1, 0] = st
-    Rz[..., 1, 1] = ct
-    Rz[..., 2, 2] = 1.0
-    Rz[..., 3, 3] = 1.0
-    A = Rz @ _fixed_parts(dh)  # A_k = Rz(theta_k) Tz(d_k) Tx(a_k) Rx(alpha_k)
-    out = [np.broadcast_to(np.eye(4), A.shape[:-3] + (4, 4)), A[..., 0, :, :]]
-    for k in range(1, dh.dof):
-        out.append(out[-1] @ A[..., k, :, :])
-    return np.stack(out, axis=-3)
-
-
-@functools.cache
-def _fixed_parts(dh: DHTable) -> Array:
-    """The joint-independent factors Tz(d) Tx(a) Rx(alpha) of every link, shape (dof, 4, 4)."""
-    ca, sa = np.cos(dh.alpha), np.sin(dh.alpha)
-    C = np.zeros((dh.dof, 4, 4))
-    C[:, 0, 0] = 1.0
-    C[:, 0, 3] = dh.a
-    C[:, 1, 1], C[:, 1, 2] = ca, -sa
-    C[:, 2, 1], C[:, 2, 2] = sa, ca
-    C[:, 2, 3] = dh.d
-    C[:, 3, 3] = 1.0
-    C.setflags(write=False)
-    return C
-
-
 def cross(u: Array, v: Array) -> Array:
     """Cross product over the last axis (size 3), broadcasting; cheaper than np.cross for small arrays."""
     u0, u1, u2 = u[..., 0], u[..., 1], u[..., 2]
     v0, v1, v2 = v[..., 0], v[..., 1], v[..., 2]
     return np.stack((u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0), axis=-1)
-
-
-def point_jacobians(T: Array, attach: Sequence[int] | NDArray[np.int_], points: Array) -> Array:
-    """Position Jacobians of points rigidly attached to DH frames, shape (..., P, 3, dof).
-
-    Args:
-        T: Frames from :func:`frames`, shape (..., dof+1, 4, 4).
-        attach: For each of the P points, the index k of the frame it moves with (0 = base).
-        points: Positions of the points in the base frame [m], shape (..., P, 3).
-
-    Column j of point p is ``z_j x (p - o_j)`` for j < k_p and zero otherwise [m/rad].
-    """
-    n = T.shape[-3] - 1
-    z = T[..., :n, :3, 2]  # (..., n, 3): axis of joint j+1
-    o = T[..., :n, :3, 3]
-    cols = cross(z[..., None, :, :], points[..., :, None, :] - o[..., None, :, :])  # (..., P, n, 3)
-    mask = np.arange(n)[None, :] < np.asarray(attach)[:, None]  # (P, n)
-    cols = cols * mask[..., None]
-    return np.swapaxes(cols, -1, -2)

@@ -115,14 +115,14 @@ def nullspace_projector(J: Array, eps: float = DAMPING_EPS, lambda_max: float = 
 
 def omega(robot: Robot, q: Any) -> Array:
     """Hand manipulability ``sqrt(det(J_n J_n^T))`` (Eq. 14) [m^m/rad^m], shape (...)."""
-    J = robot.hand_jacobian(q)[..., robot.task_rows, :]
+    J = robot.task_jacobian(q)
     return np.sqrt(np.maximum(np.linalg.det(J @ np.swapaxes(J, -1, -2)), 0.0))
 
 
 def avoidance_matrices(robot: Robot, q: Any) -> Array:
     """First avoidance matrices ``1M_i = J_i (I - J_n^+ J_n)`` (Eq. 4), shape (..., P, 3, dof)."""
     J_hand, J_points = robot.hand_and_point_jacobians(q)
-    N = nullspace_projector(J_hand[..., robot.task_rows, :])
+    N = nullspace_projector(J_hand)
     return J_points @ N[..., None, :, :]
 
 
@@ -184,7 +184,7 @@ def avoidance_volumes(robot: Robot, q: Any, mode: VolumeMode | str = "structural
     if mode != "structural":
         return volumes_from_matrices(avoidance_matrices(robot, q), robot.ranks, mode, len(robot.task_rows))
     J_hand, J_points = robot.hand_and_point_jacobians(q)
-    A = avoidance_grams(J_hand[..., robot.task_rows, :], J_points)
+    A = avoidance_grams(J_hand, J_points)
     return np.sqrt(np.maximum(elementary_symmetric(A, robot.ranks), 0.0))
 
 

@@ -211,9 +211,8 @@ def _body_surface(ax: Any, body: Any, color: str) -> None:
 def draw_arm(ax: Any, robot: Any, q: Any, world: Any = None, color: str = "C0", alpha: float = 1.0) -> None:
     """Draw the arm at q (links as thick lines through the distinct frame origins, joints as dots)
     and, if given, the world's bodies (targets green, obstacles grey) on a 3-D axis."""
-    O = robot.frame_origins(q)
-    for link in robot.links:
-        a, b = O[link.start], O[link.end]
+    ends = robot.link_ends(robot.fk(q))
+    for link, (a, b) in zip(robot.links, ends, strict=True):
         ax.plot(
             *zip(a, b, strict=True), color=color, lw=max(1.0, 60 * link.radius), alpha=alpha, solid_capstyle="round"
         )

@@ -1,5 +1,5 @@
-"""A serial manipulator of revolute joints built from a standard DH table, with its limits,
-collision capsules and avoidance points; presets ``pa10()`` and ``planar(n, lengths)``.
+"""A serial manipulator: a joint chain (:mod:`redopt.chain`; a DH table is one way to build it),
+its limits, collision capsules, avoidance points and task; presets ``pa10()`` and ``planar(n, lengths)``.
 
 A Robot is immutable once built: its arrays are read-only and its attributes cannot be rebound
 (a plug-in that writes ``robot.lower[0] = 5`` gets an error instead of changing the next case).
@@ -14,14 +14,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from . import kinematics
+from .chain import Chain
 from .checks import as_configuration, as_vector, require_positive
 from .errors import ShapeError, ValueRangeError
 from .kinematics import DHTable
 
 __all__ = [
     "AvoidancePoint",
+    "LinkCapsule",
     "Link",
+    "TASK_ROWS",
     "Robot",
     "pa10",
     "planar",
@@ -61,7 +63,7 @@ class AvoidancePoint:
 
 @dataclass(frozen=True)
 class Link:
-    """A collision capsule: the segment between two consecutive distinct frame origins.
+    """A collision capsule of the arm: a segment with a radius, each end a point fixed in a frame.
 
     Attributes:
         name: e.g. "forearm".
@@ -69,7 +71,9 @@ class Link:
         end: Frame index of the distal end point; the capsule moves rigidly with this frame.
         radius: Capsule radius [m].
         fixed: True when no joint moves it (e.g. the base column).
-        is_hand: True for the link that carries the hand point.
+        is_hand: True for a capsule that carries the hand (it may touch the target).
+        points: The two end points in their frames (frame ``start``, frame ``end``) [m], (2, 3);
+            zeros for a segment between two frame origins.
     """
 
     name: str
@@ -78,6 +82,26 @@ class Link:
     radius: float
     fixed: bool
     is_hand: bool
+    points: tuple[tuple[float, float, float], tuple[float, float, float]] = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+
+@dataclass(frozen=True)
+class LinkCapsule:
+    """A collision capsule given in the frame of an arm link (as a URDF's collision geometry is).
+
+    Attributes:
+        name: e.g. "link4".
+        link: 0 for the base link (world-fixed), k for the link moved by joint k (1..dof); the
+            fixed links after the last joint (flange, hand) belong to link dof.
+        a, b: The segment's end points in that link's frame [m] (equal for a sphere).
+        radius: [m], > 0.
+    """
+
+    name: str
+    link: int
+    a: tuple[float, float, float]
+    b: tuple[float, float, float]
+    radius: float
 
 
 def freeze(*values: Any) -> None:
@@ -113,20 +137,26 @@ class ReadOnly:
         raise AttributeError(f"{type(self).__name__} is read-only: cannot delete {key!r}")
 
 
+TASK_ROWS = {"position": (0, 1, 2), "pose": (0, 1, 2, 3, 4, 5)}
+"""Task rows of the named tasks in the 6-row hand Jacobian (linear x, y, z, then angular x, y, z)."""
+
+
 class Robot(ReadOnly):
-    """Kinematic chain of revolute joints (standard DH) with limits, capsules and avoidance points.
+    """A serial arm: its joint chain, limits, collision capsules, avoidance points and task.
 
     Args:
         name: Human-readable name.
-        dh: The DH table.
-        lower, upper: Joint position limits [rad], each (dof,).
-        velocity_limit: Joint speed limits [rad/s], (dof,).
+        chain: The joints (:class:`redopt.chain.Chain`), or a standard DH table.
+        lower, upper: Joint position limits [rad or m], each (dof,).
+        velocity_limit: Joint speed limits [rad/s or m/s], (dof,).
         link_radii: One capsule radius [m] per segment between consecutive distinct frame origins
-            (from the base to the hand), see :attr:`links`.
-        task_rows: Rows of the hand position Jacobian that form the task (docs/method.md section 2):
-            (0, 1, 2) for a 3-D position task, (0, 1) for a planar arm.
+            (from the base to the hand), see :attr:`links`; or None with ``capsules``.
+        task_rows: Rows of the 6-row hand Jacobian (linear x, y, z, angular x, y, z) that form the
+            task (docs/method.md section 2): (0, 1, 2) for a 3-D position task, (0, 1) for a
+            planar arm, (0, ..., 5) for a pose task; see :meth:`with_task`.
         point_names: Names of the avoidance points, base to hand; default "joint<k>".
-        link_names: Names of the capsules, base to hand; default "link<i>".
+        link_names: Names of the segment capsules, base to hand; default "link<i>".
+        capsules: Collision capsules given in link frames (a URDF's), instead of ``link_radii``.
 
     The avoidance points are the distinct frame origins that move but are not the hand; their
     structural ranks are the maximal ranks of 1M_i over random configurations, found once here.
@@ -135,18 +165,23 @@ class Robot(ReadOnly):
     def __init__(
         self,
         name: str,
-        dh: DHTable,
+        chain: Chain | DHTable,
         lower: Sequence[float],
         upper: Sequence[float],
         velocity_limit: Sequence[float],
-        link_radii: Sequence[float],
+        link_radii: Sequence[float] | None = None,
         task_rows: Sequence[int] = (0, 1, 2),
         point_names: Sequence[str] | None = None,
         link_names: Sequence[str] | None = None,
+        capsules: Sequence[LinkCapsule] | None = None,
     ) -> None:
+        self._spec = dict(
+            name=name, chain=chain, lower=lower, upper=upper, velocity_limit=velocity_limit,
+            link_radii=link_radii, point_names=point_names, link_names=link_names, capsules=capsules,
+        )  # fmt: skip
         self.name = name
-        self.dh = dh
-        n = dh.dof
+        self.chain = chain if isinstance(chain, Chain) else Chain.from_dh(chain)
+        n = self.chain.dof
         self.lower = as_vector(lower, n, "lower")
         self.upper = as_vector(upper, n, "upper")
         if np.any(self.lower >= self.upper):
@@ -158,21 +193,18 @@ class Robot(ReadOnly):
         for i, v in enumerate(self.velocity_limit):
             require_positive(v, f"velocity_limit[{i}]")
         rows = tuple(int(r) for r in task_rows)
-        if not rows or len(set(rows)) != len(rows) or not set(rows) <= {0, 1, 2}:
-            raise ValueRangeError(f"task_rows: expected distinct entries of 0, 1, 2, got {task_rows}")
+        if not rows or len(set(rows)) != len(rows) or not set(rows) <= set(range(6)):
+            raise ValueRangeError(f"task_rows: expected distinct entries of 0..5, got {task_rows}")
         self.task_rows = rows
 
         groups, moving = self._origin_groups()
         hand_group = len(groups) - 1
-        radii = np.asarray(link_radii, dtype=float)
-        if radii.shape != (len(groups) - 1,):
-            raise ShapeError(
-                f"link_radii: expected {len(groups) - 1} radii (one per segment between distinct "
-                f"frame origins {[g[0] for g in groups]}), got shape {radii.shape}"
-            )
-        for i, r in enumerate(radii):
-            if not (np.isfinite(r) and r >= 0):
-                raise ValueRangeError(f"link_radii[{i}]: expected a finite radius >= 0 [m], got {r}")
+        if capsules is None:
+            self.links = self._segment_links(groups, moving, link_radii, link_names)
+        elif link_radii is not None:
+            raise ShapeError("link_radii, capsules: give one of them, not both")
+        else:
+            self.links = self._capsule_links(capsules)
         point_groups = [g for i, g in enumerate(groups) if moving[i] and i != hand_group]
         pnames = list(point_names) if point_names is not None else [f"joint{g[0] + 1}" for g in point_groups]
         if len(pnames) != len(point_groups):
@@ -180,22 +212,11 @@ class Robot(ReadOnly):
                 f"point_names: expected {len(point_groups)} names (frames {[g[0] for g in point_groups]}), "
                 f"got {len(pnames)}"
             )
-        lnames = list(link_names) if link_names is not None else [f"link{i + 1}" for i in range(len(radii))]
-        if len(lnames) != len(radii):
-            raise ShapeError(f"link_names: expected {len(radii)} names, got {len(lnames)}")
-        self.links: tuple[Link, ...] = tuple(
-            Link(
-                name=lnames[i],
-                start=groups[i][-1],
-                end=groups[i + 1][0],
-                radius=float(radii[i]),
-                fixed=not moving[i + 1],
-                is_hand=(i + 1 == hand_group),
-            )
-            for i in range(len(radii))
-        )
         self._attach = np.array([g[0] for g in point_groups], dtype=int)
         self._attach_all = np.concatenate([[n], self._attach]).astype(int)
+        self._link_frames = np.array([(l.start, l.end) for l in self.links], dtype=int).reshape(-1, 2)
+        self._link_points = np.array([l.points for l in self.links], dtype=float).reshape(-1, 2, 3)
+        self._link_offsets = bool(np.any(self._link_points != 0))
         ranks = self._structural_ranks()
         self.points: tuple[AvoidancePoint, ...] = tuple(
             AvoidancePoint(pnames[i], int(self._attach[i]), int(ranks[i])) for i in range(len(pnames))
@@ -212,7 +233,7 @@ class Robot(ReadOnly):
 
     def _origin_groups(self) -> tuple[list[list[int]], list[bool]]:
         """Group consecutive frames whose origins coincide; flag groups that move."""
-        O = kinematics.frames(self.dh, self._samples(_RANK_SAMPLES))[..., :3, 3]  # (S, n+1, 3)
+        O = self.chain.frames(self._samples(_RANK_SAMPLES))[..., :3, 3]  # (S, n+1, 3)
         groups: list[list[int]] = [[0]]
         for k in range(1, self.dof + 1):
             if np.max(np.linalg.norm(O[:, k] - O[:, groups[-1][0]], axis=-1)) < _SAME_POINT_TOL:
@@ -221,14 +242,81 @@ class Robot(ReadOnly):
                 groups.append([k])
         moving = [bool(np.ptp(O[:, g[0]], axis=0).max() > _SAME_POINT_TOL) for g in groups]
         if not moving[-1]:
-            raise ValueRangeError("dh: the hand (last frame origin) does not move with any joint")
+            raise ValueRangeError("chain: the hand (last frame origin) does not move with any joint")
         return groups, moving
+
+    @staticmethod
+    def _segment_links(
+        groups: list[list[int]],
+        moving: list[bool],
+        link_radii: Sequence[float] | None,
+        link_names: Sequence[str] | None,
+    ) -> tuple[Link, ...]:
+        """Capsules on the segments between consecutive distinct frame origins."""
+        radii = np.asarray(link_radii if link_radii is not None else (), dtype=float)
+        if radii.shape != (len(groups) - 1,):
+            raise ShapeError(
+                f"link_radii: expected {len(groups) - 1} radii (one per segment between distinct "
+                f"frame origins {[g[0] for g in groups]}), got shape {radii.shape}"
+            )
+        for i, r in enumerate(radii):
+            if not (np.isfinite(r) and r >= 0):
+                raise ValueRangeError(f"link_radii[{i}]: expected a finite radius >= 0 [m], got {r}")
+        lnames = list(link_names) if link_names is not None else [f"link{i + 1}" for i in range(len(radii))]
+        if len(lnames) != len(radii):
+            raise ShapeError(f"link_names: expected {len(radii)} names, got {len(lnames)}")
+        return tuple(
+            Link(
+                name=lnames[i],
+                start=groups[i][-1],
+                end=groups[i + 1][0],
+                radius=float(radii[i]),
+                fixed=not moving[i + 1],
+                is_hand=(i + 2 == len(groups)),
+            )
+            for i in range(len(radii))
+        )
+
+    def _capsule_links(self, capsules: Sequence[LinkCapsule]) -> tuple[Link, ...]:
+        """Capsules given in link frames, expressed in the chain's frames (link k: frame k C_k^-1)."""
+        n, chain = self.dof, self.chain
+        if not capsules:
+            raise ShapeError("capsules: expected at least one capsule")
+        names = [c.name for c in capsules]
+        if len(set(names)) != len(names):
+            raise ValueRangeError(f"capsules: names must be distinct, got {names}")
+        Q = self._samples(_RANK_SAMPLES)
+        T = chain.frames(Q)
+        links = []
+        for i, c in enumerate(capsules):
+            if not (isinstance(c.link, int | np.integer) and 0 <= c.link <= n):
+                raise ValueRangeError(f"capsules[{i}].link: expected a link index in [0, {n}], got {c.link!r}")
+            if not (np.isfinite(c.radius) and c.radius > 0):
+                raise ValueRangeError(f"capsules[{i}].radius: expected a finite radius > 0 [m], got {c.radius}")
+            to_frame = np.linalg.inv(chain.base if c.link == 0 else chain.after[c.link - 1])
+            ends = []
+            for field in ("a", "b"):
+                p = as_vector(getattr(c, field), 3, f"capsules[{i}].{field}")
+                ends.append(to_frame[:3, :3] @ p + to_frame[:3, 3])
+            world = np.einsum("sij,ej->sei", T[:, c.link, :3, :3], np.array(ends)) + T[:, c.link, None, :3, 3]
+            links.append(
+                Link(
+                    name=c.name,
+                    start=c.link,
+                    end=c.link,
+                    radius=float(c.radius),
+                    fixed=bool(np.ptp(world, axis=0).max() <= _SAME_POINT_TOL),
+                    is_hand=c.link == n,
+                    points=(tuple(ends[0].tolist()), tuple(ends[1].tolist())),  # type: ignore[arg-type]
+                )
+            )
+        return tuple(links)
 
     def _structural_ranks(self) -> Array:
         q = self._samples(_RANK_SAMPLES)
-        J_hand, J_points = self.hand_and_point_jacobians(q)
+        J_task, J_points = self.hand_and_point_jacobians(q)
         # exact (undamped) projector onto the null space of the task Jacobian
-        _, sv, Vt = np.linalg.svd(J_hand[..., self.task_rows, :])
+        _, sv, Vt = np.linalg.svd(J_task)
         V_range = np.swapaxes(Vt[..., : len(self.task_rows), :], -1, -2)
         N = np.eye(self.dof) - V_range @ np.swapaxes(V_range, -1, -2)
         s = np.linalg.svd(J_points @ N[:, None], compute_uv=False)  # (S, P, 3)
@@ -238,12 +326,30 @@ class Robot(ReadOnly):
     @property
     def dof(self) -> int:
         """Number of joints."""
-        return self.dh.dof
+        return self.chain.dof
+
+    @property
+    def task_dim(self) -> int:
+        """Task dimension m (the number of task rows)."""
+        return len(self.task_rows)
+
+    @property
+    def orientation_rows(self) -> tuple[int, ...]:
+        """The task's angular rows (3, 4, 5 -> 0, 1, 2 of the angular velocity); empty for a position task."""
+        return tuple(r - 3 for r in self.task_rows if r >= 3)
 
     @property
     def point_names(self) -> tuple[str, ...]:
         """Names of the avoidance points, base to hand."""
         return tuple(p.name for p in self.points)
+
+    def with_task(self, task: str | Sequence[int]) -> Robot:
+        """This robot with another task: "position" (rows 0, 1, 2), "pose" (all six) or explicit
+        rows of the 6-row hand Jacobian. The structural ranks are found again for the task."""
+        rows = TASK_ROWS[task] if isinstance(task, str) else tuple(task)
+        if rows == self.task_rows:
+            return self
+        return Robot(**self._spec, task_rows=rows)  # type: ignore[arg-type]
 
     def check_q(self, q: Any, name: str = "q") -> Array:
         """``q`` as a float array (..., dof) [rad]; ShapeError / ValueRangeError otherwise."""
@@ -255,20 +361,39 @@ class Robot(ReadOnly):
         return np.all((q >= self.lower) & (q <= self.upper), axis=-1)
 
     def fk(self, q: Any) -> Array:
-        """Transforms of the base and every DH frame, shape (..., dof+1, 4, 4)."""
-        return kinematics.frames(self.dh, self.check_q(q))
+        """Transforms of the chain's frames 0..dof (frame dof is the hand), (..., dof+1, 4, 4)."""
+        return self.chain.frames(self.check_q(q))
 
     def frame_origins(self, q: Any) -> Array:
-        """Origins of the base and every DH frame [m], shape (..., dof+1, 3)."""
+        """Origins of the chain's frames [m], shape (..., dof+1, 3)."""
         return self.fk(q)[..., :3, 3]
 
     def hand_position(self, q: Any) -> Array:
         """Hand (last frame origin) position [m], shape (..., 3)."""
         return self.fk(q)[..., -1, :3, 3]
 
-    def hand_jacobian(self, q: Any) -> Array:
-        """Hand position Jacobian [m/rad], shape (..., 3, dof)."""
-        return self.hand_and_point_jacobians(q)[0]
+    def hand_pose(self, q: Any) -> Array:
+        """Hand pose: the transform (..., 4, 4) of the last frame (world-aligned rotation, position [m])."""
+        return self.fk(q)[..., -1, :, :]
+
+    def hand_jacobian(self, q: Any, rows: str = "position") -> Array:
+        """Hand Jacobian: "position" (..., 3, dof) [m/rad], or "pose" (..., 6, dof), linear then
+        angular velocity, both in world axes."""
+        if rows not in TASK_ROWS:
+            raise ValueRangeError(f"rows: expected one of {', '.join(TASK_ROWS)}, got {rows!r}")
+        return self.jacobians_from_frames(self.fk(q), TASK_ROWS[rows])
+
+    def task_jacobian(self, q: Any) -> Array:
+        """The task rows of the hand Jacobian (..., m, dof)."""
+        return self.jacobians_from_frames(self.fk(q), self.task_rows)
+
+    def jacobians_from_frames(self, T: Array, rows: Sequence[int]) -> Array:
+        """Rows ``rows`` of the 6-row hand Jacobian (..., len(rows), dof) from the frames T."""
+        rows = list(rows)
+        linear = self.chain.point_jacobians(T, [self.dof], T[..., -1:, :3, 3])[..., 0, :, :]
+        if max(rows) < 3:
+            return linear[..., rows, :]  # a copy, also for all three rows (its layout sets matmul's rounding)
+        return np.concatenate((linear, self.chain.angular_jacobian(T)), axis=-2)[..., rows, :]
 
     def point_positions(self, q: Any) -> Array:
         """Avoidance point positions [m], shape (..., P, 3)."""
@@ -279,16 +404,30 @@ class Robot(ReadOnly):
         return self.hand_and_point_jacobians(q)[1]
 
     def hand_and_point_jacobians(self, q: Any) -> tuple[Array, Array]:
-        """Hand Jacobian (..., 3, dof) and avoidance point Jacobians (..., P, 3, dof) from one FK."""
+        """Task Jacobian (..., m, dof) and avoidance point Jacobians (..., P, 3, dof) from one FK."""
         T = self.fk(q)
-        J = kinematics.point_jacobians(T, self._attach_all, T[..., :3, 3][..., self._attach_all, :])
-        return J[..., 0, :, :], J[..., 1:, :, :]
+        J = self.chain.point_jacobians(T, self._attach_all, T[..., :3, 3][..., self._attach_all, :])
+        J_points = J[..., 1:, :, :]
+        if max(self.task_rows) < 3:
+            return J[..., 0, :, :][..., self.task_rows, :], J_points
+        J_task = np.concatenate((J[..., 0, :, :], self.chain.angular_jacobian(T)), axis=-2)[..., self.task_rows, :]
+        return J_task, J_points
 
     def jacobian_at(self, q: Any, frame: int, point: Any) -> Array:
-        """Position Jacobian (..., 3, dof) of a base-frame point (..., 3) moving with ``frame``."""
-        T = self.fk(q)
-        p = np.asarray(point, dtype=float)
-        return kinematics.point_jacobians(T, [frame], p[..., None, :])[..., 0, :, :]
+        """Position Jacobian (..., 3, dof) of a world point (..., 3) moving with ``frame``."""
+        return self.jacobians_at(self.fk(q), [frame], np.asarray(point, dtype=float)[..., None, :])[..., 0, :, :]
+
+    def jacobians_at(self, T: Array, frames: Sequence[int] | NDArray[np.int_], points: Array) -> Array:
+        """Position Jacobians (..., P, 3, dof) of world points (..., P, 3) moving with ``frames`` (P,), from the frames T."""
+        return self.chain.point_jacobians(T, frames, points)
+
+    def link_ends(self, T: Array) -> Array:
+        """World end points (..., L, 2, 3) [m] of the link capsules, from the frames T (..., dof+1, 4, 4)."""
+        ends = T[..., :3, 3][..., self._link_frames, :]
+        if self._link_offsets:
+            R = T[..., :3, :3][..., self._link_frames, :, :]
+            ends = ends + np.einsum("...ij,...j->...i", R, self._link_points)
+        return ends
 
     def random_configurations(self, rng: np.random.Generator, size: int | tuple[int, ...]) -> Array:
         """Configurations drawn uniformly within the joint limits, shape (size..., dof)."""
@@ -308,7 +447,7 @@ def pa10() -> Robot:
     deg = np.pi / 180.0
     return Robot(
         name="PA10-7C",
-        dh=DHTable(
+        chain=DHTable(
             d=(0.317, 0.0, 0.450, 0.0, 0.480, 0.0, 0.070),
             a=(0.0,) * 7,
             alpha=tuple(x * deg for x in (-90, 90, -90, 90, -90, 90, 0)),
@@ -346,7 +485,7 @@ def planar(n: int, lengths: Sequence[float] | None = None, radius: float = 0.03)
         raise ValueRangeError(f"radius: expected a capsule radius in [0, {MAX_RADIUS:g}] m, got {radius}")
     return Robot(
         name=f"planar{n}",
-        dh=DHTable(d=(0.0,) * n, a=tuple(L.tolist()), alpha=(0.0,) * n),
+        chain=DHTable(d=(0.0,) * n, a=tuple(L.tolist()), alpha=(0.0,) * n),
         lower=[-np.pi] * n,
         upper=[np.pi] * n,
         velocity_limit=[2.0] * n,

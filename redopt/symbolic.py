@@ -15,16 +15,29 @@ import casadi as ca
 import numpy as np
 
 if TYPE_CHECKING:
+    from .chain import Chain
     from .robot import Robot
 
-__all__ = ["frames", "hand_position", "point_positions", "hand_jacobian", "point_jacobians", "amsi", "omega"]
+__all__ = [
+    "frames",
+    "hand_position",
+    "point_positions",
+    "hand_jacobian",
+    "task_jacobian",
+    "point_jacobians",
+    "amsi",
+    "omega",
+]
 
 Sym = Any  # casadi.SX or casadi.MX
 
 
 def frames(robot: Robot, q: Sym) -> list[Sym]:
-    """4x4 transforms of the base and every DH frame (the twin of ``kinematics.frames``)."""
-    dh = robot.dh
+    """4x4 transforms of the chain's frames 0..dof (the twin of ``Chain.frames``)."""
+    chain = robot.chain
+    if chain.dh is None:
+        return _chain_frames(chain, q)
+    dh = chain.dh
     T = ca.SX.eye(4) if isinstance(q, ca.SX) else ca.MX.eye(4)
     out = [T]
     for k in range(dh.dof):
@@ -39,6 +52,60 @@ def frames(robot: Robot, q: Sym) -> list[Sym]:
         )
         T = ca.mtimes(T, A)
         out.append(T)
+    return out
+
+
+def _chain_frames(chain: Chain, q: Sym) -> list[Sym]:
+    """F_0 = B, F_k = F_{k-1} M_k(q_k + offset_k) C_k (see :mod:`redopt.chain`)."""
+    T = type(q)(ca.DM(chain.base))
+    out = [T]
+    for k in range(chain.dof):
+        x = q[k] + float(chain.offsets[k])
+        a = [float(v) for v in chain.axes[k]]
+        M = [[1.0 if i == j else 0.0 for j in range(4)] for i in range(4)]
+        if chain.prismatic[k]:
+            for i in range(3):
+                M[i][3] = a[i] * x if a[i] else 0.0
+        else:
+            c, s = ca.cos(x), ca.sin(x)
+            K = [[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]]
+            for i in range(3):
+                for j in range(3):
+                    term = c if i == j else 0.0
+                    if K[i][j]:
+                        term = term + K[i][j] * s
+                    if a[i] * a[j]:
+                        term = term + a[i] * a[j] * (1 - c)
+                    M[i][j] = term
+        T = ca.mtimes(ca.mtimes(T, ca.vertcat(*[ca.horzcat(*row) for row in M])), ca.DM(chain.after[k]))
+        out.append(T)
+    return out
+
+
+def task_jacobian(robot: Robot, q: Sym) -> Sym:
+    """The task rows of the 6-row hand Jacobian (m x dof): linear rows by algorithmic
+    differentiation, angular rows the joints' world axes (zero for prismatic joints)."""
+    rows = list(robot.task_rows)
+    T = frames(robot, q)
+    linear = ca.jacobian(T[-1][:3, 3], q)
+    if max(rows) < 3:
+        return linear[rows, :]
+    cols = []
+    for k in range(robot.dof):
+        axis = ca.mtimes(T[k][:3, :3], ca.DM(robot.chain.axes[k]))
+        cols.append(type(q).zeros(3, 1) if robot.chain.prismatic[k] else axis)
+    return ca.vertcat(linear, ca.horzcat(*cols))[rows, :]
+
+
+def link_ends(robot: Robot, T: list[Sym]) -> list[tuple[Sym, Sym]]:
+    """World end points (3x1 each) of every link capsule from the frames T (the twin of ``Robot.link_ends``)."""
+    out = []
+    for link in robot.links:
+        ends = []
+        for frame, p in zip((link.start, link.end), link.points, strict=True):
+            o = T[frame][:3, 3]
+            ends.append(o + ca.mtimes(T[frame][:3, :3], ca.DM(p)) if any(p) else o)
+        out.append((ends[0], ends[1]))
     return out
 
 
@@ -66,7 +133,7 @@ def point_jacobians(robot: Robot, q: Sym) -> list[Sym]:
 def omega(robot: Robot, q: Sym, sqrt_eps: float = 0.0) -> Sym:
     """Hand manipulability sqrt(det(J_n J_n^T) + sqrt_eps^2) (Eq. 14); ``sqrt_eps`` keeps the
     gradient finite at a singularity (0 = exact)."""
-    J = hand_jacobian(robot, q)[list(robot.task_rows), :]
+    J = task_jacobian(robot, q)
     return ca.sqrt(ca.det(ca.mtimes(J, J.T)) + sqrt_eps**2)
 
 
@@ -88,7 +155,7 @@ def amsi(robot: Robot, q: Sym, sqrt_eps: float = 0.0, damping2: Sym | float = 0.
     symbol): pass the numpy damping (``manipulability.damping``) to match ``redopt.amsi`` exactly,
     singularities included.
     """
-    J = hand_jacobian(robot, q)[list(robot.task_rows), :]
+    J = task_jacobian(robot, q)
     m = len(robot.task_rows)
     N = ca.SX.eye(robot.dof) if isinstance(q, ca.SX) else ca.MX.eye(robot.dof)
     N = N - ca.mtimes(J.T, ca.solve(ca.mtimes(J, J.T) + damping2 * ca.DM.eye(m), J))

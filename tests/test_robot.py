@@ -59,7 +59,7 @@ def test_bad_limits_and_rows():
     with pytest.raises(redopt.ValueRangeError, match="lower, upper"):
         redopt.Robot("x", dh, [1, -3], [0, 3], [1, 1], [0.1, 0.1], (0, 1))
     with pytest.raises(redopt.ValueRangeError, match="task_rows"):
-        redopt.Robot("x", dh, [-3, -3], [3, 3], [1, 1], [0.1, 0.1], (0, 5))
+        redopt.Robot("x", dh, [-3, -3], [3, 3], [1, 1], [0.1, 0.1], (0, 6))
     with pytest.raises(redopt.ValueRangeError, match=r"velocity_limit\[0\]"):
         redopt.Robot("x", dh, [-3, -3], [3, 3], [0, 1], [0.1, 0.1], (0, 1))
     with pytest.raises(redopt.ShapeError, match=r"lower: expected shape \(2,\)"):

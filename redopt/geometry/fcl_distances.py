@@ -46,9 +46,7 @@ class FCLDistances:
         NaN and ``exact`` False). ``axis_s`` and ``normal`` come from FCL's witness points."""
         robot = self.world.robot
         q = robot.check_q(q)
-        T = robot.fk(q)
-        O = T[:, :3, 3]
-        ends = np.stack([np.stack([O[l.start], O[l.end]]) for l in robot.links])
+        ends = robot.link_ends(robot.fk(q))
         K = len(self.pairs)
         dist, axis_s, normal = np.full(K, np.nan), np.full(K, np.nan), np.full((K, 3), np.nan)
         exact = np.zeros(K, dtype=bool)

@@ -104,9 +104,8 @@ class GeometryKernel:
         self.world, self.batch = world, batch
         q = ca.SX.sym("q", n)
         T = symbolic.frames(robot, q)
-        origins = [Tk[:3, 3] for Tk in T]
-        hand = origins[-1]
-        ends = [(origins[l.start], origins[l.end]) for l in links]
+        hand = T[-1][:3, 3]
+        ends = symbolic.link_ends(robot, T)
         flat_ends = [p for pair in ends for p in pair]
         outputs: dict[str, Any] = {
             "hand": hand,

@@ -74,8 +74,6 @@ class SDFDistances:
         self.world = world
         self.pairs = world.pairs
         robot = world.robot
-        self._start = np.array([l.start for l in robot.links], dtype=int)
-        self._end = np.array([l.end for l in robot.links], dtype=int)
         self._link_radius = np.array([l.radius for l in robot.links])
         self._groups = shape_groups(world, list(self.pairs))
         lo, hi = zip(*(b.aabb() for b in world.bodies), strict=True) if world.bodies else ((), ())
@@ -85,8 +83,7 @@ class SDFDistances:
 
     def ends(self, T: Array) -> Array:
         """Segment ends (..., L, 2, 3) of the link capsules from the frames T (..., dof+1, 4, 4)."""
-        O = T[..., :3, 3]
-        return np.stack((O[..., self._start, :], O[..., self._end, :]), axis=-2)
+        return self.world.robot.link_ends(T)
 
     def distances(self, q: Array, cutoff: float = np.inf, frames: Array | None = None) -> Distances:
         """Signed distances of all pairs at one configuration q (dof,) (checked by the caller).
@@ -175,13 +172,13 @@ class SDFDistances:
 
     def batch(self, Q: Array) -> Array:
         """Exact signed distances (..., K) of every pair at configurations Q (..., dof) (checked by the caller)."""
-        O = self.world.robot.fk(Q)[..., :3, 3]  # (..., dof+1, 3)
+        E = self.ends(self.world.robot.fk(Q))  # (..., L, 2, 3)
         out = np.empty(Q.shape[:-1] + (len(self.pairs),))
         for g in self._groups:
             li = self.pairs.link[g.index]
             # segment ends in each pair's body frame: (p - c) R
-            a = np.einsum("...ki,kij->...kj", O[..., self._start[li], :] - g.centre, g.rotation)
-            b = np.einsum("...ki,kij->...kj", O[..., self._end[li], :] - g.centre, g.rotation)
+            a = np.einsum("...ki,kij->...kj", E[..., li, 0, :] - g.centre, g.rotation)
+            b = np.einsum("...ki,kij->...kj", E[..., li, 1, :] - g.centre, g.rotation)
             s = g.kind.closest_point(a, b)
             if s is not None:
                 d = g.kind.sdf(a + s[..., None] * (b - a), g.params)
