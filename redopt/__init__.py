@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 from . import registry
 from .amsip import PotentialOptions, amsip
+from .chain import Chain
 from .errors import ConfigError, RedoptError, ResolverError, ShapeError, UnknownNameError, ValueRangeError
 from .geometry import Body, Box, Capsule, Cylinder, RoundedBox, Shape, Sphere, World
 from .kinematics import DHTable
@@ -23,9 +24,10 @@ from .manipulability import (
     omega,
 )
 from .metrics import metrics
+from .presets import iiwa14, load_robot, pa10, panda, planar
 from .resolved_rate import ResolvedRateLaw
 from .resolver import Command, Observation, Resolver, setting
-from .robot import AvoidancePoint, Link, Robot, pa10, planar
+from .robot import AvoidancePoint, Link, LinkCapsule, Robot
 from .run import Run
 from .scenario import Scenario, load_scenario
 from .simulate import simulate
@@ -56,12 +58,14 @@ __all__ = [
     "Body",
     "Box",
     "Capsule",
+    "Chain",
     "Command",
     "ConfigError",
     "Cylinder",
     "DHTable",
     "HandPath",
     "Link",
+    "LinkCapsule",
     "Observation",
     "PotentialOptions",
     "RedoptError",
@@ -87,11 +91,14 @@ __all__ = [
     "avoidance_volumes",
     "bench",
     "damped_pinv",
+    "iiwa14",
+    "load_robot",
     "load_scenario",
     "metrics",
     "nullspace_projector",
     "omega",
     "pa10",
+    "panda",
     "paper",
     "planar",
     "plot",

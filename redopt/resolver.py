@@ -57,6 +57,9 @@ class Observation:
         robot: The robot.
         world: Bodies and distance queries.
         window: How far ahead [s] the measurement block sees the target path.
+        target_rotation: A pose task's target hand rotation R_d(t) (3, 3), world-aligned; None
+            for a position task.
+        target_angular_velocity: omega_d(t) [rad/s], world frame, (3,); None for a position task.
     """
 
     t: float
@@ -69,6 +72,8 @@ class Observation:
     world: World
     window: float
     _trajectory: Trajectory = field(repr=False)
+    target_rotation: Array | None = None
+    target_angular_velocity: Array | None = None
 
     def target_at(self, t: float | Array) -> tuple[Array, Array]:
         """(r_d(t'), dr_d/dt(t')) for t' <= t + window, a time or an array of times (then shapes
@@ -80,6 +85,13 @@ class Observation:
                 f"({self.window} s after t = {self.t:.3f} s)"
             )
         return self._trajectory.position(t), self._trajectory.velocity(t)
+
+    def orientation_at(self, t: float | Array) -> tuple[Array, Array]:
+        """(R_d(t'), omega_d(t')) of a pose task for t' <= t + window, a time or an array of times
+        (shapes t.shape + (3, 3) and t.shape + (3,)); ValueRangeError beyond, ValueError for a
+        position task."""
+        self.target_at(t)  # the same visibility rule
+        return self._trajectory.rotation(t), self._trajectory.angular_velocity(t)
 
     def preview(self, interval: float, count: int) -> tuple[Array, NDArray[np.bool_]]:
         """Previewed targets r_d(t + i interval), i = 1..count, (count, 3), and a visibility mask;

@@ -1,5 +1,5 @@
 """A serial manipulator: a joint chain (:mod:`redopt.chain`; a DH table is one way to build it),
-its limits, collision capsules, avoidance points and task; presets ``pa10()`` and ``planar(n, lengths)``.
+its limits, collision capsules, avoidance points and task (the presets are in :mod:`redopt.presets`).
 
 A Robot is immutable once built: its arrays are read-only and its attributes cannot be rebound
 (a plug-in that writes ``robot.lower[0] = 5`` gets an error instead of changing the next case).
@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -25,12 +26,7 @@ __all__ = [
     "Link",
     "TASK_ROWS",
     "Robot",
-    "pa10",
-    "planar",
     "freeze",
-    "MAX_PLANAR_LINKS",
-    "MAX_LINK_LENGTH",
-    "MAX_RADIUS",
 ]
 
 Array = NDArray[np.float64]
@@ -38,12 +34,6 @@ Array = NDArray[np.float64]
 _SAME_POINT_TOL = 1e-9  # [m] frame origins closer than this at every sample coincide
 _RANK_TOL = 1e-7  # [m/rad] singular values above this count for the structural rank
 _RANK_SAMPLES = 24  # random configurations used to find structural ranks
-MAX_PLANAR_LINKS = 64
-"""Most links of a ``planar`` arm (its set-up cost grows with n^3)."""
-MAX_LINK_LENGTH = 10.0
-"""Longest link of a ``planar`` arm [m]."""
-MAX_RADIUS = 1.0
-"""Largest capsule radius of a ``planar`` arm [m]."""
 
 
 @dataclass(frozen=True)
@@ -138,7 +128,8 @@ class ReadOnly:
 
 
 TASK_ROWS = {"position": (0, 1, 2), "pose": (0, 1, 2, 3, 4, 5)}
-"""Task rows of the named tasks in the 6-row hand Jacobian (linear x, y, z, then angular x, y, z)."""
+"""Task rows of the named tasks of a spatial arm in the 6-row hand Jacobian (linear x, y, z, then
+angular x, y, z)."""
 
 
 class Robot(ReadOnly):
@@ -158,8 +149,9 @@ class Robot(ReadOnly):
         link_names: Names of the segment capsules, base to hand; default "link<i>".
         capsules: Collision capsules given in link frames (a URDF's), instead of ``link_radii``.
 
-    The avoidance points are the distinct frame origins that move but are not the hand; their
-    structural ranks are the maximal ranks of 1M_i over random configurations, found once here.
+    The avoidance points are the distinct frame origins that move but are not the hand and that the
+    task's self-motion can move: their structural ranks (the maximal ranks of 1M_i over random
+    configurations, found once here) are at least 1.
     """
 
     def __init__(
@@ -218,8 +210,12 @@ class Robot(ReadOnly):
         self._link_points = np.array([l.points for l in self.links], dtype=float).reshape(-1, 2, 3)
         self._link_offsets = bool(np.any(self._link_points != 0))
         ranks = self._structural_ranks()
+        # a point the self-motion cannot move (rank 0, e.g. the wrist under a pose task) is no avoidance point
+        keep = np.flatnonzero(ranks > 0)
+        self._attach = self._attach[keep]
+        self._attach_all = np.concatenate([[n], self._attach]).astype(int)
         self.points: tuple[AvoidancePoint, ...] = tuple(
-            AvoidancePoint(pnames[i], int(self._attach[i]), int(ranks[i])) for i in range(len(pnames))
+            AvoidancePoint(pnames[i], int(self._attach[j]), int(ranks[i])) for j, i in enumerate(keep)
         )
         self.ranks = np.array([p.rank for p in self.points], dtype=int)
         """Structural ranks of the avoidance points, (P,)."""
@@ -344,9 +340,16 @@ class Robot(ReadOnly):
         return tuple(p.name for p in self.points)
 
     def with_task(self, task: str | Sequence[int]) -> Robot:
-        """This robot with another task: "position" (rows 0, 1, 2), "pose" (all six) or explicit
+        """This robot with another task: "position" (its linear rows: 0, 1, 2, or 0, 1 for a planar
+        arm), "pose" (those and the angular rows: all six, or x, y, yaw for a planar arm) or explicit
         rows of the 6-row hand Jacobian. The structural ranks are found again for the task."""
-        rows = TASK_ROWS[task] if isinstance(task, str) else tuple(task)
+        if isinstance(task, str):
+            if task not in TASK_ROWS:
+                raise ValueRangeError(f"task: expected one of {', '.join(TASK_ROWS)}, got {task!r}")
+            linear = tuple(r for r in self.task_rows if r < 3)
+            rows = linear if task == "position" else linear + ((5,) if linear == (0, 1) else (3, 4, 5))
+        else:
+            rows = tuple(int(r) for r in task)
         if rows == self.task_rows:
             return self
         return Robot(**self._spec, task_rows=rows)  # type: ignore[arg-type]
@@ -418,7 +421,8 @@ class Robot(ReadOnly):
         return self.jacobians_at(self.fk(q), [frame], np.asarray(point, dtype=float)[..., None, :])[..., 0, :, :]
 
     def jacobians_at(self, T: Array, frames: Sequence[int] | NDArray[np.int_], points: Array) -> Array:
-        """Position Jacobians (..., P, 3, dof) of world points (..., P, 3) moving with ``frames`` (P,), from the frames T."""
+        """Position Jacobians (..., P, 3, dof) of world points (..., P, 3) moving with ``frames`` (P,),
+        from the frames T."""
         return self.chain.point_jacobians(T, frames, points)
 
     def link_ends(self, T: Array) -> Array:
@@ -429,6 +433,13 @@ class Robot(ReadOnly):
             ends = ends + np.einsum("...ij,...j->...i", R, self._link_points)
         return ends
 
+    def to_urdf(self, path: str | Path) -> Path:
+        """Write this robot as a URDF file (joints, limits, capsules as cylinders with end spheres)
+        that pinocchio, MuJoCo and yourdfpy load; see :func:`redopt.urdf.write_urdf`."""
+        from .urdf import write_urdf
+
+        return write_urdf(self, path)
+
     def random_configurations(self, rng: np.random.Generator, size: int | tuple[int, ...]) -> Array:
         """Configurations drawn uniformly within the joint limits, shape (size..., dof)."""
         shape = (size,) if isinstance(size, int) else tuple(size)
@@ -436,59 +447,3 @@ class Robot(ReadOnly):
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, dof={self.dof}, points={self.point_names})"
-
-
-def pa10() -> Robot:
-    """Mitsubishi PA10-7C with the DH table, limits and capsules of docs/method.md section 1.
-
-    At q = 0 the arm points straight up with the flange at (0, 0, 1.317) m. Capsule radii: base
-    column 0.08 m, upper arm and forearm 0.06 m, wrist 0.045 m. Joint speed 180 deg/s.
-    """
-    deg = np.pi / 180.0
-    return Robot(
-        name="PA10-7C",
-        chain=DHTable(
-            d=(0.317, 0.0, 0.450, 0.0, 0.480, 0.0, 0.070),
-            a=(0.0,) * 7,
-            alpha=tuple(x * deg for x in (-90, 90, -90, 90, -90, 90, 0)),
-        ),
-        lower=[-x * deg for x in (177, 94, 174, 137, 255, 165, 255)],
-        upper=[x * deg for x in (177, 94, 174, 137, 255, 165, 255)],
-        velocity_limit=[180 * deg] * 7,
-        link_radii=(0.08, 0.06, 0.06, 0.045),
-        point_names=("elbow", "wrist"),
-        link_names=("base", "upper_arm", "forearm", "wrist"),
-    )
-
-
-def planar(n: int, lengths: Sequence[float] | None = None, radius: float = 0.03) -> Robot:
-    """An n-link planar arm in the x-y plane (task rows x, y), joints within +-pi, 2 rad/s.
-
-    Args:
-        n: Number of links, 1 .. MAX_PLANAR_LINKS (64).
-        lengths: Link lengths [m], each in (0, 10]; default 1/n each (reach 1 m).
-        radius: Capsule radius of every link [m], in [0, 1].
-    """
-    try:
-        whole = int(n) == n
-    except (TypeError, ValueError, OverflowError):
-        whole = False
-    if not whole or not 1 <= n <= MAX_PLANAR_LINKS:
-        raise ValueRangeError(f"n: expected a whole number of links in [1, {MAX_PLANAR_LINKS}], got {n!r}")
-    n = int(n)
-    L = as_vector(lengths if lengths is not None else [1.0 / n] * n, n, "lengths")
-    for i, x in enumerate(L):
-        require_positive(x, f"lengths[{i}]")
-        if x > MAX_LINK_LENGTH:
-            raise ValueRangeError(f"lengths[{i}]: expected a link length in (0, {MAX_LINK_LENGTH:g}] m, got {x}")
-    if require_positive(radius, "radius", allow_zero=True) > MAX_RADIUS:
-        raise ValueRangeError(f"radius: expected a capsule radius in [0, {MAX_RADIUS:g}] m, got {radius}")
-    return Robot(
-        name=f"planar{n}",
-        chain=DHTable(d=(0.0,) * n, a=tuple(L.tolist()), alpha=(0.0,) * n),
-        lower=[-np.pi] * n,
-        upper=[np.pi] * n,
-        velocity_limit=[2.0] * n,
-        link_radii=[require_positive(radius, "radius", allow_zero=True)] * n,
-        task_rows=(0, 1),
-    )

@@ -30,15 +30,20 @@ from .config import Table, file_error, parse_toml, read_toml
 from .errors import ConfigError, RedoptError, UnknownNameError, ValueRangeError, did_you_mean
 from .geometry import MAX_BODIES, MAX_DISTANCE, MAX_SIZE, SHAPES, Body, World
 from .ik import solve_position
+from .orientation import OrientationPath
 from .perturb import Perturbation, instance, read_perturbation
 from .plant import PLANT_KEYS, Plant, make_plant, read_plant_table
-from .robot import MAX_PLANAR_LINKS, MAX_RADIUS, Robot, freeze, pa10, planar
+from .presets import MAX_PLANAR_LINKS, MAX_RADIUS, PRESETS, load_robot, planar
+from .robot import Robot, freeze
 from .trajectory import SCALINGS, Arc, HandPath, Segment, Trajectory, Waypoints, as_point
 
 __all__ = ["Scenario", "load_scenario", "load_instance", "scenario_file", "shipped_scenarios", "START_MODES"]
 
 Array = NDArray[np.float64]
 START_MODES = ("ik", "as_is")
+TASKS = ("position", "pose")
+ROBOT_PRESETS = ("pa10", "panda", "iiwa14")
+"""Presets a scenario names as a string (``robot = "panda"``); ``planar`` takes a table."""
 _ON_PATH_TOL = 1e-3  # [m]
 _REACH_SAMPLES = 41
 H_RANGE = (1e-4, 1.0)
@@ -95,6 +100,11 @@ class Scenario:
         return self.trajectory.path
 
     @property
+    def task(self) -> str:
+        """ "pose" when the path carries an orientation target, else "position"."""
+        return "position" if self.trajectory.orientation is None else "pose"
+
+    @property
     def steps(self) -> int:
         """Number of control periods."""
         return int(round(self.duration / self.h))
@@ -130,6 +140,7 @@ _TOP = (
     "name",
     "description",
     "robot",
+    "task",
     "q0_deg",
     "start",
     "duration",
@@ -152,7 +163,8 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
     if bad_name is not None:
         raise top.error("name", bad_name)
     description = top.string("description", "")
-    robot = _robot(top, source)
+    task = top.string("task", "position", TASKS)
+    robot = _robot(top, source).with_task(task)
     q0_given = np.deg2rad(top.vector("q0_deg", robot.dof))
     outside = np.flatnonzero((q0_given < robot.lower) | (q0_given > robot.upper))
     if outside.size:
@@ -180,8 +192,12 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
                 "points",
                 "duration",
                 "scaling",
+                "orientation_rpy_deg",
+                "orientation_s",
             ),
-        )
+        ),
+        robot if task == "pose" else None,
+        q0_given,
     )
     duration = top.number("duration", trajectory.duration, positive=True, maximum=MAX_DURATION, unit="s")
     if duration < h:
@@ -228,16 +244,21 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
 
 
 def _robot(top: Table, source: str) -> Robot:
+    """``robot = "pa10"`` (default), ``"panda"`` or ``"iiwa14"``; a table ``{ preset = "planar", n, lengths,
+    radius }``; or ``{ urdf = "arm.urdf", tip = "tool0" }`` (a path relative to the scenario's folder)."""
     spec = top.raw("robot", "pa10")
+    allowed = f'allowed: {", ".join(ROBOT_PRESETS)}, a table with preset = "planar", or a table with urdf = "file"'
     if isinstance(spec, str):
-        if spec != "pa10":
-            raise top.unknown("robot", f'unknown preset {spec!r}; allowed: pa10, or a table with preset = "planar"')
-        return pa10()
-    t = Table(spec, source, "robot", ("preset", "n", "lengths", "radius"))
-    preset = t.string("preset", choices=("pa10", "planar"))
-    if preset == "pa10":
+        if spec not in ROBOT_PRESETS:
+            raise top.unknown("robot", f"unknown preset {spec!r}{did_you_mean(spec, ROBOT_PRESETS)}; {allowed}")
+        return PRESETS[spec]()
+    t = Table(spec, source, "robot", ("preset", "n", "lengths", "radius", "urdf", "tip"))
+    if t.has("urdf"):
+        return _urdf_robot(t, source)
+    preset = t.string("preset", choices=(*ROBOT_PRESETS, "planar"))
+    if preset != "planar":
         t.done()
-        return pa10()
+        return PRESETS[preset]()
     n = t.integer("n", minimum=1, maximum=MAX_PLANAR_LINKS)
     lengths = t.vector("lengths", n, None) if t.has("lengths") else None
     if lengths is not None and not all(0 < x <= MAX_SIZE for x in lengths):
@@ -250,7 +271,47 @@ def _robot(top: Table, source: str) -> Robot:
         raise file_error(f"{source}: robot: {e}", e) from e
 
 
-def _trajectory(t: Table) -> Trajectory:
+def _urdf_robot(t: Table, source: str) -> Robot:
+    """A URDF robot of a scenario file: the path is relative to the file's folder."""
+    t.allowed = ("urdf", "tip")
+    name = t.string("urdf")
+    tip = t.string("tip") if t.has("tip") else None
+    t.done()
+    base = FilePath(source).parent if source != "<scenario>" and not source.startswith("<") else FilePath.cwd()
+    path = base / name
+    if not name.lower().endswith(".urdf") or not path.is_file():
+        raise t.error("urdf", f"expected a URDF file (*.urdf) relative to {base}, got {name!r}")
+    try:
+        return load_robot(path, tip=tip)
+    except RedoptError as e:
+        raise file_error(f"{source}: robot.urdf: {e}", e) from e
+
+
+def _orientation(t: Table, robot: Robot, q0: Array) -> OrientationPath:
+    """A pose task's target rotations: ``orientation_rpy_deg`` one [roll, pitch, yaw] (constant) or
+    several (slerped, at ``orientation_s`` or evenly spaced); default: the hand's rotation at q0."""
+    if not t.has("orientation_rpy_deg"):
+        if t.has("orientation_s"):
+            raise t.error("orientation_s", "needs orientation_rpy_deg (the rotations at these path parameters)")
+        return OrientationPath.constant(robot.hand_pose(q0)[:3, :3])
+    raw = t.raw("orientation_rpy_deg")
+    keys = raw if isinstance(raw, list) and raw and all(isinstance(x, list) for x in raw) else [raw]
+    if len(keys) > MAX_WAYPOINTS:
+        raise t.out_of_range("orientation_rpy_deg", f"expected at most {MAX_WAYPOINTS} rotations, got {len(keys)}")
+    rows = [
+        Table({"r": k}, t.source, f"path.orientation_rpy_deg[{i}]", ("r",)).vector("r", 3, bound=3600, unit="deg")
+        for i, k in enumerate(keys)
+    ]
+    s = t.vector("orientation_s", len(rows), bound=1.0) if t.has("orientation_s") else None
+    try:
+        return OrientationPath.from_rpy_deg(rows, s)
+    except RedoptError as e:
+        raise file_error(f"{t.source}: path: {e}", e) from e
+
+
+def _trajectory(t: Table, robot: Robot | None = None, q0: Array | None = None) -> Trajectory:
+    """The hand path; with ``robot`` (a pose task) also its orientation target (default: the hand's
+    rotation at ``q0``)."""
     kind = t.string("type", choices=("segment", "arc", "waypoints"))
     path: HandPath
     try:
@@ -275,6 +336,7 @@ def _trajectory(t: Table) -> Trajectory:
             path,
             t.number("duration", positive=True, maximum=MAX_DURATION, unit="s"),
             t.string("scaling", "quintic", SCALINGS),  # type: ignore[arg-type]
+            _orientation(t, robot, q0) if robot is not None and q0 is not None else None,
         )
     except ConfigError:
         raise
@@ -284,7 +346,7 @@ def _trajectory(t: Table) -> Trajectory:
         "segment": ("type", "start", "end", "duration", "scaling"),
         "arc": ("type", "center", "radius", "start_deg", "end_deg", "duration", "scaling"),
         "waypoints": ("type", "points", "duration", "scaling"),
-    }[kind]
+    }[kind] + (("orientation_rpy_deg", "orientation_s") if robot is not None else ())
     t.done()
     return traj
 

@@ -220,7 +220,12 @@ def observe(scenario: Scenario, t: float, q: Array, q_prev: Array) -> Observatio
     r, v = traj.position(t), traj.velocity(t)
     r.setflags(write=False)
     v.setflags(write=False)
-    return Observation(t, scenario.h, q, qp, r, v, scenario.robot, scenario.world, scenario.window, traj)
+    R = w = None
+    if traj.orientation is not None:
+        R, w = traj.rotation(t), traj.angular_velocity(t)
+        R.setflags(write=False)
+        w.setflags(write=False)
+    return Observation(t, scenario.h, q, qp, r, v, scenario.robot, scenario.world, scenario.window, traj, R, w)
 
 
 def _step_record(

@@ -18,6 +18,7 @@ from scipy.interpolate import CubicSpline
 
 from .checks import as_vector, require_positive
 from .errors import ShapeError, UnknownNameError, ValueRangeError
+from .orientation import OrientationPath
 from .robot import freeze
 
 __all__ = ["HandPath", "Segment", "Arc", "Waypoints", "Trajectory", "SCALINGS", "freeze"]
@@ -123,11 +124,14 @@ class Trajectory:
         path: The geometric path.
         duration: Time to run it [s].
         scaling: "quintic" (s = 10 u^3 - 15 u^4 + 6 u^5, u = t / duration) or "linear".
+        orientation: Target rotations along the path's parameter s (a pose task), or None.
     """
 
     path: HandPath
     duration: float
     scaling: Literal["quintic", "linear"] = "quintic"
+    orientation: OrientationPath | None = None
+    """The hand's target rotation along the path (a pose task), or None (a position task)."""
 
     def __post_init__(self) -> None:
         require_positive(self.duration, "duration")
@@ -151,6 +155,19 @@ class Trajectory:
         """dr_d/dt [m/s], shape t.shape + (3,)."""
         s, ds = self._s(t)
         return self.path.derivative(s) * ds[..., None]
+
+    def rotation(self, t: Any) -> Array:
+        """R_d(t), the target hand rotation, shape t.shape + (3, 3) (ValueError without an orientation)."""
+        if self.orientation is None:
+            raise ValueError("rotation: this trajectory has no orientation target (a position task)")
+        return self.orientation.rotation(self._s(t)[0])
+
+    def angular_velocity(self, t: Any) -> Array:
+        """omega_d(t) [rad/s], world frame, shape t.shape + (3,) (ValueError without an orientation)."""
+        if self.orientation is None:
+            raise ValueError("angular_velocity: this trajectory has no orientation target (a position task)")
+        s, ds = self._s(t)
+        return self.orientation.rate(s) * ds[..., None]
 
     def preview(self, t: float, interval: float, count: int, window: float = np.inf) -> tuple[Array, NDArray[np.bool_]]:
         """Previewed targets r_d(t + i interval), i = 1..count, as the measurement block sees them.
