@@ -220,7 +220,8 @@ class Chain:
             if rev.any():
                 M[..., rev, :3, :3] = _rotations(self.axes[rev], theta[..., rev])
             if self.prismatic.any():
-                M[..., self.prismatic, :3, 3] = theta[..., self.prismatic, None] * self.axes[self.prismatic]
+                shift = M[..., :3, 3]  # a view (..., n, 3): a mask and an index split by a slice would reorder axes
+                shift[..., self.prismatic, :] = theta[..., self.prismatic, None] * self.axes[self.prismatic]
         A = M @ self.after
         first = A[..., 0, :, :] if _is_eye(self.base) else self.base @ A[..., 0, :, :]
         out = [np.broadcast_to(self.base, A.shape[:-3] + (4, 4)), first]

@@ -1,0 +1,617 @@
+"""Reading and writing URDF: any serial arm in, any :class:`~redopt.robot.Robot` out.
+
+:func:`load_urdf` reads a file with yourdfpy (no parser of our own) and walks it from the root link
+to the hand link (``tip``):
+
+* fixed joints are folded into the transforms; ``revolute`` and ``prismatic`` joints move, and a
+  ``continuous`` joint is a revolute one with limits -pi .. pi (its ``<limit>`` may give only a
+  velocity); ``floating`` and ``planar`` joints and mimic joints on the way are errors;
+* joint axes are normalised; position limits and velocity limits come from ``<limit>``, and a
+  moving joint without a velocity limit (or with velocity 0) is an error: redopt's resolvers need
+  every speed limit and a made-up one would change the results;
+* collision geometry becomes capsules (:class:`~redopt.robot.LinkCapsule`) in the link frames: a
+  cylinder the capsule along its axis between its end faces (which contains it), a box the
+  smallest-volume capsule along its longest axis that contains it, a mesh a capsule fitted to its
+  vertices (principal axis; radius the largest distance to that axis; the shortest segment that
+  then holds every vertex), a sphere nothing when it lies inside a capsule of the same arm link
+  (Franka-style cylinder + end-sphere models; to :data:`INSIDE_TOL`) and a zero-length capsule otherwise. A mesh that
+  cannot be found or read is an error naming the file. Links reached through fixed joints belong
+  to the arm link they hang from (a tool after the last joint belongs to the last link); links
+  behind moving joints off the root-to-tip path (fingers) are left out, with a warning.
+
+:func:`write_urdf` writes any Robot: link ``link0`` (the base, the world) to ``link<n>``, one joint per
+chain joint (origins from :meth:`~redopt.chain.Chain.joint_origins`, axes, limits, effort 0: the file
+carries no dynamics; each moving link has a placeholder mass of 1 g so that simulators load it), the
+hand as link ``hand`` on a fixed joint, and every capsule as a cylinder with a sphere at each end (a
+zero-length capsule as a sphere), which pinocchio, MuJoCo, adam-robotics, yourdfpy and this loader
+read back (the round trip gives the same frame origins, hand pose and capsules to rounding).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import site
+import sys
+import warnings
+import xml.etree.ElementTree as ET
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .chain import Chain
+from .config import file_error
+from .errors import ConfigError, RedoptError, UnknownNameError, ValueRangeError, did_you_mean
+from .robot import LinkCapsule, Robot
+
+__all__ = ["load_urdf", "write_urdf", "fit_capsule", "matrix_rpy", "HAND_LINK", "INSIDE_TOL", "PLACEHOLDER_MASS"]
+
+Array = NDArray[np.float64]
+
+HAND_LINK = "hand"
+"""Name of the hand link :func:`write_urdf` writes (the tip to pass when loading the file back)."""
+INSIDE_TOL = 1e-4
+"""[m] A sphere that sticks out of a capsule of the same link by at most this counts as inside it
+(files round their numbers: Franka's hand cylinder is turned by rpy 1.57, not pi/2, which moves its
+ends 0.06 mm off its end spheres)."""
+PLACEHOLDER_MASS = 1e-3
+"""[kg] The mass :func:`write_urdf` gives every moving link (with inertia 1e-6 kg m^2 about each
+axis), so that simulators load the file: not the robot's dynamics."""
+PLACEHOLDER_INERTIA = 1e-6
+_RIGID_TOL = 1e-9  # [m] a segment capsule's ends must keep their place in its frame to this
+_ZERO_LENGTH = 1e-12  # [m] a capsule shorter than this is written as a sphere
+
+
+# -- reading --------------------------------------------------------------------------------------
+def load_urdf(path: str | Path, tip: str | None = None, name: str | None = None) -> Robot:
+    """A Robot from a URDF file (the rules are in the module docstring).
+
+    Args:
+        path: The URDF file. ``package://pkg/...`` mesh names are looked up next to the file and its
+            parent folders, then in ``share/pkg`` of ROS_PACKAGE_PATH, AMENT_PREFIX_PATH,
+            CMAKE_PREFIX_PATH, the Python prefix and pip's ``cmeel.prefix`` (example-robot-data).
+        tip: The link that carries the hand point; default: the tree's single leaf link.
+        name: The robot's name; default: the file's ``<robot name>``.
+
+    Raises:
+        ConfigError: a missing or unreadable file, a floating, planar or mimic joint on the way to
+            the tip, a missing limit, unusable collision geometry or none on the moving links.
+        UnknownNameError: an unknown ``tip`` (the message lists the links).
+    """
+    import yourdfpy
+
+    file = Path(path)
+    if not file.is_file():
+        raise ConfigError(f"urdf: {file}: no such file")
+    resolve = _filename_handler(file)
+    try:
+        model = yourdfpy.URDF.load(
+            str(file), build_scene_graph=False, load_meshes=False, filename_handler=resolve
+        ).robot
+    except Exception as e:  # yourdfpy raises whatever lxml or its parser met
+        reason = " ".join(str(e).split())
+        raise ConfigError(f"urdf: {file}: cannot read it as URDF: {reason}") from e
+    where = f"urdf: {file.name}"
+    tree = _Tree(model, where)
+    tip_link = tree.tip(tip)
+    path_joints = tree.path_to(tip_link)
+
+    origins: list[Array] = []
+    axes: list[list[float]] = []
+    kinds: list[str] = []
+    names: list[str] = []
+    lower: list[float] = []
+    upper: list[float] = []
+    velocity: list[float] = []
+    pending = np.eye(4)  # fixed transforms since the last moving joint's child link
+    owner = {tree.root: (0, np.eye(4))}  # link -> (arm link index, transform from that link's frame)
+    for joint in path_joints:
+        origin = _origin(joint.origin)
+        if joint.type == "fixed":
+            pending = pending @ origin
+            index, T = owner[joint.parent]
+            owner[joint.child] = (index, T @ origin)
+            continue
+        _check_moving(joint, where)
+        axis = np.asarray(joint.axis, float)
+        norm = float(np.linalg.norm(axis))
+        if not (np.all(np.isfinite(axis)) and norm > 1e-12):
+            raise ConfigError(f"{where}: joint {joint.name!r}: expected a non-zero axis, got {axis.tolist()}")
+        origins.append(pending @ origin)
+        pending = np.eye(4)
+        axes.append((axis / norm).tolist())
+        kinds.append("prismatic" if joint.type == "prismatic" else "revolute")
+        names.append(joint.name)
+        lo, hi, v = _limits(joint, where)
+        lower.append(lo)
+        upper.append(hi)
+        velocity.append(v)
+        owner[joint.child] = (len(origins), np.eye(4))
+    if not origins:
+        raise ConfigError(f"{where}: no revolute, continuous or prismatic joint between {tree.root!r} and {tip_link!r}")
+    left_out = [link for link in tree.attach_fixed(owner) if tree.link_map[link].collisions]
+    if left_out:
+        warnings.warn(
+            f"{where}: links behind moving joints off the chain to {tip_link!r} get no capsules: "
+            + ", ".join(left_out),
+            stacklevel=2,
+        )
+    chain = Chain.from_joints(origins, axes, kinds, tip=pending, names=names)
+    capsules = _capsules(tree, owner, resolve, where)
+    if not any(c.link > 0 for c in capsules):
+        raise ConfigError(
+            f"{where}: no collision geometry on the links that move (links "
+            f"{', '.join(l for l, (k, _) in owner.items() if k > 0)}): redopt needs the arm's capsules"
+        )
+    try:
+        robot = Robot(
+            name=name if name is not None else (model.name or file.stem),
+            chain=chain,
+            lower=lower,
+            upper=upper,
+            velocity_limit=velocity,
+            capsules=capsules,
+        )
+    except RedoptError as e:
+        raise file_error(f"{where}: {e}", e) from e
+    if all(link.fixed for link in robot.links):
+        raise ConfigError(f"{where}: no collision capsule moves with a joint: redopt needs the arm's capsules")
+    return robot
+
+
+class _Tree:
+    """The link tree of a parsed URDF."""
+
+    def __init__(self, model: Any, where: str) -> None:
+        self.where = where
+        self.links = [link.name for link in model.links]
+        self.link_map = {link.name: link for link in model.links}
+        self.parent_joint: dict[str, Any] = {}
+        self.children: dict[str, list[Any]] = {name: [] for name in self.links}
+        for joint in model.joints:
+            for end in (joint.parent, joint.child):
+                if end not in self.link_map:
+                    raise ConfigError(f"{where}: joint {joint.name!r} names an unknown link {end!r}")
+            if joint.child in self.parent_joint:
+                raise ConfigError(f"{where}: link {joint.child!r} is the child of two joints: not a tree")
+            self.parent_joint[joint.child] = joint
+            self.children[joint.parent].append(joint)
+        roots = [name for name in self.links if name not in self.parent_joint]
+        if len(roots) != 1:
+            raise ConfigError(f"{where}: expected one root link, got {len(roots)}: {', '.join(roots) or 'none'}")
+        self.root = roots[0]
+
+    def tip(self, tip: str | None) -> str:
+        if tip is not None:
+            if tip not in self.link_map:
+                raise UnknownNameError(
+                    f"tip: unknown link {tip!r}; links: {', '.join(self.links)}{did_you_mean(tip, self.links)}"
+                )
+            return tip
+        leaves = [name for name in self.links if not self.children[name]]
+        if len(leaves) != 1:
+            raise ConfigError(f"tip: the URDF has {len(leaves)} leaf links; name the hand link: {', '.join(leaves)}")
+        return leaves[0]
+
+    def path_to(self, tip: str) -> list[Any]:
+        joints = []
+        link = tip
+        while link != self.root:
+            joint = self.parent_joint[link]
+            joints.append(joint)
+            link = joint.parent
+        return joints[::-1]
+
+    def attach_fixed(self, owner: dict[str, tuple[int, Array]]) -> list[str]:
+        """Give every link reached from an owned link through fixed joints its owner (in place);
+        return the links left out (behind moving joints off the path)."""
+        stack = list(owner)
+        while stack:
+            link = stack.pop()
+            index, T = owner[link]
+            for joint in self.children[link]:
+                if joint.child not in owner and joint.type == "fixed":
+                    owner[joint.child] = (index, T @ _origin(joint.origin))
+                    stack.append(joint.child)
+        return [name for name in self.links if name not in owner]
+
+
+def _origin(origin: Any) -> Array:
+    return np.eye(4) if origin is None else np.asarray(origin, float)
+
+
+def _check_moving(joint: Any, where: str) -> None:
+    if joint.type in ("floating", "planar"):
+        raise ConfigError(
+            f"{where}: joint {joint.name!r} is {joint.type}: only revolute, continuous, prismatic and "
+            "fixed joints form an arm (fix the base in the file)"
+        )
+    if joint.type not in ("revolute", "continuous", "prismatic"):
+        raise ConfigError(f"{where}: joint {joint.name!r}: unknown joint type {joint.type!r}")
+    if joint.mimic is not None:
+        raise ConfigError(
+            f"{where}: joint {joint.name!r} mimics {joint.mimic.joint!r}: mimic joints on the arm are not supported"
+        )
+
+
+def _limits(joint: Any, where: str) -> tuple[float, float, float]:
+    """Lower, upper and velocity limits of a moving joint (continuous: -pi .. pi)."""
+    limit = joint.limit
+    velocity = None if limit is None else limit.velocity
+    if velocity is None or not (math.isfinite(velocity) and velocity > 0):
+        raise ConfigError(
+            f"{where}: joint {joint.name!r}: expected a velocity limit > 0 (<limit velocity=...>), got {velocity}"
+        )
+    if joint.type == "continuous":
+        return -math.pi, math.pi, float(velocity)
+    lo = None if limit is None else limit.lower
+    hi = None if limit is None else limit.upper
+    if lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise ConfigError(
+            f"{where}: joint {joint.name!r}: expected position limits lower < upper (<limit lower=... upper=...>), "
+            f"got lower={lo}, upper={hi}"
+        )
+    return float(lo), float(hi), float(velocity)
+
+
+@dataclass
+class _Piece:
+    """A capsule or a sphere in an arm link's frame."""
+
+    name: str
+    link: int
+    a: Array
+    b: Array
+    radius: float
+    sphere: bool = False
+
+
+def _capsules(
+    tree: _Tree, owner: dict[str, tuple[int, Array]], resolve: Callable[[str], str], where: str
+) -> list[LinkCapsule]:
+    names = [c.name for link in tree.link_map.values() for c in link.collisions if c.name]
+    unique = {x for x in names if names.count(x) == 1}
+    pieces: list[_Piece] = []
+    for link_name in tree.links:
+        if link_name not in owner:
+            continue
+        index, T_link = owner[link_name]
+        collisions = tree.link_map[link_name].collisions
+        mine = []
+        for c in collisions:
+            T = T_link @ _origin(c.origin)
+            what = f"{where}: link {link_name!r}"
+            piece = _piece(c.geometry, T, resolve, what)
+            if piece is not None:
+                a, b, r, sphere = piece
+                mine.append(_Piece(c.name if c.name in unique else link_name, index, a, b, r, sphere))
+        pieces.extend(mine)
+    kept = [
+        p
+        for p in pieces
+        if not p.sphere
+        or not any(
+            q.link == p.link
+            and not q.sphere
+            and _distance_to_segment(p.a, q.a, q.b) + p.radius <= q.radius + INSIDE_TOL
+            for q in pieces
+        )
+    ]
+    count: dict[str, int] = {}
+    for p in kept:
+        count[p.name] = count.get(p.name, 0) + 1
+    seen: dict[str, int] = {}
+    out = []
+    for p in kept:  # its collision element's name if unique, else its link's, numbered when repeated
+        seen[p.name] = seen.get(p.name, 0) + 1
+        label = p.name if count[p.name] == 1 else f"{p.name}_{seen[p.name]}"
+        out.append(LinkCapsule(label, p.link, tuple(p.a.tolist()), tuple(p.b.tolist()), p.radius))
+    return out
+
+
+def _positive(value: Any, what: str) -> float:
+    x = float(value) if value is not None else float("nan")
+    if not (math.isfinite(x) and x > 0):
+        raise ConfigError(f"{what}: expected a size > 0 [m], got {value}")
+    return x
+
+
+def _piece(
+    geometry: Any, T: Array, resolve: Callable[[str], str], what: str
+) -> tuple[Array, Array, float, bool] | None:
+    """End points (in the arm link's frame), radius and is-a-sphere of one collision element."""
+    if geometry is None:
+        return None
+
+    def at(p: Array) -> Array:
+        return T[:3, :3] @ p + T[:3, 3]
+
+    if geometry.cylinder is not None:
+        r = _positive(geometry.cylinder.radius, f"{what}: cylinder radius")
+        half = 0.5 * _positive(geometry.cylinder.length, f"{what}: cylinder length")
+        return at(np.array([0.0, 0.0, -half])), at(np.array([0.0, 0.0, half])), r, False
+    if geometry.sphere is not None:
+        r = _positive(geometry.sphere.radius, f"{what}: sphere radius")
+        centre = at(np.zeros(3))
+        return centre, centre.copy(), r, True
+    if geometry.box is not None:
+        size = np.asarray(geometry.box.size, float).reshape(-1)
+        if size.shape != (3,):
+            raise ConfigError(f"{what}: box size: expected 3 numbers, got {size.tolist()}")
+        for x in size:
+            _positive(x, f"{what}: box size")
+        i = int(np.argmax(size))
+        half, r = _box_capsule(0.5 * size[i], 0.5 * float(np.linalg.norm(np.delete(size, i))))
+        e = np.zeros(3)
+        e[i] = half
+        return at(-e), at(e), r, False
+    if geometry.mesh is not None:
+        return _mesh_capsule(geometry.mesh, T, resolve, what)
+    return None
+
+
+def _box_capsule(e: float, rho: float) -> tuple[float, float]:
+    """Half-length h and radius R of the smallest-volume capsule along a box's longest axis (half
+    extent e) containing the box (its corners lie rho off that axis): R = sqrt((e - h)^2 + rho^2),
+    volume pi R^2 (2 h + 4 R / 3), minimised over h in [0, e]."""
+    from scipy.optimize import minimize_scalar
+
+    def radius(h: float) -> float:
+        return math.hypot(e - h, rho)
+
+    def volume(h: float) -> float:
+        r = radius(h)
+        return r * r * (2.0 * h + 4.0 * r / 3.0)
+
+    best = minimize_scalar(volume, bounds=(0.0, e), method="bounded", options={"xatol": 1e-12 * max(e, 1.0)})
+    h = float(min(max(best.x, 0.0), e))
+    for candidate in (0.0, e):  # the ends of the interval
+        if volume(candidate) < volume(h):
+            h = candidate
+    return h, radius(h)
+
+
+def _mesh_capsule(mesh: Any, T: Array, resolve: Callable[[str], str], what: str) -> tuple[Array, Array, float, bool]:
+    import trimesh
+
+    filename = resolve(mesh.filename)
+    if not os.path.isfile(filename):
+        raise ConfigError(f"{what}: mesh {mesh.filename!r} not found (looked for {filename})")
+    try:
+        loaded = trimesh.load(filename, force="mesh")
+        vertices = np.asarray(getattr(loaded, "vertices", None), dtype=np.float64)
+    except Exception as e:  # trimesh raises many kinds for unreadable files
+        raise ConfigError(f"{what}: mesh {filename}: cannot read it: {e}") from e
+    if vertices.ndim != 2 or len(vertices) == 0 or not np.all(np.isfinite(vertices)):
+        raise ConfigError(f"{what}: mesh {filename}: no usable vertices")
+    if mesh.scale is not None:
+        vertices = vertices * np.asarray(mesh.scale, dtype=np.float64)
+    try:  # the hull's vertices: the same capsule holds them, and PCA is not biased by dense regions
+        hull = trimesh.Trimesh(vertices=vertices, process=False).convex_hull
+        if len(hull.vertices) >= 4:
+            vertices = np.asarray(hull.vertices, dtype=np.float64)
+    except Exception:  # a flat or degenerate mesh has no hull: keep every vertex
+        pass
+    points = vertices @ T[:3, :3].T + T[:3, 3]
+    a, b, r = fit_capsule(points)
+    return a, b, r, False
+
+
+def fit_capsule(points: Array) -> tuple[Array, Array, float]:
+    """A capsule (end points, radius) holding ``points`` (m, 3): its axis the principal axis of the
+    points through their centroid, its radius the largest distance to that axis, its segment the
+    shortest that then holds every point."""
+    centre = points.mean(axis=0)
+    X = points - centre
+    _, _, Vt = np.linalg.svd(X, full_matrices=False)
+    u = Vt[0]
+    t = X @ u
+    d = np.linalg.norm(X - t[:, None] * u, axis=1)
+    r = float(d.max())
+    if r <= 0.0:  # collinear points: a thin capsule along them
+        r = max(float(np.ptp(t)) * 1e-6, 1e-9)
+    s = np.sqrt(np.maximum(r * r - d * d, 0.0))
+    lo, hi = float(np.min(t + s)), float(np.max(t - s))
+    if lo > hi:  # every point within r of one point of the axis: a ball
+        lo = hi = 0.5 * (lo + hi)
+    return centre + lo * u, centre + hi * u, r
+
+
+def _distance_to_segment(p: Array, a: Array, b: Array) -> float:
+    ab = b - a
+    denom = float(ab @ ab)
+    s = 0.0 if denom == 0.0 else min(max(float((p - a) @ ab) / denom, 0.0), 1.0)
+    return float(np.linalg.norm(p - (a + s * ab)))
+
+
+def _share_dirs() -> list[Path]:
+    """Folders that hold ROS-style packages (``<dir>/<package>/...``)."""
+    dirs: list[Path] = []
+    for entry in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):
+        if entry:
+            dirs.append(Path(entry))
+    for var in ("AMENT_PREFIX_PATH", "CMAKE_PREFIX_PATH"):
+        for entry in os.environ.get(var, "").split(os.pathsep):
+            if entry:
+                dirs.append(Path(entry) / "share")
+    dirs.append(Path(sys.prefix) / "share")
+    for packages in [*site.getsitepackages(), site.getusersitepackages()]:
+        dirs.append(Path(packages) / "cmeel.prefix" / "share")
+    return [d for d in dirs if d.is_dir()]
+
+
+def _filename_handler(urdf: Path) -> Callable[[str], str]:
+    """yourdfpy's filename handler for this file: its own search (relative to the file and to its
+    parent folders, ``package://pkg/`` dropped), then ``package://pkg/x`` in the package folders."""
+    import yourdfpy
+
+    def in_share(fname: str, share: Path) -> str:
+        if not fname.startswith("package://"):
+            return fname
+        return str(share / fname[len("package://") :])
+
+    def parent_named(fname: str) -> str:
+        if not fname.startswith("package://"):
+            return fname
+        package, _, rest = fname[len("package://") :].partition("/")
+        for folder in urdf.resolve().parents:
+            if folder.name == package:
+                return str(folder / rest)
+        return fname
+
+    folder = str(urdf.parent)
+    handlers: list[Callable[[str], str]] = [  # yourdfpy's filename_handler_magic, without its logging
+        parent_named,
+        partial(yourdfpy.filename_handler_relative, dir=folder),
+        yourdfpy.filename_handler_ignore_directive,
+    ]
+    handlers += [
+        partial(yourdfpy.filename_handler_relative_to_urdf_file_recursive, urdf_fname=folder, level=i)
+        for i in range(len(os.path.normpath(folder).split(os.path.sep)))
+    ]
+    handlers += [partial(in_share, share=d) for d in _share_dirs()]
+
+    def handle(fname: str) -> str:
+        for handler in handlers:
+            candidate = handler(fname)
+            if os.path.isfile(candidate):
+                return str(candidate)
+        return str(yourdfpy.filename_handler_relative(fname, str(urdf.parent)))
+
+    return handle
+
+
+# -- writing --------------------------------------------------------------------------------------
+def write_urdf(robot: Robot, path: str | Path) -> Path:
+    """Write ``robot`` as a URDF file (see the module docstring) and return its path.
+
+    Links ``link0`` .. ``link<n>`` and ``hand`` (:data:`HAND_LINK`), the chain's joint names (or
+    ``joint1`` .. when they are not distinct), every capsule as a cylinder with two end spheres in
+    its link's frame. ``load_urdf(path, tip="hand")`` gives the robot back: the same frame origins,
+    hand pose, limits and capsules (the intermediate frames' rotations may differ by the joint
+    offsets, which the file folds into the joint origins).
+    """
+    chain = robot.chain
+    n = chain.dof
+    origins, tip = chain.joint_origins()
+    joint_names = list(chain.joint_names)
+    if len(set(joint_names)) != n or "hand_joint" in joint_names:
+        joint_names = [f"joint{k + 1}" for k in range(n)]
+    root = ET.Element("robot", name=robot.name)
+    root.append(ET.Comment(" written by redopt: kinematics, limits and collision capsules; no dynamics "))
+    links = [ET.SubElement(root, "link", name=f"link{k}") for k in range(n + 1)]
+    for link in links[1:]:  # a placeholder mass: simulators (MuJoCo) refuse massless moving links
+        inertial = ET.SubElement(link, "inertial")
+        ET.SubElement(inertial, "origin", xyz="0 0 0", rpy="0 0 0")  # optional, but adam needs it
+        ET.SubElement(inertial, "mass", value=_number(PLACEHOLDER_MASS))
+        ET.SubElement(inertial, "inertia", ixx=_number(PLACEHOLDER_INERTIA), ixy="0", ixz="0",
+                      iyy=_number(PLACEHOLDER_INERTIA), iyz="0", izz=_number(PLACEHOLDER_INERTIA))  # fmt: skip
+    for k in range(n):
+        joint = ET.SubElement(
+            root, "joint", name=joint_names[k], type="prismatic" if chain.prismatic[k] else "revolute"
+        )
+        _write_origin(joint, origins[k])
+        ET.SubElement(joint, "parent", link=f"link{k}")
+        ET.SubElement(joint, "child", link=f"link{k + 1}")
+        ET.SubElement(joint, "axis", xyz=_numbers(chain.axes[k]))
+        ET.SubElement(
+            joint,
+            "limit",
+            lower=_number(robot.lower[k]),
+            upper=_number(robot.upper[k]),
+            velocity=_number(robot.velocity_limit[k]),
+            effort="0",
+        )
+    ET.SubElement(root, "link", name=HAND_LINK)
+    hand = ET.SubElement(root, "joint", name="hand_joint", type="fixed")
+    _write_origin(hand, tip)
+    ET.SubElement(hand, "parent", link=f"link{n}")
+    ET.SubElement(hand, "child", link=HAND_LINK)
+    for link, a, b in _link_capsules(robot):
+        _write_capsule(links[link.end], a, b, link.radius, link.name)
+    ET.indent(root)
+    file = Path(path)
+    ET.ElementTree(root).write(file, encoding="utf-8", xml_declaration=True)
+    return file
+
+
+def _link_capsules(robot: Robot) -> list[tuple[Any, Array, Array]]:
+    """Each capsule's end points in its URDF link's frame (link ``Link.end``)."""
+    chain = robot.chain
+    T = chain.frames(robot.random_configurations(np.random.default_rng(0), 8))
+    out = []
+    for link in robot.links:
+        e = link.end
+        to_link = chain.base if e == 0 else chain.after[e - 1]  # internal frame e -> URDF link e
+        ends = [np.asarray(p, float) for p in link.points]
+        if link.start != link.end:  # the start point lives in another frame: express it in frame e
+            world = T[:, link.start, :3, :3] @ ends[0] + T[:, link.start, :3, 3]
+            local = np.einsum("sji,sj->si", T[:, e, :3, :3], world - T[:, e, :3, 3])
+            if np.ptp(local, axis=0).max() > _RIGID_TOL:
+                raise ValueRangeError(
+                    f"capsule {link.name!r}: its ends do not keep their distance (a prismatic joint between "
+                    "frames): a URDF link cannot carry it"
+                )
+            ends[0] = local[0]
+        a, b = (to_link[:3, :3] @ p + to_link[:3, 3] for p in ends)
+        out.append((link, a, b))
+    return out
+
+
+def _write_capsule(link: ET.Element, a: Array, b: Array, radius: float, name: str) -> None:
+    axis = b - a
+    length = float(np.linalg.norm(axis))
+    if length > _ZERO_LENGTH:
+        pose = np.eye(4)
+        pose[:3, :3] = _z_to(axis / length)
+        pose[:3, 3] = 0.5 * (a + b)
+        c = ET.SubElement(link, "collision", name=name)
+        _write_origin(c, pose)
+        ET.SubElement(ET.SubElement(c, "geometry"), "cylinder", radius=_number(radius), length=_number(length))
+    for i, end in enumerate((a, b) if length > _ZERO_LENGTH else (a,)):
+        c = ET.SubElement(link, "collision", name=f"{name}_end{i + 1}" if length > _ZERO_LENGTH else name)
+        ET.SubElement(c, "origin", xyz=_numbers(end), rpy="0 0 0")
+        ET.SubElement(ET.SubElement(c, "geometry"), "sphere", radius=_number(radius))
+
+
+def _write_origin(parent: ET.Element, T: Array) -> None:
+    ET.SubElement(parent, "origin", xyz=_numbers(T[:3, 3]), rpy=_numbers(matrix_rpy(T[:3, :3])))
+
+
+def _number(x: float) -> str:
+    """Shortest text that reads back as the same float; rounding noise below 1e-15 as 0."""
+    return "0" if abs(x) < 1e-15 else repr(float(x))
+
+
+def _numbers(xs: Sequence[float] | Array) -> str:
+    return " ".join(_number(x) for x in xs)
+
+
+def matrix_rpy(R: Array) -> Array:
+    """Roll, pitch, yaw [rad] of a rotation matrix (URDF's convention, the inverse of
+    :func:`redopt.chain.rpy_matrix`); at pitch +-pi/2 the yaw is 0."""
+    R = np.asarray(R, float)
+    cos_pitch = math.hypot(R[0, 0], R[1, 0])
+    pitch = math.atan2(-R[2, 0], cos_pitch)
+    if cos_pitch > 1e-9:
+        return np.array([math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])])
+    if R[2, 0] < 0:  # pitch = +pi/2: R[0, 1] = sin(roll - yaw), R[1, 1] = cos(roll - yaw)
+        return np.array([math.atan2(R[0, 1], R[1, 1]), pitch, 0.0])
+    return np.array([math.atan2(-R[0, 1], R[1, 1]), pitch, 0.0])  # pitch = -pi/2
+
+
+def _z_to(d: Array) -> Array:
+    """A rotation that takes the z axis to the unit vector d."""
+    z = np.array([0.0, 0.0, 1.0])
+    v = np.cross(z, d)
+    s, c = float(np.linalg.norm(v)), float(d[2])
+    if s < 1e-12:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    k = v / s
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + s * K + (1 - c) * (K @ K)

@@ -1,0 +1,464 @@
+"""URDF import and export (redopt.urdf) against independent libraries: pinocchio, adam-robotics
+(CasADi) and MuJoCo load the files we write and the files we read, and their forward kinematics and
+world-aligned hand Jacobians agree with ours to 1e-10; the round trip write -> load reproduces every
+preset; the third-party Panda URDF of example-robot-data gives the Panda preset's hand and capsules.
+Each library is optional: its tests skip without it."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import re
+import shutil
+import warnings
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import redopt
+from redopt.chain import rpy_matrix
+from redopt.presets import iiwa14, load_robot, pa10, panda, planar
+from redopt.urdf import HAND_LINK, fit_capsule, load_urdf, matrix_rpy, write_urdf
+
+DATA = Path(__file__).parent / "data"
+SKEW = DATA / "skew_arm" / "urdf" / "skew_arm.urdf"
+ROOT = Path(__file__).resolve().parents[1]
+PRESETS = {"pa10": pa10, "panda": panda, "iiwa14": iiwa14, "planar3": lambda: planar(3)}
+TOL = 1e-10
+SAMPLES = 20
+
+
+def _configs(robot, count=SAMPLES, seed=7):
+    return robot.random_configurations(np.random.default_rng(seed), count)
+
+
+def _link_frames(robot, T):
+    """URDF link frames 1..n (link k = frame k C_k^-1) from the chain's frames T (..., n+1, 4, 4)."""
+    return T[..., 1:, :, :] @ np.linalg.inv(robot.chain.after)
+
+
+def _erd_panda(name):
+    """A Panda URDF file of example-robot-data (its share folder inside pip's cmeel prefix)."""
+    try:
+        dist = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError:
+        pytest.skip("example-robot-data is not installed")
+    path = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots/panda_description/urdf"))) / name
+    if not path.is_file():
+        pytest.skip(f"example-robot-data has no {name}")
+    return path
+
+
+# -- pinocchio ------------------------------------------------------------------------------------
+class Pinocchio:
+    """pinocchio's kinematics of a URDF file, for our joints (by name) and a frame."""
+
+    def __init__(self, path, joint_names, frame):
+        self.pin = pin = pytest.importorskip("pinocchio")
+        self.model = pin.buildModelFromUrdf(str(path))
+        self.data = self.model.createData()
+        self.joints = [self.model.joints[self.model.getJointId(n)] for n in joint_names]
+        assert all(j.idx_q >= 0 for j in self.joints), "a joint pinocchio does not know"
+        self.cols = [j.idx_v for j in self.joints]
+        self.frame = self.model.getFrameId(frame)
+        assert self.frame < self.model.nframes, f"pinocchio has no frame {frame}"
+
+    def config(self, q):
+        x = self.pin.neutral(self.model)
+        for j, value in zip(self.joints, q, strict=True):
+            if j.nq == 2:  # a continuous joint: (cos, sin)
+                x[j.idx_q : j.idx_q + 2] = np.cos(value), np.sin(value)
+            else:
+                x[j.idx_q] = value
+        return x
+
+    def __call__(self, q):
+        """Frame pose (4, 4), its LOCAL_WORLD_ALIGNED Jacobian (6, n) and the joints' placements."""
+        pin, model, data = self.pin, self.model, self.data
+        x = self.config(q)
+        pin.forwardKinematics(model, data, x)
+        pin.updateFramePlacements(model, data)
+        pin.computeJointJacobians(model, data, x)
+        J = pin.getFrameJacobian(model, data, self.frame, pin.LOCAL_WORLD_ALIGNED)[:, self.cols]
+        joints = np.array([data.oMi[j.id].homogeneous for j in self.joints])
+        return data.oMf[self.frame].homogeneous.copy(), np.array(J), joints
+
+
+def _compare_pinocchio(robot, path, frame, joint_links=True):
+    ref = Pinocchio(path, robot.chain.joint_names, frame)
+    worst = {"pose": 0.0, "jacobian": 0.0, "links": 0.0}
+    for q in _configs(robot):
+        T_ref, J_ref, links_ref = ref(q)
+        T = robot.fk(q)
+        worst["pose"] = max(worst["pose"], float(np.abs(T[-1] - T_ref).max()))
+        worst["jacobian"] = max(worst["jacobian"], float(np.abs(robot.hand_jacobian(q, rows="pose") - J_ref).max()))
+        if joint_links:
+            worst["links"] = max(worst["links"], float(np.abs(_link_frames(robot, T) - links_ref).max()))
+    assert max(worst.values()) < TOL, worst
+    return worst
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_exported_presets_match_pinocchio(preset, tmp_path):
+    robot = PRESETS[preset]()
+    path = write_urdf(robot, tmp_path / f"{preset}.urdf")
+    _compare_pinocchio(robot, path, HAND_LINK)
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_round_trip_reproduces_every_preset(preset, tmp_path):
+    robot = PRESETS[preset]()
+    back = load_urdf(robot.to_urdf(tmp_path / "arm.urdf"), tip=HAND_LINK)
+    assert back.dof == robot.dof and back.name == robot.name
+    assert back.chain.joint_names == robot.chain.joint_names
+    np.testing.assert_array_equal(back.chain.prismatic, robot.chain.prismatic)
+    for field in ("lower", "upper", "velocity_limit"):
+        np.testing.assert_array_equal(getattr(back, field), getattr(robot, field))
+    q = _configs(robot)
+    T, T_back = robot.fk(q), back.fk(q)
+    assert np.abs(T[..., :3, 3] - T_back[..., :3, 3]).max() < 1e-12  # every frame's origin
+    assert np.abs(T[..., -1, :, :] - T_back[..., -1, :, :]).max() < 1e-12  # the hand pose
+    assert [l.radius for l in back.links] == [l.radius for l in robot.links]
+    assert [l.name for l in back.links] == [l.name for l in robot.links]
+    assert [(l.fixed, l.is_hand) for l in back.links] == [(l.fixed, l.is_hand) for l in robot.links]
+    assert np.abs(robot.link_ends(T) - back.link_ends(T_back)).max() < 1e-12
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_exported_presets_match_adam(preset, tmp_path):
+    """adam 0.5 for revolute arms only: it rotates by |axis| q about an axis that is not unit, and
+    slides a prismatic joint in its parent's axes (before the joint origin's rotation)."""
+    pytest.importorskip("liecasadi")
+    adam = pytest.importorskip("adam.casadi")
+    robot = PRESETS[preset]()
+    path = write_urdf(robot, tmp_path / "arm.urdf")
+    kd = adam.KinDynComputations(str(path), list(robot.chain.joint_names))
+    fk, jac = kd.forward_kinematics_fun(HAND_LINK), kd.jacobian_fun(HAND_LINK)
+    worst = [0.0, 0.0]
+    for q in _configs(robot):
+        T = np.array(fk(np.eye(4), q))
+        J = np.array(jac(np.eye(4), q))[:, 6:]  # mixed representation: world-aligned at the frame
+        worst[0] = max(worst[0], float(np.abs(robot.hand_pose(q) - T).max()))
+        worst[1] = max(worst[1], float(np.abs(robot.hand_jacobian(q, rows="pose") - J).max()))
+    assert max(worst) < TOL, worst
+
+
+@pytest.mark.parametrize("preset", ["panda", "pa10", "skew_arm"])
+def test_mujoco_loads_the_exported_file(preset, tmp_path):
+    mujoco = pytest.importorskip("mujoco")
+    robot = load_urdf(SKEW) if preset == "skew_arm" else PRESETS[preset]()
+    path = write_urdf(robot, tmp_path / "arm.urdf")
+    model = mujoco.MjModel.from_xml_path(str(path))
+    data = mujoco.MjData(model)
+    n = robot.dof
+    assert model.njnt == n
+    qadr = [model.joint(name).qposadr[0] for name in robot.chain.joint_names]
+    last = model.body(f"link{n}").id  # MuJoCo fuses the fixed hand link into link n
+    worst = [0.0, 0.0]
+    for q in _configs(robot):
+        data.qpos[qadr] = q
+        mujoco.mj_forward(model, data)
+        links = np.tile(np.eye(4), (n, 1, 1))
+        for k in range(n):
+            body = model.body(f"link{k + 1}").id
+            links[k, :3, :3] = data.xmat[body].reshape(3, 3)
+            links[k, :3, 3] = data.xpos[body]
+        T = robot.fk(q)
+        worst[0] = max(worst[0], float(np.abs(_link_frames(robot, T) - links).max()))
+        hand = links[-1] @ robot.chain.after[-1]
+        jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+        mujoco.mj_jac(model, data, jacp, jacr, hand[:3, 3], last)
+        J = np.vstack([jacp, jacr])[:, [model.joint(name).dofadr[0] for name in robot.chain.joint_names]]
+        worst[1] = max(worst[1], float(np.abs(robot.hand_jacobian(q, rows="pose") - J).max()))
+    assert max(worst) < TOL, worst
+    # every capsule became a cylinder with two end spheres, or a sphere
+    geoms = sum(1 if np.allclose(*l.points) and l.start == l.end else 3 for l in robot.links)
+    assert model.ngeom == geoms
+
+
+# -- the hand-written arm -------------------------------------------------------------------------
+def test_skew_arm_reads_as_written():
+    robot = load_urdf(SKEW)  # one leaf: the tool
+    assert robot.name == "skew_arm" and robot.dof == 6
+    assert robot.chain.joint_names == ("j1", "j2", "j3", "j4", "j5", "j6")
+    np.testing.assert_array_equal(robot.chain.prismatic, [False, False, True, False, False, False])
+    np.testing.assert_allclose(robot.chain.axes[[1, 2, 3, 5]], [[1, 0, 0], [0, -1, 0], [0.48, 0.6, 0.64], [0, 0, 1]])
+    np.testing.assert_allclose(robot.lower, [-2.5, -1.5, 0.0, -2.0, -np.pi, -3.0])
+    np.testing.assert_allclose(robot.upper, [2.5, 1.5, 0.25, 2.0, np.pi, 3.0])  # j5 is continuous
+    np.testing.assert_allclose(robot.velocity_limit, [1.5, 2.0, 0.5, 2.5, 3.0, 3.0])
+    names = [l.name for l in robot.links]
+    # link1's sphere lies in its cylinder's capsule; link2's does not; link3_ext and the tool hang
+    # from link3 and link6 through fixed joints
+    assert names == ["base", "link1", "link2_1", "link2_2", "link3", "link3_ext", "link4", "link5", "link6", "tool"]
+    assert [l.start for l in robot.links] == [0, 1, 2, 2, 3, 3, 4, 5, 6, 6]
+    radii = {l.name: l.radius for l in robot.links}
+    assert radii["link2_2"] == 0.03 and np.allclose(*robot.links[3].points)  # a sphere: zero length
+    assert radii["link4"] == pytest.approx(0.015)  # the mesh scaled by 0.5 across its axis
+
+
+def test_skew_arm_matches_pinocchio_and_finite_differences():
+    robot = load_urdf(SKEW)
+    _compare_pinocchio(robot, SKEW, "tool")
+    h = 1e-6
+    for q in _configs(robot, 5):
+        J = robot.hand_jacobian(q, rows="pose")
+        fd = np.zeros_like(J)
+        for j in range(robot.dof):
+            e = np.zeros(robot.dof)
+            e[j] = h
+            plus, minus = robot.hand_pose(q + e), robot.hand_pose(q - e)
+            fd[:3, j] = (plus[:3, 3] - minus[:3, 3]) / (2 * h)
+            fd[3:, j] = _log(plus[:3, :3] @ minus[:3, :3].T) / (2 * h)
+        assert np.abs(J - fd).max() < 1e-8
+
+
+def _log(R):
+    """The rotation vector of R (rotation angle below pi)."""
+    angle = np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / 2
+    return w if angle < 1e-12 else w * angle / np.sin(angle)
+
+
+def test_skew_arm_capsules_hold_their_geometry():
+    robot = load_urdf(SKEW)
+    T = robot.fk(np.zeros(robot.dof))
+    by_name = dict(zip([l.name for l in robot.links], robot.link_ends(T), strict=True))
+    radius = {l.name: l.radius for l in robot.links}
+    world = T[0] @ np.linalg.inv(robot.chain.base)  # the root link (world) frame: identity
+    np.testing.assert_allclose(world, np.eye(4), atol=1e-15)
+    # the base box (0.2 x 0.16 x 0.1, turned 0.3 rad about z) in the world: base link = mount origin
+    base = _pose((0.1, -0.2, 0.3), (0.1, -0.2, 0.3)) @ _pose((0, 0, 0.05), (0, 0, 0.3))
+    corners = np.array([[x, y, z] for x in (-0.1, 0.1) for y in (-0.08, 0.08) for z in (-0.05, 0.05)])
+    _assert_inside(corners @ base[:3, :3].T + base[:3, 3], by_name["base"], radius["base"])
+    # the mesh: every scaled vertex of tool.obj in link4's capsule (link 4 frame = frame 4 C_4^-1)
+    link4 = T[4] @ np.linalg.inv(robot.chain.after[3]) @ _pose((0, 0, 0.05), (0.1, 0, 0))
+    v = np.array([[float(x) for x in line.split()[1:]] for line in _obj_lines()]) * [0.5, 0.5, 1.0]
+    _assert_inside(v @ link4[:3, :3].T + link4[:3, 3], by_name["link4"], radius["link4"])
+
+
+def _obj_lines():
+    return [line for line in (DATA / "skew_arm" / "meshes" / "tool.obj").read_text().splitlines() if line[:2] == "v "]
+
+
+def _pose(xyz, rpy):
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = rpy_matrix(rpy), xyz
+    return T
+
+
+def _assert_inside(points, ends, r, tol=1e-12):
+    a, b = ends
+    ab = b - a
+    s = np.clip((points - a) @ ab / max(ab @ ab, 1e-300), 0, 1)
+    d = np.linalg.norm(points - (a + s[:, None] * ab), axis=1)
+    assert d.max() <= r + tol, (d.max(), r)
+
+
+def test_skew_arm_round_trip(tmp_path):
+    robot = load_urdf(SKEW)
+    back = load_urdf(write_urdf(robot, tmp_path / "skew.urdf"), tip=HAND_LINK)
+    q = _configs(robot)
+    T, T_back = robot.fk(q), back.fk(q)
+    assert np.abs(T[..., :3, 3] - T_back[..., :3, 3]).max() < 1e-12
+    assert np.abs(T[..., -1, :, :] - T_back[..., -1, :, :]).max() < 1e-12
+    assert np.abs(robot.link_ends(T) - back.link_ends(T_back)).max() < 1e-12
+    assert [l.radius for l in back.links] == [l.radius for l in robot.links]
+    _compare_pinocchio(back, tmp_path / "skew.urdf", HAND_LINK)
+
+
+def test_box_capsule_is_smallest_and_fit_capsule_holds_points():
+    from redopt.urdf import _box_capsule
+
+    e, rho = 0.1, 0.05
+    h, r = _box_capsule(e, rho)
+    volume = lambda h: (np.hypot(e - h, rho) ** 2) * (2 * h + 4 * np.hypot(e - h, rho) / 3)  # noqa: E731
+    assert all(volume(h) <= volume(x) + 1e-15 for x in np.linspace(0, e, 201))
+    assert r == pytest.approx(np.hypot(e - h, rho))
+    rng = np.random.default_rng(3)
+    for scale in ([0.3, 0.05, 0.02], [0.05, 0.05, 0.05]):
+        pts = rng.normal(size=(200, 3)) * scale @ _pose((0, 0, 0), rng.uniform(-3, 3, 3))[:3, :3] + [0.1, 0.2, 0.3]
+        a, b, r = fit_capsule(pts)
+        _assert_inside(pts, (a, b), r)
+
+
+def test_matrix_rpy_inverts_rpy_matrix():
+    rng = np.random.default_rng(4)
+    rpys = [*rng.uniform(-3, 3, (50, 3)), (0.3, np.pi / 2, -0.2), (1.0, -np.pi / 2, 0.5), (0, 0, 0)]
+    for rpy in rpys:
+        R = rpy_matrix(rpy)
+        assert np.abs(rpy_matrix(matrix_rpy(R)) - R).max() < 1e-15
+
+
+# -- the third-party Panda ------------------------------------------------------------------------
+def test_example_robot_data_panda_matches_pinocchio_and_the_preset():
+    path = _erd_panda("panda.urdf")
+    with pytest.warns(UserWarning, match="panda_leftfinger, panda_rightfinger"):
+        robot = load_urdf(path, tip="panda_hand")
+    _compare_pinocchio(robot, path, "panda_hand")
+    preset = panda()
+    for field in ("lower", "upper", "velocity_limit"):
+        np.testing.assert_array_equal(getattr(robot, field), getattr(preset, field))
+    with pytest.warns(UserWarning):
+        tcp = load_urdf(path, tip="panda_hand_tcp")
+    q = _configs(preset)
+    assert np.abs(tcp.hand_pose(q) - preset.hand_pose(q)).max() < 1e-12  # the preset's hand is the TCP
+    # panda_hand sits 0.1034 m before the TCP along the hand's z axis
+    hand = robot.hand_pose(q)
+    np.testing.assert_allclose(hand[..., :3, 3] + 0.1034 * hand[..., :3, 2], preset.hand_position(q), atol=1e-12)
+    # one capsule fitted to each collision mesh (the links and the hand), radii 5 .. 12 cm
+    assert [l.name for l in robot.links] == [f"panda_link{k}" for k in range(8)] + ["panda_hand"]
+    assert all(0.04 < l.radius < 0.13 for l in robot.links)
+
+
+def test_example_robot_data_collision_panda_gives_the_preset_capsules():
+    path = _erd_panda("panda_collision.urdf")
+    with pytest.warns(UserWarning):
+        robot = load_urdf(path, tip="panda_hand_tcp")
+    _compare_pinocchio(robot, path, "panda_hand_tcp")
+    preset = panda()
+    # the end spheres fall into their cylinders' capsules: one capsule per cylinder
+    assert len(robot.links) == 11
+    assert [round(l.radius, 3) for l in robot.links] == [0.09] * 6 + [0.055, 0.08, 0.07, 0.045, 0.05]
+    # each preset capsule but the fingers' is one of the file's, at the same place
+    q = _configs(preset, 5)
+    ends, ends_preset = robot.link_ends(robot.fk(q)), preset.link_ends(preset.fk(q))
+    for i, link in enumerate(preset.links):
+        if link.name == "fingers":
+            continue
+        gaps = [
+            min(np.abs(ends[:, j] - ends_preset[:, i]).max(), np.abs(ends[:, j, ::-1] - ends_preset[:, i]).max())
+            for j in range(len(robot.links))
+        ]
+        j = int(np.argmin(gaps))
+        assert gaps[j] < 1e-4 and robot.links[j].radius == link.radius, (link.name, gaps[j])
+
+
+# -- errors ---------------------------------------------------------------------------------------
+ARM = """<robot name="tiny">
+  <link name="base"/>
+  <link name="a"><collision><geometry><cylinder radius="0.05" length="0.3"/></geometry></collision></link>
+  <link name="b"/>
+  <joint name="j1" type="{type}"><parent link="base"/><child link="a"/><origin xyz="0 0 0.1"/>
+    <axis xyz="0 1 0"/>{limit}</joint>
+  <joint name="j2" type="fixed"><parent link="a"/><child link="b"/><origin xyz="0 0 0.3"/></joint>
+  {extra}
+</robot>"""
+LIMIT = '<limit lower="-1" upper="1" velocity="1" effort="1"/>'
+
+
+def _arm(tmp_path, type="revolute", limit=LIMIT, extra=""):
+    path = tmp_path / "tiny.urdf"
+    path.write_text(ARM.format(type=type, limit=limit, extra=extra))
+    return path
+
+
+def _one_line(excinfo):
+    assert "\n" not in str(excinfo.value)
+    return str(excinfo.value)
+
+
+def test_a_small_arm_loads(tmp_path):
+    robot = load_urdf(_arm(tmp_path))
+    np.testing.assert_allclose(robot.hand_position(np.zeros(1)), [0, 0, 0.4])
+    assert [l.name for l in robot.links] == ["a"]
+
+
+def test_errors_are_one_clear_line(tmp_path):
+    finger = '<link name="c"/><joint name="j3" type="fixed"><parent link="a"/><child link="c"/></joint>'
+    with pytest.raises(redopt.ConfigError, match=r"tip: .*2 leaf links; name the hand link: b, c") as e:
+        load_urdf(_arm(tmp_path, extra=finger))
+    _one_line(e)
+    with pytest.raises(redopt.UnknownNameError, match=r"tip: unknown link 'bb'; links: base, a, b") as e:
+        load_urdf(_arm(tmp_path), tip="bb")
+    assert "did you mean 'b'" in _one_line(e)
+    with pytest.raises(redopt.ConfigError, match=r"joint 'j1' is floating") as e:
+        load_urdf(_arm(tmp_path, type="floating"))
+    _one_line(e)
+    with pytest.raises(redopt.ConfigError, match=r"joint 'j1' is planar"):
+        load_urdf(_arm(tmp_path, type="planar"))
+    with pytest.raises(redopt.ConfigError, match=r"nowhere\.urdf: no such file") as e:
+        load_urdf(tmp_path / "nowhere.urdf")
+    _one_line(e)
+    with pytest.raises(redopt.ConfigError, match=r"joint 'j1': expected a velocity limit > 0") as e:
+        load_urdf(_arm(tmp_path, limit='<limit lower="-1" upper="1" effort="1"/>'))
+    _one_line(e)
+    with pytest.raises(redopt.ConfigError, match=r"joint 'j1': expected position limits"):
+        load_urdf(_arm(tmp_path, limit='<limit velocity="1" effort="1"/>'))
+    mimic = '<mimic joint="j0"/>' + LIMIT
+    with pytest.raises(redopt.ConfigError, match=r"joint 'j1' mimics 'j0'"):
+        load_urdf(_arm(tmp_path, limit=mimic))
+    mesh = '<link name="m"><collision><geometry><mesh filename="package://none/x.stl"/></geometry></collision></link>'
+    mesh += '<joint name="j4" type="fixed"><parent link="b"/><child link="m"/></joint>'
+    with pytest.raises(redopt.ConfigError, match=r"link 'm': mesh 'package://none/x.stl' not found") as e:
+        load_urdf(_arm(tmp_path, extra=mesh), tip="b")
+    _one_line(e)
+    bare = tmp_path / "bare.urdf"
+    bare.write_text(_arm(tmp_path).read_text().replace('<collision><geometry><cylinder radius="0.05" length="0.3"/>'
+                                                       "</geometry></collision>", ""))  # fmt: skip
+    with pytest.raises(redopt.ConfigError, match=r"no collision geometry on the links that move"):
+        load_urdf(bare)
+    broken = tmp_path / "broken.urdf"
+    broken.write_text("<robot name='x'><link name='a'><joint></robot>")
+    with pytest.raises(redopt.ConfigError, match=r"broken\.urdf"):
+        load_urdf(broken)
+
+
+def test_continuous_joint_needs_only_a_velocity(tmp_path):
+    robot = load_urdf(_arm(tmp_path, type="continuous", limit='<limit velocity="2" effort="1"/>'))
+    assert (robot.lower[0], robot.upper[0], robot.velocity_limit[0]) == (-np.pi, np.pi, 2.0)
+
+
+# -- load_robot and scenarios ---------------------------------------------------------------------
+def test_load_robot_by_name_and_by_path(tmp_path):
+    assert load_robot("panda").name == "Panda" and load_robot("pa10").dof == 7
+    robot = load_robot(SKEW)
+    assert robot.name == "skew_arm"
+    exported = iiwa14().to_urdf(tmp_path / "iiwa.urdf")
+    back = load_robot(str(exported), tip=HAND_LINK)
+    q = _configs(back)
+    assert np.abs(back.hand_pose(q) - iiwa14().hand_pose(q)).max() < 1e-12
+    with pytest.raises(redopt.UnknownNameError, match="tip: unknown link"):
+        load_robot(exported, tip="flange")
+
+
+def test_scenario_with_a_urdf_robot(tmp_path):
+    shutil.copytree(SKEW.parents[1], tmp_path / "skew_arm")  # the mesh travels with it (package://)
+    robot = load_urdf(SKEW)
+    q0 = np.zeros(robot.dof)
+    p = robot.hand_position(q0)
+    (tmp_path / "scene.toml").write_text(
+        f"""name = "skew"
+robot = {{ urdf = "skew_arm/urdf/skew_arm.urdf", tip = "tool" }}
+q0_deg = [0, 0, 0, 0, 0, 0]
+start = "as_is"
+h = 0.03
+[path]
+type = "segment"
+start = {p.tolist()}
+end = {(p + [0.0, 0.0, 0.01]).tolist()}
+duration = 1.0
+"""
+    )
+    scenario = redopt.load_scenario(tmp_path / "scene.toml")
+    assert scenario.robot.name == "skew_arm"
+    np.testing.assert_allclose(scenario.robot.hand_position(scenario.q0), p, atol=1e-12)
+    (tmp_path / "bad.toml").write_text((tmp_path / "scene.toml").read_text().replace('"tool"', '"tol"'))
+    with pytest.raises(redopt.ConfigError, match=r"bad\.toml: robot\.urdf: tip: unknown link 'tol'"):
+        redopt.load_scenario(tmp_path / "bad.toml")
+
+
+# -- the docs page --------------------------------------------------------------------------------
+def test_robots_page_examples_run(tmp_path, monkeypatch):
+    page = (ROOT / "docs" / "robots.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```(?:\s*?\n```text\n(.*?)```)?", page, flags=re.S)
+    assert blocks
+    monkeypatch.chdir(tmp_path)
+    for i, (code, stated) in enumerate(blocks):
+        printed = io.StringIO()
+        with warnings.catch_warnings(), contextlib.redirect_stdout(printed):
+            warnings.simplefilter("error")
+            exec(compile(code, f"robots.md, python block {i + 1}", "exec"), {"__name__": "__main__"})
+        if stated:
+            assert printed.getvalue().split("\n") == stated.split("\n"), f"robots.md, python block {i + 1}"
