@@ -24,6 +24,7 @@ __all__ = [
     "point_positions",
     "hand_jacobian",
     "task_jacobian",
+    "angular_jacobian",
     "point_jacobians",
     "amsi",
     "omega",
@@ -90,11 +91,17 @@ def task_jacobian(robot: Robot, q: Sym) -> Sym:
     linear = ca.jacobian(T[-1][:3, 3], q)
     if max(rows) < 3:
         return linear[rows, :]
+    return ca.vertcat(linear, angular_jacobian(robot, T, q))[rows, :]
+
+
+def angular_jacobian(robot: Robot, T: list[Sym], q: Sym) -> Sym:
+    """The angular rows (3 x dof) of the hand Jacobian from the frames T of q: each revolute
+    joint's world axis, zero for a prismatic joint (the twin of ``Chain.angular_jacobian``)."""
     cols = []
     for k in range(robot.dof):
         axis = ca.mtimes(T[k][:3, :3], ca.DM(robot.chain.axes[k]))
         cols.append(type(q).zeros(3, 1) if robot.chain.prismatic[k] else axis)
-    return ca.vertcat(linear, ca.horzcat(*cols))[rows, :]
+    return ca.horzcat(*cols)
 
 
 def link_ends(robot: Robot, T: list[Sym]) -> list[tuple[Sym, Sym]]:

@@ -6,6 +6,14 @@ State q [rad], control u = q_dot [rad/s], N steps of length dt (a multiple of h)
     s.t. q_{k+1} = q_k + dt u_k,  q_0 = q(t),  joint limits on q_k,  speed limits on u_k,
          d_p(q_k) ~ d_p(q^_k) + grad d_p(q^_k) (q_k - q^_k) >= d_s   for pairs within d_i at q^_k
 
+A pose task (``Robot.orientation_rows``) adds the orientation residual of each stage,
+``+ w_orientation |R(q_k) - R_d(t + k dt)|_F^2 / 2`` (the chordal distance, 2 (1 - cos theta) of the
+angle theta between the rotations: about w_orientation theta^2 when small, smooth everywhere and
+increasing on [0, pi]; see ``orientation_residual``); a task with only some angular rows (e.g. a
+planar arm's yaw) penalises those rows of 1/2 vee(R_d R^T - R R_d^T) (sin theta times the world
+rotation axis, the rotation vector to first order) instead. The stage targets R_d are those of the
+same previewed times as r_d.
+
 I is AMSIP by default (docs/method.md section 3): the smooth AMSI of ``redopt.symbolic`` times the
 potential g(d_l) of each link's closest pair, d_l linearised like the constraints; or AMSI, or
 omega (Eq. (14)). The targets r_d are the previewed path points the measurement block sees
@@ -16,7 +24,8 @@ Distances: linearised about the shifted previous plan q^ (the distance [m] and d
 kernel (``redopt.geometry.kernel``, the numbers of ``World.distances_batch(method="analytic")``). The
 model's error is second order in |q_k - q^_k|, and the plan moves little between periods.
 
-Solver: IPOPT (default) with a Gauss-Newton Hessian (2 w_track J^T J of the tracking residuals,
+Solver: IPOPT (default) with a Gauss-Newton Hessian (2 w_track J^T J of the tracking residuals, and
+2 w_orientation J_o^T J_o of the orientation residuals of a pose task,
 the exact quadratic effort terms; the index's curvature is left out, the constraints are
 linear), warm-started with the shifted plan and its multipliers (barrier mu_init 1e-5).
 ``early_stop`` ends a solve at IPOPT's "acceptable" level (tol 1e-4) once the dynamics and
@@ -56,7 +65,7 @@ from redopt.robot import Robot
 from redopt.scenario import Scenario
 from redopt.settings import Parameter, require_less
 
-__all__ = ["MPC", "SOLVER_OPTIONS", "check_solver_options"]
+__all__ = ["MPC", "SOLVER_OPTIONS", "check_solver_options", "orientation_residual"]
 
 Array = NDArray[np.float64]
 
@@ -116,7 +125,8 @@ _MAX_OPTION_INT = 10**7
 
 class _Symbols(NamedTuple):
     """The NLP's CasADi symbols: decision variables X, U; parameters q(t), the previous control,
-    the targets R and the linearisation (D, G about Xbar; DL, GL of the potential's links)."""
+    the targets R and the linearisation (D, G about Xbar; DL, GL of the potential's links); for a
+    pose task the target rotations RD (9, N), each column a rotation flattened column-major."""
 
     X: Any
     U: Any
@@ -128,6 +138,23 @@ class _Symbols(NamedTuple):
     Xbar: Any
     DL: Any
     GL: Any
+    RD: Any = None
+
+
+def orientation_residual(R: Any, R_d: Any, rows: tuple[int, ...] = (0, 1, 2)) -> Any:
+    """The MPC's orientation residual e (a CasADi column) of the hand rotation R against its target
+    R_d (3x3 each, world-aligned), for the task's angular rows ``rows`` (``Robot.orientation_rows``).
+
+    All three rows: vec(R - R_d) / sqrt(2) (9 entries), |e|^2 = |R - R_d|_F^2 / 2 = 2 (1 - cos theta)
+    with theta the angle between R and R_d: theta^2 (1 - theta^2 / 12 + ...) [rad^2], smooth and
+    increasing on [0, pi] (no spurious minimum at a half turn). Some rows only: those rows of
+    1/2 vee(E - E^T), E = R_d R^T, i.e. sin theta times the world rotation axis of
+    ``redopt.orientation.orientation_error`` (equal to it to first order)."""
+    if tuple(rows) == (0, 1, 2):
+        return (ca.vec(R) - ca.vec(R_d)) / np.sqrt(2.0)
+    E = ca.mtimes(R_d, R.T)
+    vee = ca.vertcat(E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]) / 2
+    return vee[list(rows)]
 
 
 def _flatten(options: dict[str, Any]) -> dict[str, Any]:
@@ -237,6 +264,14 @@ class MPC(Resolver):
         low=0.0,
         high=1e6,
     )
+    orientation_weight: float = setting(
+        "w_orientation, weight of a pose task's orientation residual |R - R_d|_F^2 / 2 (about theta^2, theta the "
+        "angle to the target rotation; position tasks ignore it)",
+        default=1e4,
+        unit="per rad^2",
+        low=0.0,
+        high=1e12,
+    )
     effort_weight: float = setting("w_u", default=1e-3, unit="per (rad/s)^2", low=0.0, high=1e6)
     smooth_weight: float = setting("w_du", default=1e-2, unit="per (rad/s)^2", low=0.0, high=1e6)
     collisions: bool = setting("Whether to add the linearised clearance constraints", default=True)
@@ -296,18 +331,23 @@ class MPC(Resolver):
             else None
         )
         f_hand, f_index = self._stage_functions(robot)
+        self._pose = bool(robot.orientation_rows)
         v = self._variables()
         hands = [f_hand(v.X[:, k + 1]) for k in range(N)]  # the tracking residuals' hand positions
+        orientations = self._orientation_residuals(robot, v) if self._pose else []
         cost, effort = self._objective(v, hands, f_index)
+        if orientations:  # a pose task: its own NLP (and compiled code), position tasks' untouched
+            cost = cost + self.orientation_weight * ca.sumsqr(ca.vertcat(*orientations))
         g = self._dynamics(v) + self._clearance(v)
         w = ca.veccat(v.X, v.U)
-        p = ca.veccat(v.x0, v.u_prev, v.R, v.Dlin, v.Glin, v.Xbar, v.DL, v.GL)
+        p = ca.veccat(v.x0, v.u_prev, v.R, v.Dlin, v.Glin, v.Xbar, v.DL, v.GL, *([v.RD] if self._pose else []))
         gg = ca.vertcat(*g)
         nlp = {"x": w, "f": cost, "g": gg, "p": p}
         opts = self._solver_options()
-        opts.update(self._hessian_options(w, p, gg, hands, effort))
+        opts.update(self._hessian_options(w, p, gg, hands, effort, orientations))
         opts.update(self.solver_options)
-        self._solve = self._build_solver(nlp, opts, f"the MPC's NLP for {scenario.name!r} (N = {N})")
+        task = ", pose task" if self._pose else ""
+        self._solve = self._build_solver(nlp, opts, f"the MPC's NLP for {scenario.name!r} (N = {N}{task})")
         self._bounds(robot)
         self._reset_plan(scenario)
 
@@ -330,6 +370,13 @@ class MPC(Resolver):
             index = symbolic.amsi(robot, qs, sqrt_eps=1e-9, damping2=1e-8)
         return f_hand, ca.Function("index", [qs], [index])
 
+    def _orientation_residuals(self, robot: Robot, v: _Symbols) -> list[Any]:
+        """A pose task's orientation residuals, one per stage k = 1..N (``orientation_residual``)."""
+        qs = ca.SX.sym("q", self._n)
+        f_rot = ca.Function("hand_rotation", [qs], [symbolic.frames(robot, qs)[-1][:3, :3]])
+        rows = robot.orientation_rows
+        return [orientation_residual(f_rot(v.X[:, k + 1]), ca.reshape(v.RD[:, k], 3, 3), rows) for k in range(self._N)]
+
     def _variables(self) -> _Symbols:
         """The decision variables X (n, N+1), U (n, N) and the parameters, as CasADi symbols."""
         n, N, K, L = self._n, self._N, self._K, self._L
@@ -339,7 +386,8 @@ class MPC(Resolver):
         R = ca.MX.sym("R", 3, N)
         Dlin, Glin, Xbar = ca.MX.sym("D", K, N), ca.MX.sym("G", K * n, N), ca.MX.sym("Xbar", n, N)
         DL, GL = ca.MX.sym("DL", L, N), ca.MX.sym("GL", L * n, N)
-        return _Symbols(X, U, x0, u_prev, R, Dlin, Glin, Xbar, DL, GL)
+        RD = ca.MX.sym("RD", 9, N) if self._pose else None
+        return _Symbols(X, U, x0, u_prev, R, Dlin, Glin, Xbar, DL, GL, RD)
 
     def _objective(self, v: _Symbols, hands: list[Any], f_index: ca.Function) -> tuple[Any, Any]:
         """(cost, effort): tracking minus w_index times the index, plus effort; effort alone (quadratic in U)."""
@@ -415,14 +463,20 @@ class MPC(Resolver):
             )
         return opts
 
-    def _hessian_options(self, w: Any, p: Any, gg: Any, hands: list[Any], effort: Any) -> dict[str, Any]:
+    def _hessian_options(
+        self, w: Any, p: Any, gg: Any, hands: list[Any], effort: Any, orientations: list[Any] | None = None
+    ) -> dict[str, Any]:
         """The Hessian: a Gauss-Newton ``hess_lag`` function, or the solver's own approximation."""
         if self.hessian == "gauss-newton":
-            # tracking: 2 w J^T J per stage; effort and smoothness exact; the index term and the
-            # (linear) constraints add nothing
+            # tracking: 2 w J^T J per stage (a pose task's orientation residuals alike); effort and
+            # smoothness exact; the index term and the (linear) constraints add nothing
             sigma_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", gg.shape[0])
             Jt = ca.jacobian(ca.vertcat(*hands), w)
-            H = sigma_f * (2 * self.track_weight * ca.mtimes(Jt.T, Jt) + ca.hessian(effort, w)[0])
+            gn = 2 * self.track_weight * ca.mtimes(Jt.T, Jt)
+            if orientations:
+                Jo = ca.jacobian(ca.vertcat(*orientations), w)
+                gn = gn + 2 * self.orientation_weight * ca.mtimes(Jo.T, Jo)
+            H = sigma_f * (gn + ca.hessian(effort, w)[0])
             H = ca.triu(H) if self.solver == "ipopt" else H  # IPOPT takes the upper triangle
             return {"hess_lag": ca.Function("gn_hess", [w, p, sigma_f, lam_g], [H]).expand()}
         if self.solver == "ipopt":
@@ -515,7 +569,9 @@ class MPC(Resolver):
         R = obs.target_at(times)[0].T
         Xbar = X0[:, 1:]
         D, G, DL, GL = self._linearise(Xbar)
-        parts = (R, D, G, Xbar, DL, GL)
+        parts: tuple[Array, ...] = (R, D, G, Xbar, DL, GL)
+        if self._pose:  # the target rotations at the same times, each flattened column-major
+            parts += (obs.orientation_at(times)[0].transpose(0, 2, 1).reshape(N, 9).T,)
         p = np.concatenate([q, self._u_last, *(a.ravel(order="F") for a in parts)])
         w0 = np.concatenate([X0.ravel(order="F"), U0.ravel(order="F")])
         args: dict[str, Any] = {

@@ -16,9 +16,18 @@
 | distance_gradient | (K, dof) | d distance / dq = -n^T J_axis [m/rad], J_axis that of the closest axis point |
 | end_distance_gradient | (K, 2, dof) | the same for the start and end spheres |
 
-(with a leading batch axis when batched). The distances are the exact SDF distances of
-``World.distances_batch(method="analytic")`` (the same samples and golden-section steps). The
-result is a :class:`~redopt.geometry.distances.Distances` record (with ``exact`` all True) plus the
+and, for a robot whose task has angular rows (a pose task, ``Robot.orientation_rows``), also
+
+| field | shape | meaning |
+| --- | --- | --- |
+| rotation | (3, 3) | hand rotation (world-aligned), ``Robot.hand_pose(q)[:3, :3]`` |
+| task_jacobian | (m, dof) | the task rows of the 6-row hand Jacobian (``Robot.task_jacobian``) |
+
+(the Jacobian's linear rows [m/rad], then angular [rad/rad], world axes; both fields None for a
+position task, whose kernel is built without them; with a leading batch axis when batched).
+The distances are the exact SDF distances of ``World.distances_batch(method="analytic")`` (the
+same samples and golden-section steps). The result is a
+:class:`~redopt.geometry.distances.Distances` record (with ``exact`` all True) plus the
 kinematics and gradients above. The Jacobian of the axis point at ``axis_s`` is
 ``(1 - s) J_start + s J_end`` (s held: the first-order change of the distance). The arrays
 returned are the kernel's buffers, reused by the next call.
@@ -58,6 +67,8 @@ class Geometry(Distances):
     end_normal: Array
     distance_gradient: Array
     end_distance_gradient: Array
+    rotation: Array | None = None
+    task_jacobian: Array | None = None
 
 
 def _pair_function(kind: type[Shape], n_params: int) -> ca.Function:
@@ -107,9 +118,10 @@ class GeometryKernel:
         hand = T[-1][:3, 3]
         ends = symbolic.link_ends(robot, T)
         flat_ends = [p for pair in ends for p in pair]
+        J_hand = ca.jacobian(hand, q)
         outputs: dict[str, Any] = {
             "hand": hand,
-            "jacobian": _rowmajor(ca.jacobian(hand, q)),
+            "jacobian": _rowmajor(J_hand),
             "ends": ca.vertcat(*flat_ends),
         }
         end_jac = [(ca.jacobian(a, q), ca.jacobian(b, q)) for a, b in ends]
@@ -146,6 +158,11 @@ class GeometryKernel:
         outputs["end_normal"] = ca.vertcat(*end_n) if K else ca.SX(0, 1)
         outputs["distance_gradient"] = ca.vertcat(*grad) if K else ca.SX(0, 1)
         outputs["end_distance_gradient"] = ca.vertcat(*end_grad) if K else ca.SX(0, 1)
+        pose = bool(robot.orientation_rows)  # a position task's kernel has the outputs above only
+        if pose:
+            J6 = ca.vertcat(J_hand, symbolic.angular_jacobian(robot, T, q))
+            outputs["rotation"] = _rowmajor(T[-1][:3, :3])
+            outputs["task_jacobian"] = _rowmajor(J6[list(robot.task_rows), :])
         shapes = {
             "hand": (3,),
             "jacobian": (3, n),
@@ -157,6 +174,8 @@ class GeometryKernel:
             "end_normal": (K, 2, 3),
             "distance_gradient": (K, n),
             "end_distance_gradient": (K, 2, n),
+            "rotation": (3, 3),
+            "task_jacobian": (robot.task_dim, n),
         }
         names = list(outputs)
         f = ca.Function("geometry_kernel", [q], [ca.densify(outputs[k]) for k in names], ["q"], names)

@@ -2,7 +2,7 @@
 :class:`Problem` assembled from them.
 
 The decision variable is x = (q_dot, delta) (n joint velocities [rad/s], then m task slacks
-[m/s])::
+[m/s], or [rad/s] on a pose task's angular rows)::
 
     min  1/2 x^T P x + c^T x
     s.t. A x = b,   G x <= h,   lb <= x <= ub
@@ -38,7 +38,8 @@ class Objective(NamedTuple):
 
 
 class Equalities(NamedTuple):
-    """A x = b: the hand task J q_dot + delta = r_dot_d + Kp (r_d - r) [m/s]."""
+    """A x = b: the hand task J q_dot + delta = r_dot_d + Kp (r_d - r) [m/s], m rows (a pose
+    task's angular rows: omega_d + Kp e_R [rad/s])."""
 
     A: Array
     b: Array

@@ -3,10 +3,13 @@
 At each period, with delta a slack on the hand task (docs/resolvers.md, "The QP resolver")::
 
     min  1/2 w_q |q_dot - l|^2 + 1/2 w_s |delta|^2                  RedundancyObjective
-    s.t. J q_dot + delta = r_dot_d + Kp (r_d - r)                    HandTask
+    s.t. J q_dot + delta = r_dot_d + Kp (r_d - r)   (m rows)         HandTask
          n_k^T J_k q_dot <= xi (d_k - d_s) / (d_i - d_s),  d_k < d_i  CollisionDampers
          max(-v_max, damper_lower) <= q_dot <= min(v_max, damper_upper)  JointDampers
 
+A pose task (``Robot.task_rows`` with angular rows) has J the m task rows of the 6-row hand
+Jacobian and appends omega_d + Kp e_R to the right-hand side (``HandTask``); the slack, the
+objective's P and the law handed to the simulator have m entries or rows likewise.
 ``QP.problem(obs)`` builds this :class:`~solvers.qp.problem.Problem` from the pieces without
 solving it; ``step`` solves it with the backend adapter (``make_backend``: DAQP and OSQP native,
 every other installed solver through qpsolvers). Kinematics, distances and the rows n^T J come
@@ -178,9 +181,10 @@ class QP(Resolver):
         resolver's buffers, overwritten by the next call or step (``Problem.copy`` keeps one)."""
         q = obs.q
         geo: Geometry = self._kernel(q)
-        J = geo.jacobian[self._rows]
+        # a pose task's kernel has the task rows of the 6-row Jacobian (m, n) and the hand rotation
+        J = geo.jacobian[self._rows] if geo.task_jacobian is None else geo.task_jacobian
         self._objective.compute(q, J, geo)
-        self._task.compute(obs, J, geo.hand)
+        self._task.compute(obs, J, geo.hand, geo.rotation)
         self._joint_dampers.compute(q)
         if self.collisions and self._K:
             self._collision_dampers.compute(geo)
