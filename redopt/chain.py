@@ -219,8 +219,8 @@ class Chain:
             rev = ~self.prismatic
             if rev.any():
                 M[..., rev, :3, :3] = _rotations(self.axes[rev], theta[..., rev])
-            for k in np.flatnonzero(self.prismatic):
-                M[..., k, :3, 3] = theta[..., k, None] * self.axes[k]
+            for j in np.flatnonzero(self.prismatic):
+                M[..., j, :3, 3] = theta[..., j, None] * self.axes[j]
         A = M @ self.after
         first = A[..., 0, :, :] if _is_eye(self.base) else self.base @ A[..., 0, :, :]
         out = [np.broadcast_to(self.base, A.shape[:-3] + (4, 4)), first]

@@ -9,7 +9,7 @@ matrices; angular velocities are world-frame vectors [rad per unit s, or rad/s o
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -48,6 +48,7 @@ class OrientationPath:
 
     s: Array
     rotations: Array
+    _rates: Array = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         s = np.array(self.s, dtype=float).reshape(-1)

@@ -165,14 +165,21 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
     description = top.string("description", "")
     task = top.string("task", "position", TASKS)
     robot = _robot(top, source).with_task(task)
-    q0_given = np.deg2rad(top.vector("q0_deg", robot.dof))
+    # revolute joints in degrees; a prismatic joint's entry is its position in metres
+    slide = robot.chain.prismatic
+    q0_raw = np.asarray(top.vector("q0_deg", robot.dof), dtype=float)
+    q0_given = np.where(slide, q0_raw, np.deg2rad(q0_raw))
     outside = np.flatnonzero((q0_given < robot.lower) | (q0_given > robot.upper))
     if outside.size:
         i = int(outside[0])
         raise top.out_of_range(
             "q0_deg",
-            f"joint {i + 1} = {np.rad2deg(q0_given[i]):.2f} deg is outside its limits "
-            f"[{np.rad2deg(robot.lower[i]):.1f}, {np.rad2deg(robot.upper[i]):.1f}] deg",
+            f"joint {i + 1} = {q0_raw[i]:.2f} {'m' if slide[i] else 'deg'} is outside its limits "
+            + (
+                f"[{robot.lower[i]:.3f}, {robot.upper[i]:.3f}] m"
+                if slide[i]
+                else f"[{np.rad2deg(robot.lower[i]):.1f}, {np.rad2deg(robot.upper[i]):.1f}] deg"
+            ),
         )
     start = top.string("start", "ik", START_MODES)
     h = top.number("h", 0.03, positive=True, minimum=H_RANGE[0], maximum=H_RANGE[1], unit="s")
