@@ -31,6 +31,7 @@ class _Log:
     d: NDArray[np.float64]  # distances (K, pairs) [m]
     ct: NDArray[np.float64]  # compute (wall) time per step [s]
     cpu: NDArray[np.float64]  # CPU time per step [s]
+    angle: NDArray[np.float64]  # hand orientation error per step [rad] (0 for a position task)
 
 
 @dataclass(frozen=True)
@@ -74,6 +75,19 @@ METRICS: tuple[Metric, ...] = (
         "float",
         "hand error at the last step [m]",
         lambda s: float(s.err[-1]) if s.err.size else float("nan"),
+    ),
+    Metric(
+        "orientation_rms_rad",
+        "float",
+        "RMS over the steps of a pose task's hand orientation error, the angle between R_n(q(t_k)) and "
+        "R_d(t_k) [rad]; 0 for a position task",
+        lambda s: float(np.sqrt(np.mean(s.angle**2))) if s.angle.size else float("nan"),
+    ),
+    Metric(
+        "orientation_max_rad",
+        "float",
+        "largest hand orientation error over the steps [rad]; 0 for a position task",
+        lambda s: _stat(s.angle, np.max),
     ),
     Metric("amsi_mean", "float", "mean AMSI of q(t_k) over the steps", lambda s: _stat(s.run["amsi"], np.mean)),
     Metric("amsi_min", "float", "smallest AMSI over the steps", lambda s: _stat(s.run["amsi"], np.min)),
@@ -147,7 +161,9 @@ def metrics(run: Run) -> dict[str, Any]:
     has no steps."""
     err = np.linalg.norm(run["hand"] - run["target"], axis=-1) if run.steps else np.empty(0)
     cpu = run.arrays.get("compute_cpu", np.empty(0))  # logs written before it existed have none
-    log = _Log(run, err, run["distance"], run["compute_time"], cpu)
+    # logs written before it existed are of position tasks: no orientation error
+    angle = run.arrays.get("orientation_error", np.zeros(run.steps))
+    log = _Log(run, err, run["distance"], run["compute_time"], cpu, angle)
     out: dict[str, Any] = {m.name: m.compute(log) for m in METRICS}
     for name, clearance in run.link_clearance().items():
         out[f"min_clearance_{name}_m"] = float(clearance.min()) if clearance.size else float("nan")

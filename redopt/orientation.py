@@ -8,8 +8,9 @@ matrices; angular velocities are world-frame vectors [rad per unit s, or rad/s o
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -28,8 +29,35 @@ def orientation_error(R_target: Array, R: Array) -> Array:
     """The rotation vector (..., 3) [rad] of ``R_target R^T``: the world-frame rotation that turns R
     onto the target (its norm is the angle between them, in [0, pi])."""
     E = np.asarray(R_target) @ np.swapaxes(np.asarray(R), -1, -2)
+    if E.shape == (3, 3):  # one pair (the law's, at every RK4 stage): scalar arithmetic, no scipy objects
+        return _rotvec(E)
     flat = E.reshape(-1, 3, 3)
     return Rotation.from_matrix(flat).as_rotvec().reshape(E.shape[:-2] + (3,))
+
+
+def _rotvec(E: Array) -> Array:
+    """The rotation vector (3,) of one rotation matrix: its unit quaternion by Shepperd's method
+    (the largest of 1 + trace and the diagonal's pivots, as scipy's ``from_matrix``), w >= 0, then
+    angle 2 atan2(|v|, w) along v (a series for small angles)."""
+    (a, b, c), (d, e, f), (g, h, i) = E.tolist()
+    tr = a + e + i
+    pivot = max(tr, a, e, i)
+    if pivot == tr:
+        w, x, y, z = 1.0 + tr, h - f, c - g, d - b
+    elif pivot == a:
+        w, x, y, z = h - f, 1.0 + a - e - i, b + d, c + g
+    elif pivot == e:
+        w, x, y, z = c - g, b + d, 1.0 - a + e - i, f + h
+    else:
+        w, x, y, z = d - b, c + g, f + h, 1.0 - a - e + i
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    if w < 0:
+        norm = -norm
+    w, x, y, z = w / norm, x / norm, y / norm, z / norm
+    s = math.sqrt(x * x + y * y + z * z)
+    angle = 2.0 * math.atan2(s, w)
+    scale = angle / s if angle > 1e-3 else 2.0 + angle * angle / 12.0 + 7.0 * angle**4 / 2880.0
+    return np.array((scale * x, scale * y, scale * z))
 
 
 def rotation_angle(R_target: Array, R: Array) -> Array:
@@ -48,6 +76,7 @@ class OrientationPath:
 
     s: Array
     rotations: Array
+    _rates: Array = field(init=False, repr=False)  # world angular velocity per unit s of each piece, (K-1, 3)
 
     def __post_init__(self) -> None:
         s = np.array(self.s, dtype=float).reshape(-1)

@@ -98,6 +98,12 @@ class Observation:
         targets beyond the window are those at its edge (see ``Trajectory.preview``)."""
         return self._trajectory.preview(self.t, interval, count, self.window)
 
+    def preview_orientation(self, interval: float, count: int) -> tuple[Array, NDArray[np.bool_]]:
+        """A pose task's previewed target rotations R_d at the times of :meth:`preview` (count, 3, 3)
+        and the same visibility mask (those beyond the window are the rotation at its edge);
+        ValueError for a position task."""
+        return self._trajectory.preview_rotations(self.t, interval, count, self.window)
+
 
 @dataclass(frozen=True)
 class Command:

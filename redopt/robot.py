@@ -303,7 +303,7 @@ class Robot(ReadOnly):
                     radius=float(c.radius),
                     fixed=bool(np.ptp(world, axis=0).max() <= _SAME_POINT_TOL),
                     is_hand=c.link == n,
-                    points=(tuple(ends[0].tolist()), tuple(ends[1].tolist())),  # type: ignore[arg-type]
+                    points=(tuple(ends[0].tolist()), tuple(ends[1].tolist())),
                 )
             )
         return tuple(links)

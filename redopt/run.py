@@ -46,6 +46,11 @@ STEP_ARRAYS: tuple[StepArray, ...] = (
     StepArray("qdot", "commanded joint velocity at t after clipping [rad/s]", "dof"),
     StepArray("hand", "hand position [m]", 3),
     StepArray("target", "hand target r_d(t) [m]", 3),
+    StepArray(
+        "orientation_error",
+        "a pose task's hand orientation error at t: the norm of the task's angular rows of the rotation vector "
+        "of R_d R^T, the angle between hand and target rotation [rad]; 0 for a position task",
+    ),
     StepArray("compute_time", "wall time of step() plus one evaluation of its law [s]"),
     StepArray("compute_cpu", "CPU time of the same, of the thread that ran it [s]"),
     StepArray("amsi", "AMSI at q(t)"),

@@ -1,8 +1,9 @@
 """Scenarios: a robot, a world, a hand path, a start, a duration and a control period, loaded from
 TOML. Shipped scenarios (``redopt/scenarios/*.toml``) load by name; any other by file path.
 
-If the hand at q0 is not on the path start (more than 1 mm away), ``start = "ik"`` (default) moves
-it there before t = 0 by damped-least-squares IK from q0 (the redundant joints stay near q0, no
+If the hand at q0 is not on the path start (more than 1 mm away; for a pose task also more than
+1 mrad from the path's rotation), ``start = "ik"`` (default) moves it there before t = 0 by
+damped-least-squares IK from q0 (``redopt.ik.solve_task``: the redundant joints stay near q0, no
 simulated time passes); ``start = "as_is"`` starts at q0 and lets the tracking law close the gap.
 See docs/scenarios.md for the file format.
 
@@ -29,12 +30,13 @@ from .amsip import COMBINE_MODES, PotentialOptions
 from .config import Table, file_error, parse_toml, read_toml
 from .errors import ConfigError, RedoptError, UnknownNameError, ValueRangeError, did_you_mean
 from .geometry import MAX_BODIES, MAX_DISTANCE, MAX_SIZE, SHAPES, Body, World
-from .ik import solve_position
+from .ik import solve_task
 from .orientation import OrientationPath
 from .perturb import Perturbation, instance, read_perturbation
 from .plant import PLANT_KEYS, Plant, make_plant, read_plant_table
 from .presets import MAX_PLANAR_LINKS, MAX_RADIUS, PRESETS, load_robot, planar
 from .robot import Robot, freeze
+from .task import task_error
 from .trajectory import SCALINGS, Arc, HandPath, Segment, Trajectory, Waypoints, as_point
 
 __all__ = ["Scenario", "load_scenario", "load_instance", "scenario_file", "shipped_scenarios", "START_MODES"]
@@ -45,6 +47,7 @@ TASKS = ("position", "pose")
 ROBOT_PRESETS = ("pa10", "panda", "iiwa14")
 """Presets a scenario names as a string (``robot = "panda"``); ``planar`` takes a table."""
 _ON_PATH_TOL = 1e-3  # [m]
+_ON_PATH_ANGLE_TOL = 1e-3  # [rad]
 _REACH_SAMPLES = 41
 H_RANGE = (1e-4, 1.0)
 """Allowed control period h [s]."""
@@ -407,28 +410,48 @@ def _potential(top: Table) -> PotentialOptions:
 
 def _start(robot: Robot, trajectory: Trajectory, q0: Array, start: str, source: str) -> Array:
     p0 = trajectory.position(0.0)
-    if start == "as_is" or np.linalg.norm(robot.hand_position(q0) - p0) <= _ON_PATH_TOL:
+    R0 = trajectory.rotation(0.0) if trajectory.orientation is not None else None
+    if start == "as_is" or _on_target(robot, q0, p0, R0):
         return q0
-    res = solve_position(robot, p0, q0, iterations=200, tol=1e-9)
+    res = solve_task(robot, p0, q0, R0, iterations=200, tol=1e-9)
     if not res.converged:
         raise ConfigError(
             f"{source}: path: the path start {np.round(p0, 4).tolist()} m is out of reach from q0_deg "
-            f"(IK stopped {res.error:.4f} m away)"
+            f"(IK stopped {res.error:.4f} m away{_angle_text(res.angle_error, R0)})"
         )
     return res.q
 
 
+def _on_target(robot: Robot, q: Array, p: Array, R: Array | None) -> bool:
+    """Whether the hand at q is within 1 mm (and, for a pose task, 1 mrad) of the target."""
+    if R is None:
+        return bool(np.linalg.norm(robot.hand_position(q) - p) <= _ON_PATH_TOL)
+    T = robot.hand_pose(q)
+    e = task_error(robot, T[:3, 3], p, T[:3, :3], R)
+    rows = robot.task_rows
+    linear = np.linalg.norm([x for x, r in zip(e, rows, strict=True) if r < 3])
+    angle = np.linalg.norm([x for x, r in zip(e, rows, strict=True) if r >= 3])
+    return bool(linear <= _ON_PATH_TOL and angle <= _ON_PATH_ANGLE_TOL)
+
+
+def _angle_text(angle: Any, R: Array | None) -> str:
+    return "" if R is None else f" and {float(angle):.4f} rad from the orientation"
+
+
 def _check_reachable(robot: Robot, trajectory: Trajectory, q0: Array, source: str) -> None:
-    """IK chained along the path from q0: every sample point must be reached within 1 mm."""
+    """IK chained along the path from q0: every sample point (and, for a pose task, the path's
+    rotation there) must be reached within 1 mm (and 1 mrad)."""
     q = q0
+    pose = trajectory.orientation is not None
     for s in np.linspace(0.0, 1.0, _REACH_SAMPLES):
         t = s * trajectory.duration
         p = trajectory.position(t)
-        res = solve_position(robot, p, q, iterations=100, tol=1e-6)
-        if res.error > _ON_PATH_TOL:
+        R = trajectory.rotation(t) if pose else None
+        res = solve_task(robot, p, q, R, iterations=100, tol=1e-6)
+        if res.error > _ON_PATH_TOL or res.angle_error > _ON_PATH_ANGLE_TOL:
             raise ConfigError(
                 f"{source}: path: the point {np.round(p, 4).tolist()} m (t = {t:.2f} s) is out of reach "
-                f"(IK from the previous path point stopped {res.error:.4f} m away)"
+                f"(IK from the previous path point stopped {res.error:.4f} m away{_angle_text(res.angle_error, R)})"
             )
         q = res.q
 

@@ -29,6 +29,7 @@ from .errors import ResolverError
 from .interrupt import is_real
 from .manipulability import amsi as amsi_fn
 from .manipulability import omega as omega_fn
+from .orientation import orientation_error
 from .plant import Plant
 from .resolver import Command, Observation, Resolver
 from .run import STEP_ARRAYS, Run
@@ -236,12 +237,17 @@ def _step_record(
     T = robot.fk(q)
     d = world.distances(q, frames=T).distance  # exact for every pair: the log is the truth the metrics use
     a = float(amsi_fn(robot, q))
+    angle = 0.0
+    if obs.target_rotation is not None and robot.orientation_rows:
+        e = orientation_error(obs.target_rotation, T[-1, :3, :3])[list(robot.orientation_rows)]
+        angle = float(np.linalg.norm(e))
     return {
         "t": obs.t,
         "q": np.array(q),
         "qdot": u,
         "hand": T[-1, :3, 3].copy(),
         "target": np.array(obs.target),
+        "orientation_error": angle,
         "compute_time": elapsed,
         "compute_cpu": cpu,
         "amsi": a,

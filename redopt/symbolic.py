@@ -9,6 +9,7 @@ inactive (smallest singular value of J_n above ``DAMPING_EPS``).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import casadi as ca
@@ -21,6 +22,7 @@ if TYPE_CHECKING:
 __all__ = [
     "frames",
     "hand_position",
+    "hand_rotation",
     "point_positions",
     "hand_jacobian",
     "task_jacobian",
@@ -82,11 +84,12 @@ def _chain_frames(chain: Chain, q: Sym) -> list[Sym]:
     return out
 
 
-def task_jacobian(robot: Robot, q: Sym) -> Sym:
-    """The task rows of the 6-row hand Jacobian (m x dof): linear rows by algorithmic
-    differentiation, angular rows the joints' world axes (zero for prismatic joints)."""
-    rows = list(robot.task_rows)
-    T = frames(robot, q)
+def task_jacobian(robot: Robot, q: Sym, rows: Sequence[int] | None = None, T: list[Sym] | None = None) -> Sym:
+    """The task rows (or ``rows``) of the 6-row hand Jacobian (m x dof): linear rows by algorithmic
+    differentiation, angular rows the joints' world axes (zero for prismatic joints). ``T``: the
+    frames of q (:func:`frames`) when the caller has them."""
+    rows = list(robot.task_rows if rows is None else rows)
+    T = frames(robot, q) if T is None else T
     linear = ca.jacobian(T[-1][:3, 3], q)
     if max(rows) < 3:
         return linear[rows, :]
@@ -112,6 +115,11 @@ def link_ends(robot: Robot, T: list[Sym]) -> list[tuple[Sym, Sym]]:
 def hand_position(robot: Robot, q: Sym) -> Sym:
     """Hand position (3x1) [m]."""
     return frames(robot, q)[-1][:3, 3]
+
+
+def hand_rotation(robot: Robot, q: Sym) -> Sym:
+    """Hand rotation (3x3), world-aligned (the rotation of ``Robot.hand_pose``)."""
+    return frames(robot, q)[-1][:3, :3]
 
 
 def point_positions(robot: Robot, q: Sym) -> list[Sym]:

@@ -175,12 +175,28 @@ class Trajectory:
         Returns (positions (count, 3), visible (count,)): a preview time beyond ``t + window``
         [s] is not visible and its position is that of the farthest visible time, t + window.
         """
+        times, visible = self.preview_times(t, interval, count, window)
+        return self.position(times), visible
+
+    def preview_rotations(
+        self, t: float, interval: float, count: int, window: float = np.inf
+    ) -> tuple[Array, NDArray[np.bool_]]:
+        """A pose task's previewed target rotations R_d at the times of :meth:`preview` (those
+        beyond the window at t + window): (rotations (count, 3, 3), visible (count,))."""
+        times, visible = self.preview_times(t, interval, count, window)
+        return self.rotation(times), visible
+
+    def preview_times(
+        self, t: float, interval: float, count: int, window: float = np.inf
+    ) -> tuple[Array, NDArray[np.bool_]]:
+        """The times (count,) [s] the previews of :meth:`preview` are taken at, t + i interval
+        clipped to t + window, and which of them are visible (count,)."""
         require_positive(interval, "interval")
         if int(count) != count or count < 1:
             raise ValueRangeError(f"count: expected a whole number >= 1 of preview times, got {count!r}")
         times = t + interval * np.arange(1, int(count) + 1)
         visible = times <= t + window + 1e-12
-        return self.position(np.minimum(times, t + window)), visible
+        return np.minimum(times, t + window), visible
 
 
 def as_point(x: Any, name: str) -> tuple[float, float, float]:

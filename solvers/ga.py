@@ -4,9 +4,10 @@ populations carried across calls.
 For each preview index i there is one population of joint vectors (real-coded, within limits).
 Each call breeds a new generation from the last one (elitism, tournament selection, blend
 crossover, Gaussian mutation, immigrants: the current q and random configurations), repairs every
-individual onto its current hand target by a few damped-least-squares IK iterations (written back,
-Lamarckian), and evaluates fitness = AMSIP where the repaired hand is within ``hand_tolerance`` of
-the target and the limits hold, else 0. All populations are evaluated in one batch.
+individual onto its current hand target (a pose task: its target pose, position and rotation) by a
+few damped-least-squares IK iterations (written back, Lamarckian), and evaluates fitness = AMSIP
+where the repaired hand is within ``hand_tolerance`` of the target (and ``angle_tolerance`` of its
+rotation) and the limits hold, else 0. All populations are evaluated in one batch.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from redopt.errors import ValueRangeError
-from redopt.ik import solve_position
+from redopt.ik import solve_position, solve_task
 from redopt.robot import Robot
 from redopt.settings import Settings, setting
 
@@ -94,6 +95,14 @@ class GASettings(GAOptions):
     hand_tolerance: float = setting(
         "Hand error above which an individual's fitness is 0", default=1e-3, unit="m", low=0.0, high=1.0, low_open=True
     )
+    angle_tolerance: float = setting(
+        "A pose task's hand orientation error above which an individual's fitness is 0",
+        default=1e-3,
+        unit="rad",
+        low=0.0,
+        high=3.2,
+        low_open=True,
+    )
     switch_threshold: float = setting(
         "Largest joint change of the best individual between calls that still counts as the same basin",
         default=0.25,
@@ -140,12 +149,23 @@ class OneStepGA:
         self.fit: Array | None = None  # (P, N)
         self._best: Array | None = None
 
-    def evaluate(self, Q: Array, targets: Array) -> tuple[Array, Array]:
-        """Repair Q (P, N, dof) onto targets (P, 3) and score; returns (repaired Q, fitness)."""
+    def evaluate(self, Q: Array, targets: Array, rotations: Array | None = None) -> tuple[Array, Array]:
+        """Repair Q (P, N, dof) onto targets (P, 3) (and, for a pose task, rotations (P, 3, 3)) and
+        score; returns (repaired Q, fitness)."""
         tgt = np.broadcast_to(targets[:, None, :], Q.shape[:-1] + (3,))
-        res = solve_position(self.robot, tgt, Q, iterations=self.s.ik_iterations, tol=1e-7, damping=self.s.ik_damping)
+        if rotations is None:
+            res = solve_position(
+                self.robot, tgt, Q, iterations=self.s.ik_iterations, tol=1e-7, damping=self.s.ik_damping
+            )
+            ok = res.error < self.s.hand_tolerance
+        else:
+            rot = np.broadcast_to(rotations[:, None, :, :], Q.shape[:-1] + (3, 3))
+            res = solve_task(
+                self.robot, tgt, Q, rot, iterations=self.s.ik_iterations, tol=1e-7, damping=self.s.ik_damping
+            )
+            ok = (res.error < self.s.hand_tolerance) & (res.angle_error < self.s.angle_tolerance)
         Q = res.q
-        ok = (res.error < self.s.hand_tolerance) & self.robot.within_limits(Q)
+        ok = ok & self.robot.within_limits(Q)
         fit = np.zeros(Q.shape[:-1])
         if np.any(ok):
             fit[ok] = self.fitness_fn(Q[ok])
@@ -179,14 +199,18 @@ class OneStepGA:
         new = np.concatenate([elites, children, immigrants], axis=1)
         return np.clip(new, self.robot.lower, self.robot.upper)
 
-    def step(self, q: Array, targets: Array) -> GAStep:
-        """One control call: ``generations_per_step`` generations on the targets (P, 3) [m], from the
-        current configuration q (dof,) [rad]."""
+    def step(self, q: Array, targets: Array, rotations: Array | None = None) -> GAStep:
+        """One control call: ``generations_per_step`` generations on the targets (P, 3) [m] (and,
+        for a pose task, the target rotations (P, 3, 3)), from the current configuration q (dof,) [rad]."""
         targets = np.asarray(targets, dtype=float).reshape(self.count, 3)
+        if rotations is not None:
+            rotations = np.asarray(rotations, dtype=float).reshape(self.count, 3, 3)
+        elif self.robot.orientation_rows:
+            raise ValueRangeError("rotations: a pose task's GA repairs onto poses: give the target rotations")
         if self.pop is None or self.fit is None:
-            self.pop, self.fit = self.evaluate(self._initial(q), targets)
+            self.pop, self.fit = self.evaluate(self._initial(q), targets, rotations)
         for _ in range(self.s.generations_per_step):
-            self.pop, self.fit = self.evaluate(self._breed(self.pop, self.fit, q), targets)
+            self.pop, self.fit = self.evaluate(self._breed(self.pop, self.fit, q), targets, rotations)
         idx = np.argmax(self.fit, axis=1)
         best = self.pop[np.arange(self.count), idx]
         switched = (

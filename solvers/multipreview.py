@@ -109,7 +109,8 @@ class PreviewResolver(Resolver, GAOptions):
     def shapes(self, obs: Observation) -> tuple[Array, dict[str, Any]]:
         """The imaginary manipulator's shapes q~_d(t_i*) (p, dof) for this period, and logs."""
         targets, visible = obs.preview(self.interval, self.count)
-        res = self.ga.step(obs.q, targets)
+        rotations = obs.preview_orientation(self.interval, self.count)[0] if obs.robot.orientation_rows else None
+        res = self.ga.step(obs.q, targets, rotations)
         info = {
             "q_tilde": res.best,
             "ga_best_fitness": res.best_fitness,

@@ -48,7 +48,7 @@ def test_the_preview_resolvers_pass_the_declared_ga_settings_on():
     assert r.ga_settings.population == 12 and r.ga_settings.elite == 1 and r.ga_settings.ik_iterations == 5
     assert set(GAOptions.parameters()) <= set(MultiPreview.parameters())  # declared once, in solvers.ga
     engine_only = set(GASettings.parameters()) - set(GAOptions.parameters())
-    assert engine_only == {"init_sigma", "ik_damping", "hand_tolerance", "switch_threshold"}
+    assert engine_only == {"init_sigma", "ik_damping", "hand_tolerance", "angle_tolerance", "switch_threshold"}
     assert not engine_only & set(MultiPreview.parameters())
     assert r.ga_settings.init_sigma == GASettings.parameters()["init_sigma"].default
 

@@ -26,6 +26,8 @@ SCENE = ROOT / "benchmarks" / "smoke_scene.toml"
 LEGACY = Path(__file__).parent / "data" / "legacy_results"
 LEGACY_RUN = "938cb29942b4e65e"  # pinv, seed 0: in the table and with its run folder
 LEGACY_JOURNALLED = "98fcb51fb85d0c60"  # gradient(gain=50), seed 1: in the journal only
+ADDED_ARRAYS = ("orientation_error",)  # step arrays added since the legacy version (its runs are position tasks)
+ADDED_COLUMNS = {"geometry", "orientation_rms_rad", "orientation_max_rad"}  # results columns added since
 
 
 def _case(**over) -> Case:
@@ -100,7 +102,9 @@ def test_a_run_without_steps_has_empty_arrays_of_the_right_widths():
 def test_a_run_folder_of_the_earlier_version_loads_and_saves_the_same(tmp_path):
     run = load_run(LEGACY, LEGACY_RUN)
     assert run.steps == 50 and run.status == "ok" and run.resolver == "pinv"
-    assert list(run.arrays) == list(STEP_ARRAY_NAMES) and run.q_final.shape == (7,)
+    assert list(run.arrays) == [a for a in STEP_ARRAY_NAMES if a not in ADDED_ARRAYS] and run.q_final.shape == (7,)
+    m = redopt.metrics(run)  # a log without the orientation error is a position task's: 0
+    assert m["orientation_rms_rad"] == 0.0 and m["orientation_max_rad"] == 0.0
     assert isinstance(run.pair_names, tuple) and run.scenario_source.endswith("smoke_scene.toml")
     run.save(tmp_path / "again")
     folder = LEGACY / "runs" / LEGACY_RUN
@@ -175,9 +179,10 @@ def test_a_results_directory_of_the_earlier_version_loads():
     assert sorted(df["case_id"]) == sorted(["938cb29942b4e65e", "8d053418bcffc8ed", LEGACY_JOURNALLED])
     assert (df["status"] == "ok").all() and (df["steps"] == 50).all()
     table = pd.read_parquet(LEGACY / "results.parquet")
-    # the table as written, plus the columns added since, empty ("geometry")
+    # the table as written, plus the columns added since, empty ("geometry", the orientation errors)
     pd.testing.assert_frame_equal(df.iloc[: len(table)][list(table.columns)], table, check_exact=True)
-    assert set(df.columns) - set(table.columns) == {"geometry"} and df["geometry"].isna().all()
+    assert set(df.columns) - set(table.columns) == ADDED_COLUMNS
+    assert all(df[c].isna().all() for c in ADDED_COLUMNS)
 
 
 def test_resume_of_a_results_directory_of_the_earlier_version(tmp_path):

@@ -36,6 +36,8 @@ _QUALITY = [
     ("amsi_mean", "AMSI mean", 1.0, "{:.4g}"),
     ("omega_mean", "omega mean", 1.0, "{:.4f}"),
 ]
+_ORIENTATION = [("orientation_rms_rad", "orient RMS [mrad]"), ("orientation_max_rad", "orient max [mrad]")]
+"""Shown after the tracking columns when some row has a pose task (a nonzero orientation error)."""
 _BUSY_SHARE = 0.85  # a timed run that got less of its core than this shared it
 METRICS_DOC = "docs/metrics.md"
 """The page, in the redopt repository, that says how to read every column and score."""
@@ -49,6 +51,8 @@ COLUMN_DEFINITIONS = {
     "runs ok": "runs that completed / runs; a deterministic resolver on an unperturbed scene runs once for all seeds",
     "flag": "COLLIDES: some run has a link inside a body; FAILED: some run failed. Flagged rows are not ranked",
     "track RMS / max": "hand position error |r(q) - r_d| over the run, root mean square and maximum [um]",
+    "orient RMS / max": "a pose task's hand orientation error (the angle between the hand's rotation and its target) "
+    "over the run, root mean square and maximum [mrad]; shown when some run has a pose task",
     "AMSIP mean": "mean over the run of the avoidance manipulability shape index with the obstacle potential",
     "AMSI mean": "mean of the avoidance manipulability shape index (volumes of the avoidance ellipsoids)",
     "omega mean": "mean hand manipulability sqrt(det(J J^T))",
@@ -90,10 +94,20 @@ def clean_labels(df: pd.DataFrame, scn: str) -> list[str]:
     return sorted(label for label, x in g.groupby("label") if not _flag(x))
 
 
+def _has_pose_task(df: pd.DataFrame) -> bool:
+    """Whether some row has a pose task's orientation error (0 or empty for position tasks)."""
+    return bool(
+        all(c in df for c, _ in _ORIENTATION)
+        and (pd.to_numeric(df["orientation_max_rad"], errors="coerce").fillna(0.0) > 0).any()
+    )
+
+
 def summary_table(df: pd.DataFrame) -> pd.DataFrame:
-    """Per (scenario, label, plant): mean/spread of each metric over seeds, compute time as the
+    """Per (scenario, label, plant): mean/spread of each metric over seeds (the orientation error's
+    only when some row has a pose task), compute time as the
     median over seeds of each run's median and p95 [s], and relative to the fastest label."""
     rows = []
+    pose = _has_pose_task(df)
     for (scn, label, plant), g in df.groupby(["scenario", "label", "plant"], sort=True):
         ok = g[g["status"] == "ok"]
         stands = (
@@ -105,6 +119,9 @@ def summary_table(df: pd.DataFrame) -> pd.DataFrame:
         row: dict[str, Any] = {"scenario": scn, "label": label, "plant": plant, "runs ok": runs, "flag": _flag(g)}
         for col, head, scale, fmt in _QUALITY:
             row[head] = _mean_std(ok[col], scale, fmt)
+            if col == "tracking_max_m" and pose:
+                for ocol, ohead in _ORIENTATION:
+                    row[ohead] = _mean_std(ok[ocol], 1e3, "{:.3g}")
         row["min clearance [mm]"] = f"{ok['min_clearance_m'].min() * 1e3:.2f}" if len(ok) else "n/a"
         row["collision steps / run"] = f"{ok['collision_steps'].mean():.1f}" if len(ok) else "n/a"
         row["limit hits / run"] = f"{ok['limit_hits'].mean():.1f}" if len(ok) else "n/a"
@@ -351,7 +368,10 @@ def write_report(directory: str | Path, out: str | Path | None = None) -> Path:
             cells = (markdown_cell(r[c]) for c in ("case_id", "scenario", "label", "seed", "reason"))
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
-    lines += ["## Columns", ""] + [f"- **{k}**: {v}" for k, v in COLUMN_DEFINITIONS.items()]
+    pose = _has_pose_task(df)
+    lines += ["## Columns", ""] + [
+        f"- **{k}**: {v}" for k, v in COLUMN_DEFINITIONS.items() if pose or k != "orient RMS / max"
+    ]
     lines += ["", f"Every column of results.csv: {_READING}", ""]
     path = dest / "report.md"
     path.write_text("\n".join(lines))

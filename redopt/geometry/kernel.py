@@ -191,15 +191,24 @@ _HAND_KERNELS: weakref.WeakKeyDictionary[Robot, FastFunction] = weakref.WeakKeyD
 
 
 def hand_kernel(robot: Robot) -> FastFunction:
-    """Compiled q (dof,) -> (hand position (3,) [m], hand Jacobian (3, dof) [m/rad]) of ``robot``,
-    built once per robot object (and dropped with it). The returned arrays are reused by the next
-    call."""
+    """Compiled kinematics of ``robot``'s hand, built once per robot object (and dropped with it).
+
+    For a position task: q (dof,) -> (hand position (3,) [m], hand Jacobian (3, dof) [m/rad]).
+    For a task with angular rows (a pose task): q -> (hand position (3,), the 6-row hand Jacobian
+    (6, dof) (linear rows [m/rad], then angular rows, world axes), hand rotation (3, 3)). The
+    returned arrays are reused by the next call."""
     kernel = _HAND_KERNELS.get(robot)
     if kernel is None:
         q = ca.SX.sym("q", robot.dof)
-        hand = symbolic.hand_position(robot, q)
+        if robot.orientation_rows:
+            T = symbolic.frames(robot, q)
+            J = symbolic.task_jacobian(robot, q, rows=range(6), T=T)
+            outputs = [T[-1][:3, 3], ca.densify(J), ca.densify(T[-1][:3, :3])]
+        else:
+            hand = symbolic.hand_position(robot, q)
+            outputs = [hand, ca.densify(ca.jacobian(hand, q))]
         kernel = fast(
-            ca.Function("hand_kernel", [q], [hand, ca.densify(ca.jacobian(hand, q))]),
+            ca.Function("hand_kernel", [q], outputs),
             label=f"the hand kinematics of {robot.name}",
         )
         _HAND_KERNELS[robot] = kernel

@@ -1,0 +1,458 @@
+"""6-D pose tasks in the paper's resolvers (docs/method.md section 2): the pose Jacobian, the
+orientation targets and error, the pose IK, the law, the GA's repair onto previewed poses, the
+orientation metrics, and position tasks left bit for bit as they were."""
+
+from __future__ import annotations
+
+import tomllib
+
+import numpy as np
+import pytest
+
+import redopt
+from redopt import registry
+from redopt.chain import rpy_matrix
+from redopt.errors import ConfigError
+from redopt.geometry import hand_kernel
+from redopt.ik import solve_position, solve_task
+from redopt.manipulability import damped_pinv
+from redopt.orientation import OrientationPath, orientation_error, rotation_angle
+from redopt.resolved_rate import ResolvedRateLaw
+from redopt.resolver import Command, Resolver
+from redopt.scenario import scenario_file, scenario_from_dict
+from redopt.simulate import observe
+from redopt.task import task_velocity
+from redopt.trajectory import Segment, Trajectory
+from solvers.pinv import Gradient
+
+POS_RMS = 10e-6  # [m]
+ANGLE_RMS = 1e-3  # [rad]
+
+
+def _panda_dict(**over) -> dict:
+    d = {
+        "name": "panda_pose",
+        "robot": "panda",
+        "task": "pose",
+        "q0_deg": [0, -45, 0, -135, 0, 90, 45],
+        "h": 0.03,
+        "kp": 10.0,
+        "path": {
+            "type": "segment",
+            "start": [0.45, -0.15, 0.45],
+            "end": [0.45, 0.15, 0.45],
+            "duration": 3.0,
+            "orientation_rpy_deg": [180, 0, 0],
+        },
+    }
+    d.update(over)
+    return d
+
+
+def _pa10_dict() -> dict:
+    with open(scenario_file("straight"), "rb") as f:
+        d = tomllib.load(f)
+    d["task"] = "pose"
+    d["path"]["orientation_rpy_deg"] = [180, 0, 0]  # the flange pointing down at the box
+    return d
+
+
+@pytest.fixture(scope="module")
+def panda_pose() -> redopt.Scenario:
+    return scenario_from_dict(_panda_dict())
+
+
+@pytest.fixture(scope="module")
+def pa10_pose() -> redopt.Scenario:
+    return scenario_from_dict(_pa10_dict(), "<straight as a pose task>")
+
+
+@pytest.fixture(scope="module")
+def panda_runs(panda_pose) -> dict[str, redopt.Run]:
+    return {name: redopt.simulate(panda_pose, registry.make(name), seed=0) for name in ("multipreview", "predictive")}
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    return np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+
+
+def _exp(w: np.ndarray) -> np.ndarray:
+    """Rodrigues' formula: the rotation of rotation vector w."""
+    theta = np.linalg.norm(w)
+    K = _skew(w / theta)
+    return np.eye(3) + np.sin(theta) * K + (1 - np.cos(theta)) * K @ K
+
+
+# -- kinematics --------------------------------------------------------------------------------
+
+
+def _fd_pose_jacobian(robot: redopt.Robot, q: np.ndarray, step: float = 1e-6) -> np.ndarray:
+    """Central differences of hand_pose: linear rows from the position, angular rows from the
+    rotation log, log(R(q + h e_j) R(q - h e_j)^T) / 2h (world frame)."""
+    cols = []
+    for j in range(robot.dof):
+        dq = np.zeros(robot.dof)
+        dq[j] = step
+        Tp, Tm = robot.hand_pose(q + dq), robot.hand_pose(q - dq)
+        cols.append(np.r_[Tp[:3, 3] - Tm[:3, 3], orientation_error(Tp[:3, :3], Tm[:3, :3])] / (2 * step))
+    return np.array(cols).T
+
+
+@pytest.mark.parametrize("name", ["pa10", "panda", "planar"])
+def test_pose_jacobian_is_the_derivative_of_the_hand_pose(name, rng):
+    robot = redopt.planar(4, [0.4, 0.3, 0.2, 0.1]) if name == "planar" else getattr(redopt.presets, name)()
+    pose = robot.with_task("pose")
+    assert pose.task_rows == ((0, 1, 5) if name == "planar" else (0, 1, 2, 3, 4, 5))
+    for q in robot.random_configurations(rng, 4):
+        J6 = robot.hand_jacobian(q, rows="pose")
+        fd = _fd_pose_jacobian(robot, q)
+        np.testing.assert_allclose(J6, fd, atol=1e-8)
+        np.testing.assert_allclose(pose.task_jacobian(q), fd[list(pose.task_rows)], atol=1e-8)
+        np.testing.assert_array_equal(robot.hand_jacobian(q), J6[:3])
+        # the compiled hand kernel of a pose task: position, the 6-row Jacobian and the rotation
+        hand, J, R = hand_kernel(pose)(q)
+        T = robot.hand_pose(q)
+        np.testing.assert_allclose(hand, T[:3, 3], atol=1e-12)
+        np.testing.assert_allclose(J, J6, atol=1e-12)
+        np.testing.assert_allclose(R, T[:3, :3], atol=1e-12)
+
+
+def test_the_hand_kernel_of_a_position_task_is_unchanged(pa10):
+    """Two outputs, hand (3,) and its Jacobian (3, dof), as before pose tasks existed."""
+    out = hand_kernel(pa10)(np.deg2rad([0, 30, 0, 60, 0, 45, 0]))
+    assert len(out) == 2 and out[0].shape == (3,) and out[1].shape == (3, 7)
+
+
+@pytest.mark.parametrize("name", ["pa10", "panda"])
+def test_amsi_and_omega_of_a_pose_task(name, rng):
+    """Rank-1 avoidance matrices (a 1-D null space), the wrist dropped; the CasADi twin (the
+    gradient resolver's) equals numpy with the numpy damping passed in."""
+    import casadi as ca
+
+    from redopt import symbolic
+    from redopt.manipulability import avoidance_matrices, damping
+
+    robot = getattr(redopt.presets, name)().with_task("pose")
+    assert "wrist" not in robot.point_names and set(robot.ranks.tolist()) == {1}
+    qs, lam = ca.SX.sym("q", robot.dof), ca.SX.sym("lambda2")
+    f = ca.Function("f", [qs, lam], [symbolic.amsi(robot, qs, damping2=lam), symbolic.omega(robot, qs)])
+    for q in robot.random_configurations(rng, 6):
+        J = robot.task_jacobian(q)
+        assert J.shape == (6, 7)
+        if not damping(J @ J.T):  # the exact projector: rank 1, AMSI the sum of the segments' lengths
+            s = np.linalg.svd(avoidance_matrices(robot, q), compute_uv=False)  # (P, 3)
+            assert s[:, 1].max() < 1e-9
+            np.testing.assert_allclose(redopt.amsi(robot, q), s[:, 0].sum(), rtol=1e-10)
+        a, o = f(q, float(damping(J @ J.T)))
+        assert float(a) == pytest.approx(float(redopt.amsi(robot, q)), rel=1e-12)
+        assert float(o) == pytest.approx(float(np.sqrt(np.linalg.det(J @ J.T))), rel=1e-12)
+
+
+# -- orientation targets and error ---------------------------------------------------------------
+
+
+def test_orientation_error_is_the_rotation_vector_of_the_relative_rotation(rng):
+    for _ in range(20):
+        R = _exp(rng.normal(size=3))
+        axis = rng.normal(size=3)
+        w = axis / np.linalg.norm(axis) * rng.uniform(0.01, 3.0)
+        R_target = _exp(w) @ R  # turned by w in the world frame
+        np.testing.assert_allclose(orientation_error(R_target, R), w, atol=1e-12)
+        np.testing.assert_allclose(orientation_error(R, R_target), -w, atol=1e-12)
+        cos = (np.trace(R_target @ R.T) - 1) / 2  # the angle's closed form
+        assert rotation_angle(R_target, R) == pytest.approx(np.arccos(cos), abs=1e-7)
+    # about z by a: (0, 0, a)
+    a = 0.7
+    Rz = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+    np.testing.assert_allclose(orientation_error(Rz, np.eye(3)), [0, 0, a], atol=1e-15)
+    batch = orientation_error(np.broadcast_to(Rz, (4, 2, 3, 3)), np.eye(3))
+    assert batch.shape == (4, 2, 3)
+
+
+def test_one_pair_and_a_batch_give_the_same_orientation_error(rng):
+    """One pair takes a scalar path (Shepperd's quaternion), a batch scipy's: the same rotation
+    vectors, near 0 and near pi too."""
+    angles = np.r_[rng.uniform(0, 1e-4, 50), rng.uniform(0, np.pi, 200), np.pi - rng.uniform(1e-9, 1e-3, 50)]
+    axes = rng.normal(size=(len(angles), 3))
+    w = axes / np.linalg.norm(axes, axis=1, keepdims=True) * angles[:, None]
+    R = np.stack([_exp(rng.normal(size=3)) for _ in angles])
+    R_target = np.stack([_exp(x) if np.linalg.norm(x) > 0 else np.eye(3) for x in w]) @ R
+    batch = orientation_error(R_target, R)
+    single = np.array([orientation_error(a, b) for a, b in zip(R_target, R, strict=True)])
+    np.testing.assert_allclose(single, batch, atol=1e-12)
+    np.testing.assert_allclose(single, w, atol=1e-9)
+    np.testing.assert_array_equal(orientation_error(np.eye(3), np.eye(3)), np.zeros(3))
+
+
+def test_slerped_orientation_path():
+    keys = [[180, 0, 0], [150, 10, 20], [90, -30, 45]]
+    s_keys = [0.0, 0.3, 1.0]
+    path = OrientationPath.from_rpy_deg(keys, s_keys)
+    for s, k in zip(s_keys, keys, strict=True):  # the keys, endpoints included
+        np.testing.assert_allclose(path.rotation(s), rpy_matrix(np.deg2rad(k)), atol=1e-12)
+    assert path.rotation(np.array([0.1, 0.5])).shape == (2, 3, 3)
+    np.testing.assert_allclose(path.rotation(-1.0), path.rotation(0.0))  # clipped to [0, 1]
+    d = 1e-6
+    for lo, hi in zip(s_keys[:-1], s_keys[1:], strict=True):
+        inside = np.linspace(lo, hi, 7)[1:-1]
+        rates = path.rate(inside)
+        np.testing.assert_array_equal(rates, np.broadcast_to(rates[0], rates.shape))  # constant per piece
+        for s, w in zip(inside, rates, strict=True):
+            fd = orientation_error(path.rotation(s + d), path.rotation(s - d)) / (2 * d)
+            np.testing.assert_allclose(fd, w, atol=1e-7)
+        # constant speed: the angle from the piece's first key grows linearly in s
+        angles = rotation_angle(path.rotation(inside), path.rotation(lo))
+        np.testing.assert_allclose(angles, np.linalg.norm(rates[0]) * (inside - lo), atol=1e-12)
+    const = OrientationPath.from_rpy_deg([[180, 0, 0]])
+    np.testing.assert_array_equal(const.rotation(0.4), rpy_matrix(np.deg2rad([180, 0, 0])))
+    np.testing.assert_array_equal(const.rate(np.array([0.2, 0.9])), np.zeros((2, 3)))
+
+
+def test_trajectory_angular_velocity_is_the_derivative_of_its_rotation():
+    orient = OrientationPath.from_rpy_deg([[180, 0, 0], [150, 10, 20], [120, 0, 40]], [0, 0.4, 1])
+    traj = Trajectory(Segment((0.4, 0, 0.4), (0.4, 0.2, 0.4)), 3.0, orientation=orient)
+    d = 1e-6
+    for t in (0.3, 0.9, 1.7, 2.6):
+        fd = orientation_error(traj.rotation(t + d), traj.rotation(t - d)) / (2 * d)
+        np.testing.assert_allclose(traj.angular_velocity(t), fd, atol=1e-7)
+    np.testing.assert_array_equal(traj.angular_velocity(np.array([-1.0, 3.0, 5.0])), np.zeros((3, 3)))
+
+
+# -- IK ------------------------------------------------------------------------------------------
+
+
+def test_pose_ik_converges_in_a_batch(rng):
+    robot = redopt.panda().with_task("pose")
+    q_goal = robot.random_configurations(rng, 16) * 0.7  # away from the limits
+    T = robot.hand_pose(q_goal)
+    q_init = np.clip(q_goal + rng.normal(0, 0.15, q_goal.shape), robot.lower, robot.upper)
+    res = solve_task(robot, T[:, :3, 3], q_init, T[:, :3, :3], iterations=100, tol=1e-9)
+    assert res.converged.all() and res.q.shape == q_init.shape
+    got = robot.hand_pose(res.q)
+    assert np.linalg.norm(got[:, :3, 3] - T[:, :3, 3], axis=-1).max() < 1e-9
+    assert rotation_angle(T[:, :3, :3], got[:, :3, :3]).max() < 1e-9
+    assert res.error.max() < 1e-9 and res.angle_error.max() < 1e-9
+    # a looser angle tolerance stops earlier
+    loose = solve_task(robot, T[:, :3, 3], q_init, T[:, :3, :3], iterations=100, tol=1e-9, angle_tol=1e-2)
+    assert loose.converged.all() and loose.angle_error.max() < 1e-2
+    with pytest.raises(ValueError, match="target rotation"):
+        solve_task(robot, T[0, :3, 3], q_init[0])
+
+
+def test_pose_ik_of_a_position_task_is_solve_position(pa10, rng):
+    q = pa10.random_configurations(rng, 5)
+    target = np.array([0.5, 0.1, 0.4])
+    a = solve_task(pa10, target, q, rotation=np.eye(3), iterations=20)
+    b = solve_position(pa10, target, q, iterations=20)
+    assert np.array_equal(a.q, b.q) and np.array_equal(a.error, b.error) and not a.angle_error.any()
+
+
+# -- scenarios -----------------------------------------------------------------------------------
+
+
+def test_a_pose_scenario_starts_on_the_pose(panda_pose):
+    sc = panda_pose
+    assert sc.task == "pose" and sc.robot.task_rows == (0, 1, 2, 3, 4, 5)
+    assert sc.robot.point_names == ("shoulder", "elbow", "forearm")  # the wrist is dropped (rank 0)
+    T = sc.robot.hand_pose(sc.q0)
+    np.testing.assert_allclose(T[:3, 3], [0.45, -0.15, 0.45], atol=1e-9)
+    assert rotation_angle(rpy_matrix(np.deg2rad([180, 0, 0])), T[:3, :3]) < 1e-9
+
+
+def test_the_default_orientation_is_the_hand_rotation_at_q0():
+    d = _panda_dict()
+    del d["path"]["orientation_rpy_deg"]
+    sc = scenario_from_dict(d)
+    R0 = sc.robot.hand_pose(sc.q0_given)[:3, :3]
+    np.testing.assert_allclose(sc.trajectory.rotation(1.0), R0, atol=1e-12)
+    assert rotation_angle(R0, sc.robot.hand_pose(sc.q0)[:3, :3]) < 1e-9
+
+
+def test_an_unreachable_orientation_names_both_errors():
+    d = {
+        "name": "unreachable",
+        "robot": {"preset": "planar", "n": 3},
+        "task": "pose",
+        "q0_deg": [0, 10, 10],
+        "path": {"type": "segment", "start": [0.95, 0, 0], "end": [0.9, 0.1, 0], "duration": 2.0},
+    }
+    d["path"]["orientation_rpy_deg"] = [0, 0, 90]  # at 0.95 m of the 1 m reach the hand cannot point along y
+    with pytest.raises(ConfigError, match=r"path start .* out of reach .* m away and .* rad from the orientation"):
+        scenario_from_dict(d)
+    with pytest.raises(ConfigError, match=r"t = 0.00 s\) is out of reach .* rad from the orientation"):
+        scenario_from_dict({**d, "start": "as_is"})
+
+
+# -- the law and the resolvers ----------------------------------------------------------------------
+
+
+def test_the_pose_law_is_the_task_velocity_through_the_pseudo_inverse(panda_pose, rng):
+    sc, robot = panda_pose, panda_pose.robot
+    q = sc.q0 + rng.normal(0, 0.01, robot.dof)
+    obs = observe(sc, 1.2, q, q)
+    l = rng.normal(size=robot.dof)
+    for t in (obs.t, obs.t + sc.h / 2):
+        T = robot.hand_pose(q)
+        r, v = sc.trajectory.position(t), sc.trajectory.velocity(t)
+        R_d, w_d = sc.trajectory.rotation(t), sc.trajectory.angular_velocity(t)
+        task = task_velocity(robot, 10.0, T[:3, 3], r, v, T[:3, :3], R_d, w_d)
+        J = robot.task_jacobian(q)
+        Jp = damped_pinv(J)
+        np.testing.assert_allclose(ResolvedRateLaw(obs, 10.0)(t, q), Jp @ task, atol=1e-10)
+        pulled = ResolvedRateLaw(obs, 10.0, lambda tt, qq: l)(t, q)
+        np.testing.assert_allclose(J @ pulled, J @ (Jp @ task), atol=1e-9)  # l stays in the null space
+        offset = rng.normal(size=6)
+        np.testing.assert_allclose(
+            ResolvedRateLaw(obs, 10.0, task_offset=offset)(t, q), Jp @ (task - offset), atol=1e-10
+        )
+    start = rng.normal(size=robot.dof)
+    assert np.array_equal(ResolvedRateLaw(obs, 10.0, at_start=start)(obs.t, obs.q), start)
+
+
+@pytest.mark.parametrize("name", ["pinv", "gradient"])
+@pytest.mark.parametrize("scene", ["panda_pose", "pa10_pose"])
+def test_baselines_track_a_pose(request, scene, name):
+    sc = request.getfixturevalue(scene)
+    run = redopt.simulate(sc, registry.make(name), seed=0)
+    m = redopt.metrics(run)
+    assert run.status == "ok", run.reason
+    assert m["tracking_rms_m"] < POS_RMS and m["orientation_rms_rad"] < ANGLE_RMS, m
+    e = run["orientation_error"]
+    assert e.shape == (run.steps,) and np.all(e >= 0)
+    assert m["orientation_rms_rad"] == pytest.approx(float(np.sqrt(np.mean(e**2))), rel=1e-12)
+    assert m["orientation_max_rad"] == float(e.max())
+    # the log is the truth: the recorded error is the angle between the hand and the target
+    k = run.steps // 2
+    T = sc.robot.hand_pose(run["q"][k])
+    assert e[k] == pytest.approx(float(rotation_angle(sc.trajectory.rotation(run["t"][k]), T[:3, :3])), abs=1e-15)
+
+
+def test_a_turning_target_is_tracked(panda_pose):
+    """A slerped target rotation (one piece: a smooth angular velocity): the feed-forward omega_d."""
+    d = _panda_dict()
+    d["path"]["orientation_rpy_deg"] = [[180, 0, 0], [150, 10, 20]]
+    sc = scenario_from_dict(d)
+    run = redopt.simulate(sc, registry.make("pinv"), seed=0)
+    m = redopt.metrics(run)
+    assert m["tracking_rms_m"] < POS_RMS and m["orientation_rms_rad"] < 1e-5, m
+    assert rotation_angle(sc.trajectory.rotation(0.0), sc.trajectory.rotation(3.0)) > 0.5  # it does turn
+
+
+@pytest.mark.parametrize("name", ["multipreview", "predictive"])
+def test_the_paper_controllers_track_a_pose(panda_runs, name):
+    run = panda_runs[name]
+    m = redopt.metrics(run)
+    assert run.status == "ok", run.reason
+    assert m["tracking_rms_m"] < POS_RMS and m["orientation_rms_rad"] < ANGLE_RMS, m
+    assert (run.info["ga_best_fitness"] > 0).all()  # every population found a repaired, scored shape
+
+
+def test_the_ga_repairs_onto_the_previewed_poses(panda_pose, panda_runs):
+    """Each best shape q~_d(t_i*) has its hand on the previewed pose: position and rotation at t + i t~."""
+    sc, run = panda_pose, panda_runs["multipreview"]
+    resolver = registry.make("multipreview")
+    for k in (10, 40, 80):
+        t = run["t"][k]
+        times = t + resolver.horizons
+        T = sc.robot.hand_pose(run.info["q_tilde"][k])
+        assert np.linalg.norm(T[:, :3, 3] - sc.trajectory.position(times), axis=-1).max() < 1e-3
+        assert rotation_angle(sc.trajectory.rotation(times), T[:, :3, :3]).max() < 1e-3
+
+
+def test_the_preview_of_rotations_follows_the_visibility_window():
+    d = _panda_dict(window=0.5)
+    d["path"]["orientation_rpy_deg"] = [[180, 0, 0], [150, 10, 20]]
+    sc = scenario_from_dict(d)
+    obs = observe(sc, 1.0, sc.q0, sc.q0)
+    R, visible = obs.preview_orientation(0.3, 3)
+    _, visible_positions = obs.preview(0.3, 3)
+    assert visible.tolist() == visible_positions.tolist() == [True, False, False]
+    np.testing.assert_array_equal(R, sc.trajectory.rotation(np.array([1.3, 1.5, 1.5])))  # clipped to t + window
+    # the GA repairs onto those clipped poses
+    resolver = registry.make("multipreview")
+    resolver.reset(sc, np.random.default_rng(0))
+    q_tilde, _ = resolver.shapes(obs)
+    T = sc.robot.hand_pose(q_tilde)
+    assert rotation_angle(R, T[:, :3, :3]).max() < 1e-3
+    with pytest.raises(redopt.ValueRangeError, match="visibility window"):
+        obs.orientation_at(1.6)
+    position = observe(redopt.load_scenario("straight"), 1.0, sc.q0, sc.q0)
+    with pytest.raises(ValueError, match="no orientation target"):
+        position.preview_orientation(0.3, 3)
+
+
+# -- position tasks are unchanged --------------------------------------------------------------------
+
+
+def _law_before_pose_tasks(obs, kp, l=None):
+    """ResolvedRateLaw.__call__ of a position task as written before pose tasks (variable damping)."""
+    kernel, rows = hand_kernel(obs.robot), list(obs.robot.task_rows)
+
+    def law(t, q):
+        hand, J3 = kernel(q)
+        J = J3 if rows == [0, 1, 2] else J3[rows]
+        if t == obs.t:
+            r, v = obs.target, obs.target_velocity
+        else:
+            r, v = obs.target_at(t)
+        Jp = damped_pinv(J)
+        task = (v + kp * (r - hand))[rows]
+        qdot = Jp @ task
+        if l is not None:
+            qdot = qdot + l - Jp @ (J @ l)
+        return qdot
+
+    return law
+
+
+class _PinvBefore(Resolver):
+    name = "pinv_before"
+    stochastic = False
+
+    def step(self, obs):
+        return Command(law=_law_before_pose_tasks(obs, self.scenario.kp))
+
+
+class _GradientBefore(Gradient):
+    name = "gradient_before"
+
+    def step(self, obs):
+        from redopt.amsip_gradient import amsip_gradient
+
+        g = amsip_gradient(self.scenario, obs.q, self.fd_step, self._amsi_grad)
+        l = self.gain * g
+        n = np.linalg.norm(l)
+        if n > self.max_speed:
+            l *= self.max_speed / n
+        return Command(law=_law_before_pose_tasks(obs, self.hand_gain, l), info={"grad_norm": float(np.linalg.norm(g))})
+
+
+@pytest.mark.parametrize("name, before", [("pinv", _PinvBefore), ("gradient", _GradientBefore)])
+def test_a_position_task_runs_bit_for_bit_as_before(pinv_runs, name, before):
+    """The PA10 on ``straight``: the law's position path is the arithmetic it had before pose tasks,
+    and the orientation error is 0."""
+    sc = redopt.load_scenario("straight")
+    run = pinv_runs["straight"] if name == "pinv" else redopt.simulate(sc, registry.make(name), seed=0)
+    ref = redopt.simulate(sc, before(), seed=0)
+    for key in ("q", "qdot", "hand", "amsi", "amsip", "omega", "distance"):
+        assert np.array_equal(run[key], ref[key]), key
+    assert np.array_equal(run["orientation_error"], np.zeros(run.steps))
+    m = redopt.metrics(run)
+    assert m["orientation_rms_rad"] == 0.0 and m["orientation_max_rad"] == 0.0
+
+
+def test_the_report_shows_the_orientation_only_for_pose_tasks():
+    from pathlib import Path
+
+    from redopt.bench import load
+    from redopt.bench.report import summary_table
+
+    df = load(Path(__file__).parent / "data" / "legacy_results")
+    assert "orient RMS [mrad]" not in summary_table(df).columns  # empty (before the columns existed)
+    df["orientation_rms_rad"], df["orientation_max_rad"] = 0.0, 0.0
+    assert "orient RMS [mrad]" not in summary_table(df).columns  # position tasks
+    df["orientation_rms_rad"], df["orientation_max_rad"] = 2e-4, 5e-4
+    table = summary_table(df)
+    heads = list(table.columns)
+    assert heads.index("orient RMS [mrad]") == heads.index("track max [um]") + 1
+    assert set(table["orient max [mrad]"]) == {"0.5"} or all(x.startswith("0.5") for x in table["orient max [mrad]"])
