@@ -1,10 +1,11 @@
 """The best clearance any configuration can keep along a scenario's hand path: is the scene
 solvable by a resolver that tracks exactly and keeps every pair clear?
 
-At sampled times t, many IK solutions of the hand target r_d(t) (from random starts) are ranked
-by their smallest pair distance; the best few are improved by SLSQP (maximise s subject to every
-pair distance >= s and the hand on r_d(t)). The printed value is the largest smallest-distance
-found: a lower bound on what is attainable, and in practice close to it.
+At sampled times t, many IK solutions of the hand's task target (the position r_d(t), and for a
+pose task also the rotation R_d(t)) from random starts are ranked by their smallest pair
+distance; the best few are improved by SLSQP (maximise s subject to every pair distance >= s and
+the hand on its target). The printed value is the largest smallest-distance found: a lower bound
+on what is attainable, and in practice close to it.
 
 Run: ``python benchmarks/scene_clearance.py cluttered [--from 3.6 --to 7.2 --step 0.3]``; it
 prints `pinv`'s own clearance beside it. docs/scenarios.md (Is a scene solvable?) has the figures
@@ -19,25 +20,36 @@ import numpy as np
 import scipy.optimize as so
 
 import redopt
-from redopt.ik import solve_position
+from redopt.ik import solve_task
+from redopt.task import task_error
 
 
 def best_clearance(sc: redopt.Scenario, t: float, rng: np.random.Generator, samples: int = 3000) -> float:
-    """Largest smallest-pair-distance [m] found among configurations with the hand on r_d(t)."""
+    """Largest smallest-pair-distance [m] found among configurations with the hand on the task
+    target at t (its position r_d(t) and, for a pose task, its rotation R_d(t))."""
     robot, world = sc.robot, sc.world
     target = sc.trajectory.position(t)
-    res = solve_position(robot, target, robot.random_configurations(rng, samples), iterations=80)
+    rotation = sc.trajectory.rotation(t) if sc.task == "pose" else None
+    starts = robot.random_configurations(rng, samples)
+    res = solve_task(robot, target, starts, rotation, iterations=80, tol=1e-6, angle_tol=1e-6)
     Q = res.q[res.converged]
+    if not len(Q):
+        return -np.inf
     D = world.distances_batch(Q, method="analytic")
     best = -np.inf
     bounds = [(lo, hi) for lo, hi in zip(robot.lower, robot.upper, strict=True)] + [(-1.0, 1.0)]
+
+    def on_task(x: np.ndarray) -> np.ndarray:
+        T = robot.hand_pose(x[:-1])
+        return task_error(robot, T[:3, 3], target, T[:3, :3], rotation)
+
     for q in Q[np.argsort(-D.min(axis=1))[:4]]:
         cons = [
-            {"type": "eq", "fun": lambda x: robot.hand_position(x[:-1]) - target},
+            {"type": "eq", "fun": on_task},
             {"type": "ineq", "fun": lambda x: world.distances_batch(x[None, :-1], method="analytic")[0] - x[-1]},
         ]
         r = so.minimize(lambda x: -x[-1], np.r_[q, 0.0], constraints=cons, bounds=bounds, method="SLSQP")
-        if np.linalg.norm(robot.hand_position(r.x[:-1]) - target) < 1e-5:
+        if np.linalg.norm(on_task(r.x)) < 1e-5:
             best = max(best, float(world.distances_batch(r.x[None, :-1], method="analytic")[0].min()))
     return best
 
