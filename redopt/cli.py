@@ -28,7 +28,8 @@ __all__ = ["main", "DESCRIPTION"]
 DESCRIPTION = (
     "redopt compares redundancy-resolution methods for redundant robot arms: simulate one scenario "
     "with one resolver (run), run a benchmark suite and write its report (bench, report), reproduce "
-    "the paper's claims (reproduce), and list what is installed (list)."
+    "the paper's claims (reproduce), export a qp run's QPs as a qpbenchmark test set (export-qps), and list "
+    "what is installed (list)."
 )
 EPILOG = (
     "Start with `redopt list`, then `redopt run straight --resolver pinv`. Every command has --help; "
@@ -275,6 +276,22 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _export_qps(args: argparse.Namespace) -> int:
+    """Write the QPs of a logged qp run as a qpbenchmark test set (solvers.qp.export)."""
+    from solvers.qp.export import export_qps
+
+    for flag, text in (("RUN_DIR", args.run_dir), ("OUT", args.out), ("--scenario", args.scenario)):
+        if text is not None and not text.strip():
+            raise ConfigError(f"{flag}: expected a non-empty value")
+    path = export_qps(Path(args.run_dir), Path(args.out), force=args.force, source=args.scenario)
+    count = len(json.loads((path.parent / "manifest.json").read_text())["problems"])
+    print(
+        f"wrote {count} QPs (the run re-simulated, q bit for bit as logged) and the test set {path}; "
+        f"run: qpbenchmark {path} --results-path {path.parent / 'results.csv'} run --author NAME"
+    )
+    return 0
+
+
 def _reproduce(args: argparse.Namespace) -> int:
     """Tables and figures of the paper's claims from a results directory of benchmarks/paper.toml."""
     from .paper import write_reproduction
@@ -350,6 +367,19 @@ def _parser() -> argparse.ArgumentParser:
     report = sub.add_parser("report", help="write report.md and figures for a results directory")
     report.add_argument("directory", help="a results directory of `redopt bench`")
     report.set_defaults(func=_report)
+
+    export = sub.add_parser(
+        "export-qps", help="write the QPs of a logged qp run as a qpbenchmark test set (one problem per period)"
+    )
+    export.add_argument(
+        "run_dir", metavar="RUN_DIR", help="a run directory of the qp resolver (`redopt run ... --out`)"
+    )
+    export.add_argument("out", metavar="OUT", help="output folder: must be new or empty")
+    export.add_argument(
+        "--force", action="store_true", help="replace an earlier export in OUT (refused if OUT holds other files)"
+    )
+    export.add_argument("--scenario", metavar="FILE", help="the run's scenario file, if not where run.json says")
+    export.set_defaults(func=_export_qps)
 
     rep = sub.add_parser(
         "reproduce",

@@ -1,0 +1,104 @@
+"""Re-simulation of a logged run from what its ``run.json`` records, and the check that it
+reproduces the log bit for bit.
+
+A run records its scenario file (``scenario_source``), seed, perturbation (``perturb``), plant
+(its name), resolver and every resolver setting (``params``). :func:`replay` rebuilds the scene
+instance, the plant and the resolver from those and simulates as many periods as the log holds;
+:func:`check_reproduced` compares q, q_dot and the final q with the log, exactly. Whatever a
+resolver computes at each period (e.g. the QP resolver's problem) can so be recovered from a small
+log, provided the re-simulation reproduces it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from . import registry
+from .config import read_text
+from .errors import ConfigError, RedoptError
+from .perturb import Perturbation
+from .plant import Plant, make_plant
+from .resolver import Resolver
+from .run import Run
+from .scenario import Scenario, load_instance, scenario_file
+from .simulate import simulate
+
+__all__ = ["replay", "rebuild_scenario", "rebuild_plant", "rebuild_resolver", "check_reproduced"]
+
+
+def rebuild_scenario(run: Run, source: str | Path | None = None) -> Scenario:
+    """The scene instance ``run`` ran on: its scenario file (``source`` overrides
+    ``run.scenario_source``) at the run's seed and recorded perturbation (None: the file's own).
+    ConfigError if the file is missing, does not load or holds another scenario."""
+    given = str(source) if source is not None else run.scenario_source or run.scenario
+    try:
+        file = scenario_file(given)
+        text = read_text(file)
+    except RedoptError as e:
+        hint = (
+            ""
+            if source is not None
+            else " (pass --scenario FILE if the file has moved; a relative path is read from here)"
+        )
+        raise ConfigError(f"the run's scenario file {given!r}: {e}{hint}") from e
+    used = None if run.perturb is None else Perturbation(**dict(run.perturb))
+    scenario, _ = load_instance(text, str(file), int(run.seed), used)
+    if scenario.name != run.scenario:
+        raise ConfigError(f"{file}: holds scenario {scenario.name!r}, the run is of {run.scenario!r}")
+    return scenario
+
+
+def rebuild_plant(run: Run, scenario: Scenario) -> Plant:
+    """The run's plant: the scenario's own if the names agree, else the named plant with its
+    defaults (``run.json`` records the name only: a suite's plant parameters are not recorded)."""
+    return scenario.plant if run.plant == scenario.plant.name else make_plant(run.plant, "run.json: plant")
+
+
+def rebuild_resolver(run: Run) -> Resolver:
+    """The run's resolver with its recorded settings (ConfigError if they no longer build)."""
+    try:
+        return registry.make(run.resolver, **run.params)
+    except RedoptError as e:
+        raise ConfigError(f"run.json: resolver {run.resolver!r} with its recorded params: {e}") from e
+
+
+def replay(
+    run: Run,
+    source: str | Path | None = None,
+    prepare: Callable[[Resolver], None] | None = None,
+) -> Run:
+    """Simulate ``run`` again from its record (``source``: the scenario file, if not the recorded
+    one), as many periods as it logged; ``prepare(resolver)`` is called on the rebuilt resolver
+    before the simulation (e.g. to capture what it computes). The log, not checked: see
+    :func:`check_reproduced`."""
+    scenario = rebuild_scenario(run, source)
+    resolver = rebuild_resolver(run)
+    if prepare is not None:
+        prepare(resolver)
+    return simulate(scenario, resolver, seed=run.seed, plant=rebuild_plant(run, scenario), max_periods=run.steps)
+
+
+def check_reproduced(run: Run, again: Run) -> None:
+    """ConfigError, saying where and by how much, unless ``again`` logged the same periods, q
+    [rad] and q_dot [rad/s] as ``run``, bit for bit."""
+    why = "the scenario file, the plant's parameters, the resolver's code or the machine differ from the run's"
+    if again.steps < run.steps:
+        raise ConfigError(
+            f"the re-simulation stopped after {again.steps} of the run's {run.steps} periods "
+            f"({again.reason or again.status}): {why}"
+        )
+    for key, unit in (("q", "rad"), ("qdot", "rad/s")):
+        logged, redone = np.asarray(run[key]), np.asarray(again[key])[: run.steps]
+        if logged.shape != redone.shape:
+            raise ConfigError(f"the re-simulation logged {key} of shape {redone.shape}, the run {logged.shape}: {why}")
+        differs = np.flatnonzero(np.any(logged != redone, axis=tuple(range(1, logged.ndim))))
+        if differs.size:
+            k = int(differs[0])
+            gap = float(np.max(np.abs(logged[k:] - redone[k:])))
+            raise ConfigError(
+                f"the re-simulation does not reproduce the logged {key}: it differs from period {k} "
+                f"(t = {k * run.h:.3f} s) on, by up to {gap:.3g} {unit}: {why}"
+            )
