@@ -272,7 +272,9 @@ def _report(args: argparse.Namespace) -> int:
     """Write report.md and figures for an existing results directory."""
     from .bench import write_report
 
-    print(f"report: {write_report(args.directory)}")
+    if args.reference is not None and not args.reference.strip():
+        raise ConfigError("--reference: expected a non-empty value")
+    print(f"report: {write_report(args.directory, reference=args.reference)}")
     return 0
 
 
@@ -366,6 +368,12 @@ def _parser() -> argparse.ArgumentParser:
 
     report = sub.add_parser("report", help="write report.md and figures for a results directory")
     report.add_argument("directory", help="a results directory of `redopt bench`")
+    report.add_argument(
+        "--reference",
+        metavar="LABEL",
+        help="add the column 'step time / LABEL': each step time relative to this resolver's "
+        "(default: the suite's reference, if it sets one)",
+    )
     report.set_defaults(func=_report)
 
     export = sub.add_parser(

@@ -84,7 +84,12 @@ def replay(
 def check_reproduced(run: Run, again: Run) -> None:
     """ConfigError, saying where and by how much, unless ``again`` logged the same periods, q
     [rad] and q_dot [rad/s] as ``run``, bit for bit."""
-    why = "the scenario file, the plant's parameters, the resolver's code or the machine differ from the run's"
+    why = "the scenario file, the resolver's code or the machine differ from the run's"
+    if run.plant != "ideal":
+        why += (
+            f", or the plant's parameters do ({run.plant!r} was rebuilt as the scenario's own plant or with its "
+            "defaults: run.json records a plant by its name only)"
+        )
     if again.steps < run.steps:
         raise ConfigError(
             f"the re-simulation stopped after {again.steps} of the run's {run.steps} periods "

@@ -21,6 +21,8 @@ import qpsolvers
 import redopt
 from redopt.cli import main
 
+pytest.importorskip("qpbenchmark", reason="needs the 'test' extra")
+
 PERIODS = 10
 
 
@@ -114,6 +116,14 @@ def test_force_replaces_an_earlier_export_and_nothing_else(exported, tmp_path, c
     assert main(["export-qps", str(run_dir), str(out), "--force"]) == 2
     assert "holds files an export did not write (results.csv)" in capsys.readouterr().err
     assert (out / "results.csv").read_text() == "mine"
+    (out / "results.csv").unlink()
+    outside = tmp_path / "outside.py"
+    outside.write_text("mine")
+    (out / "redopt_ik.py").unlink()
+    (out / "redopt_ik.py").symlink_to(outside)  # --force must not write through it
+    assert main(["export-qps", str(run_dir), str(out), "--force"]) == 2
+    assert "holds files an export did not write (redopt_ik.py)" in capsys.readouterr().err
+    assert outside.read_text() == "mine"
 
 
 def _edited_run(run_dir: Path, dest: Path, **params) -> Path:

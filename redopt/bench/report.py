@@ -18,10 +18,13 @@ from scipy import stats
 from ..plot import legend_outside, pyplot
 from .provenance import read_segments
 from .results import load, load_run
+from .suite import match_label
 
 __all__ = [
     "write_report",
     "summary_table",
+    "step_time_ratio",
+    "ratio_header",
     "markdown_table",
     "markdown_cell",
     "METRICS_DOC",
@@ -58,6 +61,8 @@ COLUMN_DEFINITIONS = {
     "step median / p95": "compute time of one control step (resolver step plus one evaluation of its law), "
     "median over runs of each run's median / 95th percentile [us], wall clock",
     "x fastest": "step median relative to the fastest resolver on the scene",
+    "step time / REFERENCE": "median step time over the seeds where both ran ok, relative to the reference "
+    "resolver's over the same seeds, on the same scene and plant (a run that stands for every seed pairs with each)",
     "deadline misses / run": "steps whose compute time exceeded the control period h, mean over runs",
 }
 
@@ -90,9 +95,41 @@ def clean_labels(df: pd.DataFrame, scn: str) -> list[str]:
     return sorted(label for label, x in g.groupby("label") if not _flag(x))
 
 
-def summary_table(df: pd.DataFrame) -> pd.DataFrame:
+def ratio_header(reference: str) -> str:
+    """The header of the report's column of step times relative to ``reference``."""
+    return f"step time / {reference}"
+
+
+def _seed_times(g: pd.DataFrame) -> tuple[dict[int, float], bool]:
+    """Seed -> ``step_time_median_s`` [s] of the ok runs of one (scenario, label, plant), and
+    whether its one run stands for every seed (a deterministic resolver on an unperturbed scene)."""
+    ok = g[(g["status"] == "ok") & g["step_time_median_s"].notna()]
+    times = {int(seed): float(t) for seed, t in zip(ok["seed"], ok["step_time_median_s"], strict=True)}
+    stands = "seeds_represented" in ok and len(ok) == 1 and bool((ok["seeds_represented"].fillna(1) > 1).all())
+    return times, stands
+
+
+def step_time_ratio(rows: pd.DataFrame, reference: pd.DataFrame) -> float:
+    """The median over seeds of the runs' median step times in ``rows`` over the same of
+    ``reference`` [1], both over the seeds where both ran ok (one scenario and plant each; a run that
+    stands for every seed pairs with each seed of the other). NaN when no seed is shared."""
+    a, a_all = _seed_times(rows)
+    b, b_all = _seed_times(reference)
+    if a_all and b:
+        a = dict.fromkeys(b, next(iter(a.values())))
+    elif b_all and a:
+        b = dict.fromkeys(a, next(iter(b.values())))
+    seeds = sorted(set(a) & set(b))
+    if not seeds:
+        return float("nan")
+    denominator = float(np.median([b[s] for s in seeds]))
+    return float(np.median([a[s] for s in seeds])) / denominator if denominator > 0 else float("nan")
+
+
+def summary_table(df: pd.DataFrame, reference: str | None = None) -> pd.DataFrame:
     """Per (scenario, label, plant): mean/spread of each metric over seeds, compute time as the
-    median over seeds of each run's median and p95 [s], and relative to the fastest label."""
+    median over seeds of each run's median and p95 [s], relative to the fastest label and, with a
+    ``reference`` label, relative to it (:func:`step_time_ratio`, column :func:`ratio_header`)."""
     rows = []
     for (scn, label, plant), g in df.groupby(["scenario", "label", "plant"], sort=True):
         ok = g[g["status"] == "ok"]
@@ -112,6 +149,10 @@ def summary_table(df: pd.DataFrame) -> pd.DataFrame:
         row["step median [us]"] = f"{row['_median_s'] * 1e6:.0f}" if len(ok) else "n/a"
         row["step p95 [us]"] = f"{ok['step_time_p95_s'].median() * 1e6:.0f}" if len(ok) else "n/a"
         row["deadline misses / run"] = f"{ok['deadline_misses'].mean():.1f}" if len(ok) else "n/a"
+        if reference:
+            ref = df[(df["scenario"] == scn) & (df["label"] == reference) & (df["plant"] == plant)]
+            ratio = step_time_ratio(g, ref)
+            row[ratio_header(reference)] = f"{ratio:.3g}" if np.isfinite(ratio) else "n/a"
         rows.append(row)
     table = pd.DataFrame(rows)
     if table.empty:
@@ -125,6 +166,9 @@ def summary_table(df: pd.DataFrame) -> pd.DataFrame:
             for m, f in zip(table["_median_s"], fastest, strict=True)
         ],
     )
+    if reference:  # beside x fastest
+        header = ratio_header(reference)
+        table.insert(table.columns.get_loc("x fastest") + 1, header, table.pop(header))
     return table
 
 
@@ -291,17 +335,24 @@ def _busy_warning(df: pd.DataFrame, segments: list[dict[str, Any]]) -> str:
     return "; ".join(parts)
 
 
-def write_report(directory: str | Path, out: str | Path | None = None) -> Path:
+def write_report(directory: str | Path, out: str | Path | None = None, reference: str | None = None) -> Path:
     """Write ``report.md`` and ``figures/*.png`` for a results directory into ``out`` (default:
-    the results directory itself); return the report path."""
+    the results directory itself); return the report path. ``reference``: the label (or the
+    resolver with one label) whose step times the table divides by; None: the suite's
+    ``reference`` (as the last run segment recorded it), if any. ConfigError, before anything is
+    written, for a ``reference`` that names no label of the results."""
     d = Path(directory)
     dest = Path(out) if out is not None else d
     df = load(d).sort_values(["scenario", "label", "plant", "seed"]).reset_index(drop=True)
     segments = read_segments(d)
+    if reference is not None:
+        reference = match_label(reference, df["label"].dropna().astype(str), f"--reference {reference}")
+    else:
+        reference = str(segments[-1].get("reference") or "") if segments else ""
     dest.mkdir(parents=True, exist_ok=True)
     figs = dest / "figures"
     figs.mkdir(exist_ok=True)
-    table = summary_table(df)
+    table = summary_table(df, reference)
     failed = df[df["status"] != "ok"]
     first = segments[0] if segments else {}
     title = first.get("suite_name") or Path(str(first.get("suite", d.name))).stem
@@ -309,7 +360,13 @@ def write_report(directory: str | Path, out: str | Path | None = None) -> Path:
     lines += [
         f"{len(df)} cases, {int((df['status'] == 'ok').sum())} ok, {len(failed)} failed. "
         "Quality columns: mean ± standard deviation over seeds; compute time: median over seeds of each "
-        "run's median (p95) time of one control step; x fastest: relative to the fastest resolver of the scenario. "
+        "run's median (p95) time of one control step; x fastest: relative to the fastest resolver of the scenario"
+        + (
+            f"; step time / {reference}: relative to {reference} on the same scene, plant and seeds"
+            if reference
+            else ""
+        )
+        + ". "
         "Only resolvers whose every run on a scene is ok and collision-free are ranked there; the columns are "
         f"defined at the end. {_READING}",
         "",
@@ -351,7 +408,12 @@ def write_report(directory: str | Path, out: str | Path | None = None) -> Path:
             cells = (markdown_cell(r[c]) for c in ("case_id", "scenario", "label", "seed", "reason"))
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
-    lines += ["## Columns", ""] + [f"- **{k}**: {v}" for k, v in COLUMN_DEFINITIONS.items()]
+    defined = {
+        (ratio_header(reference) if k == "step time / REFERENCE" else k): v
+        for k, v in COLUMN_DEFINITIONS.items()
+        if reference or k != "step time / REFERENCE"
+    }
+    lines += ["## Columns", ""] + [f"- **{k}**: {v}" for k, v in defined.items()]
     lines += ["", f"Every column of results.csv: {_READING}", ""]
     path = dest / "report.md"
     path.write_text("\n".join(lines))

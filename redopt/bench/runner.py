@@ -116,6 +116,7 @@ def _run_locked(
     n = 1 if executor in ("serial", "inline") else (workers or default_workers())
     segment = provenance(s.source, s.source_hash) | {
         "suite_name": s.name,
+        "reference": s.reference,
         "executor": executor,
         "workers": n,
         "scheduler": scheduler,

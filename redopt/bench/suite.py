@@ -41,6 +41,8 @@ __all__ = [
     "case_id",
     "effective_params",
     "redopt_version",
+    "label",
+    "match_label",
 ]
 
 _TOP = (
@@ -54,6 +56,7 @@ _TOP = (
     "resolvers",
     "all_resolvers",
     "perturb",
+    "reference",
 )
 
 
@@ -123,9 +126,7 @@ class Case:
     @property
     def label(self) -> str:
         """Resolver name plus the parameters set in the suite, e.g. ``gradient(gain=50)``."""
-        if not self.params:
-            return self.resolver
-        return f"{self.resolver}({', '.join(f'{k}={_short(v)}' for k, v in sorted(self.params.items()))})"
+        return label(self.resolver, self.params)
 
     @property
     def plant_label(self) -> str:
@@ -145,6 +146,26 @@ class Case:
 
 def _short(v: Any) -> str:
     return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def label(resolver: str, params: Mapping[str, Any]) -> str:
+    """A resolver setting's label: the name plus the parameters a suite sets, e.g. ``gradient(gain=50)``."""
+    if not params:
+        return resolver
+    return f"{resolver}({', '.join(f'{k}={_short(v)}' for k, v in sorted(params.items()))})"
+
+
+def match_label(name: str, labels: Iterable[str], where: str) -> str:
+    """The label ``name`` means among ``labels``: itself, or the only label of resolver ``name``;
+    ConfigError (starting with ``where``) listing the labels otherwise."""
+    labels = sorted(set(labels))
+    if name in labels:
+        return name
+    of_resolver = [x for x in labels if x.split("(", 1)[0] == name]
+    if len(of_resolver) == 1:
+        return of_resolver[0]
+    what = f"resolver {name!r} has {len(of_resolver)} settings, name one" if of_resolver else f"no resolver {name!r}"
+    raise ConfigError(f"{where}: {what}; the labels: {', '.join(labels)}" + did_you_mean(name, labels))
 
 
 def case_id(identity: dict[str, Any]) -> str:
@@ -203,6 +224,12 @@ class Suite:
     classes: tuple[type[Resolver], ...] = ()
     """Resolver classes given with ``resolvers=`` (named by their ``name``), known to this suite
     without being registered; ``run_suite`` runs such a suite on the inline executor only."""
+    reference: str = ""
+    """The label the report divides every step time by (``reference``; "" for none)."""
+
+    def labels(self) -> tuple[str, ...]:
+        """Every resolver label of the suite, in order."""
+        return tuple(label(spec.name, combo) for spec in self.resolvers for combo in spec.combinations())
 
     def cases(self, only: str | None = None) -> list[Case]:
         """Every case, in a stable order; ``only`` keeps those whose id or
@@ -385,6 +412,7 @@ def _suite_from_dict(data: dict[str, Any], source: str, source_hash: str, classe
     plants = _plants(top)
     time_limit = top.number("time_limit", 600.0, positive=True)
     specs = _resolvers(top, source)
+    reference = top.string("reference", "")
     top.done()
     suite = Suite(
         name,
@@ -403,6 +431,9 @@ def _suite_from_dict(data: dict[str, Any], source: str, source_hash: str, classe
         perturbations,
         classes,
     )
+    if reference:
+        where = f"{source}: reference"
+        suite = replace(suite, reference=match_label(reference, suite.labels(), where))
     n, bound = suite.count(), limits.current().max_cases
     if n > bound:
         raise ConfigRangeError(
