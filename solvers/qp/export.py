@@ -181,7 +181,10 @@ def export_qps(run_dir: str | Path, out: str | Path, force: bool = False, source
     }
     out.mkdir(parents=True, exist_ok=True)
     for entry in doomed:
-        shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
+        if entry.is_dir():
+            shutil.rmtree(entry)
+        else:
+            entry.unlink()
     written: list[Path] = []
     try:
         for file, arrays in files.items():
@@ -214,9 +217,11 @@ def _description(run: Run, p: Problem) -> str:
 
 
 def _readme(run: Run, p: Problem, count: int) -> str:
-    w_q, w_s = run.params.get("velocity_weight", "w_q"), run.params.get("slack_weight", "w_s")
-    index = run.params.get("objective", "amsip")
-    pull = "none: l = 0" if index == "none" else f"the gradient of {index}, the manipulability index, capped"
+    w_q, w_s = float(run.params["velocity_weight"]), float(run.params["slack_weight"])
+    pull = {
+        "amsip": "the capped gradient of AMSIP, the avoidance manipulability index",
+        "omega": "the capped gradient of omega, the hand manipulability",
+    }.get(str(run.params.get("objective")), "none: l = 0")
     if run.params.get("posture_gain"):
         pull += ", plus a pull toward the start posture"
     K3 = len(p.h)
@@ -238,13 +243,14 @@ a pose task's angular rows).
          G x <= h                    collision velocity dampers: n^T J_p q_dot <= xi (d - d_s) / (d_i - d_s)
          lb <= x <= ub               joint speed limits and joint-limit dampers on q_dot; +-{SLACK_BOUND:g} on delta
 
-- Objective: w_q = {w_q}, w_s = {w_s} (tracking first: the slack is nearly zero unless a constraint
-  forbids the task); l is the joint velocity the null space is pulled toward ({pull}). The scaling
-  is the resolver's own, as it solved it.
+- Objective: w_q = {w_q:g}, w_s = {w_s:g} (tracking first: the slack is nearly zero unless a
+  constraint forbids the task). l is the joint velocity the null space is pulled toward:
+  {pull}.
+  The scaling is the resolver's own, as it solved it.
 - Equalities: one row per task coordinate, A = [J I].
-- Inequalities: of the {K3} damper rows (three per link-body pair), only those of pairs closer
-  than the influence distance are in G; a period with none has G and h with no rows (the test set
-  passes None).
+- Inequalities: of the {K3} damper rows (three witness points per link-body pair), only those
+  closer to their body than the influence distance are in G (zero in the slack columns); a
+  period with none has G and h with no rows (the test set passes None).
 - Bounds: finite everywhere.
 
 Each `.npz` holds P, q, G, h, A, b, lb, ub (qpsolvers' names and layout).
