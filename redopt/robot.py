@@ -435,8 +435,8 @@ class Robot(ReadOnly):
 
     def to_urdf(self, path: str | Path) -> Path:
         """Write this robot as a URDF file (joints, limits, capsules as cylinders with end spheres)
-        that pinocchio, MuJoCo and yourdfpy load; see :func:`redopt.urdf.write_urdf`."""
-        from .urdf import write_urdf
+        that pinocchio, MuJoCo and yourdfpy load; see :func:`redopt.urdf_export.write_urdf`."""
+        from .urdf_export import write_urdf
 
         return write_urdf(self, path)
 
