@@ -95,6 +95,7 @@ def _run(args: argparse.Namespace) -> int:
     scenario, perturbation = load_instance(text, str(file), args.seed)
     params = _parse_params(args.param)
     cls = registry.get(args.resolver)
+    cls.check_requirements()
     try:
         effective = effective_params(args.resolver, params)
     except RedoptError:
@@ -193,6 +194,9 @@ def _list(args: argparse.Namespace) -> int:
             say(f"{name:12s} (failed to load: {e})", "  ", " " * 15)
             continue
         say(f"{name:12s} {_summary(cls.__doc__)}".rstrip(), "  ", " " * 15)
+        missing = _missing(cls)
+        if missing:
+            say(f"(not installed: needs {missing})", " " * 15, " " * 15)
         try:
             params = cls.parameters()
         except Exception as e:  # a plug-in's broken parameters(): listed with its error, not fatal
@@ -203,6 +207,16 @@ def _list(args: argparse.Namespace) -> int:
             say(f"{p.name} : {readable_type(p.annotation)}{default}  {p.describe()}".rstrip(), " " * 6, " " * 10)
             say(p.doc, " " * 10, " " * 10)
     return 0
+
+
+def _missing(cls: type) -> str:
+    """What a resolver lacks here: its missing modules and install command ("" if none), never fatal."""
+    try:
+        missing = cls.missing_requirements()
+    except Exception as e:  # a plug-in's broken requires
+        return f"(its requires failed: {type(e).__name__}: {e})"
+    hint = getattr(cls, "install_hint", "")
+    return f"{', '.join(missing)}; {hint}" if missing and hint else ", ".join(missing)
 
 
 def _summary(doc: str | None) -> str:

@@ -11,6 +11,7 @@ control period h; only ``step`` (plus one evaluation of a returned feedback law)
 from __future__ import annotations
 
 import abc
+import importlib.util
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
@@ -18,7 +19,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import ValueRangeError
+from .errors import ConfigError, ValueRangeError
 from .settings import Parameter, Settings, setting
 
 if TYPE_CHECKING:
@@ -36,6 +37,7 @@ __all__ = [
     "setting",
     "KP_SETTING",
     "MAX_GAIN_KP",
+    "installed",
 ]
 
 Array = NDArray[np.float64]
@@ -135,6 +137,11 @@ KP_SETTING: float | None = setting(
 it through :attr:`Resolver.hand_gain`."""
 
 
+def installed(module: str) -> bool:
+    """Whether the top-level module ``module`` can be imported here (looked up, not imported)."""
+    return importlib.util.find_spec(module) is not None
+
+
 class Resolver(Settings, abc.ABC):
     """Base of every resolver. Subclasses set ``name``, declare their settings with
     :func:`~redopt.settings.setting` and implement ``step``."""
@@ -145,8 +152,37 @@ class Resolver(Settings, abc.ABC):
     resolver (False) on a scene without perturbations runs once per suite, not once per seed."""
     geometry: ClassVar[str] = ""
     """The distance backend ``step`` optimises on (a key of ``redopt.geometry.BACKENDS``: "sdf",
-    "kernel" or "fcl"; "" if it uses no distances). Runs and result rows record it."""
+    "kernel" or "fcl"; a library's own, e.g. "coal" or "mujoco"; "" if it uses no distances). Runs
+    and result rows record it."""
+    requires: ClassVar[tuple[str, ...]] = ()
+    """Top-level modules ``reset``/``step`` import that redopt does not install (e.g. ``("pink",
+    "pinocchio")``); imported lazily, so that listing the resolver needs none of them."""
+    install_hint: ClassVar[str] = ""
+    """The command that installs ``requires``, e.g. ``pip install "redopt[peers]"``."""
+    in_default_suite: ClassVar[bool] = True
+    """Whether ``all_resolvers = true`` picks it (False: a suite names it explicitly)."""
     _instance_names: ClassVar[frozenset[str]] = frozenset({"scenario", "robot", "rng"})
+
+    @classmethod
+    def missing_requirements(cls) -> tuple[str, ...]:
+        """The modules of ``requires`` that are not installed here."""
+        return tuple(m for m in cls.requires if not installed(m))
+
+    @classmethod
+    def requirement_error(cls) -> str | None:
+        """One line naming the missing modules and the install command, or None if none is missing."""
+        missing = cls.missing_requirements()
+        if not missing:
+            return None
+        how = f"; install with: {cls.install_hint}" if cls.install_hint else ""
+        return f"resolver {getattr(cls, 'name', cls.__name__)!r} needs {', '.join(missing)} (not installed){how}"
+
+    @classmethod
+    def check_requirements(cls) -> None:
+        """ConfigError (:meth:`requirement_error`) unless every module of ``requires`` is installed."""
+        problem = cls.requirement_error()
+        if problem is not None:
+            raise ConfigError(problem)
 
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
         """Prepare for a run; every random draw must come from ``rng``. Stores scenario, robot, rng."""

@@ -47,9 +47,18 @@ from numpy.typing import NDArray
 from .chain import Chain
 from .config import file_error
 from .errors import ConfigError, RedoptError, UnknownNameError, ValueRangeError, did_you_mean
-from .robot import LinkCapsule, Robot
+from .robot import Link, LinkCapsule, Robot
 
-__all__ = ["load_urdf", "write_urdf", "fit_capsule", "matrix_rpy", "HAND_LINK", "INSIDE_TOL", "PLACEHOLDER_MASS"]
+__all__ = [
+    "load_urdf",
+    "write_urdf",
+    "link_capsules",
+    "fit_capsule",
+    "matrix_rpy",
+    "HAND_LINK",
+    "INSIDE_TOL",
+    "PLACEHOLDER_MASS",
+]
 
 Array = NDArray[np.float64]
 
@@ -532,7 +541,7 @@ def write_urdf(robot: Robot, path: str | Path) -> Path:
     _write_origin(hand, tip)
     ET.SubElement(hand, "parent", link=f"link{n}")
     ET.SubElement(hand, "child", link=HAND_LINK)
-    for link, a, b in _link_capsules(robot):
+    for link, a, b in link_capsules(robot):
         _write_capsule(links[link.end], a, b, link.radius, link.name)
     ET.indent(root)
     file = Path(path)
@@ -540,8 +549,9 @@ def write_urdf(robot: Robot, path: str | Path) -> Path:
     return file
 
 
-def _link_capsules(robot: Robot) -> list[tuple[Any, Array, Array]]:
-    """Each capsule's end points in its URDF link's frame (link ``Link.end``)."""
+def link_capsules(robot: Robot) -> list[tuple[Link, Array, Array]]:
+    """Each capsule (``Robot.links``, in order) with its segment's end points a, b [m] in the frame of
+    the URDF link ``link<Link.end>`` that :func:`write_urdf` writes (where it hangs its geometry)."""
     chain = robot.chain
     T = chain.frames(robot.random_configurations(np.random.default_rng(0), 8))
     out = []

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import limits, registry
+from ..compiled import note
 from ..config import Table, file_error, read_text, read_toml
 from ..errors import ConfigError, ConfigRangeError, RedoptError, did_you_mean
 from ..fingerprint import code_fingerprint
@@ -500,14 +501,27 @@ def _resolvers(top: Table, source: str) -> list[ResolverSpec]:
         params = _check_params(t, "params", name, accepted, grid=False)
         grid = _check_params(t, "grid", name, accepted, grid=True)
         t.done()
+        problem = cls.requirement_error()
+        if problem is not None:
+            raise t.error("name", problem)
         specs.append(ResolverSpec(name, params, grid))
         where.append(f"resolvers[{i}]")
     if all_resolvers:
         listed = {s.name for s in specs}
+        skipped: list[str] = []
         for n in registry.available():
-            if n not in listed:
-                specs.append(ResolverSpec(n))
-                where.append(f"all_resolvers ({n})")
+            if n in listed:
+                continue
+            cls = registry.get(n)
+            if not cls.in_default_suite:  # peers and the like: a suite names them
+                continue
+            if cls.missing_requirements():
+                skipped.append(f"{n} (needs {', '.join(cls.missing_requirements())})")
+                continue
+            specs.append(ResolverSpec(n))
+            where.append(f"all_resolvers ({n})")
+        if skipped:
+            note(f"{source}: all_resolvers leaves out {', '.join(skipped)}: not installed")
     if not specs:
         raise top.error("resolvers", "expected at least one [[resolvers]] entry or all_resolvers = true")
     if sum(s.count() for s in specs) > limits.current().max_cases:
