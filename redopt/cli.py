@@ -21,6 +21,7 @@ from .errors import ConfigError, RedoptError, ValueRangeError
 
 if TYPE_CHECKING:
     from .bench.plan import SuitePlan
+    from .resolver import Resolver
     from .scenario import Scenario
 
 __all__ = ["main", "DESCRIPTION"]
@@ -209,7 +210,7 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
-def _missing(cls: type) -> str:
+def _missing(cls: type[Resolver]) -> str:
     """What a resolver lacks here: its missing modules and install command ("" if none), never fatal."""
     try:
         missing = cls.missing_requirements()

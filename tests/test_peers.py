@@ -135,7 +135,9 @@ def test_mujoco_distances_match_ours(cluttered):
     world = cluttered.world
     model = mujoco_model(world)
     data, fromto = mujoco.MjData(model), np.zeros(6)
-    geoms = [(model.geom(world.robot.links[li].name).id, model.geom(world.bodies[bi].name).id) for li, bi in world.pairs]
+    geoms = [
+        (model.geom(world.robot.links[li].name).id, model.geom(world.bodies[bi].name).id) for li, bi in world.pairs
+    ]
     for q in _scene_configs(cluttered):
         data.qpos[:] = q
         mujoco.mj_kinematics(model, data)

@@ -57,7 +57,7 @@ def drake_plant(robot: Robot) -> DrakePlant:
 
     plant = MultibodyPlant(0.0)
     with tempfile.TemporaryDirectory() as folder:
-        Parser(plant).AddModels(str(robot.to_urdf(Path(folder) / "arm.urdf")))
+        Parser(plant).AddModels(robot.to_urdf(Path(folder) / "arm.urdf"))
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("link0"))
     plant.Finalize()
     if plant.num_positions() != robot.dof:
@@ -79,7 +79,7 @@ class Drake(Peer):
         robot = scenario.robot
         n = robot.dof
         self.drake = drake_plant(robot)
-        params = DifferentialInverseKinematicsParameters(n, n)
+        params: Any = DifferentialInverseKinematicsParameters(n, n)  # (pydrake's stubs want float64 arrays)
         params.set_time_step(scenario.h)
         params.set_joint_position_limits((np.asarray(robot.lower, float), np.asarray(robot.upper, float)))
         vmax = np.asarray(robot.velocity_limit, float)

@@ -96,7 +96,9 @@ def pinocchio_models(world: World) -> PinocchioModels:
     with tempfile.TemporaryDirectory() as folder:
         model = pin.buildModelFromUrdf(str(robot.to_urdf(Path(folder) / "arm.urdf")))
     if model.nq != robot.dof:
-        raise RuntimeError(f"pink peer: pinocchio read {model.nq} joints from the URDF of {robot.name}, not {robot.dof}")
+        raise RuntimeError(
+            f"pink peer: pinocchio read {model.nq} joints from the URDF of {robot.name}, not {robot.dof}"
+        )
     geometry = pin.GeometryModel()
     for link, a, b in link_capsules(robot):
         frame = model.getFrameId(f"link{link.end}")

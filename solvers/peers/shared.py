@@ -39,7 +39,7 @@ QP_DEFAULTS: dict[str, Any] = {p.name: p.default for p in QP.parameters().values
 
 
 def task_kind(robot: Robot) -> str:
-    """"position" or "pose": the robot's task as a frame task; ConfigError for other task rows."""
+    """The robot's task as a frame task, "position" or "pose"; ConfigError for other task rows."""
     for kind, rows in TASK_ROWS.items():
         if robot.task_rows == rows:
             return kind
@@ -110,7 +110,11 @@ class Peer(Resolver):
             self._fallbacks += 1
             qdot = ResolvedRateLaw(obs, self._kp)(obs.t, obs.q)
         vmax = self.robot.velocity_limit
-        info = {"peer_fallback": int(fallback), "peer_fallbacks_total": self._fallbacks, "peer_active_collisions": active}
+        info = {
+            "peer_fallback": int(fallback),
+            "peer_fallbacks_total": self._fallbacks,
+            "peer_active_collisions": active,
+        }
         return Command(qdot=np.clip(np.asarray(qdot, dtype=float), -vmax, vmax), info=info)
 
 
@@ -140,7 +144,11 @@ class QPPeer(Peer):
         low_open=True,
     )
     safety_distance: float = setting(
-        "d_s: the distance the rows keep (our qp's)", default=QP_DEFAULTS["safety_distance"], unit="m", low=0.0, high=10.0
+        "d_s: the distance the rows keep (our qp's)",
+        default=QP_DEFAULTS["safety_distance"],
+        unit="m",
+        low=0.0,
+        high=10.0,
     )
     collision_gain: float = setting(
         "xi: approach speed allowed at d_i (our qp's), mapped onto the library's gain",
@@ -150,6 +158,7 @@ class QPPeer(Peer):
         high=100.0,
         low_open=True,
     )
+
     def check_settings(self) -> None:
         super().check_settings()
         require_less(self, "safety_distance", "influence_distance")
