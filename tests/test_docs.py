@@ -87,7 +87,8 @@ def test_readme_says_what_the_default_suite_runs():
     listed = re.search(r"Resolvers today: (.*?) Micro-benchmarks", text)
     assert listed, "the README no longer lists the resolvers"
     names = {n for n in re.findall(r"`(\w+)`", listed.group(1)) if n != "N"}
-    assert {spec.name for spec in suite.resolvers} == names == set(redopt.registry.available())
+    default = {n for n in redopt.registry.available() if redopt.registry.get(n).in_default_suite}  # not the peers
+    assert {spec.name for spec in suite.resolvers} == names == default
     assert len(suite.cases()) == len(scenes) * seeds * len(names)
 
 

@@ -200,7 +200,8 @@ def test_a_run_records_the_distance_backend_its_resolver_optimised_on():
         run = redopt.simulate(sc, redopt.registry.make(name), max_periods=2)
         assert run.geometry == backend == redopt.registry.get(name).geometry
     for name in redopt.registry.available():
-        assert redopt.registry.get(name).geometry in ("", *BACKENDS), name
+        cls = redopt.registry.get(name)
+        assert cls.geometry in ("", *BACKENDS) or cls.requires, name  # a peer names its library's backend
 
 
 def test_link_clearance_is_the_minimum_over_each_links_pairs(pinv_runs):
