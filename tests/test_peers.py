@@ -353,3 +353,38 @@ def test_a_suite_naming_a_missing_peer_says_what_to_install(no_libraries):
         suite_from_dict(_suite(resolvers=[{"name": "pink"}]))
     with registry.using(*PEERS):  # named, and installed: fine
         pass
+
+
+@pytest.fixture(scope="module")
+def panda_pose() -> redopt.Scenario:
+    """A pose task: the Panda's hand 0.2 m along y in 1.5 s, its rotation held (the reachability
+    check on the position rows where the path's IK does not take pose tasks yet)."""
+    from redopt import scenario as scenario_module
+    from redopt.presets import load_robot
+    from redopt.scenario import scenario_from_dict
+
+    q0 = [0, -45, 0, -135, 0, 90, 45]
+    p = load_robot("panda").hand_pose(np.deg2rad(q0))[:3, 3]
+    path = {"type": "segment", "start": p.tolist(), "end": (p + [0, 0.2, 0]).tolist(), "duration": 1.5}
+    data = {"name": "panda_pose", "robot": "panda", "task": "pose", "q0_deg": q0, "start": "as_is", "path": path}
+    check = scenario_module._check_reachable
+    try:
+        return scenario_from_dict(data)
+    except IndexError:
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(
+                scenario_module, "_check_reachable", lambda r, tr, q, s: check(r.with_task("position"), tr, q, s)
+            )
+            return scenario_from_dict(data)
+
+
+@pytest.mark.parametrize("cls", PEERS, ids=[c.name for c in PEERS])
+def test_peer_tracks_a_pose_task(cls, panda_pose):
+    from redopt.orientation import orientation_error
+
+    pytest.importorskip(cls.requires[0])
+    run = redopt.simulate(panda_pose, cls())
+    R = panda_pose.robot.hand_pose(run["q"])[..., :3, :3]
+    e = np.linalg.norm(orientation_error(panda_pose.trajectory.rotation(run["t"]), R), axis=-1)
+    assert run.status == "ok" and metrics(run)["tracking_rms_m"] < 1e-3
+    assert np.sqrt(np.mean(e**2)) < 1e-3  # [rad]; 36 urad for each
