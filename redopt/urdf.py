@@ -42,9 +42,18 @@ from .chain import Chain
 from .config import file_error
 from .errors import ConfigError, RedoptError, UnknownNameError, did_you_mean
 from .robot import LinkCapsule, Robot
-from .urdf_export import HAND_LINK, PLACEHOLDER_MASS, matrix_rpy, write_urdf
+from .urdf_export import HAND_LINK, PLACEHOLDER_MASS, link_capsules, matrix_rpy, write_urdf
 
-__all__ = ["load_urdf", "write_urdf", "fit_capsule", "matrix_rpy", "HAND_LINK", "INSIDE_TOL", "PLACEHOLDER_MASS"]
+__all__ = [
+    "load_urdf",
+    "write_urdf",
+    "link_capsules",
+    "fit_capsule",
+    "matrix_rpy",
+    "HAND_LINK",
+    "INSIDE_TOL",
+    "PLACEHOLDER_MASS",
+]
 
 Array = NDArray[np.float64]
 

@@ -14,7 +14,7 @@ import math
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,9 +22,9 @@ from numpy.typing import NDArray
 from .errors import ValueRangeError
 
 if TYPE_CHECKING:
-    from .robot import Robot
+    from .robot import Link, Robot
 
-__all__ = ["write_urdf", "matrix_rpy", "HAND_LINK", "PLACEHOLDER_MASS"]
+__all__ = ["write_urdf", "link_capsules", "matrix_rpy", "HAND_LINK", "PLACEHOLDER_MASS"]
 
 Array = NDArray[np.float64]
 
@@ -83,7 +83,7 @@ def write_urdf(robot: Robot, path: str | Path) -> Path:
     _write_origin(hand, tip)
     ET.SubElement(hand, "parent", link=f"link{n}")
     ET.SubElement(hand, "child", link=HAND_LINK)
-    for link, a, b in _link_capsules(robot):
+    for link, a, b in link_capsules(robot):
         _write_capsule(links[link.end], a, b, link.radius, link.name)
     ET.indent(root)
     file = Path(path)
@@ -91,8 +91,9 @@ def write_urdf(robot: Robot, path: str | Path) -> Path:
     return file
 
 
-def _link_capsules(robot: Robot) -> list[tuple[Any, Array, Array]]:
-    """Each capsule's end points in its URDF link's frame (link ``Link.end``)."""
+def link_capsules(robot: Robot) -> list[tuple[Link, Array, Array]]:
+    """Each capsule (``Robot.links``, in order) with its segment's end points a, b [m] in the frame of
+    the URDF link ``link<Link.end>`` that :func:`write_urdf` writes (where it hangs its geometry)."""
     chain = robot.chain
     T = chain.frames(robot.random_configurations(np.random.default_rng(0), 8))
     out = []
