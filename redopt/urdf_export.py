@@ -83,8 +83,8 @@ def write_urdf(robot: Robot, path: str | Path) -> Path:
     _write_origin(hand, tip)
     ET.SubElement(hand, "parent", link=f"link{n}")
     ET.SubElement(hand, "child", link=HAND_LINK)
-    for link, a, b in link_capsules(robot):
-        _write_capsule(links[link.end], a, b, link.radius, link.name)
+    for capsule, a, b in link_capsules(robot):
+        _write_capsule(links[capsule.end], a, b, capsule.radius, capsule.name)
     ET.indent(root)
     file = Path(path)
     ET.ElementTree(root).write(file, encoding="utf-8", xml_declaration=True)
