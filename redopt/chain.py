@@ -59,8 +59,14 @@ def transform(xyz: Sequence[float] = (0.0, 0.0, 0.0), rpy: Sequence[float] = (0.
     return T
 
 
+_SNAP = 1e-14  # fixed-transform entries this close to 0 or +-1 are made exact (cos(pi/2) = 6e-17)
+
+
 def _rigid(T: Any, name: str) -> Array:
     M = np.array(T, dtype=float)
+    # exact zeros and ones keep the CasADi twin's graph sparse (and change the numbers by < 1e-14)
+    M[np.abs(M) < _SNAP] = 0.0
+    M[np.abs(np.abs(M) - 1.0) < _SNAP] = np.sign(M[np.abs(np.abs(M) - 1.0) < _SNAP])
     if M.shape != (4, 4) or not np.all(np.isfinite(M)):
         raise ShapeError(f"{name}: expected a finite 4x4 homogeneous transform, got shape {M.shape}")
     R = M[:3, :3]
