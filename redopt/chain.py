@@ -62,11 +62,18 @@ def transform(xyz: Sequence[float] = (0.0, 0.0, 0.0), rpy: Sequence[float] = (0.
 _SNAP = 1e-14  # fixed-transform entries this close to 0 or +-1 are made exact (cos(pi/2) = 6e-17)
 
 
+def _snapped(T: Any) -> Array:
+    """T with entries within _SNAP of 0 or +-1 made exact: a sparse CasADi graph for URDF-style
+    origins (rpy of pi/2), at a change below 1e-14. DH chains keep their entries as computed."""
+    M = np.array(T, dtype=float)
+    M[np.abs(M) < _SNAP] = 0.0
+    ones = np.abs(np.abs(M) - 1.0) < _SNAP
+    M[ones] = np.sign(M[ones])
+    return M
+
+
 def _rigid(T: Any, name: str) -> Array:
     M = np.array(T, dtype=float)
-    # exact zeros and ones keep the CasADi twin's graph sparse (and change the numbers by < 1e-14)
-    M[np.abs(M) < _SNAP] = 0.0
-    M[np.abs(np.abs(M) - 1.0) < _SNAP] = np.sign(M[np.abs(np.abs(M) - 1.0) < _SNAP])
     if M.shape != (4, 4) or not np.all(np.isfinite(M)):
         raise ShapeError(f"{name}: expected a finite 4x4 homogeneous transform, got shape {M.shape}")
     R = M[:3, :3]
@@ -167,9 +174,9 @@ class Chain:
             raise ShapeError(f"origins, axes, kinds: expected as many entries each, got {n}, {len(axes)}, {len(kinds)}")
         if n == 0:
             raise ShapeError("origins: expected at least one moving joint, got none")
-        after = [*(np.asarray(o, float) for o in origins[1:]), np.eye(4) if tip is None else np.asarray(tip, float)]
+        after = [*(_snapped(o) for o in origins[1:]), np.eye(4) if tip is None else _snapped(tip)]
         return cls(
-            base=np.asarray(origins[0], float),
+            base=_snapped(origins[0]),
             axes=np.asarray(axes, float),
             prismatic=np.array([k == "prismatic" for k in kinds]),
             offsets=np.zeros(n),

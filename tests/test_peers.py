@@ -299,11 +299,17 @@ def test_pyproject_declares_the_peers():
     assert PEERS_INSTALL == 'pip install "redopt[peers]"'
 
 
+def _unregistered() -> list[type[Resolver]]:
+    """The peers that the installed metadata does not declare yet (an editable install made before
+    the entry points existed): registered at run time by the tests that list or name them."""
+    return [cls for cls in PEERS if cls.name not in registry.available()]
+
+
 def test_list_shows_the_install_command_without_the_extra(no_libraries):
     from redopt.cli import main
 
     out = io.StringIO()
-    with registry.using(*PEERS), redirect_stdout(out):
+    with registry.using(*_unregistered()), redirect_stdout(out):
         assert main(["list"]) == 0
     text = out.getvalue()
     for cls in PEERS:
@@ -318,7 +324,7 @@ def test_running_a_peer_without_the_extra_is_one_clear_error(no_libraries, strai
         Pink().reset(straight, np.random.default_rng(0))
     run = redopt.simulate(straight, Pink(), max_periods=1)  # a run records it as its reason
     assert run.status == "failed" and PEERS_INSTALL in run.reason
-    with registry.using(*PEERS):
+    with registry.using(*_unregistered()):
         assert main(["run", "straight", "--resolver", "mink"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"redopt: error: resolver 'mink' needs mink, mujoco (not installed); install with: {PEERS_INSTALL}"]
@@ -341,7 +347,7 @@ def _suite(**top: object) -> dict[str, object]:
 
 def test_all_resolvers_leaves_out_peers_and_notes_what_is_missing():
     notes: list[str] = []
-    with registry.using(*PEERS, _Needy), notes_to(notes.append):
+    with registry.using(*_unregistered(), _Needy), notes_to(notes.append):
         suite = suite_from_dict(_suite(all_resolvers=True))
     names = {s.name for s in suite.resolvers}
     assert not names & {"pink", "mink", "drake", "needy"} and {"pinv", "qp"} <= names
@@ -349,9 +355,9 @@ def test_all_resolvers_leaves_out_peers_and_notes_what_is_missing():
 
 
 def test_a_suite_naming_a_missing_peer_says_what_to_install(no_libraries):
-    with registry.using(*PEERS), pytest.raises(ConfigError, match=r"resolvers\[0\].*pip install \"redopt\[peers\]\""):
+    with registry.using(*_unregistered()), pytest.raises(ConfigError, match=r"resolvers\[0\].*pip install \"redopt\[peers\]\""):
         suite_from_dict(_suite(resolvers=[{"name": "pink"}]))
-    with registry.using(*PEERS):  # named, and installed: fine
+    with registry.using(*_unregistered()):  # named, and installed: fine
         pass
 
 
