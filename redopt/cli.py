@@ -175,6 +175,7 @@ def _plant_of(scenario: Scenario) -> dict[str, object]:
 def _list(args: argparse.Namespace) -> int:
     """List shipped scenarios and registered resolvers with their parameters."""
     from . import registry
+    from .presets import PRESETS
     from .scenario import load_scenario, shipped_scenarios
     from .settings import command_line_value, readable_type
 
@@ -188,6 +189,15 @@ def _list(args: argparse.Namespace) -> int:
     for name in shipped_scenarios():
         sc = load_scenario(name)
         say(f"{name:12s} {sc.description} ({sc.duration:g} s, h = {sc.h:g} s)", "  ", " " * 15)
+    print("robots (redopt.load_robot(NAME), or a URDF file; docs/robots.md):")
+    for name, make in PRESETS.items():
+        r = make()
+        say(
+            f"{name:12s} {r.name}, {r.dof} joints, {len(r.links)} capsules, avoidance points "
+            f"{', '.join(r.point_names)}",
+            "  ",
+            " " * 15,
+        )
     print("resolvers:")
     for name in registry.available():
         try:
