@@ -1,7 +1,8 @@
 """redopt: compare redundancy-resolution methods for redundant manipulators.
 
 ``import redopt`` loads the core only; the harness (``redopt.bench``, with pandas), the figures
-(``redopt.plot``, with matplotlib) and the paper's reproduction (``redopt.paper``) load on first use.
+(``redopt.plot``, with matplotlib), the paper's reproduction (``redopt.paper``) and the 3-D viewer
+(``redopt.show``, ``redopt.viewer``, with viser) load on first use.
 """
 
 from __future__ import annotations
@@ -34,22 +35,27 @@ from .simulate import simulate
 from .trajectory import Arc, HandPath, Segment, Trajectory, Waypoints
 
 if TYPE_CHECKING:
-    from . import bench, paper, plot
+    from . import bench, paper, plot, viewer
+    from .viewer import show
 
 __version__ = "0.1.0"
 
-_LAZY = ("bench", "paper", "plot")
-"""Subpackages imported on first attribute access (they pull in pandas or matplotlib)."""
+_LAZY = ("bench", "paper", "plot", "viewer")
+"""Subpackages imported on first attribute access (they pull in pandas, matplotlib or viser)."""
+_LAZY_FUNCTIONS = {"show": "viewer"}
+"""Functions of those subpackages that the package offers, imported on first use too."""
 
 
 def __getattr__(name: str) -> Any:
     if name in _LAZY:
         return importlib.import_module(f".{name}", __name__)
+    if name in _LAZY_FUNCTIONS:
+        return getattr(importlib.import_module(f".{_LAZY_FUNCTIONS[name]}", __name__), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+    return sorted(set(globals()) | set(_LAZY) | set(_LAZY_FUNCTIONS))
 
 
 __all__ = [
@@ -104,5 +110,7 @@ __all__ = [
     "plot",
     "registry",
     "setting",
+    "show",
     "simulate",
+    "viewer",
 ]

@@ -29,8 +29,8 @@ __all__ = ["main", "DESCRIPTION"]
 DESCRIPTION = (
     "redopt compares redundancy-resolution methods for redundant robot arms: simulate one scenario "
     "with one resolver (run), run a benchmark suite and write its report (bench, report), reproduce "
-    "the paper's claims (reproduce), export a qp run's QPs as a qpbenchmark test set (export-qps), and list "
-    "what is installed (list)."
+    "the paper's claims (reproduce), export a qp run's QPs as a qpbenchmark test set (export-qps), see runs "
+    "in 3-D in the browser (show), and list what is installed (list)."
 )
 EPILOG = (
     "Start with `redopt list`, then `redopt run straight --resolver pinv`. Every command has --help; "
@@ -309,6 +309,51 @@ def _export_qps(args: argparse.Namespace) -> int:
     return 0
 
 
+def _show(args: argparse.Namespace) -> int:
+    """Serve a 3-D viewer of one run, or of several overlaid, in the browser until Ctrl-C; or write
+    its recording or a screenshot and exit (docs/viewer.md)."""
+    import time
+
+    from .viewer import viser_missing
+
+    missing = viser_missing()
+    if missing:
+        print(f"redopt: error: {missing}", file=sys.stderr)
+        return 2
+    from .viewer import Viewer, load_runs
+
+    if args.influence is not None and not (np.isfinite(args.influence) and args.influence > 0):
+        raise ValueRangeError(f"--influence: expected a distance > 0 [m], got {args.influence}")
+    if not 0 <= args.port <= 65535:
+        raise ValueRangeError(f"--port: expected a port number from 0 to 65535, got {args.port}")
+    runs = load_runs(args.runs)
+    files_only = bool(args.record or args.screenshot)
+    viewer = Viewer(runs, port=0 if files_only else args.port, influence=args.influence)
+    try:
+        viewer.set_time(args.time)
+        if args.record:
+            print(f"wrote {viewer.record(args.record)} (open it in a browser; docs/viewer.md)")
+        if args.screenshot:
+            from .viewer.browser import Browser
+
+            with Browser(size=(1280, 900)) as browser:
+                browser.open(viewer.url)
+                if not viewer.wait_for_client(30.0):
+                    raise ConfigError("--screenshot: Chromium did not connect to the viewer within 30 s")
+                browser.settled_screenshot(args.screenshot)
+            print(f"wrote {args.screenshot}")
+        if files_only:
+            return 0
+        print(f"viewer of {'; '.join(s.label for s in viewer.scenes)}: {viewer.url} (Ctrl-C to stop)")
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        print("redopt: viewer stopped", file=sys.stderr)
+        return 0
+    finally:
+        viewer.stop()
+
+
 def _reproduce(args: argparse.Namespace) -> int:
     """Tables and figures of the paper's claims from a results directory of benchmarks/paper.toml."""
     from .paper import write_reproduction
@@ -412,6 +457,32 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("directory", help="results of `redopt bench benchmarks/paper.toml`")
     rep.add_argument("--out", help="output directory (default DIRECTORY/reproduction)")
     rep.set_defaults(func=_reproduce)
+
+    show = sub.add_parser("show", help="a 3-D viewer of runs in the browser: time slider, clearance, metrics")
+    show.add_argument(
+        "runs",
+        nargs="+",
+        metavar="RUN",
+        help="a run directory (`redopt run --out`), or a results directory then a case id (or a unique "
+        "prefix of one); several runs on the same scene are overlaid",
+    )
+    show.add_argument(
+        "--port", type=int, default=8080, help="port on 127.0.0.1 (8080; the next free one if busy; 0: any)"
+    )
+    show.add_argument(
+        "--influence",
+        type=float,
+        metavar="METRES",
+        help="links closer than this to a body show amber (default: the run's influence_distance, else 0.1)",
+    )
+    show.add_argument("--time", type=float, default=0.0, metavar="SECONDS", help="the time shown first (0)")
+    show.add_argument(
+        "--record", metavar="FILE", help="write the scene and its playback to FILE (.html or .viser) and exit"
+    )
+    show.add_argument(
+        "--screenshot", metavar="PNG", help="write a screenshot taken in headless Chromium (1280x900) and exit"
+    )
+    show.set_defaults(func=_show)
 
     lst = sub.add_parser("list", help="list scenarios and resolvers with their parameters")
     lst.set_defaults(func=_list)
