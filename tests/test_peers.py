@@ -355,7 +355,10 @@ def test_all_resolvers_leaves_out_peers_and_notes_what_is_missing():
 
 
 def test_a_suite_naming_a_missing_peer_says_what_to_install(no_libraries):
-    with registry.using(*_unregistered()), pytest.raises(ConfigError, match=r"resolvers\[0\].*pip install \"redopt\[peers\]\""):
+    with (
+        registry.using(*_unregistered()),
+        pytest.raises(ConfigError, match=r"resolvers\[0\].*pip install \"redopt\[peers\]\""),
+    ):
         suite_from_dict(_suite(resolvers=[{"name": "pink"}]))
     with registry.using(*_unregistered()):  # named, and installed: fine
         pass
