@@ -38,8 +38,7 @@ import signal
 import sys
 import threading
 import time
-from collections import deque
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
@@ -120,7 +119,7 @@ def probe_scheduler(scheduler: str) -> None:
         raise ConfigError(f"--scheduler {scheduler}: cannot connect ({e})") from e
 
 
-def warm_cases(cases: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def warm_cases(cases: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
     """One case per distinct (scene instance, resolver settings): what the warm-up builds."""
     seen: dict[str, dict[str, Any]] = {}
     for case in cases:
@@ -132,7 +131,7 @@ def warm_cases(cases: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def execute(
-    cases: list[dict[str, Any]],
+    cases: Sequence[dict[str, Any]],
     on_result: Result,
     executor: str = "process",
     workers: int | None = None,
@@ -140,9 +139,9 @@ def execute(
     scratch: Path | None = None,
     on_warm: Tick | None = None,
 ) -> None:
-    """Warm up, then run ``cases`` (``Case.to_dict()``s) and call ``on_result(case, row, run)`` for
-    each as it finishes; ``on_warm()`` after each warm-up task. ``scratch``: where a local Dask
-    cluster may write."""
+    """Warm up, then run ``cases`` (``Case.to_dict()``s; a sequence read in order, so that it may
+    make them as they are read) and call ``on_result(case, row, run)`` for each as it finishes;
+    ``on_warm()`` after each warm-up task. ``scratch``: where a local Dask cluster may write."""
     check_executor(executor, workers, scheduler)
     if not cases:
         return
@@ -184,7 +183,9 @@ def _alarm(seconds: float) -> Iterator[None]:
         signal.signal(signal.SIGALRM, previous)
 
 
-def _inline(warm: list[dict[str, Any]], cases: list[dict[str, Any]], on_result: Result, on_warm: Tick | None) -> None:
+def _inline(
+    warm: list[dict[str, Any]], cases: Sequence[dict[str, Any]], on_result: Result, on_warm: Tick | None
+) -> None:
     for case in warm:
         with _alarm(Case.from_dict(case).time_limit or 0):
             warm_case(case)
@@ -287,8 +288,24 @@ class _Worker:
                 os.killpg(self.proc.pid, signal.SIGKILL)
 
 
+class _Jobs:
+    """The jobs of a phase, taken from an iterable one at a time (a queue that is never copied)."""
+
+    def __init__(self, jobs: Iterable[tuple[str, dict[str, Any]]]) -> None:
+        self._jobs = iter(jobs)
+        self._next = next(self._jobs, None)
+
+    def __bool__(self) -> bool:
+        return self._next is not None
+
+    def popleft(self) -> tuple[str, dict[str, Any]]:
+        job, self._next = self._next, next(self._jobs, None)
+        assert job is not None
+        return job
+
+
 def _processes(
-    warm: list[dict[str, Any]], cases: list[dict[str, Any]], on_result: Result, on_warm: Tick | None, n: int
+    warm: list[dict[str, Any]], cases: Sequence[dict[str, Any]], on_result: Result, on_warm: Tick | None, n: int
 ) -> None:
     ctx = mp.get_context("spawn")
     cores = usable_cores()
@@ -299,11 +316,11 @@ def _processes(
     timing = timing_mode("process", n)
     pool = [_Worker(ctx, core) for core in slots]
     try:
-        _drain(ctx, pool, deque(("warm", c) for c in warm), on_result, on_warm)
+        _drain(ctx, pool, _Jobs(("warm", c) for c in warm), on_result, on_warm)
         for w in pool[n:]:  # the extra warm-up workers retire before anything is timed
             _retire(w)
         del pool[n:]
-        pending = deque(("run", {**c, "timing": timing, "workers": n}) for c in cases)
+        pending = _Jobs(("run", {**c, "timing": timing, "workers": n}) for c in cases)
         _drain(ctx, pool, pending, on_result, on_warm)
     finally:
         for w in pool:
@@ -321,7 +338,7 @@ def _retire(w: _Worker) -> None:
         w.kill_group()  # what a plug-in forked and left behind
 
 
-def _drain(ctx: Any, pool: list[_Worker], pending: deque[Any], on_result: Result, on_warm: Tick | None) -> None:
+def _drain(ctx: Any, pool: list[_Worker], pending: _Jobs, on_result: Result, on_warm: Tick | None) -> None:
     """Run the jobs of one phase; a phase ends when every worker is idle again."""
     while pending or any(w.job is not None for w in pool):
         for w in pool:
@@ -373,7 +390,7 @@ def _drain(ctx: Any, pool: list[_Worker], pending: deque[Any], on_result: Result
 # -- dask ---------------------------------------------------------------------------------------
 def _dask(
     warm: list[dict[str, Any]],
-    cases: list[dict[str, Any]],
+    cases: Sequence[dict[str, Any]],
     on_result: Result,
     on_warm: Tick | None,
     n: int,

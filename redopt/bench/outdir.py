@@ -1,6 +1,6 @@
 """The rules of a results directory's folder: a run goes into a new or empty one; ``resume``
 continues one; ``force`` starts over, deleting what redopt wrote there (the table, journal,
-provenance, suite copy, run folders, report, figures, reproduction) and nothing else: a folder that
+provenance, suite copy, run folders, parts, report, figures, reproduction) and nothing else: a folder that
 holds other files is refused."""
 
 from __future__ import annotations
@@ -11,13 +11,14 @@ import sys
 from pathlib import Path
 
 from ..errors import ConfigError
-from .results import JOURNAL_FILE, RESULTS_FILE
+from .results import CSV_FILE, JOURNAL_FILE, PARTS_DIR, RESULTS_FILE, has_results
 
 __all__ = ["check_out_dir", "own_entries", "described", "start_over"]
 
-_OWN_FILES = ("results.parquet", "results.csv", JOURNAL_FILE, "provenance.json", "suite.toml", "report.md", ".lock")
+_OWN_FILES = (RESULTS_FILE, CSV_FILE, JOURNAL_FILE, "provenance.json", "suite.toml", "report.md", ".lock")
 _OWN_DIRS = {  # what redopt writes in each of its folders of a results directory
     "runs": None,  # run folders: checked by _run_folder
+    PARTS_DIR: (".parquet",),  # rows finished since the table was compacted (and parts being written)
     "figures": (".png",),
     "reproduction": (".png", ".md"),
     ".dask-scratch": (),  # a local Dask cluster's scratch space: anything
@@ -37,7 +38,7 @@ def own_entries(out: Path) -> list[Path]:
             if name == "runs":
                 stray = [f for f in inside if not _run_folder(f)]
             else:
-                stray = [f for f in inside if kinds and not (f.is_file() and f.suffix in kinds)]
+                stray = [f for f in inside if kinds and not (f.is_file() and (f.suffix in kinds or _temporary(f)))]
             if stray:
                 other.extend(stray)
             else:
@@ -55,6 +56,10 @@ def own_entries(out: Path) -> list[Path]:
             "move them away or choose another --out"
         )
     return own
+
+
+def _temporary(f: Path) -> bool:
+    return bool(_TEMPORARY.match(f.name))
 
 
 def _run_folder(folder: Path) -> bool:
@@ -97,7 +102,7 @@ def check_out_dir(out: Path, resume: bool, force: bool) -> list[Path]:
         return []
     if force:
         return own_entries(out)
-    if (out / RESULTS_FILE).exists() or (out / JOURNAL_FILE).exists():
+    if has_results(out):
         raise ConfigError(
             f"{out}: already holds results; pass --resume to continue them, --force to delete them and start "
             "over, or choose another --out"

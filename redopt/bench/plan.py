@@ -6,12 +6,13 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+
+import pandas as pd
 
 from ..errors import ConfigError
 from .outdir import check_out_dir, described
-from .results import JOURNAL_FILE, RESULTS_FILE, load
-from .runner import _check_same_suite, _stale, _why
+from .results import has_results, load
+from .runner import _check_same_suite, _reasons, _stale
 from .suite import Case, Suite, load_suite
 
 __all__ = ["plan_suite", "SuitePlan", "PlannedCase"]
@@ -69,21 +70,23 @@ def plan_suite(
     if only and not cases:
         raise ConfigError(f"--only {only!r}: matched 0 of {len(s.cases())} cases")
     doomed = check_out_dir(out, resume, force)
-    rows: dict[str, dict[str, Any]] = {}
-    if resume and ((out / RESULTS_FILE).exists() or (out / JOURNAL_FILE).exists()):
+    table = pd.DataFrame()
+    if resume and has_results(out):
         _check_same_suite(out, s)
-        rows = {str(r["case_id"]): r for r in load(out).to_dict("records")}
-    failed = {cid for cid, r in rows.items() if r["status"] != "ok"}
-    stale_rows = {rows[cid]["case_key"]: cid for cid in _stale(rows, cases)}
+        table = load(out)
+    done = set(table["case_id"].astype(str)) if len(table) else set()
+    failed = set(table.loc[table["status"] != "ok", "case_id"].astype(str)) if len(table) else set()
+    stale = _stale(table, cases)
+    stale_rows = dict(zip(table.set_index("case_id").loc[stale, "case_key"], stale, strict=True)) if stale else {}
+    reasons = _reasons(table, stale, cases)
     planned = []
     for c in cases:
         if c.case_id in failed:
             planned.append(PlannedCase(c, "run", "failed before") if retry_failed else PlannedCase(c, "skip", "failed"))
-        elif c.case_id in rows:
+        elif c.case_id in done:
             planned.append(PlannedCase(c, "skip", "done"))
         elif c.case_key in stale_rows:
-            why = _why(rows, [stale_rows[c.case_key]], cases).removesuffix(" (1)")
-            planned.append(PlannedCase(c, "run", f"stale: {why}"))
+            planned.append(PlannedCase(c, "run", f"stale: {reasons.get(stale_rows[c.case_key], 'configuration')}"))
         else:
             planned.append(PlannedCase(c, "run", "new"))
     return SuitePlan(s, out, tuple(planned), tuple(doomed))

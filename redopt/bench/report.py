@@ -389,7 +389,7 @@ def write_report(directory: str | Path, out: str | Path | None = None, reference
         "",
     ]
     lines += _setting(segments, df)
-    runs = _runs(d, df)
+    runs = _Figures(d, df)  # every run log read once, for the figures; the tables come from df
     for scn in sorted(df["scenario"].unique()):
         lines += [f"## {scn}", ""]
         perturb = df.loc[df["scenario"] == scn, "perturb"].dropna() if "perturb" in df else pd.Series(dtype=str)
@@ -438,41 +438,83 @@ def write_report(directory: str | Path, out: str | Path | None = None, reference
     return path
 
 
-def _runs(d: Path, df: pd.DataFrame) -> dict[str, Any]:
-    out = {}
-    for cid in df["case_id"]:
-        try:
-            out[str(cid)] = load_run(d, str(cid))
-        except Exception:  # a failed case may have no log
-            continue
-    return out
+class _Series:
+    """AMSIP and tracking error over time of the runs of one (scenario, label), summed as the runs
+    are read: mean, min and max over runs at each step, over the steps every run has."""
+
+    def __init__(self, run: Any) -> None:
+        self.t = np.asarray(run["t"])
+        self.count = 1
+        amsip = np.asarray(run["amsip"], float)
+        self.sum, self.min, self.max = amsip.copy(), amsip.copy(), amsip.copy()
+        self.err = _error(run)
+
+    def add(self, run: Any) -> None:
+        n = min(len(self.t), run.steps)
+        self.t, self.sum, self.min, self.max, self.err = (
+            a[:n] for a in (self.t, self.sum, self.min, self.max, self.err)
+        )
+        amsip = np.asarray(run["amsip"][:n], float)
+        self.sum += amsip
+        np.minimum(self.min, amsip, out=self.min)
+        np.maximum(self.max, amsip, out=self.max)
+        self.err += _error(run)[:n]
+        self.count += 1
+
+
+def _error(run: Any) -> Any:
+    return np.linalg.norm(run["hand"] - run["target"], axis=-1)
+
+
+class _Figures:
+    """What the figures need of the run logs, read once, one log at a time (memory: the
+    per-step compute times, not the logs): per (scenario, label) the summed time series and the
+    compute times per step; the first log's control period; the scenarios with a log."""
+
+    def __init__(self, d: Path, df: pd.DataFrame) -> None:
+        self.series: dict[tuple[str, str], _Series] = {}
+        self.times: dict[tuple[str, str], list[Any]] = {}
+        self.logged: set[str] = set()
+        self.h: float | None = None
+        for cid, scn, label in zip(df["case_id"], df["scenario"], df["label"], strict=True):
+            try:
+                run = load_run(d, str(cid))
+            except Exception:  # a failed case may have no log
+                continue
+            self.logged.add(str(scn))
+            if self.h is None:
+                self.h = float(run.h)
+            if not run.steps:
+                continue
+            key = (str(scn), str(label))
+            if key in self.series:
+                self.series[key].add(run)
+            else:
+                self.series[key] = _Series(run)
+            self.times.setdefault(key, []).append(np.asarray(run["compute_time"]))
 
 
 def _collides(df: pd.DataFrame) -> set[tuple[str, str]]:
     return {(str(s), str(l)) for (s, l), g in df.groupby(["scenario", "label"]) if "COLLIDES" in _flag(g)}
 
 
-def _timeseries_figure(runs: dict[str, Any], df: pd.DataFrame, scn: str, figs: Path) -> str | None:
-    if not any(str(c) in runs for c in df["case_id"]):
+def _timeseries_figure(runs: _Figures, df: pd.DataFrame, scn: str, figs: Path) -> str | None:
+    if scn not in runs.logged:
         return None
     colliding = _collides(df)
     plt = pyplot()
     fig, ax = plt.subplots(1, 2, figsize=(13.5, 4.2), constrained_layout=True)
-    for label, g in df.groupby("label", sort=True):
-        series = [runs[c] for c in g["case_id"] if c in runs and runs[c].steps]
-        if not series:
+    for label in sorted(df["label"].unique()):
+        s = runs.series.get((scn, str(label)))
+        if s is None:
             continue
         bad = (scn, str(label)) in colliding
         style = {"ls": "--", "lw": 1.0} if bad else {"ls": "-", "lw": 1.5}
         name = f"{label} (COLLIDES)" if bad else str(label)
-        n = min(r.steps for r in series)
-        t = series[0]["t"][:n]
-        amsip = np.array([r["amsip"][:n] for r in series])
-        err = np.array([np.linalg.norm(r["hand"][:n] - r["target"][:n], axis=-1) for r in series])
-        (line,) = ax[0].plot(t, amsip.mean(0), label=name, **style)
-        if len(series) > 1:
-            ax[0].fill_between(t, amsip.min(0), amsip.max(0), color=line.get_color(), alpha=0.2)
-        ax[1].semilogy(t, np.maximum(err.mean(0), 1e-12), color=line.get_color(), label=name, **style)
+        (line,) = ax[0].plot(s.t, s.sum / s.count, label=name, **style)
+        if s.count > 1:
+            ax[0].fill_between(s.t, s.min, s.max, color=line.get_color(), alpha=0.2)
+        ax[1].semilogy(s.t, np.maximum(s.err / s.count, 1e-12), color=line.get_color(), label=name, **style)
     ax[0].set(xlabel="t [s]", ylabel="AMSIP", title=f"{scn}: AMSIP (mean, band: min-max over seeds)")
     ax[1].set(
         xlabel="t [s]", ylabel="|r - r_d| [m]", title=f"{scn}: tracking error (mean over seeds; dashed: collides)"
@@ -484,14 +526,14 @@ def _timeseries_figure(runs: dict[str, Any], df: pd.DataFrame, scn: str, figs: P
     return name
 
 
-def _compute_figure(runs: dict[str, Any], df: pd.DataFrame, figs: Path) -> str | None:
+def _compute_figure(runs: _Figures, df: pd.DataFrame, figs: Path) -> str | None:
     colliding = _collides(df)
     groups, labels, bad = [], [], []
-    for (scn, label), g in df.groupby(["scenario", "label"], sort=True):
-        times = [runs[c]["compute_time"] for c in g["case_id"] if c in runs and runs[c].steps]
+    for scn, label in sorted({(str(s), str(l)) for s, l in zip(df["scenario"], df["label"], strict=True)}):
+        times = runs.times.get((scn, label))
         if times:
             groups.append(np.concatenate(times) * 1e6)
-            flag = (str(scn), str(label)) in colliding
+            flag = (scn, label) in colliding
             labels.append(f"{scn}\n{label}" + ("\n(COLLIDES)" if flag else ""))
             bad.append(flag)
     if not groups:
@@ -506,7 +548,7 @@ def _compute_figure(runs: dict[str, Any], df: pd.DataFrame, figs: Path) -> str |
             hatch="//" if flag else None,
         )
     ax.set_xticks(range(1, len(labels) + 1), labels, fontsize=7, rotation=30, ha="right")
-    h = float(next(iter(runs.values())).h)
+    h = float(runs.h or 0.0)
     ax.axhline(h * 1e6, color="r", lw=1, label=f"control period h = {h * 1e3:g} ms")
     ax.set(
         yscale="log",

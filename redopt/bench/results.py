@@ -1,18 +1,24 @@
-"""The results table of a benchmark directory: one row per case, journalled as each case finishes
-and consolidated into Parquet and CSV (each file written to a temporary name and renamed, so both
-are always whole), and the per-step logs under ``runs/``, one folder per case named for it and ending
-in its id (``runs/cluttered-qp-s0-<case_id>/``; folders of older directories, ``runs/<case_id>/``,
-load too).
+"""The results table of a benchmark directory: one row per case, appended as each case finishes
+(a line of the journal, then a Parquet part of a thousand rows) and compacted into one Parquet and
+one CSV table when a run ends and when it resumes (each file written to a temporary name and
+renamed, so every file is always whole), and the per-step logs under ``runs/``, one folder per case
+named for it and ending in its id (``runs/cluttered-qp-s0-<case_id>/``; folders of older
+directories, ``runs/<case_id>/``, load too).
 
 Layout of a results directory::
 
-    results.parquet, results.csv   the table (redopt.bench.columns.COLUMNS)
-    results.jsonl                  rows finished since the table was last written (one JSON a line)
+    results.parquet, results.csv   the table (redopt.bench.columns.COLUMNS) as of the last compaction
+    results.parts/part-NNNNNN.parquet
+                                   rows finished since, a thousand a part (during a run, or after a crash)
+    results.jsonl                  rows finished since the last part (one JSON a line)
     .lock                          held by the run writing here (its PID inside)
     runs/SCENARIO-RESOLVER-sSEED-<case_id>/run.npz, run.json   per-step log of each case (redopt.run)
     provenance.json                one record per run segment: versions, commit, CPU, date, executor
     suite.toml                     the suite file as run
     report.md, figures/            written by ``redopt report``
+
+:func:`load` reads the table, the parts and the journal together (a row in several of them: the
+newest counts), so every finished row is there at every moment, also while a run writes.
 """
 
 from __future__ import annotations
@@ -20,9 +26,13 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import queue
+import shutil
+import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import pandas as pd
 
@@ -31,10 +41,31 @@ from ..files import atomic_path
 from ..run import Run
 from .columns import COLUMNS, PANDAS_DTYPES, ROW_COLUMNS
 
-__all__ = ["ResultsStore", "load", "load_run", "run_folder", "run_folder_name", "RESULTS_FILE", "JOURNAL_FILE"]
+__all__ = [
+    "ResultsStore",
+    "load",
+    "load_run",
+    "run_folder",
+    "run_folder_name",
+    "has_results",
+    "RESULTS_FILE",
+    "CSV_FILE",
+    "JOURNAL_FILE",
+    "PARTS_DIR",
+]
 
 RESULTS_FILE = "results.parquet"
+CSV_FILE = "results.csv"
 JOURNAL_FILE = "results.jsonl"
+PARTS_DIR = "results.parts"
+PART_ROWS = 1000
+"""Rows of one Parquet part: the journal is moved into a part when it holds this many."""
+SYNC_EVERY = 1.0
+"""[s] The journal is flushed after every row (a crash of the process loses no finished row) and
+synced to the disk at most this often (a crash of the machine loses at most this many seconds)."""
+_CHUNK = 2000  # journal lines typed at a time when read: memory stays that of the typed table
+QUEUE_DEPTH = 8
+"""Finished cases that may wait for the background writer (``ResultsStore(background=True)``)."""
 
 
 def _typed(df: pd.DataFrame) -> pd.DataFrame:
@@ -46,9 +77,19 @@ def _typed(df: pd.DataFrame) -> pd.DataFrame:
     return df
 
 
-def _atomic_write(path: Path, write: Any) -> None:
+def _empty() -> pd.DataFrame:
+    return _typed(pd.DataFrame(columns=list(ROW_COLUMNS)))
+
+
+def _atomic_write(path: Path, write: Any, sync: bool = False) -> None:
     with atomic_path(path) as tmp:
         write(tmp)
+        if sync:  # on the disk before it replaces anything: a part stands in for journal lines
+            fd = os.open(tmp, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
 
 
 def run_folder_name(row: dict[str, Any]) -> str:
@@ -57,56 +98,199 @@ def run_folder_name(row: dict[str, Any]) -> str:
     return f"{row['scenario']}-{row['resolver']}-s{row['seed']}-{row['case_id']}"
 
 
+def has_results(directory: str | Path) -> bool:
+    """Whether ``directory`` holds results: a table, a journal or parts."""
+    d = Path(directory)
+    return (d / RESULTS_FILE).exists() or (d / JOURNAL_FILE).exists() or bool(_parts(d))
+
+
+def _parts(d: Path) -> list[Path]:
+    """The parts of ``d``, oldest first (not the temporary files of a part being written)."""
+    with contextlib.suppress(FileNotFoundError, NotADirectoryError):
+        return sorted(p for p in (d / PARTS_DIR).iterdir() if p.name.startswith("part-") and p.suffix == ".parquet")
+    return []
+
+
 class ResultsStore:
-    """Rows of a results directory, journalled case by case and consolidated into the table.
+    """The rows of a results directory, written append-only as cases finish.
 
-    Each finished case appends one line to ``results.jsonl`` (flushed to disk): the cost of saving
-    a case does not grow with the table. The Parquet and CSV tables are rewritten from all rows at
-    most every ``every`` seconds and by :meth:`close`, which then empties the journal. Readers
-    (:func:`load`) merge the table and the journal, so nothing finished is ever missing."""
+    :meth:`add` saves a case's run log, then appends its row to ``results.jsonl`` (flushed at once,
+    synced at most every :data:`SYNC_EVERY` seconds); every :data:`PART_ROWS` rows the journal's
+    rows become one Parquet part under ``results.parts/`` and the journal starts again. So the cost
+    of saving a case does not grow with the table, and the store holds at most one part's rows.
+    :meth:`close` (and opening a directory that has parts or a journal: a resume) compacts the
+    table, the parts and the journal into ``results.parquet`` and ``results.csv``, the one step
+    whose cost grows with the table, once per run segment.
 
-    def __init__(self, directory: str | Path, every: float = 30.0) -> None:
+    With ``background``, a thread of this process does the saving, in order, while the caller
+    goes on (at most :data:`QUEUE_DEPTH` cases wait for it; :meth:`close` saves every one that
+    waits): for executors whose cases run in other processes, so that the next case starts while
+    the last one is saved. The first error of the thread is raised by the next :meth:`add` or by
+    :meth:`close`."""
+
+    def __init__(self, directory: str | Path, part_rows: int | None = None, background: bool = False) -> None:
         self.dir = Path(directory)
         self.dir.mkdir(parents=True, exist_ok=True)
-        self.every = every
-        self.rows: dict[str, dict[str, Any]] = {}
-        if (self.dir / RESULTS_FILE).exists() or (self.dir / JOURNAL_FILE).exists():
-            self.rows = {str(r["case_id"]): r for r in load(self.dir).to_dict("records")}
-        self._saved = time.monotonic()
-
-    def done_ids(self) -> set[str]:
-        return set(self.rows)
-
-    def drop(self, case_ids: set[str]) -> None:
-        """Forget the rows of these cases (e.g. to run failed ones again); saved by the next save."""
-        for cid in case_ids:
-            self.rows.pop(cid, None)
-        self.save()
-
-    def add(self, row: dict[str, Any], run: Run | None) -> None:
-        """Save the run log (if any), then journal the row: a crash in between only redoes this case."""
-        if run is not None:
-            run.save(self.dir / "runs" / run_folder_name(row))
-        self.rows[str(row["case_id"])] = row
-        with open(self.dir / JOURNAL_FILE, "a") as f:
-            f.write(json.dumps(row, default=_plain) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
-        if time.monotonic() - self._saved > self.every:
-            self.save()
+        self.part_rows = part_rows or PART_ROWS
+        self.background = background
+        self._writer: _Writer | None = None
+        self._buffer: list[dict[str, Any]] = []  # rows in the journal, not yet in a part
+        self._journal: IO[str] | None = None
+        self._synced = time.monotonic()
+        self._table: pd.DataFrame | None = None  # the table on disk, while nothing was added since
+        if (self.dir / JOURNAL_FILE).exists() or _parts(self.dir):
+            self.compact()
+        elif (self.dir / RESULTS_FILE).exists():
+            self._table = load(self.dir)
+        else:
+            self._table = _empty()
 
     def frame(self) -> pd.DataFrame:
-        return _typed(pd.DataFrame(list(self.rows.values())))
+        """Every row of the directory (what :func:`load` gives)."""
+        if self._writer is not None:
+            self._writer.queue.join()
+        if self._table is not None:
+            return self._table
+        self._flush_journal()
+        return load(self.dir) if has_results(self.dir) else _empty()
 
-    def save(self) -> None:
-        """Rewrite the table from every row, then empty the journal."""
+    def done_ids(self) -> set[str]:
+        return set(self.frame()["case_id"].astype(str))
+
+    def drop(self, case_ids: set[str]) -> None:
+        """Forget the rows of these cases (e.g. to run failed ones again): the table is written
+        again without them (before a run adds rows; the cost grows with the table)."""
         df = self.frame()
-        _atomic_write(self.dir / RESULTS_FILE, lambda p: df.to_parquet(p, index=False))
-        _atomic_write(self.dir / "results.csv", lambda p: df.to_csv(p, index=False))
-        (self.dir / JOURNAL_FILE).unlink(missing_ok=True)
-        self._saved = time.monotonic()
+        keep = ~df["case_id"].isin(list(case_ids))
+        if keep.all():
+            return
+        self._write_table(df[keep].reset_index(drop=True))
 
-    close = save
+    def add(self, row: dict[str, Any], run: Run | None) -> None:
+        """Save the run log (if any), then journal the row: a crash in between only redoes this
+        case (with ``background``: queue them for the thread that does so)."""
+        if not self.background:
+            self._save(row, run)
+            return
+        if self._writer is None:
+            self._writer = _Writer(self._save)
+        self._raise()
+        self._writer.queue.put((row, run))
+
+    def _raise(self) -> None:
+        """Raise the writer thread's error, once."""
+        if self._writer is not None and self._writer.error is not None and not self._writer.raised:
+            self._writer.raised = True
+            raise self._writer.error
+
+    def _stop(self) -> BaseException | None:
+        """Let the writer thread save what waits, and end; its error not raised yet, if any."""
+        writer, self._writer = self._writer, None
+        if writer is None:
+            return None
+        writer.queue.put(None)
+        writer.join()
+        return writer.error if not writer.raised else None
+
+    def _save(self, row: dict[str, Any], run: Run | None) -> None:
+        if run is not None:
+            run.save(self.dir / "runs" / run_folder_name(row))
+        if self._journal is None:
+            self._journal = open(self.dir / JOURNAL_FILE, "a", encoding="utf-8")
+        self._journal.write(json.dumps(row, default=_plain) + "\n")
+        self._journal.flush()
+        now = time.monotonic()
+        if now - self._synced > SYNC_EVERY:
+            os.fsync(self._journal.fileno())
+            self._synced = now
+        self._table = None
+        self._buffer.append(row)
+        if len(self._buffer) >= self.part_rows:
+            self._write_part()
+
+    def _flush_journal(self) -> None:
+        if self._journal is not None:
+            self._journal.flush()
+
+    def _close_journal(self) -> None:
+        if self._journal is not None:
+            with contextlib.suppress(OSError):
+                os.fsync(self._journal.fileno())
+            self._journal.close()
+            self._journal = None
+
+    def _write_part(self) -> None:
+        """The journal's rows as the next part; then the journal starts again."""
+        df = _typed(pd.DataFrame(self._buffer))
+        parts = _parts(self.dir)
+        number = int(parts[-1].stem.removeprefix("part-")) + 1 if parts else 0
+        (self.dir / PARTS_DIR).mkdir(exist_ok=True)
+        path = self.dir / PARTS_DIR / f"part-{number:06d}.parquet"
+        _atomic_write(path, lambda p: df.to_parquet(p, index=False), sync=True)
+        self._close_journal()
+        (self.dir / JOURNAL_FILE).unlink(missing_ok=True)  # its rows are in the part (a reader may see both)
+        self._buffer = []
+
+    def compact(self) -> pd.DataFrame:
+        """Write the table, the parts and the journal as one table (Parquet and CSV), then delete
+        the parts and the journal; return the table."""
+        self._close_journal()
+        df = load(self.dir)
+        self._write_table(df)
+        return df
+
+    def _write_table(self, df: pd.DataFrame) -> None:
+        self._close_journal()
+        _atomic_write(self.dir / RESULTS_FILE, lambda p: df.to_parquet(p, index=False), sync=True)
+        _atomic_write(self.dir / CSV_FILE, lambda p: df.to_csv(p, index=False))
+        for part in _parts(self.dir):  # in the table now: a reader that saw a part finds its rows there
+            part.unlink(missing_ok=True)
+        shutil.rmtree(self.dir / PARTS_DIR, ignore_errors=True)
+        (self.dir / JOURNAL_FILE).unlink(missing_ok=True)
+        self._buffer = []
+        self._table = df
+
+    def close(self) -> None:
+        """Save what waits, then compact (:meth:`compact`) what was added: at the end of a run,
+        also an interrupted one (a new directory gets its table, empty if no case finished)."""
+        error = self._stop()
+        try:
+            if self._table is None or not (self.dir / RESULTS_FILE).exists():
+                if has_results(self.dir):
+                    self.compact()
+                else:
+                    self._write_table(_empty())
+        finally:
+            if error is not None:
+                raise error
+
+    save = close
+
+
+class _Writer(threading.Thread):
+    """Calls ``save(row, run)`` for each pair put on its queue, in order, until it gets None; after
+    an error it saves nothing more and keeps the error."""
+
+    def __init__(self, save: Any) -> None:
+        super().__init__(name="redopt-results", daemon=True)
+        self.save = save
+        self.queue: queue.Queue[tuple[dict[str, Any], Run | None] | None] = queue.Queue(maxsize=QUEUE_DEPTH)
+        self.error: BaseException | None = None
+        self.raised = False
+        self.start()
+
+    def run(self) -> None:
+        while True:
+            item = self.queue.get()
+            try:
+                if item is None:
+                    return
+                if self.error is None:
+                    self.save(*item)
+            except BaseException as e:  # raised in the caller's thread (ResultsStore.add, close)
+                self.error = e
+            finally:
+                self.queue.task_done()
 
 
 def _plain(x: Any) -> Any:
@@ -118,42 +302,86 @@ def _plain(x: Any) -> Any:
 _REQUIRED = ("case_id", "scenario", "label", "status", "seed")
 
 
-def _journal(path: Path) -> list[dict[str, Any]]:
-    rows = []
-    for raw in path.read_bytes().splitlines():
+def _journal_lines(path: Path) -> Iterator[dict[str, Any]]:
+    with open(path, "rb") as f:
+        for raw in f:
+            try:
+                row = json.loads(raw.decode("utf-8"))
+            except (UnicodeDecodeError, json.JSONDecodeError):  # a line cut short by a crash, or garbage
+                continue
+            if isinstance(row, dict) and "case_id" in row:
+                yield row
+
+
+def _journal(path: Path) -> list[pd.DataFrame]:
+    """The journal's rows as typed frames of at most ``_CHUNK`` rows ([] if it is gone)."""
+    frames: list[pd.DataFrame] = []
+    chunk: list[dict[str, Any]] = []
+
+    def typed() -> None:
         try:
-            row = json.loads(raw.decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError):  # a line cut short by a crash, or garbage
-            continue
-        if isinstance(row, dict) and "case_id" in row:
-            rows.append(row)
-    return rows
+            frames.append(_typed(pd.DataFrame(chunk)))
+        except (TypeError, ValueError) as e:
+            raise ConfigError(f"{path}: not a redopt results journal ({e})") from e
+        chunk.clear()
+
+    try:
+        for row in _journal_lines(path):
+            chunk.append(row)
+            if len(chunk) >= _CHUNK:
+                typed()
+    except FileNotFoundError:  # compacted or moved into a part before we opened it: the rows are elsewhere
+        raise _MovedError from None
+    if chunk:
+        typed()
+    return frames
+
+
+class _MovedError(Exception):
+    """A file vanished while it was read (a writer compacted it): read again."""
+
+
+def _table(path: Path, what: str) -> pd.DataFrame:
+    try:
+        df = pd.read_parquet(path)
+    except FileNotFoundError:
+        raise _MovedError from None
+    except Exception as e:  # truncated, foreign or not Parquet at all
+        raise ConfigError(f"{path}: not a readable {what} ({type(e).__name__}: {str(e)[:120]})") from e
+    missing = [c for c in _REQUIRED if c not in df.columns]
+    if missing:
+        raise ConfigError(f"{path}: not a redopt results table (no column {', '.join(missing)})")
+    try:
+        return _typed(df)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"{path}: not a redopt results table ({e})") from e
+
+
+def _read(d: Path) -> pd.DataFrame:
+    # the journal first, then the parts, then the table: a writer moves rows the other way (journal
+    # -> part -> table), each file whole before the one it replaces goes, so every row is in one of them
+    journal = _journal(d / JOURNAL_FILE) if (d / JOURNAL_FILE).exists() else []
+    parts = [_table(p, "results part") for p in _parts(d)]
+    path = d / RESULTS_FILE
+    table = [_table(path, "results table")] if path.exists() else []
+    frames = [f for f in table + parts + journal if len(f)]
+    if not frames:
+        return _empty()
+    df = frames[0] if len(frames) == 1 else pd.concat(frames, ignore_index=True)
+    return df.drop_duplicates("case_id", keep="last").reset_index(drop=True)
 
 
 def load(directory: str | Path) -> pd.DataFrame:
     """The results table of a benchmark directory (one row per case, typed columns)."""
     d = Path(directory)
-    path, journal = d / RESULTS_FILE, d / JOURNAL_FILE
-    if not path.exists() and not journal.exists():
+    if not has_results(d):
         raise ConfigError(f"{directory}: no {RESULTS_FILE} here; run `redopt bench SUITE --out {directory}` first")
-    frames = []
-    if path.exists():
+    for _ in range(10):
         try:
-            frames.append(pd.read_parquet(path))
-        except Exception as e:  # truncated, foreign or not Parquet at all
-            raise ConfigError(f"{path}: not a readable results table ({type(e).__name__}: {str(e)[:120]})") from e
-        missing = [c for c in _REQUIRED if c not in frames[0].columns]
-        if missing:
-            raise ConfigError(f"{path}: not a redopt results table (no column {', '.join(missing)})")
-    if journal.exists():
-        frames.append(pd.DataFrame(_journal(journal)))
-    df = pd.concat([f for f in frames if len(f)], ignore_index=True) if any(len(f) for f in frames) else frames[0]
-    if len(df):
-        df = df.drop_duplicates("case_id", keep="last")
-    try:
-        return _typed(df).reset_index(drop=True)
-    except (TypeError, ValueError) as e:
-        raise ConfigError(f"{path}: not a redopt results table ({e})") from e
+            return _read(d)
+        except _MovedError:  # a writer moved rows while we read: read again
+            continue
+    raise ConfigError(f"{directory}: its results kept changing while they were read; try again")
 
 
 class _Folders:

@@ -9,8 +9,9 @@ import shutil
 import sys
 import time
 from collections import Counter
+from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
 
 import pandas as pd
 
@@ -28,7 +29,7 @@ from .executors import (
 from .lock import locked
 from .outdir import check_out_dir, start_over
 from .provenance import load_average, provenance, read_segments
-from .results import JOURNAL_FILE, RESULTS_FILE, ResultsStore
+from .results import ResultsStore, has_results
 from .suite import Case, Suite, load_suite
 
 __all__ = ["run_suite", "check_out"]
@@ -78,7 +79,7 @@ def run_suite(
     if only and not cases:
         raise ConfigError(f"--only {only!r}: matched 0 of {len(s.cases())} cases")
     doomed = check_out_dir(out, resume, force)
-    has_results = resume and ((out / RESULTS_FILE).exists() or (out / JOURNAL_FILE).exists())
+    resumed = resume and has_results(out)
     _check_runtime_resolvers(cases, executor)
     if executor == "dask" and scheduler:
         probe_scheduler(scheduler)
@@ -86,9 +87,10 @@ def run_suite(
     with locked(out):
         if doomed:
             start_over(out, talk)  # checked again, under the lock
-        if has_results:
+        if resumed:
             _check_same_suite(out, s)
-        store = ResultsStore(out)
+        # cases that run in other processes: saved by a thread of this one while the next case runs
+        store = ResultsStore(out, background=executor != "inline")
         with registry.using(*s.classes):  # the suite's own resolver classes (suite_from_dict(resolvers=...))
             return _run_locked(s, out, store, cases, executor, workers, scheduler, retry_failed, progress, talk)
 
@@ -106,13 +108,18 @@ def _run_locked(
     talk: bool,
 ) -> pd.DataFrame:
     if retry_failed:
-        store.drop({cid for cid, r in store.rows.items() if r["status"] != "ok"})
-    stale = _stale(store.rows, cases)
-    why = _why(store.rows, stale, cases)
+        table = store.frame()
+        store.drop(set(table.loc[table["status"] != "ok", "case_id"]))
+    table = store.frame()
+    stale = _stale(table, cases)
+    why = _why(table, stale, cases)
     if stale:
         store.drop(set(stale))
     done = store.done_ids()
-    todo = [c for c in cases if c.case_id not in done]
+    del table
+    ids = [c.case_id for c in cases]  # each id is a hash: made once
+    todo = [c for c, cid in zip(cases, ids, strict=True) if cid not in done]
+    del done
     n = 1 if executor in ("serial", "inline") else (workers or default_workers())
     segment = provenance(s.source, s.source_hash) | {
         "suite_name": s.name,
@@ -132,7 +139,7 @@ def _run_locked(
         shutil.copyfile(s.source, out / "suite.toml")
     if talk and stale:
         print(f"rerunning {len(stale)} case(s) whose {why} changed", file=sys.stderr)
-    dicts = [c.to_dict() for c in todo]
+    dicts = _CaseDicts(todo)
     warm_bar = (
         _bar(len(warm_cases(dicts)), 0, f"{s.name}: warm-up (building and compiling)") if progress and dicts else None
     )
@@ -154,7 +161,7 @@ def _run_locked(
         if row["status"] != "ok":
             failures[0] += 1
         if bar is not None:
-            bar.set_postfix_str(f"failed={failures[0]}")
+            bar.set_postfix_str(f"failed={failures[0]}", refresh=False)  # drawn by update, at most 10 times a second
             bar.update(1)
 
     try:
@@ -175,7 +182,6 @@ def _run_locked(
             file=sys.stderr,
         )
     frame = store.frame()
-    ids = {c.case_id for c in cases}
     return frame[frame["case_id"].isin(ids)].reset_index(drop=True)
 
 
@@ -213,20 +219,53 @@ def _check_runtime_resolvers(cases: list[Case], executor: str) -> None:
         )
 
 
-def _stale(rows: dict[str, dict[str, Any]], cases: list[Case]) -> list[str]:
-    """Ids of stored rows asked for again by ``cases`` under another id (code, defaults, version
-    or scenario changed)."""
+class _CaseDicts(Sequence[dict[str, Any]]):
+    """The cases as ``Case.to_dict()``s, made as they are read: the executors get every case
+    without a second copy of the plan in memory."""
+
+    def __init__(self, cases: list[Case]) -> None:
+        self.cases = cases
+
+    def __len__(self) -> int:
+        return len(self.cases)
+
+    @overload
+    def __getitem__(self, i: int) -> dict[str, Any]: ...
+    @overload
+    def __getitem__(self, i: slice) -> list[dict[str, Any]]: ...
+    def __getitem__(self, i: int | slice) -> dict[str, Any] | list[dict[str, Any]]:
+        if isinstance(i, slice):
+            return [c.to_dict() for c in self.cases[i]]
+        return self.cases[i].to_dict()
+
+    def __iter__(self) -> Iterator[dict[str, Any]]:
+        return (c.to_dict() for c in self.cases)
+
+
+def _records(table: pd.DataFrame) -> dict[str, dict[str, Any]]:
+    """Rows of ``table`` by case id, missing values as None."""
+    records = table.astype(object).where(table.notna(), None).to_dict("records")
+    return {str(r["case_id"]): r for r in records}
+
+
+def _stale(table: pd.DataFrame, cases: list[Case]) -> list[str]:
+    """Ids of stored rows (a results table) asked for again by ``cases`` under another id (code,
+    defaults, version or scenario changed)."""
+    if table.empty:
+        return []
     wanted = {c.case_key: c.case_id for c in cases}
-    return [
-        cid
-        for cid, r in rows.items()
-        if isinstance(r.get("case_key"), str) and r["case_key"] in wanted and wanted[r["case_key"]] != cid
-    ]
+    keys = table["case_key"].astype(object)
+    wanted_id = keys.map(lambda k: wanted.get(k) if isinstance(k, str) else None)
+    stale = wanted_id.notna() & (wanted_id != table["case_id"].astype(object))
+    return [str(cid) for cid in table.loc[stale, "case_id"]]
 
 
-def _why(rows: dict[str, dict[str, Any]], stale: list[str], cases: list[Case]) -> str:
+def _reasons(table: pd.DataFrame, stale: list[str], cases: list[Case]) -> dict[str, str]:
+    """Per stale row of ``table`` (by case id), what changed: the resolver's code, its defaults,
+    redopt's version, or the scenario."""
     by_key = {c.case_key: c for c in cases}
-    reasons: Counter[str] = Counter()
+    rows = _records(table[table["case_id"].isin(stale)]) if stale else {}
+    reasons: dict[str, str] = {}
     for cid in stale:
         r = rows.get(cid)
         if r is None:
@@ -235,13 +274,19 @@ def _why(rows: dict[str, dict[str, Any]], stale: list[str], cases: list[Case]) -
         if c is None:
             continue
         if r.get("fingerprint") != c.fingerprint:
-            reasons[f"{c.resolver} code"] += 1
+            reasons[cid] = f"{c.resolver} code"
         elif r.get("effective_params") != json.dumps(c.effective, sort_keys=True):
-            reasons[f"{c.resolver} parameters (defaults)"] += 1
+            reasons[cid] = f"{c.resolver} parameters (defaults)"
         elif r.get("redopt_version") != c.version:
-            reasons["redopt version"] += 1
+            reasons[cid] = "redopt version"
         else:
-            reasons["scenario or perturbation"] += 1
+            reasons[cid] = "scenario or perturbation"
+    return reasons
+
+
+def _why(table: pd.DataFrame, stale: list[str], cases: list[Case]) -> str:
+    """Why the ``stale`` rows of ``table`` are stale: what changed, with how many rows each."""
+    reasons = Counter(_reasons(table, stale, cases).values())
     return ", ".join(f"{k} ({v})" for k, v in sorted(reasons.items())) or "configuration"
 
 

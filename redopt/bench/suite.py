@@ -250,6 +250,7 @@ class Suite:
         out = []
         for scn in self.scenarios:
             perturbation = self.perturbations.get(scn, Perturbation())
+            perturb = perturbation.as_dict()  # one dict for the scenario's cases, like their params
             for spec in self.resolvers:
                 effective = spec.effective or tuple(effective_params(spec.name, c) for c in spec.combinations())
                 fingerprint = spec.fingerprint or code_fingerprint(registry.get(spec.name))
@@ -272,7 +273,7 @@ class Suite:
                                     seed=seed,
                                     plant=plant,
                                     time_limit=self.time_limit,
-                                    perturb=perturbation.as_dict(),
+                                    perturb=perturb,
                                     scenario_text=self.scenario_texts.get(scn, ""),
                                     scenario_source=self.scenario_refs[scn],
                                     seeds_represented=represented,

@@ -1,0 +1,295 @@
+"""The harness's own cost per case, and its memory, as a sweep grows: N cases of ``pinv`` on a
+10-step copy of ``straight`` (``duration = 0.3``; the seeds jitter the start angles, so every case is
+distinct while one warm-up covers them all), run with the serial executor into a temporary
+directory, then ``write_report`` on it.
+
+Run: ``python benchmarks/bench_harness.py`` (sizes 100, 1000, 10000: about 8 minutes on a 2-core VM;
+``--sizes 100 300`` for a quick look). Each size runs in a fresh process, so that its peak memory
+(``ru_maxrss``) is its own. Per size it prints the total time of ``run_suite``, the summed time of
+the cases themselves (each row's ``wall_time_s``, measured in the worker), the harness's own cost
+per case (the difference over N: expanding the suite, starting the worker, the warm-up, sending
+cases and results through the pipe, saving run logs and rows), the part of it spent writing the run
+logs (``Run.save``) and the rows (the results store), the peak memory of the harness process over
+the memory before the suite was expanded, and the time and peak memory of the report.
+
+Then it fits the harness's cost h(N) = c + a N + b N^2 (least squares over the sizes) and the total
+t(N) = a N + b N^2, and extrapolates both to 100,000 cases, beside the goals: the harness's cost per
+case under 5 ms at 100,000 cases, memory flat in the number of cases.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+GOAL_MS = 5.0  # the harness's own cost per case at 100,000 cases [ms]
+AT = 100_000
+SCENE_STEPS = 10
+
+
+def _scene(folder: Path) -> Path:
+    """A 10-step copy of the shipped ``straight`` (h = 0.03 s, duration 0.3 s)."""
+    import tomllib
+
+    from redopt.scenario import scenario_file
+
+    data = tomllib.loads(Path(scenario_file("straight")).read_text())
+    text = Path(scenario_file("straight")).read_text()
+    duration = data["path"]["duration"]
+    assert f"duration = {duration}" in text
+    path = folder / "tiny_straight.toml"
+    path.write_text(
+        text.replace('name = "straight"', 'name = "tiny_straight"').replace(
+            f"duration = {duration}", f"duration = {SCENE_STEPS * data['h']:g}"
+        )
+    )
+    return path
+
+
+def _maxrss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: kB
+
+
+def _rss_mb() -> float:
+    """This process's resident memory now [MB]."""
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * resource.getpagesize() / 2**20
+
+
+class _Sampler(threading.Thread):
+    """The largest resident memory of this process, sampled every 50 ms until ``stop``."""
+
+    def __init__(self) -> None:
+        super().__init__(daemon=True)
+        self.peak, self._done = _rss_mb(), threading.Event()
+        self.start()
+
+    def run(self) -> None:
+        while not self._done.wait(0.05):
+            self.peak = max(self.peak, _rss_mb())
+
+    def stop(self) -> float:
+        self._done.set()
+        self.join()
+        return max(self.peak, _rss_mb())
+
+
+def _cpu_s() -> float:
+    """CPU time of this process (the harness; not its worker processes) [s]."""
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def _timed(obj: Any, name: str, spent: dict[str, float], key: str) -> None:
+    """Wrap ``obj.name`` (if it has one) so that its calls' time adds up in ``spent[key]``."""
+    original = getattr(obj, name, None)
+    if original is None:
+        return
+
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        t0 = time.perf_counter()
+        try:
+            return original(*args, **kwargs)
+        finally:
+            spent[key] = spent.get(key, 0.0) + time.perf_counter() - t0
+
+    setattr(obj, name, wrapper)
+
+
+def run_one(n: int, folder: Path) -> dict[str, Any]:
+    """Expand and run N cases into ``folder/out`` (in this process); the measurements."""
+    import pyarrow.parquet  # noqa: F401  (imported before the memory is measured: what a part's writing imports)
+    import tqdm  # noqa: F401
+
+    import redopt.bench as bench
+    from redopt import limits
+    from redopt.bench import results
+    from redopt.run import Run
+
+    spent: dict[str, float] = {}
+    _timed(Run, "save", spent, "run logs")
+    # a case's row and run log (saved by a thread of the harness where the store has one)
+    _timed(results.ResultsStore, "_save" if hasattr(results.ResultsStore, "_save") else "add", spent, "rows")
+    _timed(results.ResultsStore, "close", spent, "close")  # the table written at the end
+    running: list[float] = []
+    close = results.ResultsStore.close
+
+    def closing(self: Any) -> None:  # the memory of the run itself, before the table is compacted
+        running.append(sampler.stop())
+        close(self)
+
+    results.ResultsStore.close = closing  # type: ignore[method-assign]
+    arrivals: list[float] = []  # when each case's result reached the harness
+    add = results.ResultsStore.add
+
+    def adding(self: Any, row: Any, run: Any) -> None:
+        arrivals.append(time.perf_counter())
+        add(self, row, run)
+
+    results.ResultsStore.add = adding  # type: ignore[method-assign]
+    scene = _scene(folder)
+    data = {
+        "name": "harness",
+        "scenarios": [str(scene)],
+        "seeds": n,
+        "time_limit": 60,
+        "perturb": {"q0_deg": 0.5},
+        "resolvers": [{"name": "pinv"}],
+    }
+    rss0, cpu0 = _rss_mb(), _cpu_s()
+    sampler = _Sampler()
+    t0 = time.perf_counter()
+    with limits.raised(max_cases=max(n, limits.current().max_cases)):
+        suite = bench.suite_from_dict(data, str(folder / "harness.toml"))
+        expand = time.perf_counter() - t0
+        df = bench.run_suite(suite, folder / "out", executor="serial", progress=False, messages=False)
+    total = time.perf_counter() - t0
+    assert len(df) == n and (df["status"] == "ok").all(), df["reason"].dropna().unique()[:3]
+    cases = float(df["wall_time_s"].sum())
+    # between two results, what the next case did not spend inside its own wall time: the harness's
+    # cost of one case, at the start of the sweep and at its end (a cost that grows shows here)
+    gaps = np.diff(arrivals) - df["wall_time_s"].to_numpy(float)[1:]
+    tenth = max(1, len(gaps) // 10)
+    return {
+        "gap_first_ms": float(gaps[:tenth].mean() * 1e3),
+        "gap_last_ms": float(gaps[-tenth:].mean() * 1e3),
+        "n": n,
+        "total_s": total,
+        "expand_s": expand,
+        "cases_s": cases,
+        "harness_s": total - cases,
+        "harness_cpu_s": _cpu_s() - cpu0,
+        "run_logs_s": spent.get("run logs", 0.0),
+        "store_s": spent.get("rows", 0.0) - spent.get("run logs", 0.0) + spent.get("close", 0.0),
+        "rss_mb": running[0] - rss0,  # while the cases ran
+        "peak_mb": _maxrss_mb() - rss0,  # with the table compacted at the end
+    }
+
+
+def report_one(folder: Path) -> dict[str, Any]:
+    from redopt.bench import write_report
+
+    rss0 = _maxrss_mb()
+    t0 = time.perf_counter()
+    write_report(folder / "out")
+    return {"report_s": time.perf_counter() - t0, "report_rss_mb": _maxrss_mb() - rss0}
+
+
+def _child(args: list[str]) -> dict[str, Any]:
+    out = subprocess.run([sys.executable, __file__, *args], capture_output=True, text=True, check=False)
+    if out.returncode != 0:
+        sys.exit(f"{' '.join(args)} failed:\n{out.stderr[-3000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def fit(ns: np.ndarray, ts: np.ndarray, constant: bool) -> np.ndarray:
+    """Least-squares [c,] a, b of t(N) = [c +] a N + b N^2, weighted so that every size counts alike;
+    b is kept >= 0 (a fit with b < 0 is refitted with b = 0)."""
+    cols = ([np.ones_like(ns)] if constant else []) + [ns, ns**2]
+    A = np.stack(cols, axis=1) / ts[:, None]
+    coef = np.linalg.lstsq(A, np.ones_like(ts), rcond=None)[0]
+    if coef[-1] < 0:
+        coef = np.append(np.linalg.lstsq(A[:, :-1], np.ones_like(ts), rcond=None)[0], 0.0)
+    return coef
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[100, 1000, 10000])
+    parser.add_argument("--no-report", action="store_true", help="time the runs only")
+    parser.add_argument("--run", type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--report", type=Path, help=argparse.SUPPRESS)
+    parser.add_argument("--dir", type=Path, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.run is not None:
+        print(json.dumps(run_one(args.run, args.dir)))
+        return
+    if args.report is not None:
+        print(json.dumps(report_one(args.report)))
+        return
+
+    import redopt
+
+    print(
+        f"redopt {redopt.__version__}, Python {platform.python_version()}, {platform.machine()}, "
+        f"{time.strftime('%Y-%m-%d')}; pinv on a {SCENE_STEPS}-step straight, serial executor"
+    )
+    print(
+        "harness: run_suite's time less the cases' own, per case; first/last: the same between two results, over"
+        " the first and the last tenth of the sweep;\nCPU: the harness process's CPU time per case; logs, rows:"
+        " of it, saving run logs and rows (a thread of the harness does, beside the next case);\nmemory: the"
+        " harness process's resident memory over its memory before the suite was expanded, while the cases ran"
+        " (peak: with the table compacted at the end)"
+    )
+    print(
+        f"{'cases':>7} | {'total':>7} {'cases':>7} | {'harness':>7} {'first':>6} {'last':>6} | {'CPU':>6} "
+        f"{'logs':>6} {'rows':>6} | {'memory':>6} {'/case':>6} {'peak':>6} | {'report':>7} {'memory':>6}"
+    )
+    print(
+        f"{'':>7} | {'[s]':>7} {'[s]':>7} | {'[ms]':>7} {'[ms]':>6} {'[ms]':>6} | {'[ms]':>6} {'[ms]':>6} "
+        f"{'[ms]':>6} | {'[MB]':>6} {'[kB]':>6} {'[MB]':>6} | {'[s]':>7} {'[MB]':>6}"
+    )
+    rows = []
+    for n in args.sizes:
+        with tempfile.TemporaryDirectory(prefix="bench_harness_") as tmp:
+            r = _child(["--run", str(n), "--dir", tmp])
+            if not args.no_report:
+                r |= _child(["--report", tmp])
+        rows.append(r)
+        rep = f"{r['report_s']:7.1f} {r['report_rss_mb']:6.0f}" if "report_s" in r else f"{'-':>7} {'-':>6}"
+        ms = {k: r[k] / n * 1e3 for k in ("harness_s", "harness_cpu_s", "run_logs_s", "store_s")}
+        print(
+            f"{n:7d} | {r['total_s']:7.1f} {r['cases_s']:7.1f} | {ms['harness_s']:7.2f} {r['gap_first_ms']:6.2f} "
+            f"{r['gap_last_ms']:6.2f} | {ms['harness_cpu_s']:6.2f} {ms['run_logs_s']:6.2f} {ms['store_s']:6.2f} | "
+            f"{r['rss_mb']:6.0f} {r['rss_mb'] * 1024 / n:6.1f} {r['peak_mb']:6.0f} | {rep}",
+            flush=True,
+        )
+    if len(rows) < 2:
+        return
+    ns = np.array([r["n"] for r in rows], float)
+    h = np.array([r["harness_s"] for r in rows])
+    t = np.array([r["total_s"] for r in rows])
+    c, a, b = fit(ns, h, constant=True) if len(rows) >= 3 else (0.0, *fit(ns, h, constant=False))
+    ta, tb = fit(ns, t, constant=False)
+    print(f"fit of the total:           t(N) = {ta:.3g} N + {tb:.3g} N^2 s -> {ta * AT + tb * AT**2:,.0f} s at {AT:,}")
+    print(f"fit of the harness's cost:  h(N) = {c:.3g} + {a:.3g} N + {b:.3g} N^2 s")
+    per_case = (c + a * AT + b * AT**2) / AT * 1e3
+    marginal = (a + 2 * b * AT) * 1e3
+    last = rows[-1]
+    print(
+        f"goal: harness cost per case < {GOAL_MS:g} ms at {AT:,} cases | measured: {per_case:.2f} ms per case on "
+        f"average at {AT:,} (fit), {marginal:.2f} ms for the {AT:,}th; {last['gap_first_ms']:.2f} ms over the first "
+        f"and {last['gap_last_ms']:.2f} ms over the last tenth of {int(ns[-1]):,}: "
+        + ("met" if per_case < GOAL_MS and last["gap_last_ms"] < GOAL_MS else "NOT met")
+    )
+    mem = np.array([r["rss_mb"] for r in rows])
+    slope = np.polyfit(ns, mem, 1)[0] * 1024
+    print(
+        f"goal: memory flat in the number of cases | measured: {mem[0]:.0f} MB at {int(ns[0]):,} cases, "
+        f"{mem[-1]:.0f} MB at {int(ns[-1]):,}: {slope:.2f} kB per case, {slope * AT / 1024:.0f} MB at {AT:,} "
+        f"(peak with the table compacted: {rows[-1]['peak_mb']:.0f} MB at {int(ns[-1]):,})"
+    )
+    if "report_s" in rows[-1]:
+        rep = np.array([r["report_s"] for r in rows])
+        ra, rb = fit(ns, rep, constant=False)
+        rm = np.array([r["report_rss_mb"] for r in rows])
+        print(
+            f"report: t(N) = {ra:.3g} N + {rb:.3g} N^2 s -> {ra * AT + rb * AT**2:,.0f} s at {AT:,}; memory "
+            f"{rm[0]:.0f} MB at {int(ns[0]):,}, {rm[-1]:.0f} MB at {int(ns[-1]):,} (it reads every run log once, for "
+            "the figures)"
+        )
+
+
+if __name__ == "__main__":
+    main()
