@@ -159,11 +159,15 @@ def run_one(n: int, folder: Path) -> dict[str, Any]:
     cases = float(df["wall_time_s"].sum())
     # between two results, what the next case did not spend inside its own wall time: the harness's
     # cost of one case, at the start of the sweep and at its end (a cost that grows shows here)
-    gaps = np.diff(arrivals) - df["wall_time_s"].to_numpy(float)[1:]
+    wall = df["wall_time_s"].to_numpy(float)
+    gaps = np.diff(arrivals) - wall[1:]
     tenth = max(1, len(gaps) // 10)
     return {
+        "before_s": arrivals[0] - t0 - wall[0],  # expanding, starting the worker, the warm-up, the first send
+        "between_ms": float(gaps.mean() * 1e3),
         "gap_first_ms": float(gaps[:tenth].mean() * 1e3),
         "gap_last_ms": float(gaps[-tenth:].mean() * 1e3),
+        "after_s": t0 + total - arrivals[-1],  # saving the last case, compacting the table, the worker's end
         "n": n,
         "total_s": total,
         "expand_s": expand,
@@ -226,19 +230,21 @@ def main() -> None:
         f"{time.strftime('%Y-%m-%d')}; pinv on a {SCENE_STEPS}-step straight, serial executor"
     )
     print(
-        "harness: run_suite's time less the cases' own, per case; first/last: the same between two results, over"
-        " the first and the last tenth of the sweep;\nCPU: the harness process's CPU time per case; logs, rows:"
-        " of it, saving run logs and rows (a thread of the harness does, beside the next case);\nmemory: the"
-        " harness process's resident memory over its memory before the suite was expanded, while the cases ran"
-        " (peak: with the table compacted at the end)"
+        "harness: run_suite's time less the cases' own, per case, made of: before the first result (expanding the"
+        " suite, starting the worker,\nthe warm-up), between two results (mean over the sweep, over its first and its"
+        " last tenth) and after the last one (compacting the table);\nCPU: the harness process's CPU time per case;"
+        " logs, rows: saving run logs and rows, per case (a thread of the harness does, beside the next case);\n"
+        "memory: the harness process's resident memory over its memory before the suite was expanded, while the"
+        " cases ran (peak: with the table compacted at the end)"
     )
     print(
-        f"{'cases':>7} | {'total':>7} {'cases':>7} | {'harness':>7} {'first':>6} {'last':>6} | {'CPU':>6} "
-        f"{'logs':>6} {'rows':>6} | {'memory':>6} {'/case':>6} {'peak':>6} | {'report':>7} {'memory':>6}"
+        f"{'cases':>6} | {'total':>6} {'cases':>6} | {'harness':>7} {'before':>6} {'between':>7} {'first':>5} "
+        f"{'last':>5} {'after':>5} | {'CPU':>5} {'logs':>5} {'rows':>5} | {'memory':>6} {'/case':>5} {'peak':>5} | "
+        f"{'report':>6} {'memory':>6}"
     )
     print(
-        f"{'':>7} | {'[s]':>7} {'[s]':>7} | {'[ms]':>7} {'[ms]':>6} {'[ms]':>6} | {'[ms]':>6} {'[ms]':>6} "
-        f"{'[ms]':>6} | {'[MB]':>6} {'[kB]':>6} {'[MB]':>6} | {'[s]':>7} {'[MB]':>6}"
+        f"{'':>6} | {'[s]':>6} {'[s]':>6} | {'[ms]':>7} {'[s]':>6} {'[ms]':>7} {'[ms]':>5} {'[ms]':>5} {'[s]':>5} | "
+        f"{'[ms]':>5} {'[ms]':>5} {'[ms]':>5} | {'[MB]':>6} {'[kB]':>5} {'[MB]':>5} | {'[s]':>6} {'[MB]':>6}"
     )
     rows = []
     for n in args.sizes:
@@ -247,31 +253,38 @@ def main() -> None:
             if not args.no_report:
                 r |= _child(["--report", tmp])
         rows.append(r)
-        rep = f"{r['report_s']:7.1f} {r['report_rss_mb']:6.0f}" if "report_s" in r else f"{'-':>7} {'-':>6}"
+        rep = f"{r['report_s']:6.1f} {r['report_rss_mb']:6.0f}" if "report_s" in r else f"{'-':>6} {'-':>6}"
         ms = {k: r[k] / n * 1e3 for k in ("harness_s", "harness_cpu_s", "run_logs_s", "store_s")}
         print(
-            f"{n:7d} | {r['total_s']:7.1f} {r['cases_s']:7.1f} | {ms['harness_s']:7.2f} {r['gap_first_ms']:6.2f} "
-            f"{r['gap_last_ms']:6.2f} | {ms['harness_cpu_s']:6.2f} {ms['run_logs_s']:6.2f} {ms['store_s']:6.2f} | "
-            f"{r['rss_mb']:6.0f} {r['rss_mb'] * 1024 / n:6.1f} {r['peak_mb']:6.0f} | {rep}",
+            f"{n:6d} | {r['total_s']:6.1f} {r['cases_s']:6.1f} | {ms['harness_s']:7.2f} {r['before_s']:6.2f} "
+            f"{r['between_ms']:7.2f} {r['gap_first_ms']:5.2f} {r['gap_last_ms']:5.2f} {r['after_s']:5.2f} | "
+            f"{ms['harness_cpu_s']:5.2f} {ms['run_logs_s']:5.2f} {ms['store_s']:5.2f} | {r['rss_mb']:6.0f} "
+            f"{r['rss_mb'] * 1024 / n:5.1f} {r['peak_mb']:5.0f} | {rep}",
             flush=True,
         )
     if len(rows) < 2:
         return
     ns = np.array([r["n"] for r in rows], float)
-    h = np.array([r["harness_s"] for r in rows])
     t = np.array([r["total_s"] for r in rows])
-    c, a, b = fit(ns, h, constant=True) if len(rows) >= 3 else (0.0, *fit(ns, h, constant=False))
     ta, tb = fit(ns, t, constant=False)
-    print(f"fit of the total:           t(N) = {ta:.3g} N + {tb:.3g} N^2 s -> {ta * AT + tb * AT**2:,.0f} s at {AT:,}")
-    print(f"fit of the harness's cost:  h(N) = {c:.3g} + {a:.3g} N + {b:.3g} N^2 s")
-    per_case = (c + a * AT + b * AT**2) / AT * 1e3
-    marginal = (a + 2 * b * AT) * 1e3
+    print(f"fit of the total: t(N) = {ta:.3g} N + {tb:.3g} N^2 s -> {ta * AT + tb * AT**2:,.0f} s at {AT:,} cases")
+    # the harness at 100,000: before and after the cases (expanding the suite, compacting the table: linear
+    # in N, as the sizes show) fitted as c + a N, and between two results as measured over the last tenth
+    # of the largest sweep (a cost that grew with the cases done would show there)
+    ends_s = np.array([r["before_s"] + r["after_s"] for r in rows])
+    a1, c1 = np.polyfit(ns, ends_s, 1, w=1 / ends_s)
     last = rows[-1]
+    ends = (c1 + a1 * AT) / AT * 1e3
+    per_case = ends + last["gap_last_ms"]
     print(
-        f"goal: harness cost per case < {GOAL_MS:g} ms at {AT:,} cases | measured: {per_case:.2f} ms per case on "
-        f"average at {AT:,} (fit), {marginal:.2f} ms for the {AT:,}th; {last['gap_first_ms']:.2f} ms over the first "
-        f"and {last['gap_last_ms']:.2f} ms over the last tenth of {int(ns[-1]):,}: "
-        + ("met" if per_case < GOAL_MS and last["gap_last_ms"] < GOAL_MS else "NOT met")
+        f"fit of the harness's cost before and after the cases: {c1:.3g} + {a1:.3g} N s -> {ends:.2f} ms per case "
+        f"at {AT:,}"
+    )
+    print(
+        f"goal: harness cost per case < {GOAL_MS:g} ms at {AT:,} cases | measured: {per_case:.2f} ms extrapolated "
+        f"({ends:.2f} ms before and after the cases, {last['gap_last_ms']:.2f} ms between two results over the last "
+        f"tenth of {int(ns[-1]):,}, {last['gap_first_ms']:.2f} ms over the first): "
+        + ("met" if per_case < GOAL_MS else "NOT met")
     )
     mem = np.array([r["rss_mb"] for r in rows])
     slope = np.polyfit(ns, mem, 1)[0] * 1024
