@@ -26,6 +26,7 @@ __all__ = [
     "Link",
     "TASK_ROWS",
     "Robot",
+    "Visual",
     "freeze",
 ]
 
@@ -94,6 +95,32 @@ class LinkCapsule:
     radius: float
 
 
+@dataclass(frozen=True)
+class Visual:
+    """How a link looks (a URDF's ``<visual>``), for drawing only: a mesh file or a primitive shape.
+
+    Attributes:
+        link: The arm link it moves with, numbered as :attr:`LinkCapsule.link` (0: the base).
+        origin: Its pose in that link's frame (the URDF frame of the link moved by joint ``link``;
+            see :mod:`redopt.chain`), a 4x4 homogeneous transform as rows.
+        file: The mesh file (a resolved absolute path, not read until drawn); "" for a primitive.
+        scale: The mesh's scale factors along its own x, y, z.
+        shape: "mesh", "box", "cylinder" or "sphere".
+        size: [m] box (x, y, z); cylinder (radius, length) along its z; sphere (radius,); mesh ().
+        color: The URDF material's r, g, b, a in 0..1, or None.
+        name: The URDF link it belongs to.
+    """
+
+    link: int
+    origin: tuple[tuple[float, float, float, float], ...]
+    file: str = ""
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    shape: str = "mesh"
+    size: tuple[float, ...] = ()
+    color: tuple[float, float, float, float] | None = None
+    name: str = ""
+
+
 def freeze(*values: Any) -> None:
     """Make numpy arrays read-only, in place: the given ones and those inside tuples, lists, dicts
     or objects' attributes (``__dict__`` and ``__slots__``) among them (one level), so that shared
@@ -148,6 +175,8 @@ class Robot(ReadOnly):
         point_names: Names of the avoidance points, base to hand; default "joint<k>".
         link_names: Names of the segment capsules, base to hand; default "link<i>".
         capsules: Collision capsules given in link frames (a URDF's), instead of ``link_radii``.
+        visuals: How the links look (a URDF's visual meshes), for the viewer only; kept as
+            :attr:`visuals` (empty for the presets).
 
     The avoidance points are the distinct frame origins that move but are not the hand and that the
     task's self-motion can move: their structural ranks (the maximal ranks of 1M_i over random
@@ -166,10 +195,12 @@ class Robot(ReadOnly):
         point_names: Sequence[str] | None = None,
         link_names: Sequence[str] | None = None,
         capsules: Sequence[LinkCapsule] | None = None,
+        visuals: Sequence[Visual] = (),
     ) -> None:
         self._spec = dict(
             name=name, chain=chain, lower=lower, upper=upper, velocity_limit=velocity_limit,
             link_radii=link_radii, point_names=point_names, link_names=link_names, capsules=capsules,
+            visuals=visuals,
         )  # fmt: skip
         self.name = name
         self.chain = chain if isinstance(chain, Chain) else Chain.from_dh(chain)
@@ -188,6 +219,11 @@ class Robot(ReadOnly):
         if not rows or len(set(rows)) != len(rows) or not set(rows) <= set(range(6)):
             raise ValueRangeError(f"task_rows: expected distinct entries of 0..5, got {task_rows}")
         self.task_rows = rows
+        self.visuals: tuple[Visual, ...] = tuple(visuals)
+        """How the links look (:class:`Visual`, a URDF's visual meshes), for drawing only."""
+        for i, v in enumerate(self.visuals):
+            if not (isinstance(v, Visual) and isinstance(v.link, int | np.integer) and 0 <= v.link <= n):
+                raise ValueRangeError(f"visuals[{i}]: expected a Visual on a link in [0, {n}], got {v!r}")
 
         groups, moving = self._origin_groups()
         hand_group = len(groups) - 1

@@ -17,7 +17,12 @@ to the hand link (``tip``):
   (Franka-style cylinder + end-sphere models; to :data:`INSIDE_TOL`) and a zero-length capsule otherwise. A mesh that
   cannot be found or read is an error naming the file. Links reached through fixed joints belong
   to the arm link they hang from (a tool after the last joint belongs to the last link); links
-  behind moving joints off the root-to-tip path (fingers) are left out, with a warning.
+  behind moving joints off the root-to-tip path (fingers) are left out, with a warning;
+* visual geometry is kept for drawing only (:attr:`~redopt.robot.Robot.visuals`, what ``redopt show``
+  draws): a :class:`~redopt.robot.Visual` per ``<visual>`` of a link on the chain (fixed links
+  included, as for the capsules), its pose in the arm link's frame, a mesh by its resolved path
+  (not read here), a box, cylinder or sphere by its size, and its material's colour; a visual
+  mesh that cannot be found is dropped with a warning.
 
 :func:`write_urdf` (in :mod:`redopt.urdf_export`, re-exported here) writes any Robot as URDF.
 """
@@ -41,7 +46,7 @@ from numpy.typing import NDArray
 from .chain import Chain
 from .config import file_error
 from .errors import ConfigError, RedoptError, UnknownNameError, did_you_mean
-from .robot import LinkCapsule, Robot
+from .robot import LinkCapsule, Robot, Visual
 from .urdf_export import HAND_LINK, PLACEHOLDER_MASS, link_capsules, matrix_rpy, write_urdf
 
 __all__ = [
@@ -139,6 +144,7 @@ def load_urdf(path: str | Path, tip: str | None = None, name: str | None = None)
         )
     chain = Chain.from_joints(origins, axes, kinds, tip=pending, names=names)
     capsules = _capsules(tree, owner, resolve, where)
+    visuals = _visuals(tree, owner, model, resolve, where)
     if not any(c.link > 0 for c in capsules):
         raise ConfigError(
             f"{where}: no collision geometry on the links that move (links "
@@ -152,6 +158,7 @@ def load_urdf(path: str | Path, tip: str | None = None, name: str | None = None)
             upper=upper,
             velocity_limit=velocity,
             capsules=capsules,
+            visuals=visuals,
         )
     except RedoptError as e:
         raise file_error(f"{where}: {e}", e) from e
@@ -308,6 +315,64 @@ def _capsules(
         label = p.name if count[p.name] == 1 else f"{p.name}_{seen[p.name]}"
         out.append(LinkCapsule(label, p.link, tuple(p.a.tolist()), tuple(p.b.tolist()), p.radius))
     return out
+
+
+def _visuals(
+    tree: _Tree, owner: dict[str, tuple[int, Array]], model: Any, resolve: Callable[[str], str], where: str
+) -> list[Visual]:
+    """The visual elements of the links on the chain, in their arm links' frames (meshes by path)."""
+    materials = {m.name: m for m in model.materials if m.name}
+    out: list[Visual] = []
+    dropped: list[str] = []
+    for link_name in tree.links:
+        if link_name not in owner:
+            continue
+        index, T_link = owner[link_name]
+        for v in tree.link_map[link_name].visuals:
+            g = v.geometry
+            if g is None:
+                continue
+            origin = tuple(tuple(float(x) for x in row) for row in T_link @ _origin(v.origin))
+            color = _material_color(v.material, materials)
+            common = dict(link=index, origin=origin, color=color, name=link_name)
+            if g.mesh is not None:
+                file = resolve(g.mesh.filename)
+                scale = np.asarray(1.0 if g.mesh.scale is None else g.mesh.scale, float).reshape(-1)
+                scale = np.repeat(scale, 3) if scale.size == 1 else scale
+                if not os.path.isfile(file) or scale.shape != (3,) or not np.all(np.isfinite(scale)):
+                    dropped.append(f"{link_name}: {g.mesh.filename}")
+                    continue
+                out.append(Visual(file=str(Path(file).resolve()), scale=tuple(scale.tolist()), **common))
+                continue
+            if g.box is not None:
+                shape, size = "box", np.asarray(g.box.size, float).reshape(-1)
+            elif g.cylinder is not None:
+                shape, size = "cylinder", np.array([g.cylinder.radius, g.cylinder.length], float)
+            elif g.sphere is not None:
+                shape, size = "sphere", np.array([g.sphere.radius], float)
+            else:
+                continue
+            if (shape != "box" or len(size) == 3) and np.all(np.isfinite(size)) and np.all(size > 0):
+                out.append(Visual(shape=shape, size=tuple(size.tolist()), **common))
+            else:
+                dropped.append(f"{link_name}: {shape} of size {size.tolist()}")
+    if dropped:
+        warnings.warn(
+            f"{where}: visual geometry not found or not usable, not drawn: {'; '.join(dropped)}",
+            stacklevel=3,
+        )
+    return out
+
+
+def _material_color(material: Any, named: dict[str, Any]) -> tuple[float, float, float, float] | None:
+    """A visual's material colour (its own, else that of the robot's material of its name), or None."""
+    for m in (material, named.get(getattr(material, "name", None) or "")):
+        rgba = getattr(getattr(m, "color", None), "rgba", None)
+        if rgba is not None:
+            c = np.asarray(rgba, float).reshape(-1)
+            if c.shape == (4,) and np.all(np.isfinite(c)):
+                return tuple(np.clip(c, 0.0, 1.0).tolist())
+    return None
 
 
 def _positive(value: Any, what: str) -> float:

@@ -312,6 +312,47 @@ def test_example_robot_data_panda_matches_pinocchio_and_the_preset():
     assert all(0.04 < l.radius < 0.13 for l in robot.links)
 
 
+def _visual_poses_agree_with_yourdfpy(robot, path, q_samples):
+    """Each visual's world pose (its link frame from our chain, times its origin) equals yourdfpy's
+    forward kinematics of its URDF link times the <visual> origin in the file."""
+    import yourdfpy
+
+    from redopt.viewer.scene import link_frames
+
+    urdf = yourdfpy.URDF.load(str(path), build_scene_graph=True, load_meshes=False)
+    own = {link.name: [np.eye(4) if v.origin is None else v.origin for v in link.visuals] for link in urdf.robot.links}
+    worst = 0.0
+    for q in q_samples:
+        urdf.update_cfg(dict(zip(robot.chain.joint_names, q, strict=True)))
+        F = link_frames(robot, robot.fk(q))
+        seen: dict[str, int] = {}
+        for v in robot.visuals:
+            i = seen[v.name] = seen.get(v.name, -1) + 1
+            expected = urdf.get_transform(v.name) @ own[v.name][i]
+            worst = max(worst, float(np.abs(F[v.link] @ np.asarray(v.origin) - expected).max()))
+    assert worst < TOL, worst
+
+
+def test_example_robot_data_panda_keeps_its_visual_meshes():
+    path = _erd_panda("panda.urdf")
+    with pytest.warns(UserWarning, match="panda_leftfinger"):  # the fingers: no capsules, no visuals
+        robot = load_urdf(path, tip="panda_hand")
+    names = [f"panda_link{k}" for k in range(8)] + ["panda_hand"]
+    assert [v.name for v in robot.visuals] == names
+    assert [v.link for v in robot.visuals] == [*range(8), 7]  # the hand hangs from link 7 (fixed joints)
+    meshes = path.parents[1] / "meshes" / "visual"
+    assert [Path(v.file) for v in robot.visuals] == [meshes / f"{n.removeprefix('panda_')}.dae" for n in names]
+    assert all(Path(v.file).is_absolute() and Path(v.file).is_file() for v in robot.visuals)
+    assert all(v.shape == "mesh" and v.scale == (1.0, 1.0, 1.0) for v in robot.visuals)
+    hand = robot.visuals[-1]  # panda_link8 (0.107 m along link 7's z) and the hand's turn of -pi/4 about z
+    np.testing.assert_allclose(np.asarray(hand.origin)[:3, 3], [0, 0, 0.107], atol=1e-12)
+    np.testing.assert_allclose(np.asarray(hand.origin)[:3, :3], rpy_matrix([0, 0, -np.pi / 4]), atol=1e-12)
+    _visual_poses_agree_with_yourdfpy(robot, path, _configs(robot, 5))
+    assert robot.with_task("pose").visuals == robot.visuals
+    for make in PRESETS.values():
+        assert make().visuals == ()
+
+
 def test_example_robot_data_collision_panda_gives_the_preset_capsules():
     path = _erd_panda("panda_collision.urdf")
     with pytest.warns(UserWarning):
@@ -333,6 +374,54 @@ def test_example_robot_data_collision_panda_gives_the_preset_capsules():
         ]
         j = int(np.argmin(gaps))
         assert gaps[j] < 1e-4 and robot.links[j].radius == link.radius, (link.name, gaps[j])
+
+
+# -- visual meshes --------------------------------------------------------------------------------
+MESH_ARM = DATA / "mesh_arm" / "urdf" / "mesh_arm.urdf"
+
+
+def test_mesh_arm_keeps_its_visuals_by_path_scale_origin_and_colour():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        robot = load_urdf(MESH_ARM)
+    meshes = MESH_ARM.parents[1] / "meshes"
+    got = [(v.name, v.link, v.shape, v.file, v.scale, v.size, v.color) for v in robot.visuals]
+    assert got == [
+        ("base", 0, "box", "", (1, 1, 1), (0.16, 0.16, 0.1), (0.25, 0.25, 0.3, 1.0)),  # a named material
+        ("link1", 1, "mesh", str(meshes / "prism.obj"), (1, 1, 0.3), (), (0.95, 0.55, 0.1, 1.0)),  # package://
+        ("link2", 2, "mesh", str(meshes / "prism.obj"), (1, 1, 0.3), (), None),  # ../meshes/prism.obj
+        ("link3", 3, "mesh", str(meshes / "prism_blue.obj"), (0.8, 0.8, 0.25), (), None),
+        ("link4", 4, "cylinder", "", (1, 1, 1), (0.03, 0.1), None),
+        ("hand", 4, "sphere", "", (1, 1, 1), (0.035,), (0.9, 0.9, 0.9, 1.0)),  # a fixed link: on link 4
+    ]
+    hand = np.asarray(robot.visuals[-1].origin)  # hand_joint's origin, then the visual's
+    from redopt.chain import transform
+
+    np.testing.assert_allclose(hand, transform((0, 0, 0.1), (0.3, 0, 0)) @ transform((0, 0, 0.01), (0, 0, 0.5)))
+    _visual_poses_agree_with_yourdfpy(robot, MESH_ARM, _configs(robot, 5))
+    with pytest.raises(AttributeError, match="read-only"):
+        robot.visuals = ()
+
+
+def test_a_missing_visual_mesh_is_dropped_with_a_warning(tmp_path):
+    shutil.copytree(MESH_ARM.parents[1], tmp_path / "mesh_arm")
+    (tmp_path / "mesh_arm" / "meshes" / "prism_blue.obj").unlink()
+    with pytest.warns(UserWarning, match=r"not drawn: link3: package://mesh_arm/meshes/prism_blue\.obj"):
+        robot = load_urdf(tmp_path / "mesh_arm" / "urdf" / "mesh_arm.urdf")
+    assert [v.name for v in robot.visuals] == ["base", "link1", "link2", "link4", "hand"]
+    assert len(robot.links) == 5  # the capsules do not depend on the visuals
+
+
+def test_robot_checks_its_visuals():
+    from redopt.robot import Robot, Visual
+
+    arm = planar(3)
+    spec = dict(name="p", chain=arm.chain, lower=arm.lower, upper=arm.upper, velocity_limit=arm.velocity_limit)
+    eye = tuple(tuple(row) for row in np.eye(4).tolist())
+    robot = Robot(**spec, link_radii=[0.03] * 3, visuals=[Visual(3, eye, shape="sphere", size=(0.05,))])
+    assert robot.visuals == (Visual(3, eye, shape="sphere", size=(0.05,)),)
+    with pytest.raises(redopt.ValueRangeError, match=r"visuals\[0\]: expected a Visual on a link in \[0, 3\]"):
+        Robot(**spec, link_radii=[0.03] * 3, visuals=[Visual(4, eye)])
 
 
 # -- errors ---------------------------------------------------------------------------------------

@@ -1,9 +1,11 @@
 """The 3-D viewer (redopt.viewer, docs/viewer.md): a short run served on a free loopback port and
 loaded in real headless Chromium, which connects and draws the scene with the arm in it (a
 screenshot with the arm shown differs from one with it hidden, where the arm is, in the links'
-colours); the viewer then stops with its port free and its threads gone. Besides: the recording
-files, where runs are found (a case-id prefix), overlays on different scenes refused, and the
-command's one line when viser is missing. Skipped without viser; the browser test without Chromium."""
+colours); the viewer then stops with its port free and its threads gone. A URDF robot with visual
+meshes (tests/data/mesh_arm) is drawn by them, at its link frames, in their colours, with its
+capsules a layer of their own. Besides: the recording files, where runs are found (a case-id
+prefix), overlays on different scenes refused, and the command's one line when viser is missing.
+Skipped without viser; the browser tests without Chromium."""
 
 from __future__ import annotations
 
@@ -23,11 +25,17 @@ from redopt.cli import main
 from redopt.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
+MESH_SCENE = ROOT / "tests" / "data" / "mesh_arm" / "scene.toml"
 
 
 @pytest.fixture(scope="module")
 def run() -> redopt.Run:
     return redopt.simulate(redopt.load_scenario("cluttered"), redopt.registry.make("pinv"), max_periods=30)
+
+
+@pytest.fixture(scope="module")
+def mesh_run() -> redopt.Run:
+    return redopt.simulate(redopt.load_scenario(MESH_SCENE), redopt.registry.make("pinv"), max_periods=5)
 
 
 def _pixels(png: bytes) -> np.ndarray:
@@ -102,6 +110,9 @@ def test_time_layers_and_recordings(run, tmp_path):
             viewer.record(tmp_path / "run.gif")
         with pytest.raises(ConfigError, match="unknown layer"):
             viewer.set_layer("arm", False)
+        # a robot without visual meshes: its capsules are the arms, no capsules layer
+        assert viewer.nodes("arms") == [f"/run0/arm/{name}" for name in run.link_names]
+        assert viewer.nodes("capsules") == [] and not viewer.layer_visible("capsules")
     text = page.read_text()
     assert text.startswith("<!doctype html>") and "window.__VISER_EMBED_DATA__=" in text
     assert raw.stat().st_size > 1000
@@ -143,3 +154,66 @@ def test_the_viewer_and_viser_load_on_first_use():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
     assert out.stdout.split() == ["False", "False"]
     assert "show" in dir(redopt) and redopt.show is redopt.viewer.show
+
+
+def test_visual_meshes_are_read_once_and_placed_at_their_link_frames(mesh_run, run, tmp_path):
+    from scipy.spatial.transform import Rotation
+
+    from redopt.robot import Visual
+    from redopt.viewer.scene import CLEAR, MESH_GREY, NEAR, UNPAIRED, RunScene, link_frames, tint, visual_mesh
+
+    s = RunScene.from_run(mesh_run)
+    robot = s.scenario.robot
+    assert s.visual_links == (0, 1, 2, 3, 4) and s.links is not None
+    F = link_frames(robot, robot.fk(mesh_run["q"]))
+    np.testing.assert_allclose(s.links.position, F[..., :3, 3], atol=1e-12)
+    R = Rotation.from_quat(np.roll(s.links.wxyz, -1, axis=-1).reshape(-1, 4)).as_matrix()
+    np.testing.assert_allclose(R.reshape(F[..., :3, :3].shape), F[..., :3, :3], atol=1e-12)
+    # link1's prism (z 0 .. 0.3 in its frame) lies along link1's capsule (a cylinder there in the file)
+    axis = F[:, 1, :3, :3] @ np.array([[0, 0, 0], [0, 0, 0.3]]).T + F[:, 1, :3, 3:]
+    np.testing.assert_allclose(np.swapaxes(axis, 1, 2), robot.link_ends(robot.fk(mesh_run["q"]))[:, 1], atol=1e-12)
+    # base and link1 have no pairs, link2 is clear of the ball, link3 and link4 (with the hand) near it
+    assert s.visual_link_colors(0) == [UNPAIRED, UNPAIRED, CLEAR, NEAR, NEAR]
+    assert tint(MESH_GREY, CLEAR) == MESH_GREY and tint(MESH_GREY, UNPAIRED) == MESH_GREY
+    assert tint(MESH_GREY, NEAR) == (218, 176, 106)
+    plain, blue = visual_mesh(robot.visuals[1]), visual_mesh(robot.visuals[3])
+    assert plain is not None and plain.glb is None and len(plain.mesh.faces) == 24  # no colour of its own
+    assert blue is not None and blue.glb is not None and blue.glb[:4] == b"glTF"  # its material's blue
+    assert visual_mesh(robot.visuals[1]) is plain  # each file is read once
+    (tmp_path / "bad.obj").write_text("not a mesh")
+    with pytest.warns(UserWarning, match=r"bad\.obj of link 'x': cannot read it"):
+        assert visual_mesh(Visual(1, robot.visuals[1].origin, file=str(tmp_path / "bad.obj"), name="x")) is None
+    assert RunScene.from_run(run).links is None  # a preset: no visuals
+
+
+def test_the_viewer_draws_a_urdf_robots_meshes_with_its_capsules_a_layer(mesh_run, tmp_path):
+    pytest.importorskip("viser")
+    from redopt.viewer.browser import Browser, find_chromium
+
+    with redopt.show(mesh_run, port=0) as viewer:
+        assert viewer.nodes("arms") == [
+            f"/run0/visuals/link{k}/visual{i}" for k, i in ((0, 0), (1, 1), (2, 2), (3, 3), (4, 4), (4, 5))
+        ]
+        assert viewer.nodes("capsules") == [f"/run0/arm/{name}" for name in mesh_run.link_names]
+        assert viewer.layer_visible("arms") and not viewer.layer_visible("capsules")
+        if find_chromium() is None:
+            pytest.skip("no chromium on PATH")
+        with Browser(size=(800, 600)) as browser:
+            browser.open(viewer.url)
+            assert viewer.wait_for_client(20.0), "the page did not connect to the viewer"
+            meshes = _pixels(browser.settled_screenshot(tmp_path / "meshes.png", most=8.0))
+            viewer.set_layer("arms", False)
+            bare = _pixels(browser.settled_screenshot(tmp_path / "bare.png", most=8.0))
+            viewer.set_layer("capsules", True)
+            capsules = _pixels(browser.settled_screenshot(tmp_path / "capsules.png", most=8.0))
+    arm = np.abs(meshes - bare).sum(axis=-1) > 60  # where the meshes are
+    assert arm.sum() > 2000, f"the meshes cover only {arm.sum()} pixels"
+    r, g, b = (meshes[..., i][arm].astype(int) for i in range(3))
+    orange = (r > g + 40) & (g > b + 40)  # link1: its URDF material
+    blue = (b > r + 60) & (b > g + 40)  # link3: its file's material
+    grey = (np.abs(r - g) < 12) & (np.abs(g - b) < 12) & (r > 120)  # link2: no colour given
+    assert orange.sum() > 200 and blue.sum() > 200 and grey.sum() > 200, (orange.sum(), blue.sum(), grey.sum())
+    capsule = np.abs(capsules - bare).sum(axis=-1) > 60
+    assert capsule.sum() > 2000 and (capsule & arm).sum() > 0.5 * arm.sum()  # the capsules hold the meshes
+    r, g, b = (capsules[..., i][capsule].astype(int) for i in range(3))
+    assert ((g > r + 20) & (g > b + 10)).sum() > 100  # link2 clear: green (translucent)

@@ -1,9 +1,13 @@
 """What the viewer draws, computed from runs alone (no viser here): the arm's capsules at every step
-and their clearance colours, the bodies as meshes, the previews and imaginary arms of the paper's
-controllers, and where a command-line argument finds its run."""
+and their clearance colours, its visual meshes (a URDF's) and their link frames, the bodies as
+meshes, the previews and imaginary arms of the paper's controllers, and where a command-line
+argument finds its run."""
 
 from __future__ import annotations
 
+import functools
+import os
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,12 +21,16 @@ from ..run import Run
 
 if TYPE_CHECKING:
     from ..geometry import Body
-    from ..robot import Robot
+    from ..robot import Robot, Visual
     from ..scenario import Scenario
 
 __all__ = [
     "Mesh",
     "RunScene",
+    "VisualMesh",
+    "visual_mesh",
+    "link_frames",
+    "tint",
     "capsule_mesh",
     "body_mesh",
     "segment_poses",
@@ -32,6 +40,7 @@ __all__ = [
     "NEAR",
     "CONTACT",
     "UNPAIRED",
+    "MESH_GREY",
     "TARGET",
     "OBSTACLE",
     "RUN_COLORS",
@@ -49,6 +58,10 @@ CONTACT: Rgb = (214, 39, 40)
 """A link in contact with (or inside) a body: its clearance is <= 0."""
 UNPAIRED: Rgb = (150, 156, 168)
 """A link without pairs (e.g. the fixed base column): no clearance to show."""
+MESH_GREY: Rgb = (186, 188, 192)
+"""A visual mesh whose file and URDF material give no colour."""
+TINT = 0.55
+"""How much of its clearance colour a one-colour visual mesh takes when near a body or in contact."""
 TARGET: Rgb = (44, 160, 44)
 """Target objects (``redopt.plot.TARGET_COLOR``, tab:green), drawn translucent."""
 OBSTACLE: Rgb = (115, 115, 115)
@@ -103,6 +116,74 @@ def body_mesh(body: Body) -> Mesh:
     return _mesh(trimesh.convex.convex_hull(np.concatenate(shape.outline())))
 
 
+@dataclass(frozen=True)
+class VisualMesh:
+    """A visual (:class:`redopt.robot.Visual`) loaded for drawing, in its own frame, unscaled.
+
+    Attributes:
+        mesh: All its triangles (a file's parts placed as the file says).
+        glb: The file as GLB with its own colours (materials, vertex colours), or None when it has
+            none (an STL, an OBJ without materials, a primitive): then it is drawn in one colour.
+    """
+
+    mesh: Mesh
+    glb: bytes | None = None
+
+
+def visual_mesh(visual: Visual) -> VisualMesh | None:
+    """The triangles (and the file's colours) of a visual; None, with a warning, for a mesh file
+    that cannot be read. Each file is read once (trimesh) and kept while it is unchanged."""
+    import trimesh
+
+    if visual.shape == "box":
+        return VisualMesh(_mesh(trimesh.creation.box(extents=visual.size)))
+    if visual.shape == "cylinder":
+        radius, length = visual.size
+        return VisualMesh(_mesh(trimesh.creation.cylinder(radius=radius, height=length, sections=32)))
+    if visual.shape == "sphere":
+        return VisualMesh(_mesh(trimesh.creation.icosphere(subdivisions=3, radius=visual.size[0])))
+    try:
+        return _load_visual(visual.file, os.stat(visual.file).st_mtime_ns)
+    except Exception as e:  # trimesh raises many kinds for unreadable files
+        warnings.warn(f"viewer: visual mesh {visual.file} of link {visual.name!r}: cannot read it: {e}", stacklevel=2)
+        return None
+
+
+@functools.lru_cache(maxsize=64)
+def _load_visual(file: str, mtime_ns: int) -> VisualMesh:
+    import trimesh
+
+    loaded = trimesh.load(file)
+    scene = loaded if isinstance(loaded, trimesh.Scene) else trimesh.Scene(loaded)
+    parts = list(scene.geometry.values())
+    if not parts or not all(isinstance(g, trimesh.Trimesh) for g in parts):
+        raise ValueError("no triangles in it")
+    mesh = _mesh(scene.to_mesh())
+    if len(mesh.faces) == 0:
+        raise ValueError("no triangles in it")
+    mesh.vertices.setflags(write=False)
+    mesh.faces.setflags(write=False)
+    colored = any(getattr(g.visual, "kind", None) is not None for g in parts)
+    return VisualMesh(mesh, bytes(scene.export(file_type="glb")) if colored else None)
+
+
+def link_frames(robot: Robot, T: Array) -> Array:
+    """The URDF link frames (..., dof+1, 4, 4) of the arm links 0..dof (those of :class:`Visual`
+    and :class:`redopt.robot.LinkCapsule`: link k is frame k C_k^-1, link 0 the world's) from the
+    chain's frames T (..., dof+1, 4, 4)."""
+    chain = robot.chain
+    C = np.concatenate([chain.base[None], np.asarray(chain.after)[: robot.dof]])
+    return np.asarray(T @ np.linalg.inv(C))
+
+
+def tint(base: Rgb, state: Rgb) -> Rgb:
+    """A one-colour visual mesh's colour: its own, turned :data:`TINT` of the way to ``state`` when
+    that is :data:`NEAR` or :data:`CONTACT` (clear and unpaired links keep their colour)."""
+    if state not in (NEAR, CONTACT):
+        return base
+    return tuple(int(round((1 - TINT) * b + TINT * c)) for b, c in zip(base, state, strict=True))  # type: ignore[return-value]
+
+
 def quaternion_z_to(d: Array) -> Array:
     """Unit quaternions (..., 4), w x y z, of the shortest rotations taking +z to the unit vectors d (..., 3)."""
     w = 1.0 + d[..., 2]
@@ -138,6 +219,14 @@ class ArmPoses:
     wxyz: Array
 
 
+def matrices_wxyz(R: Array) -> Array:
+    """Unit quaternions (..., 4), w x y z, of rotation matrices (..., 3, 3)."""
+    from scipy.spatial.transform import Rotation
+
+    xyzw = Rotation.from_matrix(np.asarray(R, dtype=float).reshape(-1, 3, 3)).as_quat()
+    return np.asarray(np.roll(xyzw, 1, axis=-1).reshape(*np.shape(R)[:-2], 4))
+
+
 def arm_poses(robot: Robot, q: Array) -> ArmPoses:
     """The capsule poses of ``robot`` at the configurations q (..., dof)."""
     mid, wxyz = segment_poses(robot.link_ends(robot.fk(q)))
@@ -163,6 +252,9 @@ class RunScene:
         influence: [m] the distance below which a link shows as near a body.
         imaginary: The capsules of the imaginary arms (``info/q_tilde``, (K, p, L)), or None.
         previews: (K, p, 3) the previewed targets r_d(t + i interval), or None.
+        links: The frames of the arm links that carry visual meshes (:attr:`visual_links`), poses
+            (K, V, ...) at every step; None for a robot without :attr:`~redopt.robot.Robot.visuals`.
+        visual_links: The arm link index of each of those frames, (V,).
     """
 
     run: Run
@@ -173,6 +265,8 @@ class RunScene:
     influence: float
     imaginary: ArmPoses | None = None
     previews: Array | None = None
+    links: ArmPoses | None = None
+    visual_links: tuple[int, ...] = ()
 
     @classmethod
     def from_run(cls, run: Run, scenario: Scenario | None = None, influence: float | None = None) -> RunScene:
@@ -204,7 +298,14 @@ class RunScene:
             imaginary = arm_poses(robot, np.asarray(q_tilde, dtype=float))
             previews = _previews(run, scenario, q_tilde.shape[1])
         label = f"{run.scenario} / {run.resolver}, seed {run.seed}"
-        return cls(run, label, scenario, arm_poses(robot, q), clearance, float(influence), imaginary, previews)
+        links, visual_links = None, tuple(sorted({v.link for v in robot.visuals}))
+        if visual_links:
+            F = link_frames(robot, robot.fk(q))[:, list(visual_links)]
+            links = ArmPoses(F[..., :3, 3], matrices_wxyz(F[..., :3, :3]))
+        return cls(
+            run, label, scenario, arm_poses(robot, q), clearance, float(influence), imaginary, previews,
+            links, visual_links,
+        )  # fmt: skip
 
     @property
     def t(self) -> Array:
@@ -218,6 +319,16 @@ class RunScene:
     def link_colors(self, k: int) -> list[Rgb]:
         """The clearance colour of each link at step k."""
         return [_clearance_color(d, self.influence) for d in self.clearance[k]]
+
+    def visual_link_colors(self, k: int) -> list[Rgb]:
+        """The clearance colour of each arm link of :attr:`visual_links` at step k: that of its
+        capsules' smallest clearance (:data:`UNPAIRED` if none of them has pairs)."""
+        robot, d = self.scenario.robot, self.clearance[k]
+        out = []
+        for index in self.visual_links:
+            mine = d[[j for j, link in enumerate(robot.links) if link.end == index and np.isfinite(d[j])]]
+            out.append(_clearance_color(float(mine.min()) if len(mine) else np.nan, self.influence))
+        return out
 
 
 def _clearance_color(d: float, influence: float) -> Rgb:

@@ -9,6 +9,7 @@ import io
 import threading
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +20,7 @@ from ..run import Run
 from .scene import (
     CLEAR,
     CONTACT,
+    MESH_GREY,
     NEAR,
     OBSTACLE,
     RUN_COLORS,
@@ -30,6 +32,8 @@ from .scene import (
     link_lengths,
     matrix_wxyz,
     scene_difference,
+    tint,
+    visual_mesh,
 )
 
 __all__ = ["Viewer", "show", "VIEWER_INSTALL", "viser_missing", "DEFAULT_PORT", "SPEEDS", "LAYERS"]
@@ -40,12 +44,32 @@ DEFAULT_PORT = 8080
 """viser's default port (the next free one is taken if it is busy)."""
 SPEEDS = ("0.1x", "0.25x", "0.5x", "1x", "2x", "4x")
 """The playback speeds offered (simulated seconds per wall-clock second)."""
-LAYERS = ("arms", "bodies", "paths", "imaginary arms", "previews")
-"""What the "show" checkboxes switch on and off."""
+LAYERS = ("arms", "capsules", "bodies", "paths", "imaginary arms", "previews")
+"""What the "show" checkboxes switch on and off. "arms": the arms as drawn, their visual meshes if the
+robot has them (a URDF's), else their capsules; "capsules": the capsules of a robot with meshes,
+drawn translucent over them (hidden at first)."""
 _FPS = 30.0  # playback frames per wall-clock second
 _IMAGINARY_RADIUS = 0.35  # imaginary arms: this share of the real link radius
 _IMAGINARY_OPACITY = 0.3
 _OVERLAY_OPACITY = 0.55  # the arms of the second and later runs, so that the first shows through
+_CAPSULE_OPACITY = 0.4  # the capsules over the visual meshes
+
+
+@dataclass
+class _ArmMeshes:
+    """The visual meshes of one run's arm in the viewer."""
+
+    frames: list[tuple[int, Any]] = field(default_factory=list)
+    """(slot in ``RunScene.visual_links``, frame handle): placed at the link's pose each step."""
+    meshes: list[Any] = field(default_factory=list)
+    """Every mesh handle (children of the frames)."""
+    simple: list[tuple[int, Any, tuple[int, int, int]]] = field(default_factory=list)
+    """(slot, handle, own colour) of the one-colour meshes: recoloured each step."""
+
+
+def _rgb(color: Sequence[float]) -> tuple[int, int, int]:
+    r, g, b = (int(round(255 * float(c))) for c in color[:3])
+    return (r, g, b)
 
 
 def viser_missing() -> str:
@@ -115,6 +139,7 @@ class Viewer:
         self._status: Any = None
         self._coloring: Any = None
         self._checks: dict[str, Any] = {}
+        self._hidden: set[str] = set()  # layers that start hidden
         try:
             self._build_scene()
             self._build_gui()
@@ -153,12 +178,27 @@ class Viewer:
                 drawn.append(path)
                 self._layers["paths"].append(self._polyline(f"/paths/target{i}", path, (20, 20, 20), 2.5))
             self._layers["paths"].append(self._polyline(f"/paths/hand{i}", s.run["hand"], color, 1.5))
+        self._meshes = [self._add_visuals(f"/run{i}/visuals", s, i) for i, s in enumerate(self.scenes)]
+        meshes = any(arm.meshes for arm in self._meshes)  # then the capsules are a layer of their own
+        capsules = "capsules" if meshes else "arms"
+        if meshes:
+            self._hidden.add("capsules")
+        for arm in self._meshes:
+            self._layers["arms"] += arm.meshes
         self._arms = [
-            self._add_arm(f"/run{i}/arm", s, 1.0, None, opacity=None if i == 0 else _OVERLAY_OPACITY)
+            self._add_arm(
+                f"/run{i}/arm",
+                s,
+                1.0,
+                None,
+                opacity=(None if i == 0 else _OVERLAY_OPACITY) if not meshes else _CAPSULE_OPACITY,
+                visible=not meshes,
+                shadow=not meshes,
+            )
             for i, s in enumerate(self.scenes)
         ]
         for handles in self._arms:
-            self._layers["arms"] += handles
+            self._layers[capsules] += handles
         self._markers = []
         for i, _ in enumerate(self.scenes):
             m = scene.add_icosphere(f"/run{i}/target", radius=0.012, color=(20, 20, 20))
@@ -189,9 +229,11 @@ class Viewer:
         scale: float,
         color: tuple[int, int, int] | None,
         opacity: float | None = _IMAGINARY_OPACITY,
+        visible: bool = True,
+        shadow: bool = True,
     ) -> list[Any]:
         """One capsule mesh per link, ``scale`` times its radius; ``color`` None: coloured per step
-        (clearance or run colour); ``opacity`` None: opaque."""
+        (clearance or run colour), casting shadows if ``shadow``; ``opacity`` None: opaque."""
         robot = s.scenario.robot
         lengths = link_lengths(robot, np.asarray(s.run["q"][0], dtype=float))
         handles = []
@@ -206,10 +248,54 @@ class Viewer:
                     mesh.faces,
                     color=color or UNPAIRED,
                     opacity=opacity,
-                    cast_shadow=color is None,
+                    cast_shadow=color is None and shadow,
+                    visible=visible,
                 )
             )
         return handles
+
+    def _add_visuals(self, name: str, s: RunScene, i: int) -> _ArmMeshes:
+        """The robot's visual meshes: a frame per arm link of ``s.visual_links`` (placed per step),
+        each visual a mesh under it at its origin. The first run's meshes keep their file's colours
+        (GLB) if they have any; the others are drawn in one colour (the URDF material's, else
+        grey; a later run's translucent), recoloured per step."""
+        out = _ArmMeshes()
+        scene = self.server.scene
+        for slot, index in enumerate(s.visual_links):
+            frame: Any = None
+            for v_index, visual in enumerate(s.scenario.robot.visuals):
+                if visual.link != index:
+                    continue
+                loaded = visual_mesh(visual)
+                if loaded is None:
+                    continue
+                if frame is None:
+                    frame = scene.add_frame(f"{name}/link{index}", show_axes=False)
+                    out.frames.append((slot, frame))
+                T = np.asarray(visual.origin, dtype=float)
+                node = f"{name}/link{index}/visual{v_index}"
+                position, wxyz = T[:3, 3], matrix_wxyz(T[:3, :3])
+                sx, sy, sz = visual.scale
+                scale = (float(sx), float(sy), float(sz))
+                handle: Any
+                if loaded.glb is not None and i == 0:
+                    handle = scene.add_glb(node, loaded.glb, scale=scale, wxyz=wxyz, position=position)
+                else:
+                    own = MESH_GREY if visual.color is None else _rgb(visual.color)
+                    handle = scene.add_mesh_simple(
+                        node,
+                        loaded.mesh.vertices,
+                        loaded.mesh.faces,
+                        color=own if i == 0 else RUN_COLORS[i % len(RUN_COLORS)],
+                        opacity=None if i == 0 else _OVERLAY_OPACITY,
+                        cast_shadow=i == 0,
+                        scale=scale,
+                        wxyz=wxyz,
+                        position=position,
+                    )
+                    out.simple.append((slot, handle, own))
+                out.meshes.append(handle)
+        return out
 
     def _polyline(self, name: str, points: Any, color: tuple[int, int, int], px: float) -> Any:
         p = np.asarray(points, dtype=np.float32)
@@ -259,7 +345,7 @@ class Viewer:
             self._coloring.on_update(lambda _: self._draw(self._time))
             for name in LAYERS:
                 if self._layers[name]:
-                    box = gui.add_checkbox(name, initial_value=True)
+                    box = gui.add_checkbox(name, initial_value=name not in self._hidden)
                     box.on_update(self._layer_switch(name))
                     self._checks[name] = box
             gui.add_markdown(self._legend())
@@ -277,6 +363,11 @@ class Viewer:
             swatch(UNPAIRED, "no pairs"),
         ]
         lines += [swatch(RUN_COLORS[i % len(RUN_COLORS)], self._name(i)) for i in range(len(self.scenes))]
+        if self._layers["capsules"]:
+            lines.append(
+                "the arms: their visual meshes (the colours of their files; one-colour meshes turn amber "
+                "or red with their link); check <i>capsules</i> for the collision capsules"
+            )
         if any(s.imaginary is not None for s in self.scenes):
             lines.append("thin, translucent: the imaginary arms (q~); dots: the previewed targets")
         return "<br/>".join(lines)
@@ -335,6 +426,15 @@ class Viewer:
                 for j, handle in enumerate(self._arms[i]):
                     handle.position, handle.wxyz = s.arm.position[k, j], s.arm.wxyz[k, j]
                     self._recolor(handle, colors[j])
+                visuals = self._meshes[i]
+                if s.links is not None and visuals.meshes:
+                    for slot, frame in visuals.frames:
+                        frame.position, frame.wxyz = s.links.position[k, slot], s.links.wxyz[k, slot]
+                    states = s.visual_link_colors(k)
+                    run_color = RUN_COLORS[i % len(RUN_COLORS)]
+                    for slot, handle, own in visuals.simple:  # a later run's: its colour, tinted
+                        base = own if i == 0 else run_color
+                        self._recolor(handle, run_color if by_run else tint(base, states[slot]))
                 self._markers[i].position = s.run["target"][k]
                 if s.imaginary is not None:
                     for p, arm in enumerate(self._imaginary[i]):
@@ -405,6 +505,17 @@ class Viewer:
         if name in self._checks:
             self._checks[name].value = visible
         self._set_layer(name, visible)
+
+    def nodes(self, layer: str) -> list[str]:
+        """The scene-tree names of what a layer of :data:`LAYERS` draws (e.g. "arms": each visual
+        mesh, or each capsule), in order; ConfigError for an unknown layer."""
+        if layer not in LAYERS:
+            raise ConfigError(f"nodes: unknown layer {layer!r}; layers: {', '.join(LAYERS)}")
+        return [str(handle.name) for handle in self._layers[layer]]
+
+    def layer_visible(self, layer: str) -> bool:
+        """Whether a layer with something in it is shown (its checkbox; "capsules" starts hidden)."""
+        return bool(self._checks[layer].value) if layer in self._checks else False
 
     def wait_for_client(self, timeout: float = 10.0) -> bool:
         """Wait until a browser has connected (True) or ``timeout`` seconds passed (False)."""
