@@ -131,12 +131,18 @@ def run_figure(run: Run, scenario: Any = None) -> Any:
     _top_view(ax[0, 0], run, world)
     a = ax[0, 1]
     err = np.linalg.norm(hand - target, axis=-1)
-    a.semilogy(t, np.maximum(err, 1e-12))
+    a.semilogy(t, np.maximum(err, 1e-12), label="position")
     a.set(
         xlabel="t [s]",
         ylabel="|r - r_d| [m]",
         title=f"tracking error (max {_si(err.max() if err.size else np.nan, 'm')})",
     )
+    angle = run.arrays.get("orientation_error", np.zeros(0))
+    if angle.size and np.any(angle > 0):  # a pose task: the angle to the target rotation too
+        b = a.twinx()
+        b.semilogy(t, np.maximum(angle, 1e-15), color="C1", lw=0.9, label="orientation")
+        b.set_ylabel("orientation error [rad]", color="C1")
+        a.set_title(f"tracking error (max {_si(err.max(), 'm')}, {_si(angle.max(), 'rad')})")
     a = ax[0, 2]
     ct = run["compute_time"]
     a.semilogy(t, np.maximum(ct, 1e-9), lw=0.8, label="step")
