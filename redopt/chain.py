@@ -28,11 +28,13 @@ from numpy.typing import NDArray
 from .errors import ShapeError, ValueRangeError
 from .kinematics import DHTable, cross
 
-__all__ = ["Chain", "JOINT_KINDS", "rpy_matrix", "transform"]
+__all__ = ["Chain", "JOINT_KINDS", "MAX_JOINTS", "rpy_matrix", "transform"]
 
 Array = NDArray[np.float64]
 
 JOINT_KINDS = ("revolute", "prismatic")
+MAX_JOINTS = 64
+"""Most moving joints of a chain (files are untrusted: a chain of thousands would stall every step)."""
 _Z = np.array([0.0, 0.0, 1.0])
 _RIGID_TOL = 1e-9  # a fixed transform's rotation must be orthonormal to this
 
@@ -109,6 +111,8 @@ class Chain:
         n = len(self.joint_names)
         if n == 0:
             raise ShapeError("joints: expected at least one moving joint, got none")
+        if n > MAX_JOINTS:
+            raise ShapeError(f"joints: expected at most {MAX_JOINTS} moving joints, got {n}")
         axes = np.array(self.axes, dtype=float).reshape(-1, 3) if np.size(self.axes) else np.zeros((0, 3))
         if axes.shape != (n, 3) or not np.all(np.isfinite(axes)):
             raise ShapeError(f"axes: expected {n} finite 3-vectors, got shape {np.shape(self.axes)}")

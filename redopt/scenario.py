@@ -166,6 +166,10 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
     if bad_name is not None:
         raise top.error("name", bad_name)
     description = top.string("description", "")
+    wrong = top.data.get("task", "position")
+    if isinstance(wrong, str) and wrong not in TASKS:
+        hint = did_you_mean(wrong, TASKS)
+        raise top.unknown("task", f"unknown value {_brief(wrong)}; allowed: {', '.join(TASKS)}{hint}")
     task = top.string("task", "position", TASKS)
     robot = _robot(top, source).with_task(task)
     # revolute joints in degrees; a prismatic joint's entry is its position in metres
@@ -289,8 +293,13 @@ def _urdf_robot(t: Table, source: str) -> Robot:
     t.done()
     base = FilePath(source).parent if source != "<scenario>" and not source.startswith("<") else FilePath.cwd()
     path = base / name
-    if not name.lower().endswith(".urdf") or not path.is_file():
-        raise t.error("urdf", f"expected a URDF file (*.urdf) relative to {base}, got {name!r}")
+    try:
+        kind = "" if path.is_file() else "not a regular file" if path.exists() else "no such file"
+    except OSError as e:  # a name too long for the file system
+        kind = e.strerror or "unusable name"
+    if not name.lower().endswith(".urdf") or kind:
+        reason = f": {kind}" if kind and name.lower().endswith(".urdf") else ""
+        raise t.error("urdf", f"expected a URDF file (*.urdf) relative to {base}, got {name[:200]!r}{reason}")
     try:
         return load_robot(path, tip=tip)
     except RedoptError as e:
@@ -305,14 +314,28 @@ def _orientation(t: Table, robot: Robot, q0: Array) -> OrientationPath:
             raise t.error("orientation_s", "needs orientation_rpy_deg (the rotations at these path parameters)")
         return OrientationPath.constant(robot.hand_pose(q0)[:3, :3])
     raw = t.raw("orientation_rpy_deg")
-    keys = raw if isinstance(raw, list) and raw and all(isinstance(x, list) for x in raw) else [raw]
+    number = (int, float)
+    if isinstance(raw, list) and raw and all(isinstance(x, number) for x in raw):
+        keys, fields = [raw], ["orientation_rpy_deg"]
+    elif isinstance(raw, list) and raw and all(isinstance(x, list) for x in raw):
+        keys, fields = raw, [f"orientation_rpy_deg[{i}]" for i in range(len(raw))]
+    else:
+        raise t.error(
+            "orientation_rpy_deg", f"expected [roll, pitch, yaw] [deg] or a list of such triples, got {_brief(raw)}"
+        )
     if len(keys) > MAX_WAYPOINTS:
         raise t.out_of_range("orientation_rpy_deg", f"expected at most {MAX_WAYPOINTS} rotations, got {len(keys)}")
     rows = [
-        Table({"r": k}, t.source, f"path.orientation_rpy_deg[{i}]", ("r",)).vector("r", 3, bound=3600, unit="deg")
-        for i, k in enumerate(keys)
+        Table({f: k}, t.source, t.where, (f,)).vector(f, 3, bound=3600, unit="deg")
+        for f, k in zip(fields, keys, strict=True)
     ]
-    s = t.vector("orientation_s", len(rows), bound=1.0) if t.has("orientation_s") else None
+    s = None
+    if t.has("orientation_s"):
+        if len(rows) < 2:
+            raise t.error("orientation_s", "needs at least 2 rotations in orientation_rpy_deg (1 is a constant)")
+        s = t.vector("orientation_s", len(rows))
+        if s[0] != 0.0 or s[-1] != 1.0 or any(b <= a for a, b in zip(s[:-1], s[1:], strict=True)):
+            raise t.out_of_range("orientation_s", f"expected increasing values from 0 to 1, got {_brief(s)}")
     try:
         return OrientationPath.from_rpy_deg(rows, s)
     except RedoptError as e:
@@ -323,6 +346,9 @@ def _trajectory(t: Table, robot: Robot | None = None, q0: Array | None = None) -
     """The hand path; with ``robot`` (a pose task) also its orientation target (default: the hand's
     rotation at ``q0``)."""
     kind = t.string("type", choices=("segment", "arc", "waypoints"))
+    for key in ("orientation_rpy_deg", "orientation_s"):
+        if robot is None and t.has(key):
+            raise t.error(key, 'applies only to task = "pose" (this file\'s task is "position")')
     path: HandPath
     try:
         if kind == "segment":

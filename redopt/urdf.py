@@ -31,9 +31,11 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import site
 import sys
 import warnings
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
@@ -43,7 +45,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .chain import Chain
+from .chain import MAX_JOINTS, Chain
 from .config import file_error
 from .errors import ConfigError, RedoptError, UnknownNameError, did_you_mean
 from .robot import LinkCapsule, Robot, Visual
@@ -57,6 +59,11 @@ __all__ = [
     "matrix_rpy",
     "HAND_LINK",
     "INSIDE_TOL",
+    "MAX_URDF_BYTES",
+    "MAX_LINKS",
+    "MAX_MESH_BYTES",
+    "MAX_MESH_VERTICES",
+    "MESH_TYPES",
     "PLACEHOLDER_MASS",
 ]
 
@@ -68,7 +75,69 @@ INSIDE_TOL = 1e-4
 ends 0.06 mm off its end spheres)."""
 
 
+MAX_URDF_BYTES = 10 * 2**20
+"""Largest URDF file read [bytes] (10 MiB; robot descriptions are far smaller)."""
+MAX_LINKS = 1000
+"""Most links (and most joints, and most collision elements) in a URDF file."""
+MAX_MESH_BYTES = 50 * 2**20
+"""Largest mesh file read for a capsule fit, or kept for drawing [bytes] (50 MiB)."""
+MAX_MESH_VERTICES = 2_000_000
+"""Most vertices of a collision mesh."""
+MESH_TYPES = (".stl", ".obj", ".dae", ".ply", ".off", ".glb", ".gltf")
+"""Mesh file types read (by name; no archives, which trimesh would unpack)."""
+
+
 # -- reading --------------------------------------------------------------------------------------
+def _read_xml(file: Path) -> Any:
+    """The root element of a URDF file, parsed without entities: a regular file of at most
+    MAX_URDF_BYTES, well-formed XML (no recovery), no DOCTYPE (so no entity declarations: neither
+    expansion bombs nor external entities), a ``<robot>`` root of at most MAX_LINKS links and joints."""
+    from lxml import etree
+
+    if not file.exists():
+        raise ConfigError(f"urdf: {file}: no such file")
+    if not file.is_file():
+        raise ConfigError(f"urdf: {file}: not a regular file")
+    size = file.stat().st_size
+    if size > MAX_URDF_BYTES:
+        raise ConfigError(f"urdf: {file}: {size} bytes, more than the {MAX_URDF_BYTES} allowed for a URDF file")
+    with open(file, "rb") as f:
+        data = f.read(MAX_URDF_BYTES + 1)
+    if re.search(rb"<!(DOCTYPE|ENTITY)", data.partition(b"<robot")[0]):  # before libxml2 sees the entities
+        raise ConfigError(f"urdf: {file}: a <!DOCTYPE> (with entity declarations) is not allowed in a URDF file")
+    parser = etree.XMLParser(
+        resolve_entities=False,
+        no_network=True,
+        huge_tree=False,
+        load_dtd=False,
+        dtd_validation=False,
+        remove_blank_text=True,
+        remove_comments=True,
+        remove_pis=True,
+    )
+    try:
+        root = etree.fromstring(data, parser) if data.strip() else None
+    except etree.XMLSyntaxError as e:
+        reason = " ".join(str(e).split())
+        raise ConfigError(f"urdf: {file}: cannot read it as URDF: not well-formed XML: {reason[:200]}") from e
+    if root is None:
+        raise ConfigError(f"urdf: {file}: cannot read it as URDF: the file is empty")
+    docinfo = root.getroottree().docinfo
+    if docinfo.doctype or docinfo.internalDTD is not None:
+        raise ConfigError(f"urdf: {file}: a <!DOCTYPE> (with entity declarations) is not allowed in a URDF file")
+    if root.tag != "robot":
+        raise ConfigError(f"urdf: {file}: expected a <robot> root element, got <{str(root.tag)[:40]}>")
+    for tag in ("link", "joint"):
+        count = len(root.findall(tag))
+        if count > MAX_LINKS:
+            raise ConfigError(f"urdf: {file}: {count} <{tag}> elements, more than the {MAX_LINKS} allowed")
+    collisions = len(root.findall("link/collision"))
+    if collisions > MAX_LINKS:
+        raise ConfigError(f"urdf: {file}: {collisions} <collision> elements, more than the {MAX_LINKS} allowed")
+    etree.cleanup_namespaces(root)
+    return root
+
+
 def load_urdf(path: str | Path, tip: str | None = None, name: str | None = None) -> Robot:
     """A Robot from a URDF file (the rules are in the module docstring).
 
@@ -87,20 +156,29 @@ def load_urdf(path: str | Path, tip: str | None = None, name: str | None = None)
     import yourdfpy
 
     file = Path(path)
-    if not file.is_file():
-        raise ConfigError(f"urdf: {file}: no such file")
+    root = _read_xml(file)
     resolve = _filename_handler(file)
-    try:
-        model = yourdfpy.URDF.load(
-            str(file), build_scene_graph=False, load_meshes=False, filename_handler=resolve
+    try:  # yourdfpy's URDF.load without its parsing (which would retry a broken file with recover=True)
+        model = yourdfpy.URDF(
+            robot=yourdfpy.URDF._parse_robot(xml_element=root),
+            build_scene_graph=False,
+            load_meshes=False,
+            filename_handler=resolve,
+            mesh_dir=str(file.parent),
         ).robot
-    except Exception as e:  # yourdfpy raises whatever lxml or its parser met
+    except Exception as e:  # yourdfpy raises whatever its parser met
         reason = " ".join(str(e).split())
-        raise ConfigError(f"urdf: {file}: cannot read it as URDF: {reason}") from e
+        raise ConfigError(f"urdf: {file}: cannot read it as URDF: {reason[:200]}") from e
     where = f"urdf: {file.name}"
     tree = _Tree(model, where)
     tip_link = tree.tip(tip)
     path_joints = tree.path_to(tip_link)
+    moving = sum(joint.type != "fixed" for joint in path_joints)
+    if moving > MAX_JOINTS:
+        raise ConfigError(
+            f"{where}: {moving} moving joints between {tree.root!r} and {tip_link!r}, "
+            f"more than the {MAX_JOINTS} allowed"
+        )
 
     origins: list[Array] = []
     axes: list[list[float]] = []
@@ -148,7 +226,7 @@ def load_urdf(path: str | Path, tip: str | None = None, name: str | None = None)
     if not any(c.link > 0 for c in capsules):
         raise ConfigError(
             f"{where}: no collision geometry on the links that move (links "
-            f"{', '.join(l for l, (k, _) in owner.items() if k > 0)}): redopt needs the arm's capsules"
+            f"{_names([l for l, (k, _) in owner.items() if k > 0])}): redopt needs the arm's capsules"
         )
     try:
         robot = Robot(
@@ -186,19 +264,19 @@ class _Tree:
             self.children[joint.parent].append(joint)
         roots = [name for name in self.links if name not in self.parent_joint]
         if len(roots) != 1:
-            raise ConfigError(f"{where}: expected one root link, got {len(roots)}: {', '.join(roots) or 'none'}")
+            raise ConfigError(f"{where}: expected one root link, got {len(roots)}: {_names(roots) or 'none'}")
         self.root = roots[0]
 
     def tip(self, tip: str | None) -> str:
         if tip is not None:
             if tip not in self.link_map:
                 raise UnknownNameError(
-                    f"tip: unknown link {tip!r}; links: {', '.join(self.links)}{did_you_mean(tip, self.links)}"
+                    f"tip: unknown link {tip[:80]!r}; links: {_names(self.links)}{did_you_mean(tip[:80], self.links)}"
                 )
             return tip
         leaves = [name for name in self.links if not self.children[name]]
         if len(leaves) != 1:
-            raise ConfigError(f"tip: the URDF has {len(leaves)} leaf links; name the hand link: {', '.join(leaves)}")
+            raise ConfigError(f"tip: the URDF has {len(leaves)} leaf links; name the hand link: {_names(leaves)}")
         return leaves[0]
 
     def path_to(self, tip: str) -> list[Any]:
@@ -222,6 +300,12 @@ class _Tree:
                     owner[joint.child] = (index, T @ _origin(joint.origin))
                     stack.append(joint.child)
         return [name for name in self.links if name not in owner]
+
+
+def _names(names: list[str], most: int = 30) -> str:
+    """Names for a one-line message: quoted if they hold odd characters, at most ``most`` of them."""
+    shown = [n if n.isprintable() and "," not in n else repr(n) for n in names[:most]]
+    return ", ".join(shown) + (f", ... ({len(names)} in all)" if len(names) > most else "")
 
 
 def _origin(origin: Any) -> Array:
@@ -277,8 +361,8 @@ class _Piece:
 def _capsules(
     tree: _Tree, owner: dict[str, tuple[int, Array]], resolve: Callable[[str], str], where: str
 ) -> list[LinkCapsule]:
-    names = [c.name for link in tree.link_map.values() for c in link.collisions if c.name]
-    unique = {x for x in names if names.count(x) == 1}
+    names = Counter(c.name for link in tree.link_map.values() for c in link.collisions if c.name)
+    unique = {x for x, n in names.items() if n == 1}
     pieces: list[_Piece] = []
     for link_name in tree.links:
         if link_name not in owner:
@@ -339,7 +423,12 @@ def _visuals(
                 file = resolve(g.mesh.filename)
                 scale = np.asarray(1.0 if g.mesh.scale is None else g.mesh.scale, float).reshape(-1)
                 scale = np.repeat(scale, 3) if scale.size == 1 else scale
-                if not os.path.isfile(file) or scale.shape != (3,) or not np.all(np.isfinite(scale)):
+                if (
+                    not os.path.isfile(file)
+                    or _unusable_mesh(file)
+                    or scale.shape != (3,)
+                    or not np.all(np.isfinite(scale))
+                ):
                     dropped.append(f"{link_name}: {g.mesh.filename}")
                     continue
                 out.append(Visual(file=str(Path(file).resolve()), scale=tuple(scale.tolist()), **common))
@@ -442,14 +531,22 @@ def _mesh_capsule(mesh: Any, T: Array, resolve: Callable[[str], str], what: str)
 
     filename = resolve(mesh.filename)
     if not os.path.isfile(filename):
-        raise ConfigError(f"{what}: mesh {mesh.filename!r} not found (looked for {filename})")
+        raise ConfigError(f"{what}: mesh {mesh.filename!r} not found or not a regular file (looked for {filename})")
+    bad = _unusable_mesh(filename)
+    if bad:
+        raise ConfigError(f"{what}: mesh {filename}: {bad}")
     try:
         loaded = trimesh.load(filename, force="mesh")
         vertices = np.asarray(getattr(loaded, "vertices", None), dtype=np.float64)
     except Exception as e:  # trimesh raises many kinds for unreadable files
-        raise ConfigError(f"{what}: mesh {filename}: cannot read it: {e}") from e
+        reason = " ".join(str(e).split())
+        raise ConfigError(f"{what}: mesh {filename}: cannot read it: {reason[:200]}") from e
     if vertices.ndim != 2 or len(vertices) == 0 or not np.all(np.isfinite(vertices)):
         raise ConfigError(f"{what}: mesh {filename}: no usable vertices")
+    if len(vertices) > MAX_MESH_VERTICES:
+        raise ConfigError(
+            f"{what}: mesh {filename}: {len(vertices)} vertices, more than the {MAX_MESH_VERTICES} allowed"
+        )
     if mesh.scale is not None:
         vertices = vertices * np.asarray(mesh.scale, dtype=np.float64)
     try:  # the hull's vertices: the same capsule holds them, and PCA is not biased by dense regions
@@ -461,6 +558,16 @@ def _mesh_capsule(mesh: Any, T: Array, resolve: Callable[[str], str], what: str)
     points = vertices @ T[:3, :3].T + T[:3, 3]
     a, b, r = fit_capsule(points)
     return a, b, r, False
+
+
+def _unusable_mesh(filename: str) -> str:
+    """Why a mesh file is not read ("" if it may be): its type or its size."""
+    if not filename.lower().endswith(MESH_TYPES):
+        return f"unsupported mesh file type; allowed: {', '.join(MESH_TYPES)}"
+    size = os.path.getsize(filename)
+    if size > MAX_MESH_BYTES:
+        return f"{size} bytes, more than the {MAX_MESH_BYTES} allowed for a mesh file"
+    return ""
 
 
 def fit_capsule(points: Array) -> tuple[Array, Array, float]:
@@ -538,6 +645,8 @@ def _filename_handler(urdf: Path) -> Callable[[str], str]:
     handlers += [partial(in_share, share=d) for d in _share_dirs()]
 
     def handle(fname: str) -> str:
+        if fname.startswith("package://") and ".." in Path(fname[len("package://") :]).parts:
+            raise ConfigError(f"urdf: {urdf.name}: mesh {fname[:200]!r}: a package:// name may not contain '..'")
         for handler in handlers:
             candidate = handler(fname)
             if os.path.isfile(candidate):
