@@ -62,6 +62,8 @@ class Observation:
         target_rotation: A pose task's target hand rotation R_d(t) (3, 3), world-aligned; None
             for a position task.
         target_angular_velocity: omega_d(t) [rad/s], world frame, (3,); None for a position task.
+        preview_end: What a preview out of view counts for ("hold", "drop", "renormalise";
+            :mod:`redopt.preview`).
     """
 
     t: float
@@ -76,6 +78,7 @@ class Observation:
     _trajectory: Trajectory = field(repr=False)
     target_rotation: Array | None = None
     target_angular_velocity: Array | None = None
+    preview_end: str = "hold"
 
     def target_at(self, t: float | Array) -> tuple[Array, Array]:
         """(r_d(t'), dr_d/dt(t')) for t' <= t + window, a time or an array of times (then shapes
@@ -105,6 +108,19 @@ class Observation:
         and the same visibility mask (those beyond the window are the rotation at its edge);
         ValueError for a position task."""
         return self._trajectory.preview_rotations(self.t, interval, count, self.window)
+
+    def preview_in_view(self, interval: float, count: int) -> NDArray[np.bool_]:
+        """Which previews t + i interval, i = 1..count, the measurement block sees: within the
+        window and not after the path's end (count,)."""
+        times, visible = self._trajectory.preview_times(self.t, interval, count, self.window)
+        return visible & (self.t + interval * np.arange(1, int(count) + 1) <= self._trajectory.duration + 1e-9)
+
+    def preview_weights(self, k: Array, interval: float) -> Array:
+        """The weights k_i (p,) of previews at ``interval`` under the scenario's ``preview_end``
+        rule (:func:`redopt.preview.preview_weights`)."""
+        from .preview import preview_weights
+
+        return preview_weights(k, self.preview_in_view(interval, len(k)), self.preview_end)
 
 
 @dataclass(frozen=True)

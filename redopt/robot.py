@@ -8,7 +8,7 @@ A Robot is immutable once built: its arrays are read-only and its attributes can
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +35,14 @@ Array = NDArray[np.float64]
 _SAME_POINT_TOL = 1e-9  # [m] frame origins closer than this at every sample coincide
 _RANK_TOL = 1e-7  # [m/rad] singular values above this count for the structural rank
 _RANK_SAMPLES = 24  # random configurations used to find structural ranks
+TOOL_RADIUS = 0.02
+"""[m] Radius of the capsule :meth:`Robot.with_tool` adds to a robot of link capsules."""
+
+
+def _translation_z(length: float) -> Array:
+    T = np.eye(4)
+    T[2, 3] = length
+    return T
 
 
 @dataclass(frozen=True)
@@ -389,6 +397,31 @@ class Robot(ReadOnly):
         if rows == self.task_rows:
             return self
         return Robot(**self._spec, task_rows=rows)  # type: ignore[arg-type]
+
+    def with_tool(self, length: float, radius: float = TOOL_RADIUS) -> Robot:
+        """This robot with a straight tool of ``length`` [m] on the flange, along the last frame's
+        z axis; the hand (the task point) is the tool's tip. A DH chain whose last row has a = 0
+        and alpha = 0 takes it as d_n + length (the same frames); any other chain as a translation
+        after the tip. The hand's collision volume follows: a robot of segment capsules stretches
+        its hand segment to the tip (its radius kept); a robot of link capsules gains a capsule
+        "tool" of ``radius`` [m] from the flange to the tip."""
+        require_positive(length, "tool length")
+        chain = self.chain
+        dh = chain.dh
+        if dh is not None and dh.a[-1] == 0 and dh.alpha[-1] == 0:
+            new_chain = Chain.from_dh(replace(dh, d=(*dh.d[:-1], dh.d[-1] + float(length))))
+        else:
+            after = np.array(chain.after)
+            after[-1] = after[-1] @ _translation_z(float(length))
+            new_chain = replace(chain, after=after, dh=None)
+        spec = dict(self._spec, chain=new_chain, task_rows=self.task_rows)
+        capsules = self._spec["capsules"]
+        if capsules is not None:
+            require_positive(radius, "tool radius")
+            a = tuple(float(x) for x in chain.after[-1][:3, 3])
+            b = tuple(float(x) for x in new_chain.after[-1][:3, 3])
+            spec["capsules"] = [*capsules, LinkCapsule("tool", self.dof, a, b, float(radius))]  # type: ignore[misc]
+        return Robot(**spec)  # type: ignore[arg-type]
 
     def check_q(self, q: Any, name: str = "q") -> Array:
         """``q`` as a float array (..., dof) [rad]; ShapeError / ValueRangeError otherwise."""

@@ -35,6 +35,7 @@ from .orientation import OrientationPath
 from .perturb import Perturbation, instance, read_perturbation
 from .plant import PLANT_KEYS, Plant, make_plant, read_plant_table
 from .presets import MAX_PLANAR_LINKS, MAX_RADIUS, PRESETS, load_robot, planar
+from .preview import PREVIEW_END
 from .robot import Robot, freeze
 from .task import task_error
 from .trajectory import SCALINGS, Arc, HandPath, Segment, Trajectory, Waypoints, as_point
@@ -55,6 +56,8 @@ MAX_DURATION = 3600.0
 """Longest simulated time and path duration [s] (and at most ``limits.current().max_steps`` periods)."""
 MAX_KP = 1e3
 """Largest hand feedback gain Kp [1/s]."""
+MAX_TOOL_LENGTH = 1.0
+"""Longest tool on the flange [m]."""
 MAX_WAYPOINTS = 1000
 """Most points of a ``waypoints`` path."""
 
@@ -72,6 +75,9 @@ class Scenario:
         h: Control period [s] (also the RK4 step).
         kp: Hand position feedback gain Kp [1/s] (docs/method.md section 2).
         window: How far ahead [s] the measurement block sees the path (inf: everything).
+        preview_end: What a preview past the path's end (or beyond the window) counts for:
+            "hold", "drop" or "renormalise" (:mod:`redopt.preview`).
+        tool_length: A tool on the flange [m], along its z axis; the hand is its tip (0: none).
         plant: The default plant.
         potential: AMSIP options.
         source: The file it came from.
@@ -87,6 +93,8 @@ class Scenario:
     h: float
     kp: float = 10.0
     window: float = np.inf
+    preview_end: str = "hold"
+    tool_length: float = 0.0
     plant: Plant = field(default_factory=lambda: make_plant("ideal"))
     potential: PotentialOptions = field(default_factory=PotentialOptions)
     description: str = ""
@@ -150,6 +158,8 @@ _TOP = (
     "h",
     "kp",
     "window",
+    "preview_end",
+    "tool_length",
     "path",
     "bodies",
     "plant",
@@ -171,7 +181,10 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
         hint = did_you_mean(wrong, TASKS)
         raise top.unknown("task", f"unknown value {_brief(wrong)}; allowed: {', '.join(TASKS)}{hint}")
     task = top.string("task", "position", TASKS)
+    tool_length = top.number("tool_length", 0.0, nonnegative=True, maximum=MAX_TOOL_LENGTH, unit="m")
     robot = _robot(top, source).with_task(task)
+    if tool_length > 0:
+        robot = robot.with_tool(tool_length)
     # revolute joints in degrees; a prismatic joint's entry is its position in metres
     slide = robot.chain.prismatic
     q0_raw = np.asarray(top.vector("q0_deg", robot.dof), dtype=float)
@@ -192,6 +205,7 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
     h = top.number("h", 0.03, positive=True, minimum=H_RANGE[0], maximum=H_RANGE[1], unit="s")
     kp = top.number("kp", 10.0, nonnegative=True, maximum=MAX_KP, unit="1/s")
     window = top.number("window", np.inf, positive=True) if top.has("window") else np.inf
+    preview_end = top.string("preview_end", "hold", PREVIEW_END)
     trajectory = _trajectory(
         top.sub(
             "path",
@@ -248,6 +262,8 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
         h=h,
         kp=kp,
         window=window,
+        preview_end=preview_end,
+        tool_length=tool_length,
         plant=plant,
         potential=potential,
         description=description,

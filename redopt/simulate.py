@@ -226,7 +226,9 @@ def observe(scenario: Scenario, t: float, q: Array, q_prev: Array) -> Observatio
         R, w = traj.rotation(t), traj.angular_velocity(t)
         R.setflags(write=False)
         w.setflags(write=False)
-    return Observation(t, scenario.h, q, qp, r, v, scenario.robot, scenario.world, scenario.window, traj, R, w)
+    return Observation(
+        t, scenario.h, q, qp, r, v, scenario.robot, scenario.world, scenario.window, traj, R, w, scenario.preview_end
+    )
 
 
 def _step_record(

@@ -9,6 +9,13 @@ of Eq. (1) pulls the arm toward them::
 Weights: ``weights="normalised"`` (default, k_i = 1/p, docs/method.md section 4) or ``"literal"``
 (k_i = 1: Eq. 7 as printed, which pulls toward the *sum* of p shapes minus q), or an explicit list.
 
+Eq. (8) mask: ``joints="printed"`` (default) lets only joints 1..j use the redundancy, j = n - m
+(4 on the PA10 with a position task), as the paper prints it; ``"all"`` every joint.
+
+Previews out of view (past the path's end, or beyond the scenario's window) weigh by the
+scenario's ``preview_end`` rule (:mod:`redopt.preview`): held at the end point with full weight
+(default), dropped, or dropped with the others renormalised; logged as ``preview_weight``.
+
 Sampled data: with ``hold_redundancy=True`` (default) l is computed once at t from q(t) (and, for
 the predictive law, q(t - h)) and held over the period, as a digital controller does; the tracking
 part of the law is re-evaluated at the RK4 stages. ``False`` re-evaluates l at the stages with the
@@ -27,10 +34,11 @@ from redopt.errors import ShapeError, ValueRangeError
 from redopt.manipulability import amsi
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import KP_SETTING, Command, Observation, Resolver, setting
+from redopt.robot import Robot
 from redopt.scenario import Scenario
 from solvers.ga import GAOptions, GASettings, OneStepGA
 
-__all__ = ["PreviewResolver", "MultiPreview", "MAX_PREVIEWS"]
+__all__ = ["PreviewResolver", "MultiPreview", "MAX_PREVIEWS", "joint_mask"]
 
 Array = NDArray[np.float64]
 MAX_PREVIEWS = 100
@@ -56,9 +64,10 @@ class PreviewResolver(Resolver, GAOptions):
     weights: Literal["normalised", "literal"] | tuple[float, ...] = setting(
         '"normalised" (k_i = 1/p), "literal" (k_i = 1, Eq. 7 as printed) or p numbers', default="normalised"
     )
-    joints: int | None = setting(
-        "Eq. (8): only joints 1..j use the redundancy (none: all; at most the robot's dof)",
-        default=None,
+    joints: Literal["printed", "all"] | int | None = setting(
+        'Eq. (8): only joints 1..j use the redundancy: "printed" (j = n - m, as the paper prints it), '
+        '"all" (or none) or j (at most the robot\'s dof)',
+        default="printed",
         low=1,
         high=64,
     )
@@ -92,12 +101,7 @@ class PreviewResolver(Resolver, GAOptions):
 
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
         super().reset(scenario, rng)
-        n = scenario.robot.dof
-        if self.joints is not None and not 1 <= self.joints <= n:
-            raise ValueRangeError(f"joints: expected 1 <= j <= {n}, got {self.joints}")
-        self.mask = np.zeros(n) if self.joints is not None else np.ones(n)
-        if self.joints is not None:
-            self.mask[: self.joints] = 1.0
+        self.mask = joint_mask(self.joints, scenario.robot)
         world, opts = scenario.world, scenario.potential
 
         def fitness(Q: Array) -> Array:
@@ -126,7 +130,8 @@ class PreviewResolver(Resolver, GAOptions):
 
     def step(self, obs: Observation) -> Command:
         q_tilde, info = self.shapes(obs)
-        k, kv, mask = self.k, self.kv, self.mask
+        k, kv, mask = obs.preview_weights(self.k, self.interval), self.kv, self.mask
+        info["preview_weight"] = k
 
         def redundancy(t: float, q: Array) -> Array:
             diff = q_tilde - self.reference(obs, q)
@@ -142,6 +147,20 @@ class PreviewResolver(Resolver, GAOptions):
 
     def extra_info(self, obs: Observation) -> dict[str, Any]:
         return {}
+
+
+def joint_mask(joints: str | int | None, robot: Robot) -> Array:
+    """Eq. (8)'s mask (dof,): 1 for the joints 1..j that use the redundancy, else 0; j = n - m
+    for "printed" (at least 1), every joint for "all" or None."""
+    n = robot.dof
+    if joints is None or joints == "all":
+        return np.ones(n)
+    j = max(n - robot.task_dim, 1) if joints == "printed" else int(joints)
+    if not 1 <= j <= n:
+        raise ValueRangeError(f"joints: expected 1 <= j <= {n}, got {joints}")
+    mask = np.zeros(n)
+    mask[:j] = 1.0
+    return mask
 
 
 class MultiPreview(PreviewResolver):

@@ -32,21 +32,22 @@ class Fixed:
         return self.shapes_, {"q_tilde": self.shapes_}
 
 
-def test_predictive_equals_multipreview_plus_damping(straight):
+@pytest.mark.parametrize("joints, mask", [("all", np.ones(7)), ("printed", np.r_[np.ones(4), np.zeros(3)])])
+def test_predictive_equals_multipreview_plus_damping(straight, joints, mask):
     q_tilde = straight.q0 + 0.1
     q = straight.q0 + np.array([0.01, -0.02, 0.0, 0.01, 0.02, 0.0, 0.01])
     q_prev = q - np.array([0.003, 0.001, -0.002, 0.0, 0.001, 0.002, -0.001])
     obs = observe(straight, 1.0, q, q_prev)
     laws = {}
     for cls in (MultiPreview, Predictive):
-        r = cls(interval=0.6, count=1, kv=0.5)
+        r = cls(interval=0.6, count=1, kv=0.5, joints=joints)
         r.reset(straight, np.random.default_rng(0))
         r.shapes = Fixed(q_tilde)
         laws[cls] = r.step(obs).law
     diff = laws[Predictive](1.0, q) - laws[MultiPreview](1.0, q)
     J = straight.robot.hand_jacobian(q)
     damping = -0.5 * 0.6 * (q - q_prev) / straight.h  # -Kv tau qdot_bd with tau = t~ k_1 = 0.6
-    np.testing.assert_allclose(diff, nullspace_projector(J) @ damping, atol=1e-12)
+    np.testing.assert_allclose(diff, nullspace_projector(J) @ (mask * damping), atol=1e-12)
 
 
 def _planar_scene():
@@ -71,7 +72,7 @@ def _oscillation_growth(kv):
     q_tilde = solve_position(
         sc.robot, sc.trajectory.position(0.0), sc.q0 + [0.15, -0.1, 0.0], iterations=200, tol=1e-12
     ).q
-    r = Predictive(interval=0.3, count=1, kv=kv)
+    r = Predictive(interval=0.3, count=1, kv=kv, joints="all")  # the bound is that of the unmasked loop
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", StabilityWarning)
         r.reset(sc, np.random.default_rng(0))
@@ -133,6 +134,13 @@ def test_weights_and_mask(straight):
     r = MultiPreview(joints=2)
     r.reset(straight, np.random.default_rng(0))
     np.testing.assert_array_equal(r.mask, [1, 1, 0, 0, 0, 0, 0])
+    r = MultiPreview()  # Eq. (8) as printed: j = n - m = 7 - 3
+    r.reset(straight, np.random.default_rng(0))
+    np.testing.assert_array_equal(r.mask, [1, 1, 1, 1, 0, 0, 0])
+    for everything in ("all", None):
+        r = MultiPreview(joints=everything)
+        r.reset(straight, np.random.default_rng(0))
+        np.testing.assert_array_equal(r.mask, np.ones(7))
 
 
 @pytest.fixture(scope="module")

@@ -116,6 +116,8 @@ def test_nan_and_infinity_are_range_errors(cls, p):
 
 
 def _wrong_type(p: Parameter) -> list[Any]:
+    if _number_kind(p) is not None and p.allowed() is not None:  # a number or a word: a word is a choice
+        return [True, [1.0]]
     if _number_kind(p) is not None:
         return ["fast", True, [1.0]]
     if p.annotation is bool:
