@@ -365,10 +365,14 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    """Tables and figures of the paper's claims from a results directory of benchmarks/paper.toml."""
+    """Tables and figures of the paper's claims from results directories of the paper's suites."""
     from .paper import write_reproduction
 
-    print(f"reproduction: {write_reproduction(args.directory, args.out)}")
+    first, *more = args.directory
+    path = write_reproduction(first, args.out, *more)
+    if not args.quiet:
+        print(path.read_text().split("\n## Figures\n")[0].rstrip() + "\n")
+    print(f"reproduction: {path}")
     return 0
 
 
@@ -462,10 +466,15 @@ def _parser() -> argparse.ArgumentParser:
     rep = sub.add_parser(
         "reproduce",
         parents=[output],
-        help="tables and figures of the paper's claims from a paper-suite results directory",
+        help="tables and figures of the paper's claims from paper-suite results directories",
     )
-    rep.add_argument("directory", help="results of `redopt bench benchmarks/paper.toml`")
-    rep.add_argument("--out", help="output directory (default DIRECTORY/reproduction)")
+    rep.add_argument(
+        "directory",
+        nargs="+",
+        help="results of `redopt bench benchmarks/paper.toml` (and of the sensitivity suites paper_*.toml: "
+        "their readings are tabled beside it)",
+    )
+    rep.add_argument("--out", help="output directory (default: the first DIRECTORY/reproduction)")
     rep.set_defaults(func=_reproduce)
 
     show = sub.add_parser("show", help="a 3-D viewer of runs in the browser: time slider, clearance, metrics")

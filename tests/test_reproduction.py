@@ -15,7 +15,17 @@ import tomli_w
 
 import redopt
 from redopt.bench import run_suite
-from redopt.paper import comparison_table, jump_table, load_paper, prediction_table, write_reproduction
+from redopt.paper import (
+    PRINTED,
+    PaperResults,
+    comparison_table,
+    event_table,
+    jump_table,
+    load_paper,
+    prediction_table,
+    readings_table,
+    write_reproduction,
+)
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "redopt" / "scenarios"
 
@@ -55,7 +65,8 @@ def test_tables(paper_dir):
 def test_write_reproduction(paper_dir, tmp_path):
     path = write_reproduction(paper_dir, tmp_path / "rep")
     text = path.read_text()
-    assert "### straight: amsip_mean, Multi-Preview against predictive" in text
+    assert "## Claim 4: Multi-Preview against predictive, per reading" in text and "### straight: amsip_mean" in text
+    assert "| mask printed, preview_end hold, tool 0 m, Kv 0.3, plant ideal (printed) | 16 |" in text
     for f in ("angles_straight_q1.png", "amsip_straight.png", "omega_curve.png", "amsi_curve.png"):
         assert (tmp_path / "rep" / f).stat().st_size > 1000
 
@@ -139,3 +150,44 @@ def test_paper_figures_keep_legends_off_the_data_and_name_missing_intervals(one_
         assert len(empty) == 3  # only t~ = 1.2 s has runs
         assert all(ax.get_xlabel() == "t [s]" for ax in fig.axes[2:])
         pyplot().close(fig)
+
+
+def _two_readings(res: PaperResults, factor: float) -> PaperResults:
+    """``res`` and a copy of its rows as if run on all joints, predictive's AMSIP scaled by ``factor``
+    (the same run logs: the tables group by reading, the logs are looked up by case id)."""
+    t = res.table
+    other = t.copy()
+    other["joints"] = "all"
+    other.loc[other["resolver"] == "predictive", "amsip_mean"] *= factor
+    return PaperResults(pd.concat([t, other], ignore_index=True), res.directories)
+
+
+def test_readings_table_gives_each_reading_its_verdict(paper_dir):
+    res = _two_readings(load_paper(paper_dir), 10.0)
+    assert res.readings()[0] == PRINTED and [r.joints for r in res.readings()] == ["printed", "all"]
+    table = readings_table(res, "straight", "amsip_mean")
+    assert list(table["mask"]) == ["printed", "printed", "all", "all"] and list(table["seeds"]) == [2] * 4
+    printed, everything = table[table["mask"] == "printed"], table[table["mask"] == "all"]
+    # the scaled copy: predictive higher in every seed, by (10 b - a) / a
+    assert (everything["predictive wins"] == "2/2").all()
+    assert (everything["rel diff"] > printed["rel diff"].to_numpy() + 5).all()
+    # two seeds: the paired t-test decides only where the paired differences agree closely
+    assert set(table["verdict"]) <= {"predictive higher", "Multi-Preview higher", "no difference"}
+    # one reading at a time for the old tables: the printed one unless told
+    assert list(comparison_table(res, "straight", "amsip_mean")["seeds"]) == [2, 2]
+
+
+def test_event_table_per_reading_and_controller(paper_dir):
+    res = _two_readings(load_paper(paper_dir), 1.0)
+    events = event_table(res, "straight")
+    assert len(events) == 2 * 2 * 2  # readings x controllers x t~
+    assert np.allclose(events["end - t~ [s]"], 10.0 - events["t~ [s]"])  # the path ends at 10 s (the runs at 2 s)
+    assert events["event at [s] (median)"].between(1.0, 2.0).all()  # after SETTLE, within the run
+    assert (events["seeds"] == 2).all()
+
+
+def test_load_paper_of_several_directories(paper_dir, one_seed_dir):
+    res = load_paper(paper_dir, one_seed_dir)
+    assert len(res.table) == 18 and set(res.table["directory"]) == {str(paper_dir), str(one_seed_dir)}
+    cid = str(res.table.loc[res.table["directory"] == str(one_seed_dir), "case_id"].iloc[0])
+    assert res.run(cid).steps == 50  # a 1.5 s run, found in its own directory

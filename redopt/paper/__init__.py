@@ -1,28 +1,44 @@
-"""The reproduction of Hou et al. (docs/reproduction.md): tables and figures from a results
-directory of ``benchmarks/paper.toml`` (``redopt reproduce DIR``).
+"""The reproduction of Hou et al. (docs/reproduction.md): tables and figures from results
+directories of ``benchmarks/paper.toml`` and its sensitivity suites (``redopt reproduce DIR ...``).
 
-``results`` loads the directory (:func:`load_paper`), ``reproduction`` computes the tables and
-writes ``reproduction.md``, ``figures`` draws the paper's figures. Each run is analysed with its
-own scenario's robot.
+``results`` loads the directories (:func:`load_paper`) with each case's :class:`Reading` (Eq. 8's
+mask, preview_end, tool, Kv, plant), ``reproduction`` computes the tables of the claims against
+the readings and writes ``reproduction.md``, ``figures`` draws the paper's figures. Each run is
+analysed with its own scenario's robot.
 """
 
 from __future__ import annotations
 
 from .figures import angle_figure, index_figure, omega_figure, paper_figures, velocity_figure
-from .reproduction import comparison_table, jump_table, prediction_table, write_reproduction
-from .results import INTERVALS, PaperResults, load_paper
+from .reproduction import (
+    comparison_table,
+    event_table,
+    gain_table,
+    jump_table,
+    prediction_table,
+    readings_table,
+    reproduction_text,
+    write_reproduction,
+)
+from .results import INTERVALS, PRINTED, PaperResults, Reading, load_paper
 
 __all__ = [
     "INTERVALS",
+    "PRINTED",
     "PaperResults",
+    "Reading",
     "angle_figure",
     "comparison_table",
+    "event_table",
+    "gain_table",
     "index_figure",
     "jump_table",
     "load_paper",
     "omega_figure",
     "paper_figures",
     "prediction_table",
+    "readings_table",
+    "reproduction_text",
     "velocity_figure",
     "write_reproduction",
 ]

@@ -1,16 +1,21 @@
 """The tables of the reproduction of Hou et al. for the four claims of docs/method.md section 8,
-and ``reproduction.md`` with them and the figures (``redopt reproduce DIR``).
+each against the readings of what the paper leaves open, and ``reproduction.md`` with them and the
+figures (``redopt reproduce DIR [DIR ...]``).
 
 Conventions. For the predictive runs, ``q^_i(t)`` is the prediction made at t of q(t + i t~)
 (``info/q_hat``); its error is ``|q^_i(t) - q(t + i t~)|`` (2-norm over the joints [rad]) over the t
 where t + i t~ is inside the run. The *lead* of a prediction is the shift s in [0, 2 i t~] that
 minimises the RMS of ``q^_i(t) - q(t + s)``: s > 0 means the prediction runs ahead of the arm.
 Comparisons of the controllers pair runs with the same seed (the GA's draws differ between the
-two controllers, so the pairing controls only for the seed).
+two controllers, so the pairing controls only for the seed). A verdict is "predictive higher" or
+"Multi-Preview higher" where the paired t-test gives p < 0.05 (two-sided), else "no difference".
+The *velocity event* of a run is the largest period-to-period change of the commanded joint
+velocity (the largest over the joints) after t = 1 s (before it the GA settles).
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -24,11 +29,25 @@ from ..manipulability import omega
 from ..metrics import METRIC_NAMES
 from ..run import Run
 from .figures import paper_figures
-from .results import INTERVALS, PaperResults, load_paper
+from .results import INTERVALS, PRINTED, READING_FIELDS, PaperResults, Reading, load_paper
 
-__all__ = ["prediction_table", "comparison_table", "jump_table", "write_reproduction"]
+__all__ = [
+    "prediction_table",
+    "comparison_table",
+    "jump_table",
+    "readings_table",
+    "event_table",
+    "gain_table",
+    "write_reproduction",
+    "reproduction_text",
+    "SIGNIFICANCE",
+]
 
 Array = NDArray[np.float64]
+SIGNIFICANCE = 0.05
+"""Two-sided paired-t p below which a difference is a verdict."""
+SETTLE = 1.0
+"""[s] Velocity events before this are the GA settling, not counted."""
 
 
 def _future(run: Run, interval: float, i: int) -> tuple[Array, Array, Array]:
@@ -63,9 +82,18 @@ def _lead(run: Run, interval: float, i: int) -> float:
     return best_s * run.h
 
 
-def prediction_table(res: PaperResults, scenario: str, plant: str = "ideal") -> pd.DataFrame:
+def _one(res: PaperResults, plant: str, reading: Reading | None) -> PaperResults:
+    """``res`` on one reading: ``reading``, else the printed one (or the nearest there is) on ``plant``."""
+    return res.only(reading if reading is not None else res.main_reading(plant))
+
+
+def prediction_table(
+    res: PaperResults, scenario: str, plant: str = "ideal", reading: Reading | None = None
+) -> pd.DataFrame:
     """Per t~ and i: prediction error of q^ [rad] and of omega(q^), against the error of not
-    predicting (q(t) for q(t + i t~)), and the lead [s]; means over the seeds."""
+    predicting (q(t) for q(t + i t~)), and the lead [s]; means over the seeds (one reading:
+    ``reading``, else the printed one)."""
+    res = _one(res, plant, reading)
     rows = []
     for tt in INTERVALS:
         sel = res.select(scenario, "predictive", plant, tt)
@@ -99,11 +127,15 @@ def prediction_table(res: PaperResults, scenario: str, plant: str = "ideal") -> 
     return pd.DataFrame(rows)
 
 
-def comparison_table(res: PaperResults, scenario: str, metric: str, plant: str = "ideal") -> pd.DataFrame:
+def comparison_table(
+    res: PaperResults, scenario: str, metric: str, plant: str = "ideal", reading: Reading | None = None
+) -> pd.DataFrame:
     """Multi-Preview against predictive on ``metric`` (e.g. amsip_mean), paired by seed, per t~:
-    means, spreads, mean paired difference, wins of predictive, Wilcoxon and paired-t p-values."""
+    means, spreads, mean paired difference, wins of predictive, Wilcoxon and paired-t p-values
+    (one reading: ``reading``, else the printed one)."""
     if metric not in METRIC_NAMES:
         raise UnknownNameError(f"metric: unknown name {metric!r}; valid: {', '.join(METRIC_NAMES)}")
+    res = _one(res, plant, reading)
     rows = []
     for tt in INTERVALS:
         mp = res.select(scenario, "multipreview", plant, tt).set_index("seed")[metric]
@@ -132,11 +164,16 @@ def comparison_table(res: PaperResults, scenario: str, metric: str, plant: str =
 
 
 def jump_table(
-    res: PaperResults, scenario: str = "straight", plant: str = "ideal", around: float = 9.0
+    res: PaperResults,
+    scenario: str = "straight",
+    plant: str = "ideal",
+    around: float = 9.0,
+    reading: Reading | None = None,
 ) -> pd.DataFrame:
     """Largest period-to-period change of the commanded velocity of joints 1 and 2 [rad/s] and of
     the prediction q^_1 of joint 1 [rad], within 0.5 s of ``around`` and over the rest of the run
-    (seed-wise maxima, averaged over seeds), per controller and t~."""
+    (seed-wise maxima, averaged over seeds), per controller and t~ (one reading)."""
+    res = _one(res, plant, reading)
     rows = []
     for name in ("multipreview", "predictive"):
         for tt in INTERVALS:
@@ -171,37 +208,227 @@ def jump_table(
     return pd.DataFrame(rows)
 
 
-def write_reproduction(directory: str | Path, out: str | Path | None = None) -> Path:
-    """Write ``reproduction.md`` (the tables) and the paper's figures into ``out``
-    (default DIRECTORY/reproduction); return the Markdown path."""
-    res = load_paper(directory)
+def _paired(a: Array, b: Array) -> tuple[float, float]:
+    """(Wilcoxon p, paired-t p) of b against a; NaN where the test has nothing to test."""
+    d = b - a
+    wil = stats.wilcoxon(d).pvalue if len(d) > 1 and np.any(d != 0) else float("nan")
+    tp = stats.ttest_rel(b, a).pvalue if len(d) > 1 and np.any(d != d[0]) else float("nan")
+    return float(wil), float(tp)
+
+
+def _verdict(diff: float, p: float) -> str:
+    if not np.isfinite(p) or p >= SIGNIFICANCE:
+        return "no difference"
+    return "predictive higher" if diff > 0 else "Multi-Preview higher"
+
+
+def _reading_cells(r: Reading, varying: list[str]) -> dict[str, object]:
+    names = {"joints": "mask", "preview_end": "preview_end", "tool_length": "tool [m]", "kv": "Kv", "plant": "plant"}
+    return {names[k]: getattr(r, k) for k in varying}
+
+
+def _varying(readings: list[Reading]) -> list[str]:
+    """The reading fields that take more than one value among ``readings`` (at least "mask")."""
+    out = [k for k in READING_FIELDS if len({getattr(r, k) for r in readings}) > 1]
+    return out or ["joints"]
+
+
+def readings_table(res: PaperResults, scenario: str, metric: str) -> pd.DataFrame:
+    """Claim 4 against every reading with runs of both controllers: per reading and t~, the two
+    means, the relative paired difference (predictive - Multi-Preview), predictive's wins, the
+    p-values and the verdict (paired-t p < :data:`SIGNIFICANCE`); the printed reading first."""
+    if metric not in METRIC_NAMES:
+        raise UnknownNameError(f"metric: unknown name {metric!r}; valid: {', '.join(METRIC_NAMES)}")
+    readings = res.readings(scenario)
+    varying = _varying(readings)
+    rows = []
+    for r in readings:
+        for tt in INTERVALS:
+            key = {"joints": r.joints, "preview_end": r.preview_end, "tool_length": r.tool_length, "kv": r.kv}
+            mp = res.select(scenario, "multipreview", r.plant, tt, **key).set_index("seed")[metric]
+            pr = res.select(scenario, "predictive", r.plant, tt, **key).set_index("seed")[metric]
+            seeds = sorted(set(mp.index) & set(pr.index))
+            if not seeds:
+                continue
+            a, b = mp.loc[seeds].to_numpy(float), pr.loc[seeds].to_numpy(float)
+            wil, tp = _paired(a, b)
+            d = b - a
+            rows.append(
+                _reading_cells(r, varying)
+                | {
+                    "t~ [s]": tt,
+                    "seeds": len(seeds),
+                    "Multi-Preview": _mean_sd(a),
+                    "predictive": _mean_sd(b),
+                    "rel diff": d.mean() / a.mean() if a.mean() != 0 else float("nan"),
+                    "predictive wins": f"{int(np.sum(d > 0))}/{len(d)}",
+                    "Wilcoxon p": wil,
+                    "paired t p": tp,
+                    "verdict": _verdict(float(d.mean()), tp),
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def _event(run: Run) -> tuple[float, float, float]:
+    """(time [s], size [rad/s], the largest change elsewhere [rad/s]) of ``run``'s velocity event
+    after :data:`SETTLE`; elsewhere: more than 0.5 s from the event, after SETTLE."""
+    t = run["t"][1:]
+    dv = np.abs(np.diff(run["qdot"], axis=0)).max(axis=1)
+    late = t > SETTLE
+    if not late.any():
+        return float("nan"), float("nan"), float("nan")
+    i = int(np.argmax(np.where(late, dv, -np.inf)))
+    rest = late & (np.abs(t - t[i]) > 0.5)
+    return float(t[i]), float(dv[i]), float(dv[rest].max()) if rest.any() else float("nan")
+
+
+def _median(x: Array) -> float:
+    """Median of the finite values (NaN if none)."""
+    x = x[np.isfinite(x)]
+    return float(np.median(x)) if len(x) else float("nan")
+
+
+def event_table(res: PaperResults, scenario: str = "straight", near: float = 0.25) -> pd.DataFrame:
+    """Claim 3 against every reading: per reading, controller and t~, the median time of the
+    velocity event, the time the previews leave the path (its end - t~: the last preview that
+    sees the path), how many seeds have their event within ``near`` [s] of it and within 0.5 s of
+    the paper's t = 9 s, and the median event size against the largest change elsewhere."""
+    readings = res.readings(scenario)
+    varying = _varying(readings)
+    rows = []
+    for r in readings:
+        key = {"joints": r.joints, "preview_end": r.preview_end, "tool_length": r.tool_length, "kv": r.kv}
+        for name in ("multipreview", "predictive"):
+            for tt in INTERVALS:
+                sel = res.select(scenario, name, r.plant, tt, **key)
+                if not len(sel):
+                    continue
+                events, end = [], float("nan")
+                for cid in sel["case_id"]:
+                    run = res.run(str(cid))
+                    end = float(res.scenario(run).trajectory.duration)
+                    events.append(_event(run))
+                when, size, rest = (np.array(x, dtype=float) for x in zip(*events, strict=True))
+                if not np.isfinite(when).any():
+                    continue
+                leave = end - tt
+                rows.append(
+                    _reading_cells(r, varying)
+                    | {
+                        "controller": name,
+                        "t~ [s]": tt,
+                        "seeds": len(when),
+                        "event at [s] (median)": _median(when),
+                        "end - t~ [s]": leave,
+                        f"within {near:g} s of end - t~": f"{int(np.sum(np.abs(when - leave) <= near))}/{len(when)}",
+                        "within 0.5 s of 9 s": f"{int(np.sum(np.abs(when - 9.0) <= 0.5))}/{len(when)}",
+                        "event size [rad/s]": _median(size),
+                        "largest elsewhere [rad/s]": _median(rest),
+                    }
+                )
+    return pd.DataFrame(rows)
+
+
+def _tau(row: pd.Series) -> float:
+    """tau = t~ sum_i i k_i of a row's effective parameters [s]."""
+    p = json.loads(row["effective_params"])
+    count = int(p.get("count", 3))
+    w = p.get("weights", "normalised")
+    k = np.full(count, 1.0 / count) if w == "normalised" else np.ones(count) if w == "literal" else np.asarray(w)
+    return float(row["interval"]) * float(np.sum(np.arange(1, count + 1) * k))
+
+
+def gain_table(res: PaperResults, scenario: str, metric: str, plant: str = "ideal") -> pd.DataFrame:
+    """The gain equivalence against the data: per t~, each controller's best Kv (highest mean of
+    ``metric`` over seeds) and that mean, the two best compared paired by seed; and predictive
+    control at Kv against Multi-Preview control at the matched gain Kv / (1 + Kv tau), where the
+    runs have it (within 5e-4 1/s). Rows of the printed mask, preview_end and tool only."""
+    rows = []
+    base = {"joints": PRINTED.joints, "preview_end": PRINTED.preview_end, "tool_length": PRINTED.tool_length}
+    for tt in INTERVALS:
+        sel = {n: res.select(scenario, n, plant, tt, **base) for n in ("multipreview", "predictive")}
+        if any(len(s) == 0 for s in sel.values()) or min(s["kv"].nunique() for s in sel.values()) < 2:
+            continue
+        best = {}
+        for n, s in sel.items():
+            means = s.groupby("kv")[metric].mean()
+            best[n] = (float(means.idxmax()), float(means.max()))
+        a = sel["multipreview"][np.isclose(sel["multipreview"]["kv"], best["multipreview"][0])].set_index("seed")
+        b = sel["predictive"][np.isclose(sel["predictive"]["kv"], best["predictive"][0])].set_index("seed")
+        seeds = sorted(set(a.index) & set(b.index))
+        x, y = a.loc[seeds, metric].to_numpy(float), b.loc[seeds, metric].to_numpy(float)
+        _, tp = _paired(x, y)
+        row: dict[str, object] = {
+            "t~ [s]": tt,
+            "best Kv, Multi-Preview": best["multipreview"][0],
+            "Multi-Preview at it": _mean_sd(x),
+            "best Kv, predictive": best["predictive"][0],
+            "predictive at it": _mean_sd(y),
+            "rel diff (best vs best)": (y.mean() - x.mean()) / x.mean() if len(seeds) else float("nan"),
+            "verdict (best vs best)": _verdict(float((y - x).mean()), tp) if len(seeds) else "n/a",
+        }
+        pr = sel["predictive"][np.isclose(sel["predictive"]["kv"], PRINTED.kv)]
+        if len(pr):
+            kv_eq = PRINTED.kv / (1 + PRINTED.kv * _tau(pr.iloc[0]))
+            mp = sel["multipreview"][np.abs(sel["multipreview"]["kv"] - kv_eq) <= 5e-4].set_index("seed")
+            pr = pr.set_index("seed")
+            seeds = sorted(set(mp.index) & set(pr.index))
+            if seeds:
+                u, v = mp.loc[seeds, metric].to_numpy(float), pr.loc[seeds, metric].to_numpy(float)
+                row |= {
+                    "matched Kv": kv_eq,
+                    "predictive at 0.3 vs Multi-Preview at matched Kv": (v.mean() - u.mean()) / u.mean(),
+                    "largest paired rel diff": float(np.max(np.abs(v - u) / np.abs(u))),
+                }
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+CLAIM_METRICS = (("straight", "amsip_mean"), ("curve", "amsi_mean"), ("straight", "amsi_mean"), ("curve", "amsip_mean"))
+"""(scene, metric) of claim 4: the paper's two first, then the other index of each scene."""
+
+
+def reproduction_text(res: PaperResults) -> list[str]:
+    """The Markdown lines of the claims' tables (what ``redopt reproduce`` prints)."""
+    dirs = ", ".join(f"`{d}`" for d in res.directories)
+    lines = ["# Reproduction tables", "", f"From {dirs} ({len(res.table)} cases).", ""]
+    lines += ["## Readings", "", "| reading | cases |", "| --- | --- |"]
+    ok = res.table[res.table["status"] == "ok"]
+    for r in res.readings():
+        n = int(len(res.only(r, every_plant=False).table.query("status == 'ok'")))
+        mark = " (printed)" if r == PRINTED else ""
+        lines.append(f"| {r.text()}{mark} | {n} |")
+    lines += ["", f"{len(ok)} of {len(res.table)} cases ok.", ""]
+    main = res.main_reading()
+    if main is not None:
+        lines += [f"## Claims 1 and 2: prediction error ({main.text()})", ""]
+        for scn in ("straight", "curve"):
+            lines += [f"### {scn}", "", markdown_table(prediction_table(res, scn, main.plant, main)), ""]
+    lines += ["## Claim 3: velocity events", ""]
+    for scn in ("straight", "curve"):
+        lines += [f"### {scn}", "", markdown_table(event_table(res, scn)), ""]
+    lines += ["## Claim 4: Multi-Preview against predictive, per reading", ""]
+    for scn, metric in CLAIM_METRICS:
+        lines += [f"### {scn}: {metric}", "", markdown_table(readings_table(res, scn, metric)), ""]
+    gains = [(scn, metric, gain_table(res, scn, metric)) for scn, metric in CLAIM_METRICS[:2]]
+    if any(len(g) for _, _, g in gains):
+        lines += ["## Gain equivalence: each controller at its best Kv, and at matched gain", ""]
+        for scn, metric, g in gains:
+            lines += [f"### {scn}: {metric}", "", markdown_table(g), ""]
+    return lines
+
+
+def write_reproduction(directory: str | Path, out: str | Path | None = None, *more: str | Path) -> Path:
+    """Write ``reproduction.md`` (the tables) and the paper's figures (of the printed reading, or
+    the nearest one there is) into ``out`` (default DIRECTORY/reproduction), from ``directory``
+    and any ``more``; return the Markdown path."""
+    res = load_paper(directory, *more)
     out = Path(out) if out else Path(directory) / "reproduction"
     out.mkdir(parents=True, exist_ok=True)
-    plants = sorted(res.table["plant"].unique())
-    lines = ["# Reproduction tables", "", f"From `{directory}` ({len(res.table)} cases).", ""]
-    for plant in plants:
-        lines += [f"## Plant {plant}", ""]
-        for scn, metric in (
-            ("straight", "amsip_mean"),
-            ("curve", "amsi_mean"),
-            ("straight", "amsi_mean"),
-            ("curve", "amsip_mean"),
-        ):
-            lines += [
-                f"### {scn}: {metric}, Multi-Preview against predictive",
-                "",
-                markdown_table(comparison_table(res, scn, metric, plant)),
-                "",
-            ]
-        for scn in ("straight", "curve"):
-            lines += [f"### {scn}: prediction error", "", markdown_table(prediction_table(res, scn, plant)), ""]
-        lines += [
-            "### straight: velocity and prediction jumps",
-            "",
-            markdown_table(jump_table(res, "straight", plant)),
-            "",
-        ]
-    figures = paper_figures(res, out)
+    lines = reproduction_text(res)
+    main = res.main_reading()
+    figures = paper_figures(res.only(main), out) if main is not None else []
     lines += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures] + [""]
     path = out / "reproduction.md"
     path.write_text("\n".join(lines))
