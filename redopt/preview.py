@@ -1,5 +1,5 @@
 """What the measurement block returns for a preview it cannot see: past the path's end, or
-beyond the view window (docs/method.md section 4, "Previews out of view").
+beyond the view window (docs/method.md, Readings).
 
 The paper's controllers weigh their p previews with k_i (Eq. 7). A preview time t + i t~ after
 the path's end (or beyond ``window``) has no target in view. The scenario's ``preview_end``

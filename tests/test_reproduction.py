@@ -191,3 +191,13 @@ def test_load_paper_of_several_directories(paper_dir, one_seed_dir):
     assert len(res.table) == 18 and set(res.table["directory"]) == {str(paper_dir), str(one_seed_dir)}
     cid = str(res.table.loc[res.table["directory"] == str(one_seed_dir), "case_id"].iloc[0])
     assert res.run(cid).steps == 50  # a 1.5 s run, found in its own directory
+
+
+def test_reproduce_cli_prints_the_tables_of_several_directories(paper_dir, one_seed_dir, tmp_path, capsys):
+    from redopt.cli import main
+
+    assert main(["reproduce", str(paper_dir), str(one_seed_dir), "--out", str(tmp_path / "rep")]) == 0
+    out = capsys.readouterr().out
+    assert "## Claim 3: velocity events" in out and "## Claim 4: Multi-Preview against predictive, per reading" in out
+    assert f"`{paper_dir}`, `{one_seed_dir}` (18 cases)" in out
+    assert out.rstrip().endswith(f"reproduction: {tmp_path / 'rep' / 'reproduction.md'}")
