@@ -184,6 +184,11 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
     tool_length = top.number("tool_length", 0.0, nonnegative=True, maximum=MAX_TOOL_LENGTH, unit="m")
     robot = _robot(top, source).with_task(task)
     if tool_length > 0:
+        if 2 not in robot.task_rows:
+            raise top.error(
+                "tool_length",
+                "a planar arm's flange z axis leaves its plane: give the tool as a longer last link (lengths)",
+            )
         robot = robot.with_tool(tool_length)
     # revolute joints in degrees; a prismatic joint's entry is its position in metres
     slide = robot.chain.prismatic

@@ -96,6 +96,8 @@ def test_bad_preview_end_and_tool_length_are_one_clear_line():
         _scene(tool_length=-0.1)
     with pytest.raises(ConfigError, match=r"short: tool_length: expected .*1.*got 5"):
         _scene(tool_length=5)
+    with pytest.raises(ConfigError, match=r"tool_length: a planar arm's flange z axis leaves its plane"):
+        _scene(robot={"preset": "planar", "n": 3}, q0_deg=[20, 40, 30], tool_length=0.1)
 
 
 # -- tool_length ----------------------------------------------------------------------------------
