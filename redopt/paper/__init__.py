@@ -18,6 +18,7 @@ from .reproduction import (
     prediction_table,
     readings_table,
     reproduction_text,
+    verdict_table,
     write_reproduction,
 )
 from .results import INTERVALS, PRINTED, PaperResults, Reading, load_paper
@@ -40,5 +41,6 @@ __all__ = [
     "readings_table",
     "reproduction_text",
     "velocity_figure",
+    "verdict_table",
     "write_reproduction",
 ]

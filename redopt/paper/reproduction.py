@@ -36,6 +36,7 @@ __all__ = [
     "comparison_table",
     "jump_table",
     "readings_table",
+    "verdict_table",
     "event_table",
     "gain_table",
     "write_reproduction",
@@ -270,6 +271,41 @@ def readings_table(res: PaperResults, scenario: str, metric: str) -> pd.DataFram
     return pd.DataFrame(rows)
 
 
+_MARK = {"predictive higher": "+", "Multi-Preview higher": "-", "no difference": "="}
+
+
+def verdict_table(res: PaperResults, scenario: str, metric: str) -> pd.DataFrame:
+    """:func:`readings_table` in one row per reading: per t~ the relative paired difference
+    (predictive - Multi-Preview), predictive's wins and the verdict's sign (+ predictive higher,
+    - Multi-Preview higher, = no difference, at paired-t p < :data:`SIGNIFICANCE`)."""
+    table = readings_table(res, scenario, metric)
+    if table.empty:
+        return table
+    keys = [c for c in table.columns if c not in _PER_INTERVAL]
+    rows = []
+    for values, g in table.groupby(keys, sort=False):
+        row = dict(zip(keys, values if isinstance(values, tuple) else (values,), strict=True))
+        row["seeds"] = int(g["seeds"].max())
+        for _, r in g.iterrows():
+            cell = f"{100 * r['rel diff']:+.1f} % ({r['predictive wins']}) {_MARK[r['verdict']]}"
+            row[f"t~ = {r['t~ [s]']:g} s"] = cell
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+_PER_INTERVAL = (
+    "t~ [s]",
+    "seeds",
+    "Multi-Preview",
+    "predictive",
+    "rel diff",
+    "predictive wins",
+    "Wilcoxon p",
+    "paired t p",
+    "verdict",
+)
+
+
 def _event(run: Run) -> tuple[float, float, float]:
     """(time [s], size [rad/s], the largest change elsewhere [rad/s]) of ``run``'s velocity event
     after :data:`SETTLE`; elsewhere: more than 0.5 s from the event, after SETTLE."""
@@ -408,7 +444,16 @@ def reproduction_text(res: PaperResults) -> list[str]:
     lines += ["## Claim 3: velocity events", ""]
     for scn in ("straight", "curve"):
         lines += [f"### {scn}", "", markdown_table(event_table(res, scn)), ""]
-    lines += ["## Claim 4: Multi-Preview against predictive, per reading", ""]
+    lines += [
+        "## Claim 4: Multi-Preview against predictive, per reading",
+        "",
+        "Per t~: (predictive - Multi-Preview) / Multi-Preview, paired by seed, predictive's wins, and the verdict"
+        f" (+ predictive higher, - Multi-Preview higher, = no difference; paired t, p < {SIGNIFICANCE:g}).",
+        "",
+    ]
+    for scn, metric in CLAIM_METRICS:
+        lines += [f"### {scn}: {metric}", "", markdown_table(verdict_table(res, scn, metric)), ""]
+    lines += ["## Claim 4 in detail", ""]
     for scn, metric in CLAIM_METRICS:
         lines += [f"### {scn}: {metric}", "", markdown_table(readings_table(res, scn, metric)), ""]
     gains = [(scn, metric, gain_table(res, scn, metric)) for scn, metric in CLAIM_METRICS[:2]]
