@@ -62,6 +62,12 @@ class Observation:
         target_rotation: A pose task's target hand rotation R_d(t) (3, 3), world-aligned; None
             for a position task.
         target_angular_velocity: omega_d(t) [rad/s], world frame, (3,); None for a position task.
+        body_poses: In a dynamic scene (a body moves or emerges; ``redopt.sensing``), the bodies'
+            poses as seen at t (N, 3, 4) (rotation, then centre [m]; a body not yet visible is
+            parked at ``redopt.sensing.PARK``), the poses of ``world``'s bodies; None in a static scene.
+        body_velocity: In a dynamic scene, the measured centre velocity of each visible body [m/s]
+            (N, 3) (zero for the others); None in a static scene.
+        visible: In a dynamic scene, (N,) whether each body is visible at t; None in a static scene.
     """
 
     t: float
@@ -76,6 +82,20 @@ class Observation:
     _trajectory: Trajectory = field(repr=False)
     target_rotation: Array | None = None
     target_angular_velocity: Array | None = None
+    body_poses: Array | None = None
+    body_velocity: Array | None = None
+    visible: NDArray[np.bool_] | None = None
+
+    @property
+    def dynamic(self) -> bool:
+        """Whether the scene is dynamic (``body_poses`` and ``body_velocity`` are given)."""
+        return self.body_poses is not None
+
+    def pair_velocity(self) -> Array | None:
+        """The measured velocity [m/s] of each pair's body (K, 3), or None in a static scene."""
+        if self.body_velocity is None:
+            return None
+        return self.body_velocity[self.world.pairs.body]
 
     def target_at(self, t: float | Array) -> tuple[Array, Array]:
         """(r_d(t'), dr_d/dt(t')) for t' <= t + window, a time or an array of times (then shapes

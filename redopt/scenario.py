@@ -30,12 +30,14 @@ from .amsip import COMBINE_MODES, PotentialOptions
 from .config import Table, file_error, parse_toml, read_toml
 from .errors import ConfigError, RedoptError, UnknownNameError, ValueRangeError, did_you_mean
 from .geometry import MAX_BODIES, MAX_DISTANCE, MAX_SIZE, SHAPES, Body, World
+from .geometry.motion import MAX_SPEED, MAX_TURN_RATE, Motion
 from .ik import solve_task
 from .orientation import OrientationPath
 from .perturb import Perturbation, instance, read_perturbation
 from .plant import PLANT_KEYS, Plant, make_plant, read_plant_table
 from .presets import MAX_PLANAR_LINKS, MAX_RADIUS, PRESETS, load_robot, planar
 from .robot import Robot, freeze
+from .sensing import MAX_RANGE, SENSING_KINDS, Sensing
 from .task import task_error
 from .trajectory import SCALINGS, Arc, HandPath, Segment, Trajectory, Waypoints, as_point
 
@@ -94,6 +96,8 @@ class Scenario:
     start: str = "ik"
     perturbation: Perturbation = field(default_factory=Perturbation)
     """How the seeds of a suite perturb this scene (``[perturb]``; none by default)."""
+    sensing: Sensing | None = None
+    """Which bodies a resolver sees when (``[sensing]``, ``redopt.sensing``); None: every body from its ``visible_from``."""
 
     def __post_init__(self) -> None:
         freeze(self.q0, self.q0_given)
@@ -111,6 +115,12 @@ class Scenario:
     def steps(self) -> int:
         """Number of control periods."""
         return int(round(self.duration / self.h))
+
+    @property
+    def dynamic(self) -> bool:
+        """Whether a body moves or emerges (or a sensing rule hides bodies): the simulator then
+        places the bodies per step and hands resolvers only what is visible (``redopt.sensing``)."""
+        return self.world.dynamic or self.sensing is not None
 
 
 def shipped_scenarios() -> tuple[str, ...]:
@@ -155,6 +165,7 @@ _TOP = (
     "plant",
     "amsip",
     "perturb",
+    "sensing",
 )
 
 
@@ -229,7 +240,8 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
         raise top.error("bodies", "expected an array of tables [[bodies]]")
     if len(bodies) > MAX_BODIES:
         raise top.out_of_range("bodies", f"expected at most {MAX_BODIES} bodies, got {len(bodies)}")
-    world = World(robot, tuple(_body(b, source, i) for i, b in enumerate(bodies)), source)
+    world = World(robot, tuple(_body(b, source, i, duration) for i, b in enumerate(bodies)), source)
+    sensing = _sensing(top, world) if top.has("sensing") else None
     plant = _plant(top)
     potential = _potential(top)
     perturbation = read_perturbation(top.raw("perturb"), source) if top.has("perturb") else Perturbation()
@@ -254,6 +266,7 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
         source=source,
         start=start,
         perturbation=perturbation,
+        sensing=sensing,
     )
 
 
@@ -400,10 +413,19 @@ def _point(t: Table, key: str) -> list[float]:
     return p
 
 
-def _body(data: Any, source: str, index: int) -> Body:
+_MOTION_KEYS = ("velocity", "path", "start_time", "angular_velocity_deg", "visible_from")
+"""A body's keys of a dynamic scene (docs/scenarios.md, "Moving and emerging bodies")."""
+
+
+def _body(data: Any, source: str, index: int, duration: float = MAX_DURATION) -> Body:
     """A body of a scenario file: its shape's dimensions are checked by the shape's constructor."""
     dims = {d.name for kind in SHAPES.values() for d in kind.dimensions}
-    t = Table(data, source, f"bodies[{index}]", ("name", "role", "shape", "position", "rpy_deg", *sorted(dims)))
+    t = Table(
+        data,
+        source,
+        f"bodies[{index}]",
+        ("name", "role", "shape", "position", "rpy_deg", *_MOTION_KEYS, *sorted(dims)),
+    )
     name = t.string("name", f"body{index}")
     role = t.string("role", "obstacle", ("target", "obstacle"))
     kind = SHAPES[t.string("shape", choices=tuple(sorted(SHAPES)))]
@@ -412,11 +434,81 @@ def _body(data: Any, source: str, index: int) -> Body:
         shape = kind(**values)
     except ValueRangeError as e:  # its message starts with the field name
         raise file_error(f"{t.source}: {t.where}.{e}", e) from e
-    position = _point(t, "position")
+    motion = _motion(t, duration)
+    position = _point(t, "position") if motion is None or motion.path is None else motion.position(np.zeros(3), 0.0)
     rpy = t.vector("rpy_deg", 3, [0.0, 0.0, 0.0], bound=360.0, unit="deg")
-    t.allowed = ("name", "role", "shape", "position", "rpy_deg", *(d.name for d in kind.dimensions))
+    visible_from = t.number("visible_from", 0.0, nonnegative=True, maximum=MAX_DURATION, unit="s")
+    t.allowed = ("name", "role", "shape", "position", "rpy_deg", *_MOTION_KEYS, *(d.name for d in kind.dimensions))
     t.done()
-    return Body.from_rpy(name, shape, position, rpy, role)  # type: ignore[arg-type]
+    if motion is not None and motion.velocity is not None:
+        end = np.asarray(position) + np.asarray(motion.velocity) * duration
+        if float(np.linalg.norm(end)) > MAX_DISTANCE:
+            raise t.out_of_range(
+                "velocity",
+                f"the body would be {float(np.linalg.norm(end)):.1f} m from the base at t = {duration:g} s; "
+                f"expected it to stay within {MAX_DISTANCE:g} m",
+            )
+    return Body.from_rpy(name, shape, position, rpy, role, motion, visible_from)  # type: ignore[arg-type]
+
+
+def _motion(t: Table, duration: float) -> Motion | None:
+    """A body's motion: ``velocity = [vx, vy, vz]`` [m/s] or ``path = { ... }`` (a hand path's
+    table, with ``start_time`` [s] when it starts), and ``angular_velocity_deg`` [deg/s]."""
+    if t.has("velocity") and t.has("path"):
+        raise t.error("path", "give either velocity (a constant velocity) or path (a path of its own), not both")
+    if t.has("path") and t.has("position"):
+        raise t.error("position", "a body with a path starts at the path's start: leave position out")
+    if t.has("start_time") and not t.has("path"):
+        raise t.error("start_time", "applies only to a body with a path (when the path starts)")
+    spin = (
+        t.vector("angular_velocity_deg", 3, bound=float(np.rad2deg(MAX_TURN_RATE)), unit="deg/s")
+        if t.has("angular_velocity_deg")
+        else None
+    )
+    if spin is not None and float(np.linalg.norm(spin)) > np.rad2deg(MAX_TURN_RATE):
+        raise t.out_of_range("angular_velocity_deg", f"expected a rate of at most {np.rad2deg(MAX_TURN_RATE):g} deg/s")
+    omega = (0.0, 0.0, 0.0) if spin is None else tuple(float(x) for x in np.deg2rad(spin))
+    if t.has("velocity"):
+        v = t.vector("velocity", 3, bound=MAX_SPEED, unit="m/s")
+        if float(np.linalg.norm(v)) > MAX_SPEED:
+            raise t.out_of_range("velocity", f"expected a speed of at most {MAX_SPEED:g} m/s, got {v}")
+        return Motion(velocity=(v[0], v[1], v[2]), angular_velocity=omega)  # type: ignore[arg-type]
+    if t.has("path"):
+        start = t.number("start_time", 0.0, nonnegative=True, maximum=MAX_DURATION, unit="s")
+        path_table = t.sub(
+            "path",
+            ("type", "start", "end", "center", "radius", "start_deg", "end_deg", "points", "duration", "scaling"),
+        )
+        return Motion(path=_trajectory(path_table), start=start, angular_velocity=omega)  # type: ignore[arg-type]
+    if spin is not None:
+        return Motion(velocity=(0.0, 0.0, 0.0), angular_velocity=omega)  # type: ignore[arg-type]
+    return None
+
+
+def _sensing(top: Table, world: World) -> Sensing:
+    """``[sensing]``: ``type = "range"`` with ``range`` [m], or ``type = "view"`` with ``size`` and
+    ``offset`` [m]; ``bodies``: the names it covers (default: every obstacle)."""
+    t = top.sub("sensing", ("type", "range", "size", "offset", "bodies"))
+    kind = t.string("type", choices=SENSING_KINDS)
+    names = tuple(t.strings("bodies", []))
+    if len(names) > MAX_BODIES:
+        raise t.out_of_range("bodies", f"expected at most {MAX_BODIES} names, got {len(names)}")
+    known = [b.name for b in world.bodies]
+    for n in names:
+        if n not in known:
+            raise t.unknown("bodies", f"unknown body {_brief(n)}; bodies: {', '.join(known)}{did_you_mean(n, known)}")
+    if kind == "range":
+        t.allowed = ("type", "range", "bodies")
+        out = Sensing("range", range=t.number("range", positive=True, maximum=MAX_RANGE, unit="m"), bodies=names)
+    else:
+        t.allowed = ("type", "size", "offset", "bodies")
+        size = t.vector("size", 3, bound=MAX_RANGE, unit="m")
+        if any(x <= 0 for x in size):
+            raise t.out_of_range("size", f"expected edge lengths > 0 [m], got {size}")
+        offset = t.vector("offset", 3, [0.0, 0.0, 0.0], bound=MAX_RANGE, unit="m")
+        out = Sensing("view", size=tuple(size), offset=tuple(offset), bodies=names)  # type: ignore[arg-type]
+    t.done()
+    return out
 
 
 def _plant(top: Table) -> Plant:

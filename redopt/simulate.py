@@ -13,12 +13,20 @@ A resolver that raises anything (``SystemExit`` included; only a real Ctrl-C pas
 ``redopt.interrupt``), returns a non-finite or wrongly shaped command, or logs ``info`` whose names
 or shapes change between steps, ends the run with status ``failed`` and the reason; the log up to
 the failing step is kept.
+
+A dynamic scene (``Scenario.dynamic``: a body moves or emerges) is placed per step: the log, the
+metrics and the truth use the bodies at their poses at t (``World.at``), while the resolver gets
+only what is visible (``redopt.sensing``): ``reset`` receives the scenario with the world a
+resolver sees at t = 0, each ``Observation`` the world it sees at t, the poses and the measured
+velocities. The run then also logs ``body/visible`` (steps, N), ``body/position`` (steps, N, 3),
+``body/names`` and ``body/dynamic`` (N,). A static scene takes exactly the code path it always had.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -34,6 +42,7 @@ from .plant import Plant
 from .resolver import Command, Observation, Resolver
 from .run import STEP_ARRAYS, Run
 from .scenario import Scenario
+from .sensing import observed_poses, visible_now
 
 __all__ = ["simulate", "rk4_step", "observe"]
 
@@ -103,9 +112,11 @@ def simulate(
     info_log: dict[str, list[Any]] = {}
     x = plant.initial_state(scenario.q0.copy())
     q_prev = scenario.q0.copy()
+    scene = _Scene(scenario) if scenario.dynamic else None
+    handed = scenario if scene is None else scene.resolver_scenario()
     wall0 = time.perf_counter()
     try:
-        resolver.reset(scenario, np.random.default_rng(seed))
+        resolver.reset(handed, np.random.default_rng(seed))
     except BaseException as e:  # a resolver's own failure (even SystemExit) becomes the run's reason
         if is_real(e):
             raise
@@ -115,7 +126,7 @@ def simulate(
     for k in range(K):
         t = k * h
         q = x[:dof].copy()
-        obs = observe(scenario, t, q, q_prev)
+        obs = observe(scenario, t, q, q_prev) if scene is None else scene.observe(t, q, q_prev)
         try:
             c0 = time.thread_time()
             t0 = time.perf_counter()
@@ -137,9 +148,14 @@ def simulate(
                 raise
             run.status, run.reason = "failed", f"step at t = {t:.3f} s: {type(e).__name__}: {e}"
             break
-        record = _step_record(scenario, obs, np.clip(u0, -vmax, vmax), elapsed, cpu, pos_hit or stage.speed_limited)
+        truth = world if scene is None else scene.world_t
+        record = _step_record(
+            scenario, obs, np.clip(u0, -vmax, vmax), elapsed, cpu, pos_hit or stage.speed_limited, truth
+        )
         for a in STEP_ARRAYS:
             log[a.name].append(record[a.name])
+        if scene is not None:
+            scene.log_step()
         for name, value in info.items():
             info_log.setdefault(name, []).append(value)
         q_prev, x = q, x_next
@@ -150,7 +166,64 @@ def simulate(
             break
     if bar is not None:
         bar.close()
+    if scene is not None:
+        scene.finish(run)
     return _finish(run, log, info_log, x[:dof])
+
+
+class _Scene:
+    """The per-step state of a dynamic scene: the true world at t, which bodies have become
+    visible (they stay so) and what the resolver is shown (``redopt.sensing``)."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario, self.world = scenario, scenario.world
+        n = len(self.world.bodies)
+        self.seen = np.zeros(n, dtype=bool)
+        self.world_t = self.world.at(0.0)
+        self._visible: list[Array] = []
+        self._position: list[Array] = []
+
+    def _update(self, t: float, q: Array) -> tuple[Array, Array]:
+        """Place the bodies at t, update the visible set from the hand at q; (true poses, shown poses)."""
+        self.world_t = self.world.at(t)
+        poses = self.world.poses_at(t)
+        visible_now(self.world_t, t, self.scenario.robot.hand_position(q), self.seen, self.scenario.sensing)
+        return poses, observed_poses(poses, self.seen)
+
+    def resolver_scenario(self) -> Scenario:
+        """The scenario ``reset`` gets: its world is what a resolver sees at t = 0 (no motions)."""
+        _, shown = self._update(0.0, self.scenario.q0)
+        return replace(self.scenario, world=self.world.placed(shown, dynamic=True))
+
+    def observe(self, t: float, q: Array, q_prev: Array) -> Observation:
+        """The observation at t: the visible bodies at their poses, the others parked; velocities
+        measured over the last period (the displacement divided by h) for visible bodies."""
+        poses, shown = self._update(t, q)
+        h = self.scenario.h
+        before = self.world.poses_at(t - h)[:, :, 3]
+        velocity = np.where(self.seen[:, None], (poses[:, :, 3] - before) / h, 0.0)
+        base = observe(self.scenario, t, q, q_prev)
+        visible = self.seen.copy()
+        for a in (shown, velocity, visible):
+            a.setflags(write=False)
+        return replace(
+            base,
+            world=self.world.placed(shown, dynamic=True),
+            body_poses=shown,
+            body_velocity=velocity,
+            visible=visible,
+        )
+
+    def log_step(self) -> None:
+        self._visible.append(self.seen.copy())
+        self._position.append(np.array([b.position for b in self.world_t.bodies], dtype=float).reshape(-1, 3))
+
+    def finish(self, run: Run) -> None:
+        n = len(self.world.bodies)
+        run.arrays["body/visible"] = np.array(self._visible, dtype=bool).reshape(-1, n)
+        run.arrays["body/position"] = np.array(self._position, dtype=float).reshape(-1, n, 3)
+        run.arrays["body/names"] = np.array([b.name for b in self.world.bodies], dtype=str)
+        run.arrays["body/dynamic"] = np.array([b.dynamic for b in self.world.bodies], dtype=bool).reshape(n)
 
 
 class _ClosedLoop:
@@ -230,10 +303,18 @@ def observe(scenario: Scenario, t: float, q: Array, q_prev: Array) -> Observatio
 
 
 def _step_record(
-    scenario: Scenario, obs: Observation, u: Array, elapsed: float, cpu: float, limit_hit: bool
+    scenario: Scenario,
+    obs: Observation,
+    u: Array,
+    elapsed: float,
+    cpu: float,
+    limit_hit: bool,
+    world: Any = None,
 ) -> dict[str, Any]:
-    """One step's entry of every STEP_ARRAYS array."""
-    robot, world, q = scenario.robot, scenario.world, obs.q
+    """One step's entry of every STEP_ARRAYS array; ``world``: the true scene at t (default: the
+    scenario's, static, world)."""
+    robot, q = scenario.robot, obs.q
+    world = scenario.world if world is None else world
     T = robot.fk(q)
     d = world.distances(q, frames=T).distance  # exact for every pair: the log is the truth the metrics use
     a = float(amsi_fn(robot, q))

@@ -539,14 +539,25 @@ class MPC(Resolver):
         X0 = np.concatenate([self._X[:, 1:], self._X[:, -1:]], axis=1)
         return X0, np.concatenate([self._U[:, 1:], self._U[:, -1:]], axis=1)
 
-    def _linearise(self, Xbar: Array) -> tuple[Array, Array, Array, Array]:
+    def predicted_poses(self, obs: Observation) -> Array:
+        """A dynamic scene's body poses at the N stages (N, bodies, 3, 4): each seen body moved on
+        from its pose at t with its measured velocity (rotations held), at t + k dt, k = 1..N."""
+        ahead = self._dt * np.arange(1, self._N + 1)
+        assert obs.body_poses is not None and obs.body_velocity is not None
+        P = np.repeat(np.asarray(obs.body_poses)[None], self._N, axis=0)
+        P[:, :, :, 3] += ahead[:, None, None] * np.asarray(obs.body_velocity)[None]
+        return P
+
+    def _linearise(self, Xbar: Array, poses: Array | None = None) -> tuple[Array, Array, Array, Array]:
         """About the plan Xbar (n, N): per pair and stage the distance D (K, N) and its gradient G
         (K n, N) for pairs within the influence distance (others: D = 1, G = 0), and per potential
-        link its closest pair's DL (L, N), GL (L n, N), from one batched kernel call."""
+        link its closest pair's DL (L, N), GL (L n, N), from one batched kernel call; ``poses``: a
+        dynamic scene's body poses at the stages (``predicted_poses``)."""
         n, N, K, L = self._n, self._N, self._K, self._L
         if self._kernel is None:
             return np.ones((K, N)), np.zeros((K * n, N)), np.zeros((L, N)), np.zeros((L * n, N))
-        geo = self._kernel(np.clip(Xbar.T, self.robot.lower, self.robot.upper))
+        Xc = np.clip(Xbar.T, self.robot.lower, self.robot.upper)
+        geo = self._kernel(Xc) if poses is None or not self._kernel.dynamic else self._kernel(Xc, poses)
         dist, grad = geo.distance, geo.distance_gradient  # (N, K), (N, K, n)
         near = dist < self.influence_distance
         D = np.where(near, dist, 1.0).T
@@ -568,7 +579,7 @@ class MPC(Resolver):
         times = np.minimum(obs.t + self._dt * np.arange(1, N + 1), obs.t + obs.window)
         R = obs.target_at(times)[0].T
         Xbar = X0[:, 1:]
-        D, G, DL, GL = self._linearise(Xbar)
+        D, G, DL, GL = self._linearise(Xbar, self.predicted_poses(obs) if obs.dynamic else None)
         parts: tuple[Array, ...] = (R, D, G, Xbar, DL, GL)
         if self._pose:  # the target rotations at the same times, each flattened column-major
             parts += (obs.orientation_at(times)[0].transpose(0, 2, 1).reshape(N, 9).T,)

@@ -99,10 +99,12 @@ class PreviewResolver(Resolver, GAOptions):
         if self.joints is not None:
             self.mask[: self.joints] = 1.0
         world, opts = scenario.world, scenario.potential
+        self._seen = world  # a dynamic scene: the world as seen at the current step (``shapes``)
 
         def fitness(Q: Array) -> Array:
-            d = world.distances_batch(Q, method="analytic")
-            return amsip_from_distances(world, amsi(scenario.robot, Q), d, opts)
+            w = self._seen
+            d = w.distances_batch(Q, method="analytic")
+            return amsip_from_distances(w, amsi(scenario.robot, Q), d, opts)
 
         self.ga = OneStepGA(scenario.robot, fitness, self.count, self.ga_settings, rng)
 
@@ -110,6 +112,8 @@ class PreviewResolver(Resolver, GAOptions):
         """The imaginary manipulator's shapes q~_d(t_i*) (p, dof) for this period, and logs."""
         targets, visible = obs.preview(self.interval, self.count)
         rotations = obs.preview_orientation(self.interval, self.count)[0] if obs.robot.orientation_rows else None
+        if obs.dynamic:  # the previews are scored against the bodies visible at t, where they are seen
+            self._seen = obs.world
         res = self.ga.step(obs.q, targets, rotations)
         info = {
             "q_tilde": res.best,

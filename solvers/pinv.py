@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Literal
 
 import numpy as np
@@ -68,7 +69,9 @@ class Gradient(Resolver):
         self._amsi_grad = amsi_gradient_function(scenario) if self.gradient == "analytic" else None
 
     def step(self, obs: Observation) -> Command:
-        g = amsip_gradient(self.scenario, obs.q, self.fd_step, self._amsi_grad)
+        # a dynamic scene: AMSIP of the bodies as seen at t (obs.world), not as at reset
+        scenario = replace(self.scenario, world=obs.world) if obs.dynamic else self.scenario
+        g = amsip_gradient(scenario, obs.q, self.fd_step, self._amsi_grad)
         l = self.gain * g
         n = np.linalg.norm(l)
         if n > self.max_speed:

@@ -15,6 +15,7 @@ import fcl
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import ValueRangeError
 from .body import Body
 from .distances import Distances
 
@@ -40,10 +41,23 @@ class FCLDistances:
         self.world = world
         self.pairs = world.pairs
         self._bodies = [_fcl_object(b) for b in world.bodies]
+        self._moved = False
 
-    def distances(self, q: Any, pairs: NDArray[np.int_] | None = None) -> Distances:
+    def distances(self, q: Any, pairs: NDArray[np.int_] | None = None, poses: Any = None) -> Distances:
         """Signed distances at q (dof,) of every pair, or of the pairs ``pairs`` only (the others
-        NaN and ``exact`` False). ``axis_s`` and ``normal`` come from FCL's witness points."""
+        NaN and ``exact`` False). ``axis_s`` and ``normal`` come from FCL's witness points.
+        ``poses`` (N, 3, 4): the bodies' poses of this call (``World.poses_at(t)``; rotation, then
+        centre), else their own."""
+        if poses is not None:
+            P = np.asarray(poses, dtype=float)
+            if P.shape != (len(self._bodies), 3, 4):
+                raise ValueRangeError(f"poses: expected shape ({len(self._bodies)}, 3, 4), got {P.shape}")
+            for obj, pose in zip(self._bodies, P, strict=True):
+                obj.setTransform(fcl.Transform(pose[:, :3], pose[:, 3]))
+            self._moved = True
+        elif self._moved:  # back to the bodies' own poses
+            self._bodies = [_fcl_object(b) for b in self.world.bodies]
+            self._moved = False
         robot = self.world.robot
         q = robot.check_q(q)
         ends = robot.link_ends(robot.fk(q))

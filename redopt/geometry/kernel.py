@@ -31,6 +31,13 @@ same samples and golden-section steps). The result is a
 kinematics and gradients above. The Jacobian of the axis point at ``axis_s`` is
 ``(1 - s) J_start + s J_end`` (s held: the first-order change of the distance). The arrays
 returned are the kernel's buffers, reused by the next call.
+
+The kernel of a dynamic world (``World.dynamic``: a body moves or emerges) takes the bodies' poses
+as a second, optional argument: ``kernel(q, poses)`` with poses (N, 3, 4) (each body's rotation,
+then its centre, as ``World.poses_at``), or, for a batched kernel, (B, N, 3, 4) (one set per
+configuration) or (N, 3, 4) (shared). One compile serves every pose; without ``poses`` the world's
+own poses are used. A static world's kernel has the poses as constants, exactly as before, and
+refuses ``poses``.
 """
 
 from __future__ import annotations
@@ -45,6 +52,7 @@ from numpy.typing import NDArray
 
 from .. import symbolic
 from ..compiled import FastFunction, fast
+from ..errors import ValueRangeError
 from ..robot import Robot
 from .distances import Distances
 from .segment import sdf_normal_symbolic, segment_argmin_symbolic
@@ -114,6 +122,16 @@ class GeometryKernel:
         n, links, K = robot.dof, robot.links, len(world.pairs)
         self.world, self.batch = world, batch
         q = ca.SX.sym("q", n)
+        self.dynamic = bool(getattr(world, "dynamic", False))
+        N = len(world.bodies)
+        P = ca.SX.sym("poses", 12 * N) if self.dynamic else None  # per body: R row-major (3 x 4), then centre
+
+        def rotation_of(bi: int) -> Any:
+            return ca.reshape(P[12 * bi : 12 * bi + 12], 4, 3).T[:, :3]
+
+        def centre_of(bi: int) -> Any:
+            return ca.reshape(P[12 * bi : 12 * bi + 12], 4, 3).T[:, 3]
+
         T = symbolic.frames(robot, q)
         hand = T[-1][:3, 3]
         ends = symbolic.link_ends(robot, T)
@@ -132,11 +150,17 @@ class GeometryKernel:
         per_pair: list[list[Any]] = [[] for _ in range(K)]
         for kind, ks in kinds.items():
             bodies = [world.bodies[world.pairs[k][1]] for k in ks]
+            if P is not None:
+                rot = ca.horzcat(*[rotation_of(world.pairs[k][1]) for k in ks])
+                cen = ca.horzcat(*[centre_of(world.pairs[k][1]) for k in ks])
+            else:
+                rot = ca.DM(np.hstack([np.asarray(b.rotation, dtype=float) for b in bodies]))
+                cen = ca.DM(np.array([b.position for b in bodies], dtype=float).T)
             args = [
                 ca.horzcat(*[ends[world.pairs[k][0]][0] for k in ks]),
                 ca.horzcat(*[ends[world.pairs[k][0]][1] for k in ks]),
-                ca.DM(np.hstack([np.asarray(b.rotation, dtype=float) for b in bodies])),
-                ca.DM(np.array([b.position for b in bodies], dtype=float).T),
+                rot,
+                cen,
                 ca.DM(np.array([b.shape.params for b in bodies], dtype=float).T),
                 ca.DM(np.array([[links[world.pairs[k][0]].radius for k in ks]])),
             ]
@@ -178,7 +202,12 @@ class GeometryKernel:
             "task_jacobian": (robot.task_dim, n),
         }
         names = list(outputs)
-        f = ca.Function("geometry_kernel", [q], [ca.densify(outputs[k]) for k in names], ["q"], names)
+        if P is None:
+            f = ca.Function("geometry_kernel", [q], [ca.densify(outputs[k]) for k in names], ["q"], names)
+        else:
+            f = ca.Function("geometry_kernel", [q, P], [ca.densify(outputs[k]) for k in names], ["q", "poses"], names)
+        self._bodies = N
+        self._default_poses = world.poses().reshape(N, 12) if self.dynamic else None
         if batch is not None:
             f = f.map(int(batch), "serial")
         self._f: FastFunction = fast(f, compile=compile, label=label or f"the geometry kernel of {world.source}")
@@ -196,14 +225,35 @@ class GeometryKernel:
         """Whether compiled C runs (else CasADi's virtual machine)."""
         return self._f.compiled
 
-    def __call__(self, q: Any) -> Geometry:
-        """The geometry at q (dof,), or at a batch (B, dof) for a batched kernel (its buffers)."""
-        self._f(q if self.batch is None else np.asarray(q).T)
+    def __call__(self, q: Any, poses: Any = None) -> Geometry:
+        """The geometry at q (dof,), or at a batch (B, dof) for a batched kernel (its buffers);
+        ``poses``: the bodies' poses of a dynamic world's kernel (see the module docstring)."""
+        if not self.dynamic:
+            if poses is not None:
+                raise ValueRangeError("poses: this kernel's world is static (its poses are compiled in)")
+            self._f(q if self.batch is None else np.asarray(q).T)
+            return self._geometry
+        self._f(q if self.batch is None else np.asarray(q).T, self._pose_input(poses))
         return self._geometry
 
-    def distances(self, q: Any) -> Geometry:
+    def _pose_input(self, poses: Any) -> Array:
+        N = self._bodies
+        P = self._default_poses if poses is None else np.asarray(poses, dtype=float)
+        assert P is not None
+        if P.size == 12 * N and (self.batch is None or P.ndim <= 3):
+            flat = P.reshape(12 * N)
+            return flat if self.batch is None else np.broadcast_to(flat[:, None], (12 * N, int(self.batch)))
+        if self.batch is not None and P.shape == (int(self.batch), N, 3, 4):
+            return P.reshape(int(self.batch), 12 * N).T
+        raise ValueRangeError(
+            f"poses: expected ({N}, 3, 4)"
+            + ("" if self.batch is None else f" or ({self.batch}, {N}, 3, 4)")
+            + f", got shape {P.shape}"
+        )
+
+    def distances(self, q: Any, poses: Any = None) -> Geometry:
         """The distance-backend contract: the same as calling the kernel."""
-        return self(q)
+        return self(q, poses)
 
 
 _HAND_KERNELS: weakref.WeakKeyDictionary[Robot, FastFunction] = weakref.WeakKeyDictionary()

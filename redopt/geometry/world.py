@@ -9,6 +9,14 @@ SDF distances of :class:`~redopt.geometry.sdf_distances.SDFDistances`; the other
 
 A World holds at most ``MAX_BODIES`` bodies with distinct names, and is immutable once built
 (read-only arrays, attributes cannot be rebound).
+
+A world is ``dynamic`` when a body moves or emerges (``Body.motion``, ``Body.visible_from``). Its
+bodies' poses at t are ``poses_at(t)`` ((N, 3, 4): rotation | centre per body); ``at(t)`` is the
+static world of the bodies placed there (the same bodies, pairs and order), whose distances are
+those of the scene at t; ``placed(poses)`` places them at any poses. A placed world keeps the
+``dynamic`` flag of the world it came from, so that code built on it (the compiled kernel) takes
+the poses as parameters; it is not checked against the fixed base links (a moving body may pass
+the base column, which has no pairs).
 """
 
 from __future__ import annotations
@@ -47,6 +55,10 @@ class World(ReadOnly):
     robot: Robot
     bodies: tuple[Body, ...]
     source: str = "<world>"
+    dynamic: bool | None = None
+    """Whether a body moves or emerges (None: computed from the bodies; a placed world keeps its origin's)."""
+    placed_copy: bool = field(default=False, repr=False)
+    """A world of ``at``/``placed`` (not checked against the fixed links)."""
     pairs: Pairs = field(init=False)
 
     def __post_init__(self) -> None:
@@ -77,8 +89,12 @@ class World(ReadOnly):
             radius=np.array([links[li].radius for li, _ in kept], dtype=float),
             names=tuple(f"{links[li].name}/{self.bodies[bi].name}" for li, bi in kept),
         )
+        if self.dynamic is None:
+            self.dynamic = any(b.dynamic for b in self.bodies)
+        self.dynamic = bool(self.dynamic)
         self._sdf = SDFDistances(self)
-        self._check_base_clear()
+        if not self.placed_copy:
+            self._check_base_clear()
         freeze(*vars(self).values(), self.pairs)
         self._frozen = True
 
@@ -89,6 +105,42 @@ class World(ReadOnly):
     @property
     def obstacles(self) -> tuple[Body, ...]:
         return tuple(b for b in self.bodies if b.role == "obstacle")
+
+    def poses_at(self, t: float) -> Array:
+        """The bodies' poses at time t [s], (N, 3, 4): each body's rotation, then its centre [m]."""
+        out = np.empty((len(self.bodies), 3, 4))
+        for i, b in enumerate(self.bodies):
+            c, R = b.pose_at(t)
+            out[i, :, :3], out[i, :, 3] = R, c
+        return out
+
+    def poses(self) -> Array:
+        """The bodies' poses as given (at t = 0), (N, 3, 4)."""
+        out = np.empty((len(self.bodies), 3, 4))
+        for i, b in enumerate(self.bodies):
+            out[i, :, :3], out[i, :, 3] = b.rotation, b.position
+        return out
+
+    def velocities_at(self, t: float) -> Array:
+        """The bodies' centre velocities [m/s] at time t, (N, 3) (zero for static bodies)."""
+        return np.array([b.velocity_at(t) for b in self.bodies], dtype=float).reshape(len(self.bodies), 3)
+
+    def placed(self, poses: Any, dynamic: bool | None = None) -> World:
+        """This world with its bodies at ``poses`` (N, 3, 4) (static copies; same pairs and order),
+        flagged ``dynamic`` (default: as this world)."""
+        P = np.asarray(poses, dtype=float)
+        if P.shape != (len(self.bodies), 3, 4):
+            raise ValueRangeError(f"poses: expected shape ({len(self.bodies)}, 3, 4), got {P.shape}")
+        bodies = tuple(b.placed(P[i, :, 3], P[i, :, :3]) for i, b in enumerate(self.bodies))
+        flag = self.dynamic if dynamic is None else dynamic
+        return World(self.robot, bodies, self.source, dynamic=flag, placed_copy=True)
+
+    def at(self, t: float) -> World:
+        """The scene at time t [s]: a static world of the bodies at their poses then (see the module
+        docstring); this world itself when it is not dynamic."""
+        if not self.dynamic:
+            return self
+        return World(self.robot, tuple(b.at(t) for b in self.bodies), self.source, dynamic=True, placed_copy=True)
 
     def _check_base_clear(self) -> None:
         fixed = [(li, bi) for li, link in enumerate(self.robot.links) if link.fixed for bi in range(len(self.bodies))]

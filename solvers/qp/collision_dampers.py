@@ -8,6 +8,11 @@ kernel's ``distance_gradient``). Rows k, K + k and 2 K + k are pair k's closest 
 segment start and segment end (a capsule nearly parallel to a face has its closest point jump
 between the ends). The bound is clipped below at -xi: a start inside a body gets a row that points out. Rows
 with d >= d_i are inactive: G = 0, h = 1e9.
+
+In a dynamic scene the bound also carries the body's measured velocity v_o (as NEO does): the
+distance changes at -n^T J_p q_dot + n^T v_o, so a row reads
+n^T J_p q_dot <= xi (d - d_s) / (d_i - d_s) + n^T v_o (a body moving away allows more approach
+speed, one coming closer demands that the link retreat).
 """
 
 from __future__ import annotations
@@ -51,8 +56,9 @@ class CollisionDampers:
         """The arrays :meth:`compute` fills (all rows zero and inactive before the first call)."""
         return self._record
 
-    def compute(self, geo: Geometry) -> Inequalities:
-        """The rows at the configuration of ``geo`` (the kernel's distances and gradients)."""
+    def compute(self, geo: Geometry, velocity: Array | None = None) -> Inequalities:
+        """The rows at the configuration of ``geo`` (the kernel's distances and gradients);
+        ``velocity`` (K, 3): each pair's body velocity [m/s] (a dynamic scene), else none."""
         K, n = self._K, self._n
         dist, (G, h, active) = self._dist, self._record
         dist[:K] = geo.distance
@@ -63,4 +69,8 @@ class CollisionDampers:
         G[:, :n] *= np.where(active, -1.0, 0.0)[:, None]  # n^T J = -d distance / dq
         ratio = (dist - self.safety) / (self.influence - self.safety)
         h[:] = np.where(active, np.maximum(self.gain * ratio, -self.gain), INACTIVE_BOUND)
+        if velocity is not None:
+            v = np.asarray(velocity, dtype=float)
+            normals = np.concatenate([geo.normal, geo.end_normal[:, 0], geo.end_normal[:, 1]])  # rows' order
+            h += np.where(active, np.einsum("ki,ki->k", normals, np.concatenate([v, v, v])), 0.0)
         return self._record

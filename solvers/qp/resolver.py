@@ -180,14 +180,15 @@ class QP(Resolver):
         """The QP at ``obs`` (after ``reset``), built but not solved. Its arrays are the
         resolver's buffers, overwritten by the next call or step (``Problem.copy`` keeps one)."""
         q = obs.q
-        geo: Geometry = self._kernel(q)
+        # a dynamic scene: the bodies as seen at t (the kernel takes their poses as parameters)
+        geo: Geometry = self._kernel(q, obs.body_poses) if obs.dynamic and self._kernel.dynamic else self._kernel(q)
         # a pose task's kernel has the task rows of the 6-row Jacobian (m, n) and the hand rotation
         J = geo.jacobian[self._rows] if geo.task_jacobian is None else geo.task_jacobian
         self._objective.compute(q, J, geo)
         self._task.compute(obs, J, geo.hand, geo.rotation)
         self._joint_dampers.compute(q)
         if self.collisions and self._K:
-            self._collision_dampers.compute(geo)
+            self._collision_dampers.compute(geo, obs.pair_velocity())
         return self._problem
 
     def step(self, obs: Observation) -> Command:
