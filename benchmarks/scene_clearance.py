@@ -8,8 +8,10 @@ the hand on its target). The printed value is the largest smallest-distance foun
 on what is attainable, and in practice close to it.
 
 Run: ``python benchmarks/scene_clearance.py cluttered [--from 3.6 --to 7.2 --step 0.3]``; it
-prints `pinv`'s own clearance beside it. docs/scenarios.md (Is a scene solvable?) has the figures
-for the shipped `cluttered`.
+prints `pinv`'s own clearance beside it. A dynamic scene (moving or emerging bodies) is checked
+against its bodies where they are at each sampled time (``World.at(t)``), every body present
+(whether or not a resolver has seen it yet): the moving-scene variant. docs/scenarios.md (Is a
+scene solvable?) has the figures for the shipped `cluttered`.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from redopt.task import task_error
 def best_clearance(sc: redopt.Scenario, t: float, rng: np.random.Generator, samples: int = 3000) -> float:
     """Largest smallest-pair-distance [m] found among configurations with the hand on the task
     target at t (its position r_d(t) and, for a pose task, its rotation R_d(t))."""
-    robot, world = sc.robot, sc.world
+    robot, world = sc.robot, sc.world.at(t)  # a dynamic scene: the bodies where they are at t
     target = sc.trajectory.position(t)
     rotation = sc.trajectory.rotation(t) if sc.task == "pose" else None
     starts = robot.random_configurations(rng, samples)

@@ -4,6 +4,12 @@
 definition with unit, whether it depends on how the time was taken, and how it is computed from
 the run's log. ``metrics(run)`` returns them in that order, followed by ``min_clearance_<link>_m``
 (the smallest signed distance [m] of each link that has a pair), which the results table leaves out.
+
+A run of a dynamic scene (``body/*`` arrays: a body moves or emerges) also scores its moving and
+emerging bodies, each from the step it became visible to the resolver: the columns
+``dynamic_clearance_m``, ``dynamic_collision_steps`` and ``appearance_to_closest_s``, and per body
+(left out of the results table) ``appeared_<body>_s``, ``clearance_<body>_m``,
+``collision_steps_<body>`` and ``time_to_closest_<body>_s``. A static run has NaN and 0 there.
 """
 
 from __future__ import annotations
@@ -17,7 +23,7 @@ from numpy.typing import NDArray
 
 from .run import Run
 
-__all__ = ["metrics", "Metric", "METRICS", "METRIC_NAMES"]
+__all__ = ["metrics", "Metric", "METRICS", "METRIC_NAMES", "body_scores"]
 
 Kind = Literal["str", "int", "float"]
 
@@ -53,6 +59,61 @@ class Metric:
 
 def _stat(x: NDArray[Any], fn: Any) -> float:
     return float(fn(x)) if x.size else float("nan")
+
+
+def body_scores(run: Run) -> dict[str, dict[str, float]]:
+    """Per moving or emerging body of a dynamic run, by name: ``appeared`` (the time it became
+    visible [s]), ``clearance`` (its smallest pair distance from then on [m]), ``collisions`` (steps
+    from then on with one of its pairs at distance <= 0) and ``to_closest`` (time from its
+    appearance to that smallest distance [s]); NaN where it never appeared. Empty for a static run."""
+    if "body/visible" not in run.arrays or not run.steps:
+        return {}
+    names = [str(x) for x in run.arrays["body/names"]]
+    dynamic = np.asarray(run.arrays["body/dynamic"], dtype=bool)
+    visible = np.asarray(run.arrays["body/visible"], dtype=bool)[: run.steps]
+    d, t = run["distance"], run["t"]
+    pair_body = [p.split("/", 1)[1] for p in run.pair_names]
+    out: dict[str, dict[str, float]] = {}
+    for i, name in enumerate(names):
+        if not dynamic[i]:
+            continue
+        cols = [k for k, b in enumerate(pair_body) if b == name]
+        nan = float("nan")
+        if not np.any(visible[:, i]) or not cols:
+            out[name] = {"appeared": nan, "clearance": nan, "collisions": 0.0, "to_closest": nan}
+            continue
+        k0 = int(np.argmax(visible[:, i]))
+        per_step = d[k0:, cols].min(axis=1)
+        closest = int(np.argmin(per_step))
+        out[name] = {
+            "appeared": float(t[k0]),
+            "clearance": float(per_step[closest]),
+            "collisions": float(np.sum(per_step <= 0)),
+            "to_closest": float(t[k0 + closest] - t[k0]),
+        }
+    return out
+
+
+def _dynamic(s: _Log, key: str) -> float:
+    scores = body_scores(s.run)
+    if key == "collisions":
+        if not scores:
+            return 0
+        visible = np.asarray(s.run.arrays["body/visible"], dtype=bool)[: s.run.steps]
+        names = [str(x) for x in s.run.arrays["body/names"]]
+        pair_body = [p.split("/", 1)[1] for p in s.run.pair_names]
+        hit = np.zeros(s.run.steps, dtype=bool)
+        for name in scores:
+            i = names.index(name)
+            for k, b in enumerate(pair_body):
+                if b == name:
+                    hit |= visible[:, i] & (s.d[:, k] <= 0)
+        return int(np.sum(hit))
+    seen = {n: v for n, v in scores.items() if np.isfinite(v["clearance"])}
+    if not seen:
+        return float("nan")
+    worst = min(seen, key=lambda n: seen[n]["clearance"])
+    return float(seen[worst]["clearance" if key == "clearance" else "to_closest"])
 
 
 def _cpu_share(s: _Log) -> float:
@@ -106,6 +167,27 @@ METRICS: tuple[Metric, ...] = (
         "int",
         "steps with some pair at distance <= 0",
         lambda s: int(np.sum(np.any(s.d <= 0, axis=-1))) if s.d.size else 0,
+    ),
+    Metric(
+        "dynamic_clearance_m",
+        "float",
+        "smallest signed distance of a pair of a moving or emerging body, counted from the step the body became "
+        "visible to the resolver [m]; NaN for a static scene",
+        lambda s: _dynamic(s, "clearance"),
+    ),
+    Metric(
+        "dynamic_collision_steps",
+        "int",
+        "steps, after its appearance, with some pair of a moving or emerging body at distance <= 0; 0 for a "
+        "static scene",
+        lambda s: _dynamic(s, "collisions"),
+    ),
+    Metric(
+        "appearance_to_closest_s",
+        "float",
+        "time from the appearance of the body of dynamic_clearance_m to its closest approach [s]; NaN for a "
+        "static scene",
+        lambda s: _dynamic(s, "to_closest"),
     ),
     Metric(
         "limit_hits",
@@ -167,4 +249,9 @@ def metrics(run: Run) -> dict[str, Any]:
     out: dict[str, Any] = {m.name: m.compute(log) for m in METRICS}
     for name, clearance in run.link_clearance().items():
         out[f"min_clearance_{name}_m"] = float(clearance.min()) if clearance.size else float("nan")
+    for name, score in body_scores(run).items():
+        out[f"appeared_{name}_s"] = score["appeared"]
+        out[f"clearance_{name}_m"] = score["clearance"]
+        out[f"collision_steps_{name}"] = int(score["collisions"])
+        out[f"time_to_closest_{name}_s"] = score["to_closest"]
     return out

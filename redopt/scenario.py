@@ -97,7 +97,8 @@ class Scenario:
     perturbation: Perturbation = field(default_factory=Perturbation)
     """How the seeds of a suite perturb this scene (``[perturb]``; none by default)."""
     sensing: Sensing | None = None
-    """Which bodies a resolver sees when (``[sensing]``, ``redopt.sensing``); None: every body from its ``visible_from``."""
+    """Which bodies a resolver sees when (``[sensing]``, ``redopt.sensing``); None: every body from
+    its ``visible_from``."""
 
     def __post_init__(self) -> None:
         freeze(self.q0, self.q0_given)

@@ -82,10 +82,13 @@ class Sensing:
         return out.reshape(n)
 
 
-def visible_now(world_t: World, t: float, hand: Array, seen: NDArray[np.bool_], sensing: Sensing | None) -> None:
-    """Update ``seen`` (N,) in place: bodies that are visible at t (``world_t``: the true scene at
-    t, ``hand`` the hand position [m]); once True, an entry stays True."""
-    due = np.array([t >= b.visible_from - 1e-12 for b in world_t.bodies], dtype=bool).reshape(len(world_t.bodies))
+def visible_now(
+    world: World, world_t: World, t: float, hand: Array, seen: NDArray[np.bool_], sensing: Sensing | None
+) -> None:
+    """Update ``seen`` (N,) in place: bodies of ``world`` (the scene, with their ``visible_from``)
+    that are visible at t (``world_t``: its bodies placed at t, ``hand`` the hand position [m]);
+    once True, an entry stays True."""
+    due = np.array([t >= b.visible_from - 1e-12 for b in world.bodies], dtype=bool).reshape(len(world.bodies))
     if sensing is not None:
         due &= sensing.detects(world_t, hand)
     seen |= due

@@ -19,7 +19,8 @@ metrics and the truth use the bodies at their poses at t (``World.at``), while t
 only what is visible (``redopt.sensing``): ``reset`` receives the scenario with the world a
 resolver sees at t = 0, each ``Observation`` the world it sees at t, the poses and the measured
 velocities. The run then also logs ``body/visible`` (steps, N), ``body/position`` (steps, N, 3),
-``body/names`` and ``body/dynamic`` (N,). A static scene takes exactly the code path it always had.
+``body/names`` and ``body/dynamic`` (N,: whether it moves, emerges or is covered by the sensing
+rule). A static scene takes exactly the code path it always had.
 """
 
 from __future__ import annotations
@@ -187,7 +188,7 @@ class _Scene:
         """Place the bodies at t, update the visible set from the hand at q; (true poses, shown poses)."""
         self.world_t = self.world.at(t)
         poses = self.world.poses_at(t)
-        visible_now(self.world_t, t, self.scenario.robot.hand_position(q), self.seen, self.scenario.sensing)
+        visible_now(self.world, self.world_t, t, self.scenario.robot.hand_position(q), self.seen, self.scenario.sensing)
         return poses, observed_poses(poses, self.seen)
 
     def resolver_scenario(self) -> Scenario:
@@ -223,7 +224,9 @@ class _Scene:
         run.arrays["body/visible"] = np.array(self._visible, dtype=bool).reshape(-1, n)
         run.arrays["body/position"] = np.array(self._position, dtype=float).reshape(-1, n, 3)
         run.arrays["body/names"] = np.array([b.name for b in self.world.bodies], dtype=str)
-        run.arrays["body/dynamic"] = np.array([b.dynamic for b in self.world.bodies], dtype=bool).reshape(n)
+        sensed = self.scenario.sensing.covers(self.world) if self.scenario.sensing is not None else np.zeros(n, bool)
+        moving = np.array([b.dynamic for b in self.world.bodies], dtype=bool).reshape(n)
+        run.arrays["body/dynamic"] = moving | sensed  # moves, emerges at visible_from, or waits to be sensed
 
 
 class _ClosedLoop:

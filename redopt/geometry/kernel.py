@@ -124,7 +124,7 @@ class GeometryKernel:
         q = ca.SX.sym("q", n)
         self.dynamic = bool(getattr(world, "dynamic", False))
         N = len(world.bodies)
-        P = ca.SX.sym("poses", 12 * N) if self.dynamic else None  # per body: R row-major (3 x 4), then centre
+        P: Any = ca.SX.sym("poses", 12 * N) if self.dynamic else None  # per body: rows of [R | centre]
 
         def rotation_of(bi: int) -> Any:
             return ca.reshape(P[12 * bi : 12 * bi + 12], 4, 3).T[:, :3]
