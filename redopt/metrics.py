@@ -61,6 +61,11 @@ def _stat(x: NDArray[Any], fn: Any) -> float:
     return float(fn(x)) if x.size else float("nan")
 
 
+_NOT_DYNAMIC = float("nan")
+"""The value of the dynamic-scene scores of a static run: one object, so that two score dicts of
+the same static run compare equal (a container compares its members by identity first)."""
+
+
 def body_scores(run: Run) -> dict[str, dict[str, float]]:
     """Per moving or emerging body of a dynamic run, by name: ``appeared`` (the time it became
     visible [s]), ``clearance`` (its smallest pair distance from then on [m]), ``collisions`` (steps
@@ -111,7 +116,7 @@ def _dynamic(s: _Log, key: str) -> float:
         return int(np.sum(hit))
     seen = {n: v for n, v in scores.items() if np.isfinite(v["clearance"])}
     if not seen:
-        return float("nan")
+        return _NOT_DYNAMIC
     worst = min(seen, key=lambda n: seen[n]["clearance"])
     return float(seen[worst]["clearance" if key == "clearance" else "to_closest"])
 

@@ -27,7 +27,14 @@ LEGACY = Path(__file__).parent / "data" / "legacy_results"
 LEGACY_RUN = "938cb29942b4e65e"  # pinv, seed 0: in the table and with its run folder
 LEGACY_JOURNALLED = "98fcb51fb85d0c60"  # gradient(gain=50), seed 1: in the journal only
 ADDED_ARRAYS = ("orientation_error",)  # step arrays added since the legacy version (its runs are position tasks)
-ADDED_COLUMNS = {"geometry", "orientation_rms_rad", "orientation_max_rad"}  # results columns added since
+ADDED_COLUMNS = {
+    "geometry",
+    "orientation_rms_rad",
+    "orientation_max_rad",
+    "dynamic_clearance_m",
+    "dynamic_collision_steps",
+    "appearance_to_closest_s",
+}  # results columns added since
 
 
 def _case(**over) -> Case:

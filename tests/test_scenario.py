@@ -56,7 +56,7 @@ def test_bad_input_names_the_file_and_field(tmp_path):
 
 
 def test_unknown_scenario_name_lists_shipped():
-    with pytest.raises(redopt.UnknownNameError, match="shipped scenarios: cluttered, curve, .*straight"):
+    with pytest.raises(redopt.UnknownNameError, match="shipped scenarios: cluttered, .*curve, .*straight"):
         load_scenario("spiral")
     with pytest.raises(redopt.ConfigError, match="no such file"):
         load_scenario("missing.toml")
