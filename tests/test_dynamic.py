@@ -361,3 +361,54 @@ def test_range_sensing_shows_a_body_once_the_hand_is_within_range():
     spy = _Spy()
     redopt.simulate(_scene(data), spy, max_periods=1)
     assert spy.seen[0].visible[1]
+
+
+# -- resolvers' use of motion ---------------------------------------------------------------------
+
+
+def test_qp_dampers_add_the_obstacle_velocity_along_the_normal(rng):
+    from types import SimpleNamespace
+
+    from solvers.qp.collision_dampers import INACTIVE_BOUND, CollisionDampers
+
+    K, n = 4, 3
+    unit = rng.normal(size=(K, 3, 3))
+    unit /= np.linalg.norm(unit, axis=-1, keepdims=True)
+    geo = SimpleNamespace(
+        distance=np.array([0.02, 0.5, 0.05, 0.01]),
+        end_distance=np.array([[0.03, 0.6], [0.5, 0.5], [0.08, 0.2], [0.01, 0.02]]),
+        distance_gradient=rng.normal(size=(K, n)),
+        end_distance_gradient=rng.normal(size=(K, 2, n)),
+        normal=unit[:, 0],
+        end_normal=unit[:, 1:],
+    )
+    v = rng.normal(size=(K, 3)) * 0.1
+    dampers = CollisionDampers(K, n, 0, influence=0.1, safety=0.005, gain=0.5)
+    G0, h0 = dampers.compute(geo).G.copy(), dampers.record.h.copy()
+    G1, h1, active = (x.copy() for x in dampers.compute(geo, v))
+    normals = np.concatenate([unit[:, 0], unit[:, 1], unit[:, 2]])  # rows: closest point, starts, ends
+    expected = np.where(active, h0 + np.einsum("ki,ki->k", normals, np.concatenate([v, v, v])), INACTIVE_BOUND)
+    np.testing.assert_array_equal(G1, G0)
+    np.testing.assert_allclose(h1, expected, atol=1e-15)
+
+
+def test_mpc_predicts_seen_bodies_with_their_measured_velocity():
+    from solvers.mpc import MPC
+
+    data = _data("crossing")
+    data["duration"] = 0.12
+    spy = _Spy()
+    redopt.simulate(_scene(data), spy)
+    obs = spy.seen[-1]
+    mpc = MPC(horizon=4)
+    mpc._dt, mpc._N = 0.06, 4  # what reset sets (dt = steps_per_interval h), without building the NLP
+    P = mpc.predicted_poses(obs)
+    ball = [b.name for b in obs.world.bodies].index("ball")
+    np.testing.assert_allclose(obs.body_velocity[ball], [0, -0.1, 0], atol=1e-12)
+    for k in range(4):
+        np.testing.assert_allclose(P[k, ball, :, 3], data_ball_at(obs.t + 0.06 * (k + 1)), atol=1e-12)
+        np.testing.assert_array_equal(P[k, 0], obs.body_poses[0])  # the static drum stays
+
+
+def data_ball_at(t: float) -> np.ndarray:
+    return np.array([0.48, 0.52, 0.545]) + t * np.array([0.0, -0.1, 0.0])
