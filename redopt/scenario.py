@@ -391,7 +391,7 @@ def _trajectory(t: Table, robot: Robot | None = None, q0: Array | None = None) -
     except ConfigError:
         raise
     except RedoptError as e:
-        raise file_error(f"{t.source}: path: {e}", e) from e
+        raise file_error(f"{t.source}: {t.where}: {e}", e) from e  # "path", or a body's "bodies[i].path"
     t.allowed = {
         "segment": ("type", "start", "end", "duration", "scaling"),
         "arc": ("type", "center", "radius", "start_deg", "end_deg", "duration", "scaling"),

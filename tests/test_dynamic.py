@@ -312,6 +312,7 @@ def test_bad_body_path_fields_name_the_path_field():
     del body["position"]
     for path, expected in [
         (bad_point, "bodies[1].path.start: expected numbers in [-100, 100] m"),
+        ({"type": "waypoints", "points": [[0, 0, 1], [0, 0, 1]], "duration": 1}, "bodies[1].path: waypoints.points"),
         ({"type": "spiral", "duration": 1}, "bodies[1].path.type: "),
         ({"type": "segment", "start": [0, 0, 1], "end": [0, 0, 1.5], "duration": -1}, "bodies[1].path.duration"),
         ({"type": "waypoints", "points": [[0, 0, 1]] * 1001, "duration": 1}, "bodies[1].path.points: expected at most"),
