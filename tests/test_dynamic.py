@@ -413,3 +413,38 @@ def test_mpc_predicts_seen_bodies_with_their_measured_velocity():
 
 def data_ball_at(t: float) -> np.ndarray:
     return np.array([0.48, 0.52, 0.545]) + t * np.array([0.0, -0.1, 0.0])
+
+
+@pytest.mark.parametrize("peer", ["mink", "pink"])
+def test_peers_place_the_bodies_where_they_are_seen(peer):
+    """mink's mocap bodies and pink's collision objects follow the observation: their distance of
+    the forearm to the moving ball is ours (the ball moved 0.6 m/s x 0.1 s from where reset saw it)."""
+    cls = registry.get(peer)
+    if cls.missing_requirements():
+        pytest.skip(f"{peer} is not installed")
+    data = _data("crossing")
+    data["bodies"][2].update(position=[0.48, 0.12, 0.545], velocity=[0.0, -0.6, 0.0])
+    data["duration"] = 0.12
+    resolver = registry.make(peer)
+    seen = []
+    solve = resolver.solve
+
+    def spy(obs):
+        out = solve(obs)
+        k = list(obs.world.pairs.names).index("forearm/ball")
+        if peer == "mink":
+            import mujoco
+
+            model, mdata = resolver.model, resolver.configuration.data
+            ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("forearm", "ball")]
+            theirs = mujoco.mj_geomDistance(model, mdata, ids[0], ids[1], 1.0, None)
+        else:
+            theirs = resolver.configuration.collision_data.distanceResults[k].min_distance
+        seen.append((theirs, obs.world.distances(obs.q).distance[k]))
+        return out
+
+    resolver.solve = spy
+    redopt.simulate(_scene(data), resolver)
+    assert len(seen) == 4
+    np.testing.assert_allclose([a for a, _ in seen], [b for _, b in seen], atol=1e-5)
+    assert seen[-1][1] < seen[0][1] - 0.03  # the ball came 4.6 cm closer: the peers saw it move

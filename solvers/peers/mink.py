@@ -158,6 +158,13 @@ class Mink(QPPeer):
 
         mink = self._mink
         conf = self.configuration
+        if obs.dynamic and obs.body_poses is not None:  # a dynamic scene: the mocap bodies where they are seen at t
+            import mujoco
+
+            for body, pose in zip(obs.world.bodies, obs.body_poses, strict=True):
+                mocap = int(self.model.body(body.name).mocapid[0])
+                conf.data.mocap_pos[mocap] = pose[:, 3]
+                mujoco.mju_mat2Quat(conf.data.mocap_quat[mocap], np.ascontiguousarray(pose[:, :3]).ravel())
         conf.update(np.asarray(obs.q, dtype=float))
         hand = conf.get_transform_frame_to_world(HAND_LINK, "body")
         target = frame_target(obs, self._kp, hand.rotation().as_matrix())

@@ -185,6 +185,12 @@ class Pink(QPPeer):
     def solve(self, obs: Observation) -> tuple[Array | None, int]:
         pin, pink = self._pin, self._pink
         conf = self.configuration
+        if obs.dynamic and obs.body_poses is not None:  # a dynamic scene: the bodies where they are seen at t
+            objects = self.models.collision_model.geometryObjects
+            for body, pose in zip(obs.world.bodies, obs.body_poses, strict=True):
+                objects[self.models.collision_model.getGeometryId(body.name)].placement = pin.SE3(
+                    np.array(pose[:, :3]), np.array(pose[:, 3])
+                )
         conf.update(np.asarray(obs.q, dtype=float))
         hand = conf.get_transform_frame_to_world(self.models.hand)
         target = frame_target(obs, self._kp, hand.rotation)
