@@ -448,3 +448,16 @@ def test_peers_place_the_bodies_where_they_are_seen(peer):
     assert len(seen) == 4
     np.testing.assert_allclose([a for a, _ in seen], [b for _, b in seen], atol=1e-5)
     assert seen[-1][1] < seen[0][1] - 0.03  # the ball came 4.6 cm closer: the peers saw it move
+
+
+def test_a_static_scene_gives_the_arrays_it_gave_before_dynamic_scenes():
+    """pinv's first 40 periods on straight and panda_pick, as the code before dynamic scenes
+    existed (commit 7c7d788) computed them (tests/data/static_pinv_before_dynamic.npz, written by
+    ``redopt.simulate(load_scenario(scene), make("pinv"), max_periods=40)`` there): bit-identical."""
+    from pathlib import Path
+
+    with np.load(Path(__file__).parent / "data" / "static_pinv_before_dynamic.npz") as ref:
+        for scene in ("straight", "panda_pick"):
+            run = redopt.simulate(redopt.load_scenario(scene), registry.make("pinv"), max_periods=40)
+            for key in ("q", "qdot", "hand", "target", "distance"):
+                np.testing.assert_array_equal(run[key], ref[f"{scene}/{key}"], err_msg=f"{scene} {key}")
