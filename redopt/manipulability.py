@@ -15,6 +15,7 @@ at the price of a hand error of order ``lambda^2 / s_min``.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
@@ -188,6 +189,33 @@ def avoidance_volumes(robot: Robot, q: Any, mode: VolumeMode | str = "structural
     return np.sqrt(np.maximum(elementary_symmetric(A, robot.ranks), 0.0))
 
 
-def amsi(robot: Robot, q: Any, mode: VolumeMode | str = "structural") -> Array:
-    """Avoidance Manipulability Shape Index: the sum of the avoidance volumes, shape (...)."""
+def amsi(robot: Robot, q: Any, mode: VolumeMode | str = "structural", kernel: bool = True) -> Array:
+    """Avoidance Manipulability Shape Index: the sum of the avoidance volumes, shape (...).
+
+    One configuration (dof,) in mode ``structural`` runs the compiled kernel of
+    :mod:`redopt.amsi_kernel` (the same value to round-off) where the damping is inactive and a C
+    compiler exists; ``kernel=False``, batches and the other cases run the numpy code."""
+    if kernel and mode == "structural":
+        value = _compiled_amsi(robot, q)
+        if value is not None:
+            return value
     return avoidance_volumes(robot, q, mode).sum(axis=-1)
+
+
+def _compiled_amsi(robot: Robot, q: Any) -> Any:
+    """AMSI of one configuration by the compiled kernel, or None where the numpy code must run."""
+    arr = np.asarray(q, dtype=float)
+    if arr.shape != (robot.dof,):
+        return None
+    from .amsi_kernel import amsi_kernel
+
+    f = amsi_kernel(robot)
+    if f is None:
+        return None
+    value, bound, G = f(arr)
+    a = float(value[0])
+    if not math.isfinite(a):
+        return None
+    if bound[0] <= 1.0 or (math.isfinite(bound[0]) and not damping(G.copy())):  # the damping is inactive
+        return np.float64(a)
+    return None
