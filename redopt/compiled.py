@@ -251,11 +251,13 @@ def _source(functions: list[ca.Function], name: str) -> str:
         return (Path(tmp) / f"{name}.c").read_text()
 
 
-def compiled(function: ca.Function, label: str | None = None) -> ca.Function | None:
+def compiled(function: ca.Function, label: str | None = None, optimise: str = "-O2") -> ca.Function | None:
     """``function`` as compiled C (an external Function, cached per machine), or None without a
-    compiler. ``label``: what it is, in words (see :func:`compile_library`)."""
+    compiler. ``label``: what it is, in words (see :func:`compile_library`); ``optimise``: gcc's -O."""
     name = function.name()
-    library = compile_library(_source([function], name), name, label=label or f"the CasADi function {name!r}")
+    library = compile_library(
+        _source([function], name), name, optimise, label=label or f"the CasADi function {name!r}"
+    )
     return None if library is None else ca.external(name, str(library))
 
 
@@ -292,12 +294,13 @@ def warn_uncompiled() -> None:
         )
 
 
-def fast(function: ca.Function, compile: bool = True, label: str | None = None) -> FastFunction:
+def fast(function: ca.Function, compile: bool = True, label: str | None = None, optimise: str = "-O2") -> FastFunction:
     """``function`` compiled (cached per machine) when ``compile`` and a C compiler allow, else on
     CasADi's virtual machine; see the module docstring. ``label``: what the function is, in words,
-    for the line that announces a compile (e.g. "the geometry kernel for 'cluttered'")."""
+    for the line that announces a compile (e.g. "the geometry kernel for 'cluttered'");
+    ``optimise``: gcc's -O flag (-O1 compiles large generated code several times faster)."""
     if compile:
-        external = compiled(function, label)
+        external = compiled(function, label, optimise)
         if external is not None:
             return FastFunction(external, True)
         warn_uncompiled()

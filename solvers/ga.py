@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,6 +29,10 @@ __all__ = ["GAOptions", "GASettings", "GAStep", "OneStepGA"]
 Array = NDArray[np.float64]
 Fitness = Callable[[Array], Array]
 """AMSIP-like score of configurations (..., dof) -> (...)."""
+BatchEvaluation = Callable[[Array, Array, float, float], tuple[Array, Array, Array]]
+"""(Q (B, dof), targets (B, 3), tol, damping) -> (repaired Q, hand error (B,), fitness (B,)): the
+repair of ``solve_position`` and the fitness of every repaired individual in one call (e.g.
+``solvers.ga_kernel.GAKernel``)."""
 
 
 class GAOptions(Settings):
@@ -68,6 +73,11 @@ class GAOptions(Settings):
     )
     generations_per_step: int = setting(
         "GA generations per control call (1: the 1-step GA)", default=1, low=1, high=100
+    )
+    kernel: Literal["compiled", "numpy"] = setting(
+        'GA evaluation of a position task: "compiled" (repair, AMSI and distances of the whole generation in '
+        'one call of compiled code, solvers.ga_kernel; equal to round-off) or "numpy" (the numpy code)',
+        default="compiled",
     )
 
     def check_settings(self) -> None:
@@ -137,10 +147,17 @@ class OneStepGA:
         count: Number of populations P (one per preview time).
         settings: Operators and rates.
         rng: The run's random generator.
+        batch: Repair and fitness of a whole generation of a position task in one call (None: numpy).
     """
 
     def __init__(
-        self, robot: Robot, fitness: Fitness, count: int, settings: GASettings, rng: np.random.Generator
+        self,
+        robot: Robot,
+        fitness: Fitness,
+        count: int,
+        settings: GASettings,
+        rng: np.random.Generator,
+        batch: BatchEvaluation | None = None,
     ) -> None:
         if count < 1:
             raise ValueRangeError(f"count: expected at least one population, got {count}")
@@ -148,11 +165,16 @@ class OneStepGA:
         self.pop: Array | None = None  # (P, N, dof)
         self.fit: Array | None = None  # (P, N)
         self._best: Array | None = None
+        self.batch = batch
 
     def evaluate(self, Q: Array, targets: Array, rotations: Array | None = None) -> tuple[Array, Array]:
         """Repair Q (P, N, dof) onto targets (P, 3) (and, for a pose task, rotations (P, 3, 3)) and
         score; returns (repaired Q, fitness)."""
         tgt = np.broadcast_to(targets[:, None, :], Q.shape[:-1] + (3,))
+        if rotations is None and self.batch is not None:
+            Qr, err, score = self.batch(Q.reshape(-1, Q.shape[-1]), tgt.reshape(-1, 3), 1e-7, self.s.ik_damping)
+            ok = (err < self.s.hand_tolerance) & self.robot.within_limits(Qr)
+            return Qr.reshape(Q.shape), np.where(ok, score, 0.0).reshape(Q.shape[:-1])
         if rotations is None:
             res = solve_position(
                 self.robot, tgt, Q, iterations=self.s.ik_iterations, tol=1e-7, damping=self.s.ik_damping

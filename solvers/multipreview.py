@@ -23,12 +23,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from redopt.amsip import amsip_from_distances
+from redopt.compiled import compiler
 from redopt.errors import ShapeError, ValueRangeError
 from redopt.manipulability import amsi
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import KP_SETTING, Command, Observation, Resolver, setting
 from redopt.scenario import Scenario
 from solvers.ga import GAOptions, GASettings, OneStepGA
+from solvers.ga_kernel import GAKernel
 
 __all__ = ["PreviewResolver", "MultiPreview", "MAX_PREVIEWS"]
 
@@ -104,7 +106,16 @@ class PreviewResolver(Resolver, GAOptions):
             d = world.distances_batch(Q, method="analytic")
             return amsip_from_distances(world, amsi(scenario.robot, Q), d, opts)
 
-        self.ga = OneStepGA(scenario.robot, fitness, self.count, self.ga_settings, rng)
+        batch = None
+        if self.kernel == "compiled" and not scenario.robot.orientation_rows and compiler() is not None:
+            batch = GAKernel(
+                world,
+                self.count * self.population,
+                self.ga_settings.ik_iterations,
+                lambda a, d: amsip_from_distances(world, a, d, opts),
+                label=f"the GA kernel of {scenario.name} ({self.count} x {self.population} individuals)",
+            )
+        self.ga = OneStepGA(scenario.robot, fitness, self.count, self.ga_settings, rng, batch)
 
     def shapes(self, obs: Observation) -> tuple[Array, dict[str, Any]]:
         """The imaginary manipulator's shapes q~_d(t_i*) (p, dof) for this period, and logs."""

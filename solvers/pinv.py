@@ -7,7 +7,10 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from redopt.amsip_gradient import amsi_gradient_function, amsip_gradient
+from redopt.amsip_gradient import amsi_gradient_function, amsip_gradient, combine_gradient, potential_groups
+from redopt.compiled import fast
+from redopt.geometry import GeometryKernel
+from redopt.manipulability import damping
 from redopt.errors import ConfigError
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import KP_SETTING, MAX_GAIN_KP, Command, Observation, Resolver, setting
@@ -57,6 +60,12 @@ class Gradient(Resolver):
     max_speed: float = setting(
         "Cap on |l| (the redundancy term alone)", default=1.0, unit="rad/s", low=0.0, high=100.0, low_open=True
     )
+    kernel: Literal["compiled", "numpy"] = setting(
+        'gradient="analytic" from "compiled" code (the geometry kernel\'s exact distances and their gradients, '
+        'the compiled AMSI gradient: the numbers of the QP) or "numpy" (FK, the SDF distances with the broad '
+        "phase, CasADi's virtual machine); equal to round-off",
+        default="compiled",
+    )
 
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
         super().reset(scenario, rng)
@@ -66,9 +75,29 @@ class Gradient(Resolver):
                 f"{scenario.potential.combine!r}; use gradient='fd'"
             )
         self._amsi_grad = amsi_gradient_function(scenario) if self.gradient == "analytic" else None
+        self._kernel: GeometryKernel | None = None
+        if self._amsi_grad is not None and self.kernel == "compiled":
+            robot = scenario.robot
+            self._kernel = GeometryKernel(scenario.world, label=f"the geometry kernel for {scenario.name!r}")
+            self._fast_grad = fast(self._amsi_grad, label=f"the AMSI gradient of {robot.name}")
+            self._groups = potential_groups(scenario.world, scenario.potential.exempt_target_links)
+            self._rows = list(robot.task_rows)
+
+    def _compiled_gradient(self, q: Array) -> Array:
+        """grad AMSIP at q from the compiled geometry kernel and AMSI gradient (exact distances of
+        every pair)."""
+        assert self._kernel is not None
+        geo = self._kernel(q)
+        J = geo.task_jacobian if geo.task_jacobian is not None else geo.jacobian[self._rows]
+        a, ga = self._fast_grad(q, damping(J @ J.T))
+        grad = geo.distance_gradient
+        return combine_gradient(self.scenario, float(a[0]), ga, geo.distance, None, grad.__getitem__, self._groups)
 
     def step(self, obs: Observation) -> Command:
-        g = amsip_gradient(self.scenario, obs.q, self.fd_step, self._amsi_grad)
+        if self._kernel is not None:
+            g = self._compiled_gradient(obs.q)
+        else:
+            g = amsip_gradient(self.scenario, obs.q, self.fd_step, self._amsi_grad)
         l = self.gain * g
         n = np.linalg.norm(l)
         if n > self.max_speed:

@@ -1,0 +1,186 @@
+"""The GA's evaluation of a whole generation in one call of compiled code (``redopt.compiled``).
+
+For every individual of the P populations of N: the damped-least-squares repair onto its hand
+target (the arithmetic of :func:`redopt.ik.solve_position`, its iterations unrolled: an individual
+that has converged stays put), AMSI of the repaired configuration (:mod:`redopt.amsi_kernel`) and
+the exact SDF distance of every link-body pair (the geometry kernel's, ``World.distances_batch(
+method="analytic")``), as a CasADi map over the P N individuals. The potential, the tolerances and
+the masking stay in numpy (:meth:`GAKernel.__call__`); an individual whose pseudo-inverse the numpy
+AMSI would damp gets the numpy value.
+
+The values equal the numpy evaluation's to round-off, not bit for bit: the GA is chaotic (which
+individual wins can turn on the last bit), so a run differs from the numpy path's
+(``kernel = "numpy"``) after a few periods; docs/benchmarks.md gives the effect on the suites.
+The bodies' poses and sizes are inputs: the perturbed instances of a scene share one compile (and,
+within a process, one kernel). Position tasks only: a pose task's GA keeps the numpy evaluation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from redopt import symbolic
+from redopt.amsi_kernel import _cholesky_inverse, amsi_expressions, robot_key
+from redopt.compiled import FastFunction, fast
+from redopt.geometry.kernel import _pair_function
+from redopt.geometry.shapes import Shape
+from redopt.manipulability import amsi
+
+if TYPE_CHECKING:
+    from redopt.geometry import World
+    from redopt.robot import Robot
+
+__all__ = ["GAKernel", "repair_expressions"]
+
+Array = NDArray[np.float64]
+_KERNELS: dict[tuple[Any, ...], FastFunction] = {}  # per robot, pair structure, batch, iterations
+Score = Callable[[Array, Array], Array]
+"""AMSIP of configurations from their AMSI (B,) and pair distances (B, K)."""
+
+
+def repair_expressions(robot: Robot, q: Any, target: Any, params: Any, iterations: int) -> tuple[Any, Any]:
+    """SX (repaired q, hand error [m]) of :func:`redopt.ik.solve_position` for one configuration
+    q (dof x 1) and target (3 x 1) [m]; ``params`` = (tol [m], damping [m], max_step [rad])."""
+    tol, lam, max_step = params[0], params[1], params[2]
+    rows = [r for r in robot.task_rows if r < 3]
+    lower, upper = ca.DM(robot.lower), ca.DM(robot.upper)
+    err = None
+    for done in range(iterations + 1):
+        T = symbolic.frames(robot, q)
+        e = (target - T[-1][:3, 3])[rows]
+        err = ca.norm_2(e)
+        if done == iterations:
+            break
+        J = _linear_jacobian(robot, T)[rows, :]
+        G = ca.mtimes(J, J.T) + lam**2 * ca.SX.eye(len(rows))
+        Linv = _cholesky_inverse(G)
+        dq = ca.mtimes(J.T, ca.mtimes(Linv.T, ca.mtimes(Linv, e)))
+        scale = ca.fmax(1.0, ca.mmax(ca.fabs(dq)) / max_step)
+        q = ca.if_else(err >= tol, ca.fmin(ca.fmax(q + dq / scale, lower), upper), q)
+    return q, err
+
+
+def _kinds(world: World) -> dict[type[Shape], list[int]]:
+    """The pairs of each shape kind, in pair order (the geometry kernel's grouping)."""
+    kinds: dict[type[Shape], list[int]] = {}
+    for k, (_, bi) in enumerate(world.pairs):
+        kinds.setdefault(type(world.bodies[bi].shape), []).append(k)
+    return kinds
+
+
+def _body_values(world: World) -> Array:
+    """The bodies' rotations, centres and shape parameters as the kernel reads them (per kind:
+    rotations side by side, centres, parameters, each column-major)."""
+    values = []
+    for ks in _kinds(world).values():
+        bodies = [world.bodies[world.pairs[k][1]] for k in ks]
+        values += [
+            np.hstack([np.asarray(b.rotation, dtype=float) for b in bodies]).ravel(order="F"),
+            np.array([b.position for b in bodies], dtype=float).T.ravel(order="F"),
+            np.array([b.shape.params for b in bodies], dtype=float).T.ravel(order="F"),
+        ]
+    return np.concatenate(values) if values else np.zeros(0)
+
+
+def _distances(world: World, q: Any) -> tuple[Any, Any]:
+    """SX signed distances (K x 1) [m] of every pair at q (the geometry kernel's pair functions)
+    and the SX vector of the bodies' data they read (:func:`_body_values`): inputs, so that the
+    perturbed instances of a scene share one compiled kernel."""
+    robot = world.robot
+    ends = symbolic.link_ends(robot, symbolic.frames(robot, q))
+    parts = []
+    per_pair: list[Any] = [None] * len(world.pairs)
+    for kind, ks in _kinds(world).items():
+        n_params = len(world.bodies[world.pairs[ks[0]][1]].shape.params)
+        R = ca.SX.sym(f"R_{kind.kind}", 3, 3 * len(ks))
+        c = ca.SX.sym(f"c_{kind.kind}", 3, len(ks))
+        p = ca.SX.sym(f"p_{kind.kind}", n_params, len(ks))
+        parts += [ca.vec(R), ca.vec(c), ca.vec(p)]
+        a = ca.horzcat(*[ends[world.pairs[k][0]][0] for k in ks])
+        b = ca.horzcat(*[ends[world.pairs[k][0]][1] for k in ks])
+        radius = ca.DM(np.array([[robot.links[world.pairs[k][0]].radius for k in ks]]))
+        d = _pair_function(kind, n_params).map(len(ks), "serial")(a, b, R, c, p, radius)[0]
+        for j, k in enumerate(ks):
+            per_pair[k] = d[:, j]
+    distance = ca.vertcat(*per_pair) if per_pair else ca.SX(0, 1)
+    return distance, ca.vertcat(*parts) if parts else ca.SX(0, 1)
+
+
+def _linear_jacobian(robot: Robot, T: list[Any]) -> Any:
+    """The hand's position Jacobian (3 x dof) from the frames T (geometric, as the numpy code)."""
+    chain, n = robot.chain, robot.dof
+    p = T[-1][:3, 3]
+    cols = []
+    for j in range(n):
+        w = T[j][:3, 2] if chain._about_z else ca.mtimes(T[j][:3, :3], ca.DM(chain.axes[j]))
+        if chain.prismatic[j]:
+            cols.append(w)
+        else:
+            o = p - T[j][:3, 3]
+            cols.append(ca.vertcat(w[1] * o[2] - w[2] * o[1], w[2] * o[0] - w[0] * o[2], w[0] * o[1] - w[1] * o[0]))
+    return ca.horzcat(*cols)
+
+
+class GAKernel:
+    """Repair, AMSI and pair distances of ``batch`` individuals of ``world``'s robot in one call.
+
+    Args:
+        world: The robot and bodies.
+        batch: Individuals per call (P N).
+        iterations: Repair iterations (``GASettings.ik_iterations``).
+        score: The fitness (AMSIP) from AMSI (B,) and the pair distances (B, K).
+        label: What it is, in words, for the line announcing its compile.
+    """
+
+    def __init__(self, world: World, batch: int, iterations: int, score: Score, label: str | None = None) -> None:
+        robot = world.robot
+        self.robot, self.world, self.batch, self.score = robot, world, int(batch), score
+        self._params = np.zeros(3)
+        self._f: FastFunction
+        self._bodies = _body_values(world)
+        links = [(li, lk.start, lk.end, lk.radius, lk.points) for li, lk in enumerate(robot.links)]
+        structure = [(li, type(world.bodies[bi].shape).kind, len(world.bodies[bi].shape.params)) for li, bi in world.pairs]
+        key = (robot_key(robot), repr(links), repr(structure), self.batch, iterations)
+        cached = _KERNELS.get(key)
+        if cached is not None:
+            self._f = cached
+            return
+        n = robot.dof
+        q, target, params = ca.SX.sym("q", n), ca.SX.sym("target", 3), ca.SX.sym("params", 3)
+        q_rep, err = repair_expressions(robot, q, target, params, iterations)
+        a, bound, _ = amsi_expressions(robot, q_rep)
+        distance, bodies = _distances(world, q_rep)
+        f = ca.Function(
+            f"ga_kernel_{robot_key(robot)}",
+            [q, target, params, bodies],
+            [q_rep, err, a, bound, distance],
+            ["q", "target", "params", "bodies"],
+            ["q_repaired", "error", "amsi", "bound", "distance"],
+            {"cse": True},
+        )
+        mapped = f.map(f"ga_kernel_{self.batch}", "serial", self.batch, [2, 3], [])
+        label = label or f"the GA kernel of {world.source} ({self.batch} individuals)"
+        # -O1: the large generated code compiles several times faster than with -O2 and runs as fast
+        self._f = _KERNELS[key] = fast(mapped, label=label, optimise="-O1")
+
+    @property
+    def compiled(self) -> bool:
+        """Whether compiled C runs (else CasADi's virtual machine)."""
+        return self._f.compiled
+
+    def __call__(self, Q: Array, targets: Array, tol: float, damping: float, max_step: float = 0.3) -> tuple[Array, ...]:
+        """(repaired Q (B, dof), hand error (B,) [m], score (B,)) of Q (B, dof) [rad] and the targets
+        (B, 3) [m]: the repair of ``solve_position(robot, targets, Q, iterations, tol, damping,
+        max_step)`` and the score of every repaired individual (fresh arrays)."""
+        self._params[:] = (tol, damping, max_step)
+        q_rep, err, a, bound, dist = self._f(Q.T, targets.T, self._params, self._bodies)
+        q_rep, err, a = q_rep.T.copy(), err.ravel().copy(), a.ravel().copy()
+        risky = ~(bound.ravel() <= 1.0)
+        if risky.any():  # the numpy AMSI (damped near a singularity) for these few
+            a[risky] = amsi(self.robot, q_rep[risky])
+        return q_rep, err, self.score(a, dist.T)
