@@ -71,13 +71,13 @@ class GAOptions(Settings):
     ik_iterations: int = setting(
         "GA repair iterations (damped least squares onto the hand target)", default=3, low=0, high=1000
     )
-    generations_per_step: int = setting(
-        "GA generations per control call (1: the 1-step GA)", default=1, low=1, high=100
-    )
     kernel: Literal["compiled", "numpy"] = setting(
         'GA evaluation of a position task: "compiled" (repair, AMSI and distances of the whole generation in '
         'one call of compiled code, solvers.ga_kernel; equal to round-off) or "numpy" (the numpy code)',
         default="compiled",
+    )
+    generations_per_step: int = setting(
+        "GA generations per control call (1: the 1-step GA)", default=1, low=1, high=100
     )
 
     def check_settings(self) -> None:

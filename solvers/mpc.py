@@ -30,8 +30,10 @@ the exact quadratic effort terms; the index's curvature is left out, the constra
 linear), warm-started with the shifted plan and its multipliers (barrier mu_init 1e-5).
 ``early_stop`` ends a solve at IPOPT's "acceptable" level (tol 1e-4) once the dynamics and
 constraints hold to 1e-9: a truncated, real-time solve. ``solver="sqpmethod"``: CasADi's SQP with
-its active-set QP solver qrqp and the same Gauss-Newton Hessian. ``compile=True`` compiles the
-NLP's functions to C (``redopt.compiled``, cached). A solve that fails, or is stopped by
+its active-set QP solver qrqp and the same Gauss-Newton Hessian. ``compile=True`` (the default)
+compiles the NLP's functions to C (``redopt.compiled``: once per robot, horizon and pair structure,
+cached per machine, announced on stderr); the weights are NLP parameters, so perturbed instances of
+a scene and a grid over the weights share one compile. ``compile=False``: CasADi's virtual machine. A solve that fails, or is stopped by
 ``time_limit`` (off by default: a wall-clock limit makes results depend on the machine's load),
 applies the shifted previous plan's next control (or, at the first step, the damped
 pseudo-inverse tracking step) and is counted in ``Command.info``.
@@ -126,7 +128,9 @@ _MAX_OPTION_INT = 10**7
 class _Symbols(NamedTuple):
     """The NLP's CasADi symbols: decision variables X, U; parameters q(t), the previous control,
     the targets R and the linearisation (D, G about Xbar; DL, GL of the potential's links); for a
-    pose task the target rotations RD (9, N), each column a rotation flattened column-major."""
+    pose task the target rotations RD (9, N), each column a rotation flattened column-major; the
+    weights W (w_track, w_index, w_orientation, w_u, w_du), parameters so that a grid over them
+    shares one compiled NLP."""
 
     X: Any
     U: Any
@@ -139,6 +143,7 @@ class _Symbols(NamedTuple):
     DL: Any
     GL: Any
     RD: Any = None
+    W: Any = None
 
 
 def orientation_residual(R: Any, R_d: Any, rows: tuple[int, ...] = (0, 1, 2)) -> Any:
@@ -299,7 +304,11 @@ class MPC(Resolver):
         default=types.MappingProxyType({}),
     )
     early_stop: bool = setting('Stop at IPOPT\'s "acceptable" level (see the module docstring)', default=True)
-    compile: bool = setting("Compile the NLP to C (about 30 s once per problem, cached per machine)", default=False)
+    compile: bool = setting(
+        "Compile the NLP to C (once per scene and horizon, cached per machine and announced; the weights are "
+        "parameters, so a grid over them shares it)",
+        default=True,
+    )
     time_limit: float | None = setting(
         "Wall-time limit of one solve (IPOPT), e.g. the period h for a real-time controller; none: no "
         "limit, reproducible results",
@@ -337,18 +346,19 @@ class MPC(Resolver):
         orientations = self._orientation_residuals(robot, v) if self._pose else []
         cost, effort = self._objective(v, hands, f_index)
         if orientations:  # a pose task: its own NLP (and compiled code), position tasks' untouched
-            cost = cost + self.orientation_weight * ca.sumsqr(ca.vertcat(*orientations))
+            cost = cost + v.W[2] * ca.sumsqr(ca.vertcat(*orientations))
         g = self._dynamics(v) + self._clearance(v)
         w = ca.veccat(v.X, v.U)
-        p = ca.veccat(v.x0, v.u_prev, v.R, v.Dlin, v.Glin, v.Xbar, v.DL, v.GL, *([v.RD] if self._pose else []))
+        p = ca.veccat(v.x0, v.u_prev, v.R, v.Dlin, v.Glin, v.Xbar, v.DL, v.GL, *([v.RD] if self._pose else []), v.W)
         gg = ca.vertcat(*g)
         nlp = {"x": w, "f": cost, "g": gg, "p": p}
         opts = self._solver_options()
-        opts.update(self._hessian_options(w, p, gg, hands, effort, orientations))
+        opts.update(self._hessian_options(w, p, gg, hands, effort, orientations, v.W))
         opts.update(self.solver_options)
         task = ", pose task" if self._pose else ""
         self._solve = self._build_solver(nlp, opts, f"the MPC's NLP for {scenario.name!r} (N = {N}{task})")
         self._bounds(robot)
+        self._weights = self.weights
         self._reset_plan(scenario)
 
     def _potential_links(self, scenario: Scenario) -> None:
@@ -387,12 +397,20 @@ class MPC(Resolver):
         Dlin, Glin, Xbar = ca.MX.sym("D", K, N), ca.MX.sym("G", K * n, N), ca.MX.sym("Xbar", n, N)
         DL, GL = ca.MX.sym("DL", L, N), ca.MX.sym("GL", L * n, N)
         RD = ca.MX.sym("RD", 9, N) if self._pose else None
-        return _Symbols(X, U, x0, u_prev, R, Dlin, Glin, Xbar, DL, GL, RD)
+        return _Symbols(X, U, x0, u_prev, R, Dlin, Glin, Xbar, DL, GL, RD, ca.MX.sym("W", 5))
+
+    @property
+    def weights(self) -> Array:
+        """The NLP's weight parameters W: w_track, w_index, w_orientation, w_u, w_du."""
+        w_index = self.index_weight if self.index_weight is not None else (0.1 if self.objective == "omega" else 1.0)
+        return np.array(
+            [self.track_weight, w_index, self.orientation_weight, self.effort_weight, self.smooth_weight], dtype=float
+        )
 
     def _objective(self, v: _Symbols, hands: list[Any], f_index: ca.Function) -> tuple[Any, Any]:
         """(cost, effort): tracking minus w_index times the index, plus effort; effort alone (quadratic in U)."""
         n, L = self._n, self._L
-        w_index = self.index_weight if self.index_weight is not None else (0.1 if self.objective == "omega" else 1.0)
+        w_track, w_index, _, w_u, w_du = (v.W[i] for i in range(5))
         cost: Any = 0
         effort: Any = 0  # quadratic in U: its Hessian is exact in the Gauss-Newton one
         for k in range(self._N):
@@ -403,9 +421,9 @@ class MPC(Resolver):
                 pot = 1 - ca.exp(-(ca.fmax(d, 0) ** 2) / (2 * self._sigma**2))
                 for i in range(L):
                     value = value * pot[i]
-            cost += self.track_weight * ca.sumsqr(e) - w_index * value
+            cost += w_track * ca.sumsqr(e) - w_index * value
             du = v.U[:, k] - (v.u_prev if k == 0 else v.U[:, k - 1])
-            effort += self.effort_weight * ca.sumsqr(v.U[:, k]) + self.smooth_weight * ca.sumsqr(du)
+            effort += w_u * ca.sumsqr(v.U[:, k]) + w_du * ca.sumsqr(du)
         return cost + effort, effort
 
     def _dynamics(self, v: _Symbols) -> list[Any]:
@@ -464,18 +482,27 @@ class MPC(Resolver):
         return opts
 
     def _hessian_options(
-        self, w: Any, p: Any, gg: Any, hands: list[Any], effort: Any, orientations: list[Any] | None = None
+        self,
+        w: Any,
+        p: Any,
+        gg: Any,
+        hands: list[Any],
+        effort: Any,
+        orientations: list[Any] | None = None,
+        W: Any = None,
     ) -> dict[str, Any]:
-        """The Hessian: a Gauss-Newton ``hess_lag`` function, or the solver's own approximation."""
+        """The Hessian: a Gauss-Newton ``hess_lag`` function, or the solver's own approximation.
+        ``W``: the weight parameters (None: the settings' values as constants)."""
+        w_track, w_orientation = (self.track_weight, self.orientation_weight) if W is None else (W[0], W[2])
         if self.hessian == "gauss-newton":
             # tracking: 2 w J^T J per stage (a pose task's orientation residuals alike); effort and
             # smoothness exact; the index term and the (linear) constraints add nothing
             sigma_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", gg.shape[0])
             Jt = ca.jacobian(ca.vertcat(*hands), w)
-            gn = 2 * self.track_weight * ca.mtimes(Jt.T, Jt)
+            gn = 2 * w_track * ca.mtimes(Jt.T, Jt)
             if orientations:
                 Jo = ca.jacobian(ca.vertcat(*orientations), w)
-                gn = gn + 2 * self.orientation_weight * ca.mtimes(Jo.T, Jo)
+                gn = gn + 2 * w_orientation * ca.mtimes(Jo.T, Jo)
             H = sigma_f * (gn + ca.hessian(effort, w)[0])
             H = ca.triu(H) if self.solver == "ipopt" else H  # IPOPT takes the upper triangle
             return {"hess_lag": ca.Function("gn_hess", [w, p, sigma_f, lam_g], [H]).expand()}
@@ -572,7 +599,7 @@ class MPC(Resolver):
         parts: tuple[Array, ...] = (R, D, G, Xbar, DL, GL)
         if self._pose:  # the target rotations at the same times, each flattened column-major
             parts += (obs.orientation_at(times)[0].transpose(0, 2, 1).reshape(N, 9).T,)
-        p = np.concatenate([q, self._u_last, *(a.ravel(order="F") for a in parts)])
+        p = np.concatenate([q, self._u_last, *(a.ravel(order="F") for a in parts), self._weights])
         w0 = np.concatenate([X0.ravel(order="F"), U0.ravel(order="F")])
         args: dict[str, Any] = {
             "x0": w0,

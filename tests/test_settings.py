@@ -191,7 +191,7 @@ def test_cross_field_checks_pass_at_their_edges():
 
 def test_parameters_hold_the_declarations():
     spec = registry.get("gradient").parameters()
-    assert list(spec) == ["gain", "kp", "gradient", "fd_step", "max_speed"]
+    assert list(spec) == ["gain", "kp", "gradient", "fd_step", "max_speed", "kernel"]
     gain = spec["gain"]
     assert (gain.annotation, gain.default, gain.unit, gain.low, gain.high) == (
         float,
