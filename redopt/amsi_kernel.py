@@ -133,9 +133,9 @@ def amsi_expressions(robot: Robot, q: Any, eps: float = DAMPING_EPS) -> tuple[An
 def amsi_kernel(robot: Robot) -> FastFunction | None:
     """The compiled kernel q (dof,) -> (AMSI (1,), bound (1,), G (m, m)) of ``robot``, or None when there is no
     compiler, the chain is longer than ``MAX_KERNEL_DOF`` or the robot has no avoidance point."""
-    kernel = _BY_ROBOT.get(robot, _MISSING)
-    if kernel is not _MISSING:
-        return kernel  # type: ignore[return-value]
+    known = _BY_ROBOT.get(robot, _MISSING)
+    if known is not _MISSING:
+        return known
     kernel: FastFunction | None = None
     if compiler() is not None and robot.dof <= MAX_KERNEL_DOF and robot.points:
         key = robot_key(robot)

@@ -255,9 +255,7 @@ def compiled(function: ca.Function, label: str | None = None, optimise: str = "-
     """``function`` as compiled C (an external Function, cached per machine), or None without a
     compiler. ``label``: what it is, in words (see :func:`compile_library`); ``optimise``: gcc's -O."""
     name = function.name()
-    library = compile_library(
-        _source([function], name), name, optimise, label=label or f"the CasADi function {name!r}"
-    )
+    library = compile_library(_source([function], name), name, optimise, label=label or f"the CasADi function {name!r}")
     return None if library is None else ca.external(name, str(library))
 
 

@@ -144,7 +144,9 @@ class GAKernel:
         self._f: FastFunction
         self._bodies = _body_values(world)
         links = [(li, lk.start, lk.end, lk.radius, lk.points) for li, lk in enumerate(robot.links)]
-        structure = [(li, type(world.bodies[bi].shape).kind, len(world.bodies[bi].shape.params)) for li, bi in world.pairs]
+        structure = [
+            (li, type(world.bodies[bi].shape).kind, len(world.bodies[bi].shape.params)) for li, bi in world.pairs
+        ]
         key = (robot_key(robot), repr(links), repr(structure), self.batch, iterations)
         cached = _KERNELS.get(key)
         if cached is not None:
@@ -173,7 +175,9 @@ class GAKernel:
         """Whether compiled C runs (else CasADi's virtual machine)."""
         return self._f.compiled
 
-    def __call__(self, Q: Array, targets: Array, tol: float, damping: float, max_step: float = 0.3) -> tuple[Array, ...]:
+    def __call__(
+        self, Q: Array, targets: Array, tol: float, damping: float, max_step: float = 0.3
+    ) -> tuple[Array, Array, Array]:
         """(repaired Q (B, dof), hand error (B,) [m], score (B,)) of Q (B, dof) [rad] and the targets
         (B, 3) [m]: the repair of ``solve_position(robot, targets, Q, iterations, tol, damping,
         max_step)`` and the score of every repaired individual (fresh arrays)."""

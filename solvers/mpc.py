@@ -33,10 +33,10 @@ constraints hold to 1e-9: a truncated, real-time solve. ``solver="sqpmethod"``: 
 its active-set QP solver qrqp and the same Gauss-Newton Hessian. ``compile=True`` (the default)
 compiles the NLP's functions to C (``redopt.compiled``: once per robot, horizon and pair structure,
 cached per machine, announced on stderr); the weights are NLP parameters, so perturbed instances of
-a scene and a grid over the weights share one compile. ``compile=False``: CasADi's virtual machine. A solve that fails, or is stopped by
-``time_limit`` (off by default: a wall-clock limit makes results depend on the machine's load),
-applies the shifted previous plan's next control (or, at the first step, the damped
-pseudo-inverse tracking step) and is counted in ``Command.info``.
+a scene and a grid over the weights share one compile. ``compile=False``: CasADi's virtual machine.
+A solve that fails, or is stopped by ``time_limit`` (off by default: a wall-clock limit makes
+results depend on the machine's load), applies the shifted previous plan's next control (or, at
+the first step, the damped pseudo-inverse tracking step) and is counted in ``Command.info``.
 
 ``MPC.reset`` builds the NLP in named parts: ``_variables``, ``_objective``, ``_dynamics``,
 ``_clearance``, then ``_solver_options``, ``_hessian_options``, ``_build_solver`` and ``_bounds``.

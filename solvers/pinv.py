@@ -9,9 +9,9 @@ from numpy.typing import NDArray
 
 from redopt.amsip_gradient import amsi_gradient_function, amsip_gradient, combine_gradient, potential_groups
 from redopt.compiled import fast
+from redopt.errors import ConfigError
 from redopt.geometry import GeometryKernel
 from redopt.manipulability import damping
-from redopt.errors import ConfigError
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import KP_SETTING, MAX_GAIN_KP, Command, Observation, Resolver, setting
 from redopt.scenario import Scenario

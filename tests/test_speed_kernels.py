@@ -12,9 +12,9 @@ import pytest
 
 import redopt
 from redopt import compiled, presets
+from redopt.amsi_kernel import amsi_kernel
 from redopt.amsip import amsip
 from redopt.amsip_gradient import amsip_gradient
-from redopt.amsi_kernel import amsi_kernel
 from redopt.manipulability import DAMPING_EPS, amsi, avoidance_volumes
 
 needs_compiler = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler (or REDOPT_COMPILE=0)")
@@ -68,7 +68,10 @@ def _exact_amsi(robot: redopt.Robot, q: np.ndarray) -> float:
     total = 0.0
     for k, p in enumerate(robot.points):
         Ji = mat(Jp[k])
-        A = [[x - y for x, y in zip(r1, r2, strict=True)] for r1, r2 in zip(mul(Ji, tr(Ji)), mul(mul(Ji, P), tr(Ji)), strict=True)]
+        A = [
+            [x - y for x, y in zip(r1, r2, strict=True)]
+            for r1, r2 in zip(mul(Ji, tr(Ji)), mul(mul(Ji, P), tr(Ji)), strict=True)
+        ]
         t = A[0][0] + A[1][1] + A[2][2]
         e = t if p.rank == 1 else (t * t - sum(x * x for row in A for x in row)) / 2
         total += math.sqrt(max(float(e), 0.0))
