@@ -24,7 +24,13 @@ if TYPE_CHECKING:
     from .geometry.pairs import LinkGroups
     from .scenario import Scenario
 
-__all__ = ["amsi_gradient_function", "amsip_gradient", "combine_gradient", "potential_groups"]
+__all__ = [
+    "AmsipGradientKernel",
+    "amsi_gradient_function",
+    "amsip_gradient",
+    "combine_gradient",
+    "potential_groups",
+]
 
 Array = NDArray[np.float64]
 _SQRT_EPS = 1e-9  # keeps d sqrt / d e finite where a volume vanishes; changes AMSI by < 1e-15
@@ -36,6 +42,49 @@ def amsi_gradient_function(scenario: Scenario) -> Any:
     lam2 = ca.SX.sym("lambda2")
     a = symbolic.amsi(scenario.robot, q, sqrt_eps=_SQRT_EPS, damping2=lam2)
     return ca.Function("amsi_grad", [q, lam2], [a, ca.gradient(a, q)])
+
+
+class AmsipGradientKernel:
+    """grad AMSIP (product mode) at one configuration from one call of compiled code: the AMSI
+    gradient of :func:`amsi_gradient_function` and the geometry kernel's exact distances of every
+    pair and their gradients (``redopt.geometry.kernel``), the potential combined in
+    :func:`combine_gradient`. Equal to :func:`amsip_gradient` to round-off, except that no pair is
+    left to the broad phase (far pairs, whose potential differs from 1 by < 1e-13, count exactly).
+    Compiled once per scene instance (the bodies are constants of the geometry kernel), cached.
+    """
+
+    def __init__(self, scenario: Scenario, label: str | None = None) -> None:
+        from .compiled import fast
+        from .geometry import GeometryKernel
+
+        robot, world = scenario.robot, scenario.world
+        self.scenario = scenario
+        q, lam2 = ca.SX.sym("q", robot.dof), ca.SX.sym("lambda2")
+        a = symbolic.amsi(robot, q, sqrt_eps=_SQRT_EPS, damping2=lam2)
+        geometry = GeometryKernel(world, compile=False)._f.function  # its SX graph, inlined
+        outs = geometry(q)
+        names = geometry.name_out()
+        J = symbolic.task_jacobian(robot, q)
+        outputs = [a, ca.gradient(a, q), ca.densify(ca.mtimes(J, J.T))]
+        outputs += [outs[names.index(k)] for k in ("distance", "distance_gradient")]
+        f = ca.Function("amsip_gradient_kernel", [q, lam2], outputs, {"cse": True})
+        self._f = fast(f, label=label or f"the AMSIP gradient kernel of {world.source}")
+        self._groups = potential_groups(world, scenario.potential.exempt_target_links)
+        self._K, self._n = len(world.pairs), robot.dof
+
+    @property
+    def compiled(self) -> bool:
+        """Whether compiled C runs (else CasADi's virtual machine)."""
+        return self._f.compiled
+
+    def __call__(self, q: Array) -> Array:
+        """grad AMSIP (dof,) at q (dof,) [rad]."""
+        a, ga, G, dist, dgrad = self._f(q, 0.0)
+        lam2 = float(damping(G.copy()))
+        if lam2:  # near a singularity: AMSI with the numpy damping (a second call)
+            a, ga, G, dist, dgrad = self._f(q, lam2)
+        grad = dgrad.reshape(self._K, self._n)
+        return combine_gradient(self.scenario, float(a[0]), ga.copy(), dist, None, grad.__getitem__, self._groups)
 
 
 def amsip_gradient(

@@ -7,11 +7,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from redopt.amsip_gradient import amsi_gradient_function, amsip_gradient, combine_gradient, potential_groups
-from redopt.compiled import fast
+from redopt.amsip_gradient import AmsipGradientKernel, amsi_gradient_function, amsip_gradient
 from redopt.errors import ConfigError
-from redopt.geometry import GeometryKernel
-from redopt.manipulability import damping
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import KP_SETTING, MAX_GAIN_KP, Command, Observation, Resolver, setting
 from redopt.scenario import Scenario
@@ -75,27 +72,13 @@ class Gradient(Resolver):
                 f"{scenario.potential.combine!r}; use gradient='fd'"
             )
         self._amsi_grad = amsi_gradient_function(scenario) if self.gradient == "analytic" else None
-        self._kernel: GeometryKernel | None = None
+        self._kernel: AmsipGradientKernel | None = None
         if self._amsi_grad is not None and self.kernel == "compiled":
-            robot = scenario.robot
-            self._kernel = GeometryKernel(scenario.world, label=f"the geometry kernel for {scenario.name!r}")
-            self._fast_grad = fast(self._amsi_grad, label=f"the AMSI gradient of {robot.name}")
-            self._groups = potential_groups(scenario.world, scenario.potential.exempt_target_links)
-            self._rows = list(robot.task_rows)
-
-    def _compiled_gradient(self, q: Array) -> Array:
-        """grad AMSIP at q from the compiled geometry kernel and AMSI gradient (exact distances of
-        every pair)."""
-        assert self._kernel is not None
-        geo = self._kernel(q)
-        J = geo.task_jacobian if geo.task_jacobian is not None else geo.jacobian[self._rows]
-        a, ga = self._fast_grad(q, damping(J @ J.T))
-        grad = geo.distance_gradient
-        return combine_gradient(self.scenario, float(a[0]), ga, geo.distance, None, grad.__getitem__, self._groups)
+            self._kernel = AmsipGradientKernel(scenario, label=f"the AMSIP gradient kernel for {scenario.name!r}")
 
     def step(self, obs: Observation) -> Command:
         if self._kernel is not None:
-            g = self._compiled_gradient(obs.q)
+            g = self._kernel(obs.q)
         else:
             g = amsip_gradient(self.scenario, obs.q, self.fd_step, self._amsi_grad)
         l = self.gain * g

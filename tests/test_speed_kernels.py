@@ -133,7 +133,7 @@ def test_compiled_gradient_equals_numpy_and_finite_differences():
     h = 1e-6
     for _ in range(3):
         q = np.clip(sc.q0 + rng.normal(0, 0.1, 7), sc.robot.lower, sc.robot.upper)
-        g = compiled_r._compiled_gradient(q)
+        g = compiled_r._kernel(q)
         g_numpy = amsip_gradient(sc, q, amsi_grad=numpy_r._amsi_grad)
         np.testing.assert_allclose(g, g_numpy, rtol=1e-9, atol=1e-14)
         E = np.eye(7) * h
