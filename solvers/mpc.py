@@ -306,8 +306,9 @@ class MPC(Resolver):
     early_stop: bool = setting('Stop at IPOPT\'s "acceptable" level (see the module docstring)', default=True)
     compile: bool = setting(
         "Compile the NLP to C (once per scene and horizon, cached per machine and announced; the weights are "
-        "parameters, so a grid over them shares it)",
-        default=True,
+        "parameters, so a grid over them shares it); the default is yes unless the environment sets "
+        "REDOPT_MPC_COMPILE=0 (the test suite does: CasADi's virtual machine gives the same numbers)",
+        default=os.environ.get("REDOPT_MPC_COMPILE", "1") != "0",
     )
     time_limit: float | None = setting(
         "Wall-time limit of one solve (IPOPT), e.g. the period h for a real-time controller; none: no "

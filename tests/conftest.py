@@ -20,6 +20,12 @@ DEG = np.pi / 180
 PLUGINS = str(Path(__file__).parent / "plugins")
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    """The MPC on CasADi's virtual machine by default here (the same numbers as compiled, without a
+    compile of each test's NLP); tests of the compiled NLP ask for ``compile=True``."""
+    os.environ.setdefault("REDOPT_MPC_COMPILE", "0")
+
+
 @pytest.fixture
 def faulty_plugin(monkeypatch):
     """Make the test plug-in (resolvers "faulty" and "noisy") visible here and in child processes."""

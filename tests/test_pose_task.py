@@ -432,7 +432,8 @@ def test_a_position_task_runs_bit_for_bit_as_before(pinv_runs, name, before):
     """The PA10 on ``straight``: the law's position path is the arithmetic it had before pose tasks,
     and the orientation error is 0."""
     sc = redopt.load_scenario("straight")
-    run = pinv_runs["straight"] if name == "pinv" else redopt.simulate(sc, registry.make(name), seed=0)
+    # the gradient's numpy path: the compiled one (its default) is the same arithmetic to round-off only
+    run = pinv_runs["straight"] if name == "pinv" else redopt.simulate(sc, registry.make(name, kernel="numpy"), seed=0)
     ref = redopt.simulate(sc, before(), seed=0)
     for key in ("q", "qdot", "hand", "amsi", "amsip", "omega", "distance"):
         assert np.array_equal(run[key], ref[key]), key
