@@ -22,6 +22,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from redopt.amsi_kernel import MAX_KERNEL_DOF
 from redopt.amsip import amsip_from_distances
 from redopt.compiled import compiler
 from redopt.errors import ShapeError, ValueRangeError
@@ -107,7 +108,8 @@ class PreviewResolver(Resolver, GAOptions):
             return amsip_from_distances(world, amsi(scenario.robot, Q), d, opts)
 
         batch = None
-        if self.kernel == "compiled" and not scenario.robot.orientation_rows and compiler() is not None:
+        robot = scenario.robot
+        if self.kernel == "compiled" and not robot.orientation_rows and robot.dof <= MAX_KERNEL_DOF and compiler():
             batch = GAKernel(
                 world,
                 self.count * self.population,
