@@ -68,7 +68,8 @@ class AmsipGradientKernel:
         outputs = [a, ca.gradient(a, q), ca.densify(ca.mtimes(J, J.T))]
         outputs += [outs[names.index(k)] for k in ("distance", "distance_gradient")]
         f = ca.Function("amsip_gradient_kernel", [q, lam2], outputs, {"cse": True})
-        self._f = fast(f, label=label or f"the AMSIP gradient kernel of {world.source}")
+        # -O1: the large generated code compiles several times faster than with -O2 and runs as fast
+        self._f = fast(f, label=label or f"the AMSIP gradient kernel of {world.source}", optimise="-O1")
         self._groups = potential_groups(world, scenario.potential.exempt_target_links)
         self._K, self._n = len(world.pairs), robot.dof
 

@@ -125,7 +125,7 @@ def test_the_ga_kernel_equals_the_numpy_evaluation(straight):
 
 @needs_compiler
 def test_compiled_gradient_equals_numpy_and_finite_differences():
-    sc = redopt.load_scenario("cluttered")
+    sc = redopt.load_scenario("straight")  # a box and a cylinder: both distance kinds, a small compile
     compiled_r, numpy_r = (redopt.registry.make("gradient", kernel=k) for k in ("compiled", "numpy"))
     for r in (compiled_r, numpy_r):
         r.reset(sc, np.random.default_rng(0))
