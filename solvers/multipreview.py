@@ -29,7 +29,9 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from redopt.amsi_kernel import MAX_KERNEL_DOF
 from redopt.amsip import amsip_from_distances
+from redopt.compiled import compiler
 from redopt.errors import ShapeError, ValueRangeError
 from redopt.manipulability import amsi
 from redopt.resolved_rate import ResolvedRateLaw
@@ -37,6 +39,7 @@ from redopt.resolver import KP_SETTING, Command, Observation, Resolver, setting
 from redopt.robot import Robot
 from redopt.scenario import Scenario
 from solvers.ga import GAOptions, GASettings, OneStepGA
+from solvers.ga_kernel import GAKernel
 
 __all__ = ["PreviewResolver", "MultiPreview", "MAX_PREVIEWS", "joint_mask"]
 
@@ -110,7 +113,24 @@ class PreviewResolver(Resolver, GAOptions):
             d = w.distances_batch(Q, method="analytic")
             return amsip_from_distances(w, amsi(scenario.robot, Q), d, opts)
 
-        self.ga = OneStepGA(scenario.robot, fitness, self.count, self.ga_settings, rng)
+        batch = None
+        robot = scenario.robot
+        # the compiled evaluation has the scene's bodies as built; a dynamic scene's move: numpy there
+        if (
+            self.kernel == "compiled"
+            and not robot.orientation_rows
+            and robot.dof <= MAX_KERNEL_DOF
+            and not world.dynamic
+            and compiler()
+        ):
+            batch = GAKernel(
+                world,
+                self.count * self.population,
+                self.ga_settings.ik_iterations,
+                lambda a, d: amsip_from_distances(world, a, d, opts),
+                label=f"the GA kernel of {scenario.name} ({self.count} x {self.population} individuals)",
+            )
+        self.ga = OneStepGA(scenario.robot, fitness, self.count, self.ga_settings, rng, batch)
 
     def shapes(self, obs: Observation) -> tuple[Array, dict[str, Any]]:
         """The imaginary manipulator's shapes q~_d(t_i*) (p, dof) for this period, and logs."""

@@ -8,7 +8,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from redopt.amsip_gradient import amsi_gradient_function, amsip_gradient
+from redopt.amsip_gradient import AmsipGradientKernel, amsi_gradient_function, amsip_gradient
 from redopt.errors import ConfigError
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import KP_SETTING, MAX_GAIN_KP, Command, Observation, Resolver, setting
@@ -58,6 +58,12 @@ class Gradient(Resolver):
     max_speed: float = setting(
         "Cap on |l| (the redundancy term alone)", default=1.0, unit="rad/s", low=0.0, high=100.0, low_open=True
     )
+    kernel: Literal["compiled", "numpy"] = setting(
+        'gradient="analytic" from "compiled" code (the geometry kernel\'s exact distances and their gradients, '
+        'the compiled AMSI gradient: the numbers of the QP) or "numpy" (FK, the SDF distances with the broad '
+        "phase, CasADi's virtual machine); equal to round-off",
+        default="compiled",
+    )
 
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
         super().reset(scenario, rng)
@@ -67,11 +73,18 @@ class Gradient(Resolver):
                 f"{scenario.potential.combine!r}; use gradient='fd'"
             )
         self._amsi_grad = amsi_gradient_function(scenario) if self.gradient == "analytic" else None
+        self._kernel: AmsipGradientKernel | None = None
+        if self._amsi_grad is not None and self.kernel == "compiled":
+            self._kernel = AmsipGradientKernel(scenario, label=f"the AMSIP gradient kernel for {scenario.name!r}")
 
     def step(self, obs: Observation) -> Command:
-        # a dynamic scene: AMSIP of the bodies as seen at t (obs.world), not as at reset
-        scenario = replace(self.scenario, world=obs.world) if obs.dynamic else self.scenario
-        g = amsip_gradient(scenario, obs.q, self.fd_step, self._amsi_grad)
+        if self._kernel is not None and not obs.dynamic:
+            g = self._kernel(obs.q)
+        else:
+            # a dynamic scene: AMSIP of the bodies as seen at t (obs.world), not as at reset; the
+            # compiled kernel has the bodies of the scene baked in, so the numpy path takes over
+            scenario = replace(self.scenario, world=obs.world) if obs.dynamic else self.scenario
+            g = amsip_gradient(scenario, obs.q, self.fd_step, self._amsi_grad)
         l = self.gain * g
         n = np.linalg.norm(l)
         if n > self.max_speed:
