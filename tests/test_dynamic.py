@@ -239,15 +239,18 @@ def _short(name: str, **over) -> redopt.Scenario:
 @pytest.mark.parametrize("resolver", ["pinv", "gradient", "multipreview"])
 def test_a_static_scene_runs_identically_through_the_dynamic_path(resolver):
     """straight as shipped (the static path) and with its pole given velocity = [0, 0, 0] (every
-    step through the dynamic path: bodies placed, observations built from poses): the same numbers."""
+    step through the dynamic path: bodies placed, observations built from poses): the same numbers.
+    The numpy evaluation on both sides: a dynamic scene has no compiled GA or gradient kernel, and
+    the compiled one agrees with numpy to round-off only (tests/test_speed_kernels.py)."""
     static = _short("straight")
     data = _data("straight")
     data["duration"] = 0.45
     data["bodies"][1]["velocity"] = [0.0, 0.0, 0.0]
     moving = _scene(data)
     assert not static.dynamic and moving.dynamic
-    a = redopt.simulate(static, registry.make(resolver), seed=3)
-    b = redopt.simulate(moving, registry.make(resolver), seed=3)
+    kw = {} if resolver == "pinv" else {"kernel": "numpy"}
+    a = redopt.simulate(static, registry.make(resolver, **kw), seed=3)
+    b = redopt.simulate(moving, registry.make(resolver, **kw), seed=3)
     assert a.status == b.status == "ok" and a.steps == b.steps == 15
     for name in STEP_ARRAY_NAMES:
         if name not in ("compute_time", "compute_cpu"):
