@@ -377,7 +377,8 @@ def _tau(row: pd.Series) -> float:
 
 def gain_table(res: PaperResults, scenario: str, metric: str, plant: str = "ideal") -> pd.DataFrame:
     """The gain equivalence against the data: per t~, each controller's best Kv (highest mean of
-    ``metric`` over seeds) and that mean, the two best compared paired by seed; and predictive
+    ``metric`` over seeds; predictive control's below its stability bound) and that mean, the two
+    best compared paired by seed; and predictive
     control at Kv against Multi-Preview control at the matched gain Kv / (1 + Kv tau), where the
     runs have it (within 5e-4 1/s). Rows of the printed mask, preview_end and tool only."""
     rows = []
@@ -386,6 +387,12 @@ def gain_table(res: PaperResults, scenario: str, metric: str, plant: str = "idea
         sel = {n: res.select(scenario, n, plant, tt, **base) for n in ("multipreview", "predictive")}
         if any(len(s) == 0 for s in sel.values()) or min(s["kv"].nunique() for s in sel.values()) < 2:
             continue
+        # predictive control's best Kv: below its stability bound 1 / (tau + h/2) (beyond it the joints
+        # oscillate at their speed limits, docs/method.md section 5)
+        first = sel["predictive"].iloc[0]
+        h = res.scenario(res.run(str(first["case_id"]))).h
+        stable = sel["predictive"]["kv"] < 1.0 / (_tau(first) + h / 2)
+        sel["predictive"] = sel["predictive"][stable]
         best = {}
         for n, s in sel.items():
             means = s.groupby("kv")[metric].mean()
