@@ -377,7 +377,7 @@ def _tau(row: pd.Series) -> float:
 
 def gain_table(res: PaperResults, scenario: str, metric: str, plant: str = "ideal") -> pd.DataFrame:
     """The gain equivalence against the data: per t~, each controller's best Kv (highest mean of
-    ``metric`` over seeds; predictive control's below its stability bound) and that mean, the two
+    ``metric`` over the seeds every Kv has; predictive control's below its stability bound) and that mean, the two
     best compared paired by seed; and predictive
     control at Kv against Multi-Preview control at the matched gain Kv / (1 + Kv tau), where the
     runs have it (within 5e-4 1/s). Rows of the printed mask, preview_end and tool only."""
@@ -395,6 +395,9 @@ def gain_table(res: PaperResults, scenario: str, metric: str, plant: str = "idea
         sel["predictive"] = sel["predictive"][stable]
         best = {}
         for n, s in sel.items():
+            # the seeds every Kv has (a directory with more seeds at one Kv must not tilt its mean)
+            common = set.intersection(*(set(g["seed"]) for _, g in s.groupby("kv")))
+            s = sel[n] = s[s["seed"].isin(common)]
             means = s.groupby("kv")[metric].mean()
             best[n] = (float(means.idxmax()), float(means.max()))
         a = sel["multipreview"][np.isclose(sel["multipreview"]["kv"], best["multipreview"][0])].set_index("seed")
