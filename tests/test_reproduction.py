@@ -186,6 +186,19 @@ def test_event_table_per_reading_and_controller(paper_dir):
     assert (events["seeds"] == 2).all()
 
 
+def test_event_figure_has_a_panel_per_preview_end_reading(paper_dir):
+    from redopt.paper import event_figure
+
+    res = load_paper(paper_dir)
+    other = res.table.copy()
+    other["preview_end"] = "renormalise"
+    both = PaperResults(pd.concat([res.table, other], ignore_index=True), res.directories)
+    fig = event_figure(both, "straight", tt=0.3)
+    titles = [ax.get_title() for ax in fig.axes]
+    assert titles == ['preview_end = "hold"', 'preview_end = "renormalise"']
+    assert all(len(ax.lines) == 4 for ax in fig.axes)  # two controllers, end - t~, t = 9 s
+
+
 def test_load_paper_of_several_directories(paper_dir, one_seed_dir):
     res = load_paper(paper_dir, one_seed_dir)
     assert len(res.table) == 18 and set(res.table["directory"]) == {str(paper_dir), str(one_seed_dir)}

@@ -9,7 +9,7 @@ analysed with its own scenario's robot.
 
 from __future__ import annotations
 
-from .figures import angle_figure, index_figure, omega_figure, paper_figures, velocity_figure
+from .figures import angle_figure, event_figure, index_figure, omega_figure, paper_figures, velocity_figure
 from .reproduction import (
     comparison_table,
     event_table,
@@ -30,6 +30,7 @@ __all__ = [
     "Reading",
     "angle_figure",
     "comparison_table",
+    "event_figure",
     "event_table",
     "gain_table",
     "index_figure",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -9,9 +10,17 @@ import numpy as np
 from ..errors import UnknownNameError
 from ..manipulability import omega
 from ..plot import pyplot
-from .results import INTERVALS, PaperResults
+from .results import INTERVALS, PRINTED, PaperResults
 
-__all__ = ["paper_figures", "angle_figure", "velocity_figure", "index_figure", "omega_figure", "INDEX_KEYS"]
+__all__ = [
+    "paper_figures",
+    "angle_figure",
+    "velocity_figure",
+    "index_figure",
+    "omega_figure",
+    "event_figure",
+    "INDEX_KEYS",
+]
 
 INDEX_KEYS = ("amsip", "amsi", "omega")
 """The per-step indices :func:`index_figure` draws."""
@@ -104,6 +113,37 @@ def velocity_figure(res: PaperResults, scenario: str = "straight", plant: str = 
         title=f"{scenario}: joint velocities, predictive, t~ = {tt} s",
     )
     _legend(fig, ax)
+    return fig
+
+
+def event_figure(res: PaperResults, scenario: str = "straight", tt: float = 1.2, seed: int = 0):  # noqa: ANN201
+    """Claim 3 against what a preview past the path's end counts for: one panel per ``preview_end``
+    reading found (printed mask, Kv 0.3, no tool, ideal plant), the largest period-to-period change
+    of the commanded joint velocity (over the joints) of each controller's run of ``seed``, with the
+    time the last preview leaves the path (end - t~) and the paper's t = 9 s marked."""
+    rules = [r.preview_end for r in res.readings(scenario) if r == replace(PRINTED, preview_end=r.preview_end)]
+    plt = pyplot()
+    fig, axes = plt.subplots(
+        len(rules) or 1, 1, figsize=(11, 2.6 * max(len(rules), 1)), sharex=True, squeeze=False, constrained_layout=True
+    )
+    for ax, rule in zip(axes[:, 0], rules, strict=False):
+        end = None
+        for name in ("multipreview", "predictive"):
+            sel = res.select(scenario, name, PRINTED.plant, tt, joints=PRINTED.joints, preview_end=rule, kv=PRINTED.kv)
+            sel = sel[(sel["seed"] == seed) & np.isclose(sel["tool_length"], 0.0)]
+            if not len(sel):
+                continue
+            run = res.run(str(sel["case_id"].iloc[0]))
+            end = res.scenario(run).trajectory.duration
+            dv = np.abs(np.diff(run["qdot"], axis=0)).max(axis=1)
+            ax.plot(run["t"][1:], dv, label=name, lw=1.2)
+        if end is not None:
+            ax.axvline(end - tt, color="k", ls="--", lw=1, label="end - t~ (the last preview leaves the path)")
+        ax.axvline(9.0, color="0.5", ls=":", lw=1, label="t = 9 s (the paper)")
+        ax.set(ylabel="max |dq_dot| [rad/s]", title=f'preview_end = "{rule}"', yscale="log")
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle(f"{scenario}: velocity changes per period, t~ = {tt} s, seed {seed}")
+    _legend(fig, axes)
     return fig
 
 

@@ -27,8 +27,9 @@ from ..bench.report import markdown_table
 from ..errors import UnknownNameError
 from ..manipulability import omega
 from ..metrics import METRIC_NAMES
+from ..plot import pyplot
 from ..run import Run
-from .figures import paper_figures
+from .figures import event_figure, paper_figures
 from .results import INTERVALS, PRINTED, READING_FIELDS, PaperResults, Reading, load_paper
 
 __all__ = [
@@ -484,6 +485,11 @@ def write_reproduction(directory: str | Path, out: str | Path | None = None, *mo
     lines = reproduction_text(res)
     main = res.main_reading()
     figures = paper_figures(res.only(main), out) if main is not None else []
+    if len({r.preview_end for r in res.readings("straight")}) > 1:  # claim 3 against preview_end
+        fig = event_figure(res, "straight")
+        fig.savefig(out / "events_straight.png", dpi=90)
+        pyplot().close(fig)
+        figures.append(out / "events_straight.png")
     lines += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures] + [""]
     path = out / "reproduction.md"
     path.write_text("\n".join(lines))

@@ -170,7 +170,9 @@ class PaperResults:
 
 
 def load_paper(*directories: str | Path) -> PaperResults:
-    """Load one or more results directories of the paper's suites (a case in several: the last counts)."""
+    """Load one or more results directories of the paper's suites. A case in several (the same
+    scenario, resolver label, mask and Kv, seed, plant and perturbation, whatever the code
+    version): the last directory's row counts."""
     if not directories:
         raise ConfigError("load_paper: expected at least one results directory")
     frames = []
@@ -194,6 +196,9 @@ def load_paper(*directories: str | Path) -> PaperResults:
         df["preview_end"] = df["scenario"].map(preview_end).astype(object)
         df["tool_length"] = df["scenario"].map(tool).astype(float)
         frames.append(df)
-    table = pd.concat(frames, ignore_index=True).drop_duplicates("case_id", keep="last").reset_index(drop=True)
+    # the same case in several directories (also under another code version, so another id): the last counts
+    same = ["scenario", "scenario_hash", "label", "joints", "kv", "seed", "plant", "perturb"]
+    table = pd.concat(frames, ignore_index=True).drop_duplicates("case_id", keep="last")
+    table = table.drop_duplicates([c for c in same if c in table.columns], keep="last").reset_index(drop=True)
     res.table = table
     return res
