@@ -3,7 +3,7 @@ evaluation (``solvers.ga_kernel``, the default ``kernel = "compiled"``) and with
 (``kernel = "numpy"``), interleaved call by call on the same targets, on `straight` and
 `cluttered`; then the whole `step` of the paper's controllers (GA plus the law at t).
 
-Run: ``python benchmarks/bench_ga.py``. Goal (issue 21): GA step median under 1 ms (the control
+Run: ``python benchmarks/bench_ga.py``. Goal: GA step median under 1 ms (the control
 period is 30 ms); the ratio compiled / numpy is measured in the same run.
 """
 

@@ -3,7 +3,7 @@ AMSIP gradient (the default ``kernel = "compiled"``: the geometry kernel and the
 gradient) and with the numpy one (``kernel = "numpy"``), and ``pinv`` beside them, interleaved
 round by round on the same observations of `cluttered` and `straight`.
 
-Run: ``python benchmarks/bench_gradient.py``. Goal (issue 21): `gradient` under 100 us on
+Run: ``python benchmarks/bench_gradient.py``. Goal: `gradient` under 100 us on
 `cluttered`; the ratios are measured in the same run.
 """
 

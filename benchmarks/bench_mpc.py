@@ -3,7 +3,7 @@ IPOPT, the NLP compiled to C (the default, ``compile = true``) and on CasADi's v
 `straight` and on `cluttered` (clearance constraints active from 4 s on); ``--all`` adds N = 5
 and 20 and sqpmethod (sqpmethod at N = 20 on `cluttered` is skipped: far beyond the control period).
 
-Run: ``python benchmarks/bench_mpc.py [--steps 120] [--all]``. Goals (issue 21): N = 10 on
+Run: ``python benchmarks/bench_mpc.py [--steps 120] [--all]``. Goals: N = 10 on
 `cluttered` compiled, median under 3 ms and p95 under 10 ms; the compile once per scene and
 horizon (cached, announced on stderr), shared by the weights (NLP parameters). Each NLP compile
 on a cold cache takes 30 s or more; the script runs in under 2 minutes on a warm one.

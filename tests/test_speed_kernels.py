@@ -1,4 +1,4 @@
-"""The compiled paths of issue 21 against the numpy code and independent truth: AMSI of one
+"""The compiled paths (AMSI, GA, gradient, MPC) against the numpy code and independent truth: AMSI of one
 configuration (redopt.amsi_kernel), the GA's batched evaluation (solvers.ga_kernel) and the gradient
 resolver's compiled AMSIP gradient. No timing here (benchmarks/ has it)."""
 
