@@ -74,15 +74,15 @@ class Gradient(Resolver):
             )
         self._amsi_grad = amsi_gradient_function(scenario) if self.gradient == "analytic" else None
         self._kernel: AmsipGradientKernel | None = None
-        if self._amsi_grad is not None and self.kernel == "compiled":
+        # a dynamic scene's bodies move: the compiled kernel has them baked in, so the numpy path serves
+        if self._amsi_grad is not None and self.kernel == "compiled" and not scenario.world.dynamic:
             self._kernel = AmsipGradientKernel(scenario, label=f"the AMSIP gradient kernel for {scenario.name!r}")
 
     def step(self, obs: Observation) -> Command:
-        if self._kernel is not None and not obs.dynamic:
+        if self._kernel is not None:
             g = self._kernel(obs.q)
         else:
-            # a dynamic scene: AMSIP of the bodies as seen at t (obs.world), not as at reset; the
-            # compiled kernel has the bodies of the scene baked in, so the numpy path takes over
+            # a dynamic scene: AMSIP of the bodies as seen at t (obs.world), not as at reset
             scenario = replace(self.scenario, world=obs.world) if obs.dynamic else self.scenario
             g = amsip_gradient(scenario, obs.q, self.fd_step, self._amsi_grad)
         l = self.gain * g

@@ -260,6 +260,15 @@ def test_a_static_scene_runs_identically_through_the_dynamic_path(resolver):
     assert not any(k.startswith("body/") for k in a.arrays)
 
 
+@pytest.mark.parametrize("resolver", ["gradient", "multipreview", "predictive"])
+def test_the_compiled_default_resolvers_run_a_dynamic_scene(resolver):
+    """Their compiled kernels have a static scene's bodies baked in: on a dynamic scene they take
+    the numpy path (the bodies as seen at t), with the defaults as a suite runs them."""
+    moving = _short("emerging")
+    run = redopt.simulate(moving, registry.make(resolver), seed=0)
+    assert run.status == "ok" and run.steps == 15, run.reason
+
+
 def test_a_static_scene_hands_resolvers_the_plain_observation():
     spy = _Spy()
     sc = _short("straight")
