@@ -418,9 +418,9 @@ class Robot(ReadOnly):
         capsules = self._spec["capsules"]
         if capsules is not None:
             require_positive(radius, "tool radius")
-            a = tuple(float(x) for x in chain.after[-1][:3, 3])
-            b = tuple(float(x) for x in new_chain.after[-1][:3, 3])
-            spec["capsules"] = [*capsules, LinkCapsule("tool", self.dof, a, b, float(radius))]  # type: ignore[misc]
+            x, y, z = (float(v) for v in chain.after[-1][:3, 3])
+            u, v, w = (float(v) for v in new_chain.after[-1][:3, 3])
+            spec["capsules"] = [*capsules, LinkCapsule("tool", self.dof, (x, y, z), (u, v, w), float(radius))]  # type: ignore[misc]
         return Robot(**spec)  # type: ignore[arg-type]
 
     def check_q(self, q: Any, name: str = "q") -> Array:
