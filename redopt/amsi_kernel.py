@@ -6,11 +6,12 @@ The kernel computes the same quantities as the numpy code (frames, geometric poi
 ``1M_i 1M_i^T = C_i - B_i G^-1 B_i^T``, the elementary symmetric polynomial of each point's rank,
 their square roots) with the exact pseudo-inverse, the case of no damping. It also returns
 ``eps^2 trace(G^-1)`` (G = J J^T), an upper bound of ``eps^2 / l_min(G)``: where it is at most 1
-the smallest singular value of J is at least ``DAMPING_EPS``, the numpy damping is inactive and the
-kernel's value is the numpy value up to round-off. Where the bound exceeds 1, the numpy damping of
-the kernel's G decides: 0, the kernel's value stands; else (near a singularity, a NaN) the caller
-uses the numpy code. The values agree to round-off, not bit for bit (the order of the sums
-differs); tests/test_amsi_kernel.py checks 1e-12 on random configurations of every preset.
+the smallest singular value of J is at least ``eps`` (the numpy damping's ``DAMPING_EPS``), the
+damping is inactive and the kernel's value is the numpy value up to round-off. Where the bound
+exceeds 1, the numpy damping of the kernel's G decides: 0, the kernel's value stands; else (near
+a singularity, a NaN) the caller uses the numpy code. The values agree to round-off, not bit for
+bit (the order of the sums differs); tests/test_speed_kernels.py checks 1e-12 on random
+configurations of every preset.
 
 Kernels are built once per robot object and, within a process, shared by robots of the same
 kinematics (a preset built twice); chains longer than ``MAX_KERNEL_DOF`` joints stay numpy.
@@ -27,7 +28,6 @@ import numpy as np
 
 from . import symbolic
 from .compiled import FastFunction, compiler, fast
-from .manipulability import DAMPING_EPS
 
 if TYPE_CHECKING:
     from .robot import Robot
@@ -37,9 +37,8 @@ __all__ = ["MAX_KERNEL_DOF", "amsi_expressions", "amsi_kernel", "robot_key"]
 MAX_KERNEL_DOF = 12
 """Longest chain whose AMSI is compiled (a longer one keeps the numpy path: its C would be large)."""
 
-_BY_ROBOT: weakref.WeakKeyDictionary[Robot, FastFunction | None] = weakref.WeakKeyDictionary()
+_BY_ROBOT: weakref.WeakKeyDictionary[Robot, tuple[float, FastFunction | None]] = weakref.WeakKeyDictionary()
 _BY_KEY: dict[str, FastFunction] = {}
-_MISSING: Any = object()
 
 
 def robot_key(robot: Robot) -> str:
@@ -91,7 +90,7 @@ def _e_r(A: Any, rank: int) -> Any:
     return ca.det(A)
 
 
-def amsi_expressions(robot: Robot, q: Any, eps: float = DAMPING_EPS) -> tuple[Any, Any, Any]:
+def amsi_expressions(robot: Robot, q: Any, eps: float) -> tuple[Any, Any, Any]:
     """SX (AMSI without damping, ``eps^2 trace((J J^T)^-1)``, G = J J^T) of q (dof x 1 SX); see the
     module docstring. AMSI is exact where the second is at most 1 (or the damping of G is 0)."""
     chain, n = robot.chain, robot.dof
@@ -130,24 +129,25 @@ def amsi_expressions(robot: Robot, q: Any, eps: float = DAMPING_EPS) -> tuple[An
     return total, bound, G
 
 
-def amsi_kernel(robot: Robot) -> FastFunction | None:
-    """The compiled kernel q (dof,) -> (AMSI (1,), bound (1,), G (m, m)) of ``robot``, or None when there is no
-    compiler, the chain is longer than ``MAX_KERNEL_DOF`` or the robot has no avoidance point."""
-    known = _BY_ROBOT.get(robot, _MISSING)
-    if known is not _MISSING:
-        return known
+def amsi_kernel(robot: Robot, eps: float) -> FastFunction | None:
+    """The compiled kernel q (dof,) -> (AMSI (1,), bound (1,), G (m, m)) of ``robot`` with the
+    damping threshold ``eps`` of the bound [m/rad], or None when there is no compiler, the chain is
+    longer than ``MAX_KERNEL_DOF`` or the robot has no avoidance point."""
+    known = _BY_ROBOT.get(robot)
+    if known is not None and known[0] == eps:
+        return known[1]
     kernel: FastFunction | None = None
     if compiler() is not None and robot.dof <= MAX_KERNEL_DOF and robot.points:
-        key = robot_key(robot)
+        key = f"{robot_key(robot)}_{hashlib.sha256(repr(float(eps)).encode()).hexdigest()[:6]}"
         kernel = _BY_KEY.get(key)
         if kernel is None:
             q = ca.SX.sym("q", robot.dof)
-            a, bound, G = amsi_expressions(robot, q)
+            a, bound, G = amsi_expressions(robot, q, eps)
             f = ca.Function(f"amsi_kernel_{key}", [q], [a, bound, G], ["q"], ["amsi", "bound", "gram"])
             kernel = fast(f, label=f"the AMSI kernel of {robot.name}")
             if not kernel.compiled:
                 kernel = None
             else:
                 _BY_KEY[key] = kernel
-    _BY_ROBOT[robot] = kernel
+    _BY_ROBOT[robot] = (eps, kernel)
     return kernel

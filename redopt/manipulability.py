@@ -209,7 +209,7 @@ def _compiled_amsi(robot: Robot, q: Any) -> Any:
         return None
     from .amsi_kernel import amsi_kernel
 
-    f = amsi_kernel(robot)
+    f = amsi_kernel(robot, DAMPING_EPS)
     if f is None:
         return None
     value, bound, G = f(arr)

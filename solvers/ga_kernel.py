@@ -29,7 +29,7 @@ from redopt.amsi_kernel import _cholesky_inverse, amsi_expressions, robot_key
 from redopt.compiled import FastFunction, fast
 from redopt.geometry.kernel import _pair_function
 from redopt.geometry.shapes import Shape
-from redopt.manipulability import amsi
+from redopt.manipulability import DAMPING_EPS, amsi
 
 if TYPE_CHECKING:
     from redopt.geometry import World
@@ -155,7 +155,7 @@ class GAKernel:
         n = robot.dof
         q, target, params = ca.SX.sym("q", n), ca.SX.sym("target", 3), ca.SX.sym("params", 3)
         q_rep, err = repair_expressions(robot, q, target, params, iterations)
-        a, bound, _ = amsi_expressions(robot, q_rep)
+        a, bound, _ = amsi_expressions(robot, q_rep, DAMPING_EPS)
         distance, bodies = _distances(world, q_rep)
         f = ca.Function(
             f"ga_kernel_{robot_key(robot)}",

@@ -33,7 +33,7 @@ ROBOTS = {
 @pytest.mark.parametrize("name", ROBOTS)
 def test_amsi_of_one_configuration_equals_the_numpy_value(name):
     robot = ROBOTS[name]()
-    assert amsi_kernel(robot) is not None
+    assert amsi_kernel(robot, DAMPING_EPS) is not None
     Q = robot.random_configurations(np.random.default_rng(21), 300)
     new = np.array([amsi(robot, q) for q in Q])
     old = np.array([amsi(robot, q, kernel=False) for q in Q])
