@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import ConfigError, ValueRangeError
+from .preview import preview_weights
 from .settings import Parameter, Settings, setting
 
 if TYPE_CHECKING:
@@ -138,8 +139,6 @@ class Observation:
     def preview_weights(self, k: Array, interval: float) -> Array:
         """The weights k_i (p,) of previews at ``interval`` under the scenario's ``preview_end``
         rule (:func:`redopt.preview.preview_weights`)."""
-        from .preview import preview_weights
-
         return preview_weights(k, self.preview_in_view(interval, len(k)), self.preview_end)
 
 

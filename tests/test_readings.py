@@ -3,11 +3,13 @@ Eq. (8)'s printed mask, and the gain equivalence of predictive and Multi-Preview
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 
 import casadi as ca
 import numpy as np
 import pytest
+from test_paper_controllers import _planar_scene
 
 import redopt
 from redopt import symbolic
@@ -165,17 +167,7 @@ def test_sampled_loop_roots_give_the_equivalent_gain():
 
 
 def _planar():
-    return scenario_from_dict(
-        {
-            "name": "planar_hold",
-            "robot": {"preset": "planar", "n": 3, "lengths": [0.5, 0.4, 0.3]},
-            "q0_deg": [20, 40, 30],
-            "h": 0.03,
-            "duration": 6.0,
-            "path": {"type": "segment", "start": [0.55, 0.6, 0.0], "end": [0.55, 0.6, 0.0], "duration": 1.0},
-        },
-        "planar_hold",
-    )
+    return dataclasses.replace(_planar_scene(), duration=6.0)  # the planar arm holding its target, 6 s
 
 
 def _pull(cls, kv, sc, q_tilde, interval):
