@@ -29,6 +29,7 @@ __all__ = [
     "amsi_gradient_function",
     "amsip_gradient",
     "combine_gradient",
+    "combine_gradient_symbolic",
     "potential_groups",
 ]
 
@@ -149,6 +150,29 @@ def combine_gradient(
         # g'(d) = d / sigma^2 exp(-d^2 / (2 sigma^2)), times the other links' potentials
         w = [math.prod(g[:i] + g[i + 1 :]) * 2 * d[i] / two_s2 * e[i] for i in live]
         out = out + amsi_value * (np.asarray(w) @ distance_gradients(np.asarray([k[i] for i in live])))
+    return out
+
+
+def combine_gradient_symbolic(
+    sigma: Any, amsi_value: Any, amsi_grad: Any, distance: Any, distance_gradient: Any, groups: LinkGroups
+) -> Any:
+    """The CasADi twin of :func:`combine_gradient` (every pair exact): grad AMSIP (dof x 1 SX) from
+    AMSI, its gradient (dof x 1), the pair distances (K x 1) [m] and their gradients (K x dof)
+    [m/rad]; ``sigma`` [m] a number or a symbol. The same closest pair (the first on ties) and the
+    same arithmetic."""
+    two_s2 = 2 * sigma**2
+    g, dg = [], []
+    for members in groups.members:
+        d, row = distance[members[0]], distance_gradient[members[0], :]
+        for k in members[1:]:
+            closer = distance[k] < d
+            d, row = ca.if_else(closer, distance[k], d), ca.if_else(closer, distance_gradient[k, :], row)
+        e = ca.exp(-(d * d) / two_s2)
+        g.append(ca.if_else(d > 0, 1.0 - e, 0.0))  # flat 0 in contact
+        dg.append(ca.if_else(d > 0, 2 * d / two_s2 * e, 0.0) * row.T)
+    out = math.prod(g) * amsi_grad if g else amsi_grad
+    for i, row in enumerate(dg):
+        out = out + amsi_value * math.prod(g[:i] + g[i + 1 :]) * row
     return out
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import copy
 import tomllib
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -380,27 +381,38 @@ def test_range_sensing_shows_a_body_once_the_hand_is_within_range():
 
 
 def test_qp_dampers_add_the_obstacle_velocity_along_the_normal(rng):
-    from types import SimpleNamespace
+    import casadi as ca
 
     from solvers.qp.collision_dampers import INACTIVE_BOUND, CollisionDampers
 
     K, n = 4, 3
     unit = rng.normal(size=(K, 3, 3))
     unit /= np.linalg.norm(unit, axis=-1, keepdims=True)
-    geo = SimpleNamespace(
-        distance=np.array([0.02, 0.5, 0.05, 0.01]),
-        end_distance=np.array([[0.03, 0.6], [0.5, 0.5], [0.08, 0.2], [0.01, 0.02]]),
-        distance_gradient=rng.normal(size=(K, n)),
-        end_distance_gradient=rng.normal(size=(K, 2, n)),
-        normal=unit[:, 0],
-        end_normal=unit[:, 1:],
-    )
-    v = rng.normal(size=(K, 3)) * 0.1
+    distance = np.array([0.02, 0.5, 0.05, 0.01])
+    end_distance = np.array([[0.03, 0.6], [0.5, 0.5], [0.08, 0.2], [0.01, 0.02]])
+    grad, end_grad = rng.normal(size=(K, n)), rng.normal(size=(K, 2, n))
+    geo = SimpleNamespace(normal=unit[:, 0], end_normal=unit[:, 1:])
+    sym = {
+        "distance": ca.DM(distance),
+        "end_distance": ca.DM(end_distance),
+        "distance_gradient": ca.DM(grad),
+        "start_gradient": ca.DM(end_grad[:, 0]),
+        "end_gradient": ca.DM(end_grad[:, 1]),
+    }
+    rows, bound, active = (np.asarray(x) for x in CollisionDampers.symbolic(sym, 0.1, 0.005, 0.5))
+    # the rows by hand: closest points, then starts, then ends; active below d_i = 0.1 m
+    d = np.concatenate([distance, end_distance[:, 0], end_distance[:, 1]])
+    on = d < 0.1
+    np.testing.assert_array_equal(active.ravel(), on.astype(float))
+    np.testing.assert_allclose(rows, -np.concatenate([grad, end_grad[:, 0], end_grad[:, 1]]) * on[:, None], atol=0)
+    np.testing.assert_allclose(bound.ravel(), np.where(on, np.maximum(0.5 * (d - 0.005) / 0.095, -0.5), 1e9))
     dampers = CollisionDampers(K, n, 0, influence=0.1, safety=0.005, gain=0.5)
-    G0, h0 = dampers.compute(geo).G.copy(), dampers.record.h.copy()
-    G1, h1, active = (x.copy() for x in dampers.compute(geo, v))
+    G0, h0 = (x.copy() for x in dampers.compute(rows, bound.ravel(), active.ravel())[:2])
+    v = rng.normal(size=(K, 3)) * 0.1
+    G1, h1, act = (x.copy() for x in dampers.compute(rows, bound.ravel(), active.ravel(), geo, v))
     normals = np.concatenate([unit[:, 0], unit[:, 1], unit[:, 2]])  # rows: closest point, starts, ends
-    expected = np.where(active, h0 + np.einsum("ki,ki->k", normals, np.concatenate([v, v, v])), INACTIVE_BOUND)
+    expected = np.where(act, h0 + np.einsum("ki,ki->k", normals, np.concatenate([v, v, v])), INACTIVE_BOUND)
+    np.testing.assert_array_equal(act, on)
     np.testing.assert_array_equal(G1, G0)
     np.testing.assert_allclose(h1, expected, atol=1e-15)
 

@@ -164,6 +164,29 @@ def test_objective_is_the_weighted_pull_toward_l(cluttered):
     np.testing.assert_allclose(flat.l, 0.5 * (cluttered.q0 - q), atol=1e-15)
 
 
+@pytest.mark.parametrize("objective", ["amsip", "omega"])
+def test_objective_pull_is_the_index_gradient(objective, cluttered, rng):
+    """l = gain grad I from the compiled kernel: against central differences of the index and,
+    for AMSIP, the numpy analytic gradient (redopt.amsip_gradient)."""
+    from redopt.amsip import amsip
+    from redopt.amsip_gradient import amsi_gradient_function, amsip_gradient
+    from redopt.manipulability import omega
+
+    sc = cluttered
+    r = _reset(sc, objective=objective, gain=1.0, max_speed=100.0)
+    index = (lambda x: amsip(sc.robot, x, sc.world, sc.potential)) if objective == "amsip" else None
+    if index is None:
+        index = lambda x: omega(sc.robot, x)  # noqa: E731
+    grad_fn = amsi_gradient_function(sc)
+    for q in [sc.q0, *(sc.q0 + 0.2 * rng.standard_normal((3, 7)))]:
+        q = np.clip(q, sc.robot.lower, sc.robot.upper)
+        l = r.problem(observe(sc, 0.0, q, q)).l.copy()
+        fd = np.array([(index(q + e) - index(q - e)) / 2e-6 for e in np.eye(7) * 1e-6])
+        np.testing.assert_allclose(l, fd, rtol=1e-4, atol=1e-4 * np.abs(fd).max())
+        if objective == "amsip":
+            np.testing.assert_allclose(l, amsip_gradient(sc, q, amsi_grad=grad_fn), rtol=1e-9, atol=1e-15)
+
+
 def test_problem_does_not_solve_and_step_solves_that_problem(cluttered, monkeypatch):
     r = _reset(cluttered, hold=True)
     obs = observe(cluttered, 0.0, cluttered.q0, cluttered.q0)

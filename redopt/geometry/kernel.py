@@ -38,11 +38,16 @@ then its centre, as ``World.poses_at``), or, for a batched kernel, (B, N, 3, 4) 
 configuration) or (N, 3, 4) (shared). One compile serves every pose; without ``poses`` the world's
 own poses are used. A static world's kernel has the poses as constants, exactly as before, and
 refuses ``poses``.
+
+A kernel built with ``terms`` (:class:`KernelTerms`) computes further outputs of its caller's in the
+same call, from its own expressions and a parameter vector: ``kernel(q, params=p)``, the values in
+``kernel.terms`` (e.g. the QP resolver's rows, ``solvers.qp.terms``).
 """
 
 from __future__ import annotations
 
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -59,7 +64,7 @@ from .segment import sdf_normal_symbolic, segment_argmin_symbolic
 from .shapes import Shape
 from .world import World
 
-__all__ = ["GeometryKernel", "Geometry", "hand_kernel"]
+__all__ = ["GeometryKernel", "Geometry", "KernelTerms", "hand_kernel"]
 
 Array = NDArray[np.float64]
 
@@ -77,6 +82,26 @@ class Geometry(Distances):
     end_distance_gradient: Array
     rotation: Array | None = None
     task_jacobian: Array | None = None
+
+
+Terms = Callable[[Any, Any, dict[str, Any]], dict[str, tuple[Any, tuple[int, ...]]]]
+"""``build(q, params, sym)`` -> {name: (SX expression, shape of its value)}: see :class:`KernelTerms`."""
+
+
+@dataclass(frozen=True)
+class KernelTerms:
+    """Further outputs of a (single-configuration) geometry kernel, computed in its compiled call.
+
+    ``build(q, params, sym)`` gets q (dof x 1 SX), the parameter vector (``params`` x 1 SX) and
+    the kernel's own expressions ``sym``: ``hand`` (3 x 1), ``jacobian`` (3 x dof), ``task_jacobian``
+    (m x dof, the task rows of the 6-row hand Jacobian), ``distance`` (K x 1), ``distance_gradient``
+    (K x dof), ``end_distance`` (K x 2: start, end), ``start_gradient`` and ``end_gradient`` (K x dof),
+    ``normal`` (K x 3) and ``end_normal`` (K x 6: start, end); it returns {name: (SX, shape)}, each
+    value reshaped row-major to ``shape`` in ``GeometryKernel.terms``.
+    """
+
+    params: int
+    build: Terms
 
 
 def _pair_function(kind: type[Shape], n_params: int) -> ca.Function:
@@ -117,7 +142,16 @@ class GeometryKernel:
 
     name = "kernel"
 
-    def __init__(self, world: World, batch: int | None = None, compile: bool = True, label: str | None = None) -> None:
+    def __init__(
+        self,
+        world: World,
+        batch: int | None = None,
+        compile: bool = True,
+        label: str | None = None,
+        terms: KernelTerms | None = None,
+    ) -> None:
+        if terms is not None and batch is not None:
+            raise ValueRangeError("terms: a batched geometry kernel has none")
         robot = world.robot
         n, links, K = robot.dof, robot.links, len(world.pairs)
         self.world, self.batch = world, batch
@@ -187,6 +221,23 @@ class GeometryKernel:
             J6 = ca.vertcat(J_hand, symbolic.angular_jacobian(robot, T, q))
             outputs["rotation"] = _rowmajor(T[-1][:3, :3])
             outputs["task_jacobian"] = _rowmajor(J6[list(robot.task_rows), :])
+        extra: dict[str, tuple[Any, tuple[int, ...]]] = {}
+        params = ca.SX.sym("params", terms.params if terms is not None else 0)
+        if terms is not None:
+            empty = ca.SX(0, n)
+            sym = {
+                "hand": hand,
+                "jacobian": J_hand,
+                "task_jacobian": J6[list(robot.task_rows), :] if pose else J_hand[list(robot.task_rows), :],
+                "distance": outputs["distance"],
+                "distance_gradient": ca.horzcat(*grad).T if K else empty,
+                "end_distance": ca.horzcat(*end_d).T if K else ca.SX(0, 2),
+                "start_gradient": ca.horzcat(*end_grad[0::2]).T if K else empty,
+                "end_gradient": ca.horzcat(*end_grad[1::2]).T if K else empty,
+                "normal": ca.horzcat(*normal).T if K else ca.SX(0, 3),
+                "end_normal": ca.horzcat(*end_n).T if K else ca.SX(0, 6),
+            }
+            extra = terms.build(q, params, sym)
         shapes = {
             "hand": (3,),
             "jacobian": (3, n),
@@ -202,10 +253,16 @@ class GeometryKernel:
             "task_jacobian": (robot.task_dim, n),
         }
         names = list(outputs)
-        if P is None:
-            f = ca.Function("geometry_kernel", [q], [ca.densify(outputs[k]) for k in names], ["q"], names)
-        else:
-            f = ca.Function("geometry_kernel", [q, P], [ca.densify(outputs[k]) for k in names], ["q", "poses"], names)
+        for name, (expr, shape) in extra.items():  # row-major, like the kernel's own matrices
+            outputs[name], shapes[name] = (_rowmajor(expr) if len(shape) == 2 else expr), shape
+        term_names = list(extra)
+        inputs, input_names = [q], ["q"]
+        if P is not None:
+            inputs, input_names = [*inputs, P], [*input_names, "poses"]
+        if terms is not None:
+            inputs, input_names = [*inputs, params], [*input_names, "params"]
+        every = names + term_names
+        f = ca.Function("geometry_kernel", inputs, [ca.densify(outputs[k]) for k in every], input_names, every)
         self._bodies = N
         self._default_poses = world.poses().reshape(N, 12) if self.dynamic else None
         if batch is not None:
@@ -214,9 +271,12 @@ class GeometryKernel:
         # the output buffers never move: shape them once
         outs = self._f.outputs
         if batch is None:
-            views = {k: o.reshape(shapes[k]) for k, o in zip(names, outs, strict=True)}
+            views = {k: o.reshape(shapes[k]) for k, o in zip(names + term_names, outs, strict=True)}
         else:
             views = {k: o.T.reshape((int(batch), *shapes[k])) for k, o in zip(names, outs, strict=True)}
+        self.terms: dict[str, Array] = {k: views.pop(k) for k in term_names}
+        """The values of ``terms`` at the last call (the kernel's buffers), by name."""
+        self._has_params = terms is not None
         exact = np.ones((K,) if batch is None else (int(batch), K), dtype=bool)
         self._geometry = Geometry(pairs=world.pairs, exact=exact, **views)
 
@@ -225,15 +285,21 @@ class GeometryKernel:
         """Whether compiled C runs (else CasADi's virtual machine)."""
         return self._f.compiled
 
-    def __call__(self, q: Any, poses: Any = None) -> Geometry:
+    def __call__(self, q: Any, poses: Any = None, params: Any = None) -> Geometry:
         """The geometry at q (dof,), or at a batch (B, dof) for a batched kernel (its buffers);
-        ``poses``: the bodies' poses of a dynamic world's kernel (see the module docstring)."""
-        if not self.dynamic:
-            if poses is not None:
-                raise ValueRangeError("poses: this kernel's world is static (its poses are compiled in)")
-            self._f(q if self.batch is None else np.asarray(q).T)
-            return self._geometry
-        self._f(q if self.batch is None else np.asarray(q).T, self._pose_input(poses))
+        ``poses``: the bodies' poses of a dynamic world's kernel (see the module docstring);
+        ``params``: the parameter vector of a kernel built with ``terms`` (their values in
+        :attr:`terms`)."""
+        args = [q if self.batch is None else np.asarray(q).T]
+        if self.dynamic:
+            args.append(self._pose_input(poses))
+        elif poses is not None:
+            raise ValueRangeError("poses: this kernel's world is static (its poses are compiled in)")
+        if self._has_params:
+            if params is None:
+                raise ValueRangeError("params: this kernel was built with terms: give their parameters")
+            args.append(params)
+        self._f(*args)
         return self._geometry
 
     def _pose_input(self, poses: Any) -> Array:

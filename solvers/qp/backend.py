@@ -70,9 +70,10 @@ class Backend(abc.ABC):
             return _RAISED
         if x is None:
             return _NO_SOLUTION
-        if not np.all(np.isfinite(x)):
+        x = np.asarray(x, dtype=float)
+        if not np.isfinite(x).all():
             return _NON_FINITE
-        return Solution(np.asarray(x, dtype=float), SOLVED)
+        return Solution(x, SOLVED)
 
     @abc.abstractmethod
     def _solve(self, problem: Problem) -> Array | None:

@@ -17,6 +17,9 @@ speed, one coming closer demands that the link retreat).
 
 from __future__ import annotations
 
+from typing import Any
+
+import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
@@ -46,7 +49,6 @@ class CollisionDampers:
     def __init__(self, pairs: int, dof: int, slacks: int, influence: float, safety: float, gain: float) -> None:
         self.influence, self.safety, self.gain = influence, safety, gain
         self._K, self._n = pairs, dof
-        self._dist = np.zeros(3 * pairs)
         self._record = Inequalities(
             G=np.zeros((3 * pairs, dof + slacks)), h=np.zeros(3 * pairs), active=np.zeros(3 * pairs, dtype=bool)
         )
@@ -56,21 +58,38 @@ class CollisionDampers:
         """The arrays :meth:`compute` fills (all rows zero and inactive before the first call)."""
         return self._record
 
-    def compute(self, geo: Geometry, velocity: Array | None = None) -> Inequalities:
-        """The rows at the configuration of ``geo`` (the kernel's distances and gradients);
-        ``velocity`` (K, 3): each pair's body velocity [m/s] (a dynamic scene), else none."""
-        K, n = self._K, self._n
-        dist, (G, h, active) = self._dist, self._record
-        dist[:K] = geo.distance
-        dist[K:] = geo.end_distance.T.ravel()
-        G[:K, :n] = geo.distance_gradient
-        G[K:, :n] = geo.end_distance_gradient.transpose(1, 0, 2).reshape(2 * K, n)
-        np.less(dist, self.influence, out=active)
-        G[:, :n] *= np.where(active, -1.0, 0.0)[:, None]  # n^T J = -d distance / dq
-        ratio = (dist - self.safety) / (self.influence - self.safety)
-        h[:] = np.where(active, np.maximum(self.gain * ratio, -self.gain), INACTIVE_BOUND)
+    @property
+    def params(self) -> tuple[float, float, float]:
+        """(d_i [m], d_s [m], xi [m/s]), the parameters of :meth:`symbolic`."""
+        return self.influence, self.safety, self.gain
+
+    @staticmethod
+    def symbolic(sym: dict[str, Any], influence: Any, safety: Any, gain: Any) -> tuple[Any, Any, Any]:
+        """SX (rows (3 K x dof) n^T J_p, 0 where inactive; bounds (3 K) [m/s]; active (3 K), 1 or 0)
+        from a geometry kernel's expressions ``sym`` (``KernelTerms``) and the settings (numbers
+        or symbols)."""
+        n = sym["distance_gradient"].shape[1]
+        dist = ca.vertcat(sym["distance"], sym["end_distance"][:, 0], sym["end_distance"][:, 1])
+        grads = ca.vertcat(sym["distance_gradient"], sym["start_gradient"], sym["end_gradient"])
+        active = ca.if_else(dist < influence, 1.0, 0.0)
+        rows = -grads * ca.repmat(active, 1, n)  # n^T J = -d distance / dq
+        ratio = (dist - safety) / (influence - safety)
+        bound = ca.if_else(dist < influence, ca.fmax(gain * ratio, -gain), INACTIVE_BOUND)
+        return rows, bound, active
+
+    def compute(
+        self, rows: Array, bound: Array, active: Array, geo: Geometry | None = None, velocity: Array | None = None
+    ) -> Inequalities:
+        """The rows from :meth:`symbolic`'s values; in a dynamic scene ``velocity`` (K, 3), each
+        pair's body velocity [m/s], adds n^T v_o to the active bounds (the normals from ``geo``)."""
+        G, h, act = self._record
+        G[:, : self._n] = rows
+        h[:] = bound
+        np.greater(active, 0.5, out=act)
         if velocity is not None:
+            if geo is None:
+                raise ValueError("CollisionDampers.compute: a body's velocity needs the geometry's normals")
             v = np.asarray(velocity, dtype=float)
             normals = np.concatenate([geo.normal, geo.end_normal[:, 0], geo.end_normal[:, 1]])  # rows' order
-            h += np.where(active, np.einsum("ki,ki->k", normals, np.concatenate([v, v, v])), 0.0)
+            h += np.where(act, np.einsum("ki,ki->k", normals, np.concatenate([v, v, v])), 0.0)
         return self._record

@@ -12,6 +12,9 @@ docs/resolvers.md). The slack has the finite box +-``SLACK_BOUND`` m/s.
 
 from __future__ import annotations
 
+from typing import Any
+
+import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
@@ -40,8 +43,7 @@ class JointDampers:
     def __init__(self, robot: Robot, slacks: int, influence: float, margin: float, gain: float) -> None:
         self.influence, self.margin, self.gain = influence, margin, gain
         n = robot.dof
-        self._lower, self._upper = robot.lower.tolist(), robot.upper.tolist()
-        self._vmax = robot.velocity_limit.tolist()
+        self._n = n
         lb = np.r_[np.zeros(n), np.full(slacks, -SLACK_BOUND)]
         ub = np.r_[np.zeros(n), np.full(slacks, SLACK_BOUND)]
         self._record = Bounds(lb=lb, ub=ub)
@@ -51,14 +53,26 @@ class JointDampers:
         """The arrays :meth:`compute` fills."""
         return self._record
 
-    def compute(self, q: Array) -> Bounds:
-        """The bounds at q (n,) [rad]. Scalar arithmetic: cheaper than numpy calls for a few joints."""
-        ri, rm, gain = self.influence, self.margin, self.gain
+    @property
+    def params(self) -> tuple[float, float, float]:
+        """(rho_i [rad], rho_s [rad], xi_q [rad/s]), the parameters of :meth:`symbolic`."""
+        return self.influence, self.margin, self.gain
+
+    @staticmethod
+    def symbolic(robot: Robot, q: Any, influence: Any, margin: Any, gain: Any) -> tuple[Any, Any]:
+        """SX (lower, upper) bounds on q_dot (dof x 1) [rad/s] at q (the module docstring's
+        formulas; the settings numbers or symbols)."""
+        lower, upper = ca.DM(np.asarray(robot.lower, dtype=float)), ca.DM(np.asarray(robot.upper, dtype=float))
+        vmax = ca.DM(np.asarray(robot.velocity_limit, dtype=float))
+        up, down = upper - q, q - lower
+        u = ca.if_else(up < influence, ca.fmin(vmax, gain * (up - margin) / (influence - margin)), vmax)
+        d = ca.if_else(down < influence, ca.fmin(vmax, gain * (down - margin) / (influence - margin)), vmax)
+        u = ca.fmin(ca.fmax(u, -vmax), vmax)
+        return ca.fmin(ca.fmax(-d, -vmax), u), u
+
+    def compute(self, lower: Array, upper: Array) -> Bounds:
+        """The bounds from :meth:`symbolic`'s values (dof,) [rad/s] (the slack's box stays)."""
         lb, ub = self._record
-        for j, (qj, lo, hi, v) in enumerate(zip(q.tolist(), self._lower, self._upper, self._vmax, strict=True)):
-            up, down = hi - qj, qj - lo
-            u = min(v, gain * (up - rm) / (ri - rm)) if up < ri else v
-            d = min(v, gain * (down - rm) / (ri - rm)) if down < ri else v
-            u = min(max(u, -v), v)
-            ub[j], lb[j] = u, min(max(-d, -v), u)
+        lb[: self._n] = lower
+        ub[: self._n] = upper
         return self._record

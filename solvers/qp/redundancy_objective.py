@@ -17,11 +17,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from redopt import symbolic
-from redopt.amsip_gradient import amsi_gradient_function, combine_gradient, potential_groups
-from redopt.compiled import fast
+from redopt.amsip_gradient import _SQRT_EPS, combine_gradient_symbolic
 from redopt.errors import ConfigError
-from redopt.geometry import Geometry
-from redopt.manipulability import damping
+from redopt.geometry.pairs import LinkGroups
 from redopt.scenario import Scenario
 from solvers.qp.problem import Objective
 
@@ -55,21 +53,11 @@ class RedundancyObjective:
     ) -> None:
         robot = scenario.robot
         n, m = robot.dof, len(robot.task_rows)
+        if objective == "amsip" and scenario.potential.combine != "product":
+            raise ConfigError("qp: objective 'amsip' supports the AMSIP combine mode 'product' only")
         self.scenario, self.objective = scenario, objective
         self.gain, self.max_speed, self.posture_gain = gain, max_speed, posture_gain
         self.velocity_weight = velocity_weight
-        self._grad: Any = None
-        if objective == "amsip":
-            if scenario.potential.combine != "product":
-                raise ConfigError("qp: objective 'amsip' supports the AMSIP combine mode 'product' only")
-            self._grad = fast(amsi_gradient_function(scenario), label=f"the AMSI gradient of {robot.name}")
-        elif objective == "omega":
-            qs = ca.SX.sym("q", n)
-            w = symbolic.omega(robot, qs, sqrt_eps=1e-9)  # finite gradient at a singularity
-            self._grad = fast(
-                ca.Function("omega_grad", [qs], [w, ca.gradient(w, qs)]), label=f"the omega gradient of {robot.name}"
-            )
-        self._groups = potential_groups(scenario.world, scenario.potential.exempt_target_links)
         self._n = n
         P = np.diag(np.r_[np.full(n, velocity_weight), np.full(m, slack_weight)])
         self._record = Objective(P=P, c=np.zeros(n + m), l=np.zeros(n))
@@ -79,19 +67,33 @@ class RedundancyObjective:
         """The arrays :meth:`compute` fills."""
         return self._record
 
-    def compute(self, q: Array, J: Array, geo: Geometry) -> Objective:
-        """The objective at q, with J the task rows of the hand Jacobian (m, n) [m/rad] and geo
-        the kernel's geometry at q (AMSIP's distances and their gradients)."""
+    @property
+    def uses_index(self) -> bool:
+        """Whether l has an index gradient (an objective and a positive gain)."""
+        return self.objective != "none" and self.gain > 0
+
+    def symbolic(self, q: Any, lambda2: Any, sigma: Any, sym: dict[str, Any], groups: LinkGroups | None) -> Any:
+        """SX grad I (dof x 1) at q from a geometry kernel's expressions ``sym`` (``KernelTerms``):
+        AMSIP (the smooth AMSI with the pseudo-inverse damping ``lambda2``, the potential of width
+        ``sigma`` [m] over ``groups``, None: no pairs), omega, or 0."""
+        robot = self.scenario.robot
+        if self.objective == "amsip":
+            a = symbolic.amsi(robot, q, sqrt_eps=_SQRT_EPS, damping2=lambda2)
+            grad = ca.gradient(a, q)
+            if groups is not None and len(groups):
+                grad = combine_gradient_symbolic(sigma, a, grad, sym["distance"], sym["distance_gradient"], groups)
+            return grad
+        if self.objective == "omega":
+            w = symbolic.omega(robot, q, sqrt_eps=1e-9)  # finite gradient at a singularity
+            return ca.gradient(w, q)
+        return ca.SX.zeros(robot.dof)
+
+    def compute(self, q: Array, index_gradient: Array) -> Objective:
+        """The objective at q (dof,) [rad] from grad I there (:meth:`symbolic`'s value)."""
         rec = self._record
         l = rec.l
-        if self._grad is not None and self.gain > 0:
-            if self.objective == "amsip":
-                a, ga = self._grad(q, damping(J @ J.T))
-                grad = geo.distance_gradient
-                g = combine_gradient(self.scenario, float(a[0]), ga, geo.distance, None, grad.__getitem__, self._groups)
-            else:
-                g = self._grad(q)[1]
-            np.multiply(g, self.gain, out=l)
+        if self.uses_index:
+            np.multiply(index_gradient, self.gain, out=l)
             norm = np.linalg.norm(l)
             if norm > self.max_speed:
                 l *= self.max_speed / norm

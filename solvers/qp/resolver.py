@@ -12,8 +12,9 @@ Jacobian and appends omega_d + Kp e_R to the right-hand side (``HandTask``); the
 objective's P and the law handed to the simulator have m entries or rows likewise.
 ``QP.problem(obs)`` builds this :class:`~solvers.qp.problem.Problem` from the pieces without
 solving it; ``step`` solves it with the backend adapter (``make_backend``: DAQP and OSQP native,
-every other installed solver through qpsolvers). Kinematics, distances and the rows n^T J come
-from one call of the compiled geometry kernel (``redopt.geometry.kernel``). A failed solve (status 1 no
+every other installed solver through qpsolvers). Kinematics, distances, the index gradient and
+the dampers' rows come from one call of the compiled geometry kernel (``redopt.geometry.kernel``
+with the terms of ``solvers.qp.terms``). A failed solve (status 1 no
 solution, 2 non-finite, 3 the backend raised) falls back to the damped pseudo-inverse tracking
 step plus the clipped redundancy term, counted in ``Command.info["qp_fallback"]``. By default
 (``hold=False``) the command is a feedback law that equals the QP's q_dot at t and keeps the hand
@@ -22,13 +23,15 @@ feedback alive at the RK4 stages (see ``hold``).
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import numpy as np
 import qpsolvers
 
 from redopt.errors import UnknownNameError
-from redopt.geometry import Geometry, GeometryKernel, World
+from redopt.geometry import GeometryKernel, World
+from redopt.manipulability import damping
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import KP_SETTING, Command, Observation, Resolver, setting
 from redopt.scenario import Scenario
@@ -42,6 +45,7 @@ from solvers.qp.osqp_backend import OSQPBackend
 from solvers.qp.problem import Problem
 from solvers.qp.qpsolvers_backend import QpsolversBackend
 from solvers.qp.redundancy_objective import RedundancyObjective
+from solvers.qp.terms import qp_params, qp_terms
 
 __all__ = ["QP", "installed_backends", "make_backend", "NATIVE_BACKENDS"]
 
@@ -158,44 +162,57 @@ class QP(Resolver):
             self.velocity_weight,
             self.slack_weight,
         )
-        # kinematics, distances, normals and Jacobians in one compiled call (redopt.geometry.kernel)
-        needs_geometry = K and (self.collisions or (self.objective == "amsip" and self.gain > 0))
-        self._kernel = GeometryKernel(
-            world if needs_geometry else World(robot, (), source=world.source),
-            label=f"the QP's {'geometry' if needs_geometry else 'kinematics'} kernel for {scenario.name!r}",
-        )
         self._task = HandTask(n, robot.task_rows, self._kp)
         self._joint_dampers = JointDampers(robot, m, self.joint_influence, self.joint_margin, self.joint_gain)
         self._collision_dampers = CollisionDampers(
             K, n, m, self.influence_distance, self.safety_distance, self.collision_gain
         )
+        # kinematics, distances, the index gradient and the dampers in one compiled call (solvers.qp.terms)
+        needs_geometry = bool(K) and (self.collisions or (self.objective == "amsip" and self.gain > 0))
+        self._kernel = GeometryKernel(
+            world if needs_geometry else World(robot, (), source=world.source),
+            label=f"the QP's {'geometry' if needs_geometry else 'kinematics'} kernel for {scenario.name!r}",
+            terms=qp_terms(scenario, self._objective, needs_geometry, self.collisions),
+        )
+        self._params = qp_params(scenario.potential.sigma, self._collision_dampers.params, self._joint_dampers.params)
+        self._damped = self._objective.uses_index and self.objective == "amsip"
         self._problem = Problem.assemble(
             self._objective.record, self._task.record, self._joint_dampers.record, self._collision_dampers.record
         )
         self._backend = make_backend(self.backend, self._problem)
+        self._vmax = robot.velocity_limit.copy()
+        self._vmin = -self._vmax
         self._fallbacks = 0
 
     # -- each period --------------------------------------------------------------------------
     def problem(self, obs: Observation) -> Problem:
         """The QP at ``obs`` (after ``reset``), built but not solved. Its arrays are the
         resolver's buffers, overwritten by the next call or step (``Problem.copy`` keeps one)."""
-        q = obs.q
+        q, p, kernel = obs.q, self._params, self._kernel
         # a dynamic scene: the bodies as seen at t (the kernel takes their poses as parameters)
-        geo: Geometry = self._kernel(q, obs.body_poses) if obs.dynamic and self._kernel.dynamic else self._kernel(q)
+        poses = obs.body_poses if obs.dynamic and kernel.dynamic else None
+        geo = kernel(q, poses, p)
+        terms = kernel.terms
+        if self._damped:  # AMSI with the pseudo-inverse's damping near a singularity: a second call
+            lam2 = float(damping(terms["gram"]))
+            if lam2:
+                p[0] = lam2
+                geo = kernel(q, poses, p)
+                p[0] = 0.0
         # a pose task's kernel has the task rows of the 6-row Jacobian (m, n) and the hand rotation
         J = geo.jacobian[self._rows] if geo.task_jacobian is None else geo.task_jacobian
-        self._objective.compute(q, J, geo)
+        self._objective.compute(q, terms["index_gradient"])
         self._task.compute(obs, J, geo.hand, geo.rotation)
-        self._joint_dampers.compute(q)
+        self._joint_dampers.compute(terms["lower"], terms["upper"])
         if self.collisions and self._K:
-            self._collision_dampers.compute(geo, obs.pair_velocity())
+            self._collision_dampers.compute(terms["rows"], terms["bound"], terms["active"], geo, obs.pair_velocity())
         return self._problem
 
     def step(self, obs: Observation) -> Command:
-        robot, q, n = self.robot, obs.q, self._n
+        q, n = obs.q, self._n
         problem = self.problem(obs)
         x, status = self._backend.solve(problem)
-        info = {"qp_fallback": 0, "qp_active_collisions": int(problem.active.sum()), "qp_slack_norm": 0.0}
+        info = {"qp_fallback": 0, "qp_active_collisions": int(np.count_nonzero(problem.active)), "qp_slack_norm": 0.0}
         if x is None:
             self._fallbacks += 1
             l = problem.l
@@ -203,14 +220,13 @@ class QP(Resolver):
             info["qp_fallback"] = 1
         else:
             qdot = x[:n]
-            info["qp_slack_norm"] = float(np.linalg.norm(x[n:]))
+            slack = x[n:]
+            info["qp_slack_norm"] = math.sqrt(float(slack @ slack))
         info["qp_fallbacks_total"] = self._fallbacks
         info["qp_status"] = status
-        vmax = robot.velocity_limit
-        qdot = np.clip(qdot, -vmax, vmax)
+        qdot = np.minimum(np.maximum(qdot, self._vmin), self._vmax)  # a fresh array
         if self.hold or x is None:
             return Command(qdot=qdot, info=info)
-        slack = x[n:].copy()
         # at (t, q(t)) the law equals the QP's q_dot (J q_dot + slack = task): returned as is
-        law = ResolvedRateLaw(obs, self._kp, lambda t, qq: qdot, task_offset=slack, at_start=qdot)
+        law = ResolvedRateLaw(obs, self._kp, lambda t, qq: qdot, task_offset=x[n:].copy(), at_start=qdot)
         return Command(law=law, info=info)
