@@ -13,9 +13,11 @@ and 0 in contact. Options: ``combine="mean"`` (AMSI times the weighted mean of g
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
+import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
@@ -35,6 +37,7 @@ __all__ = [
     "amsip_from_distances",
     "amsip",
     "COMBINE_MODES",
+    "amsip_symbolic",
 ]
 
 Array = NDArray[np.float64]
@@ -101,6 +104,27 @@ def potential_distances(world: World, distance: Array, options: PotentialOptions
 def amsip_from_distances(world: World, amsi_value: Array, distance: Array, options: PotentialOptions) -> Array:
     """AMSIP from AMSI (...) and the pair distances (..., K) of the same configurations."""
     return combine(amsi_value, potential_distances(world, distance, options), options)
+
+
+def amsip_symbolic(world: World, amsi_value: Any, distance: Any, options: PotentialOptions, sigma: Any) -> Any:
+    """The CasADi twin of :func:`amsip_from_distances` for one configuration: AMSIP (SX) from AMSI
+    and the pair distances (K x 1 SX) [m], with the potential's width ``sigma`` [m] a number or a
+    symbol (the options' own sigma is not read); the same per-link minimum (over the pairs
+    :func:`potential_distances` keeps), potential and combination."""
+    mask = world.pair_mask(exclude_target_links=options.exempt_target_links)
+    links = world.pairs.link
+    g = []
+    for li in sorted({int(links[k]) for k in range(len(links)) if mask[k]}):
+        members = [k for k in range(len(links)) if mask[k] and links[k] == li]
+        d = distance[members[0]]
+        for k in members[1:]:
+            d = ca.fmin(d, distance[k])
+        g.append(ca.if_else(d > 0, -ca.expm1(-(d * d) / (2 * sigma * sigma)), 0.0))
+    if options.combine == "product":
+        return amsi_value * math.prod(g)
+    if options.combine == "mean":
+        return amsi_value * (sum(g) / len(g) if g else np.nan)
+    return amsi_value - options.weight * sum(1.0 - x for x in g)
 
 
 def amsip(

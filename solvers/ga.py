@@ -29,10 +29,10 @@ __all__ = ["GAOptions", "GASettings", "GAStep", "OneStepGA"]
 Array = NDArray[np.float64]
 Fitness = Callable[[Array], Array]
 """AMSIP-like score of configurations (..., dof) -> (...)."""
-BatchEvaluation = Callable[[Array, Array, float, float], tuple[Array, Array, Array]]
-"""(Q (B, dof), targets (B, 3), tol, damping) -> (repaired Q, hand error (B,), fitness (B,)): the
-repair of ``solve_position`` and the fitness of every repaired individual in one call (e.g.
-``solvers.ga_kernel.GAKernel``)."""
+BatchEvaluation = Callable[[Array, Array, float, float, float], tuple[Array, Array]]
+"""(Q (B, dof), targets (B, 3), tol, damping, hand_tolerance) -> (repaired Q, fitness (B,)): the
+repair of ``solve_position`` and the fitness of every repaired individual, 0 for one off its
+target or beyond a joint limit, in one call (e.g. ``solvers.ga_kernel.GAKernel``)."""
 
 
 class GAOptions(Settings):
@@ -172,9 +172,9 @@ class OneStepGA:
         score; returns (repaired Q, fitness)."""
         tgt = np.broadcast_to(targets[:, None, :], Q.shape[:-1] + (3,))
         if rotations is None and self.batch is not None:
-            Qr, err, score = self.batch(Q.reshape(-1, Q.shape[-1]), tgt.reshape(-1, 3), 1e-7, self.s.ik_damping)
-            ok = (err < self.s.hand_tolerance) & self.robot.within_limits(Qr)
-            return Qr.reshape(Q.shape), np.where(ok, score, 0.0).reshape(Q.shape[:-1])
+            s = self.s
+            Qr, fit = self.batch(Q.reshape(-1, Q.shape[-1]), tgt.reshape(-1, 3), 1e-7, s.ik_damping, s.hand_tolerance)
+            return Qr.reshape(Q.shape), fit.reshape(Q.shape[:-1])
         if rotations is None:
             res = solve_position(
                 self.robot, tgt, Q, iterations=self.s.ik_iterations, tol=1e-7, damping=self.s.ik_damping

@@ -2,11 +2,12 @@
 
 For every individual of the P populations of N: the damped-least-squares repair onto its hand
 target (the arithmetic of :func:`redopt.ik.solve_position`, its iterations unrolled: an individual
-that has converged stays put), AMSI of the repaired configuration (:mod:`redopt.amsi_kernel`) and
-the exact SDF distance of every link-body pair (the geometry kernel's, ``World.distances_batch(
-method="analytic")``), as a CasADi map over the P N individuals. The potential, the tolerances and
-the masking stay in numpy (:meth:`GAKernel.__call__`); an individual whose pseudo-inverse the numpy
-AMSI would damp gets the numpy value.
+that has converged stays put), AMSI of the repaired configuration (:mod:`redopt.amsi_kernel`), the
+exact SDF distance of every link-body pair (the geometry kernel's, ``World.distances_batch(
+method="analytic")``), and the fitness: AMSIP (:func:`redopt.amsip.amsip_symbolic`), 0 for an
+individual off its target or beyond a joint limit; as a CasADi map over the P N individuals. An
+individual whose pseudo-inverse the numpy AMSI would damp gets the numpy values
+(:meth:`GAKernel.__call__`).
 
 The values equal the numpy evaluation's to round-off, not bit for bit: the GA is chaotic (which
 individual wins can turn on the last bit), so a run differs from the numpy path's
@@ -17,7 +18,6 @@ within a process, one kernel). Position tasks only: a pose task's GA keeps the n
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import casadi as ca
@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 
 from redopt import symbolic
 from redopt.amsi_kernel import _cholesky_inverse, amsi_expressions, robot_key
+from redopt.amsip import PotentialOptions, amsip_from_distances, amsip_symbolic
 from redopt.compiled import FastFunction, fast
 from redopt.geometry.kernel import _pair_function
 from redopt.geometry.shapes import Shape
@@ -38,9 +39,7 @@ if TYPE_CHECKING:
 __all__ = ["GAKernel", "repair_expressions"]
 
 Array = NDArray[np.float64]
-_KERNELS: dict[tuple[Any, ...], FastFunction] = {}  # per robot, pair structure, batch, iterations
-Score = Callable[[Array, Array], Array]
-"""AMSIP of configurations from their AMSI (B,) and pair distances (B, K)."""
+_KERNELS: dict[tuple[Any, ...], FastFunction] = {}  # per robot, pair structure, potential, batch, iterations
 
 
 def repair_expressions(robot: Robot, q: Any, target: Any, params: Any, iterations: int) -> tuple[Any, Any]:
@@ -127,42 +126,50 @@ def _linear_jacobian(robot: Robot, T: list[Any]) -> Any:
 
 
 class GAKernel:
-    """Repair, AMSI and pair distances of ``batch`` individuals of ``world``'s robot in one call.
+    """Repair, AMSI, pair distances and fitness of ``batch`` individuals of ``world``'s robot in one call.
 
     Args:
         world: The robot and bodies.
         batch: Individuals per call (P N).
         iterations: Repair iterations (``GASettings.ik_iterations``).
-        score: The fitness (AMSIP) from AMSI (B,) and the pair distances (B, K).
+        potential: AMSIP's potential (its sigma is a parameter of the compiled code, its combine
+            mode and exempt links part of it).
         label: What it is, in words, for the line announcing its compile.
     """
 
-    def __init__(self, world: World, batch: int, iterations: int, score: Score, label: str | None = None) -> None:
+    def __init__(
+        self, world: World, batch: int, iterations: int, potential: PotentialOptions, label: str | None = None
+    ) -> None:
         robot = world.robot
-        self.robot, self.world, self.batch, self.score = robot, world, int(batch), score
-        self._params = np.zeros(3)
+        self.robot, self.world, self.batch, self.potential = robot, world, int(batch), potential
+        self._params = np.zeros(5)
         self._f: FastFunction
         self._bodies = _body_values(world)
         links = [(li, lk.start, lk.end, lk.radius, lk.points) for li, lk in enumerate(robot.links)]
         structure = [
             (li, type(world.bodies[bi].shape).kind, len(world.bodies[bi].shape.params)) for li, bi in world.pairs
         ]
-        key = (robot_key(robot), repr(links), repr(structure), self.batch, iterations)
+        mask = world.pair_mask(exclude_target_links=potential.exempt_target_links).tolist()
+        scored = (potential.combine, potential.weight, mask)
+        key = (robot_key(robot), repr(links), repr(structure), repr(scored), self.batch, iterations)
         cached = _KERNELS.get(key)
         if cached is not None:
             self._f = cached
             return
         n = robot.dof
-        q, target, params = ca.SX.sym("q", n), ca.SX.sym("target", 3), ca.SX.sym("params", 3)
+        q, target, params = ca.SX.sym("q", n), ca.SX.sym("target", 3), ca.SX.sym("params", 5)
         q_rep, err = repair_expressions(robot, q, target, params, iterations)
         a, bound, _ = amsi_expressions(robot, q_rep, DAMPING_EPS)
         distance, bodies = _distances(world, q_rep)
+        within = ca.logic_and(ca.mmin(q_rep - ca.DM(robot.lower)) >= 0, ca.mmin(ca.DM(robot.upper) - q_rep) >= 0)
+        ok = ca.logic_and(err < params[3], within)
+        fitness = ca.if_else(ok, amsip_symbolic(world, a, distance, potential, params[4]), 0.0)
         f = ca.Function(
             f"ga_kernel_{robot_key(robot)}",
             [q, target, params, bodies],
-            [q_rep, err, a, bound, distance],
+            [q_rep, fitness, ca.if_else(ok, 1.0, 0.0), bound, distance],
             ["q", "target", "params", "bodies"],
-            ["q_repaired", "error", "amsi", "bound", "distance"],
+            ["q_repaired", "fitness", "ok", "bound", "distance"],
             {"cse": True},
         )
         mapped = f.map(f"ga_kernel_{self.batch}", "serial", self.batch, [2, 3], [])
@@ -176,15 +183,18 @@ class GAKernel:
         return self._f.compiled
 
     def __call__(
-        self, Q: Array, targets: Array, tol: float, damping: float, max_step: float = 0.3
-    ) -> tuple[Array, Array, Array]:
-        """(repaired Q (B, dof), hand error (B,) [m], score (B,)) of Q (B, dof) [rad] and the targets
-        (B, 3) [m]: the repair of ``solve_position(robot, targets, Q, iterations, tol, damping,
-        max_step)`` and the score of every repaired individual (fresh arrays)."""
-        self._params[:] = (tol, damping, max_step)
-        q_rep, err, a, bound, dist = self._f(Q.T, targets.T, self._params, self._bodies)
-        q_rep, err, a = q_rep.T.copy(), err.ravel().copy(), a.ravel().copy()
+        self, Q: Array, targets: Array, tol: float, damping: float, hand_tolerance: float, max_step: float = 0.3
+    ) -> tuple[Array, Array]:
+        """(repaired Q (B, dof), fitness (B,)) of Q (B, dof) [rad] and the targets (B, 3) [m]: the
+        repair of ``solve_position(robot, targets, Q, iterations, tol, damping, max_step)``, and
+        AMSIP of each repaired individual whose hand is within ``hand_tolerance`` [m] of its
+        target and whose joints are within their limits, else 0 (fresh arrays)."""
+        self._params[:] = (tol, damping, max_step, hand_tolerance, self.potential.sigma)
+        q_rep, fitness, ok, bound, dist = self._f(Q.T, targets.T, self._params, self._bodies)
+        q_rep, fitness = q_rep.T.copy(), fitness.ravel().copy()
         risky = ~(bound.ravel() <= 1.0)
         if risky.any():  # the numpy AMSI (damped near a singularity) for these few
-            a[risky] = amsi(self.robot, q_rep[risky])
-        return q_rep, err, self.score(a, dist.T)
+            a = amsi(self.robot, q_rep[risky])
+            score = amsip_from_distances(self.world, a, dist.T[risky], self.potential)
+            fitness[risky] = np.where(ok.ravel()[risky] > 0.5, score, 0.0)
+        return q_rep, fitness

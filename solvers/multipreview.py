@@ -127,7 +127,7 @@ class PreviewResolver(Resolver, GAOptions):
                 world,
                 self.count * self.population,
                 self.ga_settings.ik_iterations,
-                lambda a, d: amsip_from_distances(world, a, d, opts),
+                opts,
                 label=f"the GA kernel of {scenario.name} ({self.count} x {self.population} individuals)",
             )
         self.ga = OneStepGA(scenario.robot, fitness, self.count, self.ga_settings, rng, batch)

@@ -5,6 +5,7 @@ resolver's compiled AMSIP gradient. No timing here (benchmarks/ has it)."""
 from __future__ import annotations
 
 import math
+import warnings
 from fractions import Fraction
 
 import numpy as np
@@ -13,7 +14,7 @@ import pytest
 import redopt
 from redopt import compiled, presets
 from redopt.amsi_kernel import amsi_kernel
-from redopt.amsip import amsip
+from redopt.amsip import PotentialOptions, amsip
 from redopt.amsip_gradient import amsip_gradient
 from redopt.manipulability import DAMPING_EPS, amsi, avoidance_volumes
 
@@ -121,6 +122,44 @@ def test_the_ga_kernel_equals_the_numpy_evaluation(straight):
     assert np.array_equal(fa > 0, fb > 0) and np.mean(fa > 0) > 0.3
     np.testing.assert_allclose(fb, fa, rtol=1e-10, atol=0)
     assert MultiPreview(kernel="numpy").kernel == "numpy"
+
+
+@pytest.mark.parametrize(
+    "potential",
+    [
+        PotentialOptions(combine="mean", exempt_target_links=("forearm",)),
+        PotentialOptions(combine="additive", sigma=0.1),
+    ],
+    ids=["mean-exempt", "additive"],
+)
+def test_the_ga_kernel_scores_every_potential_as_numpy(potential, straight, monkeypatch):
+    """The kernel's fitness (CasADi's VM here: the same expressions as the compiled code) against
+    the numpy repair and AMSIP under the other combine modes, an exempt link and another sigma."""
+    from redopt.amsip import amsip_from_distances
+    from redopt.ik import solve_position
+    from solvers.ga_kernel import GAKernel
+
+    monkeypatch.setenv("REDOPT_COMPILE", "0")
+    robot, world = straight.robot, straight.world
+    Q = np.clip(straight.q0 + np.random.default_rng(4).normal(0, 0.4, (12, 7)), robot.lower, robot.upper)
+    targets = np.repeat(straight.trajectory.preview(1.0, 0.3, 3)[0], 4, axis=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # "no C compiler (or REDOPT_COMPILE=0)": the VM, on purpose
+        kernel = GAKernel(world, 12, 3, potential)
+    assert not kernel.compiled
+    Qr, fit = kernel(Q, targets, 1e-7, 0.05, 1e-3)
+    res = solve_position(robot, targets, Q, iterations=3, tol=1e-7, damping=0.05)
+    ok = (res.error < 1e-3) & robot.within_limits(res.q)
+    expected = np.where(
+        ok,
+        amsip_from_distances(
+            world, redopt.amsi(robot, res.q), world.distances_batch(res.q, method="analytic"), potential
+        ),
+        0.0,
+    )
+    np.testing.assert_allclose(Qr, res.q, rtol=0, atol=1e-12)
+    assert ok.any() and (~ok).any()
+    np.testing.assert_allclose(fit, expected, rtol=1e-10, atol=1e-300)
 
 
 @needs_compiler
