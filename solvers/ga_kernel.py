@@ -86,28 +86,48 @@ def _body_values(world: World) -> Array:
     return np.concatenate(values) if values else np.zeros(0)
 
 
-def _distances(world: World, q: Any) -> tuple[Any, Any]:
-    """SX signed distances (K x 1) [m] of every pair at q (the geometry kernel's pair functions)
-    and the SX vector of the bodies' data they read (:func:`_body_values`): inputs, so that the
-    perturbed instances of a scene share one compiled kernel."""
+def _pair_distance(kind: type[Shape], n_params: int) -> ca.Function:
+    """(a, b, R, c, params, radius) -> signed capsule-body distance [m] of one pair of a shape kind
+    (a, b the link's segment ends, R, c the body's rotation and centre, world frame): the kind's
+    closed form (``Shape.segment_min_symbolic``) where it is exact, else the geometry kernel's
+    golden-section search; a conditional, so that only one of them runs."""
+    search = _pair_function(kind, n_params)
+    a_w, b_w, c = ca.SX.sym("a", 3), ca.SX.sym("b", 3), ca.SX.sym("c", 3)
+    R, params, radius = ca.SX.sym("R", 3, 3), ca.SX.sym("params", n_params), ca.SX.sym("radius")
+    a, b = ca.mtimes(R.T, a_w - c), ca.mtimes(R.T, b_w - c)  # the segment in the body frame
+    closed = kind.segment_min_symbolic(a, b, params) if kind.closest_point_symbolic(a, b) is None else None
+    args = [a_w, b_w, R, c, params, radius]
+    if closed is None:  # a closed-form closest point (a sphere), or no closed form: the kernel's own
+        return ca.Function(f"ga_pair_{kind.kind}", args, [search(*args)[0]])
+    fast_form = ca.Function(f"ga_pair_closed_{kind.kind}", args, [closed[0] - radius, closed[1]])
+    searched = ca.Function(f"ga_pair_search_{kind.kind}", args, [search(*args)[0]])
+    names = ("a", "b", "R", "c", "params", "radius")
+    m_args = [ca.MX.sym(name, x.sparsity()) for name, x in zip(names, args, strict=True)]
+    value, exact = fast_form(*m_args)
+    return ca.Function(f"ga_pair_{kind.kind}", m_args, [ca.if_else(exact, value, searched(*m_args), True)])
+
+
+def _distances(world: World, ends: list[tuple[Any, Any]], bodies: Any) -> Any:
+    """MX signed distances (K x 1) [m] of every pair (:func:`_pair_distance`) from the link
+    segments' ends (world frame) and the bodies' data (MX, as :func:`_body_values` lays them out)."""
     robot = world.robot
-    ends = symbolic.link_ends(robot, symbolic.frames(robot, q))
-    parts = []
     per_pair: list[Any] = [None] * len(world.pairs)
+    at = 0
     for kind, ks in _kinds(world).items():
         n_params = len(world.bodies[world.pairs[ks[0]][1]].shape.params)
-        R = ca.SX.sym(f"R_{kind.kind}", 3, 3 * len(ks))
-        c = ca.SX.sym(f"c_{kind.kind}", 3, len(ks))
-        p = ca.SX.sym(f"p_{kind.kind}", n_params, len(ks))
-        parts += [ca.vec(R), ca.vec(c), ca.vec(p)]
-        a = ca.horzcat(*[ends[world.pairs[k][0]][0] for k in ks])
-        b = ca.horzcat(*[ends[world.pairs[k][0]][1] for k in ks])
-        radius = ca.DM(np.array([[robot.links[world.pairs[k][0]].radius for k in ks]]))
-        d = _pair_function(kind, n_params).map(len(ks), "serial")(a, b, R, c, p, radius)[0]
+        count = len(ks)
+        R = ca.reshape(bodies[at : at + 9 * count], 3, 3 * count)
+        at += 9 * count
+        c = ca.reshape(bodies[at : at + 3 * count], 3, count)
+        at += 3 * count
+        p = ca.reshape(bodies[at : at + n_params * count], n_params, count)
+        at += n_params * count
+        pair = _pair_distance(kind, n_params)
         for j, k in enumerate(ks):
-            per_pair[k] = d[:, j]
-    distance = ca.vertcat(*per_pair) if per_pair else ca.SX(0, 1)
-    return distance, ca.vertcat(*parts) if parts else ca.SX(0, 1)
+            li = world.pairs[k][0]
+            start, end = ends[li]
+            per_pair[k] = pair(start, end, R[:, 3 * j : 3 * j + 3], c[:, j], p[:, j], robot.links[li].radius)
+    return ca.vertcat(*per_pair) if per_pair else ca.MX(0, 1)
 
 
 def _linear_jacobian(robot: Robot, T: list[Any]) -> Any:
@@ -156,21 +176,32 @@ class GAKernel:
         if cached is not None:
             self._f = cached
             return
-        n = robot.dof
+        n, L, K = robot.dof, len(robot.links), len(world.pairs)
         q, target, params = ca.SX.sym("q", n), ca.SX.sym("target", 3), ca.SX.sym("params", 5)
         q_rep, err = repair_expressions(robot, q, target, params, iterations)
         a, bound, _ = amsi_expressions(robot, q_rep, DAMPING_EPS)
-        distance, bodies = _distances(world, q_rep)
-        within = ca.logic_and(ca.mmin(q_rep - ca.DM(robot.lower)) >= 0, ca.mmin(ca.DM(robot.upper) - q_rep) >= 0)
-        ok = ca.logic_and(err < params[3], within)
-        fitness = ca.if_else(ok, amsip_symbolic(world, a, distance, potential, params[4]), 0.0)
+        ends = symbolic.link_ends(robot, symbolic.frames(robot, q_rep))
+        core = ca.Function(
+            "ga_core", [q, target, params], [q_rep, err, a, bound, ca.vertcat(*[e for pair in ends for e in pair])]
+        )
+        # scoring: AMSIP of the repaired configuration, 0 off target or beyond a limit
+        dist_s, err_s, a_s = ca.SX.sym("distance", K), ca.SX.sym("error"), ca.SX.sym("amsi")
+        within = ca.logic_and(ca.mmin(q - ca.DM(robot.lower)) >= 0, ca.mmin(ca.DM(robot.upper) - q) >= 0)
+        ok = ca.logic_and(err_s < params[3], within)
+        fitness = ca.if_else(ok, amsip_symbolic(world, a_s, dist_s, potential, params[4]), 0.0)
+        score = ca.Function("ga_score", [q, err_s, a_s, dist_s, params], [fitness, ca.if_else(ok, 1.0, 0.0)])
+        Q, T, Pm = ca.MX.sym("q", n), ca.MX.sym("target", 3), ca.MX.sym("params", 5)
+        B = ca.MX.sym("bodies", len(self._bodies))
+        q_m, err_m, a_m, bound_m, ends_m = core(Q, T, Pm)
+        link_ends = [(ends_m[6 * li : 6 * li + 3], ends_m[6 * li + 3 : 6 * li + 6]) for li in range(L)]
+        distance = _distances(world, link_ends, B)
+        fit_m, ok_m = score(q_m, err_m, a_m, distance, Pm)
         f = ca.Function(
             f"ga_kernel_{robot_key(robot)}",
-            [q, target, params, bodies],
-            [q_rep, fitness, ca.if_else(ok, 1.0, 0.0), bound, distance],
+            [Q, T, Pm, B],
+            [q_m, fit_m, ok_m, bound_m, distance],
             ["q", "target", "params", "bodies"],
             ["q_repaired", "fitness", "ok", "bound", "distance"],
-            {"cse": True},
         )
         mapped = f.map(f"ga_kernel_{self.batch}", "serial", self.batch, [2, 3], [])
         label = label or f"the GA kernel of {world.source} ({self.batch} individuals)"

@@ -112,6 +112,51 @@ def test_closed_form_closest_point_is_the_search_minimum(name, rng):
         np.testing.assert_allclose(d_closed, d_search, atol=1e-6)
 
 
+SEGMENT_MINIMA = [
+    k
+    for k in KINDS
+    if SHAPES[k].segment_min_symbolic(
+        ca.SX.sym("a", 3),
+        ca.SX.sym("b", 3),
+        ca.SX.sym("p", len(_instances(SHAPES[k], np.random.default_rng(0), 1)[0].params)),
+    )
+    is not None
+]
+
+
+@pytest.mark.parametrize("name", SEGMENT_MINIMA)
+def test_closed_form_segment_minimum_is_the_true_minimum(name, rng):
+    """Where a kind's closed form says it is exact, it equals the minimum of the SDF over the
+    segment found by dense sampling refined by a bounded scalar search; elsewhere (flag 0) the
+    golden-section search runs instead. Segments: random, tiny, and parallel to an axis."""
+    from scipy.optimize import minimize_scalar
+
+    kind = SHAPES[name]
+    a_s, b_s = ca.SX.sym("a", 3), ca.SX.sym("b", 3)
+    exact_seen = 0
+    for shape in _instances(kind, rng, 3):
+        params = np.asarray(shape.params)
+        value, exact = kind.segment_min_symbolic(a_s, b_s, ca.DM(params))
+        f = ca.Function("segment_min", [a_s, b_s], [value, exact])
+        A = _points(rng, 60)
+        B = A + rng.normal(0.0, 0.3, A.shape)
+        B[::6] = A[::6] + rng.normal(0.0, 1e-9, (10, 3))  # a near point
+        B[1::6] = A[1::6] + 0.3 * np.eye(3)[rng.integers(0, 3, 10)]  # along an axis
+        grid = np.linspace(0.0, 1.0, 1001)
+        for a, b in zip(A, B, strict=True):
+            d, flag = (float(x) for x in f(a, b))
+            if flag < 0.5:
+                continue
+            exact_seen += 1
+            sdf = lambda s, a=a, b=b, p=params: float(kind.sdf((a + s * (b - a))[None], p[None])[0])  # noqa: E731
+            vals = kind.sdf(a + grid[:, None] * (b - a), params[None])
+            i = int(np.argmin(vals))
+            lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+            truth = min(minimize_scalar(sdf, bounds=(lo, hi), method="bounded", options={"xatol": 1e-13}).fun, vals[i])
+            assert d == pytest.approx(truth, abs=1e-12), (a, b)
+    assert exact_seen >= 10  # the closed form is exact for many of them
+
+
 @pytest.mark.parametrize("name", KINDS)
 def test_outline_lies_in_the_bounding_box_and_on_the_surface(name, rng):
     kind = SHAPES[name]

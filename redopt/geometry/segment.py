@@ -26,6 +26,7 @@ __all__ = [
     "segment_argmin",
     "segment_argmin_symbolic",
     "sdf_normal_symbolic",
+    "segment_segment_symbolic",
     "FD_STEP",
 ]
 
@@ -118,6 +119,31 @@ def segment_argmin_symbolic(f: Callable[[Sym], Sym], a: Sym, b: Sym) -> tuple[Sy
     s_golden = ca.if_else(f1 < f2, x1, x2)
     f_golden = ca.fmin(f1, f2)
     return ca.fmin(best, f_golden), ca.if_else(f_golden < best, s_golden, s_best)
+
+
+def segment_segment_symbolic(p1: Sym, q1: Sym, p2: Sym, q2: Sym) -> tuple[Sym, Sym, Sym]:
+    """(distance [m], s, t) between the segments p1 + s (q1 - p1) and p2 + t (q2 - p2), s, t in
+    [0, 1], at a pair of closest points (the clamped closed form of Ericson, Real-Time Collision
+    Detection, 5.1.9, without branches; either segment may be a point)."""
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a, e, f = ca.dot(d1, d1), ca.dot(d2, d2), ca.dot(d2, r)
+    c, b = ca.dot(d1, r), ca.dot(d1, d2)
+    tiny = 1e-300
+
+    def clamp(x: Sym) -> Sym:
+        return ca.fmin(ca.fmax(x, 0.0), 1.0)
+
+    denom = a * e - b * b
+    s = ca.if_else(denom > 1e-14 * a * e, clamp((b * f - c * e) / ca.fmax(denom, tiny)), 0.0)
+    t = (b * s + f) / ca.fmax(e, tiny)
+    t_in = clamp(t)
+    s = ca.if_else(t == t_in, s, clamp((b * t_in - c) / ca.fmax(a, tiny)))
+    # a point segment: the other's closest point to it
+    s = ca.if_else(a > tiny, s, 0.0)
+    t_in = ca.if_else(a > tiny, t_in, clamp(f / ca.fmax(e, tiny)))
+    t_in = ca.if_else(e > tiny, t_in, 0.0)
+    s = ca.if_else(ca.logic_and(e <= tiny, a > tiny), clamp(-c / ca.fmax(a, tiny)), s)
+    return ca.norm_2(p1 + s * d1 - p2 - t_in * d2), s, t_in
 
 
 def sdf_normal_symbolic(f: Callable[[Sym], Sym], p: Sym) -> Sym:

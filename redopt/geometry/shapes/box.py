@@ -11,7 +11,7 @@ import numpy as np
 
 from .shape import Array, Dimension, Shape, Sym, unit
 
-__all__ = ["Box", "box_sdf", "box_grad", "box_sdf_symbolic", "box_edges"]
+__all__ = ["Box", "box_sdf", "box_grad", "box_sdf_symbolic", "box_segment_min_symbolic", "box_edges"]
 
 
 def box_sdf(p: Array, half: Array) -> Array:
@@ -39,6 +39,41 @@ def box_sdf_symbolic(p: Sym, half: Sym) -> Sym:
     """The CasADi twin of ``box_sdf`` (p and half 3x1)."""
     q = ca.fabs(p) - half
     return ca.norm_2(ca.fmax(q, 0)) + ca.fmin(ca.mmax(q), 0)
+
+
+def box_segment_min_symbolic(a: Sym, b: Sym, half: Sym) -> tuple[Sym, Sym]:
+    """(min over s in [0, 1] of ``box_sdf`` at a + s (b - a), 1 where it is exact, else 0) for a
+    segment (a, b, 3x1, box frame): outside the box, phi(s) = |p(s) - clip(p(s), -h, h)|^2 is convex
+    and piecewise quadratic with breaks where a coordinate crosses +-h, so its derivative, monotone
+    and piecewise linear, is 0 between the two neighbouring breaks (or ends) where it changes sign:
+    the minimum in closed form. A segment that enters the box (phi = 0 at the minimum, or within
+    1e-9 m of it) gets the flag 0."""
+    d = b - a
+    breaks = [ca.SX(0.0), ca.SX(1.0)]
+    for i in range(3):
+        for sign in (1.0, -1.0):
+            s = ca.if_else(ca.fabs(d[i]) > 1e-300, (sign * half[i] - a[i]) / d[i], 0.0)
+            breaks.append(ca.fmin(ca.fmax(s, 0.0), 1.0))
+
+    def excess(s: Sym) -> Sym:
+        p = a + s * d
+        return p - ca.fmin(ca.fmax(p, -half), half)
+
+    def slope(s: Sym) -> Sym:  # phi'(s) / 2
+        return ca.dot(d, excess(s))
+
+    s_lo, s_hi = ca.SX(-1.0), ca.SX(2.0)
+    for s in breaks:
+        g = slope(s)
+        s_lo = ca.fmax(s_lo, ca.if_else(g <= 0, s, -1.0))
+        s_hi = ca.fmin(s_hi, ca.if_else(g >= 0, s, 2.0))
+    lo, hi = ca.fmax(s_lo, 0.0), ca.fmin(s_hi, 1.0)
+    g_lo, g_hi = slope(lo), slope(hi)
+    root = ca.if_else(g_hi - g_lo > 0, lo - g_lo * (hi - lo) / ca.fmax(g_hi - g_lo, 1e-300), lo)
+    s_min = ca.if_else(s_lo < 0, 0.0, ca.if_else(s_hi > 1, 1.0, root))
+    e = excess(s_min)
+    distance = ca.sqrt(ca.dot(e, e))
+    return distance, ca.if_else(distance > 1e-9, 1.0, 0.0)
 
 
 def box_edges(half: Array) -> list[Array]:
@@ -73,6 +108,10 @@ class Box(Shape):
     @staticmethod
     def sdf_symbolic(p: Sym, params: Sym) -> Sym:
         return box_sdf_symbolic(p, params)
+
+    @staticmethod
+    def segment_min_symbolic(a: Sym, b: Sym, params: Sym) -> tuple[Sym, Sym]:
+        return box_segment_min_symbolic(a, b, params)
 
     def fcl_geometry(self) -> Any:
         return fcl.Box(*self.size)

@@ -9,6 +9,7 @@ import casadi as ca
 import fcl
 import numpy as np
 
+from ..segment import segment_segment_symbolic
 from .shape import Array, Dimension, Shape, Sym, circle, unit
 
 __all__ = ["Capsule"]
@@ -47,6 +48,12 @@ class Capsule(Shape):
     def sdf_symbolic(p: Sym, params: Sym) -> Sym:
         z = ca.fmin(ca.fmax(p[2], -params[1]), params[1])
         return ca.sqrt(p[0] ** 2 + p[1] ** 2 + (p[2] - z) ** 2) - params[0]
+
+    @staticmethod
+    def segment_min_symbolic(a: Sym, b: Sym, params: Sym) -> tuple[Sym, Sym]:
+        """The segment's distance to the capsule's axis segment minus its radius: exact everywhere."""
+        cap = ca.vertcat(0.0, 0.0, params[1])
+        return segment_segment_symbolic(a, b, -cap, cap)[0] - params[0], ca.SX(1.0)
 
     def fcl_geometry(self) -> Any:
         return fcl.Capsule(self.radius, self.length)

@@ -17,7 +17,7 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from ...errors import ValueRangeError
-from .box import box_edges, box_grad, box_sdf, box_sdf_symbolic
+from .box import box_edges, box_grad, box_sdf, box_sdf_symbolic, box_segment_min_symbolic
 from .shape import Array, Dimension, Shape, Sym
 
 __all__ = ["RoundedBox"]
@@ -59,6 +59,11 @@ class RoundedBox(Shape):
     @staticmethod
     def sdf_symbolic(p: Sym, params: Sym) -> Sym:
         return box_sdf_symbolic(p, params[:3]) - params[3]
+
+    @staticmethod
+    def segment_min_symbolic(a: Sym, b: Sym, params: Sym) -> tuple[Sym, Sym]:
+        distance, exact = box_segment_min_symbolic(a, b, params[:3])
+        return distance - params[3], exact
 
     def fcl_geometry(self) -> Any:
         n = _TESSELLATION

@@ -134,6 +134,14 @@ class Shape(abc.ABC):
         """The CasADi twin of ``closest_point`` (None when there is no closed form)."""
         return None
 
+    @staticmethod
+    def segment_min_symbolic(a: Sym, b: Sym, params: Sym) -> tuple[Sym, Sym] | None:
+        """(min over s in [0, 1] of the SDF at a + s (b - a), 1 where that value is exact else 0)
+        for segments in the shape's frame, in closed form; None where the shape has none (the
+        golden-section search then always runs). Where the flag is 0 the value does not count: the
+        search decides (``solvers.ga_kernel``)."""
+        return None
+
     @abc.abstractmethod
     def fcl_geometry(self) -> Any:
         """The python-fcl geometry of the shape (the independent reference)."""
