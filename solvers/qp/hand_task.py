@@ -44,6 +44,7 @@ class HandTask:
         m = len(self.rows)
         self._n = dof
         self._pose = max(self.rows) >= 3
+        self._all = self.rows == [0, 1, 2]
         A = np.zeros((m, dof + m))
         A[:, dof:] = np.eye(m)
         self._record = Equalities(A=A, b=np.zeros(m))
@@ -59,7 +60,8 @@ class HandTask:
         rec = self._record
         rec.A[:, : self._n] = J
         if not self._pose:
-            rec.b[:] = (obs.target_velocity + self.kp * (obs.target - hand))[self.rows]
+            b = obs.target_velocity + self.kp * (obs.target - hand)
+            rec.b[:] = b if self._all else b[self.rows]
             return rec
         if rotation is None:
             raise ValueError("HandTask.compute: a pose task needs the hand rotation")

@@ -10,6 +10,7 @@ pushed up inside the null space of the task, since the heavy slack weight puts t
 
 from __future__ import annotations
 
+import math
 from typing import Any, Literal
 
 import casadi as ca
@@ -94,7 +95,7 @@ class RedundancyObjective:
         l = rec.l
         if self.uses_index:
             np.multiply(index_gradient, self.gain, out=l)
-            norm = np.linalg.norm(l)
+            norm = math.sqrt(float(l @ l))
             if norm > self.max_speed:
                 l *= self.max_speed / norm
         else:

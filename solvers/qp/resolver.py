@@ -190,7 +190,7 @@ class QP(Resolver):
         resolver's buffers, overwritten by the next call or step (``Problem.copy`` keeps one)."""
         q, p, kernel = obs.q, self._params, self._kernel
         # a dynamic scene: the bodies as seen at t (the kernel takes their poses as parameters)
-        poses = obs.body_poses if obs.dynamic and kernel.dynamic else None
+        poses = obs.body_poses if kernel.dynamic and obs.dynamic else None
         geo = kernel(q, poses, p)
         terms = kernel.terms
         if self._damped:  # AMSI with the pseudo-inverse's damping near a singularity: a second call
@@ -199,8 +199,7 @@ class QP(Resolver):
                 p[0] = lam2
                 geo = kernel(q, poses, p)
                 p[0] = 0.0
-        # a pose task's kernel has the task rows of the 6-row Jacobian (m, n) and the hand rotation
-        J = geo.jacobian[self._rows] if geo.task_jacobian is None else geo.task_jacobian
+        J = terms["task_rows"]  # the task rows of the 6-row hand Jacobian (m, n)
         self._objective.compute(q, terms["index_gradient"])
         self._task.compute(obs, J, geo.hand, geo.rotation)
         self._joint_dampers.compute(terms["lower"], terms["upper"])

@@ -9,7 +9,8 @@ piece's formulas live with the piece: ``RedundancyObjective.symbolic``, ``JointD
 
 | name | shape | meaning |
 | --- | --- | --- |
-| gram | (m, m) | J J^T of the task rows (for the pseudo-inverse's damping, ``manipulability.damping``) |
+| task_rows | (m, dof) | J, the task rows of the 6-row hand Jacobian [m/rad, rad/rad] |
+| gram | (m, m) | J J^T (for the pseudo-inverse's damping, ``manipulability.damping``) |
 | index_gradient | (dof,) | grad AMSIP (product mode), grad omega (Eq. (14)), or 0 for no objective |
 | lower, upper | (dof,) | the joint dampers' bounds on q_dot [rad/s] |
 | rows | (3 K, dof) | n^T J_p of each active collision row, 0 where inactive |
@@ -54,6 +55,7 @@ def qp_terms(scenario: Scenario, objective: RedundancyObjective, pairs: bool, co
         m = J.shape[0]
         lower, upper = JointDampers.symbolic(robot, q, rho_i, rho_s, xi_q)
         out: dict[str, tuple[Any, tuple[int, ...]]] = {
+            "task_rows": (J, (m, n)),
             "gram": (ca.mtimes(J, J.T), (m, m)),
             "index_gradient": (objective.symbolic(q, lam2, sigma, sym, groups), (n,)),
             "lower": (lower, (n,)),
