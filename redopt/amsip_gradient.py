@@ -62,13 +62,14 @@ class AmsipGradientKernel:
         self.scenario = scenario
         q, lam2 = ca.SX.sym("q", robot.dof), ca.SX.sym("lambda2")
         a = symbolic.amsi(robot, q, sqrt_eps=_SQRT_EPS, damping2=lam2)
-        geometry = GeometryKernel(world, compile=False)._f.function  # its SX graph, inlined
-        outs = geometry(q)
-        names = geometry.name_out()
         J = symbolic.task_jacobian(robot, q)
-        outputs = [a, ca.gradient(a, q), ca.densify(ca.mtimes(J, J.T))]
-        outputs += [outs[names.index(k)] for k in ("distance", "distance_gradient")]
-        f = ca.Function("amsip_gradient_kernel", [q, lam2], outputs, {"cse": True})
+        amsi_part = ca.Function("amsi_part", [q, lam2], [a, ca.gradient(a, q), ca.densify(ca.mtimes(J, J.T))])
+        geometry = GeometryKernel(world, compile=False)._f.function  # its CasADi function, called
+        names = geometry.name_out()
+        qm, lm = ca.MX.sym("q", robot.dof), ca.MX.sym("lambda2")
+        outs = geometry.call([qm])
+        outputs = [*amsi_part.call([qm, lm]), *(outs[names.index(k)] for k in ("distance", "distance_gradient"))]
+        f = ca.Function("amsip_gradient_kernel", [qm, lm], outputs)
         # -O1: the large generated code compiles several times faster than with -O2 and runs as fast
         self._f = fast(f, label=label or f"the AMSIP gradient kernel of {world.source}", optimise="-O1")
         self._groups = potential_groups(world, scenario.potential.exempt_target_links)

@@ -86,30 +86,10 @@ def _body_values(world: World) -> Array:
     return np.concatenate(values) if values else np.zeros(0)
 
 
-def _pair_distance(kind: type[Shape], n_params: int) -> ca.Function:
-    """(a, b, R, c, params, radius) -> signed capsule-body distance [m] of one pair of a shape kind
-    (a, b the link's segment ends, R, c the body's rotation and centre, world frame): the kind's
-    closed form (``Shape.segment_min_symbolic``) where it is exact, else the geometry kernel's
-    golden-section search; a conditional, so that only one of them runs."""
-    search = _pair_function(kind, n_params)
-    a_w, b_w, c = ca.SX.sym("a", 3), ca.SX.sym("b", 3), ca.SX.sym("c", 3)
-    R, params, radius = ca.SX.sym("R", 3, 3), ca.SX.sym("params", n_params), ca.SX.sym("radius")
-    a, b = ca.mtimes(R.T, a_w - c), ca.mtimes(R.T, b_w - c)  # the segment in the body frame
-    closed = kind.segment_min_symbolic(a, b, params) if kind.closest_point_symbolic(a, b) is None else None
-    args = [a_w, b_w, R, c, params, radius]
-    if closed is None:  # a closed-form closest point (a sphere), or no closed form: the kernel's own
-        return ca.Function(f"ga_pair_{kind.kind}", args, [search(*args)[0]])
-    fast_form = ca.Function(f"ga_pair_closed_{kind.kind}", args, [closed[0] - radius, closed[1]])
-    searched = ca.Function(f"ga_pair_search_{kind.kind}", args, [search(*args)[0]])
-    names = ("a", "b", "R", "c", "params", "radius")
-    m_args = [ca.MX.sym(name, x.sparsity()) for name, x in zip(names, args, strict=True)]
-    value, exact = fast_form(*m_args)
-    return ca.Function(f"ga_pair_{kind.kind}", m_args, [ca.if_else(exact, value, searched(*m_args), True)])
-
-
 def _distances(world: World, ends: list[tuple[Any, Any]], bodies: Any) -> Any:
-    """MX signed distances (K x 1) [m] of every pair (:func:`_pair_distance`) from the link
-    segments' ends (world frame) and the bodies' data (MX, as :func:`_body_values` lays them out)."""
+    """MX signed distances (K x 1) [m] of every pair (the geometry kernel's pair functions: a closed
+    form where it is exact, else the golden-section search) from the link segments' ends (world
+    frame) and the bodies' data (MX, as :func:`_body_values` lays them out)."""
     robot = world.robot
     per_pair: list[Any] = [None] * len(world.pairs)
     at = 0
@@ -122,7 +102,7 @@ def _distances(world: World, ends: list[tuple[Any, Any]], bodies: Any) -> Any:
         at += 3 * count
         p = ca.reshape(bodies[at : at + n_params * count], n_params, count)
         at += n_params * count
-        pair = _pair_distance(kind, n_params)
+        pair = _pair_function(kind, n_params, full=False)
         for j, k in enumerate(ks):
             li = world.pairs[k][0]
             start, end = ends[li]

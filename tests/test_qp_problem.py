@@ -89,8 +89,13 @@ def test_collision_rows_are_minus_the_distance_gradients(cluttered, rng):
     for q in sc.robot.random_configurations(rng, 4):
         p = r.problem(observe(sc, 1.0, q, q))
         assert p.active.all()
-        grad = fd_jacobian(lambda x: world.distances(x).distance, q)
-        np.testing.assert_allclose(p.G[:K, :n], -grad, atol=2e-6)  # n^T J = -d d / dq
+        # against central differences of the kernel's own distances (its closed forms are exact)
+        # and, looser, of the numpy ones (their golden-section search is within about 1e-11 m of
+        # the exact minimum: noise of a few 1e-6 in a difference quotient)
+        kernel_distance = lambda x: r._kernel(x, None, r._params).distance.copy()  # noqa: E731
+        np.testing.assert_allclose(p.G[:K, :n], -fd_jacobian(kernel_distance, q), atol=1e-7)  # n^T J = -d d / dq
+        grad = fd_jacobian(lambda x: world.distances(x).distance, q, h=1e-5)
+        np.testing.assert_allclose(p.G[:K, :n], -grad, atol=1e-5)
         np.testing.assert_allclose(p.G[K:, :n], -fd_jacobian(lambda x: _end_distances(world, x), q), atol=2e-6)
         assert not p.G[:, n:].any()  # no slack in the collision rows
 
@@ -183,8 +188,9 @@ def test_objective_pull_is_the_index_gradient(objective, cluttered, rng):
         l = r.problem(observe(sc, 0.0, q, q)).l.copy()
         fd = np.array([(index(q + e) - index(q - e)) / 2e-6 for e in np.eye(7) * 1e-6])
         np.testing.assert_allclose(l, fd, rtol=1e-4, atol=1e-4 * np.abs(fd).max())
-        if objective == "amsip":
-            np.testing.assert_allclose(l, amsip_gradient(sc, q, amsi_grad=grad_fn), rtol=1e-9, atol=1e-15)
+        if objective == "amsip":  # numpy's closest points come from the golden-section search
+            numpy_grad = amsip_gradient(sc, q, amsi_grad=grad_fn)
+            np.testing.assert_allclose(l, numpy_grad, rtol=0, atol=1e-5 * np.abs(numpy_grad).max())
 
 
 def test_problem_does_not_solve_and_step_solves_that_problem(cluttered, monkeypatch):

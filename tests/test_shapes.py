@@ -127,8 +127,9 @@ SEGMENT_MINIMA = [
 @pytest.mark.parametrize("name", SEGMENT_MINIMA)
 def test_closed_form_segment_minimum_is_the_true_minimum(name, rng):
     """Where a kind's closed form says it is exact, it equals the minimum of the SDF over the
-    segment found by dense sampling refined by a bounded scalar search; elsewhere (flag 0) the
-    golden-section search runs instead. Segments: random, tiny, and parallel to an axis."""
+    segment found by dense sampling refined by a bounded scalar search, and the SDF at its s is
+    that minimum; elsewhere (flag 0) the golden-section search runs instead. Segments: random,
+    tiny, and parallel to an axis."""
     from scipy.optimize import minimize_scalar
 
     kind = SHAPES[name]
@@ -136,17 +137,19 @@ def test_closed_form_segment_minimum_is_the_true_minimum(name, rng):
     exact_seen = 0
     for shape in _instances(kind, rng, 3):
         params = np.asarray(shape.params)
-        value, exact = kind.segment_min_symbolic(a_s, b_s, ca.DM(params))
-        f = ca.Function("segment_min", [a_s, b_s], [value, exact])
+        value, s_min, exact = kind.segment_min_symbolic(a_s, b_s, ca.DM(params))
+        f = ca.Function("segment_min", [a_s, b_s], [value, s_min, exact])
         A = _points(rng, 60)
         B = A + rng.normal(0.0, 0.3, A.shape)
         B[::6] = A[::6] + rng.normal(0.0, 1e-9, (10, 3))  # a near point
         B[1::6] = A[1::6] + 0.3 * np.eye(3)[rng.integers(0, 3, 10)]  # along an axis
         grid = np.linspace(0.0, 1.0, 1001)
         for a, b in zip(A, B, strict=True):
-            d, flag = (float(x) for x in f(a, b))
+            d, s_at, flag = (float(x) for x in f(a, b))
             if flag < 0.5:
                 continue
+            assert 0.0 <= s_at <= 1.0  # a minimiser: the SDF there is the minimum
+            assert float(kind.sdf((a + s_at * (b - a))[None], params[None])[0]) == pytest.approx(d, abs=1e-12)
             exact_seen += 1
             sdf = lambda s, a=a, b=b, p=params: float(kind.sdf((a + s * (b - a))[None], p[None])[0])  # noqa: E731
             vals = kind.sdf(a + grid[:, None] * (b - a), params[None])
@@ -211,7 +214,9 @@ def _backends_agree(world: World) -> None:
     for q in world.robot.random_configurations(np.random.default_rng(3), 15):
         D, G = sdf.distances(q), kernel.distances(q)
         np.testing.assert_allclose(G.distance, D.distance, atol=1e-12)
-        np.testing.assert_allclose(G.on_axis, D.on_axis, atol=1e-9)
+        # the kernel's closest point is exact where a closed form holds; numpy's golden-section
+        # search brackets it to about 2.5e-5 of the segment's length (a flat minimum: the same distance)
+        np.testing.assert_allclose(G.on_axis, D.on_axis, atol=1e-5)
         apart = np.flatnonzero(D.distance > 0.02)
         F = ref.distances(q, apart)
         np.testing.assert_allclose(F.distance[apart], D.distance[apart], atol=5e-3)

@@ -104,25 +104,48 @@ class KernelTerms:
     build: Terms
 
 
-def _pair_function(kind: type[Shape], n_params: int) -> ca.Function:
+def _pair_function(kind: type[Shape], n_params: int, full: bool = True) -> ca.Function:
     """(a, b, R, c, params, radius) -> (d, s, normal, end_d, end_n) of one capsule-body pair of a
-    shape kind: a, b the segment ends and R, c the body's rotation and centre (world frame)."""
+    shape kind (``full=False``: d only): a, b the segment ends and R, c the body's rotation and
+    centre (world frame). The minimum along the axis: the kind's closed-form closest point, or its
+    closed-form minimum where that is exact (``Shape.segment_min_symbolic``) with the
+    golden-section search where not, as a conditional (an MX function: only one of them runs), or
+    the search alone."""
     a_w, b_w, c = ca.SX.sym("a", 3), ca.SX.sym("b", 3), ca.SX.sym("c", 3)
     R, params, radius = ca.SX.sym("R", 3, 3), ca.SX.sym("params", n_params), ca.SX.sym("radius")
     a, b = ca.mtimes(R.T, a_w - c), ca.mtimes(R.T, b_w - c)  # the segment in the body frame
+    args = [a_w, b_w, R, c, params, radius]
+    name = f"pair_{kind.kind}" + ("" if full else "_distance")
 
     def f(p: Any) -> Any:
         return kind.sdf_symbolic(p, params)
 
-    s = kind.closest_point_symbolic(a, b)
-    if s is not None:
-        d = f(a + s * (b - a))
-    else:
-        d, s = segment_argmin_symbolic(f, a, b)
-    normal = ca.mtimes(R, sdf_normal_symbolic(f, a + s * (b - a)))
-    end_d = ca.vertcat(f(a), f(b)) - radius
-    end_n = ca.vertcat(ca.mtimes(R, sdf_normal_symbolic(f, a)), ca.mtimes(R, sdf_normal_symbolic(f, b)))
-    return ca.Function(f"pair_{kind.kind}", [a_w, b_w, R, c, params, radius], [d - radius, s, normal, end_d, end_n])
+    def finish(d: Any, s: Any) -> list[Any]:
+        if not full:
+            return [d - radius]
+        normal = ca.mtimes(R, sdf_normal_symbolic(f, a + s * (b - a)))
+        end_d = ca.vertcat(f(a), f(b)) - radius
+        end_n = ca.vertcat(ca.mtimes(R, sdf_normal_symbolic(f, a)), ca.mtimes(R, sdf_normal_symbolic(f, b)))
+        return [d - radius, s, normal, end_d, end_n]
+
+    s_closed = kind.closest_point_symbolic(a, b)
+    if s_closed is not None:
+        return ca.Function(name, args, finish(f(a + s_closed * (b - a)), s_closed))
+    closed = kind.segment_min_symbolic(a, b, params)
+    if closed is None:
+        return ca.Function(name, args, finish(*segment_argmin_symbolic(f, a, b)))
+    closed_form = ca.Function(f"{name}_closed", args, list(closed))
+    search = ca.Function(f"{name}_search", args, list(segment_argmin_symbolic(f, a, b)))
+    d_axis, s_axis = ca.SX.sym("d"), ca.SX.sym("s")
+    rest = ca.Function(f"{name}_finish", [*args, d_axis, s_axis], finish(d_axis, s_axis))
+    m = [ca.MX.sym(n, x.sparsity()) for n, x in zip(("a", "b", "R", "c", "params", "radius"), args, strict=True)]
+    d_c, s_c, exact = closed_form(*m)
+    chosen = ca.if_else(exact, ca.vertcat(d_c, s_c), ca.vertcat(*search(*m)), True)
+    return ca.Function(name, m, rest.call([*m, chosen[0], chosen[1]]))
+
+
+_PAIR_OUTPUTS = (("d", 1), ("s", 1), ("normal", 3), ("end_d", 2), ("end_n", 6))
+"""The outputs of a pair function and their rows."""
 
 
 def _rowmajor(M: Any) -> Any:
@@ -181,7 +204,12 @@ class GeometryKernel:
         kinds: dict[type[Shape], list[int]] = {}
         for k, (_, bi) in enumerate(world.pairs):
             kinds.setdefault(type(world.bodies[bi].shape), []).append(k)
+        # the pairs run between two SX stages (their functions may hold a conditional): stage 1
+        # gives their inputs from q (and the poses), stage 2 everything else from q and their
+        # results, here placeholders
         per_pair: list[list[Any]] = [[] for _ in range(K)]
+        pair_inputs: list[Any] = []  # per kind: its pairs' a, b, R, c (SX of q, P or constants)
+        placeholders: list[Any] = []  # per kind: d, s, normal, end_d, end_n of its pairs
         for kind, ks in kinds.items():
             bodies = [world.bodies[world.pairs[k][1]] for k in ks]
             if P is not None:
@@ -190,15 +218,18 @@ class GeometryKernel:
             else:
                 rot = ca.DM(np.hstack([np.asarray(b.rotation, dtype=float) for b in bodies]))
                 cen = ca.DM(np.array([b.position for b in bodies], dtype=float).T)
-            args = [
-                ca.horzcat(*[ends[world.pairs[k][0]][0] for k in ks]),
-                ca.horzcat(*[ends[world.pairs[k][0]][1] for k in ks]),
-                rot,
-                cen,
-                ca.DM(np.array([b.shape.params for b in bodies], dtype=float).T),
-                ca.DM(np.array([[links[world.pairs[k][0]].radius for k in ks]])),
-            ]
-            results = _pair_function(kind, len(bodies[0].shape.params)).map(len(ks), "serial")(*args)
+            pair_inputs.append(
+                [
+                    ca.horzcat(*[ends[world.pairs[k][0]][0] for k in ks]),
+                    ca.horzcat(*[ends[world.pairs[k][0]][1] for k in ks]),
+                    rot,
+                    cen,
+                    ca.DM(np.array([b.shape.params for b in bodies], dtype=float).T),
+                    ca.DM(np.array([[links[world.pairs[k][0]].radius for k in ks]])),
+                ]
+            )
+            results = [ca.SX.sym(f"{kind.kind}_{field}", rows, len(ks)) for field, rows in _PAIR_OUTPUTS]
+            placeholders.append(results)
             for j, k in enumerate(ks):
                 per_pair[k] = [r[:, j] for r in results]
         dist, s_out, normal, end_d, end_n = (list(col) for col in zip(*per_pair, strict=True)) if K else ([],) * 5
@@ -256,13 +287,21 @@ class GeometryKernel:
         for name, (expr, shape) in extra.items():  # row-major, like the kernel's own matrices
             outputs[name], shapes[name] = (_rowmajor(expr) if len(shape) == 2 else expr), shape
         term_names = list(extra)
-        inputs, input_names = [q], ["q"]
-        if P is not None:
-            inputs, input_names = [*inputs, P], [*input_names, "poses"]
-        if terms is not None:
-            inputs, input_names = [*inputs, params], [*input_names, "params"]
         every = names + term_names
-        f = ca.Function("geometry_kernel", inputs, [ca.densify(outputs[k]) for k in every], input_names, every)
+        symbols = [q] + ([P] if P is not None else []) + ([params] if terms is not None else [])
+        input_names = ["q"] + (["poses"] if P is not None else []) + (["params"] if terms is not None else [])
+        flat_results = [r for group in placeholders for r in group]
+        stage2 = ca.Function("geometry_stage2", symbols + flat_results, [ca.densify(outputs[k]) for k in every])
+        stage1_outs = [x for group in pair_inputs for x in group[:4]]
+        stage1 = ca.Function("geometry_stage1", symbols[: 2 if P is not None else 1], stage1_outs)
+        m = [ca.MX.sym(n_, x.sparsity()) for n_, x in zip(input_names, symbols, strict=True)]
+        pair_args = iter(stage1(*m[: 2 if P is not None else 1]) if stage1_outs else ())
+        results_m = []
+        for (kind, ks), group in zip(kinds.items(), pair_inputs, strict=True):
+            a_m, b_m, rot_m, cen_m = (next(pair_args) for _ in range(4))
+            n_params = len(world.bodies[world.pairs[ks[0]][1]].shape.params)
+            results_m += _pair_function(kind, n_params).map(len(ks), "serial")(a_m, b_m, rot_m, cen_m, *group[4:])
+        f = ca.Function("geometry_kernel", m, stage2(*m, *results_m), input_names, every)
         self._bodies = N
         self._default_poses = world.poses().reshape(N, 12) if self.dynamic else None
         if batch is not None:

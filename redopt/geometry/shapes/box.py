@@ -41,8 +41,8 @@ def box_sdf_symbolic(p: Sym, half: Sym) -> Sym:
     return ca.norm_2(ca.fmax(q, 0)) + ca.fmin(ca.mmax(q), 0)
 
 
-def box_segment_min_symbolic(a: Sym, b: Sym, half: Sym) -> tuple[Sym, Sym]:
-    """(min over s in [0, 1] of ``box_sdf`` at a + s (b - a), 1 where it is exact, else 0) for a
+def box_segment_min_symbolic(a: Sym, b: Sym, half: Sym) -> tuple[Sym, Sym, Sym]:
+    """(min over s in [0, 1] of ``box_sdf`` at a + s (b - a), the s, 1 where exact, else 0) for a
     segment (a, b, 3x1, box frame): outside the box, phi(s) = |p(s) - clip(p(s), -h, h)|^2 is convex
     and piecewise quadratic with breaks where a coordinate crosses +-h, so its derivative, monotone
     and piecewise linear, is 0 between the two neighbouring breaks (or ends) where it changes sign:
@@ -73,7 +73,7 @@ def box_segment_min_symbolic(a: Sym, b: Sym, half: Sym) -> tuple[Sym, Sym]:
     s_min = ca.if_else(s_lo < 0, 0.0, ca.if_else(s_hi > 1, 1.0, root))
     e = excess(s_min)
     distance = ca.sqrt(ca.dot(e, e))
-    return distance, ca.if_else(distance > 1e-9, 1.0, 0.0)
+    return distance, s_min, ca.if_else(distance > 1e-9, 1.0, 0.0)
 
 
 def box_edges(half: Array) -> list[Array]:
@@ -110,7 +110,7 @@ class Box(Shape):
         return box_sdf_symbolic(p, params)
 
     @staticmethod
-    def segment_min_symbolic(a: Sym, b: Sym, params: Sym) -> tuple[Sym, Sym]:
+    def segment_min_symbolic(a: Sym, b: Sym, params: Sym) -> tuple[Sym, Sym, Sym]:
         return box_segment_min_symbolic(a, b, params)
 
     def fcl_geometry(self) -> Any:

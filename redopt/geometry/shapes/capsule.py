@@ -50,10 +50,11 @@ class Capsule(Shape):
         return ca.sqrt(p[0] ** 2 + p[1] ** 2 + (p[2] - z) ** 2) - params[0]
 
     @staticmethod
-    def segment_min_symbolic(a: Sym, b: Sym, params: Sym) -> tuple[Sym, Sym]:
+    def segment_min_symbolic(a: Sym, b: Sym, params: Sym) -> tuple[Sym, Sym, Sym]:
         """The segment's distance to the capsule's axis segment minus its radius: exact everywhere."""
         cap = ca.vertcat(0.0, 0.0, params[1])
-        return segment_segment_symbolic(a, b, -cap, cap)[0] - params[0], ca.SX(1.0)
+        distance, s, _ = segment_segment_symbolic(a, b, -cap, cap)
+        return distance - params[0], s, ca.SX(1.0)
 
     def fcl_geometry(self) -> Any:
         return fcl.Capsule(self.radius, self.length)

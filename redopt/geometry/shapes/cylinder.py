@@ -58,14 +58,14 @@ class Cylinder(Shape):
         return ca.sqrt(ca.fmax(dr, 0) ** 2 + ca.fmax(dz, 0) ** 2) + ca.fmin(ca.fmax(dr, dz), 0)
 
     @staticmethod
-    def segment_min_symbolic(a: Sym, b: Sym, params: Sym) -> tuple[Sym, Sym]:
+    def segment_min_symbolic(a: Sym, b: Sym, params: Sym) -> tuple[Sym, Sym, Sym]:
         """The segment's distance to the axis segment minus the radius: a lower bound of the SDF
         along it everywhere, and its minimum wherever the axis point closest to the segment lies
         strictly between the caps and the segment's closest point is not inside (flag 1)."""
         cap = ca.vertcat(0.0, 0.0, params[1])
-        distance, _, t = segment_segment_symbolic(a, b, -cap, cap)
+        distance, s, t = segment_segment_symbolic(a, b, -cap, cap)
         exact = ca.logic_and(ca.logic_and(t > 0, t < 1), distance >= params[0])
-        return distance - params[0], ca.if_else(exact, 1.0, 0.0)
+        return distance - params[0], s, ca.if_else(exact, 1.0, 0.0)
 
     def fcl_geometry(self) -> Any:
         return fcl.Cylinder(self.radius, self.height)

@@ -61,9 +61,9 @@ class RoundedBox(Shape):
         return box_sdf_symbolic(p, params[:3]) - params[3]
 
     @staticmethod
-    def segment_min_symbolic(a: Sym, b: Sym, params: Sym) -> tuple[Sym, Sym]:
-        distance, exact = box_segment_min_symbolic(a, b, params[:3])
-        return distance - params[3], exact
+    def segment_min_symbolic(a: Sym, b: Sym, params: Sym) -> tuple[Sym, Sym, Sym]:
+        distance, s, exact = box_segment_min_symbolic(a, b, params[:3])
+        return distance - params[3], s, exact
 
     def fcl_geometry(self) -> Any:
         n = _TESSELLATION

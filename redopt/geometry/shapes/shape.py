@@ -135,11 +135,11 @@ class Shape(abc.ABC):
         return None
 
     @staticmethod
-    def segment_min_symbolic(a: Sym, b: Sym, params: Sym) -> tuple[Sym, Sym] | None:
-        """(min over s in [0, 1] of the SDF at a + s (b - a), 1 where that value is exact else 0)
-        for segments in the shape's frame, in closed form; None where the shape has none (the
-        golden-section search then always runs). Where the flag is 0 the value does not count: the
-        search decides (``solvers.ga_kernel``)."""
+    def segment_min_symbolic(a: Sym, b: Sym, params: Sym) -> tuple[Sym, Sym, Sym] | None:
+        """(min over s in [0, 1] of the SDF at a + s (b - a), a minimising s, 1 where they are
+        exact else 0) for segments in the shape's frame, in closed form; None where the shape has
+        none (the golden-section search then always runs). Where the flag is 0 the values do not
+        count: the search decides (the geometry kernel's pair functions)."""
         return None
 
     @abc.abstractmethod
