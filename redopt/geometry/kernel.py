@@ -296,12 +296,13 @@ class GeometryKernel:
         stage1 = ca.Function("geometry_stage1", symbols[: 2 if P is not None else 1], stage1_outs)
         m = [ca.MX.sym(n_, x.sparsity()) for n_, x in zip(input_names, symbols, strict=True)]
         pair_args = iter(stage1(*m[: 2 if P is not None else 1]) if stage1_outs else ())
-        results_m = []
+        results_m: list[Any] = []
         for (kind, ks), group in zip(kinds.items(), pair_inputs, strict=True):
             a_m, b_m, rot_m, cen_m = (next(pair_args) for _ in range(4))
             n_params = len(world.bodies[world.pairs[ks[0]][1]].shape.params)
-            results_m += _pair_function(kind, n_params).map(len(ks), "serial")(a_m, b_m, rot_m, cen_m, *group[4:])
-        f = ca.Function("geometry_kernel", m, stage2(*m, *results_m), input_names, every)
+            pairs = _pair_function(kind, n_params).map(len(ks), "serial")
+            results_m += pairs.call([a_m, b_m, rot_m, cen_m, *group[4:]])
+        f = ca.Function("geometry_kernel", m, stage2.call([*m, *results_m]), input_names, every)
         self._bodies = N
         self._default_poses = world.poses().reshape(N, 12) if self.dynamic else None
         if batch is not None:
