@@ -25,8 +25,9 @@ and, for a robot whose task has angular rows (a pose task, ``Robot.orientation_r
 
 (the Jacobian's linear rows [m/rad], then angular [rad/rad], world axes; both fields None for a
 position task, whose kernel is built without them; with a leading batch axis when batched).
-The distances are the exact SDF distances of ``World.distances_batch(method="analytic")`` (the
-same samples and golden-section steps). The result is a
+The distances are the exact SDF distances of ``World.distances_batch(method="analytic")``: a shape's
+closed form for the segment's closest point where it is exact (``Shape.segment_min_symbolic``),
+else the same samples and golden-section steps (a conditional: only one runs). The result is a
 :class:`~redopt.geometry.distances.Distances` record (with ``exact`` all True) plus the
 kinematics and gradients above. The Jacobian of the axis point at ``axis_s`` is
 ``(1 - s) J_start + s J_end`` (s held: the first-order change of the distance). The arrays
