@@ -11,6 +11,9 @@ from redopt.amsip_gradient import amsi_gradient_function, amsip_gradient
 from redopt.scenario import load_scenario
 from redopt.simulate import simulate
 
+# one pytest-xdist worker runs this module: the module's `runs` (pinv and gradient on two scenes) are simulated once
+pytestmark = pytest.mark.xdist_group("test_baselines")
+
 
 @pytest.fixture(scope="module")
 def runs(pinv_runs):

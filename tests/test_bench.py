@@ -89,6 +89,10 @@ def test_malformed_toml_file(tmp_path):
         load_suite(f)
 
 
+# the tests of serial_results run on one pytest-xdist worker, in this order: the suite runs once
+SERIAL_RESULTS = pytest.mark.xdist_group("test_bench-serial_results")
+
+
 @pytest.fixture(scope="module")
 def serial_results(tmp_path_factory):
     out = tmp_path_factory.mktemp("serial")
@@ -96,6 +100,7 @@ def serial_results(tmp_path_factory):
     return out, df
 
 
+@SERIAL_RESULTS
 def test_results_table_and_logs(serial_results):
     out, df = serial_results
     assert list(df.columns) == list(ROW_COLUMNS)
@@ -114,12 +119,14 @@ def _metric_columns(df):
     return df.drop(columns=TIMING).sort_values("case_id").reset_index(drop=True)
 
 
+@SERIAL_RESULTS
 def test_process_executor_gives_identical_metrics(serial_results, tmp_path):
     _, serial = serial_results
     proc = run_suite(SMOKE, tmp_path / "p", executor="process", workers=2, progress=False)
     pd.testing.assert_frame_equal(_metric_columns(proc), _metric_columns(serial), check_exact=True)
 
 
+@SERIAL_RESULTS
 def test_dask_executor_gives_identical_metrics(serial_results, tmp_path):
     pytest.importorskip("dask.distributed", reason="needs the 'distributed' extra")
     _, serial = serial_results
@@ -127,12 +134,14 @@ def test_dask_executor_gives_identical_metrics(serial_results, tmp_path):
     pd.testing.assert_frame_equal(_metric_columns(dsk), _metric_columns(serial), check_exact=True)
 
 
+@SERIAL_RESULTS
 def test_the_same_suite_twice_gives_identical_metrics(serial_results, tmp_path):
     _, first = serial_results
     again = run_suite(SMOKE, tmp_path / "again", executor="serial", progress=False)
     pd.testing.assert_frame_equal(_metric_columns(again), _metric_columns(first), check_exact=True)
 
 
+@SERIAL_RESULTS
 def test_existing_results_need_resume(serial_results):
     out, _ = serial_results
     with pytest.raises(redopt.ConfigError, match="already holds results; pass --resume"):
@@ -234,6 +243,7 @@ def test_seeded_resolver_is_reproducible_and_seed_dependent(faulty_plugin, tmp_p
     assert a["tracking_rms_m"].nunique() == 2
 
 
+@SERIAL_RESULTS
 def test_report(serial_results):
     out, _ = serial_results
     path = write_report(out)

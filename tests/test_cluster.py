@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import pandas as pd
 import pytest
@@ -24,6 +25,9 @@ TIMING = list(TIMING_COLUMNS)
 
 pytest.importorskip("dask.distributed", reason="needs the 'distributed' extra")
 
+# one pytest-xdist worker runs this module: its tests share one cluster
+pytestmark = pytest.mark.xdist_group("test_cluster")
+
 
 def _free_port() -> int:
     with socket.socket() as s:
@@ -36,17 +40,24 @@ def _dask() -> list[str]:
     return [exe] if exe else [sys.executable, "-m", "distributed.cli.dask_scheduler"]
 
 
-@pytest.fixture
-def cluster(tmp_path):
-    """tcp://127.0.0.1:PORT of a scheduler and two one-thread workers, each its own process,
-    started in tmp_path/elsewhere (not the client's directory) with their own REDOPT_CACHE."""
-    where = tmp_path / "elsewhere"
+class Cluster(NamedTuple):
+    address: str  # tcp://127.0.0.1:PORT of the scheduler
+    where: Path  # the working directory of the scheduler and the workers
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    """A scheduler and two one-thread workers, each its own process, started in a directory of
+    their own (not the client's) with their own REDOPT_CACHE; started once for this module's
+    tests, which only submit suites to it."""
+    root = tmp_path_factory.mktemp("cluster")
+    where = root / "elsewhere"
     where.mkdir()
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH",)}
-    env["REDOPT_CACHE"] = str(tmp_path / "worker-cache")
+    env["REDOPT_CACHE"] = str(root / "worker-cache")
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
-    log = open(tmp_path / "cluster.log", "w")  # noqa: SIM115 - closed below
+    log = open(root / "cluster.log", "w")  # noqa: SIM115 - closed below
     procs = [
         subprocess.Popen(
             [*_dask(), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
@@ -64,7 +75,7 @@ def cluster(tmp_path):
                     break
             time.sleep(0.2)
         else:
-            pytest.fail("the Dask scheduler did not start: " + (tmp_path / "cluster.log").read_text()[-2000:])
+            pytest.fail("the Dask scheduler did not start: " + (root / "cluster.log").read_text()[-2000:])
         procs.append(
             subprocess.Popen(
                 [*_dask(), "worker", address, "--nworkers", "2", "--nthreads", "1", "--no-dashboard"],
@@ -78,22 +89,24 @@ def cluster(tmp_path):
 
         with Client(address, timeout=30) as client:
             client.wait_for_workers(2, timeout=60)
-        yield address
+        yield Cluster(address, where)
     finally:
+        # the workers first, while their scheduler still answers (they close in a moment then,
+        # rather than retrying a scheduler that is gone), then the scheduler
         for p in reversed(procs):
             p.terminate()
-        for p in procs:
             try:
                 p.wait(timeout=20)
             except subprocess.TimeoutExpired:
                 p.kill()
+                p.wait()
         log.close()
 
 
 def test_smoke_suite_on_a_separately_started_cluster(cluster, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # the client is somewhere else again
     serial = run_suite(SMOKE, tmp_path / "serial", executor="serial", progress=False)
-    remote = run_suite(SMOKE, tmp_path / "remote", executor="dask", scheduler=cluster, progress=False)
+    remote = run_suite(SMOKE, tmp_path / "remote", executor="dask", scheduler=cluster.address, progress=False)
     assert (remote["status"] == "ok").all(), remote["reason"].tolist()
     assert set(remote["timing"]) == {"dask"} and (remote["workers"] == 2).all()
 
@@ -101,7 +114,7 @@ def test_smoke_suite_on_a_separately_started_cluster(cluster, tmp_path, monkeypa
         return df.drop(columns=TIMING).sort_values("case_id").reset_index(drop=True)
 
     pd.testing.assert_frame_equal(metrics(remote), metrics(serial), check_exact=True)
-    assert not list(tmp_path.glob("elsewhere/*.toml"))  # the workers were given text, not files
+    assert not list(cluster.where.glob("*.toml"))  # the workers were given text, not files
 
 
 def test_a_worker_without_the_plugin_gives_a_failed_row_that_says_so(cluster, tmp_path, faulty_plugin):
@@ -110,7 +123,7 @@ def test_a_worker_without_the_plugin_gives_a_failed_row_that_says_so(cluster, tm
         f'name = "f"\nscenarios = ["{ROOT / "benchmarks" / "smoke_scene.toml"}"]\nseeds = [0]\n'
         '[[resolvers]]\nname = "faulty"\n[[resolvers]]\nname = "pinv"\n'
     )
-    df = run_suite(suite, tmp_path / "out", executor="dask", scheduler=cluster, progress=False)
+    df = run_suite(suite, tmp_path / "out", executor="dask", scheduler=cluster.address, progress=False)
     by = dict(zip(df["label"], df.to_dict("records"), strict=True))
     assert by["pinv"]["status"] == "ok"
     assert by["faulty"]["status"] == "failed" and "cannot load resolver 'faulty'" in by["faulty"]["reason"]

@@ -69,7 +69,12 @@ def test_the_committed_figures_show_what_the_code_does(key):
         np.testing.assert_allclose(value, entry[name], rtol=1e-6, atol=1e-12, err_msg=f"{key}: {name}")
 
 
-def test_the_script_draws_every_figure_from_short_runs(tmp_path):
+@pytest.mark.filterwarnings("ignore:redopt.compiled. no C compiler found")
+def test_the_script_draws_every_figure_from_short_runs(tmp_path, monkeypatch):
+    # CasADi's virtual machine instead of compiled kernels: the same figures and record (no number
+    # is checked here), without about a minute of compiles of every resolver's kernels on a cold
+    # cache; test_the_committed_figures_show_what_the_code_does checks numbers, compiled
+    monkeypatch.setenv("REDOPT_COMPILE", "0")
     out = tmp_path / "figures"
     args = ["--duration", "0.3", "--seeds", "1", "--out", str(out), "--executor", "inline"]
     assert _script().main(args) == 0

@@ -21,6 +21,9 @@ import qpsolvers
 import redopt
 from redopt.cli import main
 
+# one pytest-xdist worker runs this module: the module's `exported` run and export are made once
+pytestmark = pytest.mark.xdist_group("test_export_qps")
+
 pytest.importorskip("qpbenchmark", reason="needs the 'test' extra")
 
 PERIODS = 10

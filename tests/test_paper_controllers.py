@@ -16,6 +16,9 @@ from redopt.simulate import observe, simulate
 from solvers.multipreview import MultiPreview
 from solvers.predictive import Predictive, StabilityWarning, kv_bound
 
+# one pytest-xdist worker runs this module: the module's `paper_runs` are simulated once
+pytestmark = pytest.mark.xdist_group("test_paper_controllers")
+
 
 @pytest.fixture(scope="module")
 def straight():

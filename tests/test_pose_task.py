@@ -25,6 +25,9 @@ from redopt.task import task_velocity
 from redopt.trajectory import Segment, Trajectory
 from solvers.pinv import Gradient
 
+# one pytest-xdist worker runs this module: the module's `panda_runs` are simulated once
+pytestmark = pytest.mark.xdist_group("test_pose_task")
+
 POS_RMS = 10e-6  # [m]
 ANGLE_RMS = 1e-3  # [rad]
 

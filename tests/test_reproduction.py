@@ -27,6 +27,9 @@ from redopt.paper import (
     write_reproduction,
 )
 
+# one pytest-xdist worker runs this module: the module's paper suites (`paper_dir`, `one_seed_dir`) run once
+pytestmark = pytest.mark.xdist_group("test_reproduction")
+
 SCENARIOS = Path(__file__).resolve().parents[1] / "redopt" / "scenarios"
 
 

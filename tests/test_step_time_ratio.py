@@ -16,6 +16,9 @@ from redopt.bench.report import step_time_ratio
 from redopt.bench.suite import suite_from_dict
 from redopt.cli import main
 
+# one pytest-xdist worker runs this module: the module's `results` suite runs once
+pytestmark = pytest.mark.xdist_group("test_step_time_ratio")
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

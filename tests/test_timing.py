@@ -14,6 +14,25 @@ from redopt.bench.executors import default_workers, usable_cores
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = str(ROOT / "benchmarks" / "smoke_scene.toml")
+PLANAR = """name = "planar"
+robot = { preset = "planar", n = 3, lengths = [0.5, 0.4, 0.3] }
+q0_deg = [20, 40, 30]
+h = 0.03
+
+[path]
+type = "segment"
+start = [0.55, 0.6, 0.0]
+end = [0.45, 0.6, 0.0]
+duration = 1.5
+
+[[bodies]]
+name = "ball"
+shape = "sphere"
+radius = 0.05
+position = [0.1, 0.7, 0.0]
+"""
+"""The smoke scene's harness load (50 periods, an obstacle that the perturbation moves) on a planar
+arm, whose kernels compile in a second or two (the PA10's in tens of seconds on a cold cache)."""
 
 
 @pytest.fixture
@@ -27,9 +46,10 @@ def cold_cache(tmp_path, monkeypatch):
 def test_no_timed_case_overlaps_a_compile_or_another_case_on_its_core(cold_cache, tmp_path):
     if compiled.compiler() is None:
         pytest.skip("needs a C compiler (the compiled kernels), and REDOPT_COMPILE not 0")
+    (tmp_path / "planar.toml").write_text(PLANAR)
     suite = tmp_path / "t.toml"
     suite.write_text(
-        f'name = "t"\nscenarios = ["{SCENE}"]\nseeds = 2\n[perturb]\nbodies_m = 0.01\n'
+        'name = "t"\nscenarios = ["planar.toml"]\nseeds = 2\n[perturb]\nbodies_m = 0.01\n'
         '[[resolvers]]\nname = "qp"\n[[resolvers]]\nname = "pinv"\n'
     )
     df = run_suite(suite, tmp_path / "out", progress=False)
