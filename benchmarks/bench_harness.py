@@ -3,18 +3,28 @@
 distinct while one warm-up covers them all), run with the serial executor into a temporary
 directory, then ``write_report`` on it.
 
-Run: ``python benchmarks/bench_harness.py`` (sizes 100, 1000, 10000: about 8 minutes on a 2-core VM;
-``--sizes 100 300`` for a quick look). Each size runs in a fresh process, so that its peak memory
-(``ru_maxrss``) is its own. Per size it prints the total time of ``run_suite``, the summed time of
-the cases themselves (each row's ``wall_time_s``, measured in the worker), the harness's own cost
-per case (the difference over N: expanding the suite, starting the worker, the warm-up, sending
-cases and results through the pipe, saving run logs and rows), the part of it spent writing the run
-logs (``Run.save``) and the rows (the results store), the peak memory of the harness process over
-the memory before the suite was expanded, and the time and peak memory of the report.
+Run: ``python benchmarks/bench_harness.py`` (sizes 100, 1000, 10000: about 11 minutes on a 2-core
+VM; ``--sizes 100 1000`` for a quick look). Each size runs in a fresh process, so that its peak
+memory (``ru_maxrss``) is its own. Per size it prints the total time of ``run_suite``, the summed
+time of the cases themselves (each row's ``wall_time_s``, measured in the worker), the harness's
+own cost per case (the difference over N: expanding the suite, starting the worker, the warm-up,
+sending cases and results through the pipe, saving run logs and rows), the part of it spent writing
+the run logs (``Run.save``) and the rows (the results store), the resident memory of the harness
+process over its memory before the suite was expanded (the largest while the cases ran; the
+largest through the compaction of the table at the end; the peak with the table ``run_suite``
+returns, and that table's own size), and the time and peak memory of the report.
 
 Then it fits the harness's cost h(N) = c + a N + b N^2 (least squares over the sizes) and the total
 t(N) = a N + b N^2, and extrapolates both to 100,000 cases, beside the goals: the harness's cost per
 case under 5 ms at 100,000 cases, memory flat in the number of cases.
+
+Memory is flat when the harness holds a bounded number of bytes a case, so few that 100,000 cases
+add little: the criterion is a slope s of the memory m(N) = c + s N, fitted (least squares) over the
+sizes of at least ``PART_ROWS`` = 1,000 cases (from there on the results store's buffers are full:
+a part has been written, a one-time cost), with s x 100,000 under 16 MB, both for the memory while
+the cases ran and for the memory through the compaction. The table ``run_suite`` returns holds
+every row, so it is O(N) by its nature: it is printed, not part of the criterion (nor is the
+report, which reads the whole table).
 """
 
 from __future__ import annotations
@@ -34,6 +44,7 @@ from typing import Any
 import numpy as np
 
 GOAL_MS = 5.0  # the harness's own cost per case at 100,000 cases [ms]
+GOAL_FLAT_MB = 16.0  # memory flat: the fitted slope times 100,000 cases under this [MB]
 AT = 100_000
 SCENE_STEPS = 10
 
@@ -122,12 +133,16 @@ def run_one(n: int, folder: Path) -> dict[str, Any]:
     # a case's row and run log (saved by a thread of the harness where the store has one)
     _timed(results.ResultsStore, "_save" if hasattr(results.ResultsStore, "_save") else "add", spent, "rows")
     _timed(results.ResultsStore, "close", spent, "close")  # the table written at the end
+    samplers: list[_Sampler] = []  # the memory while the cases run, then through the compaction
     running: list[float] = []
+    compacting: list[float] = []
     close = results.ResultsStore.close
 
-    def closing(self: Any) -> None:  # the memory of the run itself, before the table is compacted
-        running.append(sampler.stop())
+    def closing(self: Any) -> None:  # the memory of the run itself, before the table is compacted, then with it
+        running.append(samplers[-1].stop())
+        samplers.append(_Sampler())
         close(self)
+        compacting.append(samplers[-1].stop())
 
     results.ResultsStore.close = closing  # type: ignore[method-assign]
     arrivals: list[float] = []  # when each case's result reached the harness
@@ -148,7 +163,7 @@ def run_one(n: int, folder: Path) -> dict[str, Any]:
         "resolvers": [{"name": "pinv"}],
     }
     rss0, cpu0 = _rss_mb(), _cpu_s()
-    sampler = _Sampler()
+    samplers.append(_Sampler())
     t0 = time.perf_counter()
     with limits.raised(max_cases=max(n, limits.current().max_cases)):
         suite = bench.suite_from_dict(data, str(folder / "harness.toml"))
@@ -177,7 +192,9 @@ def run_one(n: int, folder: Path) -> dict[str, Any]:
         "run_logs_s": spent.get("run logs", 0.0),
         "store_s": spent.get("rows", 0.0) - spent.get("run logs", 0.0) + spent.get("close", 0.0),
         "rss_mb": running[0] - rss0,  # while the cases ran
-        "peak_mb": _maxrss_mb() - rss0,  # with the table compacted at the end
+        "compact_mb": max(running[0], compacting[0]) - rss0,  # through the compaction of the table at the end
+        "peak_mb": _maxrss_mb() - rss0,  # with the table run_suite returns
+        "table_mb": float(df.memory_usage(deep=True).sum()) / 2**20,  # that table itself
     }
 
 
@@ -208,6 +225,35 @@ def fit(ns: np.ndarray, ts: np.ndarray, constant: bool) -> np.ndarray:
     return coef
 
 
+def memory_slope(ns: np.ndarray, mb: np.ndarray) -> tuple[float, str]:
+    """The slope [bytes per case] of m(N) = c + s N, least squares over the sizes of at least
+    ``PART_ROWS`` cases (over every size if fewer than two are), and which sizes it was fitted on."""
+    from redopt.bench.results import PART_ROWS
+
+    full = ns >= PART_ROWS
+    use = full if full.sum() >= 2 else np.ones_like(full)
+    sizes = ", ".join(f"{int(n):,}" for n in ns[use])
+    return float(np.polyfit(ns[use], mb[use], 1)[0] * 2**20), sizes + ("" if use is full else " (all sizes)")
+
+
+def memory_goal(rows: list[dict[str, Any]]) -> str:
+    """The line of the memory goal: the fitted slopes, their extrapolation to 100,000 cases, the verdict."""
+    ns = np.array([r["n"] for r in rows], float)
+    run, sizes = memory_slope(ns, np.array([r["rss_mb"] for r in rows]))
+    compact, _ = memory_slope(ns, np.array([r["compact_mb"] for r in rows]))
+    at_run, at_compact = run * AT / 2**20, compact * AT / 2**20
+    met = max(at_run, at_compact) < GOAL_FLAT_MB
+    last = rows[-1]
+    return (
+        f"goal: memory flat in the number of cases (criterion: the fitted slope of the harness's memory times {AT:,}"
+        f" under {GOAL_FLAT_MB:g} MB) | measured over {sizes} cases: while the cases ran {run:.0f} B per case ->"
+        f" {at_run:+.1f} MB at {AT:,}; through the compaction {compact:.0f} B per case -> {at_compact:+.1f} MB: "
+        + ("met" if met else "NOT met")
+        + f" (the table run_suite returns holds every row: {last['table_mb']:.1f} MB at {int(last['n']):,} cases,"
+        f" peak {last['peak_mb']:.0f} MB with it)"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[100, 1000, 10000])
@@ -234,17 +280,19 @@ def main() -> None:
         " suite, starting the worker,\nthe warm-up), between two results (mean over the sweep, over its first and its"
         " last tenth) and after the last one (compacting the table);\nCPU: the harness process's CPU time per case;"
         " logs, rows: saving run logs and rows, per case (a thread of the harness does, beside the next case);\n"
-        "memory: the harness process's resident memory over its memory before the suite was expanded, while the"
-        " cases ran (peak: with the table compacted at the end)"
+        "memory: the harness process's resident memory over its memory before the suite was expanded, the largest"
+        " while the cases ran (per case: over N), through the\ncompaction of the table at the end, and the peak with"
+        " the table run_suite returns (table: that table's own size, every row)"
     )
     print(
         f"{'cases':>6} | {'total':>6} {'cases':>6} | {'harness':>7} {'before':>6} {'between':>7} {'first':>5} "
-        f"{'last':>5} {'after':>5} | {'CPU':>5} {'logs':>5} {'rows':>5} | {'memory':>6} {'/case':>5} {'peak':>5} | "
-        f"{'report':>6} {'memory':>6}"
+        f"{'last':>5} {'after':>5} | {'CPU':>5} {'logs':>5} {'rows':>5} | {'memory':>6} {'/case':>6} {'compact':>7} "
+        f"{'peak':>5} {'table':>5} | {'report':>6} {'memory':>6}"
     )
     print(
         f"{'':>6} | {'[s]':>6} {'[s]':>6} | {'[ms]':>7} {'[s]':>6} {'[ms]':>7} {'[ms]':>5} {'[ms]':>5} {'[s]':>5} | "
-        f"{'[ms]':>5} {'[ms]':>5} {'[ms]':>5} | {'[MB]':>6} {'[kB]':>5} {'[MB]':>5} | {'[s]':>6} {'[MB]':>6}"
+        f"{'[ms]':>5} {'[ms]':>5} {'[ms]':>5} | {'[MB]':>6} {'[B]':>6} {'[MB]':>7} {'[MB]':>5} {'[MB]':>5} | "
+        f"{'[s]':>6} {'[MB]':>6}"
     )
     rows = []
     for n in args.sizes:
@@ -258,8 +306,8 @@ def main() -> None:
         print(
             f"{n:6d} | {r['total_s']:6.1f} {r['cases_s']:6.1f} | {ms['harness_s']:7.2f} {r['before_s']:6.2f} "
             f"{r['between_ms']:7.2f} {r['gap_first_ms']:5.2f} {r['gap_last_ms']:5.2f} {r['after_s']:5.2f} | "
-            f"{ms['harness_cpu_s']:5.2f} {ms['run_logs_s']:5.2f} {ms['store_s']:5.2f} | {r['rss_mb']:6.0f} "
-            f"{r['rss_mb'] * 1024 / n:5.1f} {r['peak_mb']:5.0f} | {rep}",
+            f"{ms['harness_cpu_s']:5.2f} {ms['run_logs_s']:5.2f} {ms['store_s']:5.2f} | {r['rss_mb']:6.1f} "
+            f"{r['rss_mb'] * 2**20 / n:6.0f} {r['compact_mb']:7.1f} {r['peak_mb']:5.0f} {r['table_mb']:5.1f} | {rep}",
             flush=True,
         )
     if len(rows) < 2:
@@ -286,16 +334,10 @@ def main() -> None:
         f"tenth of {int(ns[-1]):,}, {last['gap_first_ms']:.2f} ms over the first): "
         + ("met" if per_case < GOAL_MS else "NOT met")
     )
-    mem = np.array([r["rss_mb"] for r in rows])
-    slope = np.polyfit(ns, mem, 1)[0] * 1024
-    print(
-        f"goal: memory flat in the number of cases | measured: {mem[0]:.0f} MB at {int(ns[0]):,} cases, "
-        f"{mem[-1]:.0f} MB at {int(ns[-1]):,}: {slope:.2f} kB per case, {slope * AT / 1024:.0f} MB at {AT:,} "
-        f"(peak with the table compacted: {rows[-1]['peak_mb']:.0f} MB at {int(ns[-1]):,})"
-    )
+    print(memory_goal(rows))
     if "report_s" in rows[-1]:
-        rep = np.array([r["report_s"] for r in rows])
-        ra, rb = fit(ns, rep, constant=False)
+        report_s = np.array([r["report_s"] for r in rows])
+        ra, rb = fit(ns, report_s, constant=False)
         rm = np.array([r["report_rss_mb"] for r in rows])
         print(
             f"report: t(N) = {ra:.3g} N + {rb:.3g} N^2 s -> {ra * AT + rb * AT**2:,.0f} s at {AT:,}; memory "

@@ -1,28 +1,36 @@
 """The harness at scale: results are written append-only (a journal line per case, a Parquet part
-per thousand rows), compacted into the table at the end and on resume, into exactly the table the
-whole-table writing gave; a run killed between parts resumes losing no finished case; the report
-reads each run log once. No timings are asserted: benchmarks/bench_harness.py measures them."""
+per thousand rows), compacted into the table at the end and on resume, a batch at a time, into
+exactly the table the whole-table writing gave; a run killed between parts resumes losing no
+finished case; the report reads each run log once; the plan of a sweep holds a few bytes a case,
+not a Case object (the suite expands lazily), and a resume decides from the stored ids, keys and
+status. No timings are asserted: benchmarks/bench_harness.py measures them."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import subprocess
 import sys
 import textwrap
+import tracemalloc
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
 import redopt
-from redopt.bench import load, load_suite, plan_suite, run_suite, write_report
+from redopt import limits
+from redopt.bench import executors, load, load_suite, plan_suite, run_suite, suite_from_dict, write_report
 from redopt.bench import results as results_module
 from redopt.bench.case import failed_row
 from redopt.bench.results import CSV_FILE, JOURNAL_FILE, PARTS_DIR, RESULTS_FILE, ResultsStore, _plain, _typed
+from redopt.bench.runner import select
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "benchmarks" / "smoke.toml"
+SCENE = str(ROOT / "benchmarks" / "smoke_scene.toml")
 
 
 def _rows(n: int) -> list[dict]:
@@ -56,7 +64,7 @@ def test_a_finished_case_appends_its_row_and_rewrites_nothing(tmp_path):
         assert not (tmp_path / RESULTS_FILE).exists()  # the table is written at the end only
         assert len(_parts(tmp_path)) == i // 4  # a part of 4 rows at every 4th row ...
         assert _journal_lines(tmp_path) == i % 4  # ... which takes the journal's rows
-        assert len(store._buffer) == i % 4  # the store holds at most one part's rows
+        assert store._pending == i % 4  # the store counts the journal's rows, holds none (a part is read from it)
         assert list(load(tmp_path)["case_id"]) == [r["case_id"] for r in rows[:i]]  # readable at every moment
     first = (tmp_path / PARTS_DIR / "part-000000.parquet").stat()
     store.add(_rows(11)[10], None)
@@ -68,7 +76,11 @@ def test_a_finished_case_appends_its_row_and_rewrites_nothing(tmp_path):
     assert len(load(tmp_path)) == 11
 
 
-def test_compaction_gives_the_table_the_whole_table_writing_gave(tmp_path):
+@pytest.mark.parametrize("batch", [None, 4])
+def test_compaction_gives_the_table_the_whole_table_writing_gave(tmp_path, monkeypatch, batch):
+    if batch:  # read and written a few rows at a time: batches across the table, the parts and the journal
+        monkeypatch.setattr(results_module, "_CHUNK", batch)
+        monkeypatch.setattr(results_module, "_JOURNAL_CHUNK", batch)
     rows = _rows(23)
     retried = dict(rows[5], status="ok", reason="", tracking_rms_m=0.5)  # a case run again: its newest row counts
     store = ResultsStore(tmp_path / "new", part_rows=5)
@@ -218,3 +230,104 @@ def test_a_background_store_saves_in_order_and_raises_its_error_once(tmp_path):
     store.close()  # raised once: closing again compacts what was saved before the error, quietly
     assert list(load(tmp_path / "full")["case_id"]) == [rows[0]["case_id"]]
     assert (tmp_path / "full" / RESULTS_FILE).exists() and not (tmp_path / "full" / JOURNAL_FILE).exists()
+
+
+def _grid_suite(folder: Path):
+    """Two scenes (one perturbed, one not) x deterministic resolvers (folded on the unperturbed
+    scene), one with a grid of two x two plants x their seeds."""
+    scene = folder / "perturbed.toml"
+    scene.write_text(Path(SCENE).read_text() + "\n[perturb]\nq0_deg = 1.0\n")
+    return suite_from_dict(
+        {
+            "name": "grid",
+            "scenarios": [str(scene), "straight"],
+            "seeds": {"smoke": 3, "straight": [5, 7]},
+            "plants": ["ideal", {"type": "servo_lag", "tau": 0.05}],
+            "resolvers": [{"name": "pinv"}, {"name": "gradient", "grid": {"gain": [50.0, 200.0]}}],
+        },
+        str(folder / "grid.toml"),
+    )
+
+
+def test_a_suite_expands_lazily_into_its_cases_in_their_order(tmp_path):
+    suite = _grid_suite(tmp_path)
+    cases = suite.expand()
+    listed = suite.cases()
+    assert len(cases) == len(listed) and list(cases) == listed  # iterated
+    assert [cases[i] for i in range(len(cases))] == listed  # indexed: the same cases, by arithmetic
+    assert cases[-1] == listed[-1] and cases[3:7] == listed[3:7]
+    with pytest.raises(IndexError):
+        cases[len(cases)]
+    # the order: scenario, resolver setting, plant, seed (fastest); the deterministic pinv once per
+    # plant on the unperturbed scene, standing for its seeds
+    order = []
+    for scn in suite.scenarios:
+        folded = not suite.perturbations[scn].active
+        for spec in suite.resolvers:
+            seeds = suite.seeds[scn][:1] if folded and not spec.stochastic else suite.seeds[scn]
+            for params, plant, seed in itertools.product(spec.combinations(), suite.plants, seeds):
+                order.append((scn, spec.name, params, plant["type"], seed))
+    assert [(c.scenario, c.resolver, c.params, c.plant["type"], c.seed) for c in cases] == order
+    assert {(c.scenario, c.seeds_represented) for c in listed} == {("smoke", 1), ("straight", 2)}
+    assert len(listed) == 3 * 3 * 2 + 3 * 2  # smoke: (pinv, two gains) x plants x 3 seeds; straight: one seed
+    assert cases.resolvers() == {"pinv", "gradient"} and cases.resolvers([0]) == {listed[0].resolver}
+    chosen = select(cases, "smoke/gradient*/2")
+    assert [cases[int(i)] for i in chosen.index] == suite.cases("smoke/gradient*/2")
+    with pytest.raises(redopt.ConfigError, match=f"matched 0 of {len(listed)} cases"):
+        select(cases, "nothing/*")
+
+
+def test_the_plan_of_a_large_sweep_holds_bytes_a_case_not_its_cases():
+    # counting and indexing 200,000 cases makes none but the one asked for; the plan of 2,000 (their
+    # positions and 64-bit ids) holds 16 bytes a case, where a list of Case objects took hundreds
+    n = 200_000
+    data = {"name": "big", "scenarios": [SCENE], "seeds": n, "perturb": {"q0_deg": 1.0}}
+    data["resolvers"] = [{"name": "pinv"}]
+    with limits.raised(max_cases=n):
+        suite = suite_from_dict(data, str(ROOT / "benchmarks" / "big.toml"))
+    tracemalloc.start()
+    try:
+        cases = suite.expand()
+        assert len(cases) == n and cases[n - 1].seed == n - 1
+        expanding = tracemalloc.get_traced_memory()[1]
+        small = suite_from_dict({**data, "seeds": 2000}, str(ROOT / "benchmarks" / "big.toml")).expand()
+        tracemalloc.reset_peak()
+        before = tracemalloc.get_traced_memory()[0]
+        chosen = select(small, None)
+        planning = tracemalloc.get_traced_memory()[1] - before
+    finally:
+        tracemalloc.stop()
+    assert expanding < 50_000, expanding  # a list of the 200,000 Case objects: about 50 MB
+    assert len(chosen.ids) == 2000 and np.unique(chosen.ids).size == 2000
+    assert planning < 2000 * 40, planning  # the 2,000 Case objects alone: about 430 kB
+    assert chosen.ids[17] == results_module.id64(small[17].case_id)
+
+
+def test_resume_skips_done_and_failed_cases_and_retry_failed_reruns_these(tmp_path, monkeypatch):
+    ran: list[int] = []
+
+    def instant(case):  # the harness's decisions only: a case "runs" in no time
+        ran.append(case["seed"])
+        return dict(failed_row(case, "", 0.0), status="ok", reason=None), None
+
+    monkeypatch.setattr(executors, "run_case", instant)
+    monkeypatch.setattr(executors, "warm_case", lambda case: 0.0)
+    out, only, suite = tmp_path / "out", "smoke/pinv/*", load_suite(SMOKE)
+    first = run_suite(suite, out, executor="inline", only=only, progress=False)
+    table = load(out)
+    failed = table.loc[table["seed"] == 1, "case_id"].item()
+    table.loc[table["seed"] == 1, "status"] = "failed"
+    table.to_parquet(out / RESULTS_FILE, index=False)
+    assert [(c.action, c.why) for c in plan_suite(suite, out, resume=True, only=only).cases] == [
+        ("skip", "done"),
+        ("skip", "failed"),
+    ]
+    plan = plan_suite(suite, out, resume=True, only=only, retry_failed=True)
+    assert [(c.action, c.why) for c in plan.cases] == [("skip", "done"), ("run", "failed before")]
+    again = run_suite(suite, out, executor="inline", resume=True, only=only, progress=False)
+    assert len(again) == 2 and (again["status"] == "failed").sum() == 1  # skipped, kept
+    retried = run_suite(suite, out, executor="inline", resume=True, only=only, retry_failed=True, progress=False)
+    assert list(retried["case_id"]) == list(first["case_id"]) and (retried["status"] == "ok").all()
+    assert ran == [0, 1, 1]  # the first run's two cases, then only the failed one
+    assert json.loads((out / "provenance.json").read_text())[-1]["cases"] == 1
+    assert load(out).set_index("case_id").loc[failed, "status"] == "ok"

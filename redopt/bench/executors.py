@@ -30,6 +30,8 @@ progress bars, or dropped; Dask workers print theirs, unless the client drops it
 from __future__ import annotations
 
 import contextlib
+import hashlib
+import itertools
 import json
 import multiprocessing as mp
 import os
@@ -42,7 +44,9 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
+
+import numpy as np
 
 from ..compiled import note, notes_dropped, notes_to
 from ..errors import ConfigError, UnknownNameError, ValueRangeError
@@ -57,6 +61,7 @@ __all__ = [
     "default_workers",
     "usable_cores",
     "warm_cases",
+    "warm_positions",
     "check_executor",
     "timing_mode",
     "probe_scheduler",
@@ -66,6 +71,8 @@ EXECUTORS = ("process", "serial", "inline", "dask")
 Result = Callable[[dict[str, Any], dict[str, Any], Run | None], None]
 Tick = Callable[[], None]
 _GRACE = 5.0  # [s] beyond the cooperative limit before a worker is killed
+DASK_WINDOW = 4
+"""Tasks per Dask worker submitted at a time: the client holds that many cases, not the sweep."""
 _SCHEDULER = re.compile(r"^(tcp|tls|ws|wss)://[A-Za-z0-9_.\-\[\]:]+:\d{1,5}$")
 _ONE_THREAD = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS")
 
@@ -119,15 +126,48 @@ def probe_scheduler(scheduler: str) -> None:
         raise ConfigError(f"--scheduler {scheduler}: cannot connect ({e})") from e
 
 
+def _warm_key(case: dict[str, Any]) -> int:
+    """What the warm-up of ``case`` builds (scene instance, resolver settings), as a 64-bit hash."""
+    c = Case.from_dict(case)
+    instance = c.seed if c.perturb.get("bodies_m") else 0  # only moved bodies change the kernels
+    key = json.dumps([c.scenario_hash, c.perturb, instance, c.resolver, c.params], sort_keys=True, default=str)
+    return int.from_bytes(hashlib.blake2b(key.encode(), digest_size=8).digest(), "big")
+
+
 def warm_cases(cases: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
     """One case per distinct (scene instance, resolver settings): what the warm-up builds."""
-    seen: dict[str, dict[str, Any]] = {}
+    seen: dict[int, dict[str, Any]] = {}
     for case in cases:
-        c = Case.from_dict(case)
-        instance = c.seed if c.perturb.get("bodies_m") else 0  # only moved bodies change the kernels
-        key = json.dumps([c.scenario_hash, c.perturb, instance, c.resolver, c.params], sort_keys=True, default=str)
-        seen.setdefault(key, case)
+        seen.setdefault(_warm_key(case), case)
     return list(seen.values())
+
+
+def warm_positions(cases: Iterable[dict[str, Any]]) -> np.ndarray:
+    """The positions in ``cases`` of :func:`warm_cases` (the first case of each distinct scene
+    instance and resolver settings), in order: 8 bytes a case while it is made, whatever the
+    number of distinct ones, where the cases themselves are not held."""
+    keys = np.fromiter((_warm_key(c) for c in cases), np.uint64)
+    _, first = np.unique(keys, return_index=True)
+    return np.sort(first)
+
+
+class _Picked(Sequence[dict[str, Any]]):
+    """The cases at ``positions`` of ``cases``, read from it as they are read."""
+
+    def __init__(self, cases: Sequence[dict[str, Any]], positions: np.ndarray) -> None:
+        self.cases, self.positions = cases, positions
+
+    def __len__(self) -> int:
+        return len(self.positions)
+
+    @overload
+    def __getitem__(self, i: int) -> dict[str, Any]: ...
+    @overload
+    def __getitem__(self, i: slice) -> list[dict[str, Any]]: ...
+    def __getitem__(self, i: int | slice) -> dict[str, Any] | list[dict[str, Any]]:
+        if isinstance(i, slice):
+            return [self.cases[int(p)] for p in self.positions[i]]
+        return self.cases[int(self.positions[i])]
 
 
 def execute(
@@ -138,21 +178,24 @@ def execute(
     scheduler: str | None = None,
     scratch: Path | None = None,
     on_warm: Tick | None = None,
+    warm: np.ndarray | None = None,
 ) -> None:
     """Warm up, then run ``cases`` (``Case.to_dict()``s; a sequence read in order, so that it may
     make them as they are read) and call ``on_result(case, row, run)`` for each as it finishes;
-    ``on_warm()`` after each warm-up task. ``scratch``: where a local Dask cluster may write."""
+    ``on_warm()`` after each warm-up task. ``scratch``: where a local Dask cluster may write.
+    ``warm``: the positions of the cases to warm up (:func:`warm_positions`, if the caller has
+    them already)."""
     check_executor(executor, workers, scheduler)
     if not cases:
         return
-    warm = warm_cases(cases)
+    first = _Picked(cases, warm_positions(cases) if warm is None else warm)
     if executor == "inline":
-        _inline(warm, cases, on_result, on_warm)
+        _inline(first, cases, on_result, on_warm)
     elif executor in ("serial", "process"):
         n = 1 if executor == "serial" else (workers or default_workers())
-        _processes(warm, cases, on_result, on_warm, n)
+        _processes(first, cases, on_result, on_warm, n)
     else:
-        _dask(warm, cases, on_result, on_warm, workers or default_workers(), scheduler, scratch)
+        _dask(first, cases, on_result, on_warm, workers or default_workers(), scheduler, scratch)
 
 
 def timing_mode(executor: str, n: int) -> str:
@@ -184,7 +227,7 @@ def _alarm(seconds: float) -> Iterator[None]:
 
 
 def _inline(
-    warm: list[dict[str, Any]], cases: Sequence[dict[str, Any]], on_result: Result, on_warm: Tick | None
+    warm: Sequence[dict[str, Any]], cases: Sequence[dict[str, Any]], on_result: Result, on_warm: Tick | None
 ) -> None:
     for case in warm:
         with _alarm(Case.from_dict(case).time_limit or 0):
@@ -305,7 +348,7 @@ class _Jobs:
 
 
 def _processes(
-    warm: list[dict[str, Any]], cases: Sequence[dict[str, Any]], on_result: Result, on_warm: Tick | None, n: int
+    warm: Sequence[dict[str, Any]], cases: Sequence[dict[str, Any]], on_result: Result, on_warm: Tick | None, n: int
 ) -> None:
     ctx = mp.get_context("spawn")
     cores = usable_cores()
@@ -389,7 +432,7 @@ def _drain(ctx: Any, pool: list[_Worker], pending: _Jobs, on_result: Result, on_
 
 # -- dask ---------------------------------------------------------------------------------------
 def _dask(
-    warm: list[dict[str, Any]],
+    warm: Sequence[dict[str, Any]],
     cases: Sequence[dict[str, Any]],
     on_result: Result,
     on_warm: Tick | None,
@@ -398,7 +441,7 @@ def _dask(
     scratch: Path | None,
 ) -> None:
     try:
-        from dask.distributed import Client, LocalCluster, as_completed, wait
+        from dask.distributed import Client, LocalCluster, as_completed
     except ImportError as e:
         raise ConfigError("--executor dask needs Dask: pip install 'redopt[distributed]'") from e
     cluster = None
@@ -421,15 +464,12 @@ def _dask(
     try:
         workers = len(client.scheduler_info().get("workers", {})) or n
         quiet = notes_dropped()
-        warmups = [client.submit(_dask_task, warm_case, c, quiet, pure=False) for c in warm]
-        for _ in as_completed(warmups):
+        window = max(DASK_WINDOW * workers, 1)
+        for _case, _fut in _submitted(client, as_completed, warm_case, warm, quiet, window):
             if on_warm:
                 on_warm()
-        wait(warmups)
-        tagged = [{**c, "timing": "dask", "workers": workers} for c in cases]
-        futures = {client.submit(_dask_task, run_case, case, quiet, pure=False): case for case in tagged}
-        for fut in as_completed(futures):
-            case = futures[fut]
+        tagged = ({**c, "timing": "dask", "workers": workers} for c in cases)
+        for case, fut in _submitted(client, as_completed, run_case, tagged, quiet, window):
             try:
                 row, run = fut.result()
             except Exception as e:  # KilledWorker and friends
@@ -439,6 +479,34 @@ def _dask(
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _submitted(
+    client: Any,
+    as_completed: Any,
+    job: Callable[[dict[str, Any]], Any],
+    cases: Iterable[dict[str, Any]],
+    quiet: bool,
+    window: int,
+) -> Iterator[tuple[dict[str, Any], Any]]:
+    """``(case, future)`` of ``job(case)`` on the cluster as each finishes, with at most ``window``
+    tasks submitted at a time (the next one as one finishes): the client holds a window of cases
+    and futures, not one per case of the sweep."""
+    todo = iter(cases)
+    pending: dict[Any, dict[str, Any]] = {}
+
+    def submit(case: dict[str, Any]) -> Any:
+        fut = client.submit(_dask_task, job, case, quiet, pure=False)
+        pending[fut] = case
+        return fut
+
+    done = as_completed([submit(c) for c in itertools.islice(todo, window)])
+    for fut in done:
+        case = pending.pop(fut)
+        following = next(todo, None)
+        if following is not None:
+            done.add(submit(following))
+        yield case, fut
 
 
 def _dask_task(job: Callable[[dict[str, Any]], Any], case: dict[str, Any], quiet: bool) -> Any:

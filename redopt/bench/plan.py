@@ -7,12 +7,11 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
-import pandas as pd
+import numpy as np
 
-from ..errors import ConfigError
 from .outdir import check_out_dir, described
-from .results import has_results, load
-from .runner import _check_same_suite, _reasons, _stale
+from .results import has_results
+from .runner import _check_same_suite, ledger, select
 from .suite import Case, Suite, load_suite
 
 __all__ = ["plan_suite", "SuitePlan", "PlannedCase"]
@@ -63,30 +62,31 @@ def plan_suite(
     force: bool = False,
 ) -> SuitePlan:
     """What ``run_suite`` with these arguments would run and skip, without writing anything; the
-    same ConfigError as ``run_suite`` where it would refuse ``out``."""
+    same ConfigError as ``run_suite`` where it would refuse ``out``. It decides as ``run_suite``
+    does (``redopt.bench.runner.ledger``), and lists every case."""
     s = suite if isinstance(suite, Suite) else load_suite(suite)
     out = Path(out)
-    cases = s.cases(only)
-    if only and not cases:
-        raise ConfigError(f"--only {only!r}: matched 0 of {len(s.cases())} cases")
+    cases = s.expand()
+    chosen = select(cases, only)
     doomed = check_out_dir(out, resume, force)
-    table = pd.DataFrame()
     if resume and has_results(out):
         _check_same_suite(out, s)
-        table = load(out)
-    done = set(table["case_id"].astype(str)) if len(table) else set()
-    failed = set(table.loc[table["status"] != "ok", "case_id"].astype(str)) if len(table) else set()
-    stale = _stale(table, cases)
-    stale_rows = dict(zip(table.set_index("case_id").loc[stale, "case_key"], stale, strict=True)) if stale else {}
-    reasons = _reasons(table, stale, cases)
+        held = ledger(out, cases, chosen)
+        failed = np.isin(chosen.ids, held.failed)
+        done = np.isin(chosen.ids, held.done)
+        stale = {int(at): held.reason(k) for k, at in enumerate(held.stale_at)}  # the newest row of a key counts
+    else:
+        failed = done = np.zeros(len(chosen.index), bool)
+        stale = {}
     planned = []
-    for c in cases:
-        if c.case_id in failed:
+    for j, i in enumerate(chosen.index):
+        c = cases[int(i)]
+        if failed[j]:
             planned.append(PlannedCase(c, "run", "failed before") if retry_failed else PlannedCase(c, "skip", "failed"))
-        elif c.case_id in done:
+        elif done[j]:
             planned.append(PlannedCase(c, "skip", "done"))
-        elif c.case_key in stale_rows:
-            planned.append(PlannedCase(c, "run", f"stale: {reasons.get(stale_rows[c.case_key], 'configuration')}"))
+        elif j in stale:
+            planned.append(PlannedCase(c, "run", f"stale: {stale[j]}"))
         else:
             planned.append(PlannedCase(c, "run", "new"))
     return SuitePlan(s, out, tuple(planned), tuple(doomed))

@@ -24,16 +24,19 @@ newest counts), so every finished row is there at every moment, also while a run
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import queue
+import re
 import shutil
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
 import pandas as pd
 
 from ..errors import ConfigError
@@ -52,6 +55,9 @@ __all__ = [
     "CSV_FILE",
     "JOURNAL_FILE",
     "PARTS_DIR",
+    "id64",
+    "ids64",
+    "scan",
 ]
 
 RESULTS_FILE = "results.parquet"
@@ -63,7 +69,11 @@ PART_ROWS = 1000
 SYNC_EVERY = 1.0
 """[s] The journal is flushed after every row (a crash of the process loses no finished row) and
 synced to the disk at most this often (a crash of the machine loses at most this many seconds)."""
-_CHUNK = 2000  # journal lines typed at a time when read: memory stays that of the typed table
+_CHUNK = 2000
+"""Rows of a table read or written at a time (a Parquet row group of the table): the memory of the
+compaction and of a scan is that of a batch, whatever the size of the table."""
+_JOURNAL_CHUNK = 250
+"""Journal lines typed at a time when read (a line's dict is large; the typed rows are small)."""
 QUEUE_DEPTH = 8
 """Finished cases that may wait for the background writer (``ResultsStore(background=True)``)."""
 
@@ -111,16 +121,35 @@ def _parts(d: Path) -> list[Path]:
     return []
 
 
+_HEX_ID = re.compile(r"[0-9a-f]{16}")
+
+
+def id64(case_id: str) -> int:
+    """A case id as a 64-bit number: the id's 16 hex digits themselves (so no two ids share one),
+    or, for a string that is not such an id, the first 8 bytes of its BLAKE2b hash."""
+    if _HEX_ID.fullmatch(case_id):
+        return int(case_id, 16)
+    return int.from_bytes(hashlib.blake2b(case_id.encode(), digest_size=8).digest(), "big")
+
+
+def ids64(case_ids: Iterable[Any]) -> np.ndarray:
+    """Case ids as a ``uint64`` array (:func:`id64`; a missing id as the string ``"<NA>"``): 8
+    bytes an id, where a set of the strings takes about a hundred."""
+    return np.fromiter((id64(x if isinstance(x, str) else str(x)) for x in case_ids), np.uint64)
+
+
 class ResultsStore:
     """The rows of a results directory, written append-only as cases finish.
 
     :meth:`add` saves a case's run log, then appends its row to ``results.jsonl`` (flushed at once,
     synced at most every :data:`SYNC_EVERY` seconds); every :data:`PART_ROWS` rows the journal's
     rows become one Parquet part under ``results.parts/`` and the journal starts again. So the cost
-    of saving a case does not grow with the table, and the store holds at most one part's rows.
-    :meth:`close` (and opening a directory that has parts or a journal: a resume) compacts the
-    table, the parts and the journal into ``results.parquet`` and ``results.csv``, the one step
-    whose cost grows with the table, once per run segment.
+    of saving a case does not grow with the table, and the store holds no rows in memory (a part
+    is made from the journal's lines). :meth:`close` (and opening a directory that has parts or a
+    journal: a resume) compacts the table, the parts and the journal into ``results.parquet`` and
+    ``results.csv``, the one step whose cost grows with the table, once per run segment; it reads
+    and writes them a batch of :data:`_CHUNK` rows at a time, so its memory does not grow with
+    the table (:meth:`drop` and :meth:`scan` likewise).
 
     With ``background``, a thread of this process does the saving, in order, while the caller
     goes on (at most :data:`QUEUE_DEPTH` cases wait for it; :meth:`close` saves every one that
@@ -134,37 +163,42 @@ class ResultsStore:
         self.part_rows = part_rows or PART_ROWS
         self.background = background
         self._writer: _Writer | None = None
-        self._buffer: list[dict[str, Any]] = []  # rows in the journal, not yet in a part
+        self._pending = 0  # rows in the journal, not yet in a part
         self._journal: IO[str] | None = None
         self._synced = time.monotonic()
-        self._table: pd.DataFrame | None = None  # the table on disk, while nothing was added since
+        self._added = False  # rows added since the table was written
         if (self.dir / JOURNAL_FILE).exists() or _parts(self.dir):
             self.compact()
         elif (self.dir / RESULTS_FILE).exists():
-            self._table = load(self.dir)
-        else:
-            self._table = _empty()
+            _check_table(self.dir / RESULTS_FILE, "results table")
 
     def frame(self) -> pd.DataFrame:
         """Every row of the directory (what :func:`load` gives)."""
-        if self._writer is not None:
-            self._writer.queue.join()
-        if self._table is not None:
-            return self._table
+        self._wait()
         self._flush_journal()
         return load(self.dir) if has_results(self.dir) else _empty()
 
-    def done_ids(self) -> set[str]:
-        return set(self.frame()["case_id"].astype(str))
+    def _wait(self) -> None:
+        if self._writer is not None:
+            self._writer.queue.join()
 
-    def drop(self, case_ids: set[str]) -> None:
-        """Forget the rows of these cases (e.g. to run failed ones again): the table is written
-        again without them (before a run adds rows; the cost grows with the table)."""
-        df = self.frame()
-        keep = ~df["case_id"].isin(list(case_ids))
-        if keep.all():
-            return
-        self._write_table(df[keep].reset_index(drop=True))
+    def scan(self, columns: Sequence[str]) -> Iterator[pd.DataFrame]:
+        """Every row of the directory, in these columns only (typed; missing from an older table:
+        empty), in batches of at most :data:`_CHUNK` rows (what :func:`scan` gives)."""
+        self._wait()
+        self._flush_journal()
+        return scan(self.dir, columns)
+
+    def done_ids(self) -> set[str]:
+        return {str(x) for df in self.scan(["case_id"]) for x in df["case_id"]}
+
+    def drop(self, case_ids: Iterable[str] | np.ndarray) -> None:
+        """Forget the rows of these cases (ids, or their :func:`ids64`; e.g. to run failed ones
+        again): the table is written again without them, a batch at a time (before a run adds
+        rows; the time grows with the table, the memory does not)."""
+        drop = case_ids if isinstance(case_ids, np.ndarray) else ids64(case_ids)
+        if drop.size:
+            self._rewrite(np.unique(drop.astype(np.uint64)))
 
     def add(self, row: dict[str, Any], run: Run | None) -> None:
         """Save the run log (if any), then journal the row: a crash in between only redoes this
@@ -203,9 +237,9 @@ class ResultsStore:
         if now - self._synced > SYNC_EVERY:
             os.fsync(self._journal.fileno())
             self._synced = now
-        self._table = None
-        self._buffer.append(row)
-        if len(self._buffer) >= self.part_rows:
+        self._added = True
+        self._pending += 1
+        if self._pending >= self.part_rows:
             self._write_part()
 
     def _flush_journal(self) -> None:
@@ -220,46 +254,66 @@ class ResultsStore:
             self._journal = None
 
     def _write_part(self) -> None:
-        """The journal's rows as the next part; then the journal starts again."""
-        df = _typed(pd.DataFrame(self._buffer))
+        """The journal's rows (read back: the journal holds exactly the rows since the last part,
+        or since the store compacted it) as the next part; then the journal starts again."""
+        self._close_journal()
+        frames = _journal(self.dir / JOURNAL_FILE)
+        df = pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0] if frames else _empty()
         parts = _parts(self.dir)
         number = int(parts[-1].stem.removeprefix("part-")) + 1 if parts else 0
         (self.dir / PARTS_DIR).mkdir(exist_ok=True)
         path = self.dir / PARTS_DIR / f"part-{number:06d}.parquet"
         _atomic_write(path, lambda p: df.to_parquet(p, index=False), sync=True)
-        self._close_journal()
         (self.dir / JOURNAL_FILE).unlink(missing_ok=True)  # its rows are in the part (a reader may see both)
-        self._buffer = []
+        self._pending = 0
+        _release_memory()
 
-    def compact(self) -> pd.DataFrame:
-        """Write the table, the parts and the journal as one table (Parquet and CSV), then delete
-        the parts and the journal; return the table."""
-        self._close_journal()
-        df = load(self.dir)
-        self._write_table(df)
-        return df
+    def compact(self) -> None:
+        """Write the table, the parts and the journal as one table (Parquet and CSV; each row as
+        last written), then delete the parts and the journal. The rows are read and written a
+        batch at a time: the memory does not grow with the table."""
+        self._rewrite(None)
 
-    def _write_table(self, df: pd.DataFrame) -> None:
+    def _rewrite(self, drop: np.ndarray | None) -> None:
+        """:meth:`compact`, less the rows whose :func:`ids64` are in ``drop`` (sorted)."""
         self._close_journal()
-        _atomic_write(self.dir / RESULTS_FILE, lambda p: df.to_parquet(p, index=False), sync=True)
-        _atomic_write(self.dir / CSV_FILE, lambda p: df.to_csv(p, index=False))
-        for part in _parts(self.dir):  # in the table now: a reader that saw a part finds its rows there
+        d = self.dir
+        sources = ([_Stored(d / RESULTS_FILE, "results table")] if (d / RESULTS_FILE).exists() else []) + [
+            _Stored(p, "results part") for p in _parts(d)
+        ]
+        journal = _journal(d / JOURNAL_FILE) if (d / JOURNAL_FILE).exists() else []
+        ids = [src.ids() for src in sources] + [ids64(f["case_id"]) for f in journal]
+        every = np.concatenate(ids) if ids else np.zeros(0, np.uint64)
+        keep = _newest(every)  # a row in several files (or twice in one): the newest counts
+        if drop is not None and drop.size:
+            keep &= ~np.isin(every, drop)
+        if drop is not None and keep.all() and len(sources) == 1 and not journal:
+            return  # nothing to drop from the one table there is
+        splits = np.split(keep, np.cumsum([len(i) for i in ids])[:-1]) if ids else []
+        del every, ids
+
+        def batches() -> Iterator[pd.DataFrame]:
+            for src, kept in zip(sources, splits, strict=False):
+                yield from src.batches(kept)
+            for frame, kept in zip(journal, splits[len(sources) :], strict=True):
+                yield frame[kept].reset_index(drop=True)
+
+        _write_table(d, batches())
+        for part in _parts(d):  # in the table now: a reader that saw a part finds its rows there
             part.unlink(missing_ok=True)
-        shutil.rmtree(self.dir / PARTS_DIR, ignore_errors=True)
-        (self.dir / JOURNAL_FILE).unlink(missing_ok=True)
-        self._buffer = []
-        self._table = df
+        shutil.rmtree(d / PARTS_DIR, ignore_errors=True)
+        (d / JOURNAL_FILE).unlink(missing_ok=True)
+        self._pending = 0
+        self._added = False
+        _release_memory()
 
     def close(self) -> None:
         """Save what waits, then compact (:meth:`compact`) what was added: at the end of a run,
         also an interrupted one (a new directory gets its table, empty if no case finished)."""
         error = self._stop()
         try:
-            if self._table is None or not (self.dir / RESULTS_FILE).exists():
-                if has_results(self.dir):
-                    self.compact()
-                else:
-                    self._write_table(_empty())
+            if self._added or not (self.dir / RESULTS_FILE).exists():
+                self.compact()  # a new directory without rows gets an empty table
         finally:
             if error is not None:
                 raise error
@@ -314,7 +368,7 @@ def _journal_lines(path: Path) -> Iterator[dict[str, Any]]:
 
 
 def _journal(path: Path) -> list[pd.DataFrame]:
-    """The journal's rows as typed frames of at most ``_CHUNK`` rows ([] if it is gone)."""
+    """The journal's rows as typed frames of at most :data:`_JOURNAL_CHUNK` rows ([] if it is gone)."""
     frames: list[pd.DataFrame] = []
     chunk: list[dict[str, Any]] = []
 
@@ -328,7 +382,7 @@ def _journal(path: Path) -> list[pd.DataFrame]:
     try:
         for row in _journal_lines(path):
             chunk.append(row)
-            if len(chunk) >= _CHUNK:
+            if len(chunk) >= _JOURNAL_CHUNK:
                 typed()
     except FileNotFoundError:  # compacted or moved into a part before we opened it: the rows are elsewhere
         raise _MovedError from None
@@ -368,7 +422,153 @@ def _read(d: Path) -> pd.DataFrame:
     if not frames:
         return _empty()
     df = frames[0] if len(frames) == 1 else pd.concat(frames, ignore_index=True)
+    if len(frames) == 1 and df["case_id"].is_unique:  # a compacted table: not copied (copy on write)
+        return df.reset_index(drop=True)
     return df.drop_duplicates("case_id", keep="last").reset_index(drop=True)
+
+
+def _columns(df: pd.DataFrame, columns: Sequence[str]) -> pd.DataFrame:
+    """``df`` in these columns of the table, with their types (a missing one empty)."""
+    out = df.reindex(columns=list(columns))
+    for name in columns:
+        kind = _KINDS[name]
+        values = out[name] if kind == "str" else pd.to_numeric(out[name])
+        out[name] = values.astype(PANDAS_DTYPES[kind])
+    return out
+
+
+_KINDS = {c.name: c.kind for c in COLUMNS}
+
+
+def _check_columns(path: Path, names: Iterable[str]) -> None:
+    missing = [c for c in _REQUIRED if c not in set(names)]
+    if missing:
+        raise ConfigError(f"{path}: not a redopt results table (no column {', '.join(missing)})")
+
+
+class _Stored:
+    """A Parquet file of rows (the table or a part), read a batch of at most :data:`_CHUNK` rows at
+    a time, typed; the errors of :func:`load` for a damaged or foreign file. The file is open only
+    while it is read (a compaction of many parts holds one open file, not one per part)."""
+
+    def __init__(self, path: Path, what: str) -> None:
+        self.path, self.what = path, what
+        f = self._open()
+        try:
+            self.names = f.schema_arrow.names
+        finally:
+            f.close()
+        _check_columns(path, self.names)
+
+    def _open(self) -> Any:
+        import pyarrow.parquet as pq
+
+        try:
+            return pq.ParquetFile(self.path)
+        except FileNotFoundError:
+            raise _MovedError from None
+        except Exception as e:  # truncated, foreign or not Parquet at all
+            raise self._error(e) from e
+
+    def _error(self, e: Exception) -> ConfigError:
+        return ConfigError(f"{self.path}: not a readable {self.what} ({type(e).__name__}: {str(e)[:120]})")
+
+    def batches(self, keep: np.ndarray | None = None, columns: Sequence[str] | None = None) -> Iterator[pd.DataFrame]:
+        """The rows (``keep``: only those where it is true, and no batch without one), in
+        ``columns`` (None: every column of the table)."""
+        wanted = list(columns) if columns is not None else None
+        present = None if wanted is None else [c for c in wanted if c in self.names]
+        at = 0
+        f = self._open()
+        try:
+            for batch in f.iter_batches(batch_size=_CHUNK, columns=present, use_pandas_metadata=False):
+                n = batch.num_rows
+                kept = keep[at : at + n] if keep is not None else None
+                at += n
+                if kept is not None and not kept.any():
+                    continue
+                df = batch.to_pandas()
+                if kept is not None and not kept.all():
+                    df = df[kept].reset_index(drop=True)
+                yield _typed(df) if wanted is None else _columns(df, wanted)
+        except ConfigError:
+            raise
+        except (TypeError, ValueError) as e:
+            raise ConfigError(f"{self.path}: not a redopt results table ({e})") from e
+        except OSError as e:
+            if isinstance(e, FileNotFoundError):
+                raise _MovedError from None
+            raise self._error(e) from e
+        finally:
+            f.close()
+
+    def ids(self) -> np.ndarray:
+        """Every row's :func:`id64`, in order."""
+        parts = [ids64(df["case_id"]) for df in self.batches(None, ["case_id"])]
+        return np.concatenate(parts) if parts else np.zeros(0, np.uint64)
+
+
+def _check_table(path: Path, what: str) -> None:
+    """ConfigError (as :func:`load` gives) unless ``path`` is a readable results table."""
+    _Stored(path, what)
+
+
+def _newest(ids: np.ndarray) -> np.ndarray:
+    """Where each id is seen for the last time (what ``drop_duplicates(keep="last")`` keeps)."""
+    keep = np.zeros(len(ids), bool)
+    if len(ids):
+        _, first = np.unique(ids[::-1], return_index=True)
+        keep[len(ids) - 1 - first] = True
+    return keep
+
+
+def _schema() -> Any:
+    import pyarrow as pa
+
+    return pa.Schema.from_pandas(_empty(), preserve_index=False)
+
+
+def _write_table(d: Path, batches: Iterable[pd.DataFrame]) -> None:
+    """Write ``results.parquet`` (synced before it replaces the old one) and then ``results.csv``
+    from typed batches of rows, one batch in memory at a time: the files :func:`load`'s table
+    written whole gives (a Parquet row group a batch)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    schema = _schema()
+    with atomic_path(d / CSV_FILE) as csv_tmp:
+        with atomic_path(d / RESULTS_FILE) as tmp:
+            with pq.ParquetWriter(tmp, schema) as writer, open(csv_tmp, "w", encoding="utf-8", newline="") as csv:
+                _empty().to_csv(csv, index=False)  # the header
+                for df in batches:
+                    if len(df):
+                        writer.write_table(pa.Table.from_pandas(df, schema=schema, preserve_index=False))
+                        df.to_csv(csv, index=False, header=False)
+            fd = os.open(tmp, os.O_RDONLY)  # on the disk before it replaces the table
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+
+
+def _release_memory() -> None:
+    """Give the memory Arrow's pool keeps after a part or a table was written back to the system."""
+    with contextlib.suppress(Exception):
+        import pyarrow as pa
+
+        pa.default_memory_pool().release_unused()
+
+
+def scan(directory: str | Path, columns: Sequence[str]) -> Iterator[pd.DataFrame]:
+    """The rows of a results directory in these columns only (typed; a column an older table
+    lacks: empty), in batches of at most :data:`_CHUNK` rows: a compacted table is read a batch
+    at a time, so that what the harness holds does not grow with it (a directory with a journal
+    or parts, e.g. of a killed run, is read whole, with :func:`load`)."""
+    d = Path(directory)
+    if (d / JOURNAL_FILE).exists() or _parts(d):
+        yield load(d)[list(columns)]
+    elif (d / RESULTS_FILE).exists():
+        yield from _Stored(d / RESULTS_FILE, "results table").batches(None, columns)
 
 
 def load(directory: str | Path) -> pd.DataFrame:

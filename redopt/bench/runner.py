@@ -1,5 +1,11 @@
 """``run_suite``: expand a suite, skip what is done, warm up, run the rest on an executor, save as
-it goes. The results directory is locked for the whole run (one writer)."""
+it goes. The results directory is locked for the whole run (one writer).
+
+What the harness holds does not grow with the number of cases beyond a few bytes a case: the
+suite is expanded lazily (``Suite.expand``: a case is made when it is read), the plan is arrays of
+positions and 64-bit case ids (8 bytes a case each), the stored rows are read a batch at a time
+for their ids, keys and status (``ResultsStore.scan``), and the table is compacted a batch at a
+time. Only the table ``run_suite`` returns holds every row."""
 
 from __future__ import annotations
 
@@ -10,9 +16,11 @@ import sys
 import time
 from collections import Counter
 from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, overload
 
+import numpy as np
 import pandas as pd
 
 from .. import registry
@@ -24,13 +32,13 @@ from .executors import (
     probe_scheduler,
     timing_mode,
     usable_cores,
-    warm_cases,
+    warm_positions,
 )
 from .lock import locked
 from .outdir import check_out_dir, start_over
 from .provenance import load_average, provenance, read_segments
-from .results import ResultsStore, has_results
-from .suite import Case, Suite, load_suite
+from .results import ResultsStore, has_results, id64, ids64, scan
+from .suite import Suite, SuiteCases, load_suite, matches
 
 __all__ = ["run_suite", "check_out"]
 
@@ -75,12 +83,11 @@ def run_suite(
     check_executor(executor, workers, scheduler)
     out = Path(out)
     talk = progress if messages is None else messages
-    cases = s.cases(only)
-    if only and not cases:
-        raise ConfigError(f"--only {only!r}: matched 0 of {len(s.cases())} cases")
+    cases = s.expand()
+    chosen = select(cases, only)
     doomed = check_out_dir(out, resume, force)
     resumed = resume and has_results(out)
-    _check_runtime_resolvers(cases, executor)
+    _check_runtime_resolvers(cases.resolvers(chosen.index), executor)
     if executor == "dask" and scheduler:
         probe_scheduler(scheduler)
     check_out(out)
@@ -92,14 +99,15 @@ def run_suite(
         # cases that run in other processes: saved by a thread of this one while the next case runs
         store = ResultsStore(out, background=executor != "inline")
         with registry.using(*s.classes):  # the suite's own resolver classes (suite_from_dict(resolvers=...))
-            return _run_locked(s, out, store, cases, executor, workers, scheduler, retry_failed, progress, talk)
+            return _run_locked(s, out, store, cases, chosen, executor, workers, scheduler, retry_failed, progress, talk)
 
 
 def _run_locked(
     s: Suite,
     out: Path,
     store: ResultsStore,
-    cases: list[Case],
+    cases: SuiteCases,
+    chosen: Chosen,
     executor: str,
     workers: int | None,
     scheduler: str | None,
@@ -107,18 +115,15 @@ def _run_locked(
     progress: bool,
     talk: bool,
 ) -> pd.DataFrame:
-    if retry_failed:
-        table = store.frame()
-        store.drop(set(table.loc[table["status"] != "ok", "case_id"]))
-    table = store.frame()
-    stale = _stale(table, cases)
-    why = _why(table, stale, cases)
-    if stale:
-        store.drop(set(stale))
-    done = store.done_ids()
-    del table
-    ids = [c.case_id for c in cases]  # each id is a hash: made once
-    todo = [c for c, cid in zip(cases, ids, strict=True) if cid not in done]
+    held = ledger(out, cases, chosen)
+    stale = held.stale_ids(skip_failed=retry_failed)  # with retry_failed, a failed row goes as failed
+    why = held.why(skip_failed=retry_failed)
+    dropped = np.union1d(held.failed, stale) if retry_failed else stale
+    if dropped.size:
+        store.drop(dropped)
+    done = np.setdiff1d(held.done, dropped)
+    del held
+    todo = chosen.index[~np.isin(chosen.ids, done)]  # positions in the suite's cases
     del done
     n = 1 if executor in ("serial", "inline") else (workers or default_workers())
     segment = provenance(s.source, s.source_hash) | {
@@ -131,18 +136,18 @@ def _run_locked(
         "usable_cores": len(usable_cores()),
         "load_start": load_average(),
         "cases": len(todo),
-        "rerun_stale": len(stale),
-        "rerun_reason": why if stale else "",
+        "rerun_stale": int(stale.size),
+        "rerun_reason": why if stale.size else "",
     }
     _write_provenance(out, read_segments(out) + [segment])
     if Path(s.source).is_file() and Path(s.source).resolve() != (out / "suite.toml").resolve():
         shutil.copyfile(s.source, out / "suite.toml")
-    if talk and stale:
-        print(f"rerunning {len(stale)} case(s) whose {why} changed", file=sys.stderr)
-    dicts = _CaseDicts(todo)
-    warm_bar = (
-        _bar(len(warm_cases(dicts)), 0, f"{s.name}: warm-up (building and compiling)") if progress and dicts else None
-    )
+    if talk and stale.size:
+        print(f"rerunning {stale.size} case(s) whose {why} changed", file=sys.stderr)
+    dicts = _CaseDicts(cases, todo)
+    warm = warm_positions(dicts)
+    warm_bar = _bar(len(warm), 0, f"{s.name}: warm-up (building and compiling)") if progress and dicts else None
+    total = len(chosen.index)
     bar = None
     failures = [0]
     t0 = time.perf_counter()
@@ -156,7 +161,7 @@ def _run_locked(
         if warm_bar is not None and bar is None:
             warm_bar.close()
         if progress and bar is None:
-            bar = _bar(len(cases), len(cases) - len(todo), f"{s.name}: timed runs")
+            bar = _bar(total, total - len(todo), f"{s.name}: timed runs")
         store.add(row, run)
         if row["status"] != "ok":
             failures[0] += 1
@@ -165,7 +170,7 @@ def _run_locked(
             bar.update(1)
 
     try:
-        execute(dicts, on_result, executor, workers, scheduler, out / ".dask-scratch", on_warm)
+        execute(dicts, on_result, executor, workers, scheduler, out / ".dask-scratch", on_warm, warm=warm)
     finally:
         for b in (warm_bar, bar):
             if b is not None:
@@ -178,11 +183,12 @@ def _run_locked(
     if talk:
         print(
             f"{len(todo)} case(s) run in {time.perf_counter() - t0:.1f} s, {failures[0]} failed; "
-            f"{len(cases) - len(todo)} already done; results in {out}",
+            f"{total - len(todo)} already done; results in {out}",
             file=sys.stderr,
         )
     frame = store.frame()
-    return frame[frame["case_id"].isin(ids)].reset_index(drop=True)
+    keep = np.isin(ids64(frame["case_id"]), chosen.ids)
+    return frame if keep.all() else frame[keep].reset_index(drop=True)  # no copy of a whole table
 
 
 def _write_provenance(out: Path, segments: list[dict[str, Any]]) -> None:
@@ -202,7 +208,7 @@ def _check_same_suite(out: Path, s: Suite) -> None:
         )
 
 
-def _check_runtime_resolvers(cases: list[Case], executor: str) -> None:
+def _check_runtime_resolvers(resolvers: set[str], executor: str) -> None:
     if executor == "inline":
         return
     from importlib import metadata
@@ -210,7 +216,7 @@ def _check_runtime_resolvers(cases: list[Case], executor: str) -> None:
     from ..registry import ENTRY_POINT_GROUP
 
     installed = {ep.name for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
-    local = sorted({c.resolver for c in cases} - installed)
+    local = sorted(resolvers - installed)
     if local:
         raise ConfigError(
             f"resolver(s) {', '.join(local)}: known to this process only (redopt.registry.register, or a suite's "
@@ -219,15 +225,42 @@ def _check_runtime_resolvers(cases: list[Case], executor: str) -> None:
         )
 
 
-class _CaseDicts(Sequence[dict[str, Any]]):
-    """The cases as ``Case.to_dict()``s, made as they are read: the executors get every case
-    without a second copy of the plan in memory."""
+@dataclass(frozen=True)
+class Chosen:
+    """The cases a run is asked for (all, or those of ``--only``): their positions in the suite's
+    cases (``Suite.expand``) and their 64-bit ids (``redopt.bench.results.id64``), 8 bytes a case
+    each, in the suite's order."""
 
-    def __init__(self, cases: list[Case]) -> None:
+    index: np.ndarray
+    ids: np.ndarray
+
+
+def select(cases: SuiteCases, only: str | None) -> Chosen:
+    """The cases of ``only`` (None: every case), each made once, for its id; ConfigError if
+    ``only`` matches none."""
+    ids = np.empty(len(cases), np.uint64)
+    keep = np.ones(len(cases), bool)
+    for i, c in enumerate(cases):
+        cid = c.case_id
+        ids[i] = id64(cid)
+        if only and not matches(c, only, cid):
+            keep[i] = False
+    if only and not keep.any():
+        raise ConfigError(f"--only {only!r}: matched 0 of {len(cases)} cases")
+    index = np.flatnonzero(keep) if only else np.arange(len(cases))
+    return Chosen(index, ids[keep] if only else ids)
+
+
+class _CaseDicts(Sequence[dict[str, Any]]):
+    """The cases at these positions of a suite's cases, as ``Case.to_dict()``s made as they are
+    read: the executors get every case without the plan in memory."""
+
+    def __init__(self, cases: SuiteCases, positions: np.ndarray) -> None:
         self.cases = cases
+        self.positions = positions
 
     def __len__(self) -> int:
-        return len(self.cases)
+        return len(self.positions)
 
     @overload
     def __getitem__(self, i: int) -> dict[str, Any]: ...
@@ -235,59 +268,126 @@ class _CaseDicts(Sequence[dict[str, Any]]):
     def __getitem__(self, i: slice) -> list[dict[str, Any]]: ...
     def __getitem__(self, i: int | slice) -> dict[str, Any] | list[dict[str, Any]]:
         if isinstance(i, slice):
-            return [c.to_dict() for c in self.cases[i]]
-        return self.cases[i].to_dict()
+            return [self.cases[int(p)].to_dict() for p in self.positions[i]]
+        return self.cases[int(self.positions[i])].to_dict()
 
     def __iter__(self) -> Iterator[dict[str, Any]]:
-        return (c.to_dict() for c in self.cases)
+        return (self.cases[int(p)].to_dict() for p in self.positions)
 
 
-def _records(table: pd.DataFrame) -> dict[str, dict[str, Any]]:
-    """Rows of ``table`` by case id, missing values as None."""
-    records = table.astype(object).where(table.notna(), None).to_dict("records")
-    return {str(r["case_id"]): r for r in records}
+LEDGER_COLUMNS = ("case_id", "case_key", "status")
+"""The columns of the stored rows that decide what a run skips, reruns or drops."""
+_WHY_COLUMNS = ("case_id", "fingerprint", "effective_params", "redopt_version")
 
 
-def _stale(table: pd.DataFrame, cases: list[Case]) -> list[str]:
-    """Ids of stored rows (a results table) asked for again by ``cases`` under another id (code,
-    defaults, version or scenario changed)."""
-    if table.empty:
-        return []
-    wanted = {c.case_key: c.case_id for c in cases}
-    keys = table["case_key"].astype(object)
-    wanted_id = keys.map(lambda k: wanted.get(k) if isinstance(k, str) else None)
-    stale = wanted_id.notna() & (wanted_id != table["case_id"].astype(object))
-    return [str(cid) for cid in table.loc[stale, "case_id"]]
+@dataclass
+class Ledger:
+    """What a results directory holds against the cases a run is asked for, in 64-bit ids: every
+    stored row (``done``, sorted), the failed ones (``failed``, sorted), and the stale ones: rows
+    asked for again by a case of another id (its code, defaults, version or scenario changed), in
+    the table's order, with the position (in ``Chosen``) of the case that asks for each, whether
+    the row failed, and what changed (``reasons[code]``)."""
+
+    done: np.ndarray
+    failed: np.ndarray
+    stale: np.ndarray
+    stale_at: np.ndarray
+    stale_failed: np.ndarray
+    stale_why: np.ndarray
+    reasons: list[str]
+
+    def reason(self, k: int) -> str:
+        """What changed for stale row ``k``."""
+        code = int(self.stale_why[k])
+        return self.reasons[code] if code >= 0 else "configuration"
+
+    def stale_ids(self, skip_failed: bool = False) -> np.ndarray:
+        """The stale rows' ids (sorted; ``skip_failed``: not those of failed rows)."""
+        return np.unique(self.stale[~self.stale_failed] if skip_failed else self.stale)
+
+    def why(self, skip_failed: bool = False) -> str:
+        """What changed, with how many rows each (e.g. ``"pinv code (3)"``)."""
+        codes = self.stale_why[~self.stale_failed] if skip_failed else self.stale_why
+        counts = Counter(self.reasons[int(k)] for k in codes if k >= 0)
+        return ", ".join(f"{k} ({v})" for k, v in sorted(counts.items())) or "configuration"
 
 
-def _reasons(table: pd.DataFrame, stale: list[str], cases: list[Case]) -> dict[str, str]:
-    """Per stale row of ``table`` (by case id), what changed: the resolver's code, its defaults,
-    redopt's version, or the scenario."""
-    by_key = {c.case_key: c for c in cases}
-    rows = _records(table[table["case_id"].isin(stale)]) if stale else {}
-    reasons: dict[str, str] = {}
-    for cid in stale:
-        r = rows.get(cid)
-        if r is None:
+def ledger(directory: Path, cases: SuiteCases, chosen: Chosen) -> Ledger:
+    """The :class:`Ledger` of the rows stored in ``directory`` (none: an empty one) against the
+    ``chosen`` cases. The rows are read a batch at a time, in :data:`LEDGER_COLUMNS`; their
+    fingerprint, parameters and version (to say why a row is stale) for the stale rows only."""
+    done: list[np.ndarray] = []
+    failed: list[np.ndarray] = []
+    stale: list[np.ndarray] = []
+    stale_at: list[np.ndarray] = []
+    stale_failed: list[np.ndarray] = []
+    wanted: tuple[np.ndarray, np.ndarray] | None = None  # the chosen cases' keys, sorted, and their positions
+    for df in scan(directory, LEDGER_COLUMNS) if has_results(directory) else ():
+        if df.empty:
             continue
-        c = by_key.get(r["case_key"])
-        if c is None:
-            continue
-        if r.get("fingerprint") != c.fingerprint:
-            reasons[cid] = f"{c.resolver} code"
-        elif r.get("effective_params") != json.dumps(c.effective, sort_keys=True):
-            reasons[cid] = f"{c.resolver} parameters (defaults)"
-        elif r.get("redopt_version") != c.version:
-            reasons[cid] = "redopt version"
-        else:
-            reasons[cid] = "scenario or perturbation"
-    return reasons
+        rid = ids64(df["case_id"])
+        bad = df["status"].ne("ok").fillna(True).to_numpy(bool)
+        done.append(rid)
+        failed.append(rid[bad])
+        if wanted is None:  # made once, and only for a directory that holds rows
+            keys = np.fromiter((id64(cases[int(i)].case_key) for i in chosen.index), np.uint64, len(chosen.index))
+            order = np.argsort(keys, kind="stable")
+            wanted = keys[order], order
+        sorted_keys, order = wanted
+        has_key = df["case_key"].notna().to_numpy(bool)
+        rkey = np.zeros(len(df), np.uint64)
+        rkey[has_key] = ids64(df["case_key"][has_key])
+        pos = np.minimum(np.searchsorted(sorted_keys, rkey), len(sorted_keys) - 1)
+        at = order[pos]  # the chosen case of the row's key, where there is one
+        is_stale = has_key & (sorted_keys[pos] == rkey) & (chosen.ids[at] != rid)
+        stale.append(rid[is_stale])
+        stale_at.append(at[is_stale])
+        stale_failed.append(bad[is_stale])
+    held = Ledger(
+        done=np.unique(_concat(done, np.uint64)),
+        failed=np.unique(_concat(failed, np.uint64)),
+        stale=_concat(stale, np.uint64),
+        stale_at=_concat(stale_at, np.int64),
+        stale_failed=_concat(stale_failed, bool),
+        stale_why=np.zeros(0, np.int16),
+        reasons=[],
+    )
+    _explain(held, directory, cases, chosen)
+    return held
 
 
-def _why(table: pd.DataFrame, stale: list[str], cases: list[Case]) -> str:
-    """Why the ``stale`` rows of ``table`` are stale: what changed, with how many rows each."""
-    reasons = Counter(_reasons(table, stale, cases).values())
-    return ", ".join(f"{k} ({v})" for k, v in sorted(reasons.items())) or "configuration"
+def _concat(parts: list[np.ndarray], dtype: Any) -> np.ndarray:
+    return np.concatenate(parts).astype(dtype) if parts else np.zeros(0, dtype)
+
+
+def _explain(held: Ledger, directory: Path, cases: SuiteCases, chosen: Chosen) -> None:
+    """Fill ``held.stale_why``: per stale row, what changed (the resolver's code, its defaults,
+    redopt's version, or the scenario), from the row's record and the case that asks for it (-1:
+    the row was not found)."""
+    held.stale_why = np.full(len(held.stale), -1, np.int16)
+    if not held.stale.size:
+        return
+    order = np.argsort(held.stale, kind="stable")
+    sorted_stale = held.stale[order]
+    reasons: dict[str, int] = {}
+    for df in scan(directory, _WHY_COLUMNS):
+        rid = ids64(df["case_id"])
+        pos = np.minimum(np.searchsorted(sorted_stale, rid), len(sorted_stale) - 1)
+        rows = np.flatnonzero(sorted_stale[pos] == rid)
+        records = df.iloc[rows].astype(object).where(df.iloc[rows].notna(), None).to_dict("records")
+        for row, r in zip(rows, records, strict=True):
+            k = int(order[pos[row]])
+            c = cases[int(chosen.index[held.stale_at[k]])]
+            if r.get("fingerprint") != c.fingerprint:
+                reason = f"{c.resolver} code"
+            elif r.get("effective_params") != json.dumps(c.effective, sort_keys=True):
+                reason = f"{c.resolver} parameters (defaults)"
+            elif r.get("redopt_version") != c.version:
+                reason = "redopt version"
+            else:
+                reason = "scenario or perturbation"
+            held.stale_why[k] = reasons.setdefault(reason, len(reasons))
+    held.reasons = list(reasons)
 
 
 def _bar(total: int, initial: int, name: str) -> Any:

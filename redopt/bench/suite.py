@@ -10,16 +10,18 @@ being registered or installed; such a suite runs on the inline executor only.
 
 from __future__ import annotations
 
+import bisect
 import fnmatch
 import hashlib
 import inspect
 import itertools
 import json
 import math
-from collections.abc import Iterable, Mapping
+import operator
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
 
 from .. import limits, registry
 from ..compiled import note
@@ -37,6 +39,8 @@ __all__ = [
     "Case",
     "ResolverSpec",
     "Suite",
+    "SuiteCases",
+    "matches",
     "load_suite",
     "suite_from_dict",
     "case_id",
@@ -235,57 +239,145 @@ class Suite:
     def cases(self, only: str | None = None) -> list[Case]:
         """Every case, in a stable order; ``only`` keeps those whose id or
         ``scenario/label/seed`` matches the glob pattern. A deterministic resolver on a scene
-        without perturbations gets one case (the first seed) standing for all the seeds."""
-        with registry.using(*self.classes):
-            out = self._cases()
-        if only:
-            out = [
-                c
-                for c in out
-                if fnmatch.fnmatch(c.case_id, only) or fnmatch.fnmatch(f"{c.scenario}/{c.label}/{c.seed}", only)
-            ]
-        return out
+        without perturbations gets one case (the first seed) standing for all the seeds.
+        :meth:`expand` gives the same cases without holding them all."""
+        cases = self.expand()
+        if not only:
+            return list(cases)
+        return [c for c in cases if matches(c, only)]
 
-    def _cases(self) -> list[Case]:
-        out = []
-        for scn in self.scenarios:
-            perturbation = self.perturbations.get(scn, Perturbation())
-            perturb = perturbation.as_dict()  # one dict for the scenario's cases, like their params
-            for spec in self.resolvers:
-                effective = spec.effective or tuple(effective_params(spec.name, c) for c in spec.combinations())
-                fingerprint = spec.fingerprint or code_fingerprint(registry.get(spec.name))
-                seeds = self.seeds[scn]
-                represented = 1
-                if not spec.stochastic and not perturbation.active:
-                    seeds, represented = seeds[:1], len(seeds)
-                for params, eff in zip(spec.combinations(), effective, strict=True):
-                    for plant in self.plants:
-                        for seed in seeds:
-                            out.append(
-                                Case(
-                                    scenario=scn,
-                                    scenario_hash=self.scenario_hashes[scn],
-                                    resolver=spec.name,
-                                    params=params,
-                                    effective=eff,
-                                    fingerprint=fingerprint,
-                                    version=redopt_version(),
-                                    seed=seed,
-                                    plant=plant,
-                                    time_limit=self.time_limit,
-                                    perturb=perturb,
-                                    scenario_text=self.scenario_texts.get(scn, ""),
-                                    scenario_source=self.scenario_refs[scn],
-                                    seeds_represented=represented,
-                                    max_steps=limits.current().max_steps,
-                                )
-                            )
-        return out
+    def expand(self) -> SuiteCases:
+        """Every case, in the order of :meth:`cases`, as a sequence that makes each case when it
+        is read (index arithmetic over the grid): its length and any case without a list of them."""
+        return SuiteCases(self)
 
     def count(self) -> int:
         """Number of cases before the deterministic ones are folded (what the load limit bounds)."""
         combos = sum(spec.count() for spec in self.resolvers)
         return sum(len(self.seeds[s]) for s in self.scenarios) * combos * len(self.plants)
+
+
+def matches(case: Case, only: str, case_id: str | None = None) -> bool:
+    """Whether ``case`` is one of ``--only only``: its id or ``scenario/label/seed`` matches the glob
+    pattern (``case_id``: the case's id, if it is at hand)."""
+    cid = case.case_id if case_id is None else case_id
+    return fnmatch.fnmatch(cid, only) or fnmatch.fnmatch(f"{case.scenario}/{case.label}/{case.seed}", only)
+
+
+@dataclass(frozen=True)
+class _Block:
+    """The cases of one scenario and one resolver entry: combinations x plants x seeds, in that
+    order (the seed varies fastest), starting at position ``start`` of the suite's cases."""
+
+    start: int
+    scenario: str
+    resolver: str
+    combos: list[dict[str, Any]]
+    effective: tuple[dict[str, Any], ...]
+    fingerprint: str
+    seeds: Sequence[int]
+    represented: int
+    perturb: dict[str, float]
+    plants: int
+
+    def __len__(self) -> int:
+        return len(self.combos) * self.per_combo
+
+    @property
+    def per_combo(self) -> int:
+        """Cases of one combination: plants x seeds."""
+        return self.plants * len(self.seeds)
+
+
+class SuiteCases(Sequence[Case]):
+    """The cases of a suite (:meth:`Suite.expand`), in the order of :meth:`Suite.cases`, each made
+    when it is read: case ``i`` comes from index arithmetic over scenarios x resolver settings x
+    plants x seeds. Its memory is that of the suite (a few objects per scenario and resolver entry),
+    whatever the number of cases; ``len`` counts them without making them."""
+
+    def __init__(self, suite: Suite) -> None:
+        self.suite = suite
+        self._version = redopt_version()
+        self._max_steps = limits.current().max_steps
+        self._blocks: list[_Block] = []
+        start = 0
+        with registry.using(*suite.classes):
+            settings = []
+            for spec in suite.resolvers:
+                combos = spec.combinations()
+                effective = spec.effective or tuple(effective_params(spec.name, c) for c in combos)
+                fingerprint = spec.fingerprint or code_fingerprint(registry.get(spec.name))
+                settings.append((spec, combos, effective, fingerprint))
+        plants = suite.plants
+        for scn in suite.scenarios:
+            perturbation = suite.perturbations.get(scn, Perturbation())
+            perturb = perturbation.as_dict()  # one dict for the scenario's cases, like their params
+            for spec, combos, effective, fingerprint in settings:
+                seeds: Sequence[int] = suite.seeds[scn]
+                represented = 1
+                if not spec.stochastic and not perturbation.active:
+                    seeds, represented = seeds[:1], len(seeds)
+                block = _Block(
+                    start, scn, spec.name, combos, effective, fingerprint, seeds, represented, perturb, len(plants)
+                )
+                self._blocks.append(block)
+                start += len(block)
+        self._starts = [b.start for b in self._blocks]
+        self._n = start
+
+    def __len__(self) -> int:
+        return self._n
+
+    @overload
+    def __getitem__(self, i: int) -> Case: ...
+    @overload
+    def __getitem__(self, i: slice) -> list[Case]: ...
+    def __getitem__(self, i: int | slice) -> Case | list[Case]:
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(self._n))]
+        i = operator.index(i)
+        if i < 0:
+            i += self._n
+        if not 0 <= i < self._n:
+            raise IndexError(f"case {i} of {self._n}")
+        b = self._blocks[bisect.bisect_right(self._starts, i) - 1]
+        combo, rest = divmod(i - b.start, b.per_combo)
+        plant, seed = divmod(rest, len(b.seeds))
+        return self._case(b, combo, self.suite.plants[plant], b.seeds[seed])
+
+    def __iter__(self) -> Iterator[Case]:
+        for b in self._blocks:
+            for combo in range(len(b.combos)):
+                for plant in self.suite.plants:
+                    for seed in b.seeds:
+                        yield self._case(b, combo, plant, seed)
+
+    def resolvers(self, positions: Iterable[int] | None = None) -> set[str]:
+        """The resolvers of the cases at ``positions`` (of every case: None)."""
+        if positions is None:
+            return {b.resolver for b in self._blocks if len(b)}
+        at = {bisect.bisect_right(self._starts, int(i)) - 1 for i in positions}
+        return {self._blocks[k].resolver for k in at}
+
+    def _case(self, b: _Block, combo: int, plant: dict[str, Any], seed: int) -> Case:
+        s = self.suite
+        return Case(
+            scenario=b.scenario,
+            scenario_hash=s.scenario_hashes[b.scenario],
+            resolver=b.resolver,
+            params=b.combos[combo],
+            effective=b.effective[combo],
+            fingerprint=b.fingerprint,
+            version=self._version,
+            seed=seed,
+            plant=plant,
+            time_limit=s.time_limit,
+            perturb=b.perturb,
+            scenario_text=s.scenario_texts.get(b.scenario, ""),
+            scenario_source=s.scenario_refs[b.scenario],
+            seeds_represented=b.represented,
+            max_steps=self._max_steps,
+        )
 
 
 def redopt_version() -> str:
