@@ -19,12 +19,27 @@ t(N) = a N + b N^2, and extrapolates both to 100,000 cases, beside the goals: th
 case under 5 ms at 100,000 cases, memory flat in the number of cases.
 
 Memory is flat when the harness holds a bounded number of bytes a case, so few that 100,000 cases
-add little: the criterion is a slope s of the memory m(N) = c + s N, fitted (least squares) over the
-sizes of at least ``PART_ROWS`` = 1,000 cases (from there on the results store's buffers are full:
-a part has been written, a one-time cost), with s x 100,000 under 16 MB, both for the memory while
-the cases ran and for the memory through the compaction. The table ``run_suite`` returns holds
-every row, so it is O(N) by its nature: it is printed, not part of the criterion (nor is the
-report, which reads the whole table).
+add little. The criterion: what the harness holds per case, times 100,000, under 16 MB, as the sum of
+three slopes, each measured where it is exact or nearly so (the resident memory of one process
+varies by a few MB with the allocators' arenas, so a slope fitted to the largest resident memory
+of a few sizes cannot resolve 160 bytes a case):
+
+* the suite and the plan: the bytes the loaded suite (its seeds), its lazy expansion and the plan of
+  the run (positions, ids, the cases to run, the warm-up's) hold, traced (tracemalloc) at N and N/2
+  cases, after the timed run;
+* the sweep: the resident memory of the harness a quarter, a half and three quarters of the way
+  between two parts (every ``PART_ROWS`` = 1,000 results, from the second part on), its slope over
+  the cases done (Theil-Sen: the median of the slopes between two samples, which a step of the
+  allocators' moves little) within the largest run of at least 4,000 cases: what finishing a case
+  leaves behind;
+* the compaction: by how many bytes per row the largest memory of a rewrite of the table grows
+  (traced; the rows' ids it decides on, and the whole rewrite, which peaks with one batch), on the
+  run's table and its first half, for a run of at least 8,000 cases.
+
+The largest resident memory per size is printed beside (the first part written costs about 12 MB
+once: the allocators keep what it used). The table ``run_suite`` returns holds every row, so it is
+O(N) by its nature: it is printed, not part of the criterion (nor is the report, which reads the
+whole table).
 """
 
 from __future__ import annotations
@@ -145,11 +160,24 @@ def run_one(n: int, folder: Path) -> dict[str, Any]:
         compacting.append(samplers[-1].stop())
 
     results.ResultsStore.close = closing  # type: ignore[method-assign]
-    arrivals: list[float] = []  # when each case's result reached the harness
+    # when each case's result reached the harness: written into memory taken before the measurement
+    # starts (a list of floats would add 32 bytes a case to what is measured)
+    arrivals = np.full(n, np.nan)
+    arrived = [0]
     add = results.ResultsStore.add
 
+    first: list[float] = []  # the memory at the first result: the suite, the plan, the worker, the warm-up
+    between: list[tuple[int, float]] = []  # (cases done, memory) between two parts, from the second on
+    quarters = {results.PART_ROWS // 4, results.PART_ROWS // 2, 3 * results.PART_ROWS // 4}
+
     def adding(self: Any, row: Any, run: Any) -> None:
-        arrivals.append(time.perf_counter())
+        arrivals[arrived[0]] = time.perf_counter()
+        arrived[0] += 1
+        k = arrived[0]
+        if k == 1:
+            first.append(_rss_mb())
+        elif k > results.PART_ROWS and k % results.PART_ROWS in quarters:  # away from a part being written
+            between.append((k, _rss_mb()))
         add(self, row, run)
 
     results.ResultsStore.add = adding  # type: ignore[method-assign]
@@ -177,6 +205,11 @@ def run_one(n: int, folder: Path) -> dict[str, Any]:
     wall = df["wall_time_s"].to_numpy(float)
     gaps = np.diff(arrivals) - wall[1:]
     tenth = max(1, len(gaps) // 10)
+    peak = _maxrss_mb() - rss0  # before what is measured below
+    table_mb = float(df.memory_usage(deep=True).sum()) / 2**20
+    del df
+    plan_b = _plan_per_case(data, folder, n)
+    compact_b = _rewrite_per_case(folder / "out", folder / "scratch", n)
     return {
         "before_s": arrivals[0] - t0 - wall[0],  # expanding, starting the worker, the warm-up, the first send
         "between_ms": float(gaps.mean() * 1e3),
@@ -191,11 +224,89 @@ def run_one(n: int, folder: Path) -> dict[str, Any]:
         "harness_cpu_s": _cpu_s() - cpu0,
         "run_logs_s": spent.get("run logs", 0.0),
         "store_s": spent.get("rows", 0.0) - spent.get("run logs", 0.0) + spent.get("close", 0.0),
+        "first_mb": first[0] - rss0,  # at the first result
+        "between": [(k, mb - rss0) for k, mb in between],  # a quarter, half, three quarters between two parts
+        "plan_b": plan_b,  # bytes per case the suite and the plan hold (traced)
+        "compact_b": compact_b,  # bytes per row a rewrite of the table allocates (traced; None: too small)
         "rss_mb": running[0] - rss0,  # while the cases ran
         "compact_mb": max(running[0], compacting[0]) - rss0,  # through the compaction of the table at the end
-        "peak_mb": _maxrss_mb() - rss0,  # with the table run_suite returns
-        "table_mb": float(df.memory_usage(deep=True).sum()) / 2**20,  # that table itself
+        "peak_mb": peak,  # with the table run_suite returns
+        "table_mb": table_mb,  # that table itself
     }
+
+
+def _traced(work: Any) -> tuple[float, float]:
+    """What the Python and numpy objects made by ``work()`` take [bytes] (tracemalloc): held when it
+    returns (what it returns kept alive until then), and the largest at any moment."""
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        kept = work()
+        held, peak = tracemalloc.get_traced_memory()
+        del kept
+        return float(held), float(peak)
+    finally:
+        tracemalloc.stop()
+
+
+def _plan_per_case(data: dict[str, Any], folder: Path, n: int) -> float:
+    """Bytes per case that the suite and the plan of its run hold (the suite with its seeds, its lazy
+    expansion, the chosen cases' positions and ids, the cases to run, the warm-up's positions),
+    traced at N and N/2 cases, after the timed run: exact, where the resident memory is noisy."""
+    import numpy as np
+
+    import redopt.bench as bench
+    from redopt import limits
+    from redopt.bench.executors import warm_positions
+    from redopt.bench.runner import _CaseDicts, select
+
+    def plan(size: int) -> Any:
+        def work() -> Any:
+            suite = bench.suite_from_dict({**data, "seeds": size}, str(folder / "harness.toml"))
+            cases = suite.expand()
+            chosen = select(cases, None)
+            todo = chosen.index[~np.isin(chosen.ids, np.zeros(0, np.uint64))]
+            return suite, cases, chosen, todo, warm_positions(_CaseDicts(cases, todo))
+
+        return work
+
+    with limits.raised(max_cases=max(n, limits.current().max_cases)):
+        half = n // 2
+        _traced(plan(half))  # what a first planning leaves (caches, free lists), not counted below
+        return (_traced(plan(n))[0] - _traced(plan(half))[0]) / (n - half)
+
+
+def _rewrite_per_case(out: Path, scratch: Path, n: int) -> float | None:
+    """Bytes per row by which the largest memory of a rewrite of the table (the compaction's code)
+    grows: traced (Python and numpy objects; Arrow's buffers are one batch's), on copies of the run's
+    table, whole and its first half, after the timed run; the larger of its deciding which rows to
+    keep (the rows' ids) and the whole rewrite (which peaks with a batch). None when the half is less
+    than two batches (below that a batch is the table)."""
+    import shutil
+
+    from redopt.bench import results
+
+    half = n // 2
+    if half < 2 * results._CHUNK:
+        return None
+    table = results.load(out)
+    drop = results.ids64(table["case_id"].iloc[:1])
+
+    def rewrite(rows: int) -> tuple[float, float]:
+        shutil.rmtree(scratch, ignore_errors=True)
+        scratch.mkdir()
+        table.iloc[:rows].to_parquet(scratch / results.RESULTS_FILE, index=False)
+        store = results.ResultsStore(scratch)
+        deciding = _traced(lambda: results._kept(scratch, drop))[1]
+        whole = _traced(lambda: store.drop(drop))[1]  # written again without its first row: as a compaction
+        return deciding, whole
+
+    try:
+        (d1, w1), (d2, w2) = rewrite(half), rewrite(n)
+        return max(d2 - d1, w2 - w1) / (n - half)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
 
 
 def report_one(folder: Path) -> dict[str, Any]:
@@ -225,32 +336,47 @@ def fit(ns: np.ndarray, ts: np.ndarray, constant: bool) -> np.ndarray:
     return coef
 
 
-def memory_slope(ns: np.ndarray, mb: np.ndarray) -> tuple[float, str]:
-    """The slope [bytes per case] of m(N) = c + s N, least squares over the sizes of at least
-    ``PART_ROWS`` cases (over every size if fewer than two are), and which sizes it was fitted on."""
-    from redopt.bench.results import PART_ROWS
-
-    full = ns >= PART_ROWS
-    use = full if full.sum() >= 2 else np.ones_like(full)
-    sizes = ", ".join(f"{int(n):,}" for n in ns[use])
-    return float(np.polyfit(ns[use], mb[use], 1)[0] * 2**20), sizes + ("" if use is full else " (all sizes)")
+def theil_sen(x: np.ndarray, mb: np.ndarray) -> float:
+    """The slope of ``mb`` [MB] over ``x`` [bytes per unit of x]: the median of the slopes between
+    every two samples (Theil-Sen), which a step of the allocator's (its 4 MiB segments) moves less
+    than it moves a least-squares line."""
+    i, j = np.triu_indices(len(x), 1)
+    return float(np.median((mb[j] - mb[i]) / (x[j] - x[i])) * 2**20)
 
 
 def memory_goal(rows: list[dict[str, Any]]) -> str:
-    """The line of the memory goal: the fitted slopes, their extrapolation to 100,000 cases, the verdict."""
-    ns = np.array([r["n"] for r in rows], float)
-    run, sizes = memory_slope(ns, np.array([r["rss_mb"] for r in rows]))
-    compact, _ = memory_slope(ns, np.array([r["compact_mb"] for r in rows]))
-    at_run, at_compact = run * AT / 2**20, compact * AT / 2**20
-    met = max(at_run, at_compact) < GOAL_FLAT_MB
+    """The line of the memory goal: what the harness holds per case (the plan and the compaction
+    traced, the sweep's resident memory over its cases), its extrapolation to 100,000 cases, the
+    verdict; beside it the largest resident memory per size (noisy: the allocators)."""
+    from redopt.bench.results import _CHUNK, PART_ROWS
+
     last = rows[-1]
+    plan = last["plan_b"]
+    swept = [r for r in rows if len(r["between"]) >= 9]
+    if swept:
+        k, mb = np.array(swept[-1]["between"], float).T
+        sweep, sweep_on = theil_sen(k, mb), f"over the cases done of the {int(swept[-1]['n']):,}-case run"
+    else:
+        sweep, sweep_on = 0.0, f"not measured: no size of {4 * PART_ROWS:,} cases or more"
+    compacted = [r for r in rows if r["compact_b"] is not None]
+    if compacted:
+        compact, compact_on = compacted[-1]["compact_b"], f"the {int(compacted[-1]['n']):,}-row table and its half"
+    else:
+        compact, compact_on = 0.0, f"not measured: no size of {4 * _CHUNK:,} cases or more"
+    held = plan + max(sweep, 0.0) + max(compact, 0.0)
+    at = held * AT / 2**20
+    first = rows[0]
     return (
-        f"goal: memory flat in the number of cases (criterion: the fitted slope of the harness's memory times {AT:,}"
-        f" under {GOAL_FLAT_MB:g} MB) | measured over {sizes} cases: while the cases ran {run:.0f} B per case ->"
-        f" {at_run:+.1f} MB at {AT:,}; through the compaction {compact:.0f} B per case -> {at_compact:+.1f} MB: "
-        + ("met" if met else "NOT met")
-        + f" (the table run_suite returns holds every row: {last['table_mb']:.1f} MB at {int(last['n']):,} cases,"
-        f" peak {last['peak_mb']:.0f} MB with it)"
+        f"goal: memory flat in the number of cases (criterion: what the harness holds per case, times {AT:,}, under "
+        f"{GOAL_FLAT_MB:g} MB) | measured: the suite and the plan {plan:.0f} B per case (held, traced at "
+        f"{int(last['n']):,} and half as many cases) + the sweep {sweep:.0f} B (the resident memory between two "
+        f"parts, Theil-Sen {sweep_on}) + the compaction {compact:.0f} B (traced, {compact_on}) = {held:.0f} B per "
+        f"case -> {at:.1f} MB at {AT:,}: " + ("met" if at < GOAL_FLAT_MB else "NOT met") + "\n"
+        f"  largest resident memory (noisy by a few MB: the allocators' arenas; the first part costs about 12 MB): "
+        f"while the cases ran {first['rss_mb']:.1f} MB at {int(first['n']):,} cases, {last['rss_mb']:.1f} MB at "
+        f"{int(last['n']):,}; through the compaction {first['compact_mb']:.1f} and {last['compact_mb']:.1f} MB; the "
+        f"table run_suite returns holds every row: {last['table_mb']:.1f} MB at {int(last['n']):,} cases (peak "
+        f"{last['peak_mb']:.0f} MB with it)"
     )
 
 
@@ -280,18 +406,18 @@ def main() -> None:
         " suite, starting the worker,\nthe warm-up), between two results (mean over the sweep, over its first and its"
         " last tenth) and after the last one (compacting the table);\nCPU: the harness process's CPU time per case;"
         " logs, rows: saving run logs and rows, per case (a thread of the harness does, beside the next case);\n"
-        "memory: the harness process's resident memory over its memory before the suite was expanded, the largest"
-        " while the cases ran (per case: over N), through the\ncompaction of the table at the end, and the peak with"
-        " the table run_suite returns (table: that table's own size, every row)"
+        "memory: the harness process's resident memory over its memory before the suite was expanded: at the first"
+        " result (first), the largest while the cases ran,\nthe largest through the compaction of the table at the"
+        " end, and the peak with the table run_suite returns (table: that table's own size, every row)"
     )
     print(
         f"{'cases':>6} | {'total':>6} {'cases':>6} | {'harness':>7} {'before':>6} {'between':>7} {'first':>5} "
-        f"{'last':>5} {'after':>5} | {'CPU':>5} {'logs':>5} {'rows':>5} | {'memory':>6} {'/case':>6} {'compact':>7} "
+        f"{'last':>5} {'after':>5} | {'CPU':>5} {'logs':>5} {'rows':>5} | {'first':>5} {'memory':>6} {'compact':>7} "
         f"{'peak':>5} {'table':>5} | {'report':>6} {'memory':>6}"
     )
     print(
         f"{'':>6} | {'[s]':>6} {'[s]':>6} | {'[ms]':>7} {'[s]':>6} {'[ms]':>7} {'[ms]':>5} {'[ms]':>5} {'[s]':>5} | "
-        f"{'[ms]':>5} {'[ms]':>5} {'[ms]':>5} | {'[MB]':>6} {'[B]':>6} {'[MB]':>7} {'[MB]':>5} {'[MB]':>5} | "
+        f"{'[ms]':>5} {'[ms]':>5} {'[ms]':>5} | {'[MB]':>5} {'[MB]':>6} {'[MB]':>7} {'[MB]':>5} {'[MB]':>5} | "
         f"{'[s]':>6} {'[MB]':>6}"
     )
     rows = []
@@ -306,8 +432,8 @@ def main() -> None:
         print(
             f"{n:6d} | {r['total_s']:6.1f} {r['cases_s']:6.1f} | {ms['harness_s']:7.2f} {r['before_s']:6.2f} "
             f"{r['between_ms']:7.2f} {r['gap_first_ms']:5.2f} {r['gap_last_ms']:5.2f} {r['after_s']:5.2f} | "
-            f"{ms['harness_cpu_s']:5.2f} {ms['run_logs_s']:5.2f} {ms['store_s']:5.2f} | {r['rss_mb']:6.1f} "
-            f"{r['rss_mb'] * 2**20 / n:6.0f} {r['compact_mb']:7.1f} {r['peak_mb']:5.0f} {r['table_mb']:5.1f} | {rep}",
+            f"{ms['harness_cpu_s']:5.2f} {ms['run_logs_s']:5.2f} {ms['store_s']:5.2f} | {r['first_mb']:5.1f} "
+            f"{r['rss_mb']:6.1f} {r['compact_mb']:7.1f} {r['peak_mb']:5.0f} {r['table_mb']:5.1f} | {rep}",
             flush=True,
         )
     if len(rows) < 2:

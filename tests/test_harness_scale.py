@@ -279,7 +279,7 @@ def test_a_suite_expands_lazily_into_its_cases_in_their_order(tmp_path):
 
 def test_the_plan_of_a_large_sweep_holds_bytes_a_case_not_its_cases():
     # counting and indexing 200,000 cases makes none but the one asked for; the plan of 2,000 (their
-    # positions and 64-bit ids) holds 16 bytes a case, where a list of Case objects took hundreds
+    # positions and 64-bit ids) holds 12 bytes a case, where a list of Case objects took hundreds
     n = 200_000
     data = {"name": "big", "scenarios": [SCENE], "seeds": n, "perturb": {"q0_deg": 1.0}}
     data["resolvers"] = [{"name": "pinv"}]
@@ -331,3 +331,21 @@ def test_resume_skips_done_and_failed_cases_and_retry_failed_reruns_these(tmp_pa
     assert ran == [0, 1, 1]  # the first run's two cases, then only the failed one
     assert json.loads((out / "provenance.json").read_text())[-1]["cases"] == 1
     assert load(out).set_index("case_id").loc[failed, "status"] == "ok"
+
+
+def test_the_compaction_holds_a_batch_of_rows_not_the_table(tmp_path, monkeypatch):
+    rows = _rows(2000)
+    store = ResultsStore(tmp_path / "out", part_rows=500)  # four parts
+    for row in rows:
+        store.add(row, None)
+    store._stop()
+    monkeypatch.setattr(results_module, "_CHUNK", 250)
+    tracemalloc.start()
+    try:
+        store.close()  # the compaction: the parts read and the table written, 250 rows at a time
+        streamed = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert list(load(tmp_path / "out")["case_id"]) == [r["case_id"] for r in rows]
+    # the whole table in pandas took about 4.7 MB here (Python and numpy objects; Arrow's strings aside)
+    assert streamed < 2_000_000, streamed

@@ -278,19 +278,10 @@ class ResultsStore:
         """:meth:`compact`, less the rows whose :func:`ids64` are in ``drop`` (sorted)."""
         self._close_journal()
         d = self.dir
-        sources = ([_Stored(d / RESULTS_FILE, "results table")] if (d / RESULTS_FILE).exists() else []) + [
-            _Stored(p, "results part") for p in _parts(d)
-        ]
-        journal = _journal(d / JOURNAL_FILE) if (d / JOURNAL_FILE).exists() else []
-        ids = [src.ids() for src in sources] + [ids64(f["case_id"]) for f in journal]
-        every = np.concatenate(ids) if ids else np.zeros(0, np.uint64)
-        keep = _newest(every)  # a row in several files (or twice in one): the newest counts
-        if drop is not None and drop.size:
-            keep &= ~np.isin(every, drop)
-        if drop is not None and keep.all() and len(sources) == 1 and not journal:
-            return  # nothing to drop from the one table there is
-        splits = np.split(keep, np.cumsum([len(i) for i in ids])[:-1]) if ids else []
-        del every, ids
+        plan = _kept(d, drop)
+        if plan is None:
+            return
+        sources, journal, splits = plan
 
         def batches() -> Iterator[pd.DataFrame]:
             for src, kept in zip(sources, splits, strict=False):
@@ -511,6 +502,29 @@ class _Stored:
 def _check_table(path: Path, what: str) -> None:
     """ConfigError (as :func:`load` gives) unless ``path`` is a readable results table."""
     _Stored(path, what)
+
+
+def _kept(d: Path, drop: np.ndarray | None) -> tuple[list[_Stored], list[pd.DataFrame], list[np.ndarray]] | None:
+    """The files of rows of ``d`` (the table, then the parts; the journal's rows, typed) and, per
+    file, which of its rows a rewrite keeps: the newest row of each case, less those whose
+    :func:`ids64` are in ``drop``. None: nothing to rewrite (nothing of ``drop`` in the one table
+    there is). It holds the rows' ids, 8 bytes a row, while it decides; then a mask, 1 byte a row."""
+    sources = ([_Stored(d / RESULTS_FILE, "results table")] if (d / RESULTS_FILE).exists() else []) + [
+        _Stored(p, "results part") for p in _parts(d)
+    ]
+    journal = _journal(d / JOURNAL_FILE) if (d / JOURNAL_FILE).exists() else []
+    ids = [src.ids() for src in sources] + [ids64(f["case_id"]) for f in journal]
+    lengths = [len(i) for i in ids]
+    every = np.concatenate(ids) if ids else np.zeros(0, np.uint64)
+    del ids
+    keep = _newest(every)  # a row in several files (or twice in one): the newest counts
+    if drop is not None and drop.size:
+        keep &= ~np.isin(every, drop)
+    del every
+    if drop is not None and keep.all() and len(sources) == 1 and not journal:
+        return None  # nothing to drop from the one table there is
+    splits = np.split(keep, np.cumsum(lengths)[:-1]) if lengths else []
+    return sources, journal, splits
 
 
 def _newest(ids: np.ndarray) -> np.ndarray:

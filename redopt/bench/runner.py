@@ -3,7 +3,7 @@ it goes. The results directory is locked for the whole run (one writer).
 
 What the harness holds does not grow with the number of cases beyond a few bytes a case: the
 suite is expanded lazily (``Suite.expand``: a case is made when it is read), the plan is arrays of
-positions and 64-bit case ids (8 bytes a case each), the stored rows are read a batch at a time
+positions and 64-bit case ids (12 bytes a case), the stored rows are read a batch at a time
 for their ids, keys and status (``ResultsStore.scan``), and the table is compacted a batch at a
 time. Only the table ``run_suite`` returns holds every row."""
 
@@ -228,8 +228,8 @@ def _check_runtime_resolvers(resolvers: set[str], executor: str) -> None:
 @dataclass(frozen=True)
 class Chosen:
     """The cases a run is asked for (all, or those of ``--only``): their positions in the suite's
-    cases (``Suite.expand``) and their 64-bit ids (``redopt.bench.results.id64``), 8 bytes a case
-    each, in the suite's order."""
+    cases (``Suite.expand``; 32-bit) and their 64-bit ids (``redopt.bench.results.id64``), 12 bytes
+    a case, in the suite's order."""
 
     index: np.ndarray
     ids: np.ndarray
@@ -247,7 +247,8 @@ def select(cases: SuiteCases, only: str | None) -> Chosen:
             keep[i] = False
     if only and not keep.any():
         raise ConfigError(f"--only {only!r}: matched 0 of {len(cases)} cases")
-    index = np.flatnonzero(keep) if only else np.arange(len(cases))
+    dtype = np.int32 if len(cases) < 2**31 else np.int64  # 4 bytes a case for any real sweep
+    index = np.flatnonzero(keep).astype(dtype) if only else np.arange(len(cases), dtype=dtype)
     return Chosen(index, ids[keep] if only else ids)
 
 

@@ -1,6 +1,7 @@
 """Benchmark suites: a TOML file of scenarios x resolvers (with parameter grids) x seeds x plants,
-expanded into :class:`Case` objects with stable ids. Everything is validated at load time, before
-anything runs. See docs/benchmarks.md for the format, docs/cookbook.md for suites built in Python.
+expanded into :class:`Case` objects with stable ids (``Suite.cases()``, a list; ``Suite.expand()``,
+a sequence that makes each case when it is read, for sweeps of any size). Everything is validated
+at load time, before anything runs. See docs/benchmarks.md for the format, docs/cookbook.md for suites built in Python.
 
 ``load_suite(path)`` reads a file; ``suite_from_dict(data, source)`` takes the same tables as Python
 data and goes through the same checks (``load_suite`` is ``suite_from_dict`` of the parsed file).
