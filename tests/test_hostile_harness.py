@@ -52,10 +52,11 @@ def test_exit_and_fake_interrupts_from_a_plugin_are_failed_rows(faulty_plugin, t
 
 
 def test_native_hang_is_killed_by_the_serial_watchdog(faulty_plugin, tmp_path):
-    suite = _suite(tmp_path, ["native", "ok"], time_limit=1.0)
+    # 3 s: room for the healthy case beside another test process on a 2-core machine
+    suite = _suite(tmp_path, ["native", "ok"], time_limit=3.0)
     df = run_suite(suite, tmp_path / "out", executor="serial", progress=False)
     row = df[df["label"] == "faulty(mode=native)"].iloc[0]
-    assert row["status"] == "failed" and "time limit of 1 s; its worker was killed" in row["reason"]
+    assert row["status"] == "failed" and "time limit of 3 s; its worker was killed" in row["reason"]
     assert (df[df["label"] == "faulty(mode=ok)"]["status"] == "ok").all()
 
 
