@@ -19,6 +19,12 @@ DEG = np.pi / 180
 
 PLUGINS = str(Path(__file__).parent / "plugins")
 
+WATCHDOG = pytest.mark.xdist_group("watchdog")
+"""For tests whose outcome hangs on a limit of a second or two (a watchdog's kill, a cooperative
+time limit, a fresh worker that must start within one) or that keep a core busy until a watchdog
+fires (a forked busy child): one pytest-xdist worker runs them one after another, so that no two of
+them run side by side (the rest of the suite still runs beside each)."""
+
 
 def pytest_configure(config: pytest.Config) -> None:
     """The MPC on CasADi's virtual machine by default here (the same numbers as compiled, without a

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import WATCHDOG
 
 import redopt
 from redopt.bench import load, load_run, load_suite, run_suite, write_report
@@ -160,6 +161,7 @@ def _fault_suite(tmp_path, modes, time_limit=20.0):
     return f
 
 
+@WATCHDOG
 @pytest.mark.parametrize("executor", ["process", "serial", "inline"])
 def test_faults_become_failed_rows(faulty_plugin, tmp_path, executor):
     modes = ["ok", "raise", "nan", "shape", "hang"] + (["die"] if executor != "inline" else [])
@@ -179,6 +181,7 @@ def test_faults_become_failed_rows(faulty_plugin, tmp_path, executor):
     assert len(df) == len(modes)
 
 
+@WATCHDOG
 def test_slow_resolver_hits_cooperative_limit(faulty_plugin, tmp_path):
     text = (
         f'scenarios = ["{SCENE}"]\nseeds = [0]\ntime_limit = 0.2\n'

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from conftest import WATCHDOG
 
 import redopt
 from redopt.bench import load, run_suite
@@ -51,6 +52,7 @@ def test_exit_and_fake_interrupts_from_a_plugin_are_failed_rows(faulty_plugin, t
     assert by["faulty(mode=ok)"]["status"] == "ok"  # the cases after them ran
 
 
+@WATCHDOG
 def test_native_hang_is_killed_by_the_serial_watchdog(faulty_plugin, tmp_path):
     # 3 s: room for the healthy case beside another test process on a 2-core machine
     suite = _suite(tmp_path, ["native", "ok"], time_limit=3.0)
@@ -60,6 +62,7 @@ def test_native_hang_is_killed_by_the_serial_watchdog(faulty_plugin, tmp_path):
     assert (df[df["label"] == "faulty(mode=ok)"]["status"] == "ok").all()
 
 
+@WATCHDOG
 def test_what_a_plugin_forked_dies_with_its_killed_worker(faulty_plugin, tmp_path, monkeypatch):
     pidfile = tmp_path / "child.pid"
     monkeypatch.setenv("REDOPT_FORK_PIDFILE", str(pidfile))
