@@ -239,6 +239,10 @@ class FastFunction:
         self._eval()
         return tuple(self._out)
 
+    def stats(self) -> dict[str, Any]:
+        """The statistics of the last call (e.g. an NLP solver's ``iter_count`` and ``success``)."""
+        return dict(self._buffer.stats())  # type: ignore[attr-defined]
+
 
 def _source(functions: list[ca.Function], name: str) -> str:
     """C source of ``functions`` in one file ``name``.c (CasADi code generation, in a temporary

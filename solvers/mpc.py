@@ -27,13 +27,18 @@ model's error is second order in |q_k - q^_k|, and the plan moves little between
 Solver: IPOPT (default) with a Gauss-Newton Hessian (2 w_track J^T J of the tracking residuals, and
 2 w_orientation J_o^T J_o of the orientation residuals of a pose task,
 the exact quadratic effort terms; the index's curvature is left out, the constraints are
-linear), warm-started with the shifted plan and its multipliers (barrier mu_init 1e-5).
+linear) plus a Levenberg-Marquardt damping lambda I on the stage configurations X_1..X_N
+(``hessian_damping``: the Gauss-Newton Hessian is nearly flat along the task's null space, where
+full steps oscillated; the solution is the same, the iterates fewer), warm-started with the
+shifted plan and its multipliers (barrier mu_init 1e-5; MUMPS without its scaling).
 ``early_stop`` ends a solve at IPOPT's "acceptable" level (tol 1e-4) once the dynamics and
 constraints hold to 1e-9: a truncated, real-time solve. ``solver="sqpmethod"``: CasADi's SQP with
 its active-set QP solver qrqp and the same Gauss-Newton Hessian. ``compile=True`` (the default)
 compiles the NLP's functions to C (``redopt.compiled``: once per robot, horizon and pair structure,
 cached per machine, announced on stderr); the weights are NLP parameters, so perturbed instances of
 a scene and a grid over the weights share one compile. ``compile=False``: CasADi's virtual machine.
+The solver is called through CasADi's buffer API (``redopt.compiled.FastFunction``): no conversion
+of its arguments.
 A solve that fails, or is stopped by ``time_limit`` (off by default: a wall-clock limit makes
 results depend on the machine's load), applies the shifted previous plan's next control (or, at
 the first step, the damped pseudo-inverse tracking step) and is counted in ``Command.info``.
@@ -58,7 +63,7 @@ from numpy.typing import NDArray
 
 from redopt import symbolic
 from redopt.amsip_gradient import potential_groups
-from redopt.compiled import compiled_nlpsol, warn_uncompiled
+from redopt.compiled import FastFunction, compiled_nlpsol, warn_uncompiled
 from redopt.errors import ConfigError, ShapeError, UnknownNameError
 from redopt.geometry import GeometryKernel
 from redopt.resolved_rate import ResolvedRateLaw
@@ -129,8 +134,8 @@ class _Symbols(NamedTuple):
     """The NLP's CasADi symbols: decision variables X, U; parameters q(t), the previous control,
     the targets R and the linearisation (D, G about Xbar; DL, GL of the potential's links); for a
     pose task the target rotations RD (9, N), each column a rotation flattened column-major; the
-    weights W (w_track, w_index, w_orientation, w_u, w_du), parameters so that a grid over them
-    shares one compiled NLP."""
+    weights W (w_track, w_index, w_orientation, w_u, w_du, and the Hessian's damping lambda),
+    parameters so that a grid over them shares one compiled NLP."""
 
     X: Any
     U: Any
@@ -297,6 +302,14 @@ class MPC(Resolver):
         'The NLP\'s Hessian: "gauss-newton", "exact" or "limited-memory" (docs/resolvers.md compares them)',
         default="gauss-newton",
     )
+    hessian_damping: float = setting(
+        "lambda, Levenberg-Marquardt damping added to the Gauss-Newton Hessian on the stage configurations "
+        "X_1..X_N (changes the solver's path, not the solution; docs/resolvers.md)",
+        default=0.03,
+        unit="per rad^2",
+        low=0.0,
+        high=1e6,
+    )
     solver_options: Mapping[str, Any] = setting(
         'Options passed on to ``casadi.nlpsol`` (e.g. ``{"ipopt.tol": 1e-8}``; JSON on a command line); they '
         "override redopt's. Only the keys of ``SOLVER_OPTIONS`` (tolerances, iteration and time limits, print "
@@ -358,6 +371,7 @@ class MPC(Resolver):
         opts.update(self.solver_options)
         task = ", pose task" if self._pose else ""
         self._solve = self._build_solver(nlp, opts, f"the MPC's NLP for {scenario.name!r} (N = {N}{task})")
+        self._nlp = FastFunction(self._solve, compiled=self._compiled)
         self._bounds(robot)
         self._weights = self.weights
         self._reset_plan(scenario)
@@ -398,14 +412,22 @@ class MPC(Resolver):
         Dlin, Glin, Xbar = ca.MX.sym("D", K, N), ca.MX.sym("G", K * n, N), ca.MX.sym("Xbar", n, N)
         DL, GL = ca.MX.sym("DL", L, N), ca.MX.sym("GL", L * n, N)
         RD = ca.MX.sym("RD", 9, N) if self._pose else None
-        return _Symbols(X, U, x0, u_prev, R, Dlin, Glin, Xbar, DL, GL, RD, ca.MX.sym("W", 5))
+        return _Symbols(X, U, x0, u_prev, R, Dlin, Glin, Xbar, DL, GL, RD, ca.MX.sym("W", 6))
 
     @property
     def weights(self) -> Array:
-        """The NLP's weight parameters W: w_track, w_index, w_orientation, w_u, w_du."""
+        """The NLP's weight parameters W: w_track, w_index, w_orientation, w_u, w_du, lambda."""
         w_index = self.index_weight if self.index_weight is not None else (0.1 if self.objective == "omega" else 1.0)
         return np.array(
-            [self.track_weight, w_index, self.orientation_weight, self.effort_weight, self.smooth_weight], dtype=float
+            [
+                self.track_weight,
+                w_index,
+                self.orientation_weight,
+                self.effort_weight,
+                self.smooth_weight,
+                self.hessian_damping,
+            ],
+            dtype=float,
         )
 
     def _objective(self, v: _Symbols, hands: list[Any], f_index: ca.Function) -> tuple[Any, Any]:
@@ -459,6 +481,8 @@ class MPC(Resolver):
                     "ipopt.warm_start_mult_bound_push": 1e-8,
                     "ipopt.warm_start_slack_bound_push": 1e-8,
                     "ipopt.mu_init": 1e-5,  # warm-started: 1e-3 already loses the plan
+                    "ipopt.mumps_scaling": 0,  # faster without MUMPS's scaling, same solutions (docs/resolvers.md)
+                    "ipopt.mumps_permuting_scaling": 0,
                 }
             )
             if self.time_limit is not None:
@@ -492,9 +516,12 @@ class MPC(Resolver):
         orientations: list[Any] | None = None,
         W: Any = None,
     ) -> dict[str, Any]:
-        """The Hessian: a Gauss-Newton ``hess_lag`` function, or the solver's own approximation.
-        ``W``: the weight parameters (None: the settings' values as constants)."""
-        w_track, w_orientation = (self.track_weight, self.orientation_weight) if W is None else (W[0], W[2])
+        """The Hessian: a Gauss-Newton ``hess_lag`` function (with the damping lambda on X_1..X_N),
+        or the solver's own approximation. ``W``: the weight parameters (None: the settings' values
+        as constants)."""
+        w_track, w_orientation, damping = (
+            (self.track_weight, self.orientation_weight, self.hessian_damping) if W is None else (W[0], W[2], W[5])
+        )
         if self.hessian == "gauss-newton":
             # tracking: 2 w J^T J per stage (a pose task's orientation residuals alike); effort and
             # smoothness exact; the index term and the (linear) constraints add nothing
@@ -504,7 +531,9 @@ class MPC(Resolver):
             if orientations:
                 Jo = ca.jacobian(ca.vertcat(*orientations), w)
                 gn = gn + 2 * w_orientation * ca.mtimes(Jo.T, Jo)
-            H = sigma_f * (gn + ca.hessian(effort, w)[0])
+            stages = list(range(self._n, self._n * (self._N + 1)))  # X_1..X_N in w = (X, U)
+            damped = ca.DM(ca.Sparsity.triplet(w.shape[0], w.shape[0], stages, stages), 1.0)
+            H = sigma_f * (gn + ca.hessian(effort, w)[0] + damping * damped)
             H = ca.triu(H) if self.solver == "ipopt" else H  # IPOPT takes the upper triangle
             return {"hess_lag": ca.Function("gn_hess", [w, p, sigma_f, lam_g], [H]).expand()}
         if self.solver == "ipopt":
@@ -512,14 +541,16 @@ class MPC(Resolver):
         return {"hessian_approximation": self.hessian}
 
     def _build_solver(self, nlp: dict[str, Any], opts: dict[str, Any], label: str | None = None) -> Any:
-        """The CasADi NLP solver, compiled to C when ``compile`` (uncompiled, with a warning, if it cannot be)."""
+        """The CasADi NLP solver, compiled to C when ``compile`` (uncompiled, with a warning, if it
+        cannot be); ``_compiled`` says which."""
         solver = ca.nlpsol("mpc", self.solver, nlp, opts)
+        self._compiled = False
         if self.compile:
             fast_solver = compiled_nlpsol(solver, self.solver, opts, label)
             if fast_solver is None:
                 warn_uncompiled()
             else:
-                solver = fast_solver
+                solver, self._compiled = fast_solver, True
         return solver
 
     def _bounds(self, robot: Robot) -> None:
@@ -613,23 +644,14 @@ class MPC(Resolver):
             parts += (obs.orientation_at(times)[0].transpose(0, 2, 1).reshape(N, 9).T,)
         p = np.concatenate([q, self._u_last, *(a.ravel(order="F") for a in parts), self._weights])
         w0 = np.concatenate([X0.ravel(order="F"), U0.ravel(order="F")])
-        args: dict[str, Any] = {
-            "x0": w0,
-            "p": p,
-            "lbx": self._lbx,
-            "ubx": self._ubx,
-            "lbg": self._lbg,
-            "ubg": self._ubg,
-        }
-        if self._lam_g is not None:
-            args["lam_g0"], args["lam_x0"] = self._lam_g, self._lam_x
+        lam_x0, lam_g0 = (self._lam_x, self._lam_g) if self._lam_g is not None else (0.0, 0.0)
         failed, iterations = False, -1
-        try:
-            sol = self._solve(**args)
-            stats = self._solve.stats()
+        try:  # inputs x0, p, lbx, ubx, lbg, ubg, lam_x0, lam_g0; outputs x, f, g, lam_x, lam_g, lam_p
+            x, _, _, lam_x, lam_g, _ = self._nlp(w0, p, self._lbx, self._ubx, self._lbg, self._ubg, lam_x0, lam_g0)
+            stats = self._nlp.stats()
             iterations = int(stats.get("iter_count", -1))
             failed = not stats.get("success", False)
-            wopt = np.asarray(sol["x"]).ravel()
+            wopt = x.copy()  # the outputs are the solver's buffers
             if not np.all(np.isfinite(wopt)):
                 failed = True
         except Exception:  # a solver crash must not leave the control loop
@@ -641,7 +663,7 @@ class MPC(Resolver):
             Xs = wopt[: n * (N + 1)].reshape((n, N + 1), order="F")
             Us = wopt[n * (N + 1) :].reshape((n, N), order="F")
             self._X, self._U = Xs, Us
-            self._lam_g, self._lam_x = sol["lam_g"], sol["lam_x"]
+            self._lam_g, self._lam_x = lam_g.copy(), lam_x.copy()
             u = Us[:, 0]
         u = np.clip(u, -self.robot.velocity_limit, self.robot.velocity_limit)
         self._u_last = u

@@ -31,7 +31,10 @@ def test_first_control_matches_the_pinv_tracking_step():
     target_step = (sc.trajectory.position(2.0 + sc.h) - sc.robot.hand_position(q)) / sc.h
     pinv_step = damped_pinv(J) @ target_step  # |pinv_step| is about 0.08 rad/s here
     # the null-space part of the optimum is set by an effort weight of 1e-6: it needs a tight tolerance
+    # (and no Hessian damping: it changes the solver's path, not the optimum, but at this effort weight it
+    # would dominate the null space's curvature and stop IPOPT farther from the optimum there)
     plain = {"index_weight": 0.0, "effort_weight": 1e-6, "smooth_weight": 0.0, "early_stop": False}
+    plain["hessian_damping"] = 0.0
     plain["solver_options"] = {"ipopt.tol": 1e-10}
     # one step of horizon, no AMSI, effort only: the minimum-norm step onto the next target
     _, _, one = _first(sc, q=q, horizon=1, **plain)
@@ -71,10 +74,10 @@ def test_failed_solve_falls_back_and_is_counted(monkeypatch):
     r = registry.make("mpc")
     r.reset(sc, np.random.default_rng(0))
 
-    def broken(**kwargs):
+    def broken(*args, **kwargs):
         raise RuntimeError("injected NLP failure")
 
-    monkeypatch.setattr(r, "_solve", broken)
+    monkeypatch.setattr(r, "_nlp", broken)
     obs = observe(sc, 0.0, sc.q0, sc.q0)
     cmd = r.step(obs)
     assert cmd.info["mpc_failed"] == 1 and cmd.info["mpc_failures_total"] == 1 and np.all(np.isfinite(cmd.qdot))
@@ -152,3 +155,25 @@ def test_compiled_nlp_gives_the_same_control():
     c = _first(sc, horizon=2, compile=True)[2]
     assert vm.info["mpc_failed"] == 0 and c.info["mpc_failed"] == 0
     np.testing.assert_allclose(c.qdot, vm.qdot, atol=1e-9)
+
+
+def test_hessian_damping_changes_the_path_not_the_solution():
+    # on cluttered with clearance rows active (t = 4.5 s), solved to a tight tolerance from the same
+    # warm start: the damped Gauss-Newton Hessian reaches the undamped one's optimum
+    sc = dataclasses.replace(load_scenario("cluttered"), duration=4.5)
+    run = simulate(sc, registry.make("mpc", horizon=5))
+    q, q_prev, t = run["q"][-1], run["q"][-2], float(run["t"][-1])
+    tight = {"horizon": 5, "early_stop": False, "solver_options": {"ipopt.tol": 1e-10}}
+    plans, steps = [], []
+    for damping in (0.0, 0.03):
+        r = registry.make("mpc", hessian_damping=damping, **tight)
+        r.reset(sc, np.random.default_rng(0))
+        X = np.tile(q[:, None], (1, 6))
+        r.warm_start(X, np.zeros((sc.robot.dof, 5)))
+        cmd = r.step(observe(sc, t, q, q_prev))
+        assert cmd.info["mpc_failed"] == 0
+        plans.append(r.plan[0])
+        steps.append(cmd.qdot)
+    assert np.abs(steps[0]).max() > 1e-2  # a real motion, not a trivial optimum
+    np.testing.assert_allclose(steps[1], steps[0], atol=1e-8)  # measured 1e-11 (early-stopped: 1.3e-4 apart)
+    np.testing.assert_allclose(plans[1], plans[0], atol=1e-8)
