@@ -481,7 +481,7 @@ class MPC(Resolver):
                     "ipopt.warm_start_mult_bound_push": 1e-8,
                     "ipopt.warm_start_slack_bound_push": 1e-8,
                     "ipopt.mu_init": 1e-5,  # warm-started: 1e-3 already loses the plan
-                    "ipopt.mumps_scaling": 0,  # faster without MUMPS's scaling, same solutions (docs/resolvers.md)
+                    "ipopt.mumps_scaling": 0,  # faster without MUMPS's scaling, same solutions (docs/benchmarks.md)
                     "ipopt.mumps_permuting_scaling": 0,
                 }
             )
