@@ -258,8 +258,9 @@ def _plan_per_case(data: dict[str, Any], folder: Path, n: int) -> float:
 
     import redopt.bench as bench
     from redopt import limits
-    from redopt.bench.executors import warm_positions
-    from redopt.bench.runner import _CaseDicts, select
+    from redopt.bench.executors import Picked, warm_positions
+    from redopt.bench.runner import select
+    from redopt.bench.suite import Case
 
     def plan(size: int) -> Any:
         def work() -> Any:
@@ -267,7 +268,7 @@ def _plan_per_case(data: dict[str, Any], folder: Path, n: int) -> float:
             cases = suite.expand()
             chosen = select(cases, None)
             todo = chosen.index[~np.isin(chosen.ids, np.zeros(0, np.uint64))]
-            return suite, cases, chosen, todo, warm_positions(_CaseDicts(cases, todo))
+            return suite, cases, chosen, todo, warm_positions(Picked(cases, todo, Case.to_dict))
 
         return work
 

@@ -241,7 +241,7 @@ class FastFunction:
 
     def stats(self) -> dict[str, Any]:
         """The statistics of the last call (e.g. an NLP solver's ``iter_count`` and ``success``)."""
-        return dict(self._buffer.stats())
+        return self._buffer.stats()
 
 
 def _source(functions: list[ca.Function], name: str) -> str:

@@ -28,8 +28,7 @@ from redopt import symbolic
 from redopt.amsi_kernel import _cholesky_inverse, amsi_expressions, robot_key
 from redopt.amsip import PotentialOptions, amsip_from_distances, amsip_symbolic
 from redopt.compiled import FastFunction, fast
-from redopt.geometry.kernel import _pair_function
-from redopt.geometry.shapes import Shape
+from redopt.geometry.kernel import _pair_function, pair_kinds
 from redopt.manipulability import DAMPING_EPS, amsi
 
 if TYPE_CHECKING:
@@ -64,19 +63,11 @@ def repair_expressions(robot: Robot, q: Any, target: Any, params: Any, iteration
     return q, err
 
 
-def _kinds(world: World) -> dict[type[Shape], list[int]]:
-    """The pairs of each shape kind, in pair order (the geometry kernel's grouping)."""
-    kinds: dict[type[Shape], list[int]] = {}
-    for k, (_, bi) in enumerate(world.pairs):
-        kinds.setdefault(type(world.bodies[bi].shape), []).append(k)
-    return kinds
-
-
 def _body_values(world: World) -> Array:
     """The bodies' rotations, centres and shape parameters as the kernel reads them (per kind:
     rotations side by side, centres, parameters, each column-major)."""
     values = []
-    for ks in _kinds(world).values():
+    for ks in pair_kinds(world).values():
         bodies = [world.bodies[world.pairs[k][1]] for k in ks]
         values += [
             np.hstack([np.asarray(b.rotation, dtype=float) for b in bodies]).ravel(order="F"),
@@ -93,7 +84,7 @@ def _distances(world: World, ends: list[tuple[Any, Any]], bodies: Any) -> Any:
     robot = world.robot
     per_pair: list[Any] = [None] * len(world.pairs)
     at = 0
-    for kind, ks in _kinds(world).items():
+    for kind, ks in pair_kinds(world).items():
         n_params = len(world.bodies[world.pairs[ks[0]][1]].shape.params)
         count = len(ks)
         R = ca.reshape(bodies[at : at + 9 * count], 3, 3 * count)

@@ -513,15 +513,12 @@ class MPC(Resolver):
         gg: Any,
         hands: list[Any],
         effort: Any,
-        orientations: list[Any] | None = None,
-        W: Any = None,
+        orientations: list[Any],
+        W: Any,
     ) -> dict[str, Any]:
         """The Hessian: a Gauss-Newton ``hess_lag`` function (with the damping lambda on X_1..X_N),
-        or the solver's own approximation. ``W``: the weight parameters (None: the settings' values
-        as constants)."""
-        w_track, w_orientation, damping = (
-            (self.track_weight, self.orientation_weight, self.hessian_damping) if W is None else (W[0], W[2], W[5])
-        )
+        or the solver's own approximation. ``W``: the weight parameters (``_Symbols.W``)."""
+        w_track, w_orientation, damping = W[0], W[2], W[5]
         if self.hessian == "gauss-newton":
             # tracking: 2 w J^T J per stage (a pose task's orientation residuals alike); effort and
             # smoothness exact; the index term and the (linear) constraints add nothing

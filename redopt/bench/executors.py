@@ -62,6 +62,7 @@ __all__ = [
     "usable_cores",
     "warm_cases",
     "warm_positions",
+    "Picked",
     "check_executor",
     "timing_mode",
     "probe_scheduler",
@@ -151,14 +152,21 @@ def warm_positions(cases: Iterable[dict[str, Any]]) -> np.ndarray:
     return np.sort(first)
 
 
-class _Picked(Sequence[dict[str, Any]]):
-    """The cases at ``positions`` of ``cases``, read from it as they are read."""
+class Picked(Sequence[dict[str, Any]]):
+    """The cases at ``positions`` of ``cases``, read from it as they are read (and passed through
+    ``read``, e.g. ``Case.to_dict`` for a suite's ``Case`` objects): a view, not a list of them."""
 
-    def __init__(self, cases: Sequence[dict[str, Any]], positions: np.ndarray) -> None:
-        self.cases, self.positions = cases, positions
+    def __init__(
+        self, cases: Sequence[Any], positions: np.ndarray, read: Callable[[Any], dict[str, Any]] | None = None
+    ) -> None:
+        self.cases, self.positions, self.read = cases, positions, read
 
     def __len__(self) -> int:
         return len(self.positions)
+
+    def _at(self, p: Any) -> dict[str, Any]:
+        case = self.cases[int(p)]
+        return case if self.read is None else self.read(case)
 
     @overload
     def __getitem__(self, i: int) -> dict[str, Any]: ...
@@ -166,8 +174,11 @@ class _Picked(Sequence[dict[str, Any]]):
     def __getitem__(self, i: slice) -> list[dict[str, Any]]: ...
     def __getitem__(self, i: int | slice) -> dict[str, Any] | list[dict[str, Any]]:
         if isinstance(i, slice):
-            return [self.cases[int(p)] for p in self.positions[i]]
-        return self.cases[int(self.positions[i])]
+            return [self._at(p) for p in self.positions[i]]
+        return self._at(self.positions[i])
+
+    def __iter__(self) -> Iterator[dict[str, Any]]:
+        return (self._at(p) for p in self.positions)
 
 
 def execute(
@@ -188,7 +199,7 @@ def execute(
     check_executor(executor, workers, scheduler)
     if not cases:
         return
-    first = _Picked(cases, warm_positions(cases) if warm is None else warm)
+    first = Picked(cases, warm_positions(cases) if warm is None else warm)
     if executor == "inline":
         _inline(first, cases, on_result, on_warm)
     elif executor in ("serial", "process"):

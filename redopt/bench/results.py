@@ -189,9 +189,6 @@ class ResultsStore:
         self._flush_journal()
         return scan(self.dir, columns)
 
-    def done_ids(self) -> set[str]:
-        return {str(x) for df in self.scan(["case_id"]) for x in df["case_id"]}
-
     def drop(self, case_ids: Iterable[str] | np.ndarray) -> None:
         """Forget the rows of these cases (ids, or their :func:`ids64`; e.g. to run failed ones
         again): the table is written again without them, a batch at a time (before a run adds

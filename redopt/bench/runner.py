@@ -15,10 +15,9 @@ import shutil
 import sys
 import time
 from collections import Counter
-from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, overload
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -26,6 +25,7 @@ import pandas as pd
 from .. import registry
 from ..errors import ConfigError
 from .executors import (
+    Picked,
     check_executor,
     default_workers,
     execute,
@@ -38,7 +38,7 @@ from .lock import locked
 from .outdir import check_out_dir, start_over
 from .provenance import load_average, provenance, read_segments
 from .results import ResultsStore, has_results, id64, ids64, scan
-from .suite import Suite, SuiteCases, load_suite, matches
+from .suite import Case, Suite, SuiteCases, load_suite, matches
 
 __all__ = ["run_suite", "check_out"]
 
@@ -144,7 +144,7 @@ def _run_locked(
         shutil.copyfile(s.source, out / "suite.toml")
     if talk and stale.size:
         print(f"rerunning {stale.size} case(s) whose {why} changed", file=sys.stderr)
-    dicts = _CaseDicts(cases, todo)
+    dicts = Picked(cases, todo, Case.to_dict)  # made as they are read: the plan is not held
     warm = warm_positions(dicts)
     warm_bar = _bar(len(warm), 0, f"{s.name}: warm-up (building and compiling)") if progress and dicts else None
     total = len(chosen.index)
@@ -252,30 +252,6 @@ def select(cases: SuiteCases, only: str | None) -> Chosen:
     return Chosen(index, ids[keep] if only else ids)
 
 
-class _CaseDicts(Sequence[dict[str, Any]]):
-    """The cases at these positions of a suite's cases, as ``Case.to_dict()``s made as they are
-    read: the executors get every case without the plan in memory."""
-
-    def __init__(self, cases: SuiteCases, positions: np.ndarray) -> None:
-        self.cases = cases
-        self.positions = positions
-
-    def __len__(self) -> int:
-        return len(self.positions)
-
-    @overload
-    def __getitem__(self, i: int) -> dict[str, Any]: ...
-    @overload
-    def __getitem__(self, i: slice) -> list[dict[str, Any]]: ...
-    def __getitem__(self, i: int | slice) -> dict[str, Any] | list[dict[str, Any]]:
-        if isinstance(i, slice):
-            return [self.cases[int(p)].to_dict() for p in self.positions[i]]
-        return self.cases[int(self.positions[i])].to_dict()
-
-    def __iter__(self) -> Iterator[dict[str, Any]]:
-        return (self.cases[int(p)].to_dict() for p in self.positions)
-
-
 LEDGER_COLUMNS = ("case_id", "case_key", "status")
 """The columns of the stored rows that decide what a run skips, reruns or drops."""
 _WHY_COLUMNS = ("case_id", "fingerprint", "effective_params", "redopt_version")
@@ -338,9 +314,9 @@ def ledger(directory: Path, cases: SuiteCases, chosen: Chosen) -> Ledger:
         has_key = df["case_key"].notna().to_numpy(bool)
         rkey = np.zeros(len(df), np.uint64)
         rkey[has_key] = ids64(df["case_key"][has_key])
-        pos = np.minimum(np.searchsorted(sorted_keys, rkey), len(sorted_keys) - 1)
+        pos, found = _lookup(sorted_keys, rkey)
         at = order[pos]  # the chosen case of the row's key, where there is one
-        is_stale = has_key & (sorted_keys[pos] == rkey) & (chosen.ids[at] != rid)
+        is_stale = has_key & found & (chosen.ids[at] != rid)
         stale.append(rid[is_stale])
         stale_at.append(at[is_stale])
         stale_failed.append(bad[is_stale])
@@ -355,6 +331,12 @@ def ledger(directory: Path, cases: SuiteCases, chosen: Chosen) -> Ledger:
     )
     _explain(held, directory, cases, chosen)
     return held
+
+
+def _lookup(sorted_values: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per value, its position in ``sorted_values`` (non-empty) and whether it is there."""
+    pos = np.minimum(np.searchsorted(sorted_values, values), len(sorted_values) - 1)
+    return pos, sorted_values[pos] == values
 
 
 def _concat(parts: list[np.ndarray], dtype: Any) -> np.ndarray:
@@ -373,8 +355,8 @@ def _explain(held: Ledger, directory: Path, cases: SuiteCases, chosen: Chosen) -
     reasons: dict[str, int] = {}
     for df in scan(directory, _WHY_COLUMNS):
         rid = ids64(df["case_id"])
-        pos = np.minimum(np.searchsorted(sorted_stale, rid), len(sorted_stale) - 1)
-        rows = np.flatnonzero(sorted_stale[pos] == rid)
+        pos, found = _lookup(sorted_stale, rid)
+        rows = np.flatnonzero(found)
         records = df.iloc[rows].astype(object).where(df.iloc[rows].notna(), None).to_dict("records")
         for row, r in zip(rows, records, strict=True):
             k = int(order[pos[row]])

@@ -105,6 +105,14 @@ class KernelTerms:
     build: Terms
 
 
+def pair_kinds(world: World) -> dict[type[Shape], list[int]]:
+    """The pairs of each shape kind, in pair order: the kernels run one pair function per kind."""
+    kinds: dict[type[Shape], list[int]] = {}
+    for k, (_, bi) in enumerate(world.pairs):
+        kinds.setdefault(type(world.bodies[bi].shape), []).append(k)
+    return kinds
+
+
 def _pair_function(kind: type[Shape], n_params: int, full: bool = True) -> ca.Function:
     """(a, b, R, c, params, radius) -> (d, s, normal, end_d, end_n) of one capsule-body pair of a
     shape kind (``full=False``: d only): a, b the segment ends and R, c the body's rotation and
@@ -202,9 +210,7 @@ class GeometryKernel:
         }
         end_jac = [(ca.jacobian(a, q), ca.jacobian(b, q)) for a, b in ends]
         # per shape kind, one pair function evaluated over its pairs (inlined in the graph), in pair order
-        kinds: dict[type[Shape], list[int]] = {}
-        for k, (_, bi) in enumerate(world.pairs):
-            kinds.setdefault(type(world.bodies[bi].shape), []).append(k)
+        kinds = pair_kinds(world)
         # the pairs run between two SX stages (their functions may hold a conditional): stage 1
         # gives their inputs from q (and the poses), stage 2 everything else from q and their
         # results, here placeholders
