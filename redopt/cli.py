@@ -82,6 +82,7 @@ def _run(args: argparse.Namespace) -> int:
     from .bench.runner import check_out
     from .bench.suite import Case, effective_params, redopt_version
     from .config import read_text
+    from .files import write_text
     from .fingerprint import code_fingerprint
     from .plot import save_run_figure
     from .scenario import load_instance, scenario_file
@@ -139,8 +140,8 @@ def _run(args: argparse.Namespace) -> int:
         raise TypeError(f"expected a Run, got {type(run).__name__}")
     scores = metrics(run)
     run.save(out)
-    (out / "metrics.json").write_text(json.dumps(scores, indent=2) + "\n")
-    save_run_figure(run, out / "run.png")
+    write_text("metrics.json", json.dumps(scores, indent=2) + "\n", out)
+    save_run_figure(run, out / "run.png", root=out)
     if args.json:
         print(json.dumps(scores))
     elif args.quiet:
@@ -319,6 +320,16 @@ def _export_qps(args: argparse.Namespace) -> int:
     return 0
 
 
+def _carried(files: list[str]) -> str:
+    """One line naming the mesh files a recording carries (it embeds them: whoever opens it has them)."""
+    if not files:
+        return "it carries no mesh file"
+    folder = os.path.commonpath([os.path.dirname(f) for f in files])
+    names = [os.path.relpath(f, folder) for f in files]
+    shown = ", ".join(names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
+    return f"it carries {len(files)} mesh file(s) from {folder}: {shown}"
+
+
 def _show(args: argparse.Namespace) -> int:
     """Serve a 3-D viewer of one run, or of several overlaid, in the browser until Ctrl-C; or write
     its recording or a screenshot and exit (docs/viewer.md)."""
@@ -338,11 +349,12 @@ def _show(args: argparse.Namespace) -> int:
         raise ValueRangeError(f"--port: expected a port number from 0 to 65535, got {args.port}")
     runs = load_runs(args.runs)
     files_only = bool(args.record or args.screenshot)
-    viewer = Viewer(runs, port=0 if files_only else args.port, influence=args.influence)
+    viewer = Viewer(runs, port=0 if files_only else args.port, influence=args.influence, any_mesh=args.any_mesh)
     try:
         viewer.set_time(args.time)
         if args.record:
             print(f"wrote {viewer.record(args.record)} (open it in a browser; docs/viewer.md)")
+            print(_carried(viewer.meshes))
         if args.screenshot:
             from .viewer.browser import Browser
 
@@ -500,6 +512,11 @@ def _parser() -> argparse.ArgumentParser:
     )
     show.add_argument(
         "--screenshot", metavar="PNG", help="write a screenshot taken in headless Chromium (1280x900) and exit"
+    )
+    show.add_argument(
+        "--any-mesh",
+        action="store_true",
+        help="draw (and record) visual mesh files outside their URDF's own folders too (default: not drawn)",
     )
     show.set_defaults(func=_show)
 

@@ -15,6 +15,14 @@ so that a progress bar stays whole), or to the function installed by :func:`note
 worker sends it to its parent; ``notes_to(None)`` drops it). Processes that need the same function
 at the same time compile it once: the others wait for it (a lock per cached file) and say nothing.
 
+The cache is trusted only as far as it is private: it is created with mode 0700, and a cache
+directory or entry that is a link, belongs to another user or is writable by others is refused
+(a warning; CasADi's VM runs). Each library is loaded only if it hashes (SHA-256) to what was
+recorded beside it when it was built (``NAME.so.sha256``); one that does not (truncated, replaced,
+or built by a redopt that kept no record) is rebuilt once, with a note saying why. Compiles run in
+a private folder of the cache (``.build-<pid>-*``); one left by a killed process is removed by the
+next compile.
+
 The arrays a call returns are the function's own buffers: the next call overwrites them.
 """
 
@@ -24,6 +32,7 @@ import contextlib
 import hashlib
 import os
 import shutil
+import stat
 import subprocess
 import sys
 import tempfile
@@ -37,12 +46,16 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from .files import open_lock
+
 __all__ = [
     "FastFunction",
     "fast",
     "compiled",
     "compiled_nlpsol",
     "cache_dir",
+    "private_cache",
+    "UnsafeCacheError",
     "compile_library",
     "compile_seconds",
     "compiler",
@@ -130,14 +143,14 @@ def _shown(path: Path) -> str:
 
 @contextlib.contextmanager
 def _exclusive(path: Path) -> Iterator[None]:
-    """Hold an exclusive lock on ``path`` (created), released when the block ends or the process
-    dies; no lock where fcntl does not exist."""
+    """Hold an exclusive lock on ``path`` (created; never through a link), released when the block
+    ends or the process dies; no lock where fcntl does not exist."""
     try:
         import fcntl
     except ImportError:  # not POSIX: parallel compiles of one function stay possible (and harmless)
         yield
         return
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    fd = open_lock(path.name, path.parent)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)
         yield
@@ -153,39 +166,183 @@ def compiler() -> str | None:
     return os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
 
 
+class UnsafeCacheError(OSError):
+    """The cache directory (or an entry in it) is not this user's own, or others may write to it:
+    a library there could be anyone's, and loading one runs its code."""
+
+
+def _check_private(path: Path, what: str) -> None:
+    """UnsafeCacheError unless ``path`` is no link, owned by this user and not writable by others."""
+    st = os.lstat(path)
+    if stat.S_ISLNK(st.st_mode):
+        raise UnsafeCacheError(f"{what} {path} is a symbolic link")
+    if hasattr(os, "getuid") and st.st_uid != os.getuid():
+        raise UnsafeCacheError(f"{what} {path} belongs to user id {st.st_uid}, not to you ({os.getuid()})")
+    if st.st_mode & 0o022:
+        raise UnsafeCacheError(f"{what} {path} is writable by others (mode {stat.S_IMODE(st.st_mode):04o})")
+
+
+def private_cache() -> Path:
+    """The cache directory (:func:`cache_dir`), created with mode 0700 where missing (whatever the
+    umask); UnsafeCacheError if it is not this user's own or others may write to it."""
+    d = cache_dir()
+    missing = []
+    for folder in (d, *d.parents):
+        if os.path.lexists(folder):
+            break
+        missing.append(folder)
+    for folder in reversed(missing):
+        with contextlib.suppress(FileExistsError):
+            os.mkdir(folder, 0o700)
+    _check_private(d, "the compile cache")
+    return d
+
+
+class _CacheWarned:
+    """The cache directories this process has warned about (once each)."""
+
+    def __init__(self) -> None:
+        self.dirs: set[str] = set()
+
+
+_CACHE_WARNED = _CacheWarned()
+
+
+def _refuse_cache(error: OSError) -> None:
+    key = str(cache_dir())
+    if key not in _CACHE_WARNED.dirs:
+        _CACHE_WARNED.dirs.add(key)
+        warnings.warn(
+            f"redopt.compiled: not using the compile cache: {error}; compiled code is neither loaded from it nor "
+            "written to it, so CasADi's VM runs (make it yours alone, e.g. chmod 700, or point REDOPT_CACHE at a "
+            "folder of your own)",
+            stacklevel=3,
+        )
+
+
+@contextlib.contextmanager
+def _scratch(cache: Path | None) -> Iterator[Path]:
+    """A private folder to generate and compile in, removed when the block ends: in the cache
+    (``.build-<pid>-*``, so that one left by a killed process is found and removed by the next
+    compile, :func:`_sweep`) or, without one, in the system's temporary folder."""
+    if cache is None:
+        with tempfile.TemporaryDirectory(prefix="redopt-build-") as tmp:
+            yield Path(tmp)
+        return
+    folder = Path(tempfile.mkdtemp(dir=cache, prefix=f".build-{os.getpid()}-"))
+    try:
+        yield folder
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+_STALE_AGE = 3600.0
+"""[s] A temporary file in the cache older than this is left over from a write cut short."""
+
+
+def _sweep(cache: Path) -> None:
+    """Remove what compiles cut short left in the cache: build folders of processes that are gone,
+    and temporary files older than :data:`_STALE_AGE`."""
+    now = time.time()
+    for entry in cache.iterdir():
+        name = entry.name
+        with contextlib.suppress(OSError, ValueError):
+            if name.startswith(".build-") and not _alive(int(name.split("-")[1])):
+                shutil.rmtree(entry, ignore_errors=True)
+            elif name.endswith(".tmp") and now - entry.lstat().st_mtime > _STALE_AGE:
+                entry.unlink()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _digest(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _hash_file(target: Path) -> Path:
+    """Where the hash of the cached library ``target`` is recorded when it is built."""
+    return target.with_name(target.name + ".sha256")
+
+
+def _damage(target: Path) -> str | None:
+    """Why the cached library ``target`` may not be loaded (None: it may): no record of its hash,
+    a hash that differs (truncated or replaced since it was built), or an entry that is not this
+    user's own (UnsafeCacheError)."""
+    record = _hash_file(target)
+    _check_private(target, "the cached library")
+    try:
+        _check_private(record, "the hash record")
+        recorded = record.read_text(encoding="ascii").strip()
+    except (FileNotFoundError, UnicodeDecodeError):
+        return "no record of the hash it was built with"
+    size = target.stat().st_size
+    if _digest(target) != recorded:
+        return f"{size} bytes whose hash is not the one recorded at its build: truncated or replaced"
+    return None
+
+
 def compile_library(source: str, stem: str, optimise: str = "-O2", label: str | None = None) -> Path | None:
-    """Compile C ``source`` to a shared library in the cache (reused when present); None when there
-    is no compiler or the compile failed (with a warning). ``optimise``: the gcc -O flag;
-    ``label``: what is compiled, in words, for the one line that announces a compile (default: the
-    stem)."""
+    """Compile C ``source`` to a shared library in the cache (reused when it is the one that was
+    built, by the hash recorded then; rebuilt once, with a note, when not); None, with a warning,
+    when there is no compiler, the compile failed, or the cache is not private
+    (:func:`private_cache`). ``optimise``: the gcc -O flag; ``label``: what is compiled, in
+    words, for the one line that announces a compile (default: the stem)."""
     cc = compiler()
     if cc is None:
         return None
     flags = (optimise, *_FLAGS)
     key = hashlib.sha256((source + cc + " ".join(flags)).encode()).hexdigest()[:20]
-    target = cache_dir() / f"{stem}_{key}.so"
-    if target.exists():
-        return target
+    what = label or repr(stem)
     try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        with _exclusive(target.with_suffix(".lock")):
-            if target.exists():  # another process compiled it while this one waited
+        cache = private_cache()
+    except OSError as e:
+        if isinstance(e, UnsafeCacheError):
+            _refuse_cache(e)
+        else:
+            warnings.warn(f"redopt.compiled: {stem} not compiled ({e}); using CasADi's VM", stacklevel=2)
+        return None
+    target = cache / f"{stem}_{key}.so"
+    try:
+        if os.path.lexists(target) and _damage(target) is None:
+            return target
+        with _exclusive(cache / f"{stem}_{key}.lock"):
+            damage = _damage(target) if os.path.lexists(target) else None
+            if os.path.lexists(target) and damage is None:  # another process compiled it while this one waited
                 return target
+            _sweep(cache)
+            if damage is not None:
+                note(f"{what}: its cached library {_shown(target)} is unusable ({damage}); rebuilding it")
             # the code's key tells apart kernels of one scene's perturbed instances (one each)
-            note(f"compiling {label or repr(stem)}, code {key[:8]} (once; cached in {_shown(target.parent)})")
-            _build(cc, flags, source, stem, target)
+            note(f"compiling {what}, code {key[:8]} (once; cached in {_shown(cache)})")
+            _build(cc, flags, source, stem, target, cache)
+    except UnsafeCacheError as e:
+        _refuse_cache(e)
+        return None
     except OSError as e:  # no compiler that works, or a cache directory that cannot be written
         warnings.warn(f"redopt.compiled: {stem} not compiled ({e}); using CasADi's VM", stacklevel=2)
         return None
     return target
 
 
-def _build(cc: str, flags: tuple[str, ...], source: str, stem: str, target: Path) -> None:
-    """Run the compiler on ``source`` and move the library to ``target`` (OSError if it fails)."""
-    with tempfile.TemporaryDirectory() as tmp:
-        c_file = Path(tmp) / f"{stem}.c"
+def _build(cc: str, flags: tuple[str, ...], source: str, stem: str, target: Path, cache: Path) -> None:
+    """Run the compiler on ``source`` in a private folder of the cache, then move the library to
+    ``target`` and record its hash (OSError if it fails)."""
+    with _scratch(cache) as tmp:
+        c_file = tmp / f"{stem}.c"
         c_file.write_text(source)
-        built = Path(tmp) / f"{stem}.so"
+        built = tmp / f"{stem}.so"
         t0 = time.perf_counter()
         try:
             proc = subprocess.run([cc, *flags, str(c_file), "-o", str(built), "-lm"], capture_output=True, text=True)
@@ -193,9 +350,13 @@ def _build(cc: str, flags: tuple[str, ...], source: str, stem: str, target: Path
             _CLOCK.seconds += time.perf_counter() - t0
         if proc.returncode != 0:
             raise OSError(f"{cc} failed: {proc.stderr.strip()[:200]}")
-        partial = target.with_suffix(f".{os.getpid()}.tmp")
-        shutil.copyfile(built, partial)
-        os.replace(partial, target)  # atomic: a process without the lock (no fcntl) may read it
+        digest = _digest(built)
+        os.chmod(built, 0o700)
+        os.replace(built, target)  # atomic: a process without the lock (no fcntl) may read it
+        fd, record = tempfile.mkstemp(dir=cache, prefix=f".{target.name}.", suffix=".tmp")  # 0600, a new name
+        with os.fdopen(fd, "w", encoding="ascii") as f:
+            f.write(digest + "\n")
+        os.replace(record, _hash_file(target))
 
 
 _warned = False
@@ -250,9 +411,13 @@ def _source(functions: list[ca.Function], name: str) -> str:
     cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
     for f in functions:
         cg.add(f)
-    with tempfile.TemporaryDirectory() as tmp:
-        cg.generate(tmp + os.sep)
-        return (Path(tmp) / f"{name}.c").read_text()
+    try:
+        cache: Path | None = private_cache()
+    except OSError:
+        cache = None
+    with _scratch(cache) as tmp:
+        cg.generate(str(tmp) + os.sep)
+        return (tmp / f"{name}.c").read_text()
 
 
 def compiled(function: ca.Function, label: str | None = None, optimise: str = "-O2") -> ca.Function | None:
@@ -260,7 +425,20 @@ def compiled(function: ca.Function, label: str | None = None, optimise: str = "-
     compiler. ``label``: what it is, in words (see :func:`compile_library`); ``optimise``: gcc's -O."""
     name = function.name()
     library = compile_library(_source([function], name), name, optimise, label=label or f"the CasADi function {name!r}")
-    return None if library is None else ca.external(name, str(library))
+    return None if library is None else _loaded(lambda: ca.external(name, str(library)), library)
+
+
+def _loaded(load: Callable[[], ca.Function], library: Path) -> ca.Function | None:
+    """``load()`` of a cached library, or None with a warning if CasADi cannot load it."""
+    try:
+        return load()
+    except RuntimeError as e:
+        warnings.warn(
+            f"redopt.compiled: cannot load {_shown(library)} ({' '.join(str(e).split())[:160]}); using CasADi's VM "
+            "(delete the file to rebuild it)",
+            stacklevel=3,
+        )
+        return None
 
 
 def compiled_nlpsol(
@@ -283,13 +461,14 @@ def compiled_nlpsol(
             if external is None:
                 return None
             opts[key] = external
-    return ca.nlpsol(name, plugin, str(library), opts)
+    return _loaded(lambda: ca.nlpsol(name, plugin, str(library), opts), library)
 
 
 def warn_uncompiled() -> None:
-    """Warn once per process that CasADi's VM runs instead of compiled C."""
+    """Warn once per process that CasADi's VM runs instead of compiled C for want of a compiler
+    (a compile that failed, or a cache refused, was warned of where it happened)."""
     global _warned
-    if not _warned:
+    if not _warned and compiler() is None:
         _warned = True
         warnings.warn(
             "redopt.compiled: no C compiler found (or REDOPT_COMPILE=0); CasADi's VM runs instead", stacklevel=2

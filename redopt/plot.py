@@ -11,6 +11,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from .errors import RedoptError
+from .files import atomic_path
 from .run import Run
 
 __all__ = [
@@ -22,6 +23,7 @@ __all__ = [
     "draw_arm",
     "arm_figure",
     "save_animation",
+    "save_figure",
     "TARGET_COLOR",
     "OBSTACLE_COLOR",
 ]
@@ -197,13 +199,21 @@ def _si(x: float, unit: str) -> str:
     return f"{x:.3g} {unit}"
 
 
-def save_run_figure(run: Run, path: str | Path, scenario: Any = None) -> Path:
-    """Draw :func:`run_figure` into ``path`` (PNG) and close it."""
-    plt = pyplot()
-    fig = run_figure(run, scenario)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+def save_figure(fig: Any, path: str | Path, root: str | Path, dpi: int = 100) -> Path:
+    """Write ``fig`` to ``path`` under ``root`` whole (:func:`redopt.files.atomic_path`: no link
+    followed, nothing outside ``root``), in the format of the path's suffix, and close it."""
+    target = Path(path)
+    try:
+        with atomic_path(target, root) as tmp:
+            fig.savefig(tmp, dpi=dpi, format=target.suffix.lstrip(".") or "png")
+    finally:
+        pyplot().close(fig)
+    return target
+
+
+def save_run_figure(run: Run, path: str | Path, scenario: Any = None, root: str | Path | None = None) -> Path:
+    """Draw :func:`run_figure` into ``path`` (PNG) under ``root`` (default: its folder) and close it."""
+    return save_figure(run_figure(run, scenario), path, Path(path).parent if root is None else root, dpi=110)
 
 
 def _body_surface(ax: Any, body: Any, color: str) -> None:

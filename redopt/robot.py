@@ -117,6 +117,10 @@ class Visual:
         size: [m] box (x, y, z); cylinder (radius, length) along its z; sphere (radius,); mesh ().
         color: The URDF material's r, g, b, a in 0..1, or None.
         name: The URDF link it belongs to.
+        own: Whether the mesh file lies in the URDF's own folders (its folder, the ROS package
+            holding it, or a folder among its parents that one of its ``package://NAME/`` names
+            names): the viewer draws, and a recording carries, only such files unless asked to
+            take any (``redopt show --any-mesh``).
     """
 
     link: int
@@ -127,6 +131,7 @@ class Visual:
     size: tuple[float, ...] = ()
     color: tuple[float, float, float, float] | None = None
     name: str = ""
+    own: bool = True
 
 
 def freeze(*values: Any) -> None:

@@ -17,10 +17,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import ConfigError
-from .files import atomic_path
+from .files import atomic_path, make_dirs, regular_file
 from .geometry.pairs import per_link_min
 
-__all__ = ["Run", "StepArray", "STEP_ARRAYS", "STEP_ARRAY_NAMES"]
+__all__ = ["Run", "StepArray", "STEP_ARRAYS", "STEP_ARRAY_NAMES", "MAX_RUN_BYTES"]
+
+MAX_RUN_BYTES = 1 << 31
+"""[B] The most a run's arrays may take once read (run.npz uncompressed), and the largest
+run.json read: a log of 100,000 steps on 30 pairs takes about 50 MB."""
 
 
 @dataclass(frozen=True)
@@ -123,26 +127,40 @@ class Run:
         }
 
     def save(self, directory: str | Path) -> Path:
-        """Write run.npz and run.json into ``directory`` (created), each atomically."""
-        d = Path(directory)
-        d.mkdir(parents=True, exist_ok=True)
+        """Write run.npz and run.json into ``directory`` (created), each atomically and through no
+        link there (:func:`redopt.files.atomic_path`)."""
+        d = make_dirs(".", directory)
         arrays = dict(self.arrays)
         if self.q_final is not None:
             arrays["q_final"] = self.q_final
-        _atomic(d / "run.npz", lambda f: np.savez_compressed(f, **arrays), binary=True)  # type: ignore[arg-type]
-        _atomic(d / "run.json", lambda f: f.write(json.dumps(self.meta(), indent=2, default=_jsonable)))
+        _atomic(d / "run.npz", d, lambda f: np.savez_compressed(f, **arrays), binary=True)  # type: ignore[arg-type]
+        _atomic(d / "run.json", d, lambda f: f.write(json.dumps(self.meta(), indent=2, default=_jsonable)))
         return d
 
     @classmethod
-    def load(cls, directory: str | Path) -> Run:
-        """Read a run written by :meth:`save` (ConfigError naming the file and field if malformed)."""
+    def load(cls, directory: str | Path, root: str | Path | None = None) -> Run:
+        """Read a run written by :meth:`save` (ConfigError naming the file and field if malformed;
+        links and files that are not regular or too large, :data:`MAX_RUN_BYTES`, refused); with
+        ``root``, ``directory`` is under it and checked as well."""
         d = Path(directory)
+        base = d if root is None else Path(root)
         try:
-            text = (d / "run.json").read_text()
-            with np.load(d / "run.npz") as z:
+            text = regular_file(d / "run.json", base, MAX_RUN_BYTES, "run.json").read_text(encoding="utf-8")
+            with np.load(regular_file(d / "run.npz", base, MAX_RUN_BYTES, "run.npz")) as z:
+                if not hasattr(z, "zip"):
+                    raise ConfigError(f"{d / 'run.npz'}: not an .npz archive of arrays")
+                size = sum(info.file_size for info in z.zip.infolist())
+                if size > MAX_RUN_BYTES:
+                    raise ConfigError(
+                        f"{d / 'run.npz'}: its arrays would take {size} bytes, more than a run may ({MAX_RUN_BYTES})"
+                    )
                 arrays = {k: z[k] for k in z.files}
         except FileNotFoundError as e:
             raise ConfigError(f"{d}: not a run directory (needs run.json and run.npz)") from e
+        except (OSError, ValueError, UnicodeDecodeError, TypeError) as e:
+            if isinstance(e, ConfigError):
+                raise
+            raise ConfigError(f"{d}: run.json or run.npz unreadable ({type(e).__name__}: {str(e)[:120]})") from e
         try:
             meta = json.loads(text)
         except json.JSONDecodeError as e:
@@ -174,8 +192,8 @@ def _jsonable(x: Any) -> Any:
     return str(x)
 
 
-def _atomic(path: Path, write: Any, binary: bool = False) -> None:
+def _atomic(path: Path, root: Path, write: Any, binary: bool = False) -> None:
     """Write through a temporary file in the same directory, then rename over ``path``
     (``redopt.files.atomic_path``: the file gets the mode of every other output file)."""
-    with atomic_path(path) as tmp, open(tmp, "wb" if binary else "w") as f:
+    with atomic_path(path, root) as tmp, open(tmp, "wb" if binary else "w") as f:
         write(f)

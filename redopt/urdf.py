@@ -36,7 +36,7 @@ import site
 import sys
 import warnings
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
@@ -222,7 +222,7 @@ def load_urdf(path: str | Path, tip: str | None = None, name: str | None = None)
         )
     chain = Chain.from_joints(origins, axes, kinds, tip=pending, names=names)
     capsules = _capsules(tree, owner, resolve, where)
-    visuals = _visuals(tree, owner, model, resolve, where)
+    visuals = _visuals(tree, owner, model, resolve, where, _own_folders(file, model))
     if not any(c.link > 0 for c in capsules):
         raise ConfigError(
             f"{where}: no collision geometry on the links that move (links "
@@ -401,10 +401,31 @@ def _capsules(
     return out
 
 
+def _own_folders(urdf: Path, model: Any) -> list[Path]:
+    """The URDF's own folders: its folder, the nearest folder among its parents that holds a
+    ``package.xml`` (the ROS package it belongs to), and each folder among its parents that one of
+    its ``package://NAME/`` mesh names names (resolved)."""
+    named = {
+        g.mesh.filename[len("package://") :].partition("/")[0]
+        for link in model.links
+        for v in (*link.visuals, *link.collisions)
+        if (g := v.geometry) is not None and g.mesh is not None and g.mesh.filename.startswith("package://")
+    }
+    folder = urdf.resolve().parent
+    package = next((p for p in (folder, *folder.parents) if (p / "package.xml").is_file()), None)
+    return [folder, *([package] if package is not None else []), *(p for p in folder.parents if p.name in named)]
+
+
 def _visuals(
-    tree: _Tree, owner: dict[str, tuple[int, Array]], model: Any, resolve: Callable[[str], str], where: str
+    tree: _Tree,
+    owner: dict[str, tuple[int, Array]],
+    model: Any,
+    resolve: Callable[[str], str],
+    where: str,
+    own: Sequence[Path] = (),
 ) -> list[Visual]:
-    """The visual elements of the links on the chain, in their arm links' frames (meshes by path)."""
+    """The visual elements of the links on the chain, in their arm links' frames (meshes by path;
+    each marked whether it lies in one of the ``own`` folders)."""
     materials = {m.name: m for m in model.materials if m.name}
     out: list[Visual] = []
     dropped: list[str] = []
@@ -431,7 +452,9 @@ def _visuals(
                 ):
                     dropped.append(f"{link_name}: {g.mesh.filename}")
                     continue
-                out.append(Visual(file=str(Path(file).resolve()), scale=tuple(scale.tolist()), **common))
+                path = Path(file).resolve()
+                mine = any(path.is_relative_to(folder) for folder in own)
+                out.append(Visual(file=str(path), scale=tuple(scale.tolist()), own=mine, **common))
                 continue
             if g.box is not None:
                 shape, size = "box", np.asarray(g.box.size, float).reshape(-1)

@@ -192,9 +192,9 @@ def test_a_sweep_in_parts_gives_the_table_and_report_of_one_in_one_part(tmp_path
     loaded: list[str] = []
     real = results_module.Run.load
 
-    def counted(directory):
+    def counted(directory, **kwargs):
         loaded.append(Path(directory).name)
-        return real(directory)
+        return real(directory, **kwargs)
 
     monkeypatch.setattr(results_module.Run, "load", counted)
     text = write_report(tmp_path / "parts").read_text()

@@ -13,6 +13,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from ..errors import ConfigError
+from ..files import open_lock
 
 __all__ = ["locked"]
 
@@ -20,8 +21,7 @@ __all__ = ["locked"]
 @contextlib.contextmanager
 def locked(directory: Path) -> Iterator[None]:
     """Hold the lock of ``directory`` (ConfigError naming the holder's PID if another run has it)."""
-    path = directory / ".lock"
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)  # less the umask: the mode of every output file
+    fd = open_lock(".lock", directory)  # never through a link planted there
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)

@@ -6,11 +6,11 @@ holds other files is refused."""
 from __future__ import annotations
 
 import re
-import shutil
 import sys
 from pathlib import Path
 
 from ..errors import ConfigError
+from ..files import remove
 from .results import CSV_FILE, JOURNAL_FILE, PARTS_DIR, RESULTS_FILE, has_results
 
 __all__ = ["check_out_dir", "own_entries", "described", "start_over"]
@@ -38,12 +38,12 @@ def own_entries(out: Path) -> list[Path]:
             if name == "runs":
                 stray = [f for f in inside if not _run_folder(f)]
             else:
-                stray = [f for f in inside if kinds and not (f.is_file() and (f.suffix in kinds or _temporary(f)))]
+                stray = [f for f in inside if kinds and not (_plain_file(f) and (f.suffix in kinds or _temporary(f)))]
             if stray:
                 other.extend(stray)
             else:
                 own.append(entry)
-        elif entry.is_file() and (name in _OWN_FILES or _TEMPORARY.match(name)):
+        elif _plain_file(entry) and (name in _OWN_FILES or _TEMPORARY.match(name)):
             own.append(entry)
         else:
             other.append(entry)
@@ -58,14 +58,23 @@ def own_entries(out: Path) -> list[Path]:
     return own
 
 
+def _plain_file(f: Path) -> bool:
+    """Whether ``f`` is a regular file and not a link (redopt writes no links)."""
+    return f.is_file() and not f.is_symlink()
+
+
 def _temporary(f: Path) -> bool:
     return bool(_TEMPORARY.match(f.name))
 
 
 def _run_folder(folder: Path) -> bool:
     """Whether ``folder`` is a run folder redopt wrote (run.npz, run.json, temporary files)."""
-    return folder.is_dir() and all(
-        f.is_file() and (f.name in ("run.npz", "run.json") or _TEMPORARY.match(f.name)) for f in folder.iterdir()
+    return (
+        folder.is_dir()
+        and not folder.is_symlink()
+        and all(
+            _plain_file(f) and (f.name in ("run.npz", "run.json") or _TEMPORARY.match(f.name)) for f in folder.iterdir()
+        )
     )
 
 
@@ -122,7 +131,4 @@ def start_over(out: Path, talk: bool) -> None:
     if talk:
         print(f"--force: deleting what redopt wrote in {out}: {described(out, doomed)}", file=sys.stderr)
     for entry in doomed:
-        if entry.is_dir():
-            shutil.rmtree(entry)
-        else:
-            entry.unlink()
+        remove(entry.name, out)

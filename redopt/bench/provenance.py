@@ -8,10 +8,15 @@ import datetime as dt
 import json
 import os
 import platform
+import re
 import subprocess
 from importlib import metadata
 from pathlib import Path
 from typing import Any
+
+from ..errors import ConfigError
+from ..files import regular_file
+from ..limits import check_name
 
 __all__ = ["provenance", "PACKAGES", "read_segments", "load_average"]
 
@@ -64,16 +69,50 @@ def load_average() -> float:
         return float("nan")
 
 
+MAX_BYTES = 1 << 26
+"""[B] The largest provenance.json read (a segment takes about a kilobyte)."""
+
+
 def read_segments(directory: Path) -> list[dict[str, Any]]:
-    """The provenance records of a results directory, oldest first ([] if none or unreadable)."""
-    path = directory / "provenance.json"
+    """The provenance records of a results directory, oldest first ([] if none or unreadable;
+    UnsafePathError for a link, FIFO or device in its place). What they say becomes report text,
+    so each is cleaned as it is read (:func:`_clean`)."""
     try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError):
+        data = json.loads(regular_file("provenance.json", directory, MAX_BYTES, "provenance.json").read_text())
+    except (OSError, ValueError) as e:
+        if isinstance(e, ConfigError):
+            raise
         return []
     if isinstance(data, dict):  # written before segments existed
-        return [data]
-    return [d for d in data if isinstance(d, dict)] if isinstance(data, list) else []
+        data = [data]
+    return [_clean(d) for d in data if isinstance(d, dict)] if isinstance(data, list) else []
+
+
+_CONTROL = re.compile(r"[\x00-\x1f\x7f]+")
+_MAX_TEXT = 500
+
+
+def _clean(segment: dict[str, Any]) -> dict[str, Any]:
+    """A segment whose strings hold no control characters (a line break in one would start a line
+    of its own in report.md) and at most :data:`_MAX_TEXT` characters, whose ``suite_name`` is a
+    name a suite could have (:func:`redopt.limits.check_name`; dropped otherwise) and whose
+    ``versions`` is a table of strings."""
+
+    def text(x: Any) -> Any:
+        if isinstance(x, str):
+            return _CONTROL.sub(" ", x)[:_MAX_TEXT]
+        if isinstance(x, list):
+            return [text(v) for v in x[:100]]
+        if isinstance(x, dict):
+            return {text(str(k)): text(v) for k, v in list(x.items())[:100]}
+        return x
+
+    out = {text(str(k)): text(v) for k, v in segment.items()}
+    if not isinstance(out.get("suite_name"), str) or check_name(out["suite_name"]) is not None:
+        out.pop("suite_name", None)
+    if not isinstance(out.get("versions"), dict):
+        out.pop("versions", None)
+    return out
 
 
 def provenance(suite_source: str, suite_hash: str) -> dict[str, Any]:

@@ -8,6 +8,7 @@ every figure. Paired comparisons (seed-paired Wilcoxon signed-rank) give the evi
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +16,8 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from ..plot import legend_outside, pyplot
+from ..files import UnsafePathError, inside, make_dirs, write_text
+from ..plot import legend_outside, pyplot, save_figure
 from .provenance import read_segments
 from .results import load, load_run
 from .suite import match_label
@@ -190,8 +192,9 @@ def summary_table(df: pd.DataFrame, reference: str | None = None) -> pd.DataFram
 
 
 def markdown_cell(v: Any) -> str:
-    """One cell (or header) of a Markdown table: ``|`` escaped, line breaks as spaces."""
-    return " ".join(str(v).split("\n")).replace("|", "\\|")
+    """One cell (or header) of a Markdown table: ``|`` escaped, line breaks and other control
+    characters as spaces."""
+    return re.sub(r"[\x00-\x1f\x7f]+", " ", str(v)).replace("|", "\\|")
 
 
 def markdown_table(table: pd.DataFrame) -> str:
@@ -366,9 +369,9 @@ def write_report(directory: str | Path, out: str | Path | None = None, reference
         reference = match_label(reference, df["label"].dropna().astype(str), f"--reference {reference}")
     else:
         reference = str(segments[-1].get("reference") or "") if segments else ""
-    dest.mkdir(parents=True, exist_ok=True)
-    figs = dest / "figures"
-    figs.mkdir(exist_ok=True)
+    runs = _Figures(d, df)  # every run log read once, for the figures; the tables come from df
+    figs = make_dirs("figures", dest)  # nothing followed out of dest (redopt.files.inside)
+    report = inside("report.md", dest)
     table = summary_table(df, reference)
     failed = df[df["status"] != "ok"]
     first = segments[0] if segments else {}
@@ -389,7 +392,6 @@ def write_report(directory: str | Path, out: str | Path | None = None, reference
         "",
     ]
     lines += _setting(segments, df)
-    runs = _Figures(d, df)  # every run log read once, for the figures; the tables come from df
     for scn in sorted(df["scenario"].unique()):
         lines += [f"## {scn}", ""]
         perturb = df.loc[df["scenario"] == scn, "perturb"].dropna() if "perturb" in df else pd.Series(dtype=str)
@@ -433,9 +435,7 @@ def write_report(directory: str | Path, out: str | Path | None = None, reference
     }
     lines += ["## Columns", ""] + [f"- **{k}**: {v}" for k, v in defined.items()]
     lines += ["", f"Every column of results.csv: {_READING}", ""]
-    path = dest / "report.md"
-    path.write_text("\n".join(lines))
-    return path
+    return write_text(report, "\n".join(lines), dest)
 
 
 class _Series:
@@ -479,6 +479,8 @@ class _Figures:
         for cid, scn, label in zip(df["case_id"], df["scenario"], df["label"], strict=True):
             try:
                 run = load_run(d, str(cid))
+            except UnsafePathError:  # a link or a FIFO planted among the logs: refused, not skipped
+                raise
             except Exception:  # a failed case may have no log
                 continue
             self.logged.add(str(scn))
@@ -521,8 +523,7 @@ def _timeseries_figure(runs: _Figures, df: pd.DataFrame, scn: str, figs: Path) -
     )
     legend_outside(ax[1])  # one legend for both panels (same colours), outside them: it hides no data
     name = f"timeseries_{scn}.png"
-    fig.savefig(figs / name, dpi=100)
-    plt.close(fig)
+    save_figure(fig, figs / name, figs)
     return name
 
 
@@ -557,8 +558,7 @@ def _compute_figure(runs: _Figures, df: pd.DataFrame, figs: Path) -> str | None:
     )
     ax.legend(loc="best", framealpha=0.9)
     name = "compute_time.png"
-    fig.savefig(figs / name, dpi=100)
-    plt.close(fig)
+    save_figure(fig, figs / name, figs)
     return name
 
 
@@ -616,6 +616,5 @@ def _scatter_figure(df: pd.DataFrame, figs: Path) -> str | None:
     fig.legend(handles=handles, loc="outside right upper", fontsize=8)
     fig.suptitle("quality against cost (filled: clean runs; hollow X: collides)")
     name = "quality_cost.png"
-    fig.savefig(figs / name, dpi=100)
-    plt.close(fig)
+    save_figure(fig, figs / name, figs)
     return name

@@ -29,7 +29,6 @@ import json
 import os
 import queue
 import re
-import shutil
 import threading
 import time
 from collections.abc import Iterable, Iterator, Sequence
@@ -40,7 +39,8 @@ import numpy as np
 import pandas as pd
 
 from ..errors import ConfigError
-from ..files import atomic_path
+from ..files import atomic_path, inside, make_dirs, open_append, regular_file, remove
+from ..limits import NAME_PATTERN
 from ..run import Run
 from .columns import COLUMNS, PANDAS_DTYPES, ROW_COLUMNS
 
@@ -76,6 +76,10 @@ _JOURNAL_CHUNK = 250
 """Journal lines typed at a time when read (a line's dict is large; the typed rows are small)."""
 QUEUE_DEPTH = 8
 """Finished cases that may wait for the background writer (``ResultsStore(background=True)``)."""
+MAX_TABLE_BYTES = 1 << 34
+"""[B] The largest results table or part read (a million cases take about 100 MB)."""
+MAX_JOURNAL_BYTES = 1 << 30
+"""[B] The largest journal read (it holds the rows since the last part: a thousand)."""
 
 
 def _typed(df: pd.DataFrame) -> pd.DataFrame:
@@ -91,8 +95,8 @@ def _empty() -> pd.DataFrame:
     return _typed(pd.DataFrame(columns=list(ROW_COLUMNS)))
 
 
-def _atomic_write(path: Path, write: Any, sync: bool = False) -> None:
-    with atomic_path(path) as tmp:
+def _atomic_write(path: Path, root: Path, write: Any, sync: bool = False) -> None:
+    with atomic_path(path, root) as tmp:
         write(tmp)
         if sync:  # on the disk before it replaces anything: a part stands in for journal lines
             fd = os.open(tmp, os.O_RDONLY)
@@ -117,7 +121,9 @@ def has_results(directory: str | Path) -> bool:
 def _parts(d: Path) -> list[Path]:
     """The parts of ``d``, oldest first (not the temporary files of a part being written)."""
     with contextlib.suppress(FileNotFoundError, NotADirectoryError):
-        return sorted(p for p in (d / PARTS_DIR).iterdir() if p.name.startswith("part-") and p.suffix == ".parquet")
+        return sorted(
+            p for p in inside(PARTS_DIR, d).iterdir() if p.name.startswith("part-") and p.suffix == ".parquet"
+        )
     return []
 
 
@@ -225,9 +231,9 @@ class ResultsStore:
 
     def _save(self, row: dict[str, Any], run: Run | None) -> None:
         if run is not None:
-            run.save(self.dir / "runs" / run_folder_name(row))
+            run.save(make_dirs(Path("runs") / run_folder_name(row), self.dir))
         if self._journal is None:
-            self._journal = open(self.dir / JOURNAL_FILE, "a", encoding="utf-8")
+            self._journal = open_append(JOURNAL_FILE, self.dir)
         self._journal.write(json.dumps(row, default=_plain) + "\n")
         self._journal.flush()
         now = time.monotonic()
@@ -258,10 +264,10 @@ class ResultsStore:
         df = pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0] if frames else _empty()
         parts = _parts(self.dir)
         number = int(parts[-1].stem.removeprefix("part-")) + 1 if parts else 0
-        (self.dir / PARTS_DIR).mkdir(exist_ok=True)
+        make_dirs(PARTS_DIR, self.dir)
         path = self.dir / PARTS_DIR / f"part-{number:06d}.parquet"
-        _atomic_write(path, lambda p: df.to_parquet(p, index=False), sync=True)
-        (self.dir / JOURNAL_FILE).unlink(missing_ok=True)  # its rows are in the part (a reader may see both)
+        _atomic_write(path, self.dir, lambda p: df.to_parquet(p, index=False), sync=True)
+        remove(JOURNAL_FILE, self.dir)  # its rows are in the part (a reader may see both)
         self._pending = 0
         _release_memory()
 
@@ -288,9 +294,10 @@ class ResultsStore:
 
         _write_table(d, batches())
         for part in _parts(d):  # in the table now: a reader that saw a part finds its rows there
-            part.unlink(missing_ok=True)
-        shutil.rmtree(d / PARTS_DIR, ignore_errors=True)
-        (d / JOURNAL_FILE).unlink(missing_ok=True)
+            remove(part, d)
+        with contextlib.suppress(OSError):
+            remove(PARTS_DIR, d)
+        remove(JOURNAL_FILE, d)
         self._pending = 0
         self._added = False
         _release_memory()
@@ -345,7 +352,7 @@ _REQUIRED = ("case_id", "scenario", "label", "status", "seed")
 
 
 def _journal_lines(path: Path) -> Iterator[dict[str, Any]]:
-    with open(path, "rb") as f:
+    with open(regular_file(path, path.parent, MAX_JOURNAL_BYTES, "results journal"), "rb") as f:
         for raw in f:
             try:
                 row = json.loads(raw.decode("utf-8"))
@@ -385,9 +392,11 @@ class _MovedError(Exception):
 
 def _table(path: Path, what: str) -> pd.DataFrame:
     try:
-        df = pd.read_parquet(path)
+        df = pd.read_parquet(regular_file(path, path.parent, MAX_TABLE_BYTES, what))
     except FileNotFoundError:
         raise _MovedError from None
+    except ConfigError:
+        raise
     except Exception as e:  # truncated, foreign or not Parquet at all
         raise ConfigError(f"{path}: not a readable {what} ({type(e).__name__}: {str(e)[:120]})") from e
     missing = [c for c in _REQUIRED if c not in df.columns]
@@ -397,6 +406,45 @@ def _table(path: Path, what: str) -> pd.DataFrame:
         return _typed(df)
     except (TypeError, ValueError) as e:
         raise ConfigError(f"{path}: not a redopt results table ({e})") from e
+
+
+_CASE_ID = r"[0-9a-f]{16}"
+_CONTROL = r"[\x00-\x1f\x7f]"
+_MAX_TEXT = 1000
+"""Characters a label or reason read back from a table may have (a suite's are far shorter)."""
+
+
+def _checked(df: pd.DataFrame, where: Path) -> pd.DataFrame:
+    """``df`` if the names in it are what a suite could have written (they become file names and
+    report text): scenario and resolver names (:data:`redopt.limits.NAME_PATTERN`), 16-digit
+    hexadecimal case ids, labels without control characters; ConfigError naming the first bad row."""
+    tests = [
+        (c, ~df[c].fillna("").astype(str).str.fullmatch(pattern), allowed)
+        for c, pattern, allowed in (
+            ("scenario", NAME_PATTERN.pattern, "a name of 1-64 letters, digits and _ . + -"),
+            ("resolver", NAME_PATTERN.pattern, "a name of 1-64 letters, digits and _ . + -"),
+            ("case_id", _CASE_ID, "16 hexadecimal digits"),
+        )
+        if c in df
+    ]
+    tests += [
+        (
+            c,
+            df[c].fillna("").astype(str).str.contains(_CONTROL) | (df[c].fillna("").astype(str).str.len() > _MAX_TEXT),
+            f"text of at most {_MAX_TEXT} characters without control characters",
+        )
+        for c in ("label", "plant")
+        if c in df
+    ]
+    for column, bad, allowed in tests:
+        if bad.any():
+            i = int(np.flatnonzero(bad.to_numpy())[0])
+            value = str(df[column].iloc[i])
+            raise ConfigError(
+                f"{where}: row {i}: {column} {value[:80]!r}: not what redopt writes ({allowed}); "
+                "the table was changed by hand or by someone else"
+            )
+    return df
 
 
 def _read(d: Path) -> pd.DataFrame:
@@ -452,9 +500,11 @@ class _Stored:
         import pyarrow.parquet as pq
 
         try:
-            return pq.ParquetFile(self.path)
+            return pq.ParquetFile(regular_file(self.path, self.path.parent, MAX_TABLE_BYTES, self.what))
         except FileNotFoundError:
             raise _MovedError from None
+        except ConfigError:
+            raise
         except Exception as e:  # truncated, foreign or not Parquet at all
             raise self._error(e) from e
 
@@ -547,8 +597,8 @@ def _write_table(d: Path, batches: Iterable[pd.DataFrame]) -> None:
     import pyarrow.parquet as pq
 
     schema = _schema()
-    with atomic_path(d / CSV_FILE) as csv_tmp:
-        with atomic_path(d / RESULTS_FILE) as tmp:
+    with atomic_path(d / CSV_FILE, d) as csv_tmp:
+        with atomic_path(d / RESULTS_FILE, d) as tmp:
             with pq.ParquetWriter(tmp, schema) as writer, open(csv_tmp, "w", encoding="utf-8", newline="") as csv:
                 _empty().to_csv(csv, index=False)  # the header
                 for df in batches:
@@ -579,7 +629,8 @@ def scan(directory: str | Path, columns: Sequence[str]) -> Iterator[pd.DataFrame
     if (d / JOURNAL_FILE).exists() or _parts(d):
         yield load(d)[list(columns)]
     elif (d / RESULTS_FILE).exists():
-        yield from _Stored(d / RESULTS_FILE, "results table").batches(None, columns)
+        for batch in _Stored(d / RESULTS_FILE, "results table").batches(None, columns):
+            yield _checked(batch, d / RESULTS_FILE)
 
 
 def load(directory: str | Path) -> pd.DataFrame:
@@ -589,7 +640,7 @@ def load(directory: str | Path) -> pd.DataFrame:
         raise ConfigError(f"{directory}: no {RESULTS_FILE} here; run `redopt bench SUITE --out {directory}` first")
     for _ in range(10):
         try:
-            return _read(d)
+            return _checked(_read(d), d)
         except _MovedError:  # a writer moved rows while we read: read again
             continue
     raise ConfigError(f"{directory}: its results kept changing while they were read; try again")
@@ -608,9 +659,9 @@ class _Folders:
         if found is not None and found.is_dir():
             return found
         self.runs, self.by_id = runs, {}
-        with os.scandir(runs) as entries:
+        with os.scandir(inside(runs, runs.parent)) as entries:
             for e in entries:
-                if e.is_dir():
+                if e.is_dir(follow_symlinks=False):
                     self.by_id[e.name.rsplit("-", 1)[-1]] = Path(e.path)
         return self.by_id.get(case_id)
 
@@ -621,17 +672,19 @@ _FOLDERS = _Folders()
 def run_folder(directory: str | Path, case_id: str) -> Path:
     """The folder of case ``case_id``'s log in a results directory: ``runs/...-<case_id>/``, or
     ``runs/<case_id>/`` in a directory written before the folders had names (ConfigError if none)."""
-    runs = Path(directory) / "runs"
+    if not _HEX_ID.fullmatch(case_id):
+        raise ConfigError(f"case id {case_id[:80]!r}: expected 16 hexadecimal digits (a column of results.csv)")
+    runs = inside("runs", directory)
     if (runs / case_id).is_dir():
-        return runs / case_id
+        return inside(case_id, runs)
     found = None
     with contextlib.suppress(FileNotFoundError, NotADirectoryError):
         found = _FOLDERS.find(runs, case_id)
     if found is None:
         raise ConfigError(f"{runs}: no run folder of case {case_id!r} (runs/...-{case_id}/)")
-    return found
+    return inside(found, runs)
 
 
 def load_run(directory: str | Path, case_id: str) -> Run:
     """The per-step log of one case of a results directory."""
-    return Run.load(run_folder(directory, case_id))
+    return Run.load(run_folder(directory, case_id), root=directory)

@@ -9,10 +9,12 @@ time. Only the table ``run_suite`` returns holds every row."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
 import sys
+import tempfile
 import time
 from collections import Counter
 from dataclasses import dataclass
@@ -24,6 +26,7 @@ import pandas as pd
 
 from .. import registry
 from ..errors import ConfigError
+from ..files import atomic_path, inside, remove, write_text
 from .executors import (
     Picked,
     check_executor,
@@ -49,9 +52,9 @@ def check_out(out: Path) -> None:
         raise ConfigError(f"--out {out}: exists and is not a directory")
     try:
         out.mkdir(parents=True, exist_ok=True)
-        probe = out / f".probe.{os.getpid()}"
-        probe.write_text("")
-        probe.unlink()
+        fd, probe = tempfile.mkstemp(dir=inside(".", out), prefix=".probe.", suffix=".tmp")  # a new name
+        os.close(fd)
+        os.unlink(probe)
     except OSError as e:
         raise ConfigError(f"--out {out}: cannot write there ({e.strerror or e})") from e
 
@@ -140,8 +143,9 @@ def _run_locked(
         "rerun_reason": why if stale.size else "",
     }
     _write_provenance(out, read_segments(out) + [segment])
-    if Path(s.source).is_file() and Path(s.source).resolve() != (out / "suite.toml").resolve():
-        shutil.copyfile(s.source, out / "suite.toml")
+    if Path(s.source).is_file() and Path(s.source).resolve() != inside("suite.toml", out).resolve():
+        with atomic_path("suite.toml", out) as tmp:
+            shutil.copyfile(s.source, tmp)
     if talk and stale.size:
         print(f"rerunning {stale.size} case(s) whose {why} changed", file=sys.stderr)
     dicts = Picked(cases, todo, Case.to_dict)  # made as they are read: the plan is not held
@@ -170,7 +174,7 @@ def _run_locked(
             bar.update(1)
 
     try:
-        execute(dicts, on_result, executor, workers, scheduler, out / ".dask-scratch", on_warm, warm=warm)
+        execute(dicts, on_result, executor, workers, scheduler, inside(".dask-scratch", out), on_warm, warm=warm)
     finally:
         for b in (warm_bar, bar):
             if b is not None:
@@ -179,7 +183,8 @@ def _run_locked(
         segment["load_end"] = load_average()
         segment["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
         _write_provenance(out, read_segments(out)[:-1] + [segment])
-        shutil.rmtree(out / ".dask-scratch", ignore_errors=True)
+        with contextlib.suppress(OSError):
+            remove(".dask-scratch", out)
     if talk:
         print(
             f"{len(todo)} case(s) run in {time.perf_counter() - t0:.1f} s, {failures[0]} failed; "
@@ -192,9 +197,7 @@ def _run_locked(
 
 
 def _write_provenance(out: Path, segments: list[dict[str, Any]]) -> None:
-    tmp = out / f".provenance.{os.getpid()}.tmp"
-    tmp.write_text(json.dumps(segments, indent=2, default=str) + "\n")
-    os.replace(tmp, out / "provenance.json")
+    write_text("provenance.json", json.dumps(segments, indent=2, default=str) + "\n", out)
 
 
 def _check_same_suite(out: Path, s: Suite) -> None:

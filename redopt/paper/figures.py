@@ -9,7 +9,7 @@ import numpy as np
 
 from ..errors import UnknownNameError
 from ..manipulability import omega
-from ..plot import pyplot
+from ..plot import pyplot, save_figure
 from .results import INTERVALS, PRINTED, PaperResults
 
 __all__ = [
@@ -195,7 +195,6 @@ def omega_figure(res: PaperResults, scenario: str, plant: str = "ideal"):  # noq
 
 def paper_figures(res: PaperResults, out: Path, plant: str = "ideal") -> list[Path]:
     """Draw every figure of the reproduction into ``out``; return the files."""
-    plt = pyplot()
     jobs = [
         ("angles_straight_q1.png", lambda: angle_figure(res, "straight", 0, plant)),
         ("angles_straight_q2.png", lambda: angle_figure(res, "straight", 1, plant)),
@@ -209,8 +208,5 @@ def paper_figures(res: PaperResults, out: Path, plant: str = "ideal") -> list[Pa
     ]
     files = []
     for name, make in jobs:
-        fig = make()
-        fig.savefig(out / name, dpi=90)
-        plt.close(fig)
-        files.append(out / name)
+        files.append(save_figure(make(), out / name, out, dpi=90))
     return files

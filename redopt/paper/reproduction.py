@@ -25,9 +25,10 @@ from scipy import stats
 
 from ..bench.report import markdown_table
 from ..errors import UnknownNameError
+from ..files import make_dirs, write_text
 from ..manipulability import omega
 from ..metrics import METRIC_NAMES
-from ..plot import pyplot
+from ..plot import save_figure
 from ..run import Run
 from .figures import event_figure, paper_figures
 from .results import INTERVALS, PRINTED, READING_FIELDS, PaperResults, Reading, load_paper
@@ -480,17 +481,15 @@ def write_reproduction(directory: str | Path, out: str | Path | None = None, *mo
     the nearest one there is) into ``out`` (default DIRECTORY/reproduction), from ``directory``
     and any ``more``; return the Markdown path."""
     res = load_paper(directory, *more)
-    out = Path(out) if out else Path(directory) / "reproduction"
-    out.mkdir(parents=True, exist_ok=True)
+    if out:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+    else:  # inside a results directory: nothing followed out of it
+        out = make_dirs("reproduction", directory)
     lines = reproduction_text(res)
     main = res.main_reading()
     figures = paper_figures(res.only(main), out) if main is not None else []
     if len({r.preview_end for r in res.readings("straight")}) > 1:  # claim 3 against preview_end
-        fig = event_figure(res, "straight")
-        fig.savefig(out / "events_straight.png", dpi=90)
-        pyplot().close(fig)
-        figures.append(out / "events_straight.png")
+        figures.append(save_figure(event_figure(res, "straight"), out / "events_straight.png", out, dpi=90))
     lines += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures] + [""]
-    path = out / "reproduction.md"
-    path.write_text("\n".join(lines))
-    return path
+    return write_text("reproduction.md", "\n".join(lines), out)

@@ -4,10 +4,13 @@ overlaid on the same scene, with a time slider, play/pause, a speed control and 
 from __future__ import annotations
 
 import contextlib
+import html
 import importlib.util
 import io
+import re
 import threading
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,7 +39,7 @@ from .scene import (
     visual_mesh,
 )
 
-__all__ = ["Viewer", "show", "VIEWER_INSTALL", "viser_missing", "DEFAULT_PORT", "SPEEDS", "LAYERS"]
+__all__ = ["Viewer", "show", "escaped", "VIEWER_INSTALL", "viser_missing", "DEFAULT_PORT", "SPEEDS", "LAYERS"]
 
 VIEWER_INSTALL = 'pip install -e ".[viewer]"'
 """How to install the viewer's dependency (viser) in a clone of redopt."""
@@ -103,6 +106,12 @@ class Viewer:
         scenes: What is drawn of each run.
         server: The ``viser.ViserServer``.
         connections: How many browser clients have connected so far.
+        meshes: The visual mesh files drawn (a recording carries each).
+        outside: The visual mesh files not drawn because they lie outside their URDF's own folders
+            (:attr:`redopt.robot.Visual.own`; a URDF may name any file); ``any_mesh=True`` draws them.
+
+    Every string from a run (labels, names, statuses) reaches the GUI's Markdown escaped
+    (:func:`escaped`): viser renders it as HTML.
     """
 
     def __init__(
@@ -110,6 +119,7 @@ class Viewer:
         runs: Run | RunScene | Sequence[Run | RunScene],
         port: int = DEFAULT_PORT,
         influence: float | None = None,
+        any_mesh: bool = False,
     ) -> None:
         missing = viser_missing()
         if missing:
@@ -120,6 +130,9 @@ class Viewer:
         self.end = max(float(s.t[-1]) for s in self.scenes)
         self.h = min(float(s.run.h) for s in self.scenes)
         self.connections = 0
+        self.any_mesh = any_mesh
+        self.meshes: list[str] = []
+        self.outside: list[str] = []
         self._lock = threading.RLock()
         self._time = 0.0
         self._playing = False
@@ -179,6 +192,13 @@ class Viewer:
                 self._layers["paths"].append(self._polyline(f"/paths/target{i}", path, (20, 20, 20), 2.5))
             self._layers["paths"].append(self._polyline(f"/paths/hand{i}", s.run["hand"], color, 1.5))
         self._meshes = [self._add_visuals(f"/run{i}/visuals", s, i) for i, s in enumerate(self.scenes)]
+        if self.outside:
+            warnings.warn(
+                f"viewer: {len(self.outside)} visual mesh file(s) outside the URDF's own folders not drawn, so that "
+                f"no recording carries them: {', '.join(self.outside[:3])}{', ...' if len(self.outside) > 3 else ''}; "
+                "draw them with --any-mesh (Viewer(any_mesh=True))",
+                stacklevel=3,
+            )
         meshes = any(arm.meshes for arm in self._meshes)  # then the capsules are a layer of their own
         capsules = "capsules" if meshes else "arms"
         if meshes:
@@ -266,6 +286,10 @@ class Viewer:
             for v_index, visual in enumerate(s.scenario.robot.visuals):
                 if visual.link != index:
                     continue
+                if visual.file and not (visual.own or self.any_mesh):
+                    if visual.file not in self.outside:
+                        self.outside.append(visual.file)
+                    continue
                 loaded = visual_mesh(visual)
                 if loaded is None:
                     continue
@@ -295,6 +319,8 @@ class Viewer:
                     )
                     out.simple.append((slot, handle, own))
                 out.meshes.append(handle)
+                if visual.file and visual.file not in self.meshes:
+                    self.meshes.append(visual.file)
         return out
 
     def _polyline(self, name: str, points: Any, color: tuple[int, int, int], px: float) -> Any:
@@ -376,7 +402,7 @@ class Viewer:
         """A run's name in the GUI: its label, or resolver and seed; lettered A, B, ... if overlaid."""
         s = self.scenes[i]
         name = f"{s.run.resolver} s{s.run.seed}" if short else s.label
-        return f"{chr(65 + i)}: {name}" if len(self.scenes) > 1 else name
+        return escaped(f"{chr(65 + i)}: {name}" if len(self.scenes) > 1 else name)
 
     def _metrics_table(self) -> str:
         from ..metrics import metrics
@@ -394,7 +420,7 @@ class Viewer:
         for text, key, scale, unit in rows:
             cells = [_fmt(m[key], scale, unit) for m in scores]
             lines.append(f"| {text} | " + " | ".join(cells) + " |")
-        lines.append("| status | " + " | ".join(str(m["status"]) for m in scores) + " |")
+        lines.append("| status | " + " | ".join(escaped(str(m["status"])) for m in scores) + " |")
         return "\n".join(lines)
 
     def _layer_switch(self, name: str) -> Callable[[Any], None]:
@@ -448,7 +474,9 @@ class Viewer:
                 if np.isfinite(d).any():
                     j = int(np.nanargmin(d))
                     status.append(
-                        f"{s.run.resolver}: step {k}, min clearance {d[j] * 1e3:.1f} mm ({s.run.link_names[j]})"
+                        escaped(
+                            f"{s.run.resolver}: step {k}, min clearance {d[j] * 1e3:.1f} mm ({s.run.link_names[j]})"
+                        )
                     )
             self._slider.value = round(t, 9)
             self._status.content = "  \n".join(status)
@@ -556,14 +584,27 @@ def _fmt(value: Any, scale: float | None, unit: str) -> str:
     return f"{value * scale:.3g} {unit}"
 
 
+_MARKDOWN = re.compile(r"([\\`*_{}\[\]()#+\-.!|~>])")
+
+
+def escaped(text: str) -> str:
+    """``text`` (from a run: a label, a resolver's or a link's name, a status) as literal text in
+    viser's GUI Markdown, which renders HTML: HTML escaped, Markdown's punctuation backslashed,
+    line breaks as spaces."""
+    flat = re.sub(r"[\x00-\x1f\x7f]+", " ", text)
+    return _MARKDOWN.sub(r"\\\1", html.escape(flat, quote=True))
+
+
 def show(
     runs: Run | RunScene | Sequence[Run | RunScene],
     port: int = DEFAULT_PORT,
     influence: float | None = None,
+    any_mesh: bool = False,
 ) -> Viewer:
     """Serve a 3-D viewer of ``runs`` (one run, or several on the same scene, overlaid) at
     http://127.0.0.1:PORT (the next free port if PORT is busy; 0: any free one) and return its
     handle (``.url``, ``.set_time(t)``, ``.play()``, ``.stop()``). ``influence`` [m]: links closer
     than this to a body show amber (None: the run's ``influence_distance`` setting, else 0.1 m).
+    ``any_mesh``: draw visual meshes outside their URDF's own folders too (see :class:`Viewer`).
     Needs viser (``pip install -e ".[viewer]"``); ConfigError if the runs are not on one scene."""
-    return Viewer(runs, port=port, influence=influence)
+    return Viewer(runs, port=port, influence=influence, any_mesh=any_mesh)

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import re
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +20,7 @@ import numpy as np
 
 from redopt import __version__, registry
 from redopt.errors import ConfigError, RedoptError
-from redopt.files import atomic_path
+from redopt.files import atomic_path, remove
 from redopt.replay import check_reproduced, replay
 from redopt.resolver import Resolver
 from redopt.run import Run
@@ -181,29 +180,30 @@ def export_qps(run_dir: str | Path, out: str | Path, force: bool = False, source
     }
     out.mkdir(parents=True, exist_ok=True)
     for entry in doomed:
-        if entry.is_dir():
-            shutil.rmtree(entry)
-        else:
-            entry.unlink()
+        remove(entry.name, out)
     written: list[Path] = []
     try:
         for file, arrays in files.items():
-            _write(out / file, lambda f, a=arrays: np.savez_compressed(f, **a), binary=True)
+            _write(out / file, out, lambda f, a=arrays: np.savez_compressed(f, **a), binary=True)
             written.append(out / file)
-        _write(out / MANIFEST, lambda f: f.write(json.dumps(manifest, indent=2) + "\n"))
-        _write(out / _README, lambda f: f.write(_readme(run, first, len(problems))))
-        _write(out / TEST_SET, lambda f: f.write(_TEMPLATE.read_text()))
+        for file, write in (
+            (MANIFEST, lambda f: f.write(json.dumps(manifest, indent=2) + "\n")),
+            (_README, lambda f: f.write(_readme(run, first, len(problems)))),
+            (TEST_SET, lambda f: f.write(_TEMPLATE.read_text())),
+        ):
+            _write(out / file, out, write)
+            written.append(out / file)
     except BaseException:
         for path in written:
-            path.unlink(missing_ok=True)
+            remove(path.name, out)
         raise
     return out / TEST_SET
 
 
-def _write(path: Path, write: Any, binary: bool = False) -> None:
-    """Write through a temporary file in ``path``'s folder, renamed over ``path`` (a symbolic link
-    there is replaced, never followed)."""
-    with atomic_path(path) as tmp, open(tmp, "wb" if binary else "w") as f:
+def _write(path: Path, root: Path, write: Any, binary: bool = False) -> None:
+    """Write through a temporary file in ``path``'s folder, renamed over ``path`` (under ``root``,
+    through no link: :func:`redopt.files.inside`)."""
+    with atomic_path(path, root) as tmp, open(tmp, "wb" if binary else "w") as f:
         write(f)
 
 
