@@ -46,7 +46,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from .files import open_lock
+from .files import UnsafePathError, open_lock
 
 __all__ = [
     "FastFunction",
@@ -208,7 +208,7 @@ class _CacheWarned:
 _CACHE_WARNED = _CacheWarned()
 
 
-def _refuse_cache(error: OSError) -> None:
+def _refuse_cache(error: Exception) -> None:
     key = str(cache_dir())
     if key not in _CACHE_WARNED.dirs:
         _CACHE_WARNED.dirs.add(key)
@@ -327,7 +327,7 @@ def compile_library(source: str, stem: str, optimise: str = "-O2", label: str | 
             # the code's key tells apart kernels of one scene's perturbed instances (one each)
             note(f"compiling {what}, code {key[:8]} (once; cached in {_shown(cache)})")
             _build(cc, flags, source, stem, target, cache)
-    except UnsafeCacheError as e:
+    except (UnsafeCacheError, UnsafePathError) as e:  # a link or another user's entry in it
         _refuse_cache(e)
         return None
     except OSError as e:  # no compiler that works, or a cache directory that cannot be written

@@ -143,8 +143,11 @@ def _open(path: Path, flags: int) -> int:
     try:
         fd = os.open(path, flags | _NOFOLLOW | _CLOEXEC | _NONBLOCK, 0o666)
     except OSError as e:
-        if stat.S_ISLNK(_lmode(path)):
+        mode = _lmode(path)
+        if stat.S_ISLNK(mode):
             raise UnsafePathError(f"{path}: a symbolic link; redopt neither writes nor reads through it") from e
+        if mode and not stat.S_ISREG(mode):
+            raise UnsafePathError(f"{path}: not a regular file") from e
         raise
     if not stat.S_ISREG(os.fstat(fd).st_mode):
         os.close(fd)

@@ -217,3 +217,64 @@ def test_the_viewer_draws_a_urdf_robots_meshes_with_its_capsules_a_layer(mesh_ru
     assert capsule.sum() > 2000 and (capsule & arm).sum() > 0.5 * arm.sum()  # the capsules hold the meshes
     r, g, b = (capsules[..., i][capsule].astype(int) for i in range(3))
     assert ((g > r + 20) & (g > b + 10)).sum() > 100  # link2 clear: green (translucent)
+
+
+def _mesh_arm_with_a_mesh_outside(tmp_path: Path) -> tuple[Path, Path]:
+    """The mesh arm copied, link1's visual a mesh by absolute path outside the URDF's folders."""
+    import shutil
+
+    arm = tmp_path / "mesh_arm"
+    shutil.copytree(MESH_SCENE.parent, arm)
+    private = tmp_path / "private" / "secret_part.obj"
+    private.parent.mkdir()
+    shutil.copy(arm / "meshes" / "prism.obj", private)
+    urdf = arm / "urdf" / "mesh_arm.urdf"
+    text = urdf.read_text()
+    first = 'filename="package://mesh_arm/meshes/prism.obj"'
+    assert first in text
+    urdf.write_text(text.replace(first, f'filename="{private}"', 1))
+    return arm / "scene.toml", private
+
+
+def test_meshes_outside_the_urdfs_folders_are_neither_drawn_nor_recorded(tmp_path, capsys):
+    pytest.importorskip("viser")
+    scene, private = _mesh_arm_with_a_mesh_outside(tmp_path)
+    scenario = redopt.load_scenario(scene)
+    own = {Path(v.file).name: v.own for v in scenario.robot.visuals if v.file}
+    assert own == {"secret_part.obj": False, "prism.obj": True, "prism_blue.obj": True}  # ../meshes: the package's
+    run = redopt.simulate(scenario, redopt.registry.make("pinv"), max_periods=3)
+    run.save(tmp_path / "run")
+    with pytest.warns(UserWarning, match="outside the URDF's own folders not drawn"):
+        viewer = redopt.show(run, port=0)
+    with viewer:
+        assert viewer.outside == [str(private)] and str(private) not in viewer.meshes
+        assert "/run0/visuals/link1/visual1" not in viewer.nodes("arms")
+        page = viewer.record(tmp_path / "run.viser")
+    assert b"/run0/visuals/link1/visual1" not in page.read_bytes()
+    with redopt.show(run, port=0, any_mesh=True) as viewer:  # asked for: drawn
+        assert viewer.outside == [] and str(private) in viewer.meshes
+        assert "/run0/visuals/link1/visual1" in viewer.nodes("arms")
+    with pytest.warns(UserWarning, match="outside the URDF's own folders"):
+        assert main(["show", str(tmp_path / "run"), "--record", str(tmp_path / "cli.html")]) == 0
+    out = capsys.readouterr().out
+    assert "it carries 2 mesh file(s) from" in out and "prism.obj, prism_blue.obj" in out and "secret" not in out
+
+
+def test_strings_from_a_run_reach_the_gui_escaped(run, tmp_path):
+    pytest.importorskip("viser")
+    import dataclasses
+
+    from redopt.viewer.server import escaped
+
+    hostile = '<img src=x onerror="alert(1)">[click](javascript:alert(1)) **b** `c`\n# h'
+    assert escaped(hostile) == (
+        "&lt;img src=x onerror=&quot;alert\\(1\\)&quot;&gt;\\[click\\]\\(javascript:alert\\(1\\)\\) \\*\\*b\\*\\* "
+        "\\`c\\` \\# h"
+    )
+    bad = dataclasses.replace(run, resolver=hostile, status=hostile)
+    with redopt.show(bad, port=0) as viewer:
+        texts = [viewer._legend(), viewer._metrics_table(), viewer._status.content]
+        viewer.set_time(0.03)
+        texts.append(viewer._status.content)
+    for text in texts:
+        assert "<img" not in text and "](" not in text and "alert(1)" not in text

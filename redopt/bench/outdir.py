@@ -5,15 +5,16 @@ holds other files is refused."""
 
 from __future__ import annotations
 
+import os
 import re
 import sys
 from pathlib import Path
 
 from ..errors import ConfigError
-from ..files import remove
+from ..files import inside, remove
 from .results import CSV_FILE, JOURNAL_FILE, PARTS_DIR, RESULTS_FILE, has_results
 
-__all__ = ["check_out_dir", "own_entries", "described", "start_over"]
+__all__ = ["check_out_dir", "check_no_links", "own_entries", "described", "start_over"]
 
 _OWN_FILES = (RESULTS_FILE, CSV_FILE, JOURNAL_FILE, "provenance.json", "suite.toml", "report.md", ".lock")
 _OWN_DIRS = {  # what redopt writes in each of its folders of a results directory
@@ -99,6 +100,20 @@ def _nonempty(out: Path) -> list[Path]:
     return [e for e in sorted(out.iterdir()) if e.name != ".lock"]
 
 
+def check_no_links(out: Path) -> None:
+    """UnsafePathError if one of the names redopt writes in ``out`` (its files and folders, and the
+    run folders under ``runs/``) is a symbolic link: checked before a run writes anything."""
+    names = [*_OWN_FILES, *_OWN_DIRS]
+    for name in names:
+        inside(name, out)
+    runs = out / "runs"
+    if runs.is_dir() and not runs.is_symlink():
+        with os.scandir(runs) as entries:
+            for e in entries:
+                if e.is_symlink():
+                    inside(e.path, out)
+
+
 def check_out_dir(out: Path, resume: bool, force: bool) -> list[Path]:
     """What ``force`` would delete in ``out`` (ConfigError when a run must not go there: ``out``
     holds anything, ``resume`` and ``force`` aside)."""
@@ -107,6 +122,8 @@ def check_out_dir(out: Path, resume: bool, force: bool) -> list[Path]:
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out}: exists and is not a directory")
     entries = _nonempty(out)
+    if entries:
+        check_no_links(out)
     if resume or not entries:
         return []
     if force:

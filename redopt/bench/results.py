@@ -661,7 +661,7 @@ class _Folders:
         self.runs, self.by_id = runs, {}
         with os.scandir(inside(runs, runs.parent)) as entries:
             for e in entries:
-                if e.is_dir(follow_symlinks=False):
+                if e.is_dir(follow_symlinks=False) or e.is_symlink():  # a link: found, then refused
                     self.by_id[e.name.rsplit("-", 1)[-1]] = Path(e.path)
         return self.by_id.get(case_id)
 
