@@ -173,6 +173,27 @@ def _plant_of(scenario: Scenario) -> dict[str, object]:
     return {"type": scenario.plant.name, **scenario.plant.params()}
 
 
+def _data(args: argparse.Namespace) -> int:
+    """``redopt data fetch|certify|status mbm``: the MotionBenchMaker problems (docs/problems.md)."""
+    from .problems import mbm
+
+    if args.action == "fetch":
+        path = mbm.fetch(args.source, progress=not args.no_progress)
+        print(f"mbm: the problems are in {path} (sha256 checked); certify them with `redopt data certify mbm`")
+        return 0
+    if args.action == "certify":
+        files, missing = mbm.resolve(args.problems, progress=not args.no_progress)
+        print(f"mbm: {len(files)} problems certified, {len(missing)} without a certificate; in {mbm.data_dir()}")
+        return 0
+    have = (mbm.data_dir() / "problems.tar.bz2").is_file()
+    print(f"mbm: data {'in ' + str(mbm.data_dir()) if have else 'not fetched (redopt data fetch mbm)'}")
+    for family in mbm.FAMILIES:
+        records = mbm.catalogue(family).values()
+        done = sum(r.get("status") == "certified" for r in records)
+        print(f"  {family}: {len(records)} of {mbm.PROBLEMS} looked at, {done} certified")
+    return 0
+
+
 def _list(args: argparse.Namespace) -> int:
     """List shipped scenarios and registered resolvers with their parameters."""
     from . import registry
@@ -522,6 +543,18 @@ def _parser() -> argparse.ArgumentParser:
 
     lst = sub.add_parser("list", help="list scenarios and resolvers with their parameters")
     lst.set_defaults(func=_list)
+
+    data = sub.add_parser("data", help="published problem sets: fetch them, certify their problems (docs/problems.md)")
+    data.add_argument(
+        "action", choices=("fetch", "certify", "status"), help="fetch the data; certify problems; say what is here"
+    )
+    data.add_argument("dataset", choices=("mbm",), help="mbm: MotionBenchMaker's 700 Panda problems")
+    data.add_argument("--from", dest="source", metavar="FILE", help="fetch: a local copy of the source distribution")
+    data.add_argument(
+        "--problems", default="mbm:*/*", metavar="SPEC", help="certify: which (mbm:FAMILY/N, FAMILY/A-B, */*)"
+    )
+    data.add_argument("--no-progress", action="store_true", help="no progress bars")
+    data.set_defaults(func=_data)
     return parser
 
 

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from .run import Run
 
-__all__ = ["metrics", "Metric", "METRICS", "METRIC_NAMES", "body_scores"]
+__all__ = ["metrics", "Metric", "METRICS", "METRIC_NAMES", "body_scores", "SUCCESS", "SuccessBounds"]
 
 Kind = Literal["str", "int", "float"]
 
@@ -50,10 +50,15 @@ class Metric:
     doc: str
     compute: Callable[[_Log], Any] = field(repr=False, compare=False)
     timing: bool = False
+    no_run: Any = None
+    """The value of a case that produced no run, where it is not the kind's default (:attr:`empty`)."""
 
     @property
     def empty(self) -> Any:
-        """The value of a case that produced no run: 0 for counts, NaN for measures."""
+        """The value of a case that produced no run: :attr:`no_run` if set, else 0 for counts, NaN
+        for measures, "" for text."""
+        if self.no_run is not None:
+            return self.no_run
         return {"int": 0, "float": float("nan"), "str": ""}[self.kind]
 
 
@@ -123,6 +128,43 @@ def _dynamic(s: _Log, key: str) -> float:
 
 def _cpu_share(s: _Log) -> float:
     return float(np.sum(s.cpu) / np.sum(s.ct)) if s.cpu.size and np.sum(s.ct) > 0 else float("nan")
+
+
+@dataclass(frozen=True)
+class SuccessBounds:
+    """What a successful run keeps to (the ``success`` score)."""
+
+    tracking_max_m: float = 5e-3
+    """[m] The hand's largest error from its target."""
+    tracking_rms_m: float = 1e-3
+    """[m] The RMS of the hand error over the run."""
+    orientation_max_rad: float = 0.05
+    """[rad] A pose task's largest hand orientation error."""
+
+
+SUCCESS = SuccessBounds()
+
+
+def _failure(s: _Log) -> str:
+    """The first cause, by step, that a run fails :data:`SUCCESS` ("" if it does not)."""
+    n = s.run.steps
+    first: list[tuple[int, int, str]] = []  # (step, precedence at a tie, cause)
+
+    def at(mask: NDArray[np.bool_], order: int, cause: str) -> None:
+        if mask.size and mask.any():
+            first.append((int(np.argmax(mask)), order, cause))
+
+    if s.d.size:
+        at(np.any(s.d <= 0, axis=-1), 0, "collision")
+    at(np.asarray(s.run.arrays.get("joint_limit_hit", np.zeros(n)), dtype=bool), 1, "joint limit")
+    at((s.err > SUCCESS.tracking_max_m) | (s.angle > SUCCESS.orientation_max_rad), 2, "lost tracking")
+    if s.run.status != "ok":
+        first.append((n, 3, "solver failure"))
+    if s.err.size and float(np.sqrt(np.mean(s.err**2))) > SUCCESS.tracking_rms_m:
+        first.append((n, 4, "tracking RMS"))
+    if not n and not first:
+        return "solver failure"
+    return min(first)[2] if first else ""
 
 
 METRICS: tuple[Metric, ...] = (
@@ -237,6 +279,23 @@ METRICS: tuple[Metric, ...] = (
         "steps whose compute (wall) time exceeded the control period h",
         lambda s: int(np.sum(s.ct > s.run.h)),
         timing=True,
+    ),
+    Metric(
+        "success",
+        "int",
+        "1 if the run finished the path with no collision step, no joint clipped at its limit, the hand within "
+        f"{SUCCESS.tracking_max_m * 1e3:g} mm of its target at every step and {SUCCESS.tracking_rms_m * 1e3:g} mm RMS "
+        f"(a pose task: within {SUCCESS.orientation_max_rad:g} rad) and no failure; else 0",
+        lambda s: int(_failure(s) == ""),
+    ),
+    Metric(
+        "failure_cause",
+        "str",
+        'the first reason a run did not succeed, by time: "collision", "joint limit", "lost tracking" (the '
+        'hand beyond the bound), "solver failure" (the run failed), "tracking RMS" (the RMS bound, judged at '
+        'the end); "" for a success',
+        _failure,
+        no_run="solver failure",
     ),
 )
 """Every score of a run, in the order of the results table's columns."""

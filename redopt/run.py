@@ -62,6 +62,11 @@ STEP_ARRAYS: tuple[StepArray, ...] = (
     StepArray("omega", "hand manipulability at q(t)"),
     StepArray("distance", "signed distance of every link-body pair [m]", "pairs"),
     StepArray("limit_hit", "whether a joint position or speed limit acted during the period"),
+    StepArray(
+        "joint_limit_hit",
+        "whether a joint's position was clipped into its limits at the period's end (the command would have "
+        "carried it past them)",
+    ),
 )
 """The per-step arrays of every run, in the order they are saved."""
 STEP_ARRAY_NAMES = tuple(a.name for a in STEP_ARRAYS)

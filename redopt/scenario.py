@@ -32,6 +32,7 @@ from .errors import ConfigError, RedoptError, UnknownNameError, ValueRangeError,
 from .geometry import MAX_BODIES, MAX_DISTANCE, MAX_SIZE, SHAPES, Body, World
 from .geometry.motion import MAX_SPEED, MAX_TURN_RATE, Motion
 from .ik import solve_task
+from .joint_path import JointPath
 from .orientation import OrientationPath
 from .perturb import Perturbation, instance, read_perturbation
 from .plant import PLANT_KEYS, Plant, make_plant, read_plant_table
@@ -103,6 +104,9 @@ class Scenario:
     source: str = "<scenario>"
     start: str = "ik"
     perturbation: Perturbation = field(default_factory=Perturbation)
+    family: str = ""
+    """The family of problems the scene belongs to (e.g. "bookshelf_small" of MotionBenchMaker),
+    which reports count successes over; "" for a scene of its own."""
     """How the seeds of a suite perturb this scene (``[perturb]``; none by default)."""
     sensing: Sensing | None = None
     """Which bodies a resolver sees when (``[sensing]``, ``redopt.sensing``); None: every body from
@@ -161,6 +165,7 @@ def load_scenario(name_or_path: str | FilePath) -> Scenario:
 _TOP = (
     "name",
     "description",
+    "family",
     "robot",
     "task",
     "q0_deg",
@@ -188,6 +193,9 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
     if bad_name is not None:
         raise top.error("name", bad_name)
     description = top.string("description", "")
+    family = top.string("family", "")
+    if family and limits.check_name(family) is not None:
+        raise top.error("family", str(limits.check_name(family)))
     wrong = top.data.get("task", "position")
     if isinstance(wrong, str) and wrong not in TASKS:
         hint = did_you_mean(wrong, TASKS)
@@ -239,10 +247,12 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
                 "scaling",
                 "orientation_rpy_deg",
                 "orientation_s",
+                "q_deg",
             ),
         ),
         robot if task == "pose" else None,
         q0_given,
+        arm=robot,
     )
     duration = top.number("duration", trajectory.duration, positive=True, maximum=MAX_DURATION, unit="s")
     if duration < h:
@@ -268,7 +278,8 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
     world.pair_mask(potential.exempt_target_links)  # rejects unknown link names
     top.done()
     q0 = _start(robot, trajectory, q0_given, start, source)
-    _check_reachable(robot, trajectory, q0, source)
+    if not isinstance(trajectory.path, JointPath):  # a joint path is reachable: it is made of configurations
+        _check_reachable(robot, trajectory, q0, source)
     return Scenario(
         name=name,
         robot=robot,
@@ -289,6 +300,7 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
         start=start,
         perturbation=perturbation,
         sensing=sensing,
+        family=family,
     )
 
 
@@ -377,10 +389,11 @@ def _orientation(t: Table, robot: Robot, q0: Array) -> OrientationPath:
         raise file_error(f"{t.source}: path: {e}", e) from e
 
 
-def _trajectory(t: Table, robot: Robot | None = None, q0: Array | None = None) -> Trajectory:
+def _trajectory(t: Table, robot: Robot | None = None, q0: Array | None = None, arm: Robot | None = None) -> Trajectory:
     """The hand path; with ``robot`` (a pose task) also its orientation target (default: the hand's
-    rotation at ``q0``)."""
-    kind = t.string("type", choices=("segment", "arc", "waypoints"))
+    rotation at ``q0``). ``arm``: the scenario's robot, for a ``joints`` path (None: a body's path,
+    which has no joints)."""
+    kind = t.string("type", choices=("segment", "arc", "waypoints", "joints") if arm is not None else PATH_TYPES)
     for key in ("orientation_rpy_deg", "orientation_s"):
         if robot is None and t.has(key):
             raise t.error(key, 'applies only to task = "pose" (this file\'s task is "position")')
@@ -395,6 +408,8 @@ def _trajectory(t: Table, robot: Robot | None = None, q0: Array | None = None) -
                 t.number("start_deg", minimum=-3600, maximum=3600, unit="deg"),
                 t.number("end_deg", minimum=-3600, maximum=3600, unit="deg"),
             )
+        elif kind == "joints":
+            path = _joint_path(t, arm)
         else:
             pts = t.raw("points")
             if not isinstance(pts, list) or len(pts) < 2:
@@ -417,9 +432,37 @@ def _trajectory(t: Table, robot: Robot | None = None, q0: Array | None = None) -
         "segment": ("type", "start", "end", "duration", "scaling"),
         "arc": ("type", "center", "radius", "start_deg", "end_deg", "duration", "scaling"),
         "waypoints": ("type", "points", "duration", "scaling"),
+        "joints": ("type", "q_deg", "duration", "scaling"),
     }[kind] + (("orientation_rpy_deg", "orientation_s") if robot is not None else ())
     t.done()
     return traj
+
+
+PATH_TYPES = ("segment", "arc", "waypoints")
+"""The path types of a body's path (a hand path may also be ``joints``)."""
+
+
+def _joint_path(t: Table, robot: Robot | None) -> JointPath:
+    """A ``joints`` path: the hand along joint waypoints ``q_deg`` (degrees; a prismatic joint's
+    entry in metres), each within the joint limits."""
+    if robot is None:  # not reached: a body's path cannot be of type joints
+        raise t.error("type", "a joints path needs the scenario's robot")
+    rows = t.raw("q_deg")
+    if not isinstance(rows, list) or len(rows) < 2:
+        raise t.error("q_deg", f"expected at least 2 waypoints [[q1, ..., q{robot.dof}], ...], got {_brief(rows)}")
+    if len(rows) > MAX_WAYPOINTS:
+        raise t.out_of_range("q_deg", f"expected at most {MAX_WAYPOINTS} waypoints, got {len(rows)}")
+    slide = robot.chain.prismatic
+    Q = []
+    for i, row in enumerate(rows):
+        raw = np.asarray(Table({"q": row}, t.source, f"path.q_deg[{i}]", ("q",)).vector("q", robot.dof), float)
+        q = np.where(slide, raw, np.deg2rad(raw))
+        outside = np.flatnonzero((q < robot.lower - 1e-9) | (q > robot.upper + 1e-9))
+        if outside.size:
+            j = int(outside[0])
+            raise t.out_of_range("q_deg", f"waypoint {i}: joint {j + 1} = {raw[j]:.3f} is outside its limits")
+        Q.append(tuple(np.clip(q, robot.lower, robot.upper).tolist()))
+    return JointPath(robot, tuple(Q))
 
 
 def _brief(v: Any) -> str:

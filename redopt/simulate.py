@@ -141,7 +141,9 @@ def simulate(
             info = _checked_info(cmd.info, info_log, k)
             stage = _ClosedLoop(cmd, plant, t, x, u0, vmax)
             x_next = rk4_step(stage, t, x, h)
+            unclipped = x_next[:dof].copy()
             x_next, pos_hit = plant.apply_limits(x_next, robot.lower, robot.upper, vmax)
+            joint_hit = bool(np.any(x_next[:dof] != unclipped))
             if not np.all(np.isfinite(x_next)):
                 raise ResolverError("the state became non-finite during the period")
         except BaseException as e:
@@ -151,7 +153,7 @@ def simulate(
             break
         truth = world if scene is None else scene.world_t
         record = _step_record(
-            scenario, obs, np.clip(u0, -vmax, vmax), elapsed, cpu, pos_hit or stage.speed_limited, truth
+            scenario, obs, np.clip(u0, -vmax, vmax), elapsed, cpu, pos_hit or stage.speed_limited, truth, joint_hit
         )
         for a in STEP_ARRAYS:
             log[a.name].append(record[a.name])
@@ -315,9 +317,10 @@ def _step_record(
     cpu: float,
     limit_hit: bool,
     world: Any = None,
+    joint_limit_hit: bool = False,
 ) -> dict[str, Any]:
     """One step's entry of every STEP_ARRAYS array; ``world``: the true scene at t (default: the
-    scenario's, static, world)."""
+    scenario's, static, world); ``joint_limit_hit``: a joint position was clipped into its limits."""
     robot, q = scenario.robot, obs.q
     world = scenario.world if world is None else world
     T = robot.fk(q)
@@ -341,6 +344,7 @@ def _step_record(
         "omega": float(omega_fn(robot, q)),
         "distance": d,
         "limit_hit": limit_hit,
+        "joint_limit_hit": joint_limit_hit,
     }
 
 

@@ -147,6 +147,10 @@ class Trajectory:
         ds = 30 * u**2 * (1 - u) ** 2 / self.duration
         return s, np.where(inside, ds, 0.0)
 
+    def parameter(self, t: Any) -> tuple[Array, Array]:
+        """The path parameter s(t) in [0, 1] and its rate ds/dt [1/s] (0 outside (0, duration))."""
+        return self._s(t)
+
     def position(self, t: Any) -> Array:
         """r_d(t) [m], shape t.shape + (3,)."""
         return self.path.position(self._s(t)[0])

@@ -66,6 +66,7 @@ def _base_row(case: CaseData) -> dict[str, Any]:
         "redopt_version": c.version,
         "scenario_hash": c.scenario_hash,
         "perturb": json.dumps(c.perturb, sort_keys=True),
+        "family": c.family,
         "timing": case.get("timing", "inline"),
         "workers": case.get("workers", 1),
         "cpu_count": os.cpu_count(),
@@ -88,7 +89,7 @@ def failed_row(case: CaseData, reason: str, wall_time: float = float("nan")) -> 
     for no steps (0 for counts, NaN for measures)."""
     row: dict[str, Any] = {k: float("nan") for k in ROW_COLUMNS}
     row.update(_base_row(case))
-    row.update({m.name: m.empty for m in METRICS if m.kind != "str"})
+    row.update({m.name: m.empty for m in METRICS if m.kind != "str" or m.no_run is not None})
     row.update(status="failed", reason=reason, wall_time_s=wall_time, compile_s=0.0)
     return row
 

@@ -44,6 +44,7 @@ _RECORD = (
     Column("redopt_version", "str"),
     Column("scenario_hash", "str"),
     Column("perturb", "str"),
+    Column("family", "str"),
     Column("timing", "str", timing=True),
     Column("workers", "int", timing=True),
     Column("cpu_count", "int"),

@@ -20,6 +20,7 @@ from ..files import UnsafePathError, inside, make_dirs, write_text
 from ..plot import legend_outside, pyplot, save_figure
 from .provenance import read_segments
 from .results import load, load_run
+from .success import success_lines
 from .suite import match_label
 
 __all__ = [
@@ -369,6 +370,10 @@ def write_report(directory: str | Path, out: str | Path | None = None, reference
         reference = match_label(reference, df["label"].dropna().astype(str), f"--reference {reference}")
     else:
         reference = str(segments[-1].get("reference") or "") if segments else ""
+    family = df["family"].fillna("").astype(str) if "family" in df else pd.Series("", index=df.index)
+    every = df
+    grouped = df[family != ""]  # problems of a family: counted in "Success by family", not one by one
+    df = df[family == ""].reset_index(drop=True)
     runs = _Figures(d, df)  # every run log read once, for the figures; the tables come from df
     figs = make_dirs("figures", dest)  # nothing followed out of dest (redopt.files.inside)
     report = inside("report.md", dest)
@@ -378,7 +383,8 @@ def write_report(directory: str | Path, out: str | Path | None = None, reference
     title = first.get("suite_name") or Path(str(first.get("suite", d.name))).stem
     lines = [f"# Benchmark report: {title}", ""]
     lines += [
-        f"{len(df)} cases, {int((df['status'] == 'ok').sum())} ok, {len(failed)} failed. "
+        f"{len(every)} cases, {int((every['status'] == 'ok').sum())} ok, "
+        f"{int((every['status'] != 'ok').sum())} failed. "
         "Quality columns: mean ± standard deviation over seeds; compute time: median over seeds of each "
         "run's median (p95) time of one control step; x fastest: relative to the fastest resolver of the scenario"
         + (
@@ -416,6 +422,8 @@ def write_report(directory: str | Path, out: str | Path | None = None, reference
     ):
         if name:
             lines += [f"![{alt}](figures/{name})", ""]
+    lines += success_lines(grouped, figs, markdown_table)
+    failed = pd.concat([failed, grouped[grouped["status"] != "ok"]]) if len(grouped) else failed
     if len(failed):
         lines += [
             "## Failed cases",

@@ -96,6 +96,8 @@ class Case:
     """How many of the suite's seeds this case stands for (a deterministic resolver on an
     unperturbed scene runs once for all)."""
     max_steps: int = 0
+    family: str = ""
+    """The scenario's family (``Scenario.family``), for the record only."""
 
     @property
     def case_id(self) -> str:
@@ -231,6 +233,8 @@ class Suite:
     """Resolver classes given with ``resolvers=`` (named by their ``name``), known to this suite
     without being registered; ``run_suite`` runs such a suite on the inline executor only."""
     reference: str = ""
+    families: dict[str, str] = field(default_factory=dict)
+    """Each scenario's ``family`` (e.g. a MotionBenchMaker scene family; "" for none)."""
     """The label the report divides every step time by (``reference``; "" for none)."""
 
     def labels(self) -> tuple[str, ...]:
@@ -378,6 +382,7 @@ class SuiteCases(Sequence[Case]):
             scenario_source=s.scenario_refs[b.scenario],
             seeds_represented=b.represented,
             max_steps=self._max_steps,
+            family=s.families.get(b.scenario, ""),
         )
 
 
@@ -488,7 +493,10 @@ def _suite_from_dict(data: dict[str, Any], source: str, source_hash: str, classe
     refs: dict[str, str] = {}
     texts: dict[str, str] = {}
     perturbations: dict[str, Perturbation] = {}
-    for entry in entries:
+    families: dict[str, str] = {}
+    expanded: list[str] = []
+    for entry in _expand(entries, source):
+        expanded.append(entry)
         ref = _resolve(entry, source)
         try:
             file = scenario_file(ref)
@@ -503,7 +511,8 @@ def _suite_from_dict(data: dict[str, Any], source: str, source_hash: str, classe
         texts[sc.name] = text
         hashes[sc.name] = hashlib.sha256(text.encode()).hexdigest()[:16]
         perturbations[sc.name] = suite_perturbation if suite_perturbation is not None else own
-    seeds = _seeds(top, scenarios, [str(e) for e in entries])
+        families[sc.name] = sc.family
+    seeds = _seeds(top, scenarios, [str(e) for e in expanded])
     plants = _plants(top)
     time_limit = top.number("time_limit", 600.0, positive=True)
     specs = _resolvers(top, source)
@@ -526,6 +535,7 @@ def _suite_from_dict(data: dict[str, Any], source: str, source_hash: str, classe
         perturbations,
         classes,
     )
+    suite = replace(suite, families=families)
     if reference:
         where = f"{source}: reference"
         suite = replace(suite, reference=match_label(reference, suite.labels(), where))
@@ -536,6 +546,28 @@ def _suite_from_dict(data: dict[str, Any], source: str, source_hash: str, classe
             "(raise it with --max-cases N if you mean it)"
         )
     return suite
+
+
+def _expand(entries: Sequence[str], source: str) -> Iterator[str]:
+    """The suite's scenario entries with each ``mbm:`` entry replaced by the files of the
+    MotionBenchMaker problems it names that have a certificate (converted on first use; the others
+    named in one note: docs/problems.md)."""
+    for entry in entries:
+        if not entry.startswith("mbm:"):
+            yield entry
+            continue
+        from ..problems import mbm
+
+        try:
+            files, missing = mbm.resolve(entry)
+        except RedoptError as e:
+            raise file_error(f"{source}: scenarios: {entry!r}: {e}", e) from e
+        if missing:
+            note(
+                f"{entry}: {len(missing)} of {len(files) + len(missing)} problems have no certificate and are left "
+                f"out (e.g. {missing[0]}); their reasons: {mbm.data_dir() / mbm.CONVERTER}/FAMILY/catalogue.json"
+            )
+        yield from (str(f) for f in files)
 
 
 def _resolve(scenario: str, source: str) -> str:
