@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .errors import ConfigError, RedoptError, ValueRangeError
+from .files import plain
 
 if TYPE_CHECKING:
     from .bench.plan import SuitePlan
@@ -82,7 +83,7 @@ def _run(args: argparse.Namespace) -> int:
     from .bench.runner import check_out
     from .bench.suite import Case, effective_params, redopt_version
     from .config import read_text
-    from .files import write_text
+    from .files import no_links, write_text
     from .fingerprint import code_fingerprint
     from .plot import save_run_figure
     from .scenario import load_instance, scenario_file
@@ -123,6 +124,7 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}-{args.resolver}-s{args.seed}-{case.case_id}"
     _refuse_nonempty(out, args.force, given=bool(args.out))
     check_out(out)
+    no_links(out, out)  # a link among what --force keeps is refused before the run, not at its write
     results: list[tuple[dict[str, object], object]] = []
     if not (args.json or args.quiet):
         print(f"running {scenario.name} / {args.resolver} seed {args.seed} into {out} ...", file=sys.stderr)
@@ -580,7 +582,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         with _notes(getattr(args, "quiet", False)):
             return int(args.func(args))
     except RedoptError as e:
-        print(f"redopt: error: {e}", file=sys.stderr)
+        print(f"redopt: error: {plain(str(e))}", file=sys.stderr)  # a name with a line break stays on the line
         return 2
     except BrokenPipeError:  # the reader went away (`redopt list | head`): not an error
         with contextlib.suppress(OSError, ValueError):
@@ -588,7 +590,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     except OSError as e:  # a file system that refuses (read-only, full, gone): one line, not a traceback
         where = f"{e.filename}: " if e.filename else ""
-        print(f"redopt: error: {where}{e.strerror or e}", file=sys.stderr)
+        print(f"redopt: error: {plain(where + str(e.strerror or e))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("redopt: interrupted; finished cases are saved (continue with --resume)", file=sys.stderr)

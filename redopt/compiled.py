@@ -46,7 +46,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from .files import UnsafePathError, open_lock
+from .files import UnsafePathError, open_lock, read_bytes
 
 __all__ = [
     "FastFunction",
@@ -171,11 +171,14 @@ class UnsafeCacheError(OSError):
     a library there could be anyone's, and loading one runs its code."""
 
 
-def _check_private(path: Path, what: str) -> None:
-    """UnsafeCacheError unless ``path`` is no link, owned by this user and not writable by others."""
+def _check_private(path: Path, what: str, directory: bool = False) -> None:
+    """UnsafeCacheError unless ``path`` is a regular file (a directory with ``directory``), no link,
+    owned by this user and not writable by others."""
     st = os.lstat(path)
     if stat.S_ISLNK(st.st_mode):
         raise UnsafeCacheError(f"{what} {path} is a symbolic link")
+    if not (stat.S_ISDIR(st.st_mode) if directory else stat.S_ISREG(st.st_mode)):
+        raise UnsafeCacheError(f"{what} {path} is not a {'directory' if directory else 'regular file'}")
     if hasattr(os, "getuid") and st.st_uid != os.getuid():
         raise UnsafeCacheError(f"{what} {path} belongs to user id {st.st_uid}, not to you ({os.getuid()})")
     if st.st_mode & 0o022:
@@ -194,7 +197,7 @@ def private_cache() -> Path:
     for folder in reversed(missing):
         with contextlib.suppress(FileExistsError):
             os.mkdir(folder, 0o700)
-    _check_private(d, "the compile cache")
+    _check_private(d, "the compile cache", directory=True)
     return d
 
 
@@ -246,7 +249,7 @@ def _sweep(cache: Path) -> None:
     now = time.time()
     for entry in cache.iterdir():
         name = entry.name
-        with contextlib.suppress(OSError, ValueError):
+        with contextlib.suppress(OSError, ValueError, OverflowError):  # a name that is no PID: left alone
             if name.startswith(".build-") and not _alive(int(name.split("-")[1])):
                 shutil.rmtree(entry, ignore_errors=True)
             elif name.endswith(".tmp") and now - entry.lstat().st_mtime > _STALE_AGE:
@@ -265,7 +268,7 @@ def _alive(pid: int) -> bool:
 
 def _digest(path: Path) -> str:
     h = hashlib.sha256()
-    with open(path, "rb") as f:
+    with open(path, "rb", opener=lambda p, flags: os.open(p, flags | getattr(os, "O_NONBLOCK", 0))) as f:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
@@ -284,7 +287,7 @@ def _damage(target: Path) -> str | None:
     _check_private(target, "the cached library")
     try:
         _check_private(record, "the hash record")
-        recorded = record.read_text(encoding="ascii").strip()
+        recorded = read_bytes(record.name, record.parent, 1024, "hash record").decode("ascii").strip()
     except (FileNotFoundError, UnicodeDecodeError):
         return "no record of the hash it was built with"
     size = target.stat().st_size

@@ -18,7 +18,10 @@ device in its place is refused, not waited on or read for ever.
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
+import re
+import secrets
 import shutil
 import stat
 import tempfile
@@ -38,6 +41,10 @@ __all__ = [
     "open_lock",
     "remove",
     "regular_file",
+    "no_links",
+    "read_bytes",
+    "plain",
+    "CONTROL",
     "file_mode",
     "umask",
 ]
@@ -45,6 +52,7 @@ __all__ = [
 _NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
 _CLOEXEC = getattr(os, "O_CLOEXEC", 0)
 _NONBLOCK = getattr(os, "O_NONBLOCK", 0)
+_DIRECTORY = getattr(os, "O_DIRECTORY", 0)
 
 
 class UnsafePathError(ConfigError):
@@ -69,66 +77,152 @@ def file_mode() -> int:
     return 0o666 & ~umask()
 
 
-def inside(path: str | Path, root: str | Path) -> Path:
-    """``path`` (relative to ``root``, or absolute) as a path under ``root``, checked: it stays
-    within ``root`` once ``..`` is resolved, and no part of it below ``root`` that exists, the last
-    one included, is a symbolic link (:class:`UnsafePathError` otherwise)."""
+def plain(text: str) -> str:
+    """``text`` with every run of control characters (C0, DEL, C1, and the Unicode line and paragraph
+    separators) as one space: a name or message that cannot start a line of its own."""
+    return CONTROL.sub(" ", text)
+
+
+CONTROL = re.compile("[\x00-\x1f\x7f-\x9f\u2028\u2029]+")
+"""Control characters: what :func:`plain` replaces."""
+
+
+def _parts(path: str | Path, root: str | Path) -> tuple[Path, tuple[str, ...]]:
+    """The root (absolute) and the parts of ``path`` below it. ``path`` is absolute, or relative
+    to the working directory when it names a place in ``root`` that way (``results/x/report.md``
+    with root ``results/x``), else relative to ``root``; it must stay within ``root`` once ``..``
+    is resolved (UnsafePathError)."""
     base = Path(os.path.abspath(root))
-    full = Path(os.path.normpath(base / path))
+    given = Path(path)
+    if given.is_absolute():
+        full = Path(os.path.normpath(given))
+    else:
+        from_cwd = Path(os.path.abspath(given))
+        full = from_cwd if from_cwd == base or base in from_cwd.parents else Path(os.path.normpath(base / given))
     try:
         rel = full.relative_to(base)
     except ValueError:
-        raise UnsafePathError(f"{path}: outside {root}; redopt writes and reads only inside it") from None
+        raise UnsafePathError(
+            f"{plain(str(path))}: outside {plain(str(root))}; redopt writes and reads only inside it"
+        ) from None
+    return base, rel.parts
+
+
+def _link_error(where: Path, root: str | Path) -> UnsafePathError:
+    return UnsafePathError(
+        f"{plain(str(where))}: a symbolic link in {plain(str(root))}; redopt neither writes nor reads through links "
+        "there (remove it, or choose another folder)"
+    )
+
+
+def inside(path: str | Path, root: str | Path) -> Path:
+    """``path`` as a path under ``root`` (see :func:`_parts` for how it is read), checked: it stays
+    within ``root``, and no part of it below ``root`` that exists, the last one included, is a
+    symbolic link (:class:`UnsafePathError` otherwise)."""
+    base, parts = _parts(path, root)
     current = base
-    for part in rel.parts:
+    for part in parts:
         current = current / part
         try:
             mode = os.lstat(current).st_mode
         except FileNotFoundError:
             break
         except NotADirectoryError:
-            raise UnsafePathError(f"{current}: a part of it is not a directory (in {root})") from None
+            raise UnsafePathError(f"{plain(str(current))}: a part of it is not a directory") from None
         if stat.S_ISLNK(mode):
-            raise UnsafePathError(
-                f"{current}: a symbolic link in {root}; redopt neither writes nor reads through links there "
-                "(remove it, or choose another folder)"
-            )
-    return full
+            raise _link_error(current, root)
+    return Path(root).joinpath(*parts)  # in the caller's terms: relative if the root was
+
+
+def _dir_fd(base: Path, parts: tuple[str, ...], root: str | Path, create: bool = False) -> int:
+    """A descriptor of the directory ``base/parts``, each part opened below the last without
+    following a link (so a part swapped for a link meanwhile is refused, not followed); missing
+    parts are created with ``create``."""
+    fd = os.open(base, os.O_RDONLY | _DIRECTORY | _CLOEXEC)  # the root itself may be a link
+    try:
+        current = base
+        for part in parts:
+            current = current / part
+            if create:
+                with contextlib.suppress(FileExistsError):
+                    os.mkdir(part, 0o777, dir_fd=fd)
+            try:
+                child = os.open(part, os.O_RDONLY | _DIRECTORY | _NOFOLLOW | _CLOEXEC, dir_fd=fd)
+            except OSError as e:
+                if e.errno in (errno.ELOOP, errno.ENOTDIR):
+                    if stat.S_ISLNK(_lmode(current)):
+                        raise _link_error(current, root) from None
+                    raise UnsafePathError(
+                        f"{plain(str(current))}: expected a directory in {plain(str(root))}"
+                    ) from None
+                raise
+            os.close(fd)
+            fd = child
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd
+
+
+def _in_dir(dfd: int, name: str, fallback: Path) -> Path:
+    """A path that names ``name`` in the directory open as ``dfd`` (through /proc/self/fd where
+    the system has it, so that a later swap of a parent folder cannot redirect it), else
+    ``fallback``."""
+    pinned = Path(f"/proc/self/fd/{dfd}")
+    return pinned / name if pinned.is_dir() else fallback
 
 
 def make_dirs(path: str | Path, root: str | Path) -> Path:
     """Create the directory ``path`` under ``root`` and the missing ones between (the mode
-    ``Path.mkdir`` gives), refusing links and non-directories on the way (:func:`inside`)."""
-    full = inside(path, root)
-    base = Path(os.path.abspath(root))
+    ``Path.mkdir`` gives), refusing links and non-directories on the way."""
+    base, parts = _parts(path, root)
     base.mkdir(parents=True, exist_ok=True)
-    current = base
-    for part in full.relative_to(base).parts:
-        current = current / part
-        with contextlib.suppress(FileExistsError):
-            os.mkdir(current)
-        if not stat.S_ISDIR(os.lstat(current).st_mode):  # a link or a file raced into its place
-            raise UnsafePathError(f"{current}: expected a directory in {root}, found something else")
-    return full
+    os.close(_dir_fd(base, parts, root, create=True))
+    return Path(root).joinpath(*parts)
 
 
 @contextlib.contextmanager
 def atomic_path(path: str | Path, root: str | Path | None = None) -> Iterator[Path]:
-    """A temporary path next to ``path`` to write to (created exclusively: never a link); when the
-    block ends it gets :func:`file_mode` (``mkstemp`` would leave 0o600) and replaces ``path``
-    (a link there is replaced, not followed); if the block fails it is removed. With ``root``:
-    ``path`` is checked with :func:`inside` first."""
-    target = inside(path, root) if root is not None else Path(path)
-    fd, name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    os.close(fd)
-    tmp = Path(name)
+    """A temporary path next to ``path`` to write to (a new name created exclusively: never a
+    link); when the block ends it gets :func:`file_mode` and replaces ``path`` (a link there is
+    replaced, not followed); if the block fails it is removed. With ``root``: ``path`` is under it,
+    the folders on the way are opened without following links, and the temporary file is written
+    and renamed within the folder so opened (a folder swapped for a link meanwhile changes
+    nothing); a link at ``path`` itself is refused."""
+    if root is None:
+        target = Path(path)
+        fd, name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+        os.close(fd)
+        tmp = Path(name)
+        try:
+            yield tmp
+            os.chmod(tmp, file_mode())
+            os.replace(tmp, target)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+        return
+    base, parts = _parts(path, root)
+    if not parts:
+        raise UnsafePathError(f"{plain(str(path))}: names the folder {plain(str(root))} itself, not a file in it")
+    dfd = _dir_fd(base, parts[:-1], root)
     try:
-        yield tmp
-        os.chmod(tmp, file_mode())
-        os.replace(tmp, target)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+        name = parts[-1]
+        with contextlib.suppress(FileNotFoundError):
+            if stat.S_ISLNK(os.stat(name, dir_fd=dfd, follow_symlinks=False).st_mode):
+                raise _link_error(base.joinpath(*parts), root)
+        tmp_name = f".{name}.{secrets.token_hex(6)}.tmp"
+        os.close(os.open(tmp_name, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _NOFOLLOW | _CLOEXEC, 0o600, dir_fd=dfd))
+        try:
+            yield _in_dir(dfd, tmp_name, base.joinpath(*parts[:-1], tmp_name))
+            os.chmod(tmp_name, file_mode(), dir_fd=dfd)
+            os.replace(tmp_name, name, src_dir_fd=dfd, dst_dir_fd=dfd)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp_name, dir_fd=dfd)
+            raise
+    finally:
+        os.close(dfd)
 
 
 def write_text(path: str | Path, text: str, root: str | Path) -> Path:
@@ -138,25 +232,6 @@ def write_text(path: str | Path, text: str, root: str | Path) -> Path:
     return inside(path, root)
 
 
-def _open(path: Path, flags: int) -> int:
-    """``os.open`` of a regular file that is not a link (UnsafePathError for anything else)."""
-    try:
-        fd = os.open(path, flags | _NOFOLLOW | _CLOEXEC | _NONBLOCK, 0o666)
-    except OSError as e:
-        mode = _lmode(path)
-        if stat.S_ISLNK(mode):
-            raise UnsafePathError(f"{path}: a symbolic link; redopt neither writes nor reads through it") from e
-        if mode and not stat.S_ISREG(mode):
-            raise UnsafePathError(f"{path}: not a regular file") from e
-        raise
-    if not stat.S_ISREG(os.fstat(fd).st_mode):
-        os.close(fd)
-        raise UnsafePathError(f"{path}: not a regular file")
-    if _NONBLOCK:
-        os.set_blocking(fd, True)
-    return fd
-
-
 def _lmode(path: Path) -> int:
     try:
         return os.lstat(path).st_mode
@@ -164,37 +239,110 @@ def _lmode(path: Path) -> int:
         return 0
 
 
+def _open_file(path: str | Path, root: str | Path, flags: int, single: bool) -> int:
+    """``os.open`` of the regular file ``path`` under ``root`` through no link (and, with
+    ``single``, with no other hard link: its writes could land in another file)."""
+    base, parts = _parts(path, root)
+    if not parts:
+        raise UnsafePathError(f"{plain(str(path))}: names the folder {plain(str(root))} itself, not a file in it")
+    full = base.joinpath(*parts)
+    dfd = _dir_fd(base, parts[:-1], root)
+    try:
+        try:
+            fd = os.open(parts[-1], flags | _NOFOLLOW | _CLOEXEC | _NONBLOCK, 0o666, dir_fd=dfd)
+        except OSError as e:
+            mode = _lmode(full)
+            if stat.S_ISLNK(mode):
+                raise _link_error(full, root) from e
+            if mode and not stat.S_ISREG(mode):
+                raise UnsafePathError(f"{plain(str(full))}: not a regular file") from e
+            raise
+    finally:
+        os.close(dfd)
+    st = os.fstat(fd)
+    problem = (
+        "not a regular file"
+        if not stat.S_ISREG(st.st_mode)
+        else "has other hard links"
+        if single and st.st_nlink > 1
+        else ""
+    )
+    if problem:
+        os.close(fd)
+        raise UnsafePathError(f"{plain(str(full))}: {problem}; redopt does not write into it")
+    if _NONBLOCK:
+        os.set_blocking(fd, True)
+    return fd
+
+
 def open_append(path: str | Path, root: str | Path) -> IO[str]:
     """``path`` under ``root`` opened to append text (created if missing; never through a link)."""
-    fd = _open(inside(path, root), os.O_WRONLY | os.O_APPEND | os.O_CREAT)
+    fd = _open_file(path, root, os.O_WRONLY | os.O_APPEND | os.O_CREAT, single=True)
     return os.fdopen(fd, "a", encoding="utf-8")
 
 
 def open_lock(path: str | Path, root: str | Path) -> int:
     """A descriptor of the lock file ``path`` under ``root``, read-write (created if missing, with
-    the mode of every output file; never through a link)."""
-    return _open(inside(path, root), os.O_RDWR | os.O_CREAT)
+    the mode of every output file; never through a link or into a file with other hard links)."""
+    return _open_file(path, root, os.O_RDWR | os.O_CREAT, single=True)
+
+
+def read_bytes(path: str | Path, root: str | Path, limit: int, what: str = "file") -> bytes:
+    """The bytes of the regular file ``path`` under ``root``, at most ``limit`` of them (opened
+    through no link, without blocking on a FIFO; UnsafePathError otherwise, FileNotFoundError if
+    it does not exist)."""
+    fd = _open_file(path, root, os.O_RDONLY, single=False)
+    with os.fdopen(fd, "rb") as f:
+        if os.fstat(f.fileno()).st_size > limit:
+            raise UnsafePathError(f"{plain(str(path))}: larger than a redopt {what} may be ({limit} bytes)")
+        return f.read(limit + 1)[:limit]
 
 
 def remove(path: str | Path, root: str | Path) -> None:
     """Delete ``path`` under ``root``: a file, or a directory and what it holds (a link below it is
-    removed, never followed); nothing if it does not exist."""
+    removed, never followed); nothing if it does not exist; a link at ``path`` is refused."""
+    base, parts = _parts(path, root)
+    if not parts:
+        raise UnsafePathError(f"{plain(str(path))}: redopt does not delete the folder {plain(str(root))} itself")
+    try:
+        dfd = _dir_fd(base, parts[:-1], root)
+    except FileNotFoundError:
+        return
+    try:
+        try:
+            mode = os.stat(parts[-1], dir_fd=dfd, follow_symlinks=False).st_mode
+        except FileNotFoundError:
+            return
+        if stat.S_ISLNK(mode):
+            raise _link_error(base.joinpath(*parts), root)
+        if stat.S_ISDIR(mode):
+            shutil.rmtree(parts[-1], dir_fd=dfd)
+        else:
+            os.unlink(parts[-1], dir_fd=dfd)
+    finally:
+        os.close(dfd)
+
+
+def no_links(path: str | Path, root: str | Path) -> Path:
+    """``path`` under ``root`` checked with :func:`inside`, and, if it is a folder, each entry in it
+    (one level): to refuse a planted link before anything is written, not at the write that meets it."""
     full = inside(path, root)
-    mode = _lmode(full)
-    if stat.S_ISDIR(mode):
-        shutil.rmtree(full)
-    elif mode:
-        full.unlink(missing_ok=True)
+    if stat.S_ISDIR(_lmode(full)):
+        with os.scandir(full) as entries:
+            for entry in entries:
+                if entry.is_symlink():
+                    raise _link_error(Path(entry.path), root)
+    return full
 
 
 def regular_file(path: str | Path, root: str | Path, limit: int, what: str = "file") -> Path:
-    """``path`` under ``root`` checked for reading: :func:`inside`, a regular file (not a FIFO,
-    device or directory) of at most ``limit`` bytes (UnsafePathError otherwise; FileNotFoundError
-    if it does not exist)."""
+    """``path`` under ``root`` checked for reading by a library that takes a path: :func:`inside`,
+    a regular file (not a FIFO, device or directory) of at most ``limit`` bytes (UnsafePathError
+    otherwise; FileNotFoundError if it does not exist)."""
     full = inside(path, root)
     st = os.stat(full)
     if not stat.S_ISREG(st.st_mode):
-        raise UnsafePathError(f"{full}: not a regular file; a redopt {what} is one")
+        raise UnsafePathError(f"{plain(str(full))}: not a regular file; a redopt {what} is one")
     if st.st_size > limit:
-        raise UnsafePathError(f"{full}: {st.st_size} bytes, more than a redopt {what} may have ({limit})")
+        raise UnsafePathError(f"{plain(str(full))}: {st.st_size} bytes, more than a redopt {what} may have ({limit})")
     return full

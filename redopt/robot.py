@@ -117,10 +117,9 @@ class Visual:
         size: [m] box (x, y, z); cylinder (radius, length) along its z; sphere (radius,); mesh ().
         color: The URDF material's r, g, b, a in 0..1, or None.
         name: The URDF link it belongs to.
-        own: Whether the mesh file lies in the URDF's own folders (its folder, the ROS package
-            holding it, or a folder among its parents that one of its ``package://NAME/`` names
-            names): the viewer draws, and a recording carries, only such files unless asked to
-            take any (``redopt show --any-mesh``).
+        own: Whether the mesh file lies in the URDF's own folders (its folder, or the ROS package
+            holding it: the nearest parent folder with a ``package.xml``): the viewer draws, and a
+            recording carries, only such files unless asked to take any (``redopt show --any-mesh``).
     """
 
     link: int

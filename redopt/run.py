@@ -154,7 +154,7 @@ class Run:
             with np.load(regular_file(d / "run.npz", base, MAX_RUN_BYTES, "run.npz")) as z:
                 if not hasattr(z, "zip"):
                     raise ConfigError(f"{d / 'run.npz'}: not an .npz archive of arrays")
-                size = sum(info.file_size for info in z.zip.infolist())
+                size = _npz_bytes(z)
                 if size > MAX_RUN_BYTES:
                     raise ConfigError(
                         f"{d / 'run.npz'}: its arrays would take {size} bytes, more than a run may ({MAX_RUN_BYTES})"
@@ -162,12 +162,14 @@ class Run:
                 arrays = {k: z[k] for k in z.files}
         except FileNotFoundError as e:
             raise ConfigError(f"{d}: not a run directory (needs run.json and run.npz)") from e
-        except (OSError, ValueError, UnicodeDecodeError, TypeError) as e:
+        except (OSError, ValueError, UnicodeDecodeError, TypeError, MemoryError, EOFError) as e:
             if isinstance(e, ConfigError):
                 raise
             raise ConfigError(f"{d}: run.json or run.npz unreadable ({type(e).__name__}: {str(e)[:120]})") from e
         try:
             meta = json.loads(text)
+        except RecursionError as e:
+            raise ConfigError(f"{d / 'run.json'}: nested too deeply to be a run's record") from e
         except json.JSONDecodeError as e:
             raise ConfigError(f"{d / 'run.json'}: not JSON ({e})") from e
         if not isinstance(meta, dict):
@@ -183,6 +185,21 @@ class Run:
             if f.name in meta and str(f.type).startswith("tuple"):
                 meta[f.name] = tuple(meta[f.name])
         return cls(**meta, arrays=arrays, q_final=arrays.pop("q_final", None))
+
+
+def _npz_bytes(z: Any) -> int:
+    """What the arrays of the open ``.npz`` ``z`` take once read [B]: each member's size as its own
+    header declares it (shape times item size), not what the archive says of the file."""
+    total = 0
+    for name in z.files:
+        with z.zip.open(name + ".npy") as f:
+            version = np.lib.format.read_magic(f)
+            if version == (1, 0):
+                shape, _, dtype = np.lib.format.read_array_header_1_0(f)
+            else:
+                shape, _, dtype = np.lib.format.read_array_header_2_0(f)
+        total += int(np.prod(shape, dtype=object)) * max(1, dtype.itemsize)
+    return total
 
 
 def _required(f: Any) -> bool:

@@ -222,7 +222,7 @@ def load_urdf(path: str | Path, tip: str | None = None, name: str | None = None)
         )
     chain = Chain.from_joints(origins, axes, kinds, tip=pending, names=names)
     capsules = _capsules(tree, owner, resolve, where)
-    visuals = _visuals(tree, owner, model, resolve, where, _own_folders(file, model))
+    visuals = _visuals(tree, owner, model, resolve, where, _own_folders(file))
     if not any(c.link > 0 for c in capsules):
         raise ConfigError(
             f"{where}: no collision geometry on the links that move (links "
@@ -401,19 +401,19 @@ def _capsules(
     return out
 
 
-def _own_folders(urdf: Path, model: Any) -> list[Path]:
-    """The URDF's own folders: its folder, the nearest folder among its parents that holds a
-    ``package.xml`` (the ROS package it belongs to), and each folder among its parents that one of
-    its ``package://NAME/`` mesh names names (resolved)."""
-    named = {
-        g.mesh.filename[len("package://") :].partition("/")[0]
-        for link in model.links
-        for v in (*link.visuals, *link.collisions)
-        if (g := v.geometry) is not None and g.mesh is not None and g.mesh.filename.startswith("package://")
-    }
+def _own_folders(urdf: Path) -> list[Path]:
+    """The URDF's own folders: its folder and the ROS package that holds it (the nearest folder with
+    a ``package.xml`` among the folder and its parents, at most :data:`_PACKAGE_DEPTH` up, never
+    the file system's root). What the URDF's mesh names say is not trusted for this: a
+    ``package://tmp/...`` name must not make /tmp the URDF's own."""
     folder = urdf.resolve().parent
-    package = next((p for p in (folder, *folder.parents) if (p / "package.xml").is_file()), None)
-    return [folder, *([package] if package is not None else []), *(p for p in folder.parents if p.name in named)]
+    near = [folder, *folder.parents][: _PACKAGE_DEPTH + 1]
+    package = next((p for p in near if p.parent != p and (p / "package.xml").is_file()), None)
+    return [folder] + ([package] if package is not None else [])
+
+
+_PACKAGE_DEPTH = 3
+"""How many folders above a URDF its ROS package (``package.xml``) may be (``pkg/urdf/robots/x.urdf``)."""
 
 
 def _visuals(

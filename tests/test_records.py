@@ -26,7 +26,7 @@ SCENE = ROOT / "benchmarks" / "smoke_scene.toml"
 LEGACY = Path(__file__).parent / "data" / "legacy_results"
 LEGACY_RUN = "938cb29942b4e65e"  # pinv, seed 0: in the table and with its run folder
 LEGACY_JOURNALLED = "98fcb51fb85d0c60"  # gradient(gain=50), seed 1: in the journal only
-ADDED_ARRAYS = ("orientation_error",)  # step arrays added since the legacy version (its runs are position tasks)
+ADDED_ARRAYS = ("orientation_error", "joint_limit_hit")  # step arrays added since the legacy version
 ADDED_COLUMNS = {
     "geometry",
     "orientation_rms_rad",
@@ -34,6 +34,9 @@ ADDED_COLUMNS = {
     "dynamic_clearance_m",
     "dynamic_collision_steps",
     "appearance_to_closest_s",
+    "family",
+    "success",
+    "failure_cause",
 }  # results columns added since
 
 

@@ -241,7 +241,7 @@ def test_meshes_outside_the_urdfs_folders_are_neither_drawn_nor_recorded(tmp_pat
     scene, private = _mesh_arm_with_a_mesh_outside(tmp_path)
     scenario = redopt.load_scenario(scene)
     own = {Path(v.file).name: v.own for v in scenario.robot.visuals if v.file}
-    assert own == {"secret_part.obj": False, "prism.obj": True, "prism_blue.obj": True}  # ../meshes: the package's
+    assert own == {"secret_part.obj": False, "prism.obj": True, "prism_blue.obj": True}  # ../meshes: in its package
     run = redopt.simulate(scenario, redopt.registry.make("pinv"), max_periods=3)
     run.save(tmp_path / "run")
     with pytest.warns(UserWarning, match="outside the URDF's own folders not drawn"):

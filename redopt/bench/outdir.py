@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from ..errors import ConfigError
-from ..files import inside, remove
+from ..files import inside, no_links, remove
 from .results import CSV_FILE, JOURNAL_FILE, PARTS_DIR, RESULTS_FILE, has_results
 
 __all__ = ["check_out_dir", "check_no_links", "own_entries", "described", "start_over"]
@@ -110,8 +110,7 @@ def check_no_links(out: Path) -> None:
     if runs.is_dir() and not runs.is_symlink():
         with os.scandir(runs) as entries:
             for e in entries:
-                if e.is_symlink():
-                    inside(e.path, out)
+                no_links(e.path, out)  # the folder itself, and its run.json and run.npz
 
 
 def check_out_dir(out: Path, resume: bool, force: bool) -> list[Path]:

@@ -8,14 +8,13 @@ import datetime as dt
 import json
 import os
 import platform
-import re
 import subprocess
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
-from ..files import regular_file
+from ..files import plain, read_bytes
 from ..limits import check_name
 
 __all__ = ["provenance", "PACKAGES", "read_segments", "load_average"]
@@ -78,8 +77,8 @@ def read_segments(directory: Path) -> list[dict[str, Any]]:
     UnsafePathError for a link, FIFO or device in its place). What they say becomes report text,
     so each is cleaned as it is read (:func:`_clean`)."""
     try:
-        data = json.loads(regular_file("provenance.json", directory, MAX_BYTES, "provenance.json").read_text())
-    except (OSError, ValueError) as e:
+        data = json.loads(read_bytes("provenance.json", directory, MAX_BYTES, "provenance.json"))
+    except (OSError, ValueError, RecursionError) as e:
         if isinstance(e, ConfigError):
             raise
         return []
@@ -88,7 +87,6 @@ def read_segments(directory: Path) -> list[dict[str, Any]]:
     return [_clean(d) for d in data if isinstance(d, dict)] if isinstance(data, list) else []
 
 
-_CONTROL = re.compile(r"[\x00-\x1f\x7f]+")
 _MAX_TEXT = 500
 
 
@@ -100,7 +98,7 @@ def _clean(segment: dict[str, Any]) -> dict[str, Any]:
 
     def text(x: Any) -> Any:
         if isinstance(x, str):
-            return _CONTROL.sub(" ", x)[:_MAX_TEXT]
+            return plain(x)[:_MAX_TEXT]
         if isinstance(x, list):
             return [text(v) for v in x[:100]]
         if isinstance(x, dict):

@@ -8,7 +8,6 @@ every figure. Paired comparisons (seed-paired Wilcoxon signed-rank) give the evi
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +15,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from ..files import UnsafePathError, inside, make_dirs, write_text
+from ..files import UnsafePathError, inside, make_dirs, no_links, plain, write_text
 from ..plot import legend_outside, pyplot, save_figure
 from .provenance import read_segments
 from .results import load, load_run
@@ -195,7 +194,7 @@ def summary_table(df: pd.DataFrame, reference: str | None = None) -> pd.DataFram
 def markdown_cell(v: Any) -> str:
     """One cell (or header) of a Markdown table: ``|`` escaped, line breaks and other control
     characters as spaces."""
-    return re.sub(r"[\x00-\x1f\x7f]+", " ", str(v)).replace("|", "\\|")
+    return plain(str(v)).replace("|", "\\|")
 
 
 def markdown_table(table: pd.DataFrame) -> str:
@@ -375,8 +374,9 @@ def write_report(directory: str | Path, out: str | Path | None = None, reference
     grouped = df[family != ""]  # problems of a family: counted in "Success by family", not one by one
     df = df[family == ""].reset_index(drop=True)
     runs = _Figures(d, df)  # every run log read once, for the figures; the tables come from df
-    figs = make_dirs("figures", dest)  # nothing followed out of dest (redopt.files.inside)
+    no_links("figures", dest)  # a link planted there is refused before anything is written
     report = inside("report.md", dest)
+    figs = make_dirs("figures", dest)
     table = summary_table(df, reference)
     failed = df[df["status"] != "ok"]
     first = segments[0] if segments else {}
@@ -531,7 +531,7 @@ def _timeseries_figure(runs: _Figures, df: pd.DataFrame, scn: str, figs: Path) -
     )
     legend_outside(ax[1])  # one legend for both panels (same colours), outside them: it hides no data
     name = f"timeseries_{scn}.png"
-    save_figure(fig, figs / name, figs)
+    save_figure(fig, figs / name, figs.parent)
     return name
 
 
@@ -566,7 +566,7 @@ def _compute_figure(runs: _Figures, df: pd.DataFrame, figs: Path) -> str | None:
     )
     ax.legend(loc="best", framealpha=0.9)
     name = "compute_time.png"
-    save_figure(fig, figs / name, figs)
+    save_figure(fig, figs / name, figs.parent)
     return name
 
 
@@ -624,5 +624,5 @@ def _scatter_figure(df: pd.DataFrame, figs: Path) -> str | None:
     fig.legend(handles=handles, loc="outside right upper", fontsize=8)
     fig.suptitle("quality against cost (filled: clean runs; hollow X: collides)")
     name = "quality_cost.png"
-    save_figure(fig, figs / name, figs)
+    save_figure(fig, figs / name, figs.parent)
     return name

@@ -39,7 +39,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import ConfigError
-from ..files import atomic_path, inside, make_dirs, open_append, regular_file, remove
+from ..files import CONTROL, atomic_path, inside, make_dirs, open_append, plain, regular_file, remove
 from ..limits import NAME_PATTERN
 from ..run import Run
 from .columns import COLUMNS, PANDAS_DTYPES, ROW_COLUMNS
@@ -356,7 +356,7 @@ def _journal_lines(path: Path) -> Iterator[dict[str, Any]]:
         for raw in f:
             try:
                 row = json.loads(raw.decode("utf-8"))
-            except (UnicodeDecodeError, json.JSONDecodeError):  # a line cut short by a crash, or garbage
+            except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):  # cut short by a crash, or garbage
                 continue
             if isinstance(row, dict) and "case_id" in row:
                 yield row
@@ -369,9 +369,10 @@ def _journal(path: Path) -> list[pd.DataFrame]:
 
     def typed() -> None:
         try:
-            frames.append(_typed(pd.DataFrame(chunk)))
+            frame = _typed(pd.DataFrame(chunk))
         except (TypeError, ValueError) as e:
             raise ConfigError(f"{path}: not a redopt results journal ({e})") from e
+        frames.append(_checked(frame, path))  # before a compaction could write its rows anywhere
         chunk.clear()
 
     try:
@@ -409,15 +410,18 @@ def _table(path: Path, what: str) -> pd.DataFrame:
 
 
 _CASE_ID = r"[0-9a-f]{16}"
-_CONTROL = r"[\x00-\x1f\x7f]"
-_MAX_TEXT = 1000
-"""Characters a label or reason read back from a table may have (a suite's are far shorter)."""
+_MAX_TEXT = 10_000
+"""Characters a text cell read back from a table may have (a suite's labels and parameters are far shorter)."""
+_FREE_TEXT = ("reason",)
+"""Text columns that may hold anything (an exception's message): every use of them flattens it."""
 
 
 def _checked(df: pd.DataFrame, where: Path) -> pd.DataFrame:
-    """``df`` if the names in it are what a suite could have written (they become file names and
-    report text): scenario and resolver names (:data:`redopt.limits.NAME_PATTERN`), 16-digit
-    hexadecimal case ids, labels without control characters; ConfigError naming the first bad row."""
+    """``df`` if what it holds is what a suite could have written (names become file names and
+    every text report text): scenario and resolver names (:data:`redopt.limits.NAME_PATTERN`),
+    16-digit hexadecimal case ids, and every other text column (the free-text ``reason`` aside)
+    without control characters (:data:`redopt.files.CONTROL`) and at most :data:`_MAX_TEXT`
+    characters; ConfigError naming the first bad row otherwise."""
     tests = [
         (c, ~df[c].fillna("").astype(str).str.fullmatch(pattern), allowed)
         for c, pattern, allowed in (
@@ -427,19 +431,16 @@ def _checked(df: pd.DataFrame, where: Path) -> pd.DataFrame:
         )
         if c in df
     ]
-    tests += [
-        (
-            c,
-            df[c].fillna("").astype(str).str.contains(_CONTROL) | (df[c].fillna("").astype(str).str.len() > _MAX_TEXT),
-            f"text of at most {_MAX_TEXT} characters without control characters",
-        )
-        for c in ("label", "plant")
-        if c in df
-    ]
+    for c in df.columns:
+        if c in _FREE_TEXT or c in ("scenario", "resolver", "case_id") or _KINDS.get(c) != "str":
+            continue
+        text = df[c].fillna("").astype(str)
+        bad = text.str.contains(CONTROL.pattern) | (text.str.len() > _MAX_TEXT)
+        tests.append((c, bad, f"text of at most {_MAX_TEXT} characters without control characters"))
     for column, bad, allowed in tests:
         if bad.any():
             i = int(np.flatnonzero(bad.to_numpy())[0])
-            value = str(df[column].iloc[i])
+            value = plain(str(df[column].iloc[i]))
             raise ConfigError(
                 f"{where}: row {i}: {column} {value[:80]!r}: not what redopt writes ({allowed}); "
                 "the table was changed by hand or by someone else"
@@ -528,7 +529,7 @@ class _Stored:
                 df = batch.to_pandas()
                 if kept is not None and not kept.all():
                     df = df[kept].reset_index(drop=True)
-                yield _typed(df) if wanted is None else _columns(df, wanted)
+                yield _checked(_typed(df) if wanted is None else _columns(df, wanted), self.path)
         except ConfigError:
             raise
         except (TypeError, ValueError) as e:
@@ -629,8 +630,7 @@ def scan(directory: str | Path, columns: Sequence[str]) -> Iterator[pd.DataFrame
     if (d / JOURNAL_FILE).exists() or _parts(d):
         yield load(d)[list(columns)]
     elif (d / RESULTS_FILE).exists():
-        for batch in _Stored(d / RESULTS_FILE, "results table").batches(None, columns):
-            yield _checked(batch, d / RESULTS_FILE)
+        yield from _Stored(d / RESULTS_FILE, "results table").batches(None, columns)  # each batch checked
 
 
 def load(directory: str | Path) -> pd.DataFrame:

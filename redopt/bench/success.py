@@ -140,7 +140,7 @@ def success_figure(df: pd.DataFrame, figs: Path) -> str | None:
     )
     ax.legend(loc="best", fontsize=8, framealpha=0.9)
     name = "success_time.png"
-    save_figure(fig, figs / name, figs)
+    save_figure(fig, figs / name, figs.parent)  # the results folder is the root: figures/ is checked too
     return name
 
 

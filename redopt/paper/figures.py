@@ -193,8 +193,9 @@ def omega_figure(res: PaperResults, scenario: str, plant: str = "ideal"):  # noq
     return fig
 
 
-def paper_figures(res: PaperResults, out: Path, plant: str = "ideal") -> list[Path]:
-    """Draw every figure of the reproduction into ``out``; return the files."""
+def paper_figures(res: PaperResults, out: Path, plant: str = "ideal", root: Path | None = None) -> list[Path]:
+    """Draw every figure of the reproduction into ``out`` (under ``root``, default ``out``: see
+    :func:`redopt.plot.save_figure`); return the files."""
     jobs = [
         ("angles_straight_q1.png", lambda: angle_figure(res, "straight", 0, plant)),
         ("angles_straight_q2.png", lambda: angle_figure(res, "straight", 1, plant)),
@@ -208,5 +209,5 @@ def paper_figures(res: PaperResults, out: Path, plant: str = "ideal") -> list[Pa
     ]
     files = []
     for name, make in jobs:
-        files.append(save_figure(make(), out / name, out, dpi=90))
+        files.append(save_figure(make(), out / name, out if root is None else root, dpi=90))
     return files

@@ -25,7 +25,7 @@ from scipy import stats
 
 from ..bench.report import markdown_table
 from ..errors import UnknownNameError
-from ..files import make_dirs, write_text
+from ..files import make_dirs, no_links, write_text
 from ..manipulability import omega
 from ..metrics import METRIC_NAMES
 from ..plot import save_figure
@@ -482,14 +482,17 @@ def write_reproduction(directory: str | Path, out: str | Path | None = None, *mo
     and any ``more``; return the Markdown path."""
     res = load_paper(directory, *more)
     if out:
-        out = Path(out)
+        out = root = Path(out)
         out.mkdir(parents=True, exist_ok=True)
     else:  # inside a results directory: nothing followed out of it
-        out = make_dirs("reproduction", directory)
+        root = Path(directory)
+        no_links("reproduction", root)
+        out = make_dirs("reproduction", root)
+    no_links(out, root)  # a link planted among its files is refused before any is written
     lines = reproduction_text(res)
     main = res.main_reading()
-    figures = paper_figures(res.only(main), out) if main is not None else []
+    figures = paper_figures(res.only(main), out, root=root) if main is not None else []
     if len({r.preview_end for r in res.readings("straight")}) > 1:  # claim 3 against preview_end
-        figures.append(save_figure(event_figure(res, "straight"), out / "events_straight.png", out, dpi=90))
+        figures.append(save_figure(event_figure(res, "straight"), out / "events_straight.png", root, dpi=90))
     lines += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures] + [""]
-    return write_text("reproduction.md", "\n".join(lines), out)
+    return write_text(out / "reproduction.md", "\n".join(lines), root)

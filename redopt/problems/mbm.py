@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import importlib.util
 import json
 import os
 import tarfile
@@ -31,11 +32,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
-import numpy as np
-
 from ..errors import ConfigError, RedoptError, UnknownNameError
 from ..files import atomic_path, write_text
-from .certificate import BUDGET, MARGIN, NoCertificateError, certify
+from .certificate import MARGIN, NoCertificateError
+from .convert import Converted, to_toml
+from .convert import convert as convert_problem
 from .moveit import PlanningProblem, read_problem
 
 __all__ = [
@@ -50,7 +51,6 @@ __all__ = [
     "scenario_files",
     "resolve",
     "catalogue",
-    "SPEED_FRACTION",
 ]
 
 FAMILIES = (
@@ -84,10 +84,6 @@ class _Source:
 SOURCE = _Source()
 CONVERTER = "certified-v1"
 """The converter's version: a change of the conversion (margin, budget, speed, rules) changes it."""
-SPEED_FRACTION = 0.5
-"""The certified path runs at this fraction of the joints' speed limits (at its fastest)."""
-H = 0.03
-"""[s] The control period of the converted scenarios (the paper's)."""
 _ARCHIVE = "problems.tar.bz2"
 _MAX_MEMBER = 16 << 20  # [B] a problem file or the problems' archive
 
@@ -244,84 +240,14 @@ def scenario_name(family: str, index: int) -> str:
     return f"mbm_{family}_{index:04d}"
 
 
-def _limits(robot: Any, q: np.ndarray, which: str) -> np.ndarray:
-    """``q`` inside the limits: values within 1 mrad outside (the set's rounding) are moved in."""
-    inner_low, inner_high = robot.lower + 1e-9, robot.upper - 1e-9
-    if np.all((q >= robot.lower - 1e-3) & (q <= robot.upper + 1e-3)):
-        return np.clip(q, inner_low, inner_high)
-    j = int(np.flatnonzero((q < robot.lower - 1e-3) | (q > robot.upper + 1e-3))[0])
-    raise NoCertificateError(
-        f"the {which} has joint {j + 1} at {q[j]:.4f} rad, outside the preset's limits "
-        f"[{robot.lower[j]:.4f}, {robot.upper[j]:.4f}]"
+def convert(p: PlanningProblem, family: str, index: int) -> Converted:
+    """Problem ``index`` of ``family`` as a certified scenario (:func:`redopt.problems.convert.convert`;
+    NoCertificateError with the reason if there is none)."""
+    description = (
+        f"MotionBenchMaker {family} problem {index} ({SOURCE.package} {SOURCE.version}): start to goal along a "
+        f"certified joint path ({MARGIN * 1e3:g} mm clear), converter {CONVERTER}"
     )
-
-
-def _scenario_dict(
-    p: PlanningProblem, family: str, index: int, q0: np.ndarray, path: list[np.ndarray], duration: float
-) -> dict[str, Any]:
-    return {
-        "name": scenario_name(family, index),
-        "description": (
-            f"MotionBenchMaker {family} problem {index} ({SOURCE.package} {SOURCE.version}): start to goal along a "
-            f"certified joint path ({MARGIN * 1e3:g} mm clear), converter {CONVERTER}"
-        ),
-        "family": family,
-        "robot": "panda",
-        "q0_deg": np.rad2deg(q0).tolist(),
-        "start": "as_is",
-        "h": H,
-        "path": {"type": "joints", "q_deg": [np.rad2deg(q).tolist() for q in path], "duration": duration},
-        "bodies": [dict(b) for b in p.bodies],
-    }
-
-
-def _duration(scenario: Any) -> float:
-    """The duration [s] at which the path's fastest joint reaches SPEED_FRACTION of its limit, in
-    whole control periods (at least 1 s)."""
-    from ..joint_path import JointPath
-
-    path = scenario.trajectory.path
-    assert isinstance(path, JointPath)
-    u = np.linspace(0.0, 1.0, 4001)
-    s = u**3 * (10 - 15 * u + 6 * u * u)
-    ds = 30 * u**2 * (1 - u) ** 2  # per unit duration
-    speed = np.abs(path.configuration_derivative(s)) * ds[:, None] / scenario.robot.velocity_limit
-    needed = float(speed.max()) / SPEED_FRACTION * 1.001
-    return max(1.0, float(np.ceil(needed / H)) * H)
-
-
-def convert(p: PlanningProblem, family: str, index: int) -> dict[str, Any]:
-    """The scenario table (TOML-able) of a problem with its certificate, and the record of how it was
-    made (``{"scenario": ..., "record": ...}``); NoCertificateError with the reason if there is none."""
-    from ..presets import panda
-    from ..scenario import scenario_from_dict
-
-    robot = panda()
-    names = robot.chain.joint_names
-    start = _limits(robot, p.configuration(names, "start"), "start")
-    goal = _limits(robot, p.configuration(names, "goal"), "goal")
-    draft = _scenario_dict(p, family, index, start, [start, goal], 5.0)
-    try:
-        world = scenario_from_dict(draft, scenario_name(family, index)).world
-    except RedoptError as e:
-        raise NoCertificateError(f"not a scenario: {e}") from e
-    hand = np.array([robot.links[li].is_hand for li in world.pairs.link])
-    if hand.any():  # the object the goal grasps: the hand may touch it
-        d = world.distances_batch(goal[None])[0]
-        nearest = int(world.pairs.body[hand][np.argmin(d[hand])])
-        draft["bodies"][nearest]["role"] = "target"
-        world = scenario_from_dict(draft, scenario_name(family, index)).world
-    found = certify(world, start, goal, MARGIN, BUDGET, seed=index)
-    draft["path"]["q_deg"] = [np.rad2deg(q).tolist() for q in found.waypoints]
-    draft["path"]["duration"] = _duration(scenario_from_dict(draft, scenario_name(family, index)))
-    record = {
-        "planner": found.planner,
-        "waypoints": len(found.waypoints),
-        "clearance_m": round(found.clearance, 6),
-        "seconds": round(found.seconds, 3),
-        "target": next((b["name"] for b in draft["bodies"] if b["role"] == "target"), ""),
-    }
-    return {"scenario": draft, "record": record}
+    return convert_problem(p, scenario_name(family, index), description, family=family, seed=index)
 
 
 def _folder(family: str) -> Path:
@@ -339,27 +265,6 @@ def catalogue(family: str) -> dict[str, dict[str, Any]]:
     return {}
 
 
-def _toml(table: dict[str, Any]) -> str:
-    """A scenario table as TOML (the subset a converted scenario uses)."""
-
-    def value(v: Any) -> str:
-        if isinstance(v, str):
-            return json.dumps(v)
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, int | float):
-            return repr(float(v)) if isinstance(v, float) else str(v)
-        if isinstance(v, list):
-            return "[" + ", ".join(value(x) for x in v) + "]"
-        raise TypeError(type(v))
-
-    lines = [f"{k} = {value(v)}" for k, v in table.items() if not isinstance(v, dict | list) or k == "q0_deg"]
-    lines += ["", "[path]"] + [f"{k} = {value(v)}" for k, v in table["path"].items()]
-    for body in table["bodies"]:
-        lines += ["", "[[bodies]]"] + [f"{k} = {value(v)}" for k, v in body.items()]
-    return "# Converted by redopt from MotionBenchMaker (docs/problems.md); do not edit.\n" + "\n".join(lines) + "\n"
-
-
 def _convert_one(job: tuple[str, int]) -> tuple[str, int, dict[str, Any], str | None]:
     family, index = job
     try:
@@ -368,7 +273,7 @@ def _convert_one(job: tuple[str, int]) -> tuple[str, int, dict[str, Any], str | 
         return family, index, {"status": "none", "reason": e.reason}, None
     except RedoptError as e:
         return family, index, {"status": "none", "reason": str(e)}, None
-    return family, index, {"status": "certified", **made["record"]}, _toml(made["scenario"])
+    return family, index, {"status": "certified", **made.record}, to_toml(made.scenario)
 
 
 def _save(family: str, records: dict[str, dict[str, Any]]) -> None:
@@ -389,6 +294,8 @@ def scenario_files(jobs: Sequence[tuple[str, int]], progress: bool = True, worke
             todo.append((family, index))
     if todo:
         archive()  # one clear line before any work if the data are missing
+        if importlib.util.find_spec("ompl") is None:
+            raise ConfigError("mbm: certifying problems needs OMPL (not installed): pip install -e '.[problems]'")
         for family in {f for f, _ in todo}:
             _folder(family).mkdir(parents=True, exist_ok=True, mode=0o700)
         for family, index, record, text in _run(todo, progress, workers):
@@ -408,20 +315,16 @@ def _run(
         from tqdm import tqdm
 
         bar = tqdm(total=len(todo), desc="mbm: certifying problems", unit="problem")
+    import multiprocessing
+
     try:
-        if n == 1 or len(todo) == 1:
-            for job in todo:
-                yield _convert_one(job)
+        # a fresh process per problem: OMPL's random generators are seeded once per process, so a
+        # problem planned in a fresh one gives the same path whatever was planned before
+        with multiprocessing.get_context("spawn").Pool(n, maxtasksperchild=1) as pool:
+            for result in pool.imap(_convert_one, todo):
+                yield result
                 if bar is not None:
                     bar.update(1)
-        else:
-            import multiprocessing
-
-            with multiprocessing.get_context("spawn").Pool(n) as pool:
-                for result in pool.imap(_convert_one, todo):
-                    yield result
-                    if bar is not None:
-                        bar.update(1)
     finally:
         if bar is not None:
             bar.close()

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ConfigError
+from ..files import inside
 from ..run import Run
 
 if TYPE_CHECKING:
@@ -376,7 +377,7 @@ def load_runs(args: Sequence[str]) -> list[Run]:
         elif (path / "runs").is_dir():
             if i + 1 >= len(args):
                 raise ConfigError(f"{path}: a results directory: give a case id after it")
-            runs.append(Run.load(case_folder(path, args[i + 1])))
+            runs.append(Run.load(case_folder(path, args[i + 1]), root=path))
             i += 2
         else:
             raise ConfigError(f"{path}: neither a run directory (run.json, run.npz) nor a results directory (runs/)")
@@ -388,7 +389,8 @@ def case_folder(results: Path, case_id: str) -> Path:
     id is ``case_id`` or starts with it (ConfigError if none or several do)."""
     if not case_id.strip():
         raise ConfigError(f"{results}: CASE_ID: expected a case id or a prefix of one, got {case_id!r}")
-    folders = {p.name.rsplit("-", 1)[-1]: p for p in sorted((results / "runs").iterdir()) if p.is_dir()}
+    runs = inside("runs", results)  # a link planted there is refused, not followed
+    folders = {p.name.rsplit("-", 1)[-1]: p for p in sorted(runs.iterdir()) if p.is_dir() or p.is_symlink()}
     if case_id in folders:
         return folders[case_id]
     found = [cid for cid in folders if cid.startswith(case_id)]

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
+from ..files import plain
 from ..run import Run
 from .scene import (
     CLEAR,
@@ -591,7 +592,7 @@ def escaped(text: str) -> str:
     """``text`` (from a run: a label, a resolver's or a link's name, a status) as literal text in
     viser's GUI Markdown, which renders HTML: HTML escaped, Markdown's punctuation backslashed,
     line breaks as spaces."""
-    flat = re.sub(r"[\x00-\x1f\x7f]+", " ", text)
+    flat = plain(text)
     return _MARKDOWN.sub(r"\\\1", html.escape(flat, quote=True))
 
 

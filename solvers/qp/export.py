@@ -20,7 +20,7 @@ import numpy as np
 
 from redopt import __version__, registry
 from redopt.errors import ConfigError, RedoptError
-from redopt.files import atomic_path, remove
+from redopt.files import atomic_path, read_bytes, remove
 from redopt.replay import check_reproduced, replay
 from redopt.resolver import Resolver
 from redopt.run import Run
@@ -36,6 +36,8 @@ MANIFEST = "manifest.json"
 _README = "README.md"
 _TEMPLATE = Path(__file__).with_name(TEST_SET)
 _UNSAFE = re.compile(r"[^A-Za-z0-9_-]+")
+_PROBLEM_FILE = re.compile(r"[A-Za-z0-9_-]+_p[0-9]+\.npz")
+"""The name of an exported problem's file (:func:`_name`)."""
 
 
 def captured_problems(run: Run, source: str | Path | None = None) -> list[Problem]:
@@ -86,9 +88,10 @@ def _own_entries(out: Path) -> list[Path]:
     """What an earlier export wrote in ``out`` (what ``force`` deletes); ConfigError naming the
     rest if it holds anything else."""
     listed: set[str] = set()
-    try:
-        listed = {str(p["file"]) for p in json.loads((out / MANIFEST).read_text())["problems"]}
-    except (OSError, ValueError, KeyError, TypeError):
+    try:  # the manifest is data of whoever wrote the folder: only names an export could write count
+        manifest = json.loads(read_bytes(MANIFEST, out, 1 << 26, "export manifest"))
+        listed = {str(p["file"]) for p in manifest["problems"] if _PROBLEM_FILE.fullmatch(str(p["file"]))}
+    except (OSError, ValueError, KeyError, TypeError, RecursionError):
         pass
     own, other = [], []
     for entry in sorted(out.iterdir()):
