@@ -170,3 +170,32 @@ def test_compiles_leave_no_build_folder_and_sweep_those_of_dead_processes(cache,
     assert not dead.exists() and mine.exists()  # a live compile's folder stays
     assert list(tmp.iterdir()) == []  # nothing generated or compiled in $TMPDIR
     assert [p.name for p in cache.iterdir() if p.name.startswith(".build-")] == [mine.name]
+
+
+@pytest.mark.parametrize("which", ["library", "record"])
+def test_a_fifo_in_the_cache_is_refused_not_waited_on(cache, which):
+    _fast()
+    library = _library(cache)
+    target = library if which == "library" else library.parent / (library.name + ".sha256")
+    target.unlink()
+    os.mkfifo(target, 0o600)
+    code = (
+        "import warnings, casadi as ca; from redopt import compiled\n"
+        "x = ca.SX.sym('x', 3)\n"
+        "with warnings.catch_warnings(record=True) as w:\n"
+        "    warnings.simplefilter('always')\n"
+        "    f = compiled.fast(ca.Function('sq', [x], [ca.sumsqr(x)]))\n"
+        "print(f.compiled, any('not a regular file' in str(m.message) for m in w))\n"
+    )
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=os.environ)
+    assert done.stdout.split() == ["False", "True"], done.stderr[-500:]
+
+
+def test_a_build_folder_named_by_no_pid_is_left_alone(cache):
+    cache.mkdir(parents=True, mode=0o700)
+    cache.parent.chmod(0o700)
+    odd = cache / ".build-99999999999999999999999-x"
+    odd.mkdir()
+    assert _fast().compiled and odd.exists()

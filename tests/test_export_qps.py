@@ -199,3 +199,19 @@ def test_a_moved_scenario_file_is_given_with_scenario(exported, tmp_path):
         main(["export-qps", str(moved), str(tmp_path / "qps"), "--scenario", str(run_dir.parent / "short.toml")]) == 0
     )
     assert len(json.loads((tmp_path / "qps" / "manifest.json").read_text())["problems"]) == PERIODS
+
+
+def test_a_planted_manifest_names_no_file_force_may_delete(exported, tmp_path, capsys):
+    run_dir, original = exported
+    out = tmp_path / "qps"
+    out.mkdir()
+    (out / "thesis.tex").write_text("mine")
+    (out / "manifest.json").write_text(json.dumps({"problems": [{"file": "thesis.tex"}, {"file": "../x_p1.npz"}]}))
+    assert main(["export-qps", str(run_dir), str(out), "--force"]) == 2
+    assert "holds files an export did not write (thesis.tex)" in capsys.readouterr().err
+    assert (out / "thesis.tex").read_text() == "mine"
+    (out / "thesis.tex").unlink()
+    (out / "manifest.json").unlink()
+    os.mkfifo(out / "manifest.json")  # read without blocking, then refused as not an export's
+    assert main(["export-qps", str(run_dir), str(out), "--force"]) == 2
+    assert "manifest.json" in capsys.readouterr().err

@@ -234,3 +234,128 @@ def test_a_fifo_in_a_results_directory_is_refused_not_waited_on(results, capsys,
 def test_a_clean_directory_still_reports(results):
     assert load(results).shape[0] == 6
     assert write_report(results).is_file()
+
+
+# -- the second hostile pass's families ----------------------------------------------------------
+
+
+def test_relative_roots_work_as_the_readme_uses_them(made, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    shutil.copytree(made, tmp_path / "rel")
+    assert main(["report", "rel"]) == 0
+    assert "report: rel/report.md" in capsys.readouterr().out
+    assert main(["run", str(ROOT / "benchmarks" / "smoke_scene.toml"), "--resolver", "pinv", "--out", "r1", "-q"]) == 0
+    assert {p.name for p in (tmp_path / "r1").iterdir()} == {"run.json", "run.npz", "metrics.json", "run.png"}
+    assert load(Path("rel")).shape[0] == 6
+
+
+def test_a_link_met_late_is_refused_before_anything_is_written(results, victim, tmp_path, capsys):
+    write_report(results)
+    figures = results / "figures"
+    names = sorted(p.name for p in figures.iterdir())
+    (figures / names[-1]).unlink()
+    (figures / names[-1]).symlink_to(victim)
+    before = {p.name: p.stat().st_mtime_ns for p in figures.iterdir() if not p.is_symlink()}
+    _refused(["report", str(results)], capsys, "symbolic link")
+    assert {p.name: p.stat().st_mtime_ns for p in figures.iterdir() if not p.is_symlink()} == before
+    # a run's file a link: refused by bench --resume before provenance or suite.toml change
+    other = tmp_path / "other"
+    shutil.copytree(results, other, symlinks=True)
+    shutil.rmtree(other / "figures")
+    run = sorted((other / "runs").iterdir())[0]
+    (run / "run.json").unlink()
+    (run / "run.json").symlink_to(victim)
+    provenance = (other / "provenance.json").read_bytes()
+    _refused(["bench", str(SMOKE), "--out", str(other), "--resume", "--executor", "inline"], capsys, "run.json")
+    assert (other / "provenance.json").read_bytes() == provenance and victim.read_text() == "precious\n"
+    # run --out --force with a link among what it keeps: nothing written
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "run.png").symlink_to(victim)
+    code = main(["run", str(ROOT / "benchmarks" / "smoke_scene.toml"), "--resolver", "pinv", "--out", str(out), "--force"])
+    capsys.readouterr()
+    assert code == 2 and sorted(p.name for p in out.iterdir()) == ["run.png"]
+
+
+@pytest.mark.parametrize(
+    ("column", "value"),
+    [
+        ("perturb", "{}\n\n# INJECTED"),
+        ("timing", "inline\n\n# INJECTED"),
+        ("effective_params", '{"joints": "all\\n\\n# INJECTED"}'),
+        ("label", "pinv\u2028# INJECTED"),
+        ("label", "pinv\x85# INJECTED"),
+    ],
+)
+def test_no_text_column_can_start_a_line(results, capsys, column, value):
+    table = pd.read_parquet(results / RESULTS_FILE)
+    table[column] = table[column].astype(object)
+    table.loc[0, column] = value
+    table.to_parquet(results / RESULTS_FILE, index=False)
+    _refused(["report", str(results)], capsys, column)
+
+
+def test_a_journal_row_that_fails_the_checks_is_refused_before_any_compaction(results, capsys):
+    journal = results / "results.jsonl"
+    row = pd.read_parquet(results / RESULTS_FILE).iloc[0].to_dict()
+    row.update(scenario="../../x", case_id="00000000000000aa", case_key="00000000000000bb")
+    journal.write_text(json.dumps(row, default=str) + "\n")
+    table = (results / RESULTS_FILE).read_bytes()
+    _refused(["bench", str(SMOKE), "--out", str(results), "--resume", "--executor", "inline"], capsys, "scenario")
+    assert (results / RESULTS_FILE).read_bytes() == table and journal.exists()
+
+
+def test_a_refusal_naming_a_file_with_a_line_break_is_one_line(results, capsys):
+    (results / "x\nredopt: error: forged").write_text("")
+    _refused(["bench", str(SMOKE), "--out", str(results), "--force", "--executor", "inline"], capsys, "forged")
+
+
+def test_no_write_lands_in_a_file_with_another_hard_link(results, victim, capsys):
+    (results / ".lock").unlink(missing_ok=True)
+    os.link(victim, results / ".lock")
+    _refused(["bench", str(SMOKE), "--out", str(results), "--resume", "--executor", "inline"], capsys, "hard links")
+    assert victim.read_text() == "precious\n"
+
+
+def test_an_atomic_write_stays_in_the_folder_it_opened(tmp_path, victim):
+    root = tmp_path / "root"
+    (root / "figures").mkdir(parents=True)
+    with atomic_path("figures/x.png", root) as tmp:
+        (root / "figures").rename(root / "moved")  # swapped for a link while the file is written
+        (root / "figures").symlink_to(victim.parent)
+        tmp.write_bytes(b"png")
+    assert (root / "moved" / "x.png").read_bytes() == b"png"
+    assert sorted(p.name for p in victim.parent.iterdir()) == ["victim.txt"]
+
+
+def test_logs_that_ask_too_much_or_nest_too_deep_are_one_line(results, capsys):
+    import numpy as np
+
+    run = sorted((results / "runs").iterdir())[0]
+    case_id = run.name.rsplit("-", 1)[-1]
+    original = (run / "run.npz").read_bytes()
+    with np.load(run / "run.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    huge = np.lib.format.header_data_from_array_1_0(np.zeros(3))
+    huge["shape"] = (10**11,)
+    import io
+    import zipfile
+
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w") as zf:
+        for k, a in arrays.items():
+            with zf.open(f"{k}.npy", "w") as f:
+                if k == "amsip":
+                    np.lib.format.write_array_header_1_0(f, huge)
+                else:
+                    np.lib.format.write_array(f, a)
+    (run / "run.npz").write_bytes(buffer.getvalue())
+    with pytest.raises(ConfigError, match="would take"):
+        load_run(results, case_id)
+    (results / "provenance.json").write_text("[" * 100_000 + "]" * 100_000)
+    assert main(["report", str(results)]) in (0, 2)  # a provenance nested too deep reads as none
+    capsys.readouterr()
+    (run / "run.npz").write_bytes(original)
+    (run / "run.json").write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(ConfigError, match="nested too deeply"):
+        load_run(results, case_id)

@@ -278,3 +278,27 @@ def test_strings_from_a_run_reach_the_gui_escaped(run, tmp_path):
         texts.append(viewer._status.content)
     for text in texts:
         assert "<img" not in text and "](" not in text and "alert(1)" not in text
+
+
+def test_package_names_do_not_widen_the_urdfs_own_folders(tmp_path):
+    scene, private = _mesh_arm_with_a_mesh_outside(tmp_path)
+    urdf = scene.parent / "urdf" / "mesh_arm.urdf"
+    for name in (f"package:///{str(private).lstrip('/')}", f"package://{'/'.join(private.parts[1:])}"):
+        urdf.write_text(urdf.read_text().replace(f'filename="{private}"', f'filename="{name}"', 1))
+        robot = redopt.load_scenario(scene).robot
+        marks = {Path(v.file).name: v.own for v in robot.visuals if v.file}
+        assert marks.get("secret_part.obj") is False, (name, marks)
+        urdf.write_text(urdf.read_text().replace(f'filename="{name}"', f'filename="{private}"', 1))
+
+
+def test_show_reads_no_run_through_a_link_in_a_results_directory(run, tmp_path):
+    from redopt.files import UnsafePathError
+    from redopt.viewer import load_runs
+
+    results = tmp_path / "results"
+    folder = results / "runs" / f"{run.scenario}-{run.resolver}-s0-0123456789abcdef"
+    run.save(tmp_path / "elsewhere")
+    folder.parent.mkdir(parents=True)
+    folder.symlink_to(tmp_path / "elsewhere")
+    with pytest.raises(UnsafePathError, match="symbolic link"):
+        load_runs([str(results), "0123456789abcdef"])

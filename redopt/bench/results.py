@@ -416,6 +416,28 @@ _FREE_TEXT = ("reason",)
 """Text columns that may hold anything (an exception's message): every use of them flattens it."""
 
 
+_JSON_TEXT = ("params", "effective_params", "perturb")
+"""Columns of JSON text (a setting's parameters, the perturbation)."""
+
+
+def _json_control(text: str) -> bool:
+    """Whether a string inside the JSON ``text`` holds a control character (unreadable JSON: no)."""
+
+    def walk(x: Any) -> bool:
+        if isinstance(x, str):
+            return bool(CONTROL.search(x))
+        if isinstance(x, dict):
+            return any(walk(k) or walk(v) for k, v in x.items())
+        if isinstance(x, list):
+            return any(walk(v) for v in x)
+        return False
+
+    try:
+        return walk(json.loads(text))
+    except (ValueError, RecursionError):
+        return False
+
+
 def _checked(df: pd.DataFrame, where: Path) -> pd.DataFrame:
     """``df`` if what it holds is what a suite could have written (names become file names and
     every text report text): scenario and resolver names (:data:`redopt.limits.NAME_PATTERN`),
@@ -437,6 +459,14 @@ def _checked(df: pd.DataFrame, where: Path) -> pd.DataFrame:
         text = df[c].fillna("").astype(str)
         bad = text.str.contains(CONTROL.pattern) | (text.str.len() > _MAX_TEXT)
         tests.append((c, bad, f"text of at most {_MAX_TEXT} characters without control characters"))
+    for c in _JSON_TEXT:  # their strings, once parsed, become report text too
+        if c in df:
+            values = df[c].dropna().astype(str)
+            flagged = {v for v in values.unique() if _json_control(v)}
+            if flagged:
+                tests.append(
+                    (c, values.isin(flagged).reindex(df.index, fill_value=False), "JSON without control characters")
+                )
     for column, bad, allowed in tests:
         if bad.any():
             i = int(np.flatnonzero(bad.to_numpy())[0])

@@ -319,8 +319,10 @@ def _run(
 
     try:
         # a fresh process per problem: OMPL's random generators are seeded once per process, so a
-        # problem planned in a fresh one gives the same path whatever was planned before
-        with multiprocessing.get_context("spawn").Pool(n, maxtasksperchild=1) as pool:
+        # problem planned in a fresh one gives the same path whatever was planned before (forked
+        # where the system can: this process never plans, and a fork does not import redopt again)
+        method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+        with multiprocessing.get_context(method).Pool(n, maxtasksperchild=1) as pool:
             for result in pool.imap(_convert_one, todo):
                 yield result
                 if bar is not None:
