@@ -179,6 +179,13 @@ def _data(args: argparse.Namespace) -> int:
     """``redopt data fetch|certify|status mbm``: the MotionBenchMaker problems (docs/problems.md)."""
     from .problems import mbm
 
+    if (args.action == "convert") != (args.dataset == "moveit"):
+        raise ConfigError(
+            "data: convert takes moveit (redopt data convert moveit --scene S --request R --out F); "
+            "mbm takes fetch, certify or status"
+        )
+    if args.action == "convert":
+        return _convert_moveit(args)
     if args.action == "fetch":
         path = mbm.fetch(args.source, progress=not args.no_progress)
         print(f"mbm: the problems are in {path} (sha256 checked); certify them with `redopt data certify mbm`")
@@ -193,6 +200,37 @@ def _data(args: argparse.Namespace) -> int:
         records = mbm.catalogue(family).values()
         done = sum(r.get("status") == "certified" for r in records)
         print(f"  {family}: {len(records)} of {mbm.PROBLEMS} looked at, {done} certified")
+    return 0
+
+
+def _convert_moveit(args: argparse.Namespace) -> int:
+    """A MoveIt planning scene and request of the user's as a certified scenario file on the Panda."""
+    from . import limits
+    from .files import write_text
+    from .problems import read_problem
+    from .problems.certificate import NoCertificateError
+    from .problems.convert import convert, to_toml
+
+    for flag in ("scene", "request", "out"):
+        if not getattr(args, flag):
+            raise ConfigError(f"data convert moveit: --{flag} is required")
+    out = Path(args.out)
+    if not out.name.endswith(".toml"):
+        raise ConfigError(f"--out {args.out}: expected a new .toml file")
+    if out.exists() or out.is_symlink():
+        raise ConfigError(f"--out {args.out}: exists; choose a new file")
+    name = out.stem if limits.check_name(out.stem) is None else "moveit_problem"
+    problem = read_problem(args.scene, args.request, name)
+    try:
+        made = convert(problem, name, f"MoveIt problem {Path(args.scene).name} / {Path(args.request).name}")
+    except NoCertificateError as e:
+        raise ConfigError(f"{args.scene}: no certified path: {e.reason}") from e
+    write_text(out.name, to_toml(made.scenario, "a MoveIt problem"), out.parent)
+    record = made.record
+    print(
+        f"wrote {out} ({record['planner']}, {record['waypoints']} waypoints, "
+        f"{record['clearance_m'] * 1e3:.1f} mm clear)"
+    )
     return 0
 
 
@@ -548,9 +586,16 @@ def _parser() -> argparse.ArgumentParser:
 
     data = sub.add_parser("data", help="published problem sets: fetch them, certify their problems (docs/problems.md)")
     data.add_argument(
-        "action", choices=("fetch", "certify", "status"), help="fetch the data; certify problems; say what is here"
+        "action",
+        choices=("fetch", "certify", "status", "convert"),
+        help="fetch the data; certify problems; say what is here; convert one MoveIt problem (moveit)",
     )
-    data.add_argument("dataset", choices=("mbm",), help="mbm: MotionBenchMaker's 700 Panda problems")
+    data.add_argument(
+        "dataset", choices=("mbm", "moveit"), help="mbm: MotionBenchMaker's 700 Panda problems; moveit: files of yours"
+    )
+    data.add_argument("--scene", metavar="YAML", help="convert moveit: the planning scene file")
+    data.add_argument("--request", metavar="YAML", help="convert moveit: the motion plan request file")
+    data.add_argument("--out", metavar="TOML", help="convert moveit: the scenario file to write (new)")
     data.add_argument("--from", dest="source", metavar="FILE", help="fetch: a local copy of the source distribution")
     data.add_argument(
         "--problems", default="mbm:*/*", metavar="SPEC", help="certify: which (mbm:FAMILY/N, FAMILY/A-B, */*)"

@@ -113,8 +113,9 @@ def convert(p: PlanningProblem, name: str, description: str = "", family: str = 
     return Converted(draft, record)
 
 
-def to_toml(table: dict[str, Any]) -> str:
-    """A scenario table as TOML (the subset a converted scenario uses)."""
+def to_toml(table: dict[str, Any], source: str = "MotionBenchMaker") -> str:
+    """A scenario table as TOML (the subset a converted scenario uses), with a first comment line
+    naming where the problem came from."""
 
     def value(v: Any) -> str:
         if isinstance(v, str):
@@ -131,4 +132,4 @@ def to_toml(table: dict[str, Any]) -> str:
     lines += ["", "[path]"] + [f"{k} = {value(v)}" for k, v in table["path"].items()]
     for body in table["bodies"]:
         lines += ["", "[[bodies]]"] + [f"{k} = {value(v)}" for k, v in body.items()]
-    return "# Converted by redopt from MotionBenchMaker (docs/problems.md); do not edit.\n" + "\n".join(lines) + "\n"
+    return f"# Converted by redopt from {source} (docs/problems.md); do not edit.\n" + "\n".join(lines) + "\n"
