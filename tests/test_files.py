@@ -272,7 +272,8 @@ def test_a_link_met_late_is_refused_before_anything_is_written(results, victim, 
     out = tmp_path / "run"
     out.mkdir()
     (out / "run.png").symlink_to(victim)
-    code = main(["run", str(ROOT / "benchmarks" / "smoke_scene.toml"), "--resolver", "pinv", "--out", str(out), "--force"])
+    scene = str(ROOT / "benchmarks" / "smoke_scene.toml")
+    code = main(["run", scene, "--resolver", "pinv", "--out", str(out), "--force"])
     capsys.readouterr()
     assert code == 2 and sorted(p.name for p in out.iterdir()) == ["run.png"]
 

@@ -50,20 +50,22 @@ def _request(tmp_path: Path, goal: str | None = None, name: str = "request.yaml"
     return f
 
 
-def _world(bodies: list[dict]) -> redopt.World:
-    d = {
+def _joint_scenario(q_deg: list[list[float]], duration: float, bodies: tuple[dict, ...] = ()) -> dict:
+    """A Panda scenario table whose hand path runs along the joint waypoints ``q_deg``."""
+    return {
         "name": "t",
         "robot": "panda",
-        "q0_deg": [0, -45, 0, -135, 0, 90, 45],
+        "q0_deg": q_deg[0],
         "start": "as_is",
-        "path": {
-            "type": "joints",
-            "q_deg": [[0, -45, 0, -135, 0, 90, 45], [10, -45, 0, -135, 0, 90, 45]],
-            "duration": 2,
-        },
-        "bodies": bodies,
+        "path": {"type": "joints", "q_deg": q_deg, "duration": duration},
+        "bodies": list(bodies),
     }
-    return scenario_from_dict(d).world
+
+
+def _world(bodies: list[dict]) -> redopt.World:
+    return scenario_from_dict(
+        _joint_scenario([[0, -45, 0, -135, 0, 90, 45], [10, -45, 0, -135, 0, 90, 45]], 2, bodies)
+    ).world
 
 
 def test_a_box_and_a_cylinder_at_known_poses_give_the_known_distances(tmp_path):
@@ -171,17 +173,8 @@ def test_the_problem_sets_joints_are_the_presets_in_order():
 
 
 def test_the_joint_path_is_its_configurations_with_derivatives_that_match_differences():
-    d = {
-        "name": "jp",
-        "robot": "panda",
-        "q0_deg": [0, -45, 0, -135, 0, 90, 45],
-        "start": "as_is",
-        "path": {
-            "type": "joints",
-            "q_deg": [[0, -45, 0, -135, 0, 90, 45], [30, -20, 10, -100, 20, 100, 60], [60, -10, 0, -90, 0, 120, 45]],
-            "duration": 6.0,
-        },
-    }
+    waypoints = [[0, -45, 0, -135, 0, 90, 45], [30, -20, 10, -100, 20, 100, 60], [60, -10, 0, -90, 0, 120, 45]]
+    d = _joint_scenario(waypoints, 6.0)
     sc = scenario_from_dict(d)
     path, traj = sc.trajectory.path, sc.trajectory
     np.testing.assert_allclose(path.configuration(path.knots), np.deg2rad(d["path"]["q_deg"]), atol=1e-12)

@@ -116,16 +116,20 @@ def _name(raw: Any, fallback: str) -> str:
     return text or fallback
 
 
+def _robot_state(parent: dict[str, Any], key: str, where: str) -> dict[str, Any]:
+    """A ``moveit_msgs/RobotState`` entry (empty if absent); ConfigError if it attaches an object."""
+    state = _table(parent.get(key) or {}, where, key)
+    if _list(state.get("attached_collision_objects"), where, f"{key}.attached_collision_objects"):
+        raise ConfigError(f"{where}: {key}.attached_collision_objects: objects attached to the robot are not supported")
+    return state
+
+
 def read_scene(path: str | Path) -> list[dict[str, Any]]:
     """The bodies of a planning scene file: one ``[[bodies]]`` table (scenario format, obstacles) per
     primitive, in the robot's base frame."""
     where = str(path)
     scene = _table(_load(path), where, "the file")
-    state = _table(scene.get("robot_state") or {}, where, "robot_state")
-    if _list(state.get("attached_collision_objects"), where, "robot_state.attached_collision_objects"):
-        raise ConfigError(
-            f"{where}: robot_state.attached_collision_objects: objects attached to the robot are not supported"
-        )
+    state = _robot_state(scene, "robot_state", where)
     base = (np.zeros(3), Rotation.identity())
     multi = _table(state.get("multi_dof_joint_state") or {}, where, "robot_state.multi_dof_joint_state")
     names = _list(multi.get("joint_names"), where, "multi_dof_joint_state.joint_names")
@@ -214,11 +218,7 @@ def read_request(path: str | Path) -> tuple[dict[str, float], dict[str, float]]:
     (its first goal, which must be made of joint constraints only)."""
     where = str(path)
     req = _table(_load(path), where, "the file")
-    start_state = _table(req.get("start_state") or {}, where, "start_state")
-    if _list(start_state.get("attached_collision_objects"), where, "start_state.attached_collision_objects"):
-        raise ConfigError(
-            f"{where}: start_state.attached_collision_objects: objects attached to the robot are not supported"
-        )
+    start_state = _robot_state(req, "start_state", where)
     start = _joint_state(start_state.get("joint_state") or {}, where, "start_state.joint_state")
     goals = _list(req.get("goal_constraints"), where, "goal_constraints")
     if not goals:
