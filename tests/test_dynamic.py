@@ -477,11 +477,15 @@ def test_peers_place_the_bodies_where_they_are_seen(peer):
 def test_a_static_scene_gives_the_arrays_it_gave_before_dynamic_scenes():
     """pinv's first 40 periods on straight and panda_pick, as the code before dynamic scenes
     existed (commit 7c7d788) computed them (tests/data/static_pinv_before_dynamic.npz, written by
-    ``redopt.simulate(load_scenario(scene), make("pinv"), max_periods=40)`` there): bit-identical."""
+    ``redopt.simulate(load_scenario(scene), make("pinv"), max_periods=40)`` there), to round-off:
+    another numpy or CPU than the one that stored them differs by an ulp (5.6e-16 rad was seen), a
+    changed computation by far more."""
     from pathlib import Path
 
     with np.load(Path(__file__).parent / "data" / "static_pinv_before_dynamic.npz") as ref:
         for scene in ("straight", "panda_pick"):
             run = redopt.simulate(redopt.load_scenario(scene), registry.make("pinv"), max_periods=40)
             for key in ("q", "qdot", "hand", "target", "distance"):
-                np.testing.assert_array_equal(run[key], ref[f"{scene}/{key}"], err_msg=f"{scene} {key}")
+                np.testing.assert_allclose(
+                    run[key], ref[f"{scene}/{key}"], rtol=1e-12, atol=1e-13, err_msg=f"{scene} {key}"
+                )
