@@ -552,6 +552,8 @@ def _expand(entries: Sequence[str], source: str) -> Iterator[str]:
     """The suite's scenario entries with each ``mbm:`` entry replaced by the files of the
     MotionBenchMaker problems it names that have a certificate (converted on first use; the others
     named in one note: docs/problems.md)."""
+    missing: list[str] = []
+    named = 0
     for entry in entries:
         if not entry.startswith("mbm:"):
             yield entry
@@ -559,15 +561,20 @@ def _expand(entries: Sequence[str], source: str) -> Iterator[str]:
         from ..problems import mbm
 
         try:
-            files, missing = mbm.resolve(entry)
+            files, left_out = mbm.resolve(entry)
         except RedoptError as e:
             raise file_error(f"{source}: scenarios: {entry!r}: {e}", e) from e
-        if missing:
-            note(
-                f"{entry}: {len(missing)} of {len(files) + len(missing)} problems have no certificate and are left "
-                f"out (e.g. {missing[0]}); their reasons: {mbm.data_dir() / mbm.CONVERTER}/FAMILY/catalogue.json"
-            )
+        missing += left_out
+        named += len(files) + len(left_out)
         yield from (str(f) for f in files)
+    if missing:
+        from ..problems import mbm
+
+        note(
+            f"{source}: {len(missing)} of the {named} MotionBenchMaker problems named have no certificate and are "
+            f"left out (e.g. {missing[0]}); each with its reason in "
+            f"{mbm.data_dir() / mbm.CONVERTER}/FAMILY/catalogue.json"
+        )
 
 
 def _resolve(scenario: str, source: str) -> str:
