@@ -11,6 +11,7 @@ import os
 import shutil
 import sys
 import textwrap
+import warnings
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -124,7 +125,7 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}-{args.resolver}-s{args.seed}-{case.case_id}"
     _refuse_nonempty(out, args.force, given=bool(args.out))
     check_out(out)
-    no_links(out, out)  # a link among what --force keeps is refused before the run, not at its write
+    no_links(".", out)  # a link among what --force keeps is refused before the run, not at its write
     results: list[tuple[dict[str, object], object]] = []
     if not (args.json or args.quiet):
         print(f"running {scenario.name} / {args.resolver} seed {args.seed} into {out} ...", file=sys.stderr)
@@ -617,12 +618,21 @@ def _notes(quiet: bool) -> Iterator[None]:
         yield
 
 
+def _one_line_warning(
+    message: Warning | str, category: type[Warning], filename: str, lineno: int, line: str | None = None
+) -> str:
+    """Python's warning line, with the message on that line (a name from a file with a line break
+    in it cannot forge a line of its own)."""
+    return f"{filename}:{lineno}: {category.__name__}: {plain(str(message))}\n"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status (2 for a usage or configuration error)."""
     from .interrupt import install
 
     args = _parser().parse_args(argv)
     install()
+    warnings.formatwarning = _one_line_warning
     try:
         with _notes(getattr(args, "quiet", False)):
             return int(args.func(args))

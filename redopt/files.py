@@ -11,7 +11,7 @@ refuses a path that leaves the root (``..``, an absolute path elsewhere) or pass
 symbolic link below it (the last part included): :class:`UnsafePathError`, before anything is
 written. The root itself may be a link (a results folder on another disk); what lies in it may not.
 Files are then opened without following links (``O_NOFOLLOW``; temporary names ``O_EXCL``), and a
-file read back must be a regular file within a size bound (:func:`regular_file`): a FIFO or a
+file read back must be a regular file within a size bound (:func:`open_read`): a FIFO or a
 device in its place is refused, not waited on or read for ever.
 """
 
@@ -40,7 +40,7 @@ __all__ = [
     "open_append",
     "open_lock",
     "remove",
-    "regular_file",
+    "open_read",
     "no_links",
     "read_bytes",
     "plain",
@@ -88,17 +88,14 @@ CONTROL = re.compile("[\x00-\x1f\x7f-\x9f\u2028\u2029]+")
 
 
 def _parts(path: str | Path, root: str | Path) -> tuple[Path, tuple[str, ...]]:
-    """The root (absolute) and the parts of ``path`` below it. ``path`` is absolute, or relative
-    to the working directory when it names a place in ``root`` that way (``results/x/report.md``
-    with root ``results/x``), else relative to ``root``; it must stay within ``root`` once ``..``
-    is resolved (UnsafePathError)."""
+    """The root (absolute) and the parts of ``path`` below it. ``path`` is relative to ``root``, or
+    absolute (a caller holding a path that starts with the root gives ``os.path.abspath`` of it:
+    a relative path is never read from the working directory, so a root named like one of its
+    folders, ``runs``, is not misread); it must stay within ``root`` once ``..`` is resolved
+    (UnsafePathError)."""
     base = Path(os.path.abspath(root))
     given = Path(path)
-    if given.is_absolute():
-        full = Path(os.path.normpath(given))
-    else:
-        from_cwd = Path(os.path.abspath(given))
-        full = from_cwd if from_cwd == base or base in from_cwd.parents else Path(os.path.normpath(base / given))
+    full = Path(os.path.normpath(given if given.is_absolute() else base / given))
     try:
         rel = full.relative_to(base)
     except ValueError:
@@ -164,12 +161,11 @@ def _dir_fd(base: Path, parts: tuple[str, ...], root: str | Path, create: bool =
     return fd
 
 
-def _in_dir(dfd: int, name: str, fallback: Path) -> Path:
-    """A path that names ``name`` in the directory open as ``dfd`` (through /proc/self/fd where
-    the system has it, so that a later swap of a parent folder cannot redirect it), else
-    ``fallback``."""
-    pinned = Path(f"/proc/self/fd/{dfd}")
-    return pinned / name if pinned.is_dir() else fallback
+def _pinned(fd: int, fallback: Path) -> Path:
+    """A path that opens the file open as ``fd`` itself (/proc/self/fd/N, where the system has it:
+    no later swap of a name or a folder can redirect it), else ``fallback``."""
+    pinned = Path(f"/proc/self/fd/{fd}")
+    return pinned if pinned.exists() else fallback
 
 
 def make_dirs(path: str | Path, root: str | Path) -> Path:
@@ -212,15 +208,23 @@ def atomic_path(path: str | Path, root: str | Path | None = None) -> Iterator[Pa
             if stat.S_ISLNK(os.stat(name, dir_fd=dfd, follow_symlinks=False).st_mode):
                 raise _link_error(base.joinpath(*parts), root)
         tmp_name = f".{name}.{secrets.token_hex(6)}.tmp"
-        os.close(os.open(tmp_name, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _NOFOLLOW | _CLOEXEC, 0o600, dir_fd=dfd))
+        fd = os.open(tmp_name, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _NOFOLLOW | _CLOEXEC, 0o600, dir_fd=dfd)
         try:
-            yield _in_dir(dfd, tmp_name, base.joinpath(*parts[:-1], tmp_name))
-            os.chmod(tmp_name, file_mode(), dir_fd=dfd)
+            # the writer reopens the file itself (/proc/self/fd/N), not its name: a name swapped
+            # for a link meanwhile is not followed, and the rename checks that it is still the file
+            yield _pinned(fd, base.joinpath(*parts[:-1], tmp_name))
+            os.fchmod(fd, file_mode())
+            if not os.path.samestat(os.fstat(fd), os.stat(tmp_name, dir_fd=dfd, follow_symlinks=False)):
+                where = plain(str(base.joinpath(*parts)))
+                raise UnsafePathError(f"{where}: its temporary file was replaced while it was written")
             os.replace(tmp_name, name, src_dir_fd=dfd, dst_dir_fd=dfd)
         except BaseException:
             with contextlib.suppress(OSError):
-                os.unlink(tmp_name, dir_fd=dfd)
+                if os.path.samestat(os.fstat(fd), os.stat(tmp_name, dir_fd=dfd, follow_symlinks=False)):
+                    os.unlink(tmp_name, dir_fd=dfd)
             raise
+        finally:
+            os.close(fd)
     finally:
         os.close(dfd)
 
@@ -287,14 +291,22 @@ def open_lock(path: str | Path, root: str | Path) -> int:
     return _open_file(path, root, os.O_RDWR | os.O_CREAT, single=True)
 
 
-def read_bytes(path: str | Path, root: str | Path, limit: int, what: str = "file") -> bytes:
-    """The bytes of the regular file ``path`` under ``root``, at most ``limit`` of them (opened
-    through no link, without blocking on a FIFO; UnsafePathError otherwise, FileNotFoundError if
-    it does not exist)."""
+def open_read(path: str | Path, root: str | Path, limit: int, what: str = "file") -> IO[bytes]:
+    """The regular file ``path`` under ``root``, open for reading, of at most ``limit`` bytes
+    (opened through no link and without blocking on a FIFO, then checked by its descriptor, so a
+    swap after a check cannot slip a FIFO or a link in; UnsafePathError otherwise,
+    FileNotFoundError if it does not exist). Give it to a library that takes a file object."""
     fd = _open_file(path, root, os.O_RDONLY, single=False)
-    with os.fdopen(fd, "rb") as f:
-        if os.fstat(f.fileno()).st_size > limit:
-            raise UnsafePathError(f"{plain(str(path))}: larger than a redopt {what} may be ({limit} bytes)")
+    size = os.fstat(fd).st_size
+    if size > limit:
+        os.close(fd)
+        raise UnsafePathError(f"{plain(str(path))}: {size} bytes, more than a redopt {what} may have ({limit})")
+    return os.fdopen(fd, "rb")
+
+
+def read_bytes(path: str | Path, root: str | Path, limit: int, what: str = "file") -> bytes:
+    """The bytes of the regular file ``path`` under ``root`` (:func:`open_read`)."""
+    with open_read(path, root, limit, what) as f:
         return f.read(limit + 1)[:limit]
 
 
@@ -332,17 +344,4 @@ def no_links(path: str | Path, root: str | Path) -> Path:
             for entry in entries:
                 if entry.is_symlink():
                     raise _link_error(Path(entry.path), root)
-    return full
-
-
-def regular_file(path: str | Path, root: str | Path, limit: int, what: str = "file") -> Path:
-    """``path`` under ``root`` checked for reading by a library that takes a path: :func:`inside`,
-    a regular file (not a FIFO, device or directory) of at most ``limit`` bytes (UnsafePathError
-    otherwise; FileNotFoundError if it does not exist)."""
-    full = inside(path, root)
-    st = os.stat(full)
-    if not stat.S_ISREG(st.st_mode):
-        raise UnsafePathError(f"{plain(str(full))}: not a regular file; a redopt {what} is one")
-    if st.st_size > limit:
-        raise UnsafePathError(f"{plain(str(full))}: {st.st_size} bytes, more than a redopt {what} may have ({limit})")
     return full

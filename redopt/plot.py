@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -200,11 +201,12 @@ def _si(x: float, unit: str) -> str:
 
 
 def save_figure(fig: Any, path: str | Path, root: str | Path, dpi: int = 100) -> Path:
-    """Write ``fig`` to ``path`` under ``root`` whole (:func:`redopt.files.atomic_path`: no link
-    followed, nothing outside ``root``), in the format of the path's suffix, and close it."""
+    """Write ``fig`` to ``path`` (a path that starts with ``root``, or an absolute one) whole
+    (:func:`redopt.files.atomic_path`: no link followed, nothing outside ``root``), in the format of
+    the path's suffix, and close it."""
     target = Path(path)
     try:
-        with atomic_path(target, root) as tmp:
+        with atomic_path(os.path.abspath(target), root) as tmp:
             fig.savefig(tmp, dpi=dpi, format=target.suffix.lstrip(".") or "png")
     finally:
         pyplot().close(fig)

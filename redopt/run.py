@@ -9,6 +9,7 @@ exactly these, in this order), and the fields of :class:`Run` other than ``array
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -17,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import ConfigError
-from .files import atomic_path, make_dirs, regular_file
+from .files import atomic_path, make_dirs, open_read, read_bytes
 from .geometry.pairs import per_link_min
 
 __all__ = ["Run", "StepArray", "STEP_ARRAYS", "STEP_ARRAY_NAMES", "MAX_RUN_BYTES"]
@@ -131,15 +132,19 @@ class Run:
             if f.name not in _NOT_META
         }
 
-    def save(self, directory: str | Path) -> Path:
+    def save(self, directory: str | Path, root: str | Path | None = None) -> Path:
         """Write run.npz and run.json into ``directory`` (created), each atomically and through no
-        link there (:func:`redopt.files.atomic_path`)."""
-        d = make_dirs(".", directory)
+        link there (:func:`redopt.files.atomic_path`); with ``root`` (a results directory),
+        ``directory`` is relative to it and every folder on the way is opened without following a
+        link, so a run folder swapped for one meanwhile is not written through."""
+        base = Path(directory) if root is None else Path(root)
+        rel = Path(".") if root is None else Path(directory)
+        d = make_dirs(rel, base)
         arrays = dict(self.arrays)
         if self.q_final is not None:
             arrays["q_final"] = self.q_final
-        _atomic(d / "run.npz", d, lambda f: np.savez_compressed(f, **arrays), binary=True)  # type: ignore[arg-type]
-        _atomic(d / "run.json", d, lambda f: f.write(json.dumps(self.meta(), indent=2, default=_jsonable)))
+        _atomic(rel / "run.npz", base, lambda f: np.savez_compressed(f, **arrays), binary=True)  # type: ignore[arg-type]
+        _atomic(rel / "run.json", base, lambda f: f.write(json.dumps(self.meta(), indent=2, default=_jsonable)))
         return d
 
     @classmethod
@@ -150,8 +155,8 @@ class Run:
         d = Path(directory)
         base = d if root is None else Path(root)
         try:
-            text = regular_file(d / "run.json", base, MAX_RUN_BYTES, "run.json").read_text(encoding="utf-8")
-            with np.load(regular_file(d / "run.npz", base, MAX_RUN_BYTES, "run.npz")) as z:
+            text = read_bytes(os.path.abspath(d / "run.json"), base, MAX_RUN_BYTES, "run.json").decode("utf-8")
+            with open_read(os.path.abspath(d / "run.npz"), base, MAX_RUN_BYTES, "run.npz") as f, np.load(f) as z:
                 if not hasattr(z, "zip"):
                     raise ConfigError(f"{d / 'run.npz'}: not an .npz archive of arrays")
                 size = _npz_bytes(z)

@@ -409,7 +409,17 @@ def _own_folders(urdf: Path) -> list[Path]:
     folder = urdf.resolve().parent
     near = [folder, *folder.parents][: _PACKAGE_DEPTH + 1]
     package = next((p for p in near if p.parent != p and (p / "package.xml").is_file()), None)
+    if package is not None and package != folder and _shared(package):
+        package = None  # a package.xml in a folder anyone may write to (/tmp) is anyone's
     return [folder] + ([package] if package is not None else [])
+
+
+def _shared(folder: Path) -> bool:
+    """Whether others may write into ``folder`` (mode o+w, as /tmp)."""
+    try:
+        return bool(folder.stat().st_mode & 0o002)
+    except OSError:
+        return True
 
 
 _PACKAGE_DEPTH = 3

@@ -208,10 +208,20 @@ def test_a_planted_manifest_names_no_file_force_may_delete(exported, tmp_path, c
     (out / "thesis.tex").write_text("mine")
     (out / "manifest.json").write_text(json.dumps({"problems": [{"file": "thesis.tex"}, {"file": "../x_p1.npz"}]}))
     assert main(["export-qps", str(run_dir), str(out), "--force"]) == 2
-    assert "holds files an export did not write (thesis.tex)" in capsys.readouterr().err
+    assert "holds files an export did not write (manifest.json, thesis.tex)" in capsys.readouterr().err
     assert (out / "thesis.tex").read_text() == "mine"
     (out / "thesis.tex").unlink()
+    # a name of an export's shape is not enough: the list must be one an export writes
+    (out / "thesis_p2024.npz").write_bytes(b"mine")
+    (out / "manifest.json").write_text(json.dumps({"problems": [{"file": "thesis_p2024.npz"}]}))
+    assert main(["export-qps", str(run_dir), str(out), "--force"]) == 2
+    assert (out / "thesis_p2024.npz").read_bytes() == b"mine"
+    (out / "thesis_p2024.npz").unlink()
     (out / "manifest.json").unlink()
+    (out / "README.md").write_text("mine")  # no manifest: not an export, its README is the user's
+    assert main(["export-qps", str(run_dir), str(out), "--force"]) == 2
+    assert (out / "README.md").read_text() == "mine"
+    (out / "README.md").unlink()
     os.mkfifo(out / "manifest.json")  # read without blocking, then refused as not an export's
     assert main(["export-qps", str(run_dir), str(out), "--force"]) == 2
     assert "manifest.json" in capsys.readouterr().err

@@ -17,7 +17,7 @@ from redopt.bench import load, load_run, run_suite, write_report
 from redopt.bench.results import RESULTS_FILE
 from redopt.cli import main
 from redopt.errors import ConfigError
-from redopt.files import UnsafePathError, atomic_path, inside, make_dirs, open_append, regular_file, remove
+from redopt.files import UnsafePathError, atomic_path, inside, make_dirs, open_append, open_read, remove
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "benchmarks" / "smoke.toml"
@@ -100,18 +100,18 @@ def test_every_writer_and_reader_of_the_mechanism_refuses_links(tmp_path, victim
     with pytest.raises(UnsafePathError):
         remove("dir/victim.txt", root)
     with pytest.raises(UnsafePathError):
-        regular_file("last", root, 1 << 20)
+        open_read("last", root, 1 << 20)
     with pytest.raises(UnsafePathError):
         remove("last", root)  # not even the link: redopt deletes only what it wrote
     assert victim.read_text() == "precious\n" and not (victim.parent / "new").exists()
     os.mkfifo(root / "fifo")
     with pytest.raises(UnsafePathError, match="not a regular file"):
-        regular_file("fifo", root, 1 << 20)
+        open_read("fifo", root, 1 << 20)
     with pytest.raises(UnsafePathError, match="not a regular file"):
         open_append("fifo", root)  # opened without blocking, then refused
     (root / "big").write_bytes(b"x" * 100)
     with pytest.raises(UnsafePathError, match="more than"):
-        regular_file("big", root, 99)
+        open_read("big", root, 99)
 
 
 # -- family 1: writes into a results directory follow no link ----------------------------------
@@ -360,3 +360,24 @@ def test_logs_that_ask_too_much_or_nest_too_deep_are_one_line(results, capsys):
     (run / "run.json").write_text("[" * 100_000 + "]" * 100_000)
     with pytest.raises(ConfigError, match="nested too deeply"):
         load_run(results, case_id)
+
+
+def test_a_root_named_like_one_of_its_folders_is_read_as_itself(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["bench", str(SMOKE), "--out", "runs", "--executor", "inline", "--only", "*/pinv/0", "-q"]) == 0
+    capsys.readouterr()
+    folders = list((tmp_path / "runs" / "runs").iterdir())
+    assert len(folders) == 1 and (folders[0] / "run.json").is_file()  # runs/runs/NAME, not runs/NAME
+    assert "figures/timeseries_smoke.png" in (tmp_path / "runs" / "report.md").read_text()
+    assert (tmp_path / "runs" / "figures" / "timeseries_smoke.png").is_file()
+
+
+def test_a_temporary_name_swapped_for_a_link_is_not_followed(tmp_path, victim):
+    root = tmp_path / "root"
+    root.mkdir()
+    with pytest.raises(UnsafePathError, match="replaced"), atomic_path("x.png", root) as tmp:
+        (name,) = [p.name for p in root.iterdir()]
+        (root / name).unlink()
+        (root / name).symlink_to(victim)  # swapped while it is written
+        tmp.write_bytes(b"png")
+    assert victim.read_text() == "precious\n" and not (root / "x.png").exists()

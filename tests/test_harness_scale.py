@@ -207,7 +207,7 @@ def test_a_sweep_in_parts_gives_the_table_and_report_of_one_in_one_part(tmp_path
 class _FullDisk:
     """A run log whose saving fails like a full disk."""
 
-    def save(self, directory):
+    def save(self, directory, root=None):
         raise OSError(28, "No space left on device")
 
 

@@ -110,7 +110,7 @@ def check_no_links(out: Path) -> None:
     if runs.is_dir() and not runs.is_symlink():
         with os.scandir(runs) as entries:
             for e in entries:
-                no_links(e.path, out)  # the folder itself, and its run.json and run.npz
+                no_links(Path("runs") / e.name, out)  # the folder itself, and its run.json and run.npz
 
 
 def check_out_dir(out: Path, resume: bool, force: bool) -> list[Path]:

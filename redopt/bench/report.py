@@ -443,7 +443,8 @@ def write_report(directory: str | Path, out: str | Path | None = None, reference
     }
     lines += ["## Columns", ""] + [f"- **{k}**: {v}" for k, v in defined.items()]
     lines += ["", f"Every column of results.csv: {_READING}", ""]
-    return write_text(report, "\n".join(lines), dest)
+    write_text("report.md", "\n".join(lines), dest)
+    return report
 
 
 class _Series:

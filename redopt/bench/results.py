@@ -39,7 +39,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import ConfigError
-from ..files import CONTROL, atomic_path, inside, make_dirs, open_append, plain, regular_file, remove
+from ..files import CONTROL, atomic_path, inside, make_dirs, open_append, open_read, plain, remove
 from ..limits import NAME_PATTERN
 from ..run import Run
 from .columns import COLUMNS, PANDAS_DTYPES, ROW_COLUMNS
@@ -96,7 +96,7 @@ def _empty() -> pd.DataFrame:
 
 
 def _atomic_write(path: Path, root: Path, write: Any, sync: bool = False) -> None:
-    with atomic_path(path, root) as tmp:
+    with atomic_path(os.path.abspath(path), root) as tmp:
         write(tmp)
         if sync:  # on the disk before it replaces anything: a part stands in for journal lines
             fd = os.open(tmp, os.O_RDONLY)
@@ -231,7 +231,7 @@ class ResultsStore:
 
     def _save(self, row: dict[str, Any], run: Run | None) -> None:
         if run is not None:
-            run.save(make_dirs(Path("runs") / run_folder_name(row), self.dir))
+            run.save(Path("runs") / run_folder_name(row), root=self.dir)
         if self._journal is None:
             self._journal = open_append(JOURNAL_FILE, self.dir)
         self._journal.write(json.dumps(row, default=_plain) + "\n")
@@ -294,7 +294,7 @@ class ResultsStore:
 
         _write_table(d, batches())
         for part in _parts(d):  # in the table now: a reader that saw a part finds its rows there
-            remove(part, d)
+            remove(os.path.abspath(part), d)
         with contextlib.suppress(OSError):
             remove(PARTS_DIR, d)
         remove(JOURNAL_FILE, d)
@@ -352,7 +352,7 @@ _REQUIRED = ("case_id", "scenario", "label", "status", "seed")
 
 
 def _journal_lines(path: Path) -> Iterator[dict[str, Any]]:
-    with open(regular_file(path, path.parent, MAX_JOURNAL_BYTES, "results journal"), "rb") as f:
+    with open_read(path.name, path.parent, MAX_JOURNAL_BYTES, "results journal") as f:
         for raw in f:
             try:
                 row = json.loads(raw.decode("utf-8"))
@@ -393,7 +393,8 @@ class _MovedError(Exception):
 
 def _table(path: Path, what: str) -> pd.DataFrame:
     try:
-        df = pd.read_parquet(regular_file(path, path.parent, MAX_TABLE_BYTES, what))
+        with open_read(path.name, path.parent, MAX_TABLE_BYTES, what) as f:
+            df = pd.read_parquet(f)
     except FileNotFoundError:
         raise _MovedError from None
     except ConfigError:
@@ -421,7 +422,8 @@ _JSON_TEXT = ("params", "effective_params", "perturb")
 
 
 def _json_control(text: str) -> bool:
-    """Whether a string inside the JSON ``text`` holds a control character (unreadable JSON: no)."""
+    """Whether the JSON ``text`` is not what redopt writes there: a string inside it holds a control
+    character, or it does not parse (or nests too deep)."""
 
     def walk(x: Any) -> bool:
         if isinstance(x, str):
@@ -435,7 +437,7 @@ def _json_control(text: str) -> bool:
     try:
         return walk(json.loads(text))
     except (ValueError, RecursionError):
-        return False
+        return True  # redopt writes these with json.dumps: text that does not parse is not its
 
 
 def _checked(df: pd.DataFrame, where: Path) -> pd.DataFrame:
@@ -531,7 +533,8 @@ class _Stored:
         import pyarrow.parquet as pq
 
         try:
-            return pq.ParquetFile(regular_file(self.path, self.path.parent, MAX_TABLE_BYTES, self.what))
+            f = open_read(self.path.name, self.path.parent, MAX_TABLE_BYTES, self.what)
+            return pq.ParquetFile(f)  # it closes the file when closed
         except FileNotFoundError:
             raise _MovedError from None
         except ConfigError:
@@ -628,8 +631,8 @@ def _write_table(d: Path, batches: Iterable[pd.DataFrame]) -> None:
     import pyarrow.parquet as pq
 
     schema = _schema()
-    with atomic_path(d / CSV_FILE, d) as csv_tmp:
-        with atomic_path(d / RESULTS_FILE, d) as tmp:
+    with atomic_path(CSV_FILE, d) as csv_tmp:
+        with atomic_path(RESULTS_FILE, d) as tmp:
             with pq.ParquetWriter(tmp, schema) as writer, open(csv_tmp, "w", encoding="utf-8", newline="") as csv:
                 _empty().to_csv(csv, index=False)  # the header
                 for df in batches:
@@ -689,7 +692,7 @@ class _Folders:
         if found is not None and found.is_dir():
             return found
         self.runs, self.by_id = runs, {}
-        with os.scandir(inside(runs, runs.parent)) as entries:
+        with os.scandir(inside(runs.name, runs.parent)) as entries:
             for e in entries:
                 if e.is_dir(follow_symlinks=False) or e.is_symlink():  # a link: found, then refused
                     self.by_id[e.name.rsplit("-", 1)[-1]] = Path(e.path)
@@ -712,7 +715,7 @@ def run_folder(directory: str | Path, case_id: str) -> Path:
         found = _FOLDERS.find(runs, case_id)
     if found is None:
         raise ConfigError(f"{runs}: no run folder of case {case_id!r} (runs/...-{case_id}/)")
-    return inside(found, runs)
+    return inside(found.name, runs)
 
 
 def load_run(directory: str | Path, case_id: str) -> Run:

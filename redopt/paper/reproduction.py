@@ -16,6 +16,7 @@ velocity (the largest over the joints) after t = 1 s (before it the GA settles).
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -488,11 +489,12 @@ def write_reproduction(directory: str | Path, out: str | Path | None = None, *mo
         root = Path(directory)
         no_links("reproduction", root)
         out = make_dirs("reproduction", root)
-    no_links(out, root)  # a link planted among its files is refused before any is written
+    no_links(os.path.abspath(out), root)  # a link planted among its files is refused before any is written
     lines = reproduction_text(res)
     main = res.main_reading()
     figures = paper_figures(res.only(main), out, root=root) if main is not None else []
     if len({r.preview_end for r in res.readings("straight")}) > 1:  # claim 3 against preview_end
         figures.append(save_figure(event_figure(res, "straight"), out / "events_straight.png", root, dpi=90))
     lines += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures] + [""]
-    return write_text(out / "reproduction.md", "\n".join(lines), root)
+    write_text(os.path.abspath(out / "reproduction.md"), "\n".join(lines), root)
+    return out / "reproduction.md"

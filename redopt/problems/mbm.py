@@ -163,7 +163,7 @@ def fetch(source: str | Path | None = None, progress: bool = True) -> Path:
             if not given.is_file():
                 raise ConfigError(f"mbm: --from {given}: no such file")
             if _sha256(given) == SOURCE.member_sha256:  # the archive itself
-                with atomic_path(target, target.parent) as out:
+                with atomic_path(target.name, target.parent) as out:
                     out.write_bytes(given.read_bytes())
                 return target
             sdist = given
@@ -194,7 +194,7 @@ def fetch(source: str | Path | None = None, progress: bool = True) -> Path:
             payload = data.read()
         if hashlib.sha256(payload).hexdigest() != SOURCE.member_sha256:
             raise ConfigError(f"mbm: {SOURCE.member}: sha256 is not the pinned one; nothing was kept")
-        with atomic_path(target, target.parent) as out:
+        with atomic_path(target.name, target.parent) as out:
             out.write_bytes(payload)
     return target
 

@@ -12,6 +12,7 @@ only) and a ``README.md``. Bad input is a ConfigError and nothing is written.
 from __future__ import annotations
 
 import json
+import os
 import re
 from pathlib import Path
 from typing import Any
@@ -36,7 +37,7 @@ MANIFEST = "manifest.json"
 _README = "README.md"
 _TEMPLATE = Path(__file__).with_name(TEST_SET)
 _UNSAFE = re.compile(r"[^A-Za-z0-9_-]+")
-_PROBLEM_FILE = re.compile(r"[A-Za-z0-9_-]+_p[0-9]+\.npz")
+_PROBLEM_FILE = re.compile(r"([A-Za-z0-9_-]+)_p([0-9]+)\.npz")
 """The name of an exported problem's file (:func:`_name`)."""
 
 
@@ -84,19 +85,35 @@ def _load_run(run_dir: Path) -> Run:
     return run
 
 
+def _exported(out: Path) -> set[str]:
+    """The files of the export in ``out`` by its manifest: the manifest, README, test set and the
+    problems it lists, if the list is one an export writes (``STEM_pNNNN.npz`` for N = 0, 1, ...
+    of one stem, numbered with the same width); none if there is no such manifest (the folder is
+    then not an export, and ``--force`` deletes nothing of it)."""
+    try:  # the manifest is data of whoever wrote the folder
+        manifest = json.loads(read_bytes(MANIFEST, out, 1 << 26, "export manifest"))
+        files = [str(p["file"]) for p in manifest["problems"]]
+    except (OSError, ValueError, KeyError, TypeError, RecursionError):
+        return set()
+    matches = [_PROBLEM_FILE.fullmatch(f) for f in files]
+    if not files or not all(matches):
+        return set()
+    stems = {m.group(1) for m in matches if m}
+    numbers = [m.group(2) for m in matches if m]
+    width = max(4, len(str(len(files) - 1)))
+    if len(stems) != 1 or numbers != [f"{k:0{width}d}" for k in range(len(files))]:
+        return set()
+    return {MANIFEST, _README, TEST_SET, *files}
+
+
 def _own_entries(out: Path) -> list[Path]:
     """What an earlier export wrote in ``out`` (what ``force`` deletes); ConfigError naming the
     rest if it holds anything else."""
-    listed: set[str] = set()
-    try:  # the manifest is data of whoever wrote the folder: only names an export could write count
-        manifest = json.loads(read_bytes(MANIFEST, out, 1 << 26, "export manifest"))
-        listed = {str(p["file"]) for p in manifest["problems"] if _PROBLEM_FILE.fullmatch(str(p["file"]))}
-    except (OSError, ValueError, KeyError, TypeError, RecursionError):
-        pass
+    listed = _exported(out)
     own, other = [], []
     for entry in sorted(out.iterdir()):
         name, link = entry.name, entry.is_symlink()
-        if not link and entry.is_file() and (name in (MANIFEST, _README, TEST_SET) or name in listed):
+        if not link and entry.is_file() and name in listed:
             own.append(entry)
         elif not link and entry.is_dir() and name == "__pycache__":  # qpbenchmark's import of the module
             own.append(entry)
@@ -206,7 +223,7 @@ def export_qps(run_dir: str | Path, out: str | Path, force: bool = False, source
 def _write(path: Path, root: Path, write: Any, binary: bool = False) -> None:
     """Write through a temporary file in ``path``'s folder, renamed over ``path`` (under ``root``,
     through no link: :func:`redopt.files.inside`)."""
-    with atomic_path(path, root) as tmp, open(tmp, "wb" if binary else "w") as f:
+    with atomic_path(os.path.abspath(path), root) as tmp, open(tmp, "wb" if binary else "w") as f:
         write(f)
 
 
