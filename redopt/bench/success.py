@@ -129,7 +129,13 @@ def success_figure(df: pd.DataFrame, figs: Path) -> str | None:
         t = float(x["step_time_median_s"].median() * 1e6) if "step_time_median_s" in x else float("nan")
         rate = 100 * k / n
         ax.errorbar(
-            t, rate, yerr=[[rate - 100 * low], [100 * high - rate]], fmt="o", color=f"C{i % 10}", capsize=3, label=label
+            t,
+            rate,
+            yerr=[[max(0.0, rate - 100 * low)], [max(0.0, 100 * high - rate)]],  # round-off at 0 % and 100 %
+            fmt="o",
+            color=f"C{i % 10}",
+            capsize=3,
+            label=label,
         )
     ax.set(
         xscale="log",
