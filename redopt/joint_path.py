@@ -22,7 +22,7 @@ from .errors import ShapeError, ValueRangeError
 from .robot import Robot, freeze
 from .trajectory import HandPath
 
-__all__ = ["JointPath", "segment_knots"]
+__all__ = ["JointPath", "JointOrientation", "segment_knots"]
 
 Array = NDArray[np.float64]
 
@@ -86,4 +86,24 @@ class JointPath(HandPath):
     def derivative(self, s: Array) -> Array:
         q, dq = self.configuration(s), self.configuration_derivative(s)
         J = self.robot.hand_jacobian(q)
+        return np.einsum("...ij,...j->...i", J, dq)
+
+
+@dataclass(frozen=True)
+class JointOrientation:
+    """A pose task's target rotation along a :class:`JointPath`: the hand's own rotation at q(s),
+    so that the certified configurations track the pose exactly (the ``rotation`` and ``rate``
+    of :class:`redopt.orientation.OrientationPath`)."""
+
+    path: JointPath
+
+    def rotation(self, s: Any) -> Array:
+        """R_n(q(s)) (..., 3, 3)."""
+        return self.path.robot.hand_pose(self.path.configuration(s))[..., :3, :3]
+
+    def rate(self, s: Any) -> Array:
+        """The hand's world angular velocity per unit s (..., 3): the angular rows of the hand
+        Jacobian times dq/ds."""
+        q, dq = self.path.configuration(s), self.path.configuration_derivative(s)
+        J = self.path.robot.hand_jacobian(q, rows="pose")[..., 3:, :]
         return np.einsum("...ij,...j->...i", J, dq)

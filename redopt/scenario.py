@@ -32,7 +32,7 @@ from .errors import ConfigError, RedoptError, UnknownNameError, ValueRangeError,
 from .geometry import MAX_BODIES, MAX_DISTANCE, MAX_SIZE, SHAPES, Body, World
 from .geometry.motion import MAX_SPEED, MAX_TURN_RATE, Motion
 from .ik import solve_task
-from .joint_path import JointPath
+from .joint_path import JointOrientation, JointPath
 from .orientation import OrientationPath
 from .perturb import Perturbation, instance, read_perturbation
 from .plant import PLANT_KEYS, Plant, make_plant, read_plant_table
@@ -418,11 +418,18 @@ def _trajectory(t: Table, robot: Robot | None = None, q0: Array | None = None, a
                 raise t.out_of_range("points", f"expected at most {MAX_WAYPOINTS} points, got {len(pts)}")
             rows = [_point(Table({"p": p}, t.source, f"path.points[{i}]", ("p",)), "p") for i, p in enumerate(pts)]
             path = Waypoints(tuple(as_point(r, "points") for r in rows))
+        if robot is not None and isinstance(path, JointPath):  # a pose along a joint path: the hand's own
+            for key in ("orientation_rpy_deg", "orientation_s"):
+                if t.has(key):
+                    raise t.error(key, 'a joints path gives the hand its rotation: leave it out (type = "joints")')
+            orientation: Any = JointOrientation(path)
+        else:
+            orientation = _orientation(t, robot, q0) if robot is not None and q0 is not None else None
         traj = Trajectory(
             path,
             t.number("duration", positive=True, maximum=MAX_DURATION, unit="s"),
             t.string("scaling", "quintic", SCALINGS),  # type: ignore[arg-type]
-            _orientation(t, robot, q0) if robot is not None and q0 is not None else None,
+            orientation,
         )
     except ConfigError:
         raise

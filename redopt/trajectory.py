@@ -130,8 +130,9 @@ class Trajectory:
     path: HandPath
     duration: float
     scaling: Literal["quintic", "linear"] = "quintic"
-    orientation: OrientationPath | None = None
-    """The hand's target rotation along the path (a pose task), or None (a position task)."""
+    orientation: OrientationPath | Any = None
+    """The hand's target rotation along the path (a pose task: anything with ``rotation(s)`` and
+    ``rate(s)``, e.g. an OrientationPath or a JointOrientation), or None (a position task)."""
 
     def __post_init__(self) -> None:
         require_positive(self.duration, "duration")

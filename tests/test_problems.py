@@ -352,3 +352,28 @@ def test_the_fetched_set_reads_whole():
         assert p.goal and p.start
     assert all(n > 0 for n in counts.values())
     assert json.dumps(counts)  # every family has bodies
+
+
+def test_a_pose_task_along_a_joint_path_takes_the_hands_own_rotation():
+    from scipy.spatial.transform import Rotation
+
+    waypoints = [[0, -45, 0, -135, 0, 90, 45], [30, -20, 10, -100, 20, 100, 60], [60, -10, 0, -90, 0, 120, 45]]
+    sc = scenario_from_dict({**_joint_scenario(waypoints, 6.0), "task": "pose"})
+    traj, path = sc.trajectory, sc.trajectory.path
+    t, e = np.linspace(0.1, 5.9, 30), 1e-6
+    np.testing.assert_allclose(
+        traj.rotation(t), sc.robot.hand_pose(path.configuration(traj.parameter(t)[0]))[..., :3, :3]
+    )
+    R0, R1 = traj.rotation(t), traj.rotation(t + e)
+    rates = np.array([Rotation.from_matrix(b @ a.T).as_rotvec() / e for a, b in zip(R0, R1, strict=True)])
+    np.testing.assert_allclose(traj.angular_velocity(t), rates, atol=1e-5)
+    m = redopt.metrics(redopt.simulate(sc, redopt.registry.make("certificate")))
+    assert m["success"] == 1 and m["orientation_max_rad"] < 1e-4
+    with pytest.raises(ConfigError, match="gives the hand its rotation"):
+        scenario_from_dict(
+            {
+                **_joint_scenario(waypoints, 6.0),
+                "task": "pose",
+                "path": {"type": "joints", "q_deg": waypoints, "duration": 6.0, "orientation_rpy_deg": [180, 0, 0]},
+            }
+        )
