@@ -156,7 +156,7 @@ class Run:
         base = d if root is None else Path(root)
         try:
             text = read_bytes(os.path.abspath(d / "run.json"), base, MAX_RUN_BYTES, "run.json").decode("utf-8")
-            with open_read(os.path.abspath(d / "run.npz"), base, MAX_RUN_BYTES, "run.npz") as f, np.load(f) as z:
+            with open_read(os.path.abspath(d / "run.npz"), base, MAX_RUN_BYTES, "run.npz") as npz, np.load(npz) as z:
                 if not hasattr(z, "zip"):
                     raise ConfigError(f"{d / 'run.npz'}: not an .npz archive of arrays")
                 size = _npz_bytes(z)
