@@ -45,6 +45,8 @@ def _demo(args: argparse.Namespace) -> int:
     """Print the PA10's hand position, omega and AMSI along a joint-space motion."""
     from . import amsi, omega, pa10
 
+    if not 2 <= args.steps <= 10_000:
+        raise ValueRangeError(f"--steps: expected a whole number from 2 to 10000, got {args.steps}")
     robot = pa10()
     deg = np.pi / 180
     q0 = np.array([0, 30, 0, 60, 0, 45, 0]) * deg

@@ -230,6 +230,10 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
     h = top.number("h", 0.03, positive=True, minimum=H_RANGE[0], maximum=H_RANGE[1], unit="s")
     kp = top.number("kp", 10.0, nonnegative=True, maximum=MAX_KP, unit="1/s")
     window = top.number("window", np.inf, positive=True) if top.has("window") else np.inf
+    if window < h:
+        raise top.out_of_range(
+            "window", f"expected at least one control period h = {h:g} s (the next target is seen then), got {window:g}"
+        )
     preview_end = top.string("preview_end", "hold", PREVIEW_END)
     trajectory = _trajectory(
         top.sub(
@@ -523,6 +527,10 @@ def _body(data: Any, source: str, index: int, duration: float = MAX_DURATION) ->
     return Body.from_rpy(name, shape, position, rpy, role, motion, visible_from)  # type: ignore[arg-type]
 
 
+_SPEED_SAMPLES = 2001
+"""Times at which a body's own path is checked against the speed bound."""
+
+
 def _motion(t: Table, duration: float) -> Motion | None:
     """A body's motion: ``velocity = [vx, vy, vz]`` [m/s] or ``path = { ... }`` (a hand path's
     table, with ``start_time`` [s] when it starts), and ``angular_velocity_deg`` [deg/s]."""
@@ -551,7 +559,14 @@ def _motion(t: Table, duration: float) -> Motion | None:
             "path",
             ("type", "start", "end", "center", "radius", "start_deg", "end_deg", "points", "duration", "scaling"),
         )
-        return Motion(path=_trajectory(path_table), start=start, angular_velocity=omega)  # type: ignore[arg-type]
+        path = _trajectory(path_table)
+        times = np.linspace(0.0, path.duration, _SPEED_SAMPLES)
+        fastest = float(np.max(np.linalg.norm(path.velocity(times), axis=-1)))
+        if fastest > MAX_SPEED:
+            raise t.out_of_range(
+                "path", f"expected a body moving at most {MAX_SPEED:g} m/s, got {fastest:.4g} m/s at its fastest"
+            )
+        return Motion(path=path, start=start, angular_velocity=omega)  # type: ignore[arg-type]
     if spin is not None:
         return Motion(velocity=(0.0, 0.0, 0.0), angular_velocity=omega)  # type: ignore[arg-type]
     return None

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from redopt.cli import main
 
 
@@ -43,3 +45,10 @@ def test_list_and_demo(capsys):
     assert "straight" in out and "cluttered" in out and "gain : number = 200.0" in out
     assert main(["demo", "--steps", "3"]) == 0
     assert "8.933e-03" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("steps", ["-3", "0", "1", "10000000000"])
+def test_demo_steps_out_of_range_is_one_line(steps, capsys):
+    assert main(["demo", "--steps", steps]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--steps: expected a whole number from 2 to 10000" in err[0]

@@ -330,6 +330,11 @@ def test_bad_body_path_fields_name_the_path_field():
         ({"type": "segment", "start": [0, 0, 1], "end": [0, 0, 1.5], "duration": -1}, "bodies[1].path.duration"),
         ({"type": "waypoints", "points": [[0, 0, 1]] * 1001, "duration": 1}, "bodies[1].path.points: expected at most"),
         ({"type": "segment", "start": [0, 0, 1], "end": [0, 0, 1.5], "duration": 1, "t": 2}, "in bodies[1].path"),
+        # 2000 m/s along a path of its own: the bound a constant velocity has (10 m/s) holds here too
+        (
+            {"type": "segment", "start": [0, 0, 1], "end": [50, 0, 1], "duration": 0.025},
+            "bodies[1].path: expected a body moving at most 10 m/s",
+        ),
     ]:
         body["path"] = path
         with pytest.raises(ConfigError) as e:

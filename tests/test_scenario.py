@@ -65,3 +65,15 @@ def test_unknown_scenario_name_lists_shipped():
 def test_start_as_is_keeps_q0(tmp_path):
     sc = load_scenario(_write(tmp_path, GOOD.replace("h = 0.03", 'h = 0.03\nstart = "as_is"')))
     np.testing.assert_allclose(sc.q0, sc.q0_given)
+
+
+def test_a_window_shorter_than_a_period_is_refused_at_load():
+    from redopt.config import read_toml
+    from redopt.errors import ConfigError
+    from redopt.scenario import scenario_file, scenario_from_dict
+
+    data = read_toml(scenario_file("straight"))
+    for window in (0.001, 0.015, 0.029):
+        with pytest.raises(ConfigError, match="window: expected at least one control period"):
+            scenario_from_dict({**data, "window": window}, "w.toml")
+    assert scenario_from_dict({**data, "window": 0.03}, "w.toml").window == 0.03
