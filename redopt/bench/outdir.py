@@ -35,11 +35,11 @@ def own_entries(out: Path) -> list[Path]:
         name = entry.name
         if entry.is_dir() and not entry.is_symlink() and name in _OWN_DIRS:
             kinds = _OWN_DIRS[name]
-            inside = sorted(entry.iterdir())
+            contents = sorted(entry.iterdir())
             if name == "runs":
-                stray = [f for f in inside if not _run_folder(f)]
+                stray = [f for f in contents if not _run_folder(f)]
             else:
-                stray = [f for f in inside if kinds and not (_plain_file(f) and (f.suffix in kinds or _temporary(f)))]
+                stray = [f for f in contents if kinds and not (_plain_file(f) and (f.suffix in kinds or _temporary(f)))]
             if stray:
                 other.extend(stray)
             else:
