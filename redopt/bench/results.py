@@ -405,9 +405,10 @@ def _table(path: Path, what: str) -> pd.DataFrame:
     if missing:
         raise ConfigError(f"{path}: not a redopt results table (no column {', '.join(missing)})")
     try:
-        return _typed(df)
+        typed = _typed(df)
     except (TypeError, ValueError) as e:
         raise ConfigError(f"{path}: not a redopt results table ({e})") from e
+    return _checked(typed, path)
 
 
 _CASE_ID = r"[0-9a-f]{16}"
@@ -673,7 +674,7 @@ def load(directory: str | Path) -> pd.DataFrame:
         raise ConfigError(f"{directory}: no {RESULTS_FILE} here; run `redopt bench SUITE --out {directory}` first")
     for _ in range(10):
         try:
-            return _checked(_read(d), d)
+            return _read(d)  # each file's rows checked as read (_table, _journal)
         except _MovedError:  # a writer moved rows while we read: read again
             continue
     raise ConfigError(f"{directory}: its results kept changing while they were read; try again")
