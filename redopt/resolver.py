@@ -110,7 +110,7 @@ class Observation:
                 f"target_at: time {late:.3f} s is beyond the visibility window "
                 f"({self.window} s after t = {self.t:.3f} s)"
             )
-        return self._trajectory.position(t), self._trajectory.velocity(t)
+        return self._trajectory.state(t)
 
     def orientation_at(self, t: float | Array) -> tuple[Array, Array]:
         """(R_d(t'), omega_d(t')) of a pose task for t' <= t + window, a time or an array of times

@@ -161,6 +161,11 @@ class Trajectory:
         s, ds = self._s(t)
         return self.path.derivative(s) * ds[..., None]
 
+    def state(self, t: Any) -> tuple[Array, Array]:
+        """(r_d(t), dr_d/dt) [m, m/s]: :meth:`position` and :meth:`velocity` from one time scaling."""
+        s, ds = self._s(t)
+        return self.path.position(s), self.path.derivative(s) * ds[..., None]
+
     def rotation(self, t: Any) -> Array:
         """R_d(t), the target hand rotation, shape t.shape + (3, 3) (ValueError without an orientation)."""
         if self.orientation is None:

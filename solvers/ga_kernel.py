@@ -28,7 +28,7 @@ from redopt import symbolic
 from redopt.amsi_kernel import _cholesky_inverse, amsi_expressions, robot_key
 from redopt.amsip import PotentialOptions, amsip_from_distances, amsip_symbolic
 from redopt.compiled import FastFunction, fast
-from redopt.geometry.kernel import _pair_function, pair_kinds
+from redopt.geometry.clearance_kernel import body_values, pair_distances
 from redopt.manipulability import DAMPING_EPS, amsi
 
 if TYPE_CHECKING:
@@ -61,44 +61,6 @@ def repair_expressions(robot: Robot, q: Any, target: Any, params: Any, iteration
         scale = ca.fmax(1.0, ca.mmax(ca.fabs(dq)) / max_step)
         q = ca.if_else(err >= tol, ca.fmin(ca.fmax(q + dq / scale, lower), upper), q)
     return q, err
-
-
-def _body_values(world: World) -> Array:
-    """The bodies' rotations, centres and shape parameters as the kernel reads them (per kind:
-    rotations side by side, centres, parameters, each column-major)."""
-    values = []
-    for ks in pair_kinds(world).values():
-        bodies = [world.bodies[world.pairs[k][1]] for k in ks]
-        values += [
-            np.hstack([np.asarray(b.rotation, dtype=float) for b in bodies]).ravel(order="F"),
-            np.array([b.position for b in bodies], dtype=float).T.ravel(order="F"),
-            np.array([b.shape.params for b in bodies], dtype=float).T.ravel(order="F"),
-        ]
-    return np.concatenate(values) if values else np.zeros(0)
-
-
-def _distances(world: World, ends: list[tuple[Any, Any]], bodies: Any) -> Any:
-    """MX signed distances (K x 1) [m] of every pair (the geometry kernel's pair functions: a closed
-    form where it is exact, else the golden-section search) from the link segments' ends (world
-    frame) and the bodies' data (MX, as :func:`_body_values` lays them out)."""
-    robot = world.robot
-    per_pair: list[Any] = [None] * len(world.pairs)
-    at = 0
-    for kind, ks in pair_kinds(world).items():
-        n_params = len(world.bodies[world.pairs[ks[0]][1]].shape.params)
-        count = len(ks)
-        R = ca.reshape(bodies[at : at + 9 * count], 3, 3 * count)
-        at += 9 * count
-        c = ca.reshape(bodies[at : at + 3 * count], 3, count)
-        at += 3 * count
-        p = ca.reshape(bodies[at : at + n_params * count], n_params, count)
-        at += n_params * count
-        pair = _pair_function(kind, n_params, full=False)
-        for j, k in enumerate(ks):
-            li = world.pairs[k][0]
-            start, end = ends[li]
-            per_pair[k] = pair(start, end, R[:, 3 * j : 3 * j + 3], c[:, j], p[:, j], robot.links[li].radius)
-    return ca.vertcat(*per_pair) if per_pair else ca.MX(0, 1)
 
 
 def _linear_jacobian(robot: Robot, T: list[Any]) -> Any:
@@ -135,7 +97,7 @@ class GAKernel:
         self.robot, self.world, self.batch, self.potential = robot, world, int(batch), potential
         self._params = np.zeros(5)
         self._f: FastFunction
-        self._bodies = _body_values(world)
+        self._bodies = body_values(world)
         links = [(li, lk.start, lk.end, lk.radius, lk.points) for li, lk in enumerate(robot.links)]
         structure = [
             (li, type(world.bodies[bi].shape).kind, len(world.bodies[bi].shape.params)) for li, bi in world.pairs
@@ -165,7 +127,7 @@ class GAKernel:
         B = ca.MX.sym("bodies", len(self._bodies))
         q_m, err_m, a_m, bound_m, ends_m = core(Q, T, Pm)
         link_ends = [(ends_m[6 * li : 6 * li + 3], ends_m[6 * li + 3 : 6 * li + 6]) for li in range(L)]
-        distance = _distances(world, link_ends, B)
+        distance = pair_distances(world, link_ends, B)
         fit_m, ok_m = score(q_m, err_m, a_m, distance, Pm)
         f = ca.Function(
             f"ga_kernel_{robot_key(robot)}",

@@ -42,6 +42,7 @@ from solvers.qp.daqp_backend import DAQPBackend
 from solvers.qp.hand_task import HandTask
 from solvers.qp.joint_dampers import JointDampers
 from solvers.qp.osqp_backend import OSQPBackend
+from solvers.qp.period_guard import Check, PeriodGuard
 from solvers.qp.problem import Problem
 from solvers.qp.qpsolvers_backend import QpsolversBackend
 from solvers.qp.redundancy_objective import RedundancyObjective
@@ -134,6 +135,11 @@ class QP(Resolver):
         high=100.0,
         low_open=True,
     )
+    guard: bool = setting(
+        "Check each period's RK4 stages against the safety distance and correct the command "
+        "(solvers/qp/period_guard.py): tightened rows, then a held, scaled-back q_dot",
+        default=True,
+    )
     hold: bool = setting(
         "Hold the QP's q_dot over the period (true), or (false) re-apply its task velocity at the RK4 stages: "
         "q_dot* + J^+ (r_dot_ref - delta - J q_dot*), the QP's own command at t with the hand feedback kept",
@@ -183,6 +189,8 @@ class QP(Resolver):
         self._vmax = robot.velocity_limit.copy()
         self._vmin = -self._vmax
         self._fallbacks = 0
+        self._guard = PeriodGuard(world, self.safety_distance) if self.guard and self.collisions and K else None
+        self._d0, self._gradient = np.zeros(K), np.zeros((K, n))
 
     # -- each period --------------------------------------------------------------------------
     def problem(self, obs: Observation) -> Problem:
@@ -199,6 +207,9 @@ class QP(Resolver):
                 p[0] = lam2
                 geo = kernel(q, poses, p)
                 p[0] = 0.0
+        if self._guard is not None:
+            self._d0[:] = geo.distance
+            self._gradient[:] = geo.distance_gradient
         J = terms["task_rows"]  # the task rows of the 6-row hand Jacobian (m, n)
         self._objective.compute(q, terms["index_gradient"])
         self._task.compute(obs, J, geo.hand, geo.rotation)
@@ -208,21 +219,53 @@ class QP(Resolver):
         return self._problem
 
     def step(self, obs: Observation) -> Command:
-        q, n = obs.q, self._n
         problem = self.problem(obs)
         x, status = self._backend.solve(problem)
-        info = {"qp_fallback": 0, "qp_active_collisions": int(np.count_nonzero(problem.active)), "qp_slack_norm": 0.0}
+        info = {
+            "qp_fallback": 0,
+            "qp_active_collisions": int(np.count_nonzero(problem.active)),
+            "qp_slack_norm": 0.0,
+            "qp_guard_resolves": 0,
+            "qp_guard_scale": 1.0,
+            "qp_status": status,
+        }
+        command = self._command(obs, x, info)
+        if self._guard is not None:
+            held, info["qp_guard_resolves"], info["qp_guard_scale"] = self._guard.guarded(
+                obs,
+                command.law,
+                command.evaluate(obs.t, obs.q),
+                self._d0,
+                lambda check: self._resolve(obs, check, info),
+            )
+            if held is not None:  # corrected: held, so that the states checked are the states visited
+                command = Command(qdot=held, info=info)
+        self._fallbacks += int(info["qp_fallback"])
+        info["qp_fallbacks_total"] = self._fallbacks
+        return command
+
+    def _resolve(self, obs: Observation, check: Check, info: dict[str, float]) -> np.ndarray | None:
+        """The guard's step 2: the problem's rows tightened where ``check`` falls short, solved
+        again; the new q_dot (clipped), or None when the solve fails."""
+        problem = self._problem
+        PeriodGuard.tighten(check, self._d0, self._gradient, obs.h, problem.G, problem.h, problem.active)
+        x, info["qp_status"] = self._backend.solve(problem)
         if x is None:
-            self._fallbacks += 1
-            l = problem.l
+            return None
+        info["qp_slack_norm"] = math.sqrt(float(x[self._n :] @ x[self._n :]))
+        return np.minimum(np.maximum(x[: self._n], self._vmin), self._vmax)
+
+    def _command(self, obs: Observation, x: np.ndarray | None, info: dict[str, float]) -> Command:
+        """The command of the QP's solution x (None: the fallback), its counts in ``info``."""
+        q, n = obs.q, self._n
+        if x is None:
+            l = self._problem.l
             qdot = ResolvedRateLaw(obs, self._kp, lambda t, qq: l)(obs.t, q)
-            info["qp_fallback"] = 1
+            info["qp_fallback"], info["qp_slack_norm"] = 1, 0.0
         else:
             qdot = x[:n]
             slack = x[n:]
-            info["qp_slack_norm"] = math.sqrt(float(slack @ slack))
-        info["qp_fallbacks_total"] = self._fallbacks
-        info["qp_status"] = status
+            info["qp_fallback"], info["qp_slack_norm"] = 0, math.sqrt(float(slack @ slack))
         qdot = np.minimum(np.maximum(qdot, self._vmin), self._vmax)  # a fresh array
         if self.hold or x is None:
             return Command(qdot=qdot, info=info)
