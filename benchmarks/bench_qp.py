@@ -4,7 +4,8 @@ objective off (the plain position task with joint limits that pink and mink solv
 
 Run: ``python benchmarks/bench_qp.py``. Goals: median under 250 us on `cluttered` for the default
 backend; on the plain task no slower than pink or mink (docs/resolvers.md, The QP resolver, has
-their figure and this script's).
+their figure and this script's). Last, the period guard's cost: DAQP on `cluttered` and `crossing`
+with the guard on (the default) and off, interleaved over 3 rounds, and their ratio.
 """
 
 from __future__ import annotations
@@ -47,6 +48,15 @@ def main() -> None:
         ]
         cells = [f"{np.median(t) * 1e6:6.0f} / {np.percentile(t, 95) * 1e6:6.0f} ({fb})" for t, fb in cases]
         print(f"{backend:10s} | " + " | ".join(f"{c:>24s}" for c in cells) + f"   ({time.perf_counter() - t0:.1f} s)")
+    print("the period guard (daqp, law), median step [us] over 3 interleaved rounds: on / off = ratio")
+    for scene in ("cluttered", "crossing"):
+        on: list[np.ndarray] = []
+        off: list[np.ndarray] = []
+        for _ in range(3):
+            on.append(step_times(scene)[0])
+            off.append(step_times(scene, guard=False)[0])
+        a, b = float(np.median(np.concatenate(on))), float(np.median(np.concatenate(off)))
+        print(f"{scene:10s} | {a * 1e6:6.0f} / {b * 1e6:6.0f} = {a / b:.2f}")
 
 
 if __name__ == "__main__":

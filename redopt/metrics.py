@@ -28,6 +28,11 @@ __all__ = ["metrics", "Metric", "METRICS", "METRIC_NAMES", "body_scores", "SUCCE
 Kind = Literal["str", "int", "float"]
 
 
+SLACK_INFO = "clearance_slack"
+"""The ``Command.info`` name under which a resolver logs the largest slack [m] it gave a
+clearance constraint in a period (the ``slack_steps`` metric counts the periods above 1e-6 m)."""
+
+
 @dataclass(frozen=True)
 class _Log:
     """What several metrics share, computed once per run."""
@@ -241,6 +246,13 @@ METRICS: tuple[Metric, ...] = (
         "int",
         "periods in which a joint position or speed limit acted",
         lambda s: int(np.sum(s.run["limit_hit"])),
+    ),
+    Metric(
+        "slack_steps",
+        "int",
+        f"periods whose command softened a clearance constraint: the resolver's logged info "
+        f"{SLACK_INFO!r} above 1e-6 m (the MPC's slacks; 0 for a resolver that logs none)",
+        lambda s: int(np.sum(np.asarray(s.run.arrays.get(f"info/{SLACK_INFO}", np.zeros(0))) > 1e-6)),
     ),
     Metric(
         "step_time_median_s",

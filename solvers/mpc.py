@@ -3,8 +3,17 @@
 State q [rad], control u = q_dot [rad/s], N steps of length dt (a multiple of h) [s]::
 
     min  sum_k  w_track |r(q_k) - r_d(t + k dt)|^2 - w_index I(q_k) + w_u |u_k|^2 + w_du |u_k - u_{k-1}|^2
+                + rho_1 sum S + rho_2 |S|^2
     s.t. q_{k+1} = q_k + dt u_k,  q_0 = q(t),  joint limits on q_k,  speed limits on u_k,
-         d_p(q_k) ~ d_p(q^_k) + grad d_p(q^_k) (q_k - q^_k) >= d_s   for pairs within d_i at q^_k
+         d_p(q_k) ~ d_p(q^_k) + grad d_p(q^_k) (q_k - q^_k) + S_pk >= d_s,  S >= 0,
+         for pairs within d_i at q^_k
+
+The clearance rows can be soft (``soft_clearance``; by default with ``solver="rti"``): a slack
+S_k >= 0 per stage, shared by the stage's rows (S_pk = S_k above), under an exact L1 penalty rho_1
+(above the rows' multipliers they hold exactly whenever they can; the penalty falls on each
+stage's largest violation) and a small quadratic term rho_2, so that a feasible point always
+exists; ``Command.info`` ``clearance_slack`` logs the plan's largest slack [m] (the
+``slack_steps`` metric).
 
 A pose task (``Robot.orientation_rows``) adds the orientation residual of each stage,
 ``+ w_orientation |R(q_k) - R_d(t + k dt)|_F^2 / 2`` (the chordal distance, 2 (1 - cos theta) of the
@@ -33,7 +42,11 @@ full steps oscillated; the solution is the same, the iterates fewer), warm-start
 shifted plan and its multipliers (barrier mu_init 1e-5; MUMPS without its scaling).
 ``early_stop`` ends a solve at IPOPT's "acceptable" level (tol 1e-4) once the dynamics and
 constraints hold to 1e-9: a truncated, real-time solve. ``solver="sqpmethod"``: CasADi's SQP with
-its active-set QP solver qrqp and the same Gauss-Newton Hessian. ``compile=True`` (the default)
+its active-set QP solver qrqp and the same Gauss-Newton Hessian. ``solver="rti"``: the real-time
+iteration (Diehl et al.): ``rti_iterations`` (1) full SQP steps per period from the shifted plan,
+each one sparse QP of the Gauss-Newton model (positive semi-definite: the index enters through
+its gradient only) solved by ProxQP (docs/resolvers.md compares the QP solvers); its iterate is
+applied unless a QP failed; ``hessian_damping`` defaults to 1 there. ``compile=True`` (the default)
 compiles the NLP's functions to C (``redopt.compiled``: once per robot, horizon and pair structure,
 cached per machine, announced on stderr); the weights are NLP parameters, so perturbed instances of
 a scene and a grid over the weights share one compile. ``compile=False``: CasADi's virtual machine.
@@ -42,6 +55,9 @@ of its arguments.
 A solve that fails, or is stopped by ``time_limit`` (off by default: a wall-clock limit makes
 results depend on the machine's load), applies the shifted previous plan's next control (or, at
 the first step, the damped pseudo-inverse tracking step) and is counted in ``Command.info``.
+Every period's control then passes the period guard (``redopt.period_guard``, ``guard``): where
+the states RK4 visits under it would fall below d_s (or deeper, for a link already inside), it is
+scaled back, to a stop at worst, so that a fallback stops or holds instead of driving on.
 
 ``MPC.reset`` builds the NLP in named parts: ``_variables``, ``_objective``, ``_dynamics``,
 ``_clearance``, then ``_solver_options``, ``_hessian_options``, ``_build_solver`` and ``_bounds``.
@@ -66,6 +82,7 @@ from redopt.amsip_gradient import potential_groups
 from redopt.compiled import FastFunction, compiled_nlpsol, warn_uncompiled
 from redopt.errors import ConfigError, ShapeError, UnknownNameError
 from redopt.geometry import GeometryKernel
+from redopt.period_guard import PeriodGuard
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import Command, Observation, Resolver, setting
 from redopt.robot import Robot
@@ -128,14 +145,18 @@ SOLVER_OPTIONS: dict[str, dict[str, Any]] = {
 }
 """Per solver, the ``solver_options`` keys a user may set and their kinds."""
 _MAX_OPTION_INT = 10**7
+_PLUGIN = {"ipopt": "ipopt", "sqpmethod": "sqpmethod", "rti": "sqpmethod"}  # a solver setting's nlpsol plugin
+# an RTI step's iterate is its answer (a step too small to take: converged)
+_RTI_ACCEPTED = ("Solve_Succeeded", "Maximum_Iterations_Exceeded", "Search_Direction_Becomes_Too_Small")
 
 
 class _Symbols(NamedTuple):
     """The NLP's CasADi symbols: decision variables X, U; parameters q(t), the previous control,
     the targets R and the linearisation (D, G about Xbar; DL, GL of the potential's links); for a
     pose task the target rotations RD (9, N), each column a rotation flattened column-major; the
-    weights W (w_track, w_index, w_orientation, w_u, w_du, and the Hessian's damping lambda),
-    parameters so that a grid over them shares one compiled NLP."""
+    weights W (w_track, w_index, w_orientation, w_u, w_du, the Hessian's damping lambda, and the
+    clearance slacks' penalties rho_1, rho_2), parameters so that a grid over them shares one
+    compiled NLP; the clearance rows' slacks S (K, N) >= 0 (None with hard rows or no rows)."""
 
     X: Any
     U: Any
@@ -149,6 +170,7 @@ class _Symbols(NamedTuple):
     GL: Any
     RD: Any = None
     W: Any = None
+    S: Any = None
 
 
 def orientation_residual(R: Any, R_d: Any, rows: tuple[int, ...] = (0, 1, 2)) -> Any:
@@ -294,18 +316,46 @@ class MPC(Resolver):
         low_open=True,
     )
     safety_distance: float = setting("d_s (< influence_distance)", default=0.005, unit="m", low=0.0, high=10.0)
-    solver: Literal["ipopt", "sqpmethod"] = setting(
-        '"ipopt" or "sqpmethod" (see the module docstring)', default="ipopt"
+    soft_clearance: bool | None = setting(
+        "Soften the clearance rows with a slack S_k >= 0 per stage under an exact L1 penalty (a feasible point "
+        "always exists; the rows hold exactly whenever they can); false: hard rows; none: soft with rti, hard "
+        "with ipopt and sqpmethod (an interior point warm-started at the slacks' bounds takes several times the "
+        "iterations: docs/resolvers.md)",
+        default=None,
+    )
+    slack_penalty: float = setting(
+        "rho_1, the slacks' L1 weight (exact above the rows' multipliers)",
+        default=1e5,
+        unit="per m",
+        low=0.0,
+        high=1e12,
+        low_open=True,
+    )
+    slack_quadratic: float = setting("rho_2, the slacks' quadratic weight", default=1e5, unit="per m^2", low=0.0, high=1e12)
+    guard: bool = setting(
+        "Check each period's first control against the safety distance (redopt/period_guard.py) and scale it back "
+        "where it would fall short: the fallback of a failed solve stops or holds instead of driving on",
+        default=True,
+    )
+    solver: Literal["ipopt", "sqpmethod", "rti"] = setting(
+        '"ipopt", "sqpmethod" or "rti" (real-time iteration; see the module docstring)', default="ipopt"
+    )
+    rti_iterations: int = setting(
+        'SQP iterations per period of solver "rti" (each one QP on the model linearised at the last iterate)',
+        default=1,
+        low=1,
+        high=100,
     )
     max_iter: int = setting("Iteration limit of the solver", default=100, low=1, high=100_000)
     hessian: Literal["gauss-newton", "exact", "limited-memory"] = setting(
         'The NLP\'s Hessian: "gauss-newton", "exact" or "limited-memory" (docs/resolvers.md compares them)',
         default="gauss-newton",
     )
-    hessian_damping: float = setting(
+    hessian_damping: float | None = setting(
         "lambda, Levenberg-Marquardt damping added to the Gauss-Newton Hessian on the stage configurations "
-        "X_1..X_N (changes the solver's path, not the solution; docs/resolvers.md)",
-        default=0.03,
+        "X_1..X_N (changes the solver's path, not the solution; docs/resolvers.md); none: 0.03 for ipopt and "
+        "sqpmethod, 1 for rti (whose one full step per period it regularises)",
+        default=None,
         unit="per rad^2",
         low=0.0,
         high=1e6,
@@ -336,7 +386,7 @@ class MPC(Resolver):
     def check_settings(self) -> None:
         super().check_settings()
         require_less(self, "safety_distance", "influence_distance")
-        self.solver_options = check_solver_options(self.solver_options, self.solver)
+        self.solver_options = check_solver_options(self.solver_options, _PLUGIN[self.solver])
 
     # -- build once -----------------------------------------------------------------------------
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
@@ -345,6 +395,8 @@ class MPC(Resolver):
         robot, world = scenario.robot, scenario.world
         n, N, K = robot.dof, self.horizon, len(world.pairs)
         self._n, self._N, self._K = n, N, K
+        soft = self.solver == "rti" if self.soft_clearance is None else self.soft_clearance
+        self._soft = bool(self.collisions and K and soft)
         self._dt = self.steps_per_interval * scenario.h
         self._potential_links(scenario)
         # distances and their gradients at all N stages in one compiled call
@@ -362,7 +414,7 @@ class MPC(Resolver):
         if orientations:  # a pose task: its own NLP (and compiled code), position tasks' untouched
             cost = cost + v.W[2] * ca.sumsqr(ca.vertcat(*orientations))
         g = self._dynamics(v) + self._clearance(v)
-        w = ca.veccat(v.X, v.U)
+        w = ca.veccat(v.X, v.U, *([v.S] if v.S is not None else []))
         p = ca.veccat(v.x0, v.u_prev, v.R, v.Dlin, v.Glin, v.Xbar, v.DL, v.GL, *([v.RD] if self._pose else []), v.W)
         gg = ca.vertcat(*g)
         nlp = {"x": w, "f": cost, "g": gg, "p": p}
@@ -374,6 +426,7 @@ class MPC(Resolver):
         self._nlp = FastFunction(self._solve, compiled=self._compiled)
         self._bounds(robot)
         self._weights = self.weights
+        self._guard = PeriodGuard(world, self.safety_distance) if self.guard and K else None
         self._reset_plan(scenario)
 
     def _potential_links(self, scenario: Scenario) -> None:
@@ -412,11 +465,12 @@ class MPC(Resolver):
         Dlin, Glin, Xbar = ca.MX.sym("D", K, N), ca.MX.sym("G", K * n, N), ca.MX.sym("Xbar", n, N)
         DL, GL = ca.MX.sym("DL", L, N), ca.MX.sym("GL", L * n, N)
         RD = ca.MX.sym("RD", 9, N) if self._pose else None
-        return _Symbols(X, U, x0, u_prev, R, Dlin, Glin, Xbar, DL, GL, RD, ca.MX.sym("W", 6))
+        S = ca.MX.sym("S", 1, N) if self._soft else None
+        return _Symbols(X, U, x0, u_prev, R, Dlin, Glin, Xbar, DL, GL, RD, ca.MX.sym("W", 8), S)
 
     @property
     def weights(self) -> Array:
-        """The NLP's weight parameters W: w_track, w_index, w_orientation, w_u, w_du, lambda."""
+        """The NLP's weight parameters W: w_track, w_index, w_orientation, w_u, w_du, lambda, rho_1, rho_2."""
         w_index = self.index_weight if self.index_weight is not None else (0.1 if self.objective == "omega" else 1.0)
         return np.array(
             [
@@ -425,13 +479,23 @@ class MPC(Resolver):
                 self.orientation_weight,
                 self.effort_weight,
                 self.smooth_weight,
-                self.hessian_damping,
+                self.damping,
+                self.slack_penalty,
+                self.slack_quadratic,
             ],
             dtype=float,
         )
 
+    @property
+    def damping(self) -> float:
+        """lambda [per rad^2]: ``hessian_damping``, or its default for the solver."""
+        if self.hessian_damping is not None:
+            return self.hessian_damping
+        return 1.0 if self.solver == "rti" else 0.03
+
     def _objective(self, v: _Symbols, hands: list[Any], f_index: ca.Function) -> tuple[Any, Any]:
-        """(cost, effort): tracking minus w_index times the index, plus effort; effort alone (quadratic in U)."""
+        """(cost, effort): tracking minus w_index times the index, plus effort and the slacks'
+        penalty; effort alone (quadratic in U and S: its Hessian is exact in the Gauss-Newton one)."""
         n, L = self._n, self._L
         w_track, w_index, _, w_u, w_du = (v.W[i] for i in range(5))
         cost: Any = 0
@@ -447,6 +511,9 @@ class MPC(Resolver):
             cost += w_track * ca.sumsqr(e) - w_index * value
             du = v.U[:, k] - (v.u_prev if k == 0 else v.U[:, k - 1])
             effort += w_u * ca.sumsqr(v.U[:, k]) + w_du * ca.sumsqr(du)
+        if v.S is not None:  # exact L1 penalty on the clearance slacks, plus a small quadratic term
+            cost += v.W[6] * ca.sum1(ca.vec(v.S))
+            effort += v.W[7] * ca.sumsqr(v.S)
         return cost + effort, effort
 
     def _dynamics(self, v: _Symbols) -> list[Any]:
@@ -457,12 +524,15 @@ class MPC(Resolver):
         return g
 
     def _clearance(self, v: _Symbols) -> list[Any]:
-        """The linearised clearance rows d(X^_k) + grad d (X_k - X^_k) (N blocks of K; none if off)."""
+        """The linearised clearance rows d(X^_k) + grad d (X_k - X^_k) (+ S_k when soft) (N blocks
+        of K; none if off)."""
         n, K = self._n, self._K
         if not (self.collisions and K):
             return []
         return [
-            v.Dlin[:, k] + ca.mtimes(ca.reshape(v.Glin[:, k], n, K).T, v.X[:, k + 1] - v.Xbar[:, k])
+            v.Dlin[:, k]
+            + ca.mtimes(ca.reshape(v.Glin[:, k], n, K).T, v.X[:, k + 1] - v.Xbar[:, k])
+            + (v.S[0, k] if v.S is not None else 0)
             for k in range(self._N)
         ]
 
@@ -490,6 +560,21 @@ class MPC(Resolver):
             if self.early_stop:  # a truncated, real-time solve: stop once "acceptable", dynamics exact
                 opts.update({"ipopt.acceptable_tol": 1e-4, "ipopt.acceptable_iter": 1})
                 opts["ipopt.acceptable_constr_viol_tol"] = 1e-9
+        elif self.solver == "rti":  # real-time iteration: sqpmethod's full steps, ProxQP's QPs
+            opts.update(
+                {
+                    "qpsol": "proxqp",
+                    "qpsol_options": {"error_on_fail": False},
+                    "max_iter": self.rti_iterations,
+                    "max_iter_ls": 0,
+                    "print_header": False,
+                    "print_iteration": False,
+                    "print_status": False,
+                    "tol_pr": 1e-8,
+                    "tol_du": 1e-6,
+                    "error_on_fail": False,
+                }
+            )
         else:  # sqpmethod with CasADi's own active-set QP solver
             opts.update(
                 {
@@ -540,10 +625,10 @@ class MPC(Resolver):
     def _build_solver(self, nlp: dict[str, Any], opts: dict[str, Any], label: str | None = None) -> Any:
         """The CasADi NLP solver, compiled to C when ``compile`` (uncompiled, with a warning, if it
         cannot be); ``_compiled`` says which."""
-        solver = ca.nlpsol("mpc", self.solver, nlp, opts)
+        solver = ca.nlpsol("mpc", _PLUGIN[self.solver], nlp, opts)
         self._compiled = False
         if self.compile:
-            fast_solver = compiled_nlpsol(solver, self.solver, opts, label)
+            fast_solver = compiled_nlpsol(solver, _PLUGIN[self.solver], opts, label)
             if fast_solver is None:
                 warn_uncompiled()
             else:
@@ -561,14 +646,16 @@ class MPC(Resolver):
             self._lbg[n_eq:] = self.safety_distance
             self._ubg[n_eq:] = np.inf
         vmax = robot.velocity_limit
-        self._lbx = np.concatenate([np.tile(robot.lower, N + 1), np.tile(-vmax, N)])
-        self._ubx = np.concatenate([np.tile(robot.upper, N + 1), np.tile(vmax, N)])
+        slacks = N if self._soft else 0
+        self._lbx = np.concatenate([np.tile(robot.lower, N + 1), np.tile(-vmax, N), np.zeros(slacks)])
+        self._ubx = np.concatenate([np.tile(robot.upper, N + 1), np.tile(vmax, N), np.full(slacks, np.inf)])
 
     def _reset_plan(self, scenario: Scenario) -> None:
         """The plan to warm-start from: q0 held, zero controls, no multipliers, no failures."""
         n, N = self._n, self._N
         self._X = np.tile(scenario.q0[:, None], (1, N + 1))
         self._U = np.zeros((n, N))
+        self._S = np.zeros((1, N)) if self._soft else np.zeros((0, N))
         self._lam_g: Any = None
         self._lam_x: Any = None
         self._u_last = np.zeros(n)
@@ -640,7 +727,8 @@ class MPC(Resolver):
         if self._pose:  # the target rotations at the same times, each flattened column-major
             parts += (obs.orientation_at(times)[0].transpose(0, 2, 1).reshape(N, 9).T,)
         p = np.concatenate([q, self._u_last, *(a.ravel(order="F") for a in parts), self._weights])
-        w0 = np.concatenate([X0.ravel(order="F"), U0.ravel(order="F")])
+        S0 = np.concatenate([self._S[:, 1:], self._S[:, -1:]], axis=1)
+        w0 = np.concatenate([X0.ravel(order="F"), U0.ravel(order="F"), S0.ravel(order="F")])
         lam_x0, lam_g0 = (self._lam_x, self._lam_g) if self._lam_g is not None else (0.0, 0.0)
         failed, iterations = False, -1
         try:  # inputs x0, p, lbx, ubx, lbg, ubg, lam_x0, lam_g0; outputs x, f, g, lam_x, lam_g, lam_p
@@ -648,6 +736,8 @@ class MPC(Resolver):
             stats = self._nlp.stats()
             iterations = int(stats.get("iter_count", -1))
             failed = not stats.get("success", False)
+            if self.solver == "rti":  # a truncated SQP is the method: its iterate counts unless a QP failed
+                failed = stats.get("return_status") not in _RTI_ACCEPTED
             wopt = x.copy()  # the outputs are the solver's buffers
             if not np.all(np.isfinite(wopt)):
                 failed = True
@@ -657,12 +747,26 @@ class MPC(Resolver):
             self._failures += 1
             u = U0[:, 0] if np.any(self._U) else ResolvedRateLaw(obs, self.hand_gain)(obs.t, q)
         else:
-            Xs = wopt[: n * (N + 1)].reshape((n, N + 1), order="F")
-            Us = wopt[n * (N + 1) :].reshape((n, N), order="F")
+            nX, nU = n * (N + 1), n * N
+            Xs = wopt[:nX].reshape((n, N + 1), order="F")
+            Us = wopt[nX : nX + nU].reshape((n, N), order="F")
             self._X, self._U = Xs, Us
+            self._S = wopt[nX + nU :].reshape((-1, N), order="F")
             self._lam_g, self._lam_x = lam_g.copy(), lam_x.copy()
             u = Us[:, 0]
         u = np.clip(u, -self.robot.velocity_limit, self.robot.velocity_limit)
+        # within the joint limits at the period's end (a QP's tolerance may overshoot the plan's bound)
+        u = np.clip(u, (self.robot.lower - q + 1e-12) / obs.h, (self.robot.upper - q - 1e-12) / obs.h)
+        scale = 1.0
+        if self._guard is not None:
+            held, _, scale = self._guard.guarded(obs, None, u, self._guard.distances_now(obs))
+            u = u if held is None else held
         self._u_last = u
-        info = {"mpc_failed": int(failed), "mpc_failures_total": self._failures, "mpc_iterations": iterations}
+        info = {
+            "mpc_failed": int(failed),
+            "mpc_failures_total": self._failures,
+            "mpc_iterations": iterations,
+            "clearance_slack": float(self._S.max()) if self._S.size and not failed else 0.0,
+            "mpc_guard_scale": scale,
+        }
         return Command(qdot=u, info=info)

@@ -83,7 +83,7 @@ def test_failed_solve_falls_back_and_is_counted(monkeypatch):
     assert cmd.info["mpc_failed"] == 1 and cmd.info["mpc_failures_total"] == 1 and np.all(np.isfinite(cmd.qdot))
 
 
-@pytest.mark.parametrize("solver", ["ipopt", "sqpmethod"])
+@pytest.mark.parametrize("solver", ["ipopt", "sqpmethod", "rti"])
 def test_tracks_the_straight_path(solver):
     sc = dataclasses.replace(load_scenario("straight"), duration=1.5)
     run = simulate(sc, registry.make("mpc", solver=solver))
@@ -163,7 +163,8 @@ def test_hessian_damping_changes_the_path_not_the_solution():
     sc = dataclasses.replace(load_scenario("cluttered"), duration=4.5)
     run = simulate(sc, registry.make("mpc", horizon=5))
     q, q_prev, t = run["q"][-1], run["q"][-2], float(run["t"][-1])
-    tight = {"horizon": 5, "early_stop": False, "solver_options": {"ipopt.tol": 1e-10}}
+    # hard rows: the slacks' bound terms of soft ones move IPOPT's tight optimum by about 6e-8 rad/s
+    tight = {"horizon": 5, "early_stop": False, "solver_options": {"ipopt.tol": 1e-10}, "soft_clearance": False}
     plans, steps = [], []
     for damping in (0.0, 0.03):
         r = registry.make("mpc", hessian_damping=damping, **tight)
@@ -177,3 +178,84 @@ def test_hessian_damping_changes_the_path_not_the_solution():
     assert np.abs(steps[0]).max() > 1e-2  # a real motion, not a trivial optimum
     np.testing.assert_allclose(steps[1], steps[0], atol=1e-8)  # measured 1e-11 (early-stopped: 1.3e-4 apart)
     np.testing.assert_allclose(plans[1], plans[0], atol=1e-8)
+
+
+def test_soft_clearance_is_feasible_where_hard_rows_are_not():
+    """A safety distance of 0.3 m on cluttered: no configuration one period away keeps every link
+    that far from every body, so hard rows make the NLP infeasible; soft ones solve it, the slack
+    saying by how much, and the plan moves the links away (the distance grows over the period)."""
+    sc = load_scenario("cluttered")
+    q, t = sc.q0, 0.0
+    far = {"safety_distance": 0.3, "influence_distance": 0.5, "guard": False, "max_iter": 300}
+    cmds = {}
+    for soft in (False, True):
+        r = registry.make("mpc", soft_clearance=soft, **far)
+        r.reset(sc, np.random.default_rng(0))
+        cmds[soft] = r.step(observe(sc, t, q, q))
+    hard, soft = cmds[False], cmds[True]
+    assert hard.info["mpc_failed"] == 1
+    d0 = sc.world.distances(q).distance.min()
+    assert soft.info["mpc_failed"] == 0 and soft.info["clearance_slack"] > 0.1  # measured 0.2 m
+    assert sc.world.distances(q + sc.h * soft.qdot).distance.min() > d0
+
+
+def test_soft_rows_hold_exactly_where_they_can():
+    """Where the hard rows are feasible the exact penalty gives their solution: no slack used."""
+    sc = dataclasses.replace(load_scenario("cluttered"), duration=0.3)
+    tight = {"early_stop": False, "solver_options": {"ipopt.tol": 1e-10}}  # the same optimum, not the same path
+    hard = simulate(sc, registry.make("mpc", soft_clearance=False, **tight))
+    soft = simulate(sc, registry.make("mpc", soft_clearance=True, **tight))
+    np.testing.assert_allclose(soft["q"], hard["q"], atol=1e-5)  # measured 1.5e-6 rad (a flat null space)
+    assert soft.info["clearance_slack"].max() < 1e-6
+
+
+def test_a_failed_solve_stops_short_of_a_body_instead_of_driving_on(monkeypatch, pinv_runs):
+    """The fallback (the shifted plan's next control) would drive the forearm into the ball: the
+    period guard scales it back so that no state of the period falls below d_s."""
+    run = pinv_runs["cluttered"]
+    k = int(np.flatnonzero(run["distance"].min(axis=1) < 0.006)[0])  # pinv about to pass d_s
+    sc, q, t = load_scenario("cluttered"), run["q"][k], float(run["t"][k])
+    toward = 4.0 * run["qdot"][k] / np.abs(run["qdot"][k]).max()  # pinv's direction, fast
+    outcomes = {}
+    for guard in (False, True):
+        r = registry.make("mpc", guard=guard)
+        r.reset(sc, np.random.default_rng(0))
+        X = np.tile(q[:, None], (1, r.horizon + 1))
+        r.warm_start(X, np.tile(toward[:, None], (1, r.horizon)))
+
+        def broken(*args, **kwargs):
+            raise RuntimeError("injected NLP failure")
+
+        monkeypatch.setattr(r, "_nlp", broken)
+        cmd = r.step(observe(sc, t, q, q))
+        assert cmd.info["mpc_failed"] == 1
+        states = q + sc.h * np.array([0.5, 1.0])[:, None] * cmd.qdot
+        outcomes[guard] = sc.world.distances_batch(states, method="analytic").min(), cmd.info["mpc_guard_scale"]
+    assert outcomes[False][0] < 0.005 - 1e-3  # the scene does what it is for
+    assert outcomes[True][0] >= min(0.005, sc.world.distances(q).distance.min()) - 1e-4
+    assert outcomes[True][1] < 1.0
+
+
+def test_rti_converges_to_the_nlp_solution():
+    """Real-time iteration run to convergence solves the NLP that IPOPT solves (the same first control)."""
+    sc = free_scene(1.0)
+    tight = {"early_stop": False, "hessian_damping": 0.03}
+    _, _, ipopt = _first(sc, solver_options={"ipopt.tol": 1e-10}, **tight)
+    _, _, rti = _first(sc, solver="rti", rti_iterations=60, soft_clearance=False, **tight)
+    assert rti.info["mpc_failed"] == 0 and ipopt.info["mpc_failed"] == 0
+    np.testing.assert_allclose(rti.qdot, ipopt.qdot, atol=1e-4)
+
+
+def test_slack_steps_counts_the_periods_a_resolver_softened():
+    from redopt.resolver import Command, Resolver
+
+    class Softening(Resolver):
+        name = "softening"
+
+        def step(self, obs):
+            slack = 0.01 if int(round(obs.t / obs.h)) % 3 == 0 else 0.0
+            return Command(qdot=np.zeros(obs.robot.dof), info={"clearance_slack": slack})
+
+    run = simulate(free_scene(0.3), Softening())
+    assert redopt.metrics(run)["slack_steps"] == len(range(0, run.steps, 3))
+    assert redopt.metrics(simulate(free_scene(0.3), registry.make("pinv")))["slack_steps"] == 0

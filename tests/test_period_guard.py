@@ -11,7 +11,7 @@ from redopt import load_robot, registry
 from redopt.geometry.clearance_kernel import ClearanceKernel
 from redopt.scenario import load_scenario, scenario_from_dict
 from redopt.simulate import observe, simulate
-from solvers.qp.period_guard import SCALES, PeriodGuard
+from redopt.period_guard import SCALES, PeriodGuard
 
 SAFETY = 0.005  # the QP's default d_s [m]
 

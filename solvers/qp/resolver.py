@@ -42,7 +42,7 @@ from solvers.qp.daqp_backend import DAQPBackend
 from solvers.qp.hand_task import HandTask
 from solvers.qp.joint_dampers import JointDampers
 from solvers.qp.osqp_backend import OSQPBackend
-from solvers.qp.period_guard import Check, PeriodGuard
+from redopt.period_guard import Check, PeriodGuard
 from solvers.qp.problem import Problem
 from solvers.qp.qpsolvers_backend import QpsolversBackend
 from solvers.qp.redundancy_objective import RedundancyObjective

@@ -1,10 +1,12 @@
-"""The QP's guard over the period its collision rows linearise.
+"""A guard over one control period: the clearance a held or feedback command keeps at the states
+RK4 visits, and the command corrected where it would not (the QP's and the MPC's last line).
 
-A damper row bounds the rate n^T J q_dot at t only. Over a period of h the link moves on: a
+For the QP (``solvers.qp``): a damper row bounds the rate n^T J q_dot at t only. Over a period of h the link moves on: a
 point sliding past a ball at speed v loses about (v h)^2 / (2 R) of distance that the row never
 sees (5 mm at 1 m/s, h = 0.03 s, R = 0.1 m), and a pair outside d_i at t has no row at all.
 Joint limits of 10 rad/s (pybullet's iiwa) let the QP spend that speed on a fraction of slack. The
-guard checks what the period will do and corrects the command before it leaves the resolver:
+guard checks what the period will do and corrects the command before it leaves the resolver
+(the MPC uses steps 1 and 3 on the first control of its plan, or of its fallback):
 
 1. Every pair's distance d_j is computed (the compiled pair distances) at the states that RK4
    visits: q + h/2 k1, q + h/2 k2 and q + h k2, with k1 = q_dot* and k2 the command at the
@@ -37,9 +39,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from redopt.geometry.clearance_kernel import ClearanceKernel
-from redopt.geometry.world import World
-from redopt.resolver import Observation
+from .geometry.clearance_kernel import ClearanceKernel
+from .geometry.world import World
+from .resolver import Observation
 
 __all__ = ["PeriodGuard", "Check", "STAGE_FRACTIONS", "SCALES"]
 
@@ -72,7 +74,7 @@ class PeriodGuard:
     """The checks and corrections of the module docstring for one scenario's world.
 
     Args:
-        world: The robot and bodies (the QP's pairs, in order).
+        world: The robot and bodies (the resolver's pairs, in order).
         safety: d_s [m].
         iterations: Re-solves of step 2 before step 3.
         tolerance: [m] below the floor before the guard acts.
@@ -80,7 +82,7 @@ class PeriodGuard:
 
     def __init__(self, world: World, safety: float, iterations: int = 3, tolerance: float = 1e-4) -> None:
         self.world, self.safety, self.iterations, self.tolerance = world, safety, iterations, tolerance
-        self._kernel = ClearanceKernel(world, len(STAGE_FRACTIONS), label=f"the QP's period guard of {world.source}")
+        self._kernel = ClearanceKernel(world, len(STAGE_FRACTIONS), label=f"the period guard of {world.source}")
         self._lever = _levers(world)
 
     def may_fall_short(self, obs: Observation, qdot: Array, d0: Array) -> bool:
@@ -90,6 +92,10 @@ class PeriodGuard:
         if obs.body_velocity is not None:
             speed = speed + np.linalg.norm(obs.body_velocity[self.world.pairs.body], axis=1)
         return bool(np.any(d0 - np.minimum(self.safety, d0) <= obs.h * speed + self.tolerance))
+
+    def distances_now(self, obs: Observation) -> Array:
+        """The pair distances (K,) [m] at obs.q and t (for a caller without its own)."""
+        return self._distances(obs, np.broadcast_to(obs.q, (len(STAGE_FRACTIONS), len(obs.q))))[0]
 
     def check(self, obs: Observation, command: Callable[[float, Array], Array] | None, qdot: Array, d0: Array) -> Check:
         """The check of a period from obs that starts at ``qdot`` [rad/s] and, if ``command`` (t, q)
@@ -120,19 +126,20 @@ class PeriodGuard:
         command: Callable[[float, Array], Array] | None,
         qdot: Array,
         d0: Array,
-        resolve: Callable[[Check], Array | None],
+        resolve: Callable[[Check], Array | None] | None = None,
     ) -> tuple[Array | None, int, float]:
-        """Steps 1-3 for the QP's q_dot* [rad/s] and its ``command`` (a law (t, q), None when held):
-        (the corrected, held q_dot, or None when no correction is needed; the re-solves made; the
-        scale kept). ``resolve(check)`` tightens the QP's rows by :meth:`tighten` and
-        solves it again (None if that fails)."""
+        """Steps 1-3 for a resolver's q_dot* [rad/s] and its ``command`` (a law (t, q), None when
+        held), the pairs at d0 (K,) [m] at t: (the corrected, held q_dot, or None when no
+        correction is needed; the re-solves made; the scale kept). ``resolve(check)`` is step 2
+        (the QP: its rows tightened by :meth:`tighten`, solved again; None if that fails); without
+        it, step 3 follows step 1."""
         if not self.may_fall_short(obs, qdot, d0):
             return None, 0, 1.0
         check = self.check(obs, command, qdot, d0)
         if check.safe:
             return None, 0, 1.0
         resolves = 0
-        while not check.safe and resolves < self.iterations:
+        while not check.safe and resolve is not None and resolves < self.iterations:
             resolves += 1
             again = resolve(check)
             if again is None:
