@@ -331,7 +331,9 @@ class MPC(Resolver):
         high=1e12,
         low_open=True,
     )
-    slack_quadratic: float = setting("rho_2, the slacks' quadratic weight", default=1e5, unit="per m^2", low=0.0, high=1e12)
+    slack_quadratic: float = setting(
+        "rho_2, the slacks' quadratic weight", default=1e5, unit="per m^2", low=0.0, high=1e12
+    )
     guard: bool = setting(
         "Check each period's first control against the safety distance (redopt/period_guard.py) and scale it back "
         "where it would fall short: the fallback of a failed solve stops or holds instead of driving on",

@@ -9,9 +9,9 @@ import pytest
 
 from redopt import load_robot, registry
 from redopt.geometry.clearance_kernel import ClearanceKernel
+from redopt.period_guard import SCALES, PeriodGuard
 from redopt.scenario import load_scenario, scenario_from_dict
 from redopt.simulate import observe, simulate
-from redopt.period_guard import SCALES, PeriodGuard
 
 SAFETY = 0.005  # the QP's default d_s [m]
 

@@ -32,6 +32,7 @@ import qpsolvers
 from redopt.errors import UnknownNameError
 from redopt.geometry import GeometryKernel, World
 from redopt.manipulability import damping
+from redopt.period_guard import Check, PeriodGuard
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import KP_SETTING, Command, Observation, Resolver, setting
 from redopt.scenario import Scenario
@@ -42,7 +43,6 @@ from solvers.qp.daqp_backend import DAQPBackend
 from solvers.qp.hand_task import HandTask
 from solvers.qp.joint_dampers import JointDampers
 from solvers.qp.osqp_backend import OSQPBackend
-from redopt.period_guard import Check, PeriodGuard
 from solvers.qp.problem import Problem
 from solvers.qp.qpsolvers_backend import QpsolversBackend
 from solvers.qp.redundancy_objective import RedundancyObjective
