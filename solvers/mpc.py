@@ -340,7 +340,9 @@ class MPC(Resolver):
         default=True,
     )
     solver: Literal["ipopt", "sqpmethod", "rti"] = setting(
-        '"ipopt", "sqpmethod" or "rti" (real-time iteration; see the module docstring)', default="ipopt"
+        '"rti" (real-time iteration, the default), "ipopt" or "sqpmethod" (see the module docstring; '
+        "docs/resolvers.md compares them)",
+        default="rti",
     )
     rti_iterations: int = setting(
         'SQP iterations per period of solver "rti" (each one QP on the model linearised at the last iterate)',

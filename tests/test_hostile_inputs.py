@@ -402,13 +402,15 @@ def test_resolver_parameters_are_checked_when_built(name, params, kind, match):
 )
 def test_mpc_solver_options_are_allow_listed(options, kind, match):
     with pytest.raises(kind, match=match) as err:
-        registry.make("mpc", solver_options=options)
+        registry.make("mpc", solver="ipopt", solver_options=options)
     if "is not allowed with solver" in str(err.value):
         assert "allowed: " in str(err.value) and "ipopt.tol" in str(err.value)
 
 
 def test_mpc_allowed_solver_options_pass():
-    r = registry.make("mpc", solver_options={"ipopt": {"tol": 1e-7}, "ipopt.print_level": 0, "print_time": False})
+    r = registry.make(
+        "mpc", solver="ipopt", solver_options={"ipopt": {"tol": 1e-7}, "ipopt.print_level": 0, "print_time": False}
+    )
     assert r.solver_options == {"ipopt.tol": 1e-7, "ipopt.print_level": 0, "print_time": False}
     r = registry.make("mpc", solver="sqpmethod", solver_options={"tol_pr": 1e-7, "max_iter": 20})
     assert r.solver_options == {"tol_pr": 1e-7, "max_iter": 20}

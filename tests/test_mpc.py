@@ -17,7 +17,8 @@ from redopt.simulate import observe, simulate
 
 
 def _first(sc, q=None, t=2.0, **params):
-    r = registry.make("mpc", **params)
+    """The first command at (t, q); IPOPT unless ``params`` name another solver."""
+    r = registry.make("mpc", **{"solver": "ipopt", **params})
     r.reset(sc, np.random.default_rng(0))
     q = sc.q0 if q is None else q
     obs = observe(sc, t, q, q)
@@ -69,9 +70,10 @@ def test_constraints_hold_on_the_solution():
     assert run["distance"].min() > 0
 
 
-def test_failed_solve_falls_back_and_is_counted(monkeypatch):
+@pytest.mark.parametrize("solver", ["ipopt", "rti"])
+def test_failed_solve_falls_back_and_is_counted(monkeypatch, solver):
     sc = free_scene(1.0)
-    r = registry.make("mpc")
+    r = registry.make("mpc", solver=solver)
     r.reset(sc, np.random.default_rng(0))
 
     def broken(*args, **kwargs):
@@ -95,7 +97,7 @@ def test_tracks_the_straight_path(solver):
 def test_a_late_solve_uses_the_shifted_plan():
     sc = free_scene(1.0)
     r, obs, first = _first(sc)
-    late = registry.make("mpc", time_limit=1e-9)
+    late = registry.make("mpc", solver="ipopt", time_limit=1e-9)
     late.reset(sc, np.random.default_rng(0))
     late.warm_start(*r.plan)  # a previous plan to fall back on
     q_next = obs.q + sc.h * first.qdot
@@ -131,13 +133,17 @@ def test_bad_settings(kwargs, kind, match):
 
 
 @pytest.mark.parametrize("scn", ["straight", "curve", "cluttered"])
-def test_tracks_without_collisions_and_keeps_amsip_above_pinv(scn, pinv_runs):
-    # measured: RMS 1.2 / 0.7 / 2.6 um; AMSIP +2.1 / +1.3 / +6.4 % over pinv
+@pytest.mark.parametrize("solver", ["ipopt", "rti"])
+def test_tracks_without_collisions(scn, solver, pinv_runs):
+    # measured: ipopt RMS 1.2 / 0.7 / 2.6 um, AMSIP +2.1 / +1.3 / +6.4 % over pinv; rti 5.6 / 6.0 /
+    # 5.0 um, AMSIP +0.6 / +0.3 / -2.3 % (one damped SQP step a period pulls less: docs/resolvers.md)
     sc = load_scenario(scn)
-    run = simulate(sc, registry.make("mpc"))
+    run = simulate(sc, registry.make("mpc", solver=solver))
     m, base = redopt.metrics(run), redopt.metrics(pinv_runs[scn])
     assert m["status"] == "ok" and m["tracking_rms_m"] < 5e-4 and m["collision_steps"] == 0
-    assert m["amsip_mean"] >= base["amsip_mean"] and run.info["mpc_failed"].sum() == 0
+    assert run.info["mpc_failed"].sum() == 0
+    if solver == "ipopt":
+        assert m["amsip_mean"] >= base["amsip_mean"]
 
 
 @pytest.mark.parametrize("params", [{"objective": "amsi"}, {"objective": "omega"}, {"hessian": "exact"}])
@@ -161,10 +167,11 @@ def test_hessian_damping_changes_the_path_not_the_solution():
     # on cluttered with clearance rows active (t = 4.5 s), solved to a tight tolerance from the same
     # warm start: the damped Gauss-Newton Hessian reaches the undamped one's optimum
     sc = dataclasses.replace(load_scenario("cluttered"), duration=4.5)
-    run = simulate(sc, registry.make("mpc", horizon=5))
+    run = simulate(sc, registry.make("mpc", solver="ipopt", horizon=5))
     q, q_prev, t = run["q"][-1], run["q"][-2], float(run["t"][-1])
     # hard rows: the slacks' bound terms of soft ones move IPOPT's tight optimum by about 6e-8 rad/s
     tight = {"horizon": 5, "early_stop": False, "solver_options": {"ipopt.tol": 1e-10}, "soft_clearance": False}
+    tight["solver"] = "ipopt"
     plans, steps = [], []
     for damping in (0.0, 0.03):
         r = registry.make("mpc", hessian_damping=damping, **tight)
@@ -189,7 +196,7 @@ def test_soft_clearance_is_feasible_where_hard_rows_are_not():
     far = {"safety_distance": 0.3, "influence_distance": 0.5, "guard": False, "max_iter": 300}
     cmds = {}
     for soft in (False, True):
-        r = registry.make("mpc", soft_clearance=soft, **far)
+        r = registry.make("mpc", solver="ipopt", soft_clearance=soft, **far)
         r.reset(sc, np.random.default_rng(0))
         cmds[soft] = r.step(observe(sc, t, q, q))
     hard, soft = cmds[False], cmds[True]
@@ -202,7 +209,8 @@ def test_soft_clearance_is_feasible_where_hard_rows_are_not():
 def test_soft_rows_hold_exactly_where_they_can():
     """Where the hard rows are feasible the exact penalty gives their solution: no slack used."""
     sc = dataclasses.replace(load_scenario("cluttered"), duration=0.3)
-    tight = {"early_stop": False, "solver_options": {"ipopt.tol": 1e-10}}  # the same optimum, not the same path
+    # IPOPT to a tight tolerance: the same optimum, not the same path
+    tight = {"solver": "ipopt", "early_stop": False, "solver_options": {"ipopt.tol": 1e-10}}
     hard = simulate(sc, registry.make("mpc", soft_clearance=False, **tight))
     soft = simulate(sc, registry.make("mpc", soft_clearance=True, **tight))
     np.testing.assert_allclose(soft["q"], hard["q"], atol=1e-5)  # measured 1.5e-6 rad (a flat null space)
@@ -218,7 +226,7 @@ def test_a_failed_solve_stops_short_of_a_body_instead_of_driving_on(monkeypatch,
     toward = 4.0 * run["qdot"][k] / np.abs(run["qdot"][k]).max()  # pinv's direction, fast
     outcomes = {}
     for guard in (False, True):
-        r = registry.make("mpc", guard=guard)
+        r = registry.make("mpc", solver="ipopt", guard=guard)
         r.reset(sc, np.random.default_rng(0))
         X = np.tile(q[:, None], (1, r.horizon + 1))
         r.warm_start(X, np.tile(toward[:, None], (1, r.horizon)))
@@ -239,9 +247,10 @@ def test_a_failed_solve_stops_short_of_a_body_instead_of_driving_on(monkeypatch,
 def test_rti_converges_to_the_nlp_solution():
     """Real-time iteration run to convergence solves the NLP that IPOPT solves (the same first control)."""
     sc = free_scene(1.0)
-    tight = {"early_stop": False, "hessian_damping": 0.03}
-    _, _, ipopt = _first(sc, solver_options={"ipopt.tol": 1e-10}, **tight)
-    _, _, rti = _first(sc, solver="rti", rti_iterations=60, soft_clearance=False, **tight)
+    _, _, ipopt = _first(sc, solver_options={"ipopt.tol": 1e-10}, early_stop=False, hessian_damping=0.03)
+    _, _, rti = _first(
+        sc, solver="rti", rti_iterations=60, soft_clearance=False, early_stop=False, hessian_damping=0.03
+    )
     assert rti.info["mpc_failed"] == 0 and ipopt.info["mpc_failed"] == 0
     np.testing.assert_allclose(rti.qdot, ipopt.qdot, atol=1e-4)
 

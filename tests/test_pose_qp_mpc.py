@@ -316,10 +316,14 @@ def test_mpc_tracks_a_pose_task(pose_ready, robot, q0, offset, duration):
 
 def test_mpc_pure_tracking_of_a_pose_task_is_tight(pose_ready):
     sc = _pose_scenario("panda", PANDA_Q0, (0.0, 0.2, 0.0), 3.0)
-    run = simulate(sc, registry.make("mpc", index_weight=0.0), seed=0)
+    run = simulate(sc, registry.make("mpc", solver="ipopt", index_weight=0.0), seed=0)
     pos, ang = _errors(sc, run)
     assert run.status == "ok" and run.info["mpc_failed"].sum() == 0
     assert _rms(pos) < 1e-6 and _rms(ang) < 1e-6  # measured: RMS 0.096 um, 0.022 urad
+    run = simulate(sc, registry.make("mpc", index_weight=0.0), seed=0)  # rti: one SQP step a period
+    pos, ang = _errors(sc, run)
+    assert run.status == "ok" and run.info["mpc_failed"].sum() == 0
+    assert _rms(pos) < 1e-5 and _rms(ang) < 1e-5  # measured: RMS 1.2 um
 
 
 def test_mpc_orientation_weight_sets_the_orientation_error(pose_ready):

@@ -122,6 +122,8 @@ def _wrong_type(p: Parameter) -> list[Any]:
         return ["fast", True, [1.0]]
     if p.annotation is bool:
         return ["yes", 1, None]
+    if p.annotation == (bool | None):  # an optional flag: none is a value
+        return ["yes", 1]
     if p.allowed() is not None:
         return [3, None, 1.5]
     if p.name == "solver_options":
@@ -249,7 +251,9 @@ def test_make_converts_command_line_strings():
     assert r.weights == (0.2, 0.3, 0.5) and r.hold_redundancy is False and r.count == 3 and r.joints is None
     assert registry.make("multipreview", weights="literal", hold_redundancy="true").weights == "literal"
     assert registry.make("multipreview", hold_redundancy="0").hold_redundancy is False
-    m = registry.make("mpc", collisions="false", solver_options='{"ipopt": {"tol": 1e-8}}', time_limit="0.03")
+    m = registry.make(
+        "mpc", solver="ipopt", collisions="false", solver_options='{"ipopt": {"tol": 1e-8}}', time_limit="0.03"
+    )
     assert m.collisions is False and m.solver_options == {"ipopt.tol": 1e-8} and m.time_limit == 0.03
     assert registry.make("predictive", predictor="hold").predictor == "hold"
 
@@ -341,7 +345,7 @@ def test_a_hand_written_init_lists_its_keywords_and_converts_strings():
 
 
 def test_the_qp_settings_can_be_declared():
-    """QP's 16 settings (solvers/qp.py still writes its own __init__) in the declared form: an
+    """QP's 17 settings (solvers/qp.py still writes its own __init__) in the declared form: an
     installed-backend choice with an install hint, an optional number, flags, two cross-field
     rules; the defaults are QP's."""
 
@@ -363,6 +367,7 @@ def test_the_qp_settings_can_be_declared():
         joint_influence: float = setting("rho_i", default=0.3, unit="rad", low=0, high=2 * np.pi, low_open=True)
         joint_margin: float = setting("rho_s", default=0.05, unit="rad", low=0, high=2 * np.pi)
         joint_gain: float = setting("xi_q", default=1.0, unit="rad/s", low=0, high=100, low_open=True)
+        guard: bool = setting("Check each period's RK4 stages", default=True)
         hold: bool = setting("Hold the QP's q_dot over the period", default=False)
 
         def check_settings(self) -> None:
