@@ -8,7 +8,7 @@ per scene, perturbed as in the shipped suites) and prints, per scene and resolve
 logged clearance over the seeds and the collision steps, then each goal beside its measurement:
 
 - ``qp``: clearance >= its safety distance minus 0.5 mm at every logged step, every scene and seed;
-- ``mpc`` (both modes): 0 collision steps on ``crossing`` and ``panda_emerging``, every seed; never
+- ``mpc`` (rti, the default, and ipopt): 0 collision steps on ``crossing`` and ``panda_emerging``, every seed; never
   deeper into a body than ``pinv`` on any scene and seed.
 
 Takes about an hour on 2 cores from cold caches (the MPC's NLP compiles for each new arm).
@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import json
 from pathlib import Path
 
 import pandas as pd
@@ -42,12 +43,12 @@ def _suite(out: Path, public: list[Path]) -> Path:
     path = out / "clearance.toml"
     path.write_text(
         'name = "clearance"\n'
-        'title = "The optimisation resolvers\' clearance on the shipped scenes and on public arms"\n'
-        f"scenarios = {scenes!r}\n".replace("'", '"')
-        + "seeds = 3\ntime_limit = 1800\n"
-        + '\n[[resolvers]]\nname = "pinv"\n\n[[resolvers]]\nname = "qp"\n\n[[resolvers]]\nname = "mpc"\n'
-        + '\n[[resolvers]]\nname = "mpc"\nparams = { solver = "rti" }\n'
-        + "\n[perturb]\nq0_deg = 2.0\nbodies_m = 0.01\n"
+        'title = "The optimisation resolvers: clearance on the shipped scenes and on public arms"\n'
+        f"scenarios = {json.dumps(scenes)}\n"
+        "seeds = 3\ntime_limit = 1800\n"
+        '\n[[resolvers]]\nname = "pinv"\n\n[[resolvers]]\nname = "qp"\n\n[[resolvers]]\nname = "mpc"\n'
+        '\n[[resolvers]]\nname = "mpc"\nparams = { solver = "ipopt" }\n'
+        "\n[perturb]\nq0_deg = 2.0\nbodies_m = 0.01\n"
     )
     return path
 

@@ -25,7 +25,6 @@ import platform
 import subprocess
 import sys
 import tempfile
-import time
 
 import numpy as np
 
@@ -69,18 +68,22 @@ def run(scene: str, mode: str) -> dict[str, float]:
     }
 
 
-def cold_start(scene: str, mode: str) -> float:
-    """Seconds from a fresh process on an empty compile cache to the end of the first step."""
+def start_times(scene: str, mode: str) -> tuple[float, float]:
+    """Seconds from a fresh process to the end of its first step: on an empty compile cache (cold),
+    then again on the cache that run filled (warm)."""
+    times = []
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "REDOPT_CACHE": cache}
-        out = subprocess.run(
-            [sys.executable, "-c", _COLD.format(scene=scene, mode=mode)],
-            env=env,
-            capture_output=True,
-            text=True,
-            check=True,
-        )
-    return float(out.stdout.strip().splitlines()[-1])
+        for _ in range(2):
+            out = subprocess.run(
+                [sys.executable, "-c", _COLD.format(scene=scene, mode=mode)],
+                env=env,
+                capture_output=True,
+                text=True,
+                check=True,
+            )
+            times.append(float(out.stdout.strip().splitlines()[-1]))
+    return times[0], times[1]
 
 
 def verdict(ok: bool) -> str:
@@ -129,12 +132,10 @@ def main() -> None:
         print(f"  PA10 cluttered kept: median {c['median']:.2f} ms, p95 {c['p95']:.2f} ms: {verdict(ok)}")
     if not args.no_cold:
         for m in MODES:
-            t0 = time.perf_counter()
-            seconds = cold_start("panda_pick", m)
-            outside = time.perf_counter() - t0
+            cold, warm = start_times("panda_pick", m)
             print(
-                f"  cold start, a new robot (panda_pick, {m}): first step after {seconds:.0f} s "
-                f"(the process: {outside:.0f} s): {verdict(seconds < 60)}"
+                f"  start, a new robot (panda_pick, {m}): first step {cold:.0f} s after the process started on an "
+                f"empty cache, {warm:.1f} s on a warm one: {verdict(cold < 60)}"
             )
 
 

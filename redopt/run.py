@@ -99,6 +99,8 @@ class Run:
     geometry: str = ""
     """The distance backend the resolver optimised on (``Resolver.geometry``: "sdf", "kernel",
     "fcl"; "" for none)."""
+    sampling: str = "continuous"
+    """How each command acted over its period (``Scenario.sampling``): "continuous" or "held"."""
     perturb: dict[str, float] | None = None
     """The perturbation the scene instance was drawn with at ``seed`` (a bench case's: the suite's
     ``[perturb]`` or the file's); None: the scenario file's own (``redopt run``)."""

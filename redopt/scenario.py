@@ -63,6 +63,8 @@ MAX_TOOL_LENGTH = 1.0
 """Longest tool on the flange [m]."""
 MAX_WAYPOINTS = 1000
 """Most points of a ``waypoints`` path."""
+SAMPLINGS = ("continuous", "held")
+"""How a command acts over its period (``Scenario.sampling``)."""
 
 
 @dataclass(frozen=True)
@@ -82,6 +84,9 @@ class Scenario:
             "hold", "drop" or "renormalise" (:mod:`redopt.preview`).
         tool_length: A tool on the flange [m], along its z axis; the hand is its tip (0: none).
         plant: The default plant.
+        sampling: How a command acts over its period: "continuous" (a feedback law re-evaluated at
+            the RK4 stages, the paper's simulation) or "held" (every command evaluated once, at the
+            sample, and held: a digital controller's zero-order hold).
         potential: AMSIP options.
         source: The file it came from.
     """
@@ -99,6 +104,7 @@ class Scenario:
     preview_end: str = "hold"
     tool_length: float = 0.0
     plant: Plant = field(default_factory=lambda: make_plant("ideal"))
+    sampling: str = "continuous"
     potential: PotentialOptions = field(default_factory=PotentialOptions)
     description: str = ""
     source: str = "<scenario>"
@@ -175,6 +181,7 @@ _TOP = (
     "kp",
     "window",
     "preview_end",
+    "sampling",
     "tool_length",
     "path",
     "bodies",
@@ -235,6 +242,7 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
             "window", f"expected at least one control period h = {h:g} s (the next target is seen then), got {window:g}"
         )
     preview_end = top.string("preview_end", "hold", PREVIEW_END)
+    sampling = top.string("sampling", "continuous", SAMPLINGS)
     trajectory = _trajectory(
         top.sub(
             "path",
@@ -298,6 +306,7 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
         preview_end=preview_end,
         tool_length=tool_length,
         plant=plant,
+        sampling=sampling,
         potential=potential,
         description=description,
         source=source,

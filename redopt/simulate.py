@@ -2,7 +2,10 @@
 over the period, and a per-step log (:class:`~redopt.run.Run`).
 
 Within a period the command is held, or, when the resolver returns a feedback law, the law is
-re-evaluated at the four RK4 stages (planner outputs stay held inside the law). The command is
+re-evaluated at the four RK4 stages (planner outputs stay held inside the law): the sampling rule
+"continuous", the default. Under "held" (``Scenario.sampling``, or ``simulate(sampling="held")``)
+every command is evaluated once, at (t, q(t)), and held over the period, as a digital controller's
+zero-order hold does; the run records the rule (``Run.sampling``). The command is
 clipped to the joint speed limits at every stage; joint angles are clipped into their limits after
 each period. Timing: ``step()`` plus one evaluation of its law at (t, q(t)) (what a real controller
 must compute to issue the command at t), measured as wall time (``time.perf_counter``) and as the
@@ -34,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .amsip import amsip_from_distances
-from .errors import ResolverError
+from .errors import ResolverError, UnknownNameError
 from .interrupt import is_real
 from .manipulability import amsi as amsi_fn
 from .manipulability import omega as omega_fn
@@ -42,7 +45,7 @@ from .orientation import orientation_error
 from .plant import Plant
 from .resolver import Command, Observation, Resolver
 from .run import STEP_ARRAYS, Run
-from .scenario import Scenario
+from .scenario import SAMPLINGS, Scenario
 from .sensing import observed_poses, visible_now
 
 __all__ = ["simulate", "rk4_step", "observe"]
@@ -78,6 +81,7 @@ def simulate(
     progress: bool = False,
     time_limit: float | None = None,
     max_periods: int | None = None,
+    sampling: str | None = None,
 ) -> Run:
     """Run ``resolver`` on ``scenario`` and return the log.
 
@@ -89,9 +93,16 @@ def simulate(
         progress: Show a progress bar over the periods.
         time_limit: Wall-clock limit [s]; past it the run stops as ``failed``.
         max_periods: Stop after this many periods (e.g. 1 to build and warm a resolver).
+        sampling: Overrides the scenario's sampling rule: "continuous" (a feedback law is
+            re-evaluated at the RK4 stages) or "held" (every command is evaluated once, at
+            (t, q(t)), and held over the period; a law and its value at t give the same run).
     """
     robot, world = scenario.robot, scenario.world
     plant = plant or scenario.plant
+    sampling = scenario.sampling if sampling is None else sampling
+    if sampling not in SAMPLINGS:
+        raise UnknownNameError(f"sampling: unknown value {sampling!r}; allowed: {', '.join(SAMPLINGS)}")
+    held = sampling == "held"
     dof, h, K = robot.dof, scenario.h, scenario.steps
     if max_periods is not None:
         K = min(K, int(max_periods))
@@ -108,6 +119,7 @@ def simulate(
         pair_links=tuple(world.pairs.link.tolist()),
         scenario_source=scenario.source,
         geometry=str(getattr(resolver, "geometry", "")),
+        sampling=sampling,
     )
     log: dict[str, list[Any]] = {a.name: [] for a in STEP_ARRAYS}
     info_log: dict[str, list[Any]] = {}
@@ -139,7 +151,7 @@ def simulate(
             cpu = time.thread_time() - c0
             u0 = _checked(u0, dof, "command")
             info = _checked_info(cmd.info, info_log, k)
-            stage = _ClosedLoop(cmd, plant, t, x, u0, vmax)
+            stage = _ClosedLoop(cmd, plant, t, x, u0, vmax, held)
             x_next = rk4_step(stage, t, x, h)
             unclipped = x_next[:dof].copy()
             x_next, pos_hit = plant.apply_limits(x_next, robot.lower, robot.upper, vmax)
@@ -232,16 +244,20 @@ class _Scene:
 
 
 class _ClosedLoop:
-    """dx/dt over one period: the command (held, or its law re-evaluated) clipped to the speed
-    limits, through the plant. The first stage reuses the already evaluated (and timed) u0."""
+    """dx/dt over one period: the command (held, or its law re-evaluated; ``held``: u0 at every
+    stage, the sampling rule "held") clipped to the speed limits, through the plant. The first
+    stage reuses the already evaluated (and timed) u0."""
 
-    def __init__(self, cmd: Command, plant: Plant, t0: float, x0: Array, u0: Array, vmax: Array) -> None:
+    def __init__(
+        self, cmd: Command, plant: Plant, t0: float, x0: Array, u0: Array, vmax: Array, held: bool = False
+    ) -> None:
         self.cmd, self.plant, self.t0, self.x0, self.u0, self.vmax = cmd, plant, t0, x0, u0, vmax
+        self.held = held
         self.speed_limited = False
 
     def __call__(self, t: float, x: Array) -> Array:
         dof = self.vmax.size
-        if t == self.t0 and np.array_equal(x, self.x0):
+        if self.held or (t == self.t0 and np.array_equal(x, self.x0)):
             u = self.u0
         else:
             u = _checked(self.cmd.evaluate(t, x[:dof]), dof, f"command at t = {t:.4f} s")

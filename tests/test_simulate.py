@@ -182,3 +182,32 @@ def test_make_plant_errors():
         ServoLag(tau=-1)
     with pytest.raises(redopt.ValueRangeError, match="plant.order: expected 1 or 2"):
         ServoLag(order=3)
+
+
+def test_held_sampling_evaluates_every_command_once_and_holds_it():
+    """Under the sampling rule "held" a law is evaluated at (t, q(t)) only: the QP's law then gives
+    the run of the QP's own held q_dot, bit for bit; under "continuous" it does not."""
+    from redopt import registry
+
+    sc = dataclasses.replace(redopt.load_scenario("cluttered"), duration=1.5)
+    held = simulate(sc, registry.make("qp"), sampling="held")
+    hold = simulate(sc, registry.make("qp", hold=True))
+    law = simulate(sc, registry.make("qp"))
+    np.testing.assert_array_equal(held["q"], hold["q"])
+    assert held.sampling == "held" and law.sampling == "continuous"
+    assert not np.array_equal(law["q"], hold["q"])
+    from_file = dataclasses.replace(sc, sampling="held")
+    np.testing.assert_array_equal(simulate(from_file, registry.make("qp"))["q"], hold["q"])
+    with pytest.raises(redopt.UnknownNameError, match="sampling: unknown value 'zoh'; allowed: continuous, held"):
+        simulate(sc, registry.make("qp"), sampling="zoh")
+
+
+def test_a_scenario_file_names_its_sampling_rule():
+    from redopt.scenario import scenario_from_dict
+
+    data = {"name": "s", "q0_deg": [0, 30, 0, 60, 0, 45, 0]}
+    data["path"] = {"type": "segment", "start": [0.55, -0.3, 0.35], "end": [0.55, 0.3, 0.35], "duration": 2.0}
+    assert scenario_from_dict(data, "s.toml").sampling == "continuous"
+    assert scenario_from_dict({**data, "sampling": "held"}, "s.toml").sampling == "held"
+    with pytest.raises(redopt.UnknownNameError, match=r"s.toml: sampling: .*'zoh'.*continuous.*held"):
+        scenario_from_dict({**data, "sampling": "zoh"}, "s.toml")
