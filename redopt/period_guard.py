@@ -8,11 +8,12 @@ Joint limits of 10 rad/s (pybullet's iiwa) let the QP spend that speed on a frac
 guard checks what the period will do and corrects the command before it leaves the resolver
 (the MPC uses steps 1 and 3 on the first control of its plan, or of its fallback):
 
-1. Every pair's distance d_j is computed (the compiled pair distances) at the states that RK4
-   visits: q + h/2 k1, q + h/2 k2 and q + h k2, with k1 = q_dot* and k2 the command at the
-   first midpoint (t + h/2, q + h/2 k1); RK4's k3 equals k2, and its end state q + h k2, to
-   O(h^2) in the command's change over the period. A held command has k1 = k2 = q_dot*: its
-   states are exact.
+1. Every pair's distance d_j is computed (the compiled pair distances) at the four states that
+   RK4 visits: q + h/2 k1, q + h/2 k2, q + h k3 and the period's end q + h/6 (k1 + 2 k2 + 2 k3 +
+   k4) clipped into the joint limits (as the simulator clips it), with k1 = q_dot*. A held
+   command has k1 = k2 = k3 = k4. A law is evaluated at the first midpoint for k2; where it moves
+   a link point by less than ``law_tolerance`` (0.2 mm) against the held command there, k3 and k4
+   are taken equal to k2 (one evaluation); else they are evaluated as RK4 does (three).
 2. A pair whose d_j falls more than ``tolerance`` below its floor, min(d_s, d(t)) (a link already
    inside d_s may not go deeper), gets its closest-point row (activated if it was not) bounded by
    what the stage says: with d_lin = d(t) - c_j h g^T q_dot* the row's prediction (g = n^T J, c_j
@@ -47,7 +48,7 @@ __all__ = ["PeriodGuard", "Check", "STAGE_FRACTIONS", "SCALES"]
 
 Array = NDArray[np.float64]
 
-STAGE_FRACTIONS = np.array([0.5, 0.5, 1.0])
+STAGE_FRACTIONS = np.array([0.5, 0.5, 1.0, 1.0])
 """The fractions of the period at which the checked states lie (step 1)."""
 
 SCALES = (0.5, 0.25, 0.125, 0.0)
@@ -56,8 +57,8 @@ SCALES = (0.5, 0.25, 0.125, 0.0)
 
 @dataclass(frozen=True)
 class Check:
-    """A period's distances (3, K) [m] at the checked states, their floors (3, K) [m], which fall
-    more than the tolerance below them (3, K), and the velocities (3, dof) [rad/s] that reach them."""
+    """A period's distances (4, K) [m] at the checked states, their floors (4, K) [m], which fall
+    more than the tolerance below them (4, K), and the velocities (4, dof) [rad/s] that reach them."""
 
     distance: Array
     floor: Array
@@ -78,10 +79,15 @@ class PeriodGuard:
         safety: d_s [m].
         iterations: Re-solves of step 2 before step 3.
         tolerance: [m] below the floor before the guard acts.
+        law_tolerance: [m] how far a law may move a link point against the held command at the
+            first midpoint before its later stages are evaluated too (step 1).
     """
 
-    def __init__(self, world: World, safety: float, iterations: int = 3, tolerance: float = 1e-4) -> None:
+    def __init__(
+        self, world: World, safety: float, iterations: int = 3, tolerance: float = 1e-4, law_tolerance: float = 2e-4
+    ) -> None:
         self.world, self.safety, self.iterations, self.tolerance = world, safety, iterations, tolerance
+        self.law_tolerance = law_tolerance
         self._kernel = ClearanceKernel(world, len(STAGE_FRACTIONS), label=f"the period guard of {world.source}")
         self._lever = _levers(world)
 
@@ -100,13 +106,26 @@ class PeriodGuard:
     def check(self, obs: Observation, command: Callable[[float, Array], Array] | None, qdot: Array, d0: Array) -> Check:
         """The check of a period from obs that starts at ``qdot`` [rad/s] and, if ``command`` (t, q)
         is given, follows it at the stages (else holds qdot), the pairs at d0 (K,) [m] at t."""
-        h = obs.h
-        k2 = qdot if command is None else np.asarray(command(obs.t + h / 2, obs.q + h / 2 * qdot), dtype=float)
-        velocity = np.stack([qdot, k2, k2])
-        Q = obs.q + h * STAGE_FRACTIONS[:, None] * velocity
+        t, q, h = obs.t, obs.q, obs.h
+        k1 = k2 = k3 = k4 = qdot
+        if command is not None:
+            k2 = self._clipped(command(t + h / 2, q + h / 2 * k1))
+            k3 = k4 = k2
+            if h * float(np.max(self._lever @ np.abs(k2 - k1))) > self.law_tolerance:
+                k3 = self._clipped(command(t + h / 2, q + h / 2 * k2))
+                k4 = self._clipped(command(t + h, q + h * k3))
+        end = (k1 + 2 * k2 + 2 * k3 + k4) / 6
+        velocity = np.stack([k1, k2, k3, end])
+        Q = q + h * STAGE_FRACTIONS[:, None] * velocity
+        robot = self.world.robot
+        Q[3] = np.clip(Q[3], robot.lower, robot.upper)
         d = self._distances(obs, Q)
         floor = np.broadcast_to(np.minimum(self.safety, d0), d.shape)
         return Check(d, floor, d < floor - self.tolerance, velocity)
+
+    def _clipped(self, u: Array) -> Array:
+        vmax = self.world.robot.velocity_limit
+        return np.clip(np.asarray(u, dtype=float), -vmax, vmax)
 
     def _distances(self, obs: Observation, Q: Array) -> Array:
         if obs.body_poses is None:
