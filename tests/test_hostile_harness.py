@@ -348,7 +348,7 @@ def test_duplicates_in_disguise_and_solver_refusals_are_load_errors(tmp_path):
         suite_from_dict({**base, "plants": lag}, "s.toml")
     with pytest.raises(redopt.ConfigError, match=r"seeds: scenario 'smoke' given twice"):
         suite_from_dict({**base, "seeds": {"smoke": [0], SCENE: [1]}}, "s.toml")
-    options = {"name": "mpc", "params": {"solver_options": {"ipopt.bound_frac": 5.0}}}  # IPOPT allows <= 0.5
+    options = {"name": "mpc", "params": {"solver": "ipopt", "solver_options": {"ipopt.bound_frac": 5.0}}}  # <= 0.5
     with pytest.raises(redopt.ConfigError, match=r"ipopt refuses \['ipopt.bound_frac'\]"):
         suite_from_dict({**base, "resolvers": [options]}, "s.toml")
 
@@ -357,7 +357,10 @@ def test_duplicates_in_disguise_and_solver_refusals_are_load_errors(tmp_path):
     "argv, message",
     [
         (["--param", "gain=1", "--param", "gain=2"], "--param: 'gain' given twice"),
-        (["--param", 'solver_options={"ipopt.print_level": 99}', "--resolver", "mpc"], "ipopt refuses"),
+        (
+            ["--param", "solver=ipopt", "--param", 'solver_options={"ipopt.print_level": 99}', "--resolver", "mpc"],
+            "ipopt refuses",
+        ),
         (["--seed", "-1"], "--seed: expected a whole number from 0"),
     ],
 )

@@ -37,6 +37,7 @@ ADDED_COLUMNS = {
     "family",
     "success",
     "failure_cause",
+    "slack_steps",
 }  # results columns added since
 
 
@@ -124,7 +125,8 @@ def test_a_run_folder_of_the_earlier_version_loads_and_saves_the_same(tmp_path):
         json.loads((folder / "run.json").read_text()),
     )
     assert list(again)[: len(old_meta)] == list(old_meta) and {k: again[k] for k in old_meta} == old_meta
-    assert {k: again[k] for k in again if k not in old_meta} == {"geometry": "", "perturb": None}
+    added = {"geometry": "", "sampling": "continuous", "perturb": None}
+    assert {k: again[k] for k in again if k not in old_meta} == added
     with np.load(folder / "run.npz") as old, np.load(tmp_path / "again" / "run.npz") as new:
         assert old.files == new.files
         for k in old.files:

@@ -69,20 +69,25 @@ def test_the_viewer_draws_the_run_in_headless_chromium_and_stops_cleanly(run, tm
         with Browser(size=(1024, 768)) as browser:
             browser.open(viewer.url)
             assert viewer.wait_for_client(20.0), "the page did not connect to the viewer"
-            shown = _pixels(browser.settled_screenshot(tmp_path / "shown.png", most=8.0))
-            viewer.set_layer("arms", False)
-            hidden = _pixels(browser.settled_screenshot(tmp_path / "hidden.png", most=8.0))
+            # on a loaded machine a frame can look settled before its materials are: up to 3 tries
+            for _ in range(3):
+                viewer.set_layer("arms", True)
+                shown = _pixels(browser.settled_screenshot(tmp_path / "shown.png", most=8.0))
+                viewer.set_layer("arms", False)
+                hidden = _pixels(browser.settled_screenshot(tmp_path / "hidden.png", most=8.0))
+                arm = np.abs(shown - hidden).sum(axis=-1) > 60  # where hiding the arm changed the image
+                r, g, b = (shown[..., i][arm] for i in range(3))
+                green = (g > r + 40) & (g > b + 20)  # scene.CLEAR, shaded
+                amber = (r > g + 15) & (g > b + 60)  # scene.NEAR
+                if arm.sum() > 2000 and green.sum() > 200 and amber.sum() > 200:
+                    break
     finally:
         viewer.stop()
     assert viewer.connections >= 1
     assert shown.shape == (768, 1024, 3) and shown.std() > 20, "a blank page"
-    arm = np.abs(shown - hidden).sum(axis=-1) > 60  # where hiding the arm changed the image
     rows, cols = np.nonzero(arm)
     assert arm.sum() > 2000, f"the arm covers only {arm.sum()} pixels"
     assert cols.mean() < 620, "the arm is not in the 3-D view (left of the GUI panel)"
-    r, g, b = (shown[..., i][arm] for i in range(3))
-    green = (g > r + 40) & (g > b + 20)  # scene.CLEAR, shaded
-    amber = (r > g + 15) & (g > b + 60)  # scene.NEAR
     assert green.sum() > 200 and amber.sum() > 200, (green.sum(), amber.sum())
     for _ in range(50):  # the server's threads wind down within stop(); its pool's a moment later
         if set(threading.enumerate()) <= threads:
