@@ -130,13 +130,14 @@ class PeriodGuard:
     def _distances(self, obs: Observation, Q: Array) -> Array:
         if obs.body_poses is None:
             return self._kernel(Q)
-        # moving bodies: each state's poses extrapolated at the measured velocity
+        # moving bodies: each state's poses extrapolated at the measured velocity (one call per time)
         v = np.zeros((len(obs.body_poses), 3)) if obs.body_velocity is None else obs.body_velocity
         out = np.empty((len(Q), len(self.world.pairs)))
-        for j, frac in enumerate(STAGE_FRACTIONS):
+        for frac in np.unique(STAGE_FRACTIONS):
             poses = np.array(obs.body_poses, dtype=float)
             poses[:, :, 3] += frac * obs.h * v
-            out[j] = self._kernel(Q, poses)[j]
+            rows = STAGE_FRACTIONS == frac
+            out[rows] = self._kernel(Q, poses)[rows]
         return out
 
     def guarded(

@@ -94,6 +94,12 @@ class ClearanceKernel:
     def __init__(self, world: World, batch: int, label: str | None = None) -> None:
         self.world, self.batch = world, int(batch)
         self._bodies = body_values(world)
+        # for poses given per call: per shape kind, its pairs' body indices and fixed parameters
+        self._index = [np.array([world.pairs[k][1] for k in ks]) for ks in pair_kinds(world).values()]
+        self._params = [
+            np.array([world.bodies[world.pairs[k][1]].shape.params for k in ks], dtype=float).T.ravel(order="F")
+            for ks in pair_kinds(world).values()
+        ]
         key = (*_structure(world), self.batch)
         cached = _KERNELS.get(key)
         if cached is None:
@@ -119,9 +125,17 @@ class ClearanceKernel:
         """Whether compiled C runs (else CasADi's virtual machine)."""
         return self._f.compiled
 
+    def _values(self, poses: Array) -> Array:
+        """:func:`body_values` of ``poses`` (N, 3, 4), vectorised: per kind the rotations' columns,
+        the centres, the parameters."""
+        parts = []
+        for index, params in zip(self._index, self._params, strict=True):
+            parts += [poses[index, :, :3].transpose(0, 2, 1).reshape(-1), poses[index, :, 3].reshape(-1), params]
+        return np.concatenate(parts) if parts else np.zeros(0)
+
     def __call__(self, Q: Array, poses: Array | None = None) -> Array:
         """Signed distances (batch, K) [m] at Q (batch, dof) [rad], the bodies at ``poses`` (N, 3, 4)
         or at the world's own (a fresh array)."""
-        bodies = self._bodies if poses is None else body_values(self.world, poses)
+        bodies = self._bodies if poses is None else self._values(np.asarray(poses, dtype=float))
         (d,) = self._f(np.asarray(Q, dtype=float).T, bodies)
         return np.array(d.T, dtype=float).reshape(self.batch, len(self.world.pairs))
