@@ -37,6 +37,16 @@ def _pybullet(relative: str) -> Path | None:
     return path if path.is_file() else None
 
 
+_IIWA: tuple[str, str, str | None, list[float], list[float], list[float]] = (
+    "pybullet",
+    "kuka_iiwa/model.urdf",
+    None,
+    [0.0, 30.0, 0.0, -80.0, 0.0, 60.0, 0.0],
+    [0.6, 0.0, 0.507],
+    [0.25, 0.5, 0.507],
+)
+"""pybullet's iiwa, its start and its hand's path, shared by two scenes."""
+
 # name: (where the URDF comes from, its path there, tip, q0 [deg], path start, end [m], ball
 # centre [m], radius [m], what the scene is)
 SCENES: dict[str, tuple[str, str, str | None, list[float], list[float], list[float], list[float], float, str]] = {
@@ -63,23 +73,13 @@ SCENES: dict[str, tuple[str, str, str | None, list[float], list[float], list[flo
         "Panda, the hand swept sideways; a ball in the forearm's sweep",
     ),
     "pyb_iiwa_ball": (
-        "pybullet",
-        "kuka_iiwa/model.urdf",
-        None,
-        [0, 30, 0, -80, 0, 60, 0],
-        [0.6, 0.0, 0.507],
-        [0.25, 0.5, 0.507],
+        *_IIWA,
         [0.15, 0.22, 0.74],
         0.06,
         "iiwa (10 rad/s joints), the hand swept sideways; a ball in the forearm's sweep (pinv 82 mm deep)",
     ),
     "pyb_iiwa_through": (
-        "pybullet",
-        "kuka_iiwa/model.urdf",
-        None,
-        [0, 30, 0, -80, 0, 60, 0],
-        [0.6, 0.0, 0.507],
-        [0.25, 0.5, 0.507],
+        *_IIWA,
         [0.425, 0.25, 0.507],
         0.05,
         "iiwa (10 rad/s joints), the hand's path straight through a ball: the task must give way",
