@@ -33,11 +33,21 @@ def pytest_configure(config: pytest.Config) -> None:
 
 
 @pytest.fixture
-def faulty_plugin(monkeypatch):
-    """Make the test plug-in (resolvers "faulty" and "noisy") visible here and in child processes."""
+def faulty_plugin(monkeypatch, smoke_kernels):
+    """Make the test plug-in (resolvers "faulty" and "noisy") visible here and in child processes
+    (the smoke scene's kernels compiled first: see ``smoke_kernels``)."""
     monkeypatch.syspath_prepend(PLUGINS)
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [PLUGINS, os.environ.get("PYTHONPATH")])))
     yield PLUGINS
+
+
+@pytest.fixture(scope="session")
+def smoke_kernels() -> None:
+    """The compiled kernels ``pinv`` uses on benchmarks/smoke_scene.toml, built (or loaded from the
+    cache) once per session: a case with a time limit of a few seconds must not spend them
+    compiling on a cold cache and a busy machine (the watchdog killed such a warm-up)."""
+    scene = redopt.load_scenario(str(Path(__file__).resolve().parent.parent / "benchmarks" / "smoke_scene.toml"))
+    redopt.simulate(scene, redopt.registry.make("pinv"), max_periods=1)
 
 
 @pytest.fixture(scope="session")
