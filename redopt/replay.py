@@ -78,7 +78,8 @@ def replay(
     resolver = rebuild_resolver(run)
     if prepare is not None:
         prepare(resolver)
-    return simulate(scenario, resolver, seed=run.seed, plant=rebuild_plant(run, scenario), max_periods=run.steps)
+    plant = rebuild_plant(run, scenario)
+    return simulate(scenario, resolver, seed=run.seed, plant=plant, max_periods=run.steps, sampling=run.sampling)
 
 
 def check_reproduced(run: Run, again: Run) -> None:

@@ -211,3 +211,16 @@ def test_a_scenario_file_names_its_sampling_rule():
     assert scenario_from_dict({**data, "sampling": "held"}, "s.toml").sampling == "held"
     with pytest.raises(redopt.UnknownNameError, match=r"s.toml: sampling: .*'zoh'.*continuous.*held"):
         scenario_from_dict({**data, "sampling": "zoh"}, "s.toml")
+
+
+def test_a_held_run_replays_under_its_own_rule(tmp_path):
+    """``replay`` simulates a run under the sampling rule it recorded, not the file's."""
+    from redopt import registry
+    from redopt.replay import check_reproduced, replay
+
+    sc = dataclasses.replace(redopt.load_scenario("cluttered"), duration=0.3)
+    run = simulate(sc, registry.make("qp"), sampling="held")
+    run.scenario_source = "cluttered"
+    again = replay(run)
+    assert again.sampling == "held"
+    check_reproduced(run, again)
