@@ -1,4 +1,4 @@
-"""The QP's period guard (solvers/qp/period_guard.py) and the compiled pair distances it uses."""
+"""The period guard (redopt/period_guard.py) of the QP and the MPC, and the compiled pair distances it uses."""
 
 from __future__ import annotations
 
@@ -136,3 +136,24 @@ def test_clearance_kernel_equals_the_numpy_sdfs(name):
     np.testing.assert_allclose(
         kernel(Q, poses), sc.world.placed(poses).distances_batch(Q, method="analytic"), atol=1e-9
     )
+
+
+def test_tighten_activates_a_row_the_dampers_left_out():
+    """A pair outside d_i has a zero row; a stage short of its floor gives it the distance gradient
+    and the bound that the stage's missed distance asks for (the QP's rows, slack columns apart)."""
+    from redopt.period_guard import STAGE_FRACTIONS, Check
+
+    K, n, h = 2, 3, 0.03
+    d0 = np.array([0.2, 0.05])
+    gradient = np.array([[0.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])  # d distance / dq of pair 1
+    velocity = np.tile([[0.5, 0.0, 0.0]], (len(STAGE_FRACTIONS), 1))  # toward the body at 0.5 m/s
+    distance = np.tile(d0, (len(STAGE_FRACTIONS), 1))
+    distance[:, 1] = d0[1] - STAGE_FRACTIONS * h * 0.5 - 0.04  # 4 cm more than the linear prediction
+    floor = np.full_like(distance, SAFETY)
+    check = Check(distance, floor, distance < floor - 1e-4, velocity)
+    rows, bound, active = np.zeros((3 * K, n)), np.full(3 * K, 1e9), np.zeros(3 * K, dtype=bool)
+    PeriodGuard.tighten(check, d0, gradient, h, rows, bound, active)
+    np.testing.assert_array_equal(rows[1], [1.0, 0.0, 0.0])  # n^T J = -gradient
+    assert active[1] and not active[0] and not rows[0].any()
+    # the worst stage (the end, c = 1): (d0 - d_s - missed) / h with missed = 0.04 m
+    assert bound[1] == pytest.approx(min((d0[1] - SAFETY - 0.04) / (c * h) for c in STAGE_FRACTIONS))

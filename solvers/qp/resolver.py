@@ -137,7 +137,7 @@ class QP(Resolver):
     )
     guard: bool = setting(
         "Check each period's RK4 stages against the safety distance and correct the command "
-        "(solvers/qp/period_guard.py): tightened rows, then a held, scaled-back q_dot",
+        "(redopt/period_guard.py): tightened rows, then a held, scaled-back q_dot",
         default=True,
     )
     hold: bool = setting(
@@ -248,7 +248,7 @@ class QP(Resolver):
         """The guard's step 2: the problem's rows tightened where ``check`` falls short, solved
         again; the new q_dot (clipped), or None when the solve fails."""
         problem = self._problem
-        PeriodGuard.tighten(check, self._d0, self._gradient, obs.h, problem.G, problem.h, problem.active)
+        PeriodGuard.tighten(check, self._d0, self._gradient, obs.h, problem.G[:, : self._n], problem.h, problem.active)
         x, info["qp_status"] = self._backend.solve(problem)
         if x is None:
             return None
