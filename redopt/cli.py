@@ -14,11 +14,11 @@ import textwrap
 import warnings
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import ConfigError, RedoptError, ValueRangeError
+from .errors import ConfigError, RedoptError, UnknownNameError, ValueRangeError
 from .files import plain
 
 if TYPE_CHECKING:
@@ -76,6 +76,26 @@ def _parse_params(pairs: Sequence[str]) -> dict[str, str]:
     return out
 
 
+def _loop_of(scenario: Any, args: argparse.Namespace) -> dict[str, Any]:
+    """The scenario's timing rule with the ``--sampling``, ``--latency`` and ``--late`` given."""
+    from .loop import LATE_POLICIES, SAMPLINGS, check_latency
+
+    given: dict[str, Any] = {}
+    for key, choices in (("sampling", SAMPLINGS), ("late", LATE_POLICIES)):
+        value = getattr(args, key)
+        if value is not None:
+            if value not in choices:
+                raise UnknownNameError(f"--{key}: unknown value {value!r:.40}; allowed: {', '.join(choices)}")
+            given[key] = value
+    if args.latency is not None:
+        try:
+            latency: str | float = float(args.latency)
+        except ValueError:
+            latency = args.latency
+        given["latency"] = check_latency(latency, "--latency")
+    return scenario.loop.updated(given).as_dict()
+
+
 def _run(args: argparse.Namespace) -> int:
     """Simulate one scenario with one resolver; print metrics; write run, metrics.json and a figure.
 
@@ -123,6 +143,7 @@ def _run(args: argparse.Namespace) -> int:
         perturb=perturbation.as_dict(),
         scenario_text=text,
         scenario_source=str(file),
+        loop=_loop_of(scenario, args),
     )
     out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}-{args.resolver}-s{args.seed}-{case.case_id}"
     _refuse_nonempty(out, args.force, given=bool(args.out))
@@ -488,6 +509,11 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--time-limit", type=float, default=600.0, help="seconds before the run is stopped, native code too (600)"
     )
+    run.add_argument("--sampling", help="the loop's sampling rule: continuous or held (default: the scenario's)")
+    run.add_argument(
+        "--latency", help="when a command takes effect: none, measured or seconds (default: the scenario's)"
+    )
+    run.add_argument("--late", help="a command later than the period: apply or drop (default: the scenario's)")
     run.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     run.set_defaults(func=_run)
 

@@ -40,9 +40,10 @@ class _Log:
     run: Run
     err: NDArray[np.float64]  # hand error per step [m]
     d: NDArray[np.float64]  # distances (K, pairs) [m]
-    ct: NDArray[np.float64]  # compute (wall) time per step [s]
-    cpu: NDArray[np.float64]  # CPU time per step [s]
+    ct: NDArray[np.float64]  # compute (wall) time per sample [s] (periods without a sample left out)
+    cpu: NDArray[np.float64]  # CPU time per sample [s]
     angle: NDArray[np.float64]  # hand orientation error per step [rad] (0 for a position task)
+    lat: NDArray[np.float64]  # applied latency per step [s] (NaN: no sample)
 
 
 @dataclass(frozen=True)
@@ -129,6 +130,12 @@ def _dynamic(s: _Log, key: str) -> float:
         return _NOT_DYNAMIC
     worst = min(seen, key=lambda n: seen[n]["clearance"])
     return float(seen[worst]["clearance" if key == "clearance" else "to_closest"])
+
+
+def _deadline_misses(s: _Log) -> int:
+    if s.run.latency == "none":
+        return int(np.sum(s.ct > s.run.h))
+    return int(np.sum(s.lat[np.isfinite(s.lat)] > s.run.h))
 
 
 def _cpu_share(s: _Log) -> float:
@@ -288,8 +295,16 @@ METRICS: tuple[Metric, ...] = (
     Metric(
         "deadline_misses",
         "int",
-        "steps whose compute (wall) time exceeded the control period h",
-        lambda s: int(np.sum(s.ct > s.run.h)),
+        "samples whose command was later than the control period h: its applied latency (a latency rule other "
+        'than "none") or, under latency "none", its compute (wall) time',
+        _deadline_misses,
+        timing=True,
+    ),
+    Metric(
+        "latency_max_s",
+        "float",
+        'largest applied latency of a command, from its sample to its effect [s] (0 under latency "none")',
+        lambda s: _stat(s.lat[np.isfinite(s.lat)], np.max),
         timing=True,
     ),
     Metric(
@@ -321,7 +336,13 @@ def metrics(run: Run) -> dict[str, Any]:
     cpu = run.arrays.get("compute_cpu", np.empty(0))  # logs written before it existed have none
     # logs written before it existed are of position tasks: no orientation error
     angle = run.arrays.get("orientation_error", np.zeros(run.steps))
-    log = _Log(run, err, run["distance"], run["compute_time"], cpu, angle)
+    ct = np.asarray(run["compute_time"], dtype=float)
+    sampled = np.isfinite(ct)  # a period without a sample (the controller still computing) has NaN
+    if cpu.size == ct.size:
+        cpu = cpu[sampled]
+    # logs written before it existed ran without latency
+    lat = np.asarray(run.arrays.get("latency", np.zeros(run.steps)), dtype=float)
+    log = _Log(run, err, run["distance"], ct[sampled], cpu, angle, lat)
     out: dict[str, Any] = {m.name: m.compute(log) for m in METRICS}
     for name, clearance in run.link_clearance().items():
         out[f"min_clearance_{name}_m"] = float(clearance.min()) if clearance.size else float("nan")

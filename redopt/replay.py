@@ -3,7 +3,8 @@ reproduces the log bit for bit.
 
 A run records its scenario file (``scenario_source``), seed, perturbation (``perturb``), plant
 (its name), resolver and every resolver setting (``params``). :func:`replay` rebuilds the scene
-instance, the plant and the resolver from those and simulates as many periods as the log holds;
+instance, the plant and the resolver from those and simulates as many periods as the log holds,
+under the loop's rule it recorded (a run of measured latency with the latencies it logged);
 :func:`check_reproduced` compares q, q_dot and the final q with the log, exactly. Whatever a
 resolver computes at each period (e.g. the QP resolver's problem) can so be recovered from a small
 log, provided the re-simulation reproduces it.
@@ -15,6 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import NDArray
 
 from . import registry
 from .config import read_text
@@ -79,7 +81,21 @@ def replay(
     if prepare is not None:
         prepare(resolver)
     plant = rebuild_plant(run, scenario)
-    return simulate(scenario, resolver, seed=run.seed, plant=plant, max_periods=run.steps, sampling=run.sampling)
+    latency: str | float | NDArray[np.float64] | None = run.latency
+    if latency in ("measured", "replay"):  # the latencies it logged, not new measurements
+        latency = run.arrays.get("latency")
+        if latency is None:
+            raise ConfigError(f"run.json: latency {run.latency!r}, but run.npz logs no latency to replay")
+    return simulate(
+        scenario,
+        resolver,
+        seed=run.seed,
+        plant=plant,
+        max_periods=run.steps,
+        sampling=run.sampling,
+        latency=latency,
+        late=run.late,
+    )
 
 
 def check_reproduced(run: Run, again: Run) -> None:

@@ -48,7 +48,12 @@ class StepArray:
 STEP_ARRAYS: tuple[StepArray, ...] = (
     StepArray("t", "time at the start of the period [s]"),
     StepArray("q", "joint angles q(t) [rad]", "dof"),
-    StepArray("qdot", "commanded joint velocity at t after clipping [rad/s]", "dof"),
+    StepArray(
+        "qdot",
+        "commanded joint velocity after clipping [rad/s]: the command's value at its sample (t, q(t)), of the "
+        'command that acts at the period\'s end (latency "none": the one computed at t)',
+        "dof",
+    ),
     StepArray("hand", "hand position [m]", 3),
     StepArray("target", "hand target r_d(t) [m]", 3),
     StepArray(
@@ -56,8 +61,17 @@ STEP_ARRAYS: tuple[StepArray, ...] = (
         "a pose task's hand orientation error at t: the norm of the task's angular rows of the rotation vector "
         "of R_d R^T, the angle between hand and target rotation [rad]; 0 for a position task",
     ),
-    StepArray("compute_time", "wall time of step() plus one evaluation of its law [s]"),
+    StepArray(
+        "compute_time",
+        "wall time of step() plus one evaluation of its law [s]; NaN in a period without a sample (the "
+        "controller was still computing a late command)",
+    ),
     StepArray("compute_cpu", "CPU time of the same, of the thread that ran it [s]"),
+    StepArray(
+        "latency",
+        "the time from this period's sample to its command's effect [s] (0 under latency \"none\"; a dropped "
+        "command's too); NaN in a period without a sample",
+    ),
     StepArray("amsi", "AMSI at q(t)"),
     StepArray("amsip", "AMSIP at q(t)"),
     StepArray("omega", "hand manipulability at q(t)"),
@@ -101,6 +115,11 @@ class Run:
     "fcl"; "" for none)."""
     sampling: str = "continuous"
     """How each command acted over its period (``Scenario.sampling``): "continuous" or "held"."""
+    latency: str | float = "none"
+    """When each command took effect (``redopt.loop``): "none", "measured", seconds, or "replay"
+    (the latencies of another run's log)."""
+    late: str = "apply"
+    """What happened to a command later than the period: "apply" or "drop"."""
     perturb: dict[str, float] | None = None
     """The perturbation the scene instance was drawn with at ``seed`` (a bench case's: the suite's
     ``[perturb]`` or the file's); None: the scenario file's own (``redopt run``)."""

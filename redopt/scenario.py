@@ -33,6 +33,7 @@ from .geometry import MAX_BODIES, MAX_DISTANCE, MAX_SIZE, SHAPES, Body, World
 from .geometry.motion import MAX_SPEED, MAX_TURN_RATE, Motion
 from .ik import solve_task
 from .joint_path import JointOrientation, JointPath
+from .loop import LoopRule, read_loop
 from .orientation import OrientationPath
 from .perturb import Perturbation, instance, read_perturbation
 from .plant import PLANT_KEYS, Plant, make_plant, read_plant_table
@@ -63,8 +64,6 @@ MAX_TOOL_LENGTH = 1.0
 """Longest tool on the flange [m]."""
 MAX_WAYPOINTS = 1000
 """Most points of a ``waypoints`` path."""
-SAMPLINGS = ("continuous", "held")
-"""How a command acts over its period (``Scenario.sampling``)."""
 
 
 @dataclass(frozen=True)
@@ -87,6 +86,9 @@ class Scenario:
         sampling: How a command acts over its period: "continuous" (a feedback law re-evaluated at
             the RK4 stages, the paper's simulation) or "held" (every command evaluated once, at the
             sample, and held: a digital controller's zero-order hold).
+        latency: When a command takes effect after its sample: "none", "measured" (its compute
+            time) or seconds; ``late``: a command later than the period is "apply"-ed or "drop"-ped
+            (:mod:`redopt.loop`).
         potential: AMSIP options.
         source: The file it came from.
     """
@@ -105,6 +107,8 @@ class Scenario:
     tool_length: float = 0.0
     plant: Plant = field(default_factory=lambda: make_plant("ideal"))
     sampling: str = "continuous"
+    latency: str | float = "none"
+    late: str = "apply"
     potential: PotentialOptions = field(default_factory=PotentialOptions)
     description: str = ""
     source: str = "<scenario>"
@@ -134,6 +138,11 @@ class Scenario:
     def steps(self) -> int:
         """Number of control periods."""
         return int(round(self.duration / self.h))
+
+    @property
+    def loop(self) -> LoopRule:
+        """The timing rule of its control loop (``sampling``, ``latency``, ``late``)."""
+        return LoopRule(self.sampling, self.latency, self.late)
 
     @property
     def dynamic(self) -> bool:
@@ -182,6 +191,8 @@ _TOP = (
     "window",
     "preview_end",
     "sampling",
+    "latency",
+    "late",
     "tool_length",
     "path",
     "bodies",
@@ -242,7 +253,7 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
             "window", f"expected at least one control period h = {h:g} s (the next target is seen then), got {window:g}"
         )
     preview_end = top.string("preview_end", "hold", PREVIEW_END)
-    sampling = top.string("sampling", "continuous", SAMPLINGS)
+    loop = LoopRule(**read_loop(top))
     trajectory = _trajectory(
         top.sub(
             "path",
@@ -306,7 +317,9 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
         preview_end=preview_end,
         tool_length=tool_length,
         plant=plant,
-        sampling=sampling,
+        sampling=loop.sampling,
+        latency=loop.latency,
+        late=loop.late,
         potential=potential,
         description=description,
         source=source,

@@ -39,13 +39,14 @@ from numpy.typing import NDArray
 from .amsip import amsip_from_distances
 from .errors import ResolverError, UnknownNameError
 from .interrupt import is_real
+from .loop import LATE_POLICIES, SAMPLINGS, check_latency
 from .manipulability import amsi as amsi_fn
 from .manipulability import omega as omega_fn
 from .orientation import orientation_error
 from .plant import Plant
 from .resolver import Command, Observation, Resolver
 from .run import STEP_ARRAYS, Run
-from .scenario import SAMPLINGS, Scenario
+from .scenario import Scenario
 from .sensing import observed_poses, visible_now
 
 __all__ = ["simulate", "rk4_step", "observe"]
@@ -82,6 +83,8 @@ def simulate(
     time_limit: float | None = None,
     max_periods: int | None = None,
     sampling: str | None = None,
+    latency: str | float | NDArray[np.float64] | None = None,
+    late: str | None = None,
 ) -> Run:
     """Run ``resolver`` on ``scenario`` and return the log.
 
@@ -96,12 +99,19 @@ def simulate(
         sampling: Overrides the scenario's sampling rule: "continuous" (a feedback law is
             re-evaluated at the RK4 stages) or "held" (every command is evaluated once, at
             (t, q(t)), and held over the period; a law and its value at t give the same run).
+        latency: Overrides the scenario's latency (:mod:`redopt.loop`): "none", "measured", seconds,
+            or an array of one latency per period [s] (another run's ``latency`` log: a replay).
+        late: Overrides the scenario's policy for a command later than the period: "apply" or "drop".
     """
     robot, world = scenario.robot, scenario.world
     plant = plant or scenario.plant
     sampling = scenario.sampling if sampling is None else sampling
     if sampling not in SAMPLINGS:
         raise UnknownNameError(f"sampling: unknown value {sampling!r}; allowed: {', '.join(SAMPLINGS)}")
+    late = scenario.late if late is None else late
+    if late not in LATE_POLICIES:
+        raise UnknownNameError(f"late: unknown value {late!r}; allowed: {', '.join(LATE_POLICIES)}")
+    clock = _Latency(scenario.latency if latency is None else latency)
     held = sampling == "held"
     dof, h, K = robot.dof, scenario.h, scenario.steps
     if max_periods is not None:
@@ -120,6 +130,8 @@ def simulate(
         scenario_source=scenario.source,
         geometry=str(getattr(resolver, "geometry", "")),
         sampling=sampling,
+        latency=clock.rule,
+        late=late,
     )
     log: dict[str, list[Any]] = {a.name: [] for a in STEP_ARRAYS}
     info_log: dict[str, list[Any]] = {}
@@ -136,23 +148,36 @@ def simulate(
         run.status, run.reason = "failed", f"reset raised {type(e).__name__}: {e}"
         return _finish(run, log, info_log, x[:dof])
     bar = _progress(K, f"{scenario.name}/{run.resolver}") if progress else None
+    active = _ClosedLoop(None, plant, 0.0, x, np.zeros(dof), vmax, True)  # rest, until a command arrives
+    arrivals: list[tuple[int, float, _ClosedLoop]] = []  # (period, offset [s], stage) of commands in flight
+    next_sample = 0
+    info: dict[str, NDArray[Any]] = {}
     for k in range(K):
         t = k * h
         q = x[:dof].copy()
         obs = observe(scenario, t, q, q_prev) if scene is None else scene.observe(t, q, q_prev)
+        elapsed = cpu = tau = float("nan")
         try:
-            c0 = time.thread_time()
-            t0 = time.perf_counter()
-            cmd = resolver.step(obs)
-            if not isinstance(cmd, Command):
-                raise ResolverError(f"step returned {type(cmd).__name__}, expected a Command")
-            u0 = cmd.evaluate(t, q)
-            elapsed = time.perf_counter() - t0
-            cpu = time.thread_time() - c0
-            u0 = _checked(u0, dof, "command")
-            info = _checked_info(cmd.info, info_log, k)
-            stage = _ClosedLoop(cmd, plant, t, x, u0, vmax, held)
-            x_next = rk4_step(stage, t, x, h)
+            if k >= next_sample:  # the controller is free: it samples and computes
+                c0 = time.thread_time()
+                t0 = time.perf_counter()
+                cmd = resolver.step(obs)
+                if not isinstance(cmd, Command):
+                    raise ResolverError(f"step returned {type(cmd).__name__}, expected a Command")
+                u0 = cmd.evaluate(t, q)
+                elapsed = time.perf_counter() - t0
+                cpu = time.thread_time() - c0
+                u0 = _checked(u0, dof, "command")
+                info = _checked_info(cmd.info, info_log, k)
+                tau = clock.of(k, elapsed)
+                stage = _ClosedLoop(cmd, plant, t, x, u0, vmax, held)
+                periods, offset = divmod(tau, h) if tau > 0 else (0.0, 0.0)
+                if tau > h and late == "drop":
+                    next_sample = k + 1
+                else:
+                    arrivals.append((k + int(periods), offset, stage))
+                    next_sample = k + 1 + (int(periods) if tau > h else 0)
+            x_next, active, limited = _period(x, t, h, active, arrivals, k)
             unclipped = x_next[:dof].copy()
             x_next, pos_hit = plant.apply_limits(x_next, robot.lower, robot.upper, vmax)
             joint_hit = bool(np.any(x_next[:dof] != unclipped))
@@ -165,13 +190,14 @@ def simulate(
             break
         truth = world if scene is None else scene.world_t
         record = _step_record(
-            scenario, obs, np.clip(u0, -vmax, vmax), elapsed, cpu, pos_hit or stage.speed_limited, truth, joint_hit
+            scenario, obs, np.clip(active.u0, -vmax, vmax), elapsed, cpu, pos_hit or limited, truth, joint_hit
         )
+        record["latency"] = tau
         for a in STEP_ARRAYS:
             log[a.name].append(record[a.name])
         if scene is not None:
             scene.log_step()
-        for name, value in info.items():
+        for name, value in info.items():  # a period without a sample repeats the last command's info
             info_log.setdefault(name, []).append(value)
         q_prev, x = q, x_next
         if bar is not None:
@@ -184,6 +210,52 @@ def simulate(
     if scene is not None:
         scene.finish(run)
     return _finish(run, log, info_log, x[:dof])
+
+
+class _Latency:
+    """The latency rule of a run: each sample's latency [s] from its compute time."""
+
+    def __init__(self, latency: str | float | NDArray[np.float64]) -> None:
+        self.replayed: NDArray[np.float64] | None = None
+        if isinstance(latency, np.ndarray | list | tuple):
+            self.rule: str | float = "replay"
+            self.replayed = np.asarray(latency, dtype=float)
+        else:
+            self.rule = check_latency(latency, "latency")
+
+    def of(self, k: int, elapsed: float) -> float:
+        if self.replayed is not None:
+            if k >= self.replayed.size or not np.isfinite(self.replayed[k]):
+                raise ResolverError(
+                    f"the replayed log has no latency for period {k} (it took no sample there): the re-simulation "
+                    "took another course"
+                )
+            return float(self.replayed[k])
+        if self.rule == "none":
+            return 0.0
+        return float(elapsed) if self.rule == "measured" else float(self.rule)
+
+
+def _period(
+    x: Array, t: float, h: float, active: _ClosedLoop, arrivals: list[tuple[int, float, _ClosedLoop]], k: int
+) -> tuple[Array, _ClosedLoop, bool]:
+    """Integrate one period from (t, x): the ``active`` command until each command that arrives in
+    period ``k`` takes over (at its offset [s]; one RK4 step per piece). Returns the state at
+    t + h, the command then active and whether a speed limit acted."""
+    due = sorted((a for a in arrivals if a[0] == k), key=lambda a: a[1])
+    arrivals[:] = [a for a in arrivals if a[0] != k]
+    limited = False
+    start = 0.0
+    for _, offset, stage in due:
+        if offset > start:
+            active.speed_limited = False
+            x = rk4_step(active, t + start, x, offset - start)
+            limited |= active.speed_limited
+            start = offset
+        active = stage
+    active.speed_limited = False
+    x = rk4_step(active, t + start, x, h - start)
+    return x, active, limited | active.speed_limited
 
 
 class _Scene:
@@ -249,7 +321,7 @@ class _ClosedLoop:
     stage reuses the already evaluated (and timed) u0."""
 
     def __init__(
-        self, cmd: Command, plant: Plant, t0: float, x0: Array, u0: Array, vmax: Array, held: bool = False
+        self, cmd: Command | None, plant: Plant, t0: float, x0: Array, u0: Array, vmax: Array, held: bool = False
     ) -> None:
         self.cmd, self.plant, self.t0, self.x0, self.u0, self.vmax = cmd, plant, t0, x0, u0, vmax
         self.held = held
@@ -257,7 +329,7 @@ class _ClosedLoop:
 
     def __call__(self, t: float, x: Array) -> Array:
         dof = self.vmax.size
-        if self.held or (t == self.t0 and np.array_equal(x, self.x0)):
+        if self.cmd is None or self.held or (t == self.t0 and np.array_equal(x, self.x0)):
             u = self.u0
         else:
             u = _checked(self.cmd.evaluate(t, x[:dof]), dof, f"command at t = {t:.4f} s")

@@ -26,7 +26,7 @@ SCENE = ROOT / "benchmarks" / "smoke_scene.toml"
 LEGACY = Path(__file__).parent / "data" / "legacy_results"
 LEGACY_RUN = "938cb29942b4e65e"  # pinv, seed 0: in the table and with its run folder
 LEGACY_JOURNALLED = "98fcb51fb85d0c60"  # gradient(gain=50), seed 1: in the journal only
-ADDED_ARRAYS = ("orientation_error", "joint_limit_hit")  # step arrays added since the legacy version
+ADDED_ARRAYS = ("orientation_error", "latency", "joint_limit_hit")  # step arrays added since the legacy version
 ADDED_COLUMNS = {
     "geometry",
     "orientation_rms_rad",
@@ -38,6 +38,10 @@ ADDED_COLUMNS = {
     "success",
     "failure_cause",
     "slack_steps",
+    "latency_max_s",
+    "sampling",
+    "latency",
+    "late",
 }  # results columns added since
 
 
@@ -125,7 +129,7 @@ def test_a_run_folder_of_the_earlier_version_loads_and_saves_the_same(tmp_path):
         json.loads((folder / "run.json").read_text()),
     )
     assert list(again)[: len(old_meta)] == list(old_meta) and {k: again[k] for k in old_meta} == old_meta
-    added = {"geometry": "", "sampling": "continuous", "perturb": None}
+    added = {"geometry": "", "sampling": "continuous", "latency": "none", "late": "apply", "perturb": None}
     assert {k: again[k] for k in again if k not in old_meta} == added
     with np.load(folder / "run.npz") as old, np.load(tmp_path / "again" / "run.npz") as new:
         assert old.files == new.files

@@ -23,6 +23,7 @@ from .. import limits, registry
 from ..compiled import compile_seconds
 from ..fingerprint import code_fingerprint
 from ..interrupt import is_real
+from ..loop import latency_label
 from ..metrics import METRICS, metrics
 from ..perturb import Perturbation
 from ..plant import make_plant
@@ -67,6 +68,9 @@ def _base_row(case: CaseData) -> dict[str, Any]:
         "scenario_hash": c.scenario_hash,
         "perturb": json.dumps(c.perturb, sort_keys=True),
         "family": c.family,
+        "sampling": c.loop.get("sampling", ""),
+        "latency": latency_label(c.loop["latency"]) if "latency" in c.loop else "",
+        "late": c.loop.get("late", ""),
         "timing": case.get("timing", "inline"),
         "workers": case.get("workers", 1),
         "cpu_count": os.cpu_count(),
@@ -128,7 +132,7 @@ def run_case(case: CaseData) -> tuple[dict[str, Any], Run | None]:
         plant = make_plant(plant_spec.pop("type"), "plant", **plant_spec)
         resolver = registry.make(c.resolver, **c.params)
         compiled0, started = compile_seconds(), time.time()
-        run = simulate(scenario, resolver, seed=c.seed, plant=plant, time_limit=c.time_limit)
+        run = simulate(scenario, resolver, seed=c.seed, plant=plant, time_limit=c.time_limit, **c.loop)
         run.perturb = dict(c.perturb)  # the instance's draw, for whoever rebuilds the scene
         ended = time.time()
     except BaseException as e:  # configuration errors at case time (e.g. a plug-in vanished)
@@ -148,6 +152,9 @@ def run_case(case: CaseData) -> tuple[dict[str, Any], Run | None]:
         ended_at=ended,
         compile_s=compile_seconds() - compiled0,
         geometry=run.geometry,
+        sampling=run.sampling,
+        latency=latency_label(run.latency),
+        late=run.late,
     )
     for k, v in row.items():
         if isinstance(v, np.generic):

@@ -16,6 +16,7 @@ import pandas as pd
 from scipy import stats
 
 from ..files import UnsafePathError, inside, make_dirs, no_links, plain, write_text
+from ..loop import LOOP_FIELDS, LoopRule
 from ..plot import legend_outside, pyplot, save_figure
 from .provenance import read_segments
 from .results import load, load_run
@@ -301,11 +302,40 @@ def _setting(segments: list[dict[str, Any]], df: pd.DataFrame) -> list[str]:
             f"{seg.get('workers', '?')} worker(s), timing {seg.get('timing', '?')}, {seg.get('cases', '?')} case(s), "
             f"load average {_num(seg.get('load_start'))} at start, {_num(seg.get('load_end'))} at end"
         )
+    lines += _loop_lines(df)
     lines += ["", "How the times were taken: " + _timing_text(df), ""]
     warning = _busy_warning(df, segments)
     if warning:
         lines += [f"**Warning: {warning}**", ""]
     return lines
+
+
+def loop_rules(df: pd.DataFrame) -> dict[str, str]:
+    """Per scenario, the control loop's timing rule its rows ran under, in words ("continuous, no
+    latency" for rows of a redopt that did not record it)."""
+    out: dict[str, str] = {}
+    for scn, g in df.groupby("scenario", sort=True):
+        rules = set()
+        for _, r in g.iterrows():
+            sampling, latency, late = (r.get(c) if isinstance(r.get(c), str) else "" for c in LOOP_FIELDS)
+            if not sampling:
+                rules.add(LoopRule().describe())
+                continue
+            try:
+                lat: str | float = latency if latency in ("none", "measured", "replay") else float(latency)
+            except ValueError:
+                lat = latency
+            rules.add(LoopRule(sampling, lat, late or "apply").describe())
+        out[str(scn)] = "; ".join(sorted(rules))
+    return out
+
+
+def _loop_lines(df: pd.DataFrame) -> list[str]:
+    rules = loop_rules(df)
+    kinds = sorted(set(rules.values()))
+    if len(kinds) <= 1:
+        return [f"- control loop: {kinds[0] if kinds else LoopRule().describe()}, on every scene (docs/realtime.md)"]
+    return ["- control loop (docs/realtime.md), per scene:"] + [f"  - {scn}: {rule}" for scn, rule in rules.items()]
 
 
 def _num(x: Any) -> str:

@@ -31,6 +31,7 @@ from ..errors import ConfigError, ConfigRangeError, RedoptError, did_you_mean
 from ..fingerprint import code_fingerprint
 from ..interrupt import is_real
 from ..limits import check_name
+from ..loop import LOOP_FIELDS, LoopRule, read_loop
 from ..perturb import Perturbation, read_perturbation
 from ..plant import PLANT_KEYS, read_plant_table
 from ..resolver import Resolver
@@ -63,6 +64,7 @@ _TOP = (
     "all_resolvers",
     "perturb",
     "reference",
+    *LOOP_FIELDS,
 )
 
 
@@ -98,6 +100,13 @@ class Case:
     max_steps: int = 0
     family: str = ""
     """The scenario's family (``Scenario.family``), for the record only."""
+    loop: dict[str, Any] = field(default_factory=dict)
+    """The control loop's timing rule (``redopt.loop.LoopRule.as_dict``): the scenario's own, with
+    the suite's ``sampling``, ``latency`` and ``late`` over it; empty: the scenario's own."""
+
+    def _loop_identity(self) -> dict[str, Any]:
+        """The rule as part of the id when it is not today's loop (the ids of such cases stay)."""
+        return {} if not self.loop or LoopRule(**self.loop).default else {"loop": self.loop}
 
     @property
     def case_id(self) -> str:
@@ -114,6 +123,7 @@ class Case:
                 "params": self.params,
                 "seed": self.seed,
                 "plant": self.plant,
+                **self._loop_identity(),
             }
         )
 
@@ -129,6 +139,7 @@ class Case:
             "redopt": self.version,
             "seed": self.seed,
             "plant": self.plant,
+            **self._loop_identity(),
         }
 
     @property
@@ -233,9 +244,11 @@ class Suite:
     """Resolver classes given with ``resolvers=`` (named by their ``name``), known to this suite
     without being registered; ``run_suite`` runs such a suite on the inline executor only."""
     reference: str = ""
+    """The label the report divides every step time by (``reference``; "" for none)."""
     families: dict[str, str] = field(default_factory=dict)
     """Each scenario's ``family`` (e.g. a MotionBenchMaker scene family; "" for none)."""
-    """The label the report divides every step time by (``reference``; "" for none)."""
+    loops: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Each scenario's timing rule (``Case.loop``): its own, with the suite's fields over it."""
 
     def labels(self) -> tuple[str, ...]:
         """Every resolver label of the suite, in order."""
@@ -383,6 +396,7 @@ class SuiteCases(Sequence[Case]):
             seeds_represented=b.represented,
             max_steps=self._max_steps,
             family=s.families.get(b.scenario, ""),
+            loop=s.loops.get(b.scenario, {}),
         )
 
 
@@ -488,6 +502,8 @@ def _suite_from_dict(data: dict[str, Any], source: str, source_hash: str, classe
     if not entries:
         raise top.error("scenarios", "expected at least one scenario")
     suite_perturbation = read_perturbation(top.raw("perturb"), source) if top.has("perturb") else None
+    loop_fields = read_loop(top)
+    loops: dict[str, dict[str, Any]] = {}
     scenarios: list[str] = []
     hashes: dict[str, str] = {}
     refs: dict[str, str] = {}
@@ -512,6 +528,7 @@ def _suite_from_dict(data: dict[str, Any], source: str, source_hash: str, classe
         hashes[sc.name] = hashlib.sha256(text.encode()).hexdigest()[:16]
         perturbations[sc.name] = suite_perturbation if suite_perturbation is not None else own
         families[sc.name] = sc.family
+        loops[sc.name] = sc.loop.updated(loop_fields).as_dict()
     seeds = _seeds(top, scenarios, [str(e) for e in expanded])
     plants = _plants(top)
     time_limit = top.number("time_limit", 600.0, positive=True)
@@ -535,7 +552,7 @@ def _suite_from_dict(data: dict[str, Any], source: str, source_hash: str, classe
         perturbations,
         classes,
     )
-    suite = replace(suite, families=families)
+    suite = replace(suite, families=families, loops=loops)
     if reference:
         where = f"{source}: reference"
         suite = replace(suite, reference=match_label(reference, suite.labels(), where))
