@@ -13,6 +13,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from .errors import RedoptError
 from .files import atomic_path
+from .metrics import metrics
 from .run import Run
 
 __all__ = [
@@ -147,10 +148,10 @@ def run_figure(run: Run, scenario: Any = None) -> Any:
         b.set_ylabel("orientation error [rad]", color="C1")
         a.set_title(f"tracking error (max {_si(err.max(), 'm')}, {_si(angle.max(), 'rad')})")
     a = ax[0, 2]
-    ct = run["compute_time"]
+    ct = np.asarray(run["compute_time"], dtype=float)  # NaN in a period without a sample: a gap
     a.semilogy(t, np.maximum(ct, 1e-9), lw=0.8, label="step")
     a.axhline(run.h, color="r", lw=1, label=f"period h = {run.h * 1e3:g} ms")
-    misses = int(np.sum(ct > run.h))
+    misses = int(metrics(run)["deadline_misses"])
     a.set(xlabel="t [s]", ylabel="compute time [s]", title=f"compute time per step ({misses} deadline misses)")
     legend_outside(a)
     a = ax[1, 0]

@@ -532,7 +532,8 @@ class _Figures:
                 self.series[key].add(run)
             else:
                 self.series[key] = _Series(run)
-            self.times.setdefault(key, []).append(np.asarray(run["compute_time"]))
+            ct = np.asarray(run["compute_time"], dtype=float)
+            self.times.setdefault(key, []).append(ct[np.isfinite(ct)])  # NaN: a period without a sample
 
 
 def _collides(df: pd.DataFrame) -> set[tuple[str, str]]:
