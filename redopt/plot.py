@@ -60,23 +60,16 @@ def legend_outside(ax: Any, **kwargs: Any) -> Any:
 
 
 def run_scenario(run: Run, perturb: Mapping[str, float] | str | None = None) -> Any:
-    """The scene instance ``run`` ran on: its scenario file (``run.scenario_source``, else the shipped
-    scenario of its name) at the run's seed, perturbed as ``perturb`` says (a suite's ``[perturb]``,
-    e.g. the results table's ``perturb`` column, a dict or its JSON text) or, if None, as the run
-    records (``run.perturb``: a bench case's draw; None there too: the file's own ``[perturb]``, what
-    ``redopt run`` ran). ConfigError if the file does not load."""
-    from .config import read_text
-    from .perturb import Perturbation
-    from .scenario import load_instance, scenario_file
+    """The scene instance ``run`` ran on (``redopt.replay.rebuild_scenario``: the scenario text it
+    recorded, else its file), at the run's seed, perturbed as ``perturb`` says (a suite's
+    ``[perturb]``, e.g. the results table's ``perturb`` column, a dict or its JSON text) or, if
+    None, as the run records (``run.perturb``: a bench case's draw; None there too: the file's own
+    ``[perturb]``, what ``redopt run`` ran). ConfigError if it does not load."""
+    from .replay import rebuild_scenario
 
-    file = scenario_file(run.scenario_source or run.scenario)
-    if perturb is None:
-        perturb = run.perturb
     if isinstance(perturb, str):
         perturb = json.loads(perturb) if perturb.strip() else {}
-    used = None if perturb is None else Perturbation(**dict(perturb))
-    scenario, _ = load_instance(read_text(file), str(file), int(run.seed), used)
-    return scenario
+    return rebuild_scenario(run, perturb="run" if perturb is None else perturb)
 
 
 def _top_view(ax: Any, run: Run, world: Any) -> None:

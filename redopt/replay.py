@@ -12,14 +12,15 @@ log, provided the re-simulation reproduces it.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from . import registry
-from .config import read_text
+from .config import file_error, read_text
 from .errors import ConfigError, RedoptError
 from .perturb import Perturbation
 from .plant import Plant, make_plant
@@ -31,14 +32,23 @@ from .simulate import simulate
 __all__ = ["replay", "rebuild_scenario", "rebuild_plant", "rebuild_resolver", "check_reproduced"]
 
 
-def rebuild_scenario(run: Run, source: str | Path | None = None) -> Scenario:
-    """The scene instance ``run`` ran on: its scenario file (``source`` overrides
-    ``run.scenario_source``) at the run's seed and recorded perturbation (None: the file's own).
-    ConfigError if the file is missing, does not load or holds another scenario."""
+def rebuild_scenario(
+    run: Run, source: str | Path | None = None, perturb: Mapping[str, float] | None | Literal["run"] = "run"
+) -> Scenario:
+    """The scene instance ``run`` ran on, at the run's seed: the scenario text the run recorded
+    (``run.scenario_text``; a URDF it names is read relative to ``run.scenario_source``), else its
+    scenario file; ``source`` (a file) overrides both. ``perturb``: the perturbation to draw the
+    instance with ("run": the recorded ``run.perturb``; None: the file's own). ConfigError if the
+    file is missing, does not load or holds another scenario."""
     given = str(source) if source is not None else run.scenario_source or run.scenario
+    if not isinstance(run.scenario_text, str) or not isinstance(given, str):
+        raise ConfigError("run.json: scenario_source and scenario_text: expected strings")
     try:
-        file = scenario_file(given)
-        text = read_text(file)
+        if source is None and run.scenario_text:
+            file, text = Path(given), run.scenario_text
+        else:
+            file = scenario_file(given)
+            text = read_text(file)
     except RedoptError as e:
         hint = (
             ""
@@ -46,8 +56,12 @@ def rebuild_scenario(run: Run, source: str | Path | None = None) -> Scenario:
             else " (pass --scenario FILE if the file has moved; a relative path is read from here)"
         )
         raise ConfigError(f"the run's scenario file {given!r}: {e}{hint}") from e
-    used = None if run.perturb is None else Perturbation(**dict(run.perturb))
-    scenario, _ = load_instance(text, str(file), int(run.seed), used)
+    recorded = run.perturb if perturb == "run" else perturb
+    used = None if recorded is None else Perturbation(**dict(recorded))
+    try:
+        scenario, _ = load_instance(text, str(file), int(run.seed), used)
+    except RedoptError as e:
+        raise file_error(f"the run's scenario ({given}): {e}", e) from e
     if scenario.name != run.scenario:
         raise ConfigError(f"{file}: holds scenario {scenario.name!r}, the run is of {run.scenario!r}")
     return scenario

@@ -109,7 +109,10 @@ class Run:
     arrays: dict[str, NDArray[Any]] = field(default_factory=dict)
     q_final: NDArray[np.float64] | None = None
     scenario_source: str = ""
-    """The scenario's file (``redopt.load_scenario(run.scenario_source)`` gives it back)."""
+    """The scenario's file, an absolute path where it was one (a URDF it names is found from there)."""
+    scenario_text: str = ""
+    """The scenario file's text as it ran (``redopt.replay.rebuild_scenario`` loads it, so a run
+    opens from any folder and after its file changed; "" in logs of an earlier redopt)."""
     geometry: str = ""
     """The distance backend the resolver optimised on (``Resolver.geometry``: "sdf", "kernel",
     "fcl"; "" for none)."""

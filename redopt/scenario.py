@@ -17,7 +17,7 @@ The Scenario returned is deeply frozen: every numpy array reachable from it is r
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path as FilePath
 from typing import Any
@@ -121,6 +121,8 @@ class Scenario:
     sensing: Sensing | None = None
     """Which bodies a resolver sees when (``[sensing]``, ``redopt.sensing``); None: every body from
     its ``visible_from``."""
+    text: str = ""
+    """The TOML text it was loaded from ("" for a scenario built from data); a run records it."""
 
     def __post_init__(self) -> None:
         freeze(self.q0, self.q0_given)
@@ -699,4 +701,4 @@ def load_instance(
     data = parse_toml(text, source)
     own = read_perturbation(data["perturb"], source) if "perturb" in data else Perturbation()
     used = own if perturbation is None else perturbation
-    return instance(scenario_from_dict, data, source, seed, used), used
+    return replace(instance(scenario_from_dict, data, source, seed, used), text=text), used

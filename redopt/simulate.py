@@ -28,6 +28,7 @@ rule). A static scene takes exactly the code path it always had.
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -127,7 +128,8 @@ def simulate(
         pair_names=world.pairs.names,
         link_names=tuple(l.name for l in robot.links),
         pair_links=tuple(world.pairs.link.tolist()),
-        scenario_source=scenario.source,
+        scenario_source=os.path.abspath(scenario.source) if os.path.isfile(scenario.source) else scenario.source,
+        scenario_text=scenario.text,
         geometry=str(getattr(resolver, "geometry", "")),
         sampling=sampling,
         latency=clock.rule,

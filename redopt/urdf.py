@@ -36,9 +36,8 @@ import site
 import sys
 import warnings
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -358,9 +357,7 @@ class _Piece:
     sphere: bool = False
 
 
-def _capsules(
-    tree: _Tree, owner: dict[str, tuple[int, Array]], resolve: Callable[[str], str], where: str
-) -> list[LinkCapsule]:
+def _capsules(tree: _Tree, owner: dict[str, tuple[int, Array]], resolve: _MeshFiles, where: str) -> list[LinkCapsule]:
     names = Counter(c.name for link in tree.link_map.values() for c in link.collisions if c.name)
     unique = {x for x, n in names.items() if n == 1}
     pieces: list[_Piece] = []
@@ -430,7 +427,7 @@ def _visuals(
     tree: _Tree,
     owner: dict[str, tuple[int, Array]],
     model: Any,
-    resolve: Callable[[str], str],
+    resolve: _MeshFiles,
     where: str,
     own: Sequence[Path] = (),
 ) -> list[Visual]:
@@ -504,9 +501,7 @@ def _positive(value: Any, what: str) -> float:
     return x
 
 
-def _piece(
-    geometry: Any, T: Array, resolve: Callable[[str], str], what: str
-) -> tuple[Array, Array, float, bool] | None:
+def _piece(geometry: Any, T: Array, resolve: _MeshFiles, what: str) -> tuple[Array, Array, float, bool] | None:
     """End points (in the arm link's frame), radius and is-a-sphere of one collision element."""
     if geometry is None:
         return None
@@ -559,12 +554,14 @@ def _box_capsule(e: float, rho: float) -> tuple[float, float]:
     return h, radius(h)
 
 
-def _mesh_capsule(mesh: Any, T: Array, resolve: Callable[[str], str], what: str) -> tuple[Array, Array, float, bool]:
+def _mesh_capsule(mesh: Any, T: Array, resolve: _MeshFiles, what: str) -> tuple[Array, Array, float, bool]:
     import trimesh
 
     filename = resolve(mesh.filename)
     if not os.path.isfile(filename):
-        raise ConfigError(f"{what}: mesh {mesh.filename!r} not found or not a regular file (looked for {filename})")
+        raise ConfigError(
+            f"{what}: mesh {mesh.filename!r} not found or not a regular file ({resolve.not_found(mesh.filename)})"
+        )
     bad = _unusable_mesh(filename)
     if bad:
         raise ConfigError(f"{what}: mesh {filename}: {bad}")
@@ -646,44 +643,51 @@ def _share_dirs() -> list[Path]:
     return [d for d in dirs if d.is_dir()]
 
 
-def _filename_handler(urdf: Path) -> Callable[[str], str]:
-    """yourdfpy's filename handler for this file: its own search (relative to the file and to its
-    parent folders, ``package://pkg/`` dropped), then ``package://pkg/x`` in the package folders."""
-    import yourdfpy
+class _MeshFiles:
+    """Where a URDF's mesh names point, found as ROS and pybullet find them and never relative to
+    the working directory: ``package://pkg/rest`` in a parent folder named ``pkg``, then as
+    ``pkg/rest`` and as ``rest`` under the URDF's folder and each of its parents (pybullet strips
+    the directive; a package's folder often holds the URDF), then under the package folders
+    (``share/pkg/rest``); a relative name under the URDF's folder and its parents; ``file://`` and
+    absolute names as given. Calling it gives the first candidate that is a file (else the first
+    candidate); :meth:`candidates` lists every place tried."""
 
-    def in_share(fname: str, share: Path) -> str:
-        if not fname.startswith("package://"):
-            return fname
-        return str(share / fname[len("package://") :])
+    def __init__(self, urdf: Path) -> None:
+        self.urdf = urdf
+        self.folders = [urdf.resolve().parent, *urdf.resolve().parent.parents]
 
-    def parent_named(fname: str) -> str:
-        if not fname.startswith("package://"):
-            return fname
-        package, _, rest = fname[len("package://") :].partition("/")
-        for folder in urdf.resolve().parents:
-            if folder.name == package:
-                return str(folder / rest)
-        return fname
+    def candidates(self, fname: str) -> list[str]:
+        if fname.startswith("package://"):
+            rest = fname[len("package://") :]
+            if ".." in Path(rest).parts:
+                raise ConfigError(
+                    f"urdf: {self.urdf.name}: mesh {fname[:200]!r}: a package:// name may not contain '..'"
+                )
+            package, _, inner = rest.partition("/")
+            out = [str(f / inner) for f in self.folders if f.name == package and inner]
+            for f in self.folders:
+                out.append(str(f / rest))
+                if inner:
+                    out.append(str(f / inner))
+            out += [str(d / rest) for d in _share_dirs()]
+            return list(dict.fromkeys(out))
+        if fname.startswith("file://"):
+            return [fname[len("file://") :]]
+        if os.path.isabs(fname):
+            return [fname]
+        return list(dict.fromkeys(str(f / fname) for f in self.folders))
 
-    folder = str(urdf.parent)
-    handlers: list[Callable[[str], str]] = [  # yourdfpy's filename_handler_magic, without its logging
-        parent_named,
-        partial(yourdfpy.filename_handler_relative, dir=folder),
-        yourdfpy.filename_handler_ignore_directive,
-    ]
-    handlers += [
-        partial(yourdfpy.filename_handler_relative_to_urdf_file_recursive, urdf_fname=folder, level=i)
-        for i in range(len(os.path.normpath(folder).split(os.path.sep)))
-    ]
-    handlers += [partial(in_share, share=d) for d in _share_dirs()]
+    def __call__(self, fname: str) -> str:
+        found = self.candidates(fname)
+        return next((c for c in found if os.path.isfile(c)), found[0] if found else fname)
 
-    def handle(fname: str) -> str:
-        if fname.startswith("package://") and ".." in Path(fname[len("package://") :]).parts:
-            raise ConfigError(f"urdf: {urdf.name}: mesh {fname[:200]!r}: a package:// name may not contain '..'")
-        for handler in handlers:
-            candidate = handler(fname)
-            if os.path.isfile(candidate):
-                return str(candidate)
-        return str(yourdfpy.filename_handler_relative(fname, str(urdf.parent)))
+    def not_found(self, fname: str) -> str:
+        """The end of a "not found" message: every place looked in (the first 8 and a count)."""
+        tried = self.candidates(fname)
+        more = f" and {len(tried) - 8} more" if len(tried) > 8 else ""
+        return f"looked in {', '.join(tried[:8])}{more}"
 
-    return handle
+
+def _filename_handler(urdf: Path) -> _MeshFiles:
+    """The mesh file resolver of ``urdf`` (yourdfpy's filename handler too)."""
+    return _MeshFiles(urdf)

@@ -129,7 +129,14 @@ def test_a_run_folder_of_the_earlier_version_loads_and_saves_the_same(tmp_path):
         json.loads((folder / "run.json").read_text()),
     )
     assert list(again)[: len(old_meta)] == list(old_meta) and {k: again[k] for k in old_meta} == old_meta
-    added = {"geometry": "", "sampling": "continuous", "latency": "none", "late": "apply", "perturb": None}
+    added = {
+        "scenario_text": "",
+        "geometry": "",
+        "sampling": "continuous",
+        "latency": "none",
+        "late": "apply",
+        "perturb": None,
+    }
     assert {k: again[k] for k in again if k not in old_meta} == added
     with np.load(folder / "run.npz") as old, np.load(tmp_path / "again" / "run.npz") as new:
         assert old.files == new.files
@@ -250,3 +257,34 @@ def test_a_bench_run_records_its_perturbation_and_its_figure_rebuilds_that_insta
     np.testing.assert_allclose(drawn.q0, run["q"][0], atol=1e-12)  # the start it ran from
     plain = run_scenario(run, {})
     assert any(a.position != b.position for a, b in zip(drawn.world.bodies, plain.world.bodies, strict=True))
+
+
+def test_a_run_opens_from_any_folder_and_after_its_file_changed(tmp_path, monkeypatch):
+    """A run records its scenario's text and the file's absolute path: made from a relative path
+    in one folder (a URDF beside it), it rebuilds from another folder, and from its recorded text
+    after the file was edited; ``--scenario``-style ``source`` still reads the file."""
+    from redopt.replay import rebuild_scenario
+    from redopt.scenario import load_instance, scenario_file
+
+    folder = tmp_path / "scene"
+    folder.mkdir()
+    shutil.copy(Path(__file__).parent / "data" / "gantry" / "gantry.urdf", folder / "gantry.urdf")
+    text = (
+        'name = "rel"\nrobot = { urdf = "gantry.urdf" }\nq0_deg = [0, 0, 0]\nstart = "as_is"\n'
+        '[path]\ntype = "segment"\nstart = [0, 0, 0.5]\nend = [0.1, 0, 0.5]\nduration = 1.0\n'
+    )
+    (folder / "rel.toml").write_text(text)
+    monkeypatch.chdir(folder)
+    file = scenario_file("rel.toml")
+    sc, _ = load_instance(file.read_text(), str(file), 0)
+    run = redopt.simulate(sc, redopt.registry.make("pinv"), max_periods=3)
+    assert run.scenario_source == str(folder / "rel.toml") and run.scenario_text == text
+    run.save(tmp_path / "run")
+    monkeypatch.chdir(tmp_path)
+    loaded = Run.load(tmp_path / "run")
+    again = rebuild_scenario(loaded)
+    np.testing.assert_array_equal(again.q0, sc.q0)
+    assert again.robot.name == "gantry"
+    (folder / "rel.toml").write_text(text.replace("0.1, 0, 0.5", "0.2, 0, 0.5"))
+    np.testing.assert_array_equal(rebuild_scenario(loaded).trajectory.position(1.0), [0.1, 0, 0.5])
+    np.testing.assert_array_equal(rebuild_scenario(loaded, folder / "rel.toml").trajectory.position(1.0), [0.2, 0, 0.5])

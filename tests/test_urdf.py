@@ -551,3 +551,27 @@ def test_robots_page_examples_run(tmp_path, monkeypatch):
             exec(compile(code, f"robots.md, python block {i + 1}", "exec"), {"__name__": "__main__"})
         if stated:
             assert printed.getvalue().split("\n") == stated.split("\n"), f"robots.md, python block {i + 1}"
+
+
+@pytest.mark.parametrize("layout", ["ros", "pybullet"])
+def test_package_meshes_resolve_from_the_urdf_not_the_working_directory(tmp_path, monkeypatch, layout):
+    """``package://pkg/rest`` is found in a parent folder named pkg (ROS) or as pkg/rest beside
+    the URDF (pybullet strips the directive), from whatever folder the process runs in; a missing
+    mesh's error lists the places looked in."""
+    text = SKEW.read_text()
+    if layout == "ros":
+        shutil.copytree(SKEW.parents[1], tmp_path / "skew_arm")
+        urdf = tmp_path / "skew_arm" / "urdf" / "skew_arm.urdf"
+    else:  # pybullet's files: package://meshes/... with meshes/ beside the URDF
+        (tmp_path / "arm").mkdir()
+        shutil.copytree(SKEW.parents[1] / "meshes", tmp_path / "arm" / "meshes")
+        urdf = tmp_path / "arm" / "skew_arm.urdf"
+        urdf.write_text(text.replace("package://skew_arm/meshes/", "package://meshes/"))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    assert load_urdf(urdf).dof == load_urdf(SKEW).dof
+    urdf.write_text(urdf.read_text().replace("tool.obj", "gone.obj"))
+    with pytest.raises(redopt.ConfigError, match=r"mesh '.*gone\.obj' not found .*\(looked in .*gone\.obj, ") as e:
+        load_urdf(urdf)
+    assert str(urdf.parent / "meshes" / "gone.obj") in str(e.value) or layout == "ros"
