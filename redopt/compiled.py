@@ -122,6 +122,11 @@ def notes_to(sink: Note | None) -> Iterator[None]:
         _NOTES.sink = saved
 
 
+def note_sink() -> Note | None:
+    """Where notes go here now (None: dropped)."""
+    return _NOTES.sink
+
+
 def notes_dropped() -> bool:
     """Whether notes are dropped here (``notes_to(None)``)."""
     return _NOTES.sink is None

@@ -195,6 +195,7 @@ _TOP = (
     "sampling",
     "latency",
     "late",
+    "allow_start_in_collision",
     "tool_length",
     "path",
     "bodies",
@@ -301,8 +302,13 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
     potential = _potential(top)
     perturbation = read_perturbation(top.raw("perturb"), source) if top.has("perturb") else Perturbation()
     world.pair_mask(potential.exempt_target_links)  # rejects unknown link names
+    allow_collision = top.raw("allow_start_in_collision", False)
+    if not isinstance(allow_collision, bool):
+        raise top.error("allow_start_in_collision", f"expected true or false, got {_brief(allow_collision)}")
     top.done()
     q0 = _start(robot, trajectory, q0_given, start, source)
+    if not allow_collision:
+        _check_start_clear(world, q0, source)
     if not isinstance(trajectory.path, JointPath):  # a joint path is reachable: it is made of configurations
         _check_reachable(robot, trajectory, q0, source)
     return Scenario(
@@ -329,6 +335,27 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
         perturbation=perturbation,
         sensing=sensing,
         family=family,
+    )
+
+
+def _check_start_clear(world: World, q0: Array, source: str) -> None:
+    """ConfigError unless every link-body pair is clear (distance > 0) at the start q0, with the
+    bodies where they are at t = 0: a start in collision has every resolver collide from its first
+    step, which a study of recovery asks for (``allow_start_in_collision = true``) and a scene
+    made by mistake does not."""
+    placed = world.at(0.0) if world.dynamic else world
+    d = placed.distances(q0).distance
+    if not d.size or d.min() > 0:
+        return
+    i = int(np.argmin(d))
+    link = world.robot.links[int(world.pairs.link[i])].name
+    body = world.bodies[int(world.pairs.body[i])].name
+    inside = np.flatnonzero(d <= 0).size
+    raise ConfigError(
+        f"{source}: q0_deg: the start has link {link!r} {-d[i] * 1e3:.1f} mm inside body {body!r}"
+        + (f" ({inside} pairs in contact)" if inside > 1 else "")
+        + "; every resolver would start in collision: move the start or the body, or set "
+        "allow_start_in_collision = true to study recovery"
     )
 
 

@@ -77,3 +77,22 @@ def test_a_window_shorter_than_a_period_is_refused_at_load():
         with pytest.raises(ConfigError, match="window: expected at least one control period"):
             scenario_from_dict({**data, "window": window}, "w.toml")
     assert scenario_from_dict({**data, "window": 0.03}, "w.toml").window == 0.03
+
+
+def test_a_start_in_collision_is_refused_unless_allowed(tmp_path):
+    """A body through a link at the start: one line naming the link, the body and the depth; with
+    ``allow_start_in_collision = true`` (a study of recovery) the scene loads and starts inside."""
+    clear = load_scenario(_write(tmp_path, GOOD.replace("h = 0.03", 'h = 0.03\nstart = "as_is"')))
+    elbow = clear.robot.fk(clear.q0)[4, :3, 3]
+    ball = f'[[bodies]]\nname = "ball"\nshape = "sphere"\nradius = 0.05\nposition = {elbow.tolist()}\n'
+    text = GOOD.replace("h = 0.03", 'h = 0.03\nstart = "as_is"') + ball
+    with pytest.raises(
+        redopt.ConfigError,
+        match=r"bad.toml: q0_deg: the start has link '\w+' [\d.]+ mm inside body 'ball'.*allow_start_in_collision",
+    ) as e:
+        load_scenario(_write(tmp_path, text))
+    assert "\n" not in str(e.value)
+    inside = load_scenario(_write(tmp_path, "allow_start_in_collision = true\n" + text))
+    assert inside.world.distances(inside.q0).distance.min() < 0
+    with pytest.raises(redopt.ConfigError, match=r"allow_start_in_collision: expected true or false"):
+        load_scenario(_write(tmp_path, 'allow_start_in_collision = "yes"\n' + text))

@@ -307,3 +307,23 @@ def test_show_reads_no_run_through_a_link_in_a_results_directory(run, tmp_path):
     folder.symlink_to(tmp_path / "elsewhere")
     with pytest.raises(UnsafePathError, match="symbolic link"):
         load_runs([str(results), "0123456789abcdef"])
+
+
+def test_moving_bodies_are_drawn_where_they_are_at_the_time_shown():
+    pytest.importorskip("viser")
+    scenario = redopt.load_scenario("crossing")
+    run = redopt.simulate(scenario, redopt.registry.make("pinv"), max_periods=60)
+    moving = [b.name for b in scenario.world.bodies if b.dynamic]
+    assert moving
+    with redopt.show(run, port=0) as viewer:
+        seen = []
+        for t in (0.0, 1.5):
+            viewer.set_time(t)
+            k = viewer.scenes[0].index(t)
+            poses = scenario.world.poses_at(float(run["t"][k]))
+            for name in moving:
+                n = [b.name for b in scenario.world.bodies].index(name)
+                centre, _ = viewer.body_pose(name)
+                np.testing.assert_allclose(centre, poses[n, :, 3], atol=1e-6)
+                seen.append(centre)
+        assert not np.allclose(seen[0], seen[len(moving)])  # it moved between the two times

@@ -254,9 +254,12 @@ def _best(df: pd.DataFrame, scn: str) -> list[str]:
     return out
 
 
-def paired_table(df: pd.DataFrame, scn: str, metric: str, larger_is_better: bool) -> pd.DataFrame:
-    """The best clean label on ``metric`` against every other label of ``scn``, paired by seed (the
-    same scene instance): mean difference, wins and the two-sided Wilcoxon signed-rank p-value."""
+def paired_table(
+    df: pd.DataFrame, scn: str, metric: str, larger_is_better: bool, scale: float = 1.0, unit: str = ""
+) -> pd.DataFrame:
+    """The best clean label on ``metric`` against every other clean label of ``scn`` (the others
+    are not ranked, as in the main table), paired by seed (the same scene instance): mean
+    difference (times ``scale``, in ``unit``), wins and the two-sided Wilcoxon signed-rank p-value."""
     g = df[(df["scenario"] == scn) & (df["status"] == "ok")]
     clean = clean_labels(df, scn)
     if not clean:
@@ -265,7 +268,8 @@ def paired_table(df: pd.DataFrame, scn: str, metric: str, larger_is_better: bool
     ref = means.idxmax() if larger_is_better else means.idxmin()
     a = g[g["label"] == ref].groupby("seed")[metric].mean()
     rows = []
-    for label in sorted(set(g["label"]) - {ref}):
+    advantage = f"mean advantage [{unit}]" if unit else "mean advantage"
+    for label in sorted(set(clean) - {ref}):
         b = g[g["label"] == label].groupby("seed")[metric].mean()
         seeds = sorted(set(a.index) & set(b.index))
         if len(seeds) < 2:  # a deterministic resolver's single run: nothing to pair
@@ -277,7 +281,7 @@ def paired_table(df: pd.DataFrame, scn: str, metric: str, larger_is_better: bool
                 "best": ref,
                 "other": label,
                 "pairs": len(seeds),
-                "mean advantage": f"{d.mean():.3g}",
+                advantage: f"{d.mean() * scale:.3g}",
                 "best wins": f"{int(np.sum(d > 0))}/{len(d)}",
                 "Wilcoxon p": f"{p:.3g}" if np.isfinite(p) else "n/a (identical)",
                 "note": "" if len(seeds) >= 6 else f"n = {len(seeds)}: p >= {2 / 2 ** len(seeds):.3g} at best",
@@ -438,10 +442,13 @@ def write_report(directory: str | Path, out: str | Path | None = None, reference
             ]
         lines += _best(df, scn) + [""]
         lines += [markdown_table(table[table["scenario"] == scn].drop(columns=["scenario", "_median_s"])), ""]
-        for metric, what, larger in (("amsip_mean", "mean AMSIP", True), ("tracking_rms_m", "tracking RMS [m]", False)):
-            paired = paired_table(df, scn, metric, larger)
+        for metric, what, larger, scale, unit in (
+            ("amsip_mean", "mean AMSIP", True, 1.0, ""),
+            ("tracking_rms_m", "tracking RMS", False, 1e6, "um"),
+        ):
+            paired = paired_table(df, scn, metric, larger, scale, unit)
             if len(paired):
-                lines += [f"Paired by seed, {what}: the best clean resolver against each other one", ""]
+                lines += [f"Paired by seed, {what}: the best clean resolver against each other clean one", ""]
                 lines += [markdown_table(paired), ""]
         series = _timeseries_figure(runs, df[df["scenario"] == scn], scn, figs)
         if series:

@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from .. import registry
+from ..compiled import note_sink, notes_to
 from ..errors import ConfigError
 from ..files import atomic_path, inside, remove, write_text
 from .executors import (
@@ -39,6 +40,8 @@ from .executors import (
 )
 from .lock import locked
 from .outdir import check_out_dir, start_over
+from .progress import Ticker
+from .progress import bar as progress_bar
 from .provenance import load_average, provenance, read_segments
 from .results import ResultsStore, has_results, id64, ids64, scan
 from .suite import Case, Suite, SuiteCases, load_suite, matches
@@ -150,22 +153,29 @@ def _run_locked(
         print(f"rerunning {stale.size} case(s) whose {why} changed", file=sys.stderr)
     dicts = Picked(cases, todo, Case.to_dict)  # made as they are read: the plan is not held
     warm = warm_positions(dicts)
-    warm_bar = _bar(len(warm), 0, f"{s.name}: warm-up (building and compiling)") if progress and dicts else None
+    warm_bar = (
+        progress_bar(len(warm), 0, f"{s.name}: warm-up (building and compiling)", estimate=False)
+        if progress and dicts
+        else None
+    )
+    ticker = Ticker(warm_bar, note_sink()) if warm_bar is not None else None
     total = len(chosen.index)
     bar = None
     failures = [0]
     t0 = time.perf_counter()
 
     def on_warm() -> None:
-        if warm_bar is not None:
+        if warm_bar is not None and ticker is not None:
             warm_bar.update(1)
+            ticker.done()
 
     def on_result(case: dict[str, Any], row: dict[str, Any], run: Any) -> None:
         nonlocal bar
-        if warm_bar is not None and bar is None:
+        if warm_bar is not None and ticker is not None and bar is None:
+            ticker.stop()
             warm_bar.close()
         if progress and bar is None:
-            bar = _bar(total, total - len(todo), f"{s.name}: timed runs")
+            bar = progress_bar(total, total - len(todo), f"{s.name}: timed runs")
         store.add(row, run)
         if row["status"] != "ok":
             failures[0] += 1
@@ -174,8 +184,11 @@ def _run_locked(
             bar.update(1)
 
     try:
-        execute(dicts, on_result, executor, workers, scheduler, inside(".dask-scratch", out), on_warm, warm=warm)
+        with notes_to(ticker.sink) if ticker is not None else contextlib.nullcontext():
+            execute(dicts, on_result, executor, workers, scheduler, inside(".dask-scratch", out), on_warm, warm=warm)
     finally:
+        if ticker is not None:
+            ticker.stop()
         for b in (warm_bar, bar):
             if b is not None:
                 b.close()
@@ -374,9 +387,3 @@ def _explain(held: Ledger, directory: Path, cases: SuiteCases, chosen: Chosen) -
                 reason = "scenario or perturbation"
             held.stale_why[k] = reasons.setdefault(reason, len(reasons))
     held.reasons = list(reasons)
-
-
-def _bar(total: int, initial: int, name: str) -> Any:
-    from tqdm import tqdm
-
-    return tqdm(total=total, initial=initial, desc=name, unit="case", file=sys.stderr, dynamic_ncols=True)

@@ -184,6 +184,10 @@ class Viewer:
                 wxyz=matrix_wxyz(body.rotation),
             )
             self._layers["bodies"].append(handle)
+        world = first.scenario.world  # moving bodies follow their motions: their poses at each step's t
+        self._body_poses = (
+            np.stack([world.poses_at(float(t)) for t in first.run["t"]]) if world.dynamic and first.run.steps else None
+        )
         drawn: list[np.ndarray] = []
         for i, s in enumerate(self.scenes):
             color = RUN_COLORS[i % len(RUN_COLORS)]
@@ -409,11 +413,11 @@ class Viewer:
         from ..metrics import metrics
 
         rows = (
-            ("tracking RMS", "tracking_rms_m", 1e3, "mm"),
+            ("tracking RMS", "tracking_rms_m", 1e6, "um"),  # the report's units
             ("min clearance", "min_clearance_m", 1e3, "mm"),
             ("collision steps", "collision_steps", None, ""),
             ("AMSIP mean", "amsip_mean", None, ""),
-            ("step time median", "step_time_median_s", 1e3, "ms"),
+            ("step time median", "step_time_median_s", 1e6, "us"),
         )
         scores = [metrics(s.run) for s in self.scenes]
         head = "| | " + " | ".join(self._name(i, short=True) for i in range(len(self.scenes))) + " |"
@@ -447,6 +451,10 @@ class Viewer:
             self._time = t = float(np.clip(t, 0.0, self.end))
             by_run = self._coloring.value == "run"
             status = [f"t = {t:.3f} s"]
+            if self._body_poses is not None:
+                pose = self._body_poses[self.scenes[0].index(t)]
+                for n, handle in enumerate(self._layers["bodies"]):
+                    handle.position, handle.wxyz = pose[n, :, 3], matrix_wxyz(pose[n, :, :3])
             for i, s in enumerate(self.scenes):
                 k = s.index(t)
                 colors = [RUN_COLORS[i % len(RUN_COLORS)]] * len(s.clearance[k]) if by_run else s.link_colors(k)
@@ -541,6 +549,13 @@ class Viewer:
         if layer not in LAYERS:
             raise ConfigError(f"nodes: unknown layer {layer!r}; layers: {', '.join(LAYERS)}")
         return [str(handle.name) for handle in self._layers[layer]]
+
+    def body_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """Where body ``name`` is drawn now: (centre [m], rotation quaternion w, x, y, z)."""
+        for handle in self._layers["bodies"]:
+            if str(handle.name) == f"/bodies/{name}":
+                return np.asarray(handle.position, float), np.asarray(handle.wxyz, float)
+        raise ConfigError(f"body_pose: no body {name!r}; bodies: {', '.join(self.nodes('bodies'))}")
 
     def layer_visible(self, layer: str) -> bool:
         """Whether a layer with something in it is shown (its checkbox; "capsules" starts hidden)."""
