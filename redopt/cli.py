@@ -102,13 +102,10 @@ def _run(args: argparse.Namespace) -> int:
     The run happens in a worker process (``serial`` executor), so the time limit holds even inside
     native code, and the resolver's prints never reach stdout (``--json`` prints one object)."""
     from . import registry
-    from .bench.executors import execute
-    from .bench.runner import check_out
     from .bench.suite import Case, effective_params, redopt_version
     from .config import read_text
     from .files import no_links, write_text
     from .fingerprint import code_fingerprint
-    from .plot import save_run_figure
     from .scenario import load_instance, scenario_file
 
     if args.seed < 0 or args.seed > 2**63 - 1:
@@ -146,6 +143,10 @@ def _run(args: argparse.Namespace) -> int:
         loop=_loop_of(scenario, args),
     )
     out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}-{args.resolver}-s{args.seed}-{case.case_id}"
+    from .bench.executors import execute  # loaded once the arguments hold: a refusal does not wait for them
+    from .bench.runner import check_out
+    from .plot import save_run_figure
+
     _refuse_nonempty(out, args.force, given=bool(args.out))
     check_out(out)
     no_links(".", out)  # a link among what --force keeps is refused before the run, not at its write
@@ -326,9 +327,8 @@ def _summary(doc: str | None) -> str:
 def _bench(args: argparse.Namespace) -> int:
     """Run a benchmark suite into a results directory, then write its report."""
     from . import limits
-    from .bench import load_suite, run_suite, write_report
     from .bench.executors import check_executor
-    from .bench.plan import plan_suite
+    from .bench.suite import load_suite  # the suite is read (and refused) before pandas loads
 
     check_executor(args.executor, args.workers, args.scheduler)
     for flag, value in (("--max-cases", args.max_cases), ("--max-steps", args.max_steps)):
@@ -342,6 +342,10 @@ def _bench(args: argparse.Namespace) -> int:
     with limits.raised(max_cases=args.max_cases, max_steps=args.max_steps):
         suite = load_suite(args.suite)
         out = Path(args.out) if args.out else Path("results") / suite.name
+        from .bench.plan import plan_suite
+        from .bench.report import write_report
+        from .bench.runner import run_suite
+
         if args.dry_run:
             plan = plan_suite(suite, out, args.resume, args.only, args.retry_failed, args.force)
             if not args.quiet:

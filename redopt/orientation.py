@@ -15,7 +15,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 from .chain import rpy_matrix
 from .errors import ShapeError, ValueRangeError
@@ -31,6 +30,8 @@ def orientation_error(R_target: Array, R: Array) -> Array:
     E = np.asarray(R_target) @ np.swapaxes(np.asarray(R), -1, -2)
     if E.shape == (3, 3):  # one pair (the law's, at every RK4 stage): scalar arithmetic, no scipy objects
         return _rotvec(E)
+    from scipy.spatial.transform import Rotation  # on first use: scipy.spatial is slow to import
+
     flat = E.reshape(-1, 3, 3)
     return Rotation.from_matrix(flat).as_rotvec().reshape(E.shape[:-2] + (3,))
 
@@ -88,6 +89,8 @@ class OrientationPath:
         err = np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max() if len(R) else 0.0
         if not np.all(np.isfinite(R)) or err > 1e-6 or np.any(np.linalg.det(R) < 0):
             raise ValueRangeError("orientations: expected rotation matrices")
+        from scipy.spatial.transform import Rotation  # on first use: scipy.spatial is slow to import
+
         rot = Rotation.from_matrix(R)
         R = rot.as_matrix()  # re-orthonormalised
         rates = np.zeros((max(len(s) - 1, 1), 3))
@@ -122,6 +125,8 @@ class OrientationPath:
         s = np.asarray(s, float)
         if len(self.s) == 1:
             return np.broadcast_to(self.rotations[0], s.shape + (3, 3)).copy()
+        from scipy.spatial.transform import Rotation
+
         i, ds = self._piece(s)
         step = Rotation.from_rotvec((self._rates[i] * ds[..., None]).reshape(-1, 3)).as_matrix()
         return step.reshape(s.shape + (3, 3)) @ self.rotations[i]

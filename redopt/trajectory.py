@@ -14,7 +14,6 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import CubicSpline
 
 from .checks import as_vector, require_positive
 from .errors import ShapeError, UnknownNameError, ValueRangeError
@@ -105,6 +104,8 @@ class Waypoints(HandPath):
         chord = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))]
         if np.any(np.diff(chord) <= 0):
             raise ValueRangeError("waypoints.points: consecutive points must differ")
+        from scipy.interpolate import CubicSpline  # on first use: slow to import
+
         spline = CubicSpline(chord / chord[-1], P, bc_type="natural")
         freeze(spline)  # its knots and coefficients: a frozen path stays the same path
         object.__setattr__(self, "_spline", spline)

@@ -12,15 +12,42 @@ docs/cookbook.md: suites built in Python, resolver classes without registering, 
 
 from __future__ import annotations
 
-from .case import run_case
-from .columns import COLUMNS, ROW_COLUMNS, TIMING_COLUMNS, Column
-from .compare import compare
-from .executors import EXECUTORS
-from .plan import plan_suite
-from .report import summary_table, write_report
-from .results import load, load_run
-from .runner import run_suite
-from .suite import Case, ResolverSpec, Suite, load_suite, suite_from_dict
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .case import run_case
+    from .columns import COLUMNS, ROW_COLUMNS, TIMING_COLUMNS, Column
+    from .compare import compare
+    from .executors import EXECUTORS
+    from .plan import plan_suite
+    from .report import summary_table, write_report
+    from .results import load, load_run
+    from .runner import run_suite
+    from .suite import Case, ResolverSpec, Suite, load_suite, suite_from_dict
+
+_WHERE = {
+    "run_case": "case",
+    "COLUMNS": "columns",
+    "ROW_COLUMNS": "columns",
+    "TIMING_COLUMNS": "columns",
+    "Column": "columns",
+    "compare": "compare",
+    "EXECUTORS": "executors",
+    "plan_suite": "plan",
+    "summary_table": "report",
+    "write_report": "report",
+    "load": "results",
+    "load_run": "results",
+    "run_suite": "runner",
+    "Case": "suite",
+    "ResolverSpec": "suite",
+    "Suite": "suite",
+    "load_suite": "suite",
+    "suite_from_dict": "suite",
+}
+"""Each name the package offers and its module, imported on first use: reading a suite (and
+refusing a bad one) does not wait for pandas and scipy.stats, which the results and reports need."""
 
 __all__ = [
     "COLUMNS",
@@ -42,3 +69,13 @@ __all__ = [
     "summary_table",
     "write_report",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_WHERE))

@@ -6,7 +6,6 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ..checks import as_vector
 from ..errors import RedoptError, UnknownNameError, ValueRangeError
@@ -88,7 +87,13 @@ class Body:
         visible_from: float = 0.0,
     ) -> Body:
         """Body with rotation from roll-pitch-yaw angles [deg] about fixed x, y, z."""
-        R = Rotation.from_euler("xyz", as_vector(rpy_deg, 3, "rpy_deg"), degrees=True).as_matrix()
+        rpy = as_vector(rpy_deg, 3, "rpy_deg")
+        if not np.any(rpy):  # most bodies: no rotation, and no scipy.spatial (slow to import) to load
+            R = np.eye(3)
+        else:
+            from scipy.spatial.transform import Rotation
+
+            R = Rotation.from_euler("xyz", rpy, degrees=True).as_matrix()
         return Body(name, shape, position, tuple(map(tuple, R.tolist())), role, motion, visible_from)
 
     @property

@@ -14,7 +14,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 from ..checks import as_vector
 from ..errors import ValueRangeError
@@ -83,4 +82,6 @@ class Motion:
         R0 = np.asarray(R0, dtype=float)
         if not self.turns:
             return R0.copy()
+        from scipy.spatial.transform import Rotation  # on first use: scipy.spatial is slow to import
+
         return Rotation.from_rotvec(np.asarray(self.angular_velocity) * float(t)).as_matrix() @ R0

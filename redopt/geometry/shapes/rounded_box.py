@@ -14,7 +14,6 @@ from typing import Any, ClassVar
 
 import fcl
 import numpy as np
-from scipy.spatial import ConvexHull
 
 from ...errors import ValueRangeError
 from .box import box_edges, box_grad, box_sdf, box_sdf_symbolic, box_segment_min_symbolic
@@ -72,6 +71,8 @@ class RoundedBox(Shape):
         inner = self.half_extent() - self.radius
         corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * inner
         points = np.unique(np.round((corners[:, None] + ball[None]).reshape(-1, 3), 12), axis=0)
+        from scipy.spatial import ConvexHull  # on first use: scipy.spatial is slow to import
+
         hull = ConvexHull(points)
         faces = np.hstack([np.full((len(hull.simplices), 1), 3), hull.simplices]).ravel()
         return fcl.Convex(points, len(hull.simplices), faces)
