@@ -180,7 +180,8 @@ class Robot(ReadOnly):
         lower, upper: Joint position limits [rad or m], each (dof,).
         velocity_limit: Joint speed limits [rad/s or m/s], (dof,).
         link_radii: One capsule radius [m] per segment between consecutive distinct frame origins
-            (from the base to the hand), see :attr:`links`; or None with ``capsules``.
+            (from the base to the hand), see :attr:`links`, or one radius for every segment; or None
+            with ``capsules``.
         task_rows: Rows of the 6-row hand Jacobian (linear x, y, z, angular x, y, z) that form the
             task (docs/method.md section 2): (0, 1, 2) for a 3-D position task, (0, 1) for a
             planar arm, (0, ..., 5) for a pose task; see :meth:`with_task`.
@@ -202,7 +203,7 @@ class Robot(ReadOnly):
         lower: Sequence[float],
         upper: Sequence[float],
         velocity_limit: Sequence[float],
-        link_radii: Sequence[float] | None = None,
+        link_radii: Sequence[float] | float | None = None,
         task_rows: Sequence[int] = (0, 1, 2),
         point_names: Sequence[str] | None = None,
         link_names: Sequence[str] | None = None,
@@ -293,11 +294,13 @@ class Robot(ReadOnly):
     def _segment_links(
         groups: list[list[int]],
         moving: list[bool],
-        link_radii: Sequence[float] | None,
+        link_radii: Sequence[float] | float | None,
         link_names: Sequence[str] | None,
     ) -> tuple[Link, ...]:
         """Capsules on the segments between consecutive distinct frame origins."""
         radii = np.asarray(link_radii if link_radii is not None else (), dtype=float)
+        if radii.ndim == 0:  # one radius for every segment
+            radii = np.full(len(groups) - 1, float(radii))
         if radii.shape != (len(groups) - 1,):
             raise ShapeError(
                 f"link_radii: expected {len(groups) - 1} radii (one per segment between distinct "

@@ -37,7 +37,7 @@ from .loop import LoopRule, read_loop
 from .orientation import OrientationPath
 from .perturb import Perturbation, instance, read_perturbation
 from .plant import PLANT_KEYS, Plant, make_plant, read_plant_table
-from .presets import MAX_PLANAR_LINKS, MAX_RADIUS, PRESETS, load_robot, planar
+from .presets import MAX_PLANAR_LINKS, MAX_RADIUS, PRESETS, planar
 from .preview import PREVIEW_END
 from .robot import Robot, freeze
 from .sensing import MAX_RANGE, SENSING_KINDS, Sensing
@@ -297,6 +297,12 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
     if len(bodies) > MAX_BODIES:
         raise top.out_of_range("bodies", f"expected at most {MAX_BODIES} bodies, got {len(bodies)}")
     world = World(robot, tuple(_body(b, source, i, duration) for i, b in enumerate(bodies)), source)
+    if world.bodies and all(link.radius == 0 for link in robot.links) and not _radius_given(data):
+        raise ConfigError(
+            f"{source}: robot: the URDF has no collision geometry on its moving links, so redopt cannot keep "
+            "them off the bodies; give capsules along its links with robot = { urdf = ..., radius = 0.05 } "
+            "(a radius in m), or add <collision> elements to the URDF"
+        )
     sensing = _sensing(top, world) if top.has("sensing") else None
     plant = _plant(top)
     potential = _potential(top)
@@ -336,6 +342,12 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
         sensing=sensing,
         family=family,
     )
+
+
+def _radius_given(data: dict[str, Any]) -> bool:
+    """Whether the file's robot table sets a radius (a radius of 0 is then meant)."""
+    spec = data.get("robot")
+    return isinstance(spec, dict) and "radius" in spec
 
 
 def _check_start_clear(world: World, q0: Array, source: str) -> None:
@@ -389,9 +401,10 @@ def _robot(top: Table, source: str) -> Robot:
 
 def _urdf_robot(t: Table, source: str) -> Robot:
     """A URDF robot of a scenario file: the path is relative to the file's folder."""
-    t.allowed = ("urdf", "tip")
+    t.allowed = ("urdf", "tip", "radius")
     name = t.string("urdf")
     tip = t.string("tip") if t.has("tip") else None
+    radius = t.number("radius", nonnegative=True, maximum=MAX_RADIUS, unit="m") if t.has("radius") else None
     t.done()
     base = FilePath(source).parent if source != "<scenario>" and not source.startswith("<") else FilePath.cwd()
     path = base / name
@@ -402,8 +415,10 @@ def _urdf_robot(t: Table, source: str) -> Robot:
     if not name.lower().endswith(".urdf") or kind:
         reason = f": {kind}" if kind and name.lower().endswith(".urdf") else ""
         raise t.error("urdf", f"expected a URDF file (*.urdf) relative to {base}, got {name[:200]!r}{reason}")
+    from .urdf import load_urdf
+
     try:
-        return load_robot(path, tip=tip)
+        return load_urdf(path, tip=tip, radius=radius)
     except RedoptError as e:
         raise file_error(f"{source}: robot.urdf: {e}", e) from e
 

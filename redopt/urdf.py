@@ -46,7 +46,7 @@ from numpy.typing import NDArray
 
 from .chain import MAX_JOINTS, Chain
 from .config import file_error
-from .errors import ConfigError, RedoptError, UnknownNameError, did_you_mean
+from .errors import ConfigError, ConfigRangeError, RedoptError, UnknownNameError, did_you_mean
 from .robot import LinkCapsule, Robot, Visual
 from .urdf_export import HAND_LINK, PLACEHOLDER_MASS, link_capsules, matrix_rpy, write_urdf
 
@@ -82,6 +82,8 @@ MAX_MESH_BYTES = 50 * 2**20
 """Largest mesh file read for a capsule fit, or kept for drawing [bytes] (50 MiB)."""
 MAX_MESH_VERTICES = 2_000_000
 """Most vertices of a collision mesh."""
+MAX_CAPSULE_RADIUS = 1.0
+"""[m] The largest ``radius`` of :func:`load_urdf`'s segment capsules."""
 MESH_TYPES = (".stl", ".obj", ".dae", ".ply", ".off", ".glb", ".gltf")
 """Mesh file types read (by name; no archives, which trimesh would unpack)."""
 
@@ -137,7 +139,7 @@ def _read_xml(file: Path) -> Any:
     return root
 
 
-def load_urdf(path: str | Path, tip: str | None = None, name: str | None = None) -> Robot:
+def load_urdf(path: str | Path, tip: str | None = None, name: str | None = None, radius: float | None = None) -> Robot:
     """A Robot from a URDF file (the rules are in the module docstring).
 
     Args:
@@ -146,6 +148,10 @@ def load_urdf(path: str | Path, tip: str | None = None, name: str | None = None)
             CMAKE_PREFIX_PATH, the Python prefix and pip's ``cmeel.prefix`` (example-robot-data).
         tip: The link that carries the hand point; default: the tree's single leaf link.
         name: The robot's name; default: the file's ``<robot name>``.
+        radius: [m] Capsules of this radius on the segments between consecutive joint origins
+            (base to hand) instead of the URDF's collision geometry. Without it, a URDF with no
+            collision geometry on its moving links loads with zero-radius segments (their centre
+            lines: enough for kinematics), with a warning; a scenario with bodies then refuses it.
 
     Raises:
         ConfigError: a missing or unreadable file, a floating, planar or mimic joint on the way to
@@ -220,13 +226,19 @@ def load_urdf(path: str | Path, tip: str | None = None, name: str | None = None)
             stacklevel=2,
         )
     chain = Chain.from_joints(origins, axes, kinds, tip=pending, names=names)
-    capsules = _capsules(tree, owner, resolve, where)
     visuals = _visuals(tree, owner, model, resolve, where, _own_folders(file))
-    if not any(c.link > 0 for c in capsules):
-        raise ConfigError(
+    if radius is not None and not (math.isfinite(radius) and 0 <= radius <= MAX_CAPSULE_RADIUS):
+        raise ConfigRangeError(f"{where}: radius: expected a radius in [0, {MAX_CAPSULE_RADIUS:g}] m, got {radius!r}")
+    capsules = _capsules(tree, owner, resolve, where) if radius is None else []
+    segments: float | None = radius
+    if radius is None and not any(c.link > 0 for c in capsules):
+        warnings.warn(
             f"{where}: no collision geometry on the links that move (links "
-            f"{_names([l for l, (k, _) in owner.items() if k > 0])}): redopt needs the arm's capsules"
+            f"{_names([l for l, (k, _) in owner.items() if k > 0])}): loaded with zero-radius segments between "
+            "the joints, for kinematics; give radius (robot = { urdf = ..., radius = 0.05 }) for capsules",
+            stacklevel=2,
         )
+        segments = 0.0
     try:
         robot = Robot(
             name=name if name is not None else (model.name or file.stem),
@@ -234,7 +246,8 @@ def load_urdf(path: str | Path, tip: str | None = None, name: str | None = None)
             lower=lower,
             upper=upper,
             velocity_limit=velocity,
-            capsules=capsules,
+            link_radii=segments,
+            capsules=None if segments is not None else capsules,
             visuals=visuals,
         )
     except RedoptError as e:

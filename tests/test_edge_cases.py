@@ -17,7 +17,7 @@ PA10 = redopt.pa10()
 SHOULDER = np.array([0.0, 0.0, 0.317])
 
 
-def _scene(name, q0_deg, end, bodies=()):
+def _scene(name, q0_deg, end, bodies=(), **extra):
     """A 0.6 s straight path from where q0 puts the hand to ``end`` [m]."""
     start = PA10.hand_position(np.deg2rad(q0_deg))
     return scenario_from_dict(
@@ -27,6 +27,7 @@ def _scene(name, q0_deg, end, bodies=()):
             "duration": 0.6,
             "path": {"type": "segment", "start": start.tolist(), "end": list(end), "duration": 0.6},
             "bodies": list(bodies),
+            **extra,
         },
         name,
     )
@@ -56,7 +57,8 @@ def _touching():
     hand = PA10.hand_position(np.deg2rad(q0))
     elbow = PA10.point_positions(np.deg2rad(q0))[0]
     ball = {"name": "ball", "shape": "sphere", "radius": 0.05, "position": (elbow + [0.0, 0.11, 0.0]).tolist()}
-    return _scene("touching", q0, (hand + [0.0, 0.08, 0.0]).tolist(), [ball])
+    # a contact at the start: refused by default, so the scene says it means it
+    return _scene("touching", q0, (hand + [0.0, 0.08, 0.0]).tolist(), [ball], allow_start_in_collision=True)
 
 
 SCENES = {"stretched": _stretched, "elbow_straight": _elbow_straight, "boundary": _boundary, "touching": _touching}

@@ -170,6 +170,7 @@ def test_bad_input_is_one_line_exit_2_and_nothing_written(exported, tmp_path, ca
         shutil.copytree(exported[0], run_dir)
         meta = json.loads((run_dir / "run.json").read_text())
         meta["scenario_source"] = str(tmp_path / "gone.toml")
+        meta["scenario_text"] = ""  # a run of an earlier redopt, which recorded the file only
         (run_dir / "run.json").write_text(json.dumps(meta))
     elif case == "out_not_empty":
         out.mkdir()

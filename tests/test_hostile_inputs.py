@@ -235,6 +235,9 @@ def test_scene_with_a_sphere_on_the_hand_loads(tmp_path):
     sc = scenario_from_dict(data, "probe.toml")
     hand = sc.robot.hand_position(sc.q0).tolist()
     data["bodies"] = [{"name": "on_hand", "shape": "sphere", "radius": 0.04, "position": hand}]
+    with pytest.raises(redopt.ConfigError, match=r"the start has link 'link3' 70.0 mm inside body 'on_hand'"):
+        redopt.load_scenario(_write(tmp_path, data))  # a start in collision is refused unless meant
+    data["allow_start_in_collision"] = True
     sc = redopt.load_scenario(_write(tmp_path, data))
     D = sc.world.distances(sc.q0)
     k = sc.world.pairs.names.index("link3/on_hand")

@@ -63,9 +63,8 @@ def _joint_scenario(q_deg: list[list[float]], duration: float, bodies: tuple[dic
 
 
 def _world(bodies: list[dict]) -> redopt.World:
-    return scenario_from_dict(
-        _joint_scenario([[0, -45, 0, -135, 0, 90, 45], [10, -45, 0, -135, 0, 90, 45]], 2, bodies)
-    ).world
+    data = _joint_scenario([[0, -45, 0, -135, 0, 90, 45], [10, -45, 0, -135, 0, 90, 45]], 2, bodies)
+    return scenario_from_dict({**data, "allow_start_in_collision": True}).world  # the arm's start does not matter
 
 
 def test_a_box_and_a_cylinder_at_known_poses_give_the_known_distances(tmp_path):

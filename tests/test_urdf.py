@@ -486,8 +486,8 @@ def test_errors_are_one_clear_line(tmp_path):
     bare = tmp_path / "bare.urdf"
     bare.write_text(_arm(tmp_path).read_text().replace('<collision><geometry><cylinder radius="0.05" length="0.3"/>'
                                                        "</geometry></collision>", ""))  # fmt: skip
-    with pytest.raises(redopt.ConfigError, match=r"no collision geometry on the links that move"):
-        load_urdf(bare)
+    with pytest.warns(UserWarning, match=r"no collision geometry on the links that move"):
+        load_urdf(bare)  # for kinematics (test_a_urdf_without_collision_geometry_loads_...)
     broken = tmp_path / "broken.urdf"
     broken.write_text("<robot name='x'><link name='a'><joint></robot>")
     with pytest.raises(redopt.ConfigError, match=r"broken\.urdf"):
@@ -575,3 +575,34 @@ def test_package_meshes_resolve_from_the_urdf_not_the_working_directory(tmp_path
     with pytest.raises(redopt.ConfigError, match=r"mesh '.*gone\.obj' not found .*\(looked in .*gone\.obj, ") as e:
         load_urdf(urdf)
     assert str(urdf.parent / "meshes" / "gone.obj") in str(e.value) or layout == "ros"
+
+
+def test_a_urdf_without_collision_geometry_loads_for_kinematics_and_takes_a_radius(tmp_path):
+    """No <collision> on the chain: zero-radius segments (centre lines) with a warning, enough for
+    kinematics; a scenario with bodies refuses it in one line unless it gives robot.radius, which
+    puts capsules of that radius on the segments between the joints."""
+    from redopt.scenario import scenario_from_dict
+
+    bare = tmp_path / "bare.urdf"
+    text = (Path(__file__).parent / "data" / "gantry" / "gantry.urdf").read_text()
+    bare.write_text(re.sub(r"\s*<collision>.*?</collision>", "", text, flags=re.S))
+    with pytest.warns(UserWarning, match="no collision geometry on the links that move"):
+        robot = load_urdf(bare)
+    assert robot.dof == 3 and all(link.radius == 0 for link in robot.links)
+    np.testing.assert_allclose(robot.hand_position(np.array([0.1, 0.2, 0.3])), [0.1, 0.2, 0.8])
+    assert {link.radius for link in load_urdf(bare, radius=0.04).links} == {0.04}
+    scene = {
+        "name": "bare",
+        "robot": {"urdf": str(bare)},
+        "q0_deg": [0, 0, 0],
+        "start": "as_is",
+        "path": {"type": "segment", "start": [0, 0, 0.5], "end": [0.1, 0, 0.5], "duration": 1.0},
+        "bodies": [{"name": "ball", "shape": "sphere", "radius": 0.05, "position": [0.5, 0.5, 0.5]}],
+    }
+    with (
+        pytest.warns(UserWarning),
+        pytest.raises(redopt.ConfigError, match=r"s.toml: robot: the URDF has no collision geometry.*radius = 0.05"),
+    ):
+        scenario_from_dict(scene, "s.toml")
+    sc = scenario_from_dict({**scene, "robot": {"urdf": str(bare), "radius": 0.03}}, "s.toml")
+    assert sc.world.distances(sc.q0).distance.min() > 0

@@ -313,7 +313,7 @@ def test_moving_bodies_are_drawn_where_they_are_at_the_time_shown():
     pytest.importorskip("viser")
     scenario = redopt.load_scenario("crossing")
     run = redopt.simulate(scenario, redopt.registry.make("pinv"), max_periods=60)
-    moving = [b.name for b in scenario.world.bodies if b.dynamic]
+    moving = [b.name for b in scenario.world.bodies if b.motion is not None]
     assert moving
     with redopt.show(run, port=0) as viewer:
         seen = []

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from .case import run_case
     from .columns import COLUMNS, ROW_COLUMNS, TIMING_COLUMNS, Column
-    from .compare import compare
+    from .comparison import compare
     from .executors import EXECUTORS
     from .plan import plan_suite
     from .report import summary_table, write_report
@@ -32,7 +32,7 @@ _WHERE = {
     "ROW_COLUMNS": "columns",
     "TIMING_COLUMNS": "columns",
     "Column": "columns",
-    "compare": "compare",
+    "compare": "comparison",
     "EXECUTORS": "executors",
     "plan_suite": "plan",
     "summary_table": "report",

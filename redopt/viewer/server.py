@@ -554,7 +554,7 @@ class Viewer:
         """Where body ``name`` is drawn now: (centre [m], rotation quaternion w, x, y, z)."""
         for handle in self._layers["bodies"]:
             if str(handle.name) == f"/bodies/{name}":
-                return np.asarray(handle.position, float), np.asarray(handle.wxyz, float)
+                return np.array(handle.position, float), np.array(handle.wxyz, float)  # copies: viser reuses its own
         raise ConfigError(f"body_pose: no body {name!r}; bodies: {', '.join(self.nodes('bodies'))}")
 
     def layer_visible(self, layer: str) -> bool:

@@ -1,6 +1,6 @@
-"""redopt.bench.compare: two results tables side by side on the case key, with what differs (the
-timing columns never count). On the stored results directory of tests/data/legacy_results and
-copies of its table changed by hand: nothing is simulated."""
+"""redopt.bench.compare (in redopt/bench/comparison.py): two results tables side by side on the
+case key, with what differs (the timing columns never count). On the stored results directory of
+tests/data/legacy_results and copies of its table changed by hand: nothing is simulated."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import pytest
 
 import redopt
 from redopt.bench import TIMING_COLUMNS, compare, load
-from redopt.bench.compare import COMPARED_COLUMNS, KEY_COLUMNS
+from redopt.bench.comparison import COMPARED_COLUMNS, KEY_COLUMNS
 from redopt.metrics import METRICS
 
 LEGACY = Path(__file__).parent / "data" / "legacy_results"
