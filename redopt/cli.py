@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import ConfigError, RedoptError, UnknownNameError, ValueRangeError
+from .errors import ConfigError, RedoptError, ResultsLostError, UnknownNameError, ValueRangeError
 from .files import plain
 
 if TYPE_CHECKING:
@@ -665,9 +665,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     install()
     warnings.formatwarning = _one_line_warning
+    saved_stderr, sys.stderr = sys.stderr, _Forgiving(sys.stderr)
     try:
         with _notes(getattr(args, "quiet", False)):
             return int(args.func(args))
+    except ResultsLostError as e:  # the run itself failed: not a mistake of the command
+        print(f"redopt: error: {plain(str(e))}", file=sys.stderr)
+        return 1
     except RedoptError as e:
         print(f"redopt: error: {plain(str(e))}", file=sys.stderr)  # a name with a line break stays on the line
         return 2
@@ -682,6 +686,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("redopt: interrupted; finished cases are saved (continue with --resume)", file=sys.stderr)
         return 130
+    finally:
+        sys.stderr = saved_stderr
+
+
+class _Forgiving:
+    """stderr that cannot fail the command: progress bars and notes written to a full or closed
+    device are lost, the run goes on (its results go to files, its summary to stdout)."""
+
+    def __init__(self, stream: Any) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return int(self._stream.write(text))
+        except (OSError, ValueError):
+            return len(text)
+
+    def flush(self) -> None:
+        with contextlib.suppress(OSError, ValueError):
+            self._stream.flush()
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
 
 
 if __name__ == "__main__":

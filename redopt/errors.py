@@ -13,6 +13,7 @@ ConfigError        a value of the wrong type or form (text for a number, 2.5 for
                    list for a table), or a malformed file
 ShapeError         an array or sequence of the wrong shape or length
 ResolverError      a resolver's unusable command during a run, or a step that cannot give one
+ResultsLostError   a results directory deleted or replaced while a suite ran into it (exit status 1)
 ConfigNameError    an UnknownNameError inside a file (also a ConfigError): file and field named
 ConfigRangeError   a ValueRangeError inside a file (also a ConfigError): file and field named
 =================  ================================================================================
@@ -34,6 +35,7 @@ __all__ = [
     "ConfigNameError",
     "ConfigRangeError",
     "ResolverError",
+    "ResultsLostError",
     "same_kind",
     "did_you_mean",
 ]
@@ -66,6 +68,10 @@ class UnknownNameError(RedoptError, KeyError):
 
 class ResolverError(RedoptError, RuntimeError):
     """A resolver returned an unusable command (NaN, infinite, wrong shape) or raised."""
+
+
+class ResultsLostError(RedoptError, RuntimeError):
+    """The results directory of a running suite was deleted or replaced: what was written is lost."""
 
 
 class ConfigNameError(ConfigError, UnknownNameError):

@@ -5,18 +5,20 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 from conftest import WATCHDOG
 
 import redopt
-from redopt.bench import load, run_suite
+from redopt.bench import load, load_run, run_suite
 from redopt.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -388,3 +390,67 @@ def test_a_complex_command_is_a_failed_run():
 
     run = redopt.simulate(redopt.load_scenario(SCENE), Complex())
     assert run.status == "failed" and "joint velocity is complex" in run.reason and run.steps == 0
+
+
+def test_what_a_case_changes_in_its_process_does_not_reach_the_next_case(faulty_plugin, tmp_path):
+    """One worker runs every case (serial): a plug-in that sets an environment variable, changes
+    directory and umask, or lowers a hard resource limit leaves nothing for the next case (the
+    environment, directory and umask are put back; a lowered hard limit retires the worker)."""
+    import resource
+
+    hard = resource.getrlimit(resource.RLIMIT_NOFILE)[1]
+    umask = os.umask(0o022)
+    os.umask(umask)
+    if hard != resource.RLIM_INFINITY and hard <= 256:
+        pytest.skip("the open-files limit is already at or below what the plug-in lowers it to")
+    suite = _suite(tmp_path, ["environ", "probe", "rlimit", "probe"])
+    # the two probes would be one entry twice: give the second another label
+    text = suite.read_text().rsplit('mode = "probe"', 1)
+    suite.write_text(text[0] + 'mode = "probe"\nafter = 4' + text[1])
+    df = run_suite(suite, tmp_path / "out", executor="serial", progress=False)
+    assert (df["status"] == "ok").all(), df[["label", "reason"]].to_string()
+    for label in ("faulty(mode=probe)", "faulty(after=4, mode=probe)"):
+        run = load_run(tmp_path / "out", df.loc[df["label"] == label, "case_id"].iloc[0])
+        info = run.info
+        assert not info["left"].any() and not info["cwd_changed"].any(), label
+        assert (info["nofile_hard"] == hard).all() and (info["umask"] == umask).all(), label
+
+
+def test_a_bench_with_stderr_on_a_full_device_runs_and_saves_every_case(tmp_path):
+    """Progress bars and notes that cannot be written are lost; the run and its results are not."""
+    if not Path("/dev/full").exists():
+        pytest.skip("no /dev/full here")
+    out = tmp_path / "out"
+    with open("/dev/full", "w") as full:
+        proc = subprocess.run(
+            [sys.executable, "-m", "redopt.cli", "bench", str(SMOKE), "--out", str(out), "--executor", "inline"],
+            stdout=subprocess.PIPE,
+            stderr=full,
+            text=True,
+            timeout=600,
+        )
+    assert proc.returncode == 0, proc.stdout
+    assert len(load(out)) == 6 and "6 cases (0 failed)" in proc.stdout
+
+
+def test_a_results_directory_deleted_mid_sweep_fails_loudly(tmp_path, capsys):
+    """The folder removed while the suite runs: exit status 1 and a line that says the results
+    are lost, not a success with no rows."""
+    out = tmp_path / "out"
+
+    class Vandal(redopt.Resolver):
+        name = "vandal"
+
+        def step(self, obs):
+            if out.exists():
+                shutil.rmtree(out)
+            return redopt.Command(qdot=np.zeros(obs.robot.dof))
+
+    from redopt.bench import suite_from_dict
+    from redopt.errors import ResultsLostError
+
+    suite = suite_from_dict(
+        {"name": "v", "scenarios": [SCENE], "seeds": [0], "resolvers": [{"name": "vandal"}]}, resolvers=[Vandal]
+    )
+    with pytest.raises(ResultsLostError, match=r"out: the results directory was deleted or replaced"):
+        run_suite(suite, out, executor="inline", progress=False)

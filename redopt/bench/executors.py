@@ -40,6 +40,7 @@ import signal
 import sys
 import threading
 import time
+import warnings
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
@@ -247,8 +248,16 @@ def _inline(
             on_warm()
     for case in cases:
         case = {**case, "timing": "inline", "workers": 1}
+        state = _ProcessState()
         with _alarm(Case.from_dict(case).time_limit or 0):
             row, run = run_case(case)
+        lost = state.restore()  # this process runs the next case too: what it changed is put back
+        if lost:
+            warnings.warn(
+                f"case {row.get('case_id', '?')}: its resolver changed this process's {', '.join(lost)}, which "
+                "cannot be put back; later cases inherit it (run such resolvers on the process executor)",
+                stacklevel=2,
+            )
         on_result(case, row, run)
 
 
@@ -280,6 +289,64 @@ class _Note:
     text: str
 
 
+class _ProcessState:
+    """What a case may change for the whole worker process and the next case would inherit: the
+    environment, the working directory, the umask and the resource limits. Taken before each job
+    and put back after it; what cannot be put back (a hard limit lowered) retires the worker, so
+    the next case starts in a fresh one."""
+
+    def __init__(self) -> None:
+        self.environ = dict(os.environ)
+        self.cwd = os.getcwd()
+        self.umask = os.umask(0o022)
+        os.umask(self.umask)
+        self.limits = _rlimits()
+
+    def restore(self) -> list[str]:
+        """Put everything back; the names of what could not be."""
+        failed = []
+        if dict(os.environ) != self.environ:
+            os.environ.clear()
+            os.environ.update(self.environ)
+        try:
+            if os.getcwd() != self.cwd:
+                os.chdir(self.cwd)
+        except OSError:
+            failed.append("working directory")
+        os.umask(self.umask)
+        if self.limits:
+            import resource
+
+            for name, (kind, saved) in self.limits.items():
+                try:
+                    if resource.getrlimit(kind) != saved:
+                        resource.setrlimit(kind, saved)
+                except (OSError, ValueError):
+                    failed.append(name)
+        return failed
+
+
+def _rlimits() -> dict[str, tuple[int, tuple[int, int]]]:
+    try:
+        import resource
+    except ImportError:  # not on this platform
+        return {}
+    out = {}
+    for name in dir(resource):
+        if name.startswith("RLIMIT_"):
+            kind = getattr(resource, name)
+            with contextlib.suppress(OSError, ValueError):
+                out[name] = (kind, resource.getrlimit(kind))
+    return out
+
+
+@dataclass(frozen=True)
+class _Retiring:
+    """A worker's word, before its last result, that it ends after it (``what`` it could not restore)."""
+
+    what: str
+
+
 def _worker_main(conn: Connection, core: int | None) -> None:
     ignore()  # the parent handles Ctrl-C: a KeyboardInterrupt here comes from resolver code
     with contextlib.suppress(AttributeError, OSError):
@@ -296,7 +363,14 @@ def _worker_main(conn: Connection, core: int | None) -> None:
             if message is None:
                 return
             kind, case = message
-            conn.send(warm_case(case) if kind == "warm" else run_case(case))
+            state = _ProcessState()
+            result = warm_case(case) if kind == "warm" else run_case(case)
+            lost = state.restore()
+            if lost:  # the next case would inherit what this one changed: retire (the client starts another)
+                conn.send(_Retiring(", ".join(lost)))
+            conn.send(result)
+            if lost:
+                return
 
 
 @contextlib.contextmanager
@@ -323,6 +397,7 @@ class _Worker:
         child.close()
         self.job: tuple[str, dict[str, Any]] | None = None
         self.started = 0.0
+        self.retiring = False
 
     def give(self, job: tuple[str, dict[str, Any]]) -> None:
         self.job, self.started = job, time.monotonic()
@@ -395,8 +470,11 @@ def _retire(w: _Worker) -> None:
 def _drain(ctx: Any, pool: list[_Worker], pending: _Jobs, on_result: Result, on_warm: Tick | None) -> None:
     """Run the jobs of one phase; a phase ends when every worker is idle again."""
     while pending or any(w.job is not None for w in pool):
-        for w in pool:
+        for i, w in enumerate(pool):
             if w.job is None and pending:
+                if w.retiring:  # it ended after a case that changed its process for good
+                    _retire(w)
+                    pool[i] = w = _Worker(ctx, w.core)
                 w.give(pending.popleft())
         busy = [w for w in pool if w.job is not None]
         ready = wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout=0.5)
@@ -413,6 +491,9 @@ def _drain(ctx: Any, pool: list[_Worker], pending: _Jobs, on_result: Result, on_
                 else:
                     if isinstance(result, _Note):  # the job goes on
                         note(result.text)
+                        continue
+                    if isinstance(result, _Retiring):
+                        w.retiring = True
                         continue
                     w.job = None
                     if kind == "warm":

@@ -26,7 +26,7 @@ import pandas as pd
 
 from .. import registry
 from ..compiled import note_sink, notes_to
-from ..errors import ConfigError
+from ..errors import ConfigError, ResultsLostError
 from ..files import atomic_path, inside, remove, write_text
 from .executors import (
     Picked,
@@ -146,6 +146,7 @@ def _run_locked(
         "rerun_reason": why if stale.size else "",
     }
     _write_provenance(out, read_segments(out) + [segment])
+    home = _identity(out)
     if Path(s.source).is_file() and Path(s.source).resolve() != inside("suite.toml", out).resolve():
         with atomic_path("suite.toml", out) as tmp:
             shutil.copyfile(s.source, tmp)
@@ -171,6 +172,7 @@ def _run_locked(
 
     def on_result(case: dict[str, Any], row: dict[str, Any], run: Any) -> None:
         nonlocal bar
+        _check_still_there(out, home)
         if warm_bar is not None and ticker is not None and bar is None:
             ticker.stop()
             warm_bar.close()
@@ -192,7 +194,12 @@ def _run_locked(
         for b in (warm_bar, bar):
             if b is not None:
                 b.close()
-        store.close()
+        try:
+            store.close()
+        except OSError:
+            _check_still_there(out, home)  # the folder went: say so, not what failed to be written
+            raise
+        _check_still_there(out, home)
         segment["load_end"] = load_average()
         segment["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
         _write_provenance(out, read_segments(out)[:-1] + [segment])
@@ -207,6 +214,25 @@ def _run_locked(
     frame = store.frame()
     keep = np.isin(ids64(frame["case_id"]), chosen.ids)
     return frame if keep.all() else frame[keep].reset_index(drop=True)  # no copy of a whole table
+
+
+def _identity(out: Path) -> tuple[int, int]:
+    st = os.stat(out)
+    return st.st_dev, st.st_ino
+
+
+def _check_still_there(out: Path, home: tuple[int, int]) -> None:
+    """ResultsLostError if ``out`` was deleted or replaced while the suite ran: the results went
+    into a folder no longer reachable by its name."""
+    try:
+        same = _identity(out) == home
+    except OSError:
+        same = False
+    if not same:
+        raise ResultsLostError(
+            f"{out}: the results directory was deleted or replaced while the suite ran; the results written "
+            "into it are lost (run the suite again, into a folder nothing else touches)"
+        )
 
 
 def _write_provenance(out: Path, segments: list[dict[str, Any]]) -> None:

@@ -18,7 +18,7 @@ from redopt.resolver import Command, Resolver, setting
 from solvers.pinv import Pinv
 
 MODES = ("ok", "raise", "nan", "shape", "hang", "slow", "die", "exit", "interrupt", "fork", "native", "mutate", "print")
-MODES += ("ragged", "init")
+MODES += ("ragged", "init", "environ", "rlimit", "probe")
 
 
 def _announce() -> None:
@@ -41,7 +41,9 @@ class Faulty(Pinv):
         '"die" (kills its process), "exit" (sys.exit(0) in a step), "interrupt" (raises KeyboardInterrupt), '
         '"fork" (forks a busy child, then hangs), "native" (blocks in C: libc sleep, no return to Python), '
         '"mutate" (writes into the scenario it was given), "print" (prints to stdout from Python and from C '
-        'every step), "ragged" (logs info of a changing shape), "init" (raises when built)',
+        'every step), "ragged" (logs info of a changing shape), "init" (raises when built), "environ" (sets '
+        'REDOPT_FAULT_LEFT, changes directory to / and its umask), "rlimit" (lowers the hard limit of open '
+        'files), "probe" (logs what those left: info left, nofile_hard, cwd_changed, umask)',
         default="ok",
         choices=MODES,
     )
@@ -66,6 +68,32 @@ class Faulty(Pinv):
         if self.mode == "print":
             print("noise from a plug-in")
             ctypes.CDLL(None).puts(b"noise from C")
+        if self.mode == "probe":
+            import resource
+
+            cmd = super().step(obs)
+            umask = os.umask(0o022)
+            os.umask(umask)
+            info = {
+                "left": float("REDOPT_FAULT_LEFT" in os.environ),
+                "nofile_hard": float(resource.getrlimit(resource.RLIMIT_NOFILE)[1]),
+                "cwd_changed": float(os.getcwd() == "/"),
+                "umask": float(umask),
+            }
+            return Command(law=cmd.law, info=info)
+        if self.mode in ("environ", "rlimit") and self.calls == self.after + 1:
+            if self.mode == "environ":
+                os.environ["REDOPT_FAULT_LEFT"] = "1"
+                os.chdir("/")
+                os.umask(0o077)
+            else:
+                import resource
+
+                soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+                low = min(soft, 256) if soft != resource.RLIM_INFINITY else 256
+                resource.setrlimit(resource.RLIMIT_NOFILE, (low, low))
+        if self.mode in ("environ", "rlimit"):
+            return super().step(obs)
         if self.mode == "ragged":  # info of one shape for `after` steps, then another
             cmd = super().step(obs)
             return Command(law=cmd.law, info={"x": np.zeros(1 if self.calls <= self.after else 2)})
