@@ -454,3 +454,14 @@ def test_a_results_directory_deleted_mid_sweep_fails_loudly(tmp_path, capsys):
     )
     with pytest.raises(ResultsLostError, match=r"out: the results directory was deleted or replaced"):
         run_suite(suite, out, executor="inline", progress=False)
+
+
+@pytest.mark.parametrize("executor", ["serial", "inline"])
+def test_a_case_that_hangs_in_its_warm_up_is_not_run_again(faulty_plugin, tmp_path, executor):
+    """A first step that hangs ends the untimed warm-up at the time limit; the timed run is then
+    the case's failed row at once, not a second wait of the same length."""
+    suite = _suite(tmp_path, ["hang"], time_limit=1.0)
+    suite.write_text(suite.read_text().replace('mode = "hang"', 'mode = "hang"\nafter = 0'))
+    df = run_suite(suite, tmp_path / "out", executor=executor, progress=False)
+    (reason,) = df["reason"]
+    assert df["status"].iloc[0] == "failed" and "time limit of 1 s" in reason and "warm-up (not run again)" in reason

@@ -241,13 +241,23 @@ def _alarm(seconds: float) -> Iterator[None]:
 def _inline(
     warm: Sequence[dict[str, Any]], cases: Sequence[dict[str, Any]], on_result: Result, on_warm: Tick | None
 ) -> None:
+    timed_out: dict[str, str] = {}  # case id -> its warm-up hit the time limit: not run again
     for case in warm:
-        with _alarm(Case.from_dict(case).time_limit or 0):
+        c = Case.from_dict(case)
+        started = time.monotonic()
+        with _alarm(c.time_limit or 0):
             warm_case(case)
+        if c.time_limit and time.monotonic() - started > c.time_limit:
+            timed_out[c.case_id] = (
+                f"exceeded the per-case time limit of {c.time_limit:g} s in its untimed warm-up (not run again)"
+            )
         if on_warm:
             on_warm()
     for case in cases:
         case = {**case, "timing": "inline", "workers": 1}
+        if timed_out and Case.from_dict(case).case_id in timed_out:
+            on_result(case, failed_row(case, timed_out[Case.from_dict(case).case_id], 0.0), None)
+            continue
         state = _ProcessState()
         with _alarm(Case.from_dict(case).time_limit or 0):
             row, run = run_case(case)
@@ -432,6 +442,10 @@ class _Jobs:
         assert job is not None
         return job
 
+    def peek_id(self) -> str:
+        """The case id of the next job ("" for none)."""
+        return Case.from_dict(self._next[1]).case_id if self._next is not None else ""
+
 
 def _processes(
     warm: Sequence[dict[str, Any]], cases: Sequence[dict[str, Any]], on_result: Result, on_warm: Tick | None, n: int
@@ -444,13 +458,14 @@ def _processes(
     slots = [cores[-(i + 1)] if pin else None for i in range(n_warm)]  # the timed workers keep core 0 free
     timing = timing_mode("process", n)
     pool = [_Worker(ctx, core) for core in slots]
+    timed_out: dict[str, str] = {}  # case id -> why its warm-up was killed: it is not run again
     try:
-        _drain(ctx, pool, _Jobs(("warm", c) for c in warm), on_result, on_warm)
+        _drain(ctx, pool, _Jobs(("warm", c) for c in warm), on_result, on_warm, timed_out)
         for w in pool[n:]:  # the extra warm-up workers retire before anything is timed
             _retire(w)
         del pool[n:]
         pending = _Jobs(("run", {**c, "timing": timing, "workers": n}) for c in cases)
-        _drain(ctx, pool, pending, on_result, on_warm)
+        _drain(ctx, pool, pending, on_result, on_warm, timed_out)
     finally:
         for w in pool:
             _retire(w)
@@ -467,10 +482,17 @@ def _retire(w: _Worker) -> None:
         w.kill_group()  # what a plug-in forked and left behind
 
 
-def _drain(ctx: Any, pool: list[_Worker], pending: _Jobs, on_result: Result, on_warm: Tick | None) -> None:
-    """Run the jobs of one phase; a phase ends when every worker is idle again."""
+def _drain(
+    ctx: Any, pool: list[_Worker], pending: _Jobs, on_result: Result, on_warm: Tick | None, timed_out: dict[str, str]
+) -> None:
+    """Run the jobs of one phase; a phase ends when every worker is idle again. A warm-up killed
+    at the time limit is entered in ``timed_out``; that case's timed run is then its failed row,
+    at once (it would hang as long again)."""
     while pending or any(w.job is not None for w in pool):
         for i, w in enumerate(pool):
+            while w.job is None and pending and timed_out and pending.peek_id() in timed_out:
+                kind, case = pending.popleft()
+                on_result(case, failed_row(case, timed_out[Case.from_dict(case).case_id], 0.0), None)
             if w.job is None and pending:
                 if w.retiring:  # it ended after a case that changed its process for good
                     _retire(w)
@@ -516,6 +538,8 @@ def _drain(ctx: Any, pool: list[_Worker], pending: _Jobs, on_result: Result, on_
                 w.job = None
                 pool[i] = _Worker(ctx, w.core)
                 if kind == "warm":
+                    if late:
+                        timed_out[Case.from_dict(case).case_id] = f"{reason} in its untimed warm-up (not run again)"
                     if on_warm:
                         on_warm()
                 else:
