@@ -225,6 +225,12 @@ class Resolver(Settings, abc.ABC):
         if problem is not None:
             raise ConfigError(problem)
 
+    def check_scenario(self, scenario: Scenario) -> None:
+        """Raise a RedoptError (one line) if this resolver, with its settings, cannot run
+        ``scenario`` (e.g. a gain that the scenario's h makes unstable). A suite calls it for each
+        of its scenarios at load time, so the refusal is an error of the file, not a failed run;
+        ``reset`` should call it too. The default accepts every scenario."""
+
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
         """Prepare for a run; every random draw must come from ``rng``. Stores scenario, robot, rng."""
         self.scenario = scenario

@@ -397,3 +397,17 @@ def test_peer_tracks_a_pose_task(cls, panda_pose):
     e = np.linalg.norm(orientation_error(panda_pose.trajectory.rotation(run["t"]), R), axis=-1)
     assert run.status == "ok" and metrics(run)["tracking_rms_m"] < 1e-3
     assert np.sqrt(np.mean(e**2)) < 1e-3  # [rad]; 36 urad for each
+
+
+@pytest.mark.parametrize("peer", ["pink", "mink", "drake"])
+def test_a_gain_the_period_makes_unstable_is_an_error_of_the_suite(peer, tmp_path):
+    """Kp h outside (0, 1] is refused when the suite loads (naming resolver, scenario and rule),
+    not found by a failed run."""
+    if registry.get(peer).missing_requirements():
+        pytest.skip(f"{peer} is not installed")
+    text = redopt.scenario.scenario_file("straight").read_text().replace("kp = 10.0", "kp = 1000.0")
+    (tmp_path / "hi_kp.toml").write_text(text.replace('name = "straight"', 'name = "hi_kp"'))
+    data = {"name": "kp", "scenarios": [str(tmp_path / "hi_kp.toml")], "resolvers": [{"name": peer}]}
+    with pytest.raises(redopt.ConfigError, match=rf"resolvers: {peer} on scenario 'hi_kp': .*Kp h = 1000 x 0.03"):
+        suite_from_dict(data, "kp.toml")
+    suite_from_dict({**data, "resolvers": [{"name": peer, "params": {"kp": 20.0}}]}, "kp.toml")  # its own gain

@@ -510,6 +510,7 @@ def _suite_from_dict(data: dict[str, Any], source: str, source_hash: str, classe
     texts: dict[str, str] = {}
     perturbations: dict[str, Perturbation] = {}
     families: dict[str, str] = {}
+    loaded: dict[str, Any] = {}
     expanded: list[str] = []
     for entry in _expand(entries, source):
         expanded.append(entry)
@@ -528,11 +529,13 @@ def _suite_from_dict(data: dict[str, Any], source: str, source_hash: str, classe
         hashes[sc.name] = hashlib.sha256(text.encode()).hexdigest()[:16]
         perturbations[sc.name] = suite_perturbation if suite_perturbation is not None else own
         families[sc.name] = sc.family
+        loaded[sc.name] = sc
         loops[sc.name] = sc.loop.updated(loop_fields).as_dict()
     seeds = _seeds(top, scenarios, [str(e) for e in expanded])
     plants = _plants(top)
     time_limit = top.number("time_limit", 600.0, positive=True)
     specs = _resolvers(top, source)
+    _check_scenarios(specs, loaded, source)
     reference = top.string("reference", "")
     top.done()
     suite = Suite(
@@ -735,6 +738,24 @@ def _resolvers(top: Table, source: str) -> list[ResolverSpec]:
             )
         )
     return built
+
+
+def _check_scenarios(specs: Sequence[ResolverSpec], scenarios: Mapping[str, Any], source: str) -> None:
+    """Each resolver setting's ``check_scenario`` on each scenario (seed 0's instance): a
+    resolver that cannot run a scene is an error of the file (only classes that check)."""
+    for spec in specs:
+        cls = registry.get(spec.name)
+        if getattr(cls, "check_scenario", Resolver.check_scenario) is Resolver.check_scenario:
+            continue
+        for combo in spec.combinations():
+            resolver = registry.make(spec.name, **combo)
+            for name, scenario in scenarios.items():
+                try:
+                    resolver.check_scenario(scenario)
+                except RedoptError as e:
+                    raise file_error(
+                        f"{source}: resolvers: {label(spec.name, combo)} on scenario {name!r}: {e}", e
+                    ) from e
 
 
 def _check_params(t: Table, key: str, name: str, spec: dict[str, Any], grid: bool) -> dict[str, Any]:

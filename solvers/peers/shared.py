@@ -85,16 +85,20 @@ class Peer(Resolver):
 
     kp: float | None = KP_SETTING
 
+    def check_scenario(self, scenario: Scenario) -> None:
+        kp = self.kp if self.kp is not None else scenario.kp
+        if not 0 < kp * scenario.h <= 1:
+            raise ConfigError(
+                f"{self.name}: the frame task gain Kp h = {kp:g} x {scenario.h:g} must lie in (0, 1] "
+                "(Kp > 0; a gain above 1 overshoots in one step)"
+            )
+
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
         type(self).check_requirements()
         super().reset(scenario, rng)
         self._kp = self.hand_gain
         self._task = task_kind(scenario.robot)
-        if not 0 < self._kp * scenario.h <= 1:
-            raise ConfigError(
-                f"{self.name}: the frame task gain Kp h = {self._kp:g} x {scenario.h:g} must lie in (0, 1] "
-                "(Kp > 0; a gain above 1 overshoots in one step)"
-            )
+        self.check_scenario(scenario)
         self._fallbacks = 0
 
     def solve(self, obs: Observation) -> tuple[Array | None, int]:
