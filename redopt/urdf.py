@@ -84,6 +84,13 @@ MAX_MESH_VERTICES = 2_000_000
 """Most vertices of a collision mesh."""
 MAX_CAPSULE_RADIUS = 1.0
 """[m] The largest ``radius`` of :func:`load_urdf`'s segment capsules."""
+MAX_OFFSET = 100.0
+"""[m] The farthest a joint origin may sit from its parent link's frame, and the largest size of a
+collision shape or a prismatic joint's limit: a file beyond it is wrong, not a robot."""
+MAX_ANGLE = 100.0
+"""[rad] The largest |limit| of a revolute joint (about 16 turns)."""
+MAX_JOINT_SPEED = 1e4
+"""[rad/s or m/s] The largest velocity limit."""
 MESH_TYPES = (".stl", ".obj", ".dae", ".ply", ".off", ".glb", ".gltf")
 """Mesh file types read (by name; no archives, which trimesh would unpack)."""
 
@@ -196,6 +203,11 @@ def load_urdf(path: str | Path, tip: str | None = None, name: str | None = None,
     owner = {tree.root: (0, np.eye(4))}  # link -> (arm link index, transform from that link's frame)
     for joint in path_joints:
         origin = _origin(joint.origin)
+        if not (np.all(np.isfinite(origin)) and np.all(np.abs(origin[:3, 3]) <= MAX_OFFSET)):
+            raise ConfigRangeError(
+                f"{where}: joint {joint.name!r}: origin: expected finite numbers within {MAX_OFFSET:g} m of the parent "
+                f"link, got xyz {np.round(origin[:3, 3], 6).tolist()}"
+            )
         if joint.type == "fixed":
             pending = pending @ origin
             index, T = owner[joint.parent]
@@ -204,8 +216,11 @@ def load_urdf(path: str | Path, tip: str | None = None, name: str | None = None,
         _check_moving(joint, where)
         axis = np.asarray(joint.axis, float)
         norm = float(np.linalg.norm(axis))
-        if not (np.all(np.isfinite(axis)) and norm > 1e-12):
-            raise ConfigError(f"{where}: joint {joint.name!r}: expected a non-zero axis, got {axis.tolist()}")
+        if not (np.all(np.isfinite(axis)) and norm > 1e-12 and np.all(np.abs(axis) <= 1e6)):
+            raise ConfigError(
+                f"{where}: joint {joint.name!r}: expected a non-zero axis of finite numbers within 1e6, "
+                f"got {axis.tolist()}"
+            )
         origins.append(pending @ origin)
         pending = np.eye(4)
         axes.append((axis / norm).tolist())
@@ -342,9 +357,10 @@ def _limits(joint: Any, where: str) -> tuple[float, float, float]:
     """Lower, upper and velocity limits of a moving joint (continuous: -pi .. pi)."""
     limit = joint.limit
     velocity = None if limit is None else limit.velocity
-    if velocity is None or not (math.isfinite(velocity) and velocity > 0):
+    if velocity is None or not (math.isfinite(velocity) and 0 < velocity <= MAX_JOINT_SPEED):
         raise ConfigError(
-            f"{where}: joint {joint.name!r}: expected a velocity limit > 0 (<limit velocity=...>), got {velocity}"
+            f"{where}: joint {joint.name!r}: expected a velocity limit in (0, {MAX_JOINT_SPEED:g}] "
+            f"(<limit velocity=...>), got {velocity}"
         )
     if joint.type == "continuous":
         return -math.pi, math.pi, float(velocity)
@@ -353,6 +369,12 @@ def _limits(joint: Any, where: str) -> tuple[float, float, float]:
     if lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
         raise ConfigError(
             f"{where}: joint {joint.name!r}: expected position limits lower < upper (<limit lower=... upper=...>), "
+            f"got lower={lo}, upper={hi}"
+        )
+    bound, unit = (MAX_OFFSET, "m") if joint.type == "prismatic" else (MAX_ANGLE, "rad")
+    if max(abs(lo), abs(hi)) > bound:
+        raise ConfigError(
+            f"{where}: joint {joint.name!r}: expected position limits within +-{bound:g} {unit}, "
             f"got lower={lo}, upper={hi}"
         )
     return float(lo), float(hi), float(velocity)
@@ -509,8 +531,8 @@ def _material_color(material: Any, named: dict[str, Any]) -> tuple[float, float,
 
 def _positive(value: Any, what: str) -> float:
     x = float(value) if value is not None else float("nan")
-    if not (math.isfinite(x) and x > 0):
-        raise ConfigError(f"{what}: expected a size > 0 [m], got {value}")
+    if not (math.isfinite(x) and 0 < x <= MAX_OFFSET):
+        raise ConfigError(f"{what}: expected a size in (0, {MAX_OFFSET:g}] m, got {value}")
     return x
 
 

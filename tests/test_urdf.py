@@ -470,7 +470,7 @@ def test_errors_are_one_clear_line(tmp_path):
     with pytest.raises(redopt.ConfigError, match=r"nowhere\.urdf: no such file") as e:
         load_urdf(tmp_path / "nowhere.urdf")
     _one_line(e)
-    with pytest.raises(redopt.ConfigError, match=r"joint 'j1': expected a velocity limit > 0") as e:
+    with pytest.raises(redopt.ConfigError, match=r"joint 'j1': expected a velocity limit in \(0, 10000\]") as e:
         load_urdf(_arm(tmp_path, limit='<limit lower="-1" upper="1" effort="1"/>'))
     _one_line(e)
     with pytest.raises(redopt.ConfigError, match=r"joint 'j1': expected position limits"):
