@@ -212,8 +212,90 @@ class Run:
             raise ConfigError(f"{d / 'run.json'}: {missing[0]}: required field is missing")
         for f in known:
             if f.name in meta and str(f.type).startswith("tuple"):
+                if not isinstance(meta[f.name], list):
+                    raise ConfigError(f"{d / 'run.json'}: {f.name}: expected a list, got {type(meta[f.name]).__name__}")
                 meta[f.name] = tuple(meta[f.name])
-        return cls(**meta, arrays=arrays, q_final=arrays.pop("q_final", None))
+        _check_meta(meta, d / "run.json")
+        run = cls(**meta, arrays=arrays, q_final=arrays.pop("q_final", None))
+        _check_arrays(run, d / "run.npz")
+        return run
+
+
+_META_TYPES: dict[str, type | tuple[type, ...]] = {
+    "scenario": str,
+    "resolver": str,
+    "params": dict,
+    "seed": int,
+    "plant": str,
+    "h": (int, float),
+    "status": str,
+    "reason": str,
+    "scenario_source": str,
+    "scenario_text": str,
+    "geometry": str,
+    "sampling": str,
+    "latency": (str, int, float),
+    "late": str,
+}
+
+
+def _check_meta(meta: dict[str, Any], where: Path) -> None:
+    """ConfigError naming the field unless run.json's values have the types a run has."""
+    for key, kind in _META_TYPES.items():
+        if key in meta and (not isinstance(meta[key], kind) or isinstance(meta[key], bool)):
+            raise ConfigError(f"{where}: {key}: expected {_kind_name(kind)}, got {type(meta[key]).__name__}")
+    if not (isinstance(meta.get("h"), int | float) and 0 < float(meta["h"]) < 1e3):
+        raise ConfigError(f"{where}: h: expected a control period > 0 [s], got {meta.get('h')!r:.40}")
+    for key, item in (("pair_names", str), ("link_names", str), ("pair_links", int)):
+        values = meta.get(key, ())
+        if not all(isinstance(v, item) and not isinstance(v, bool) for v in values):
+            raise ConfigError(f"{where}: {key}: expected a list of {item.__name__} values")
+    links = len(meta.get("link_names", ()))
+    if len(meta.get("pair_links", ())) != len(meta.get("pair_names", ())) or any(
+        not 0 <= i < links for i in meta.get("pair_links", ())
+    ):
+        raise ConfigError(f"{where}: pair_links: expected one link index in [0, {links}) per pair name")
+    if meta.get("perturb") is not None and not (
+        isinstance(meta["perturb"], dict) and all(isinstance(v, int | float) for v in meta["perturb"].values())
+    ):
+        raise ConfigError(f"{where}: perturb: expected a table of numbers or null")
+
+
+def _kind_name(kind: type | tuple[type, ...]) -> str:
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    return " or ".join(
+        {"str": "text", "dict": "a table", "int": "a whole number", "float": "a number"}[k.__name__] for k in kinds
+    )
+
+
+def _check_arrays(run: Run, where: Path) -> None:
+    """ConfigError naming the array unless run.npz holds what the run's steps, joints and pairs say:
+    every step array and ``info/*`` with one row per step, of a numeric (or text) type and width."""
+    arrays = run.arrays
+    t = arrays.get("t")
+    if t is None or t.ndim != 1 or t.dtype.kind not in "fiu":
+        raise ConfigError(f"{where}: t: expected the step times, a 1-D array of numbers")
+    steps = t.shape[0]
+    q = arrays.get("q")
+    dof = q.shape[1] if q is not None and q.ndim == 2 else None
+    widths = {"dof": dof, "pairs": len(run.pair_names)}
+    for a in STEP_ARRAYS:
+        x = arrays.get(a.name)
+        if x is None:
+            continue  # an array an earlier version did not log
+        width = widths.get(str(a.width), a.width) if a.width is not None else None
+        shape = (steps,) if a.width is None else (steps, width)
+        if x.dtype.kind not in "fiub" or (x.shape != shape if width is not None else x.shape[:1] != (steps,)):
+            raise ConfigError(
+                f"{where}: {a.name}: expected numbers of shape {shape} ({steps} steps), got {x.dtype} {x.shape}"
+            )
+    for name, x in arrays.items():
+        if name.startswith("info/") and (x.ndim == 0 or x.shape[0] != steps or x.dtype.kind not in "fiubU"):
+            raise ConfigError(f"{where}: {name}: expected one row of numbers or text per step ({steps}), got {x.shape}")
+    if run.q_final is not None and (
+        run.q_final.dtype.kind not in "fiu" or (dof is not None and run.q_final.shape != (dof,))
+    ):
+        raise ConfigError(f"{where}: q_final: expected {dof} joint values, got {run.q_final.shape}")
 
 
 def _npz_bytes(z: Any) -> int:

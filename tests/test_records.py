@@ -288,3 +288,46 @@ def test_a_run_opens_from_any_folder_and_after_its_file_changed(tmp_path, monkey
     (folder / "rel.toml").write_text(text.replace("0.1, 0, 0.5", "0.2, 0, 0.5"))
     np.testing.assert_array_equal(rebuild_scenario(loaded).trajectory.position(1.0), [0.1, 0, 0.5])
     np.testing.assert_array_equal(rebuild_scenario(loaded, folder / "rel.toml").trajectory.position(1.0), [0.2, 0, 0.5])
+
+
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        ({"seed": "zero"}, r"run.json: seed: expected a whole number, got str"),
+        ({"h": -1}, r"run.json: h: expected a control period > 0"),
+        ({"pair_links": [99]}, r"run.json: pair_links: expected one link index"),
+        ({"link_names": [1, 2]}, r"run.json: link_names: expected a list of str"),
+        ({"perturb": {"q0_deg": "a lot"}}, r"run.json: perturb: expected a table of numbers"),
+        ({"params": []}, r"run.json: params: expected a table, got list"),
+    ],
+)
+def test_run_json_values_of_the_wrong_type_are_refused_at_load(tmp_path, change, match):
+    run = redopt.simulate(redopt.load_scenario("straight"), redopt.registry.make("pinv"), max_periods=3)
+    folder = run.save(tmp_path / "run")
+    meta = json.loads((folder / "run.json").read_text())
+    (folder / "run.json").write_text(json.dumps({**meta, **change}))
+    with pytest.raises(redopt.ConfigError, match=match):
+        Run.load(folder)
+
+
+@pytest.mark.parametrize(
+    "edit, match",
+    [
+        (lambda a: a.update(qdot=a["qdot"][:, :3]), r"run.npz: qdot: expected numbers of shape \(3, 7\)"),
+        (lambda a: a.update(distance=a["distance"][:2]), r"run.npz: distance: expected numbers of shape \(3, \d+\)"),
+        (lambda a: a.update(t=a["t"][:, None]), r"run.npz: t: expected the step times"),
+        (lambda a: a.update(amsi=np.array(["x", "y", "z"])), r"run.npz: amsi: expected numbers"),
+        (lambda a: a.update({"info/x": np.zeros(5)}), r"run.npz: info/x: expected one row"),
+        (lambda a: a.update(q_final=np.zeros(2)), r"run.npz: q_final: expected 7 joint values"),
+    ],
+)
+def test_run_npz_arrays_that_do_not_fit_the_steps_are_refused_at_load(tmp_path, edit, match):
+    """One check of shapes and types against the run's steps, joints and pairs, before any use."""
+    run = redopt.simulate(redopt.load_scenario("straight"), redopt.registry.make("pinv"), max_periods=3)
+    folder = run.save(tmp_path / "run")
+    with np.load(folder / "run.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    edit(arrays)
+    np.savez(folder / "run.npz", **arrays)
+    with pytest.raises(redopt.ConfigError, match=match):
+        Run.load(folder)
