@@ -331,3 +331,18 @@ def test_run_npz_arrays_that_do_not_fit_the_steps_are_refused_at_load(tmp_path, 
     np.savez(folder / "run.npz", **arrays)
     with pytest.raises(redopt.ConfigError, match=match):
         Run.load(folder)
+
+
+def test_a_run_is_never_drawn_on_a_scenario_of_another_name(tmp_path):
+    """run.json naming another scene's file (and no text of its own) is refused where figures and
+    the viewer rebuild the scene (``redopt.plot.run_scenario``), not drawn on the wrong scene."""
+    from redopt.plot import run_scenario
+    from redopt.scenario import scenario_file
+
+    run = redopt.simulate(redopt.load_scenario("straight"), redopt.registry.make("pinv"), max_periods=3)
+    folder = run.save(tmp_path / "run")
+    meta = json.loads((folder / "run.json").read_text())
+    meta.update(scenario_source=str(scenario_file("curve")), scenario_text="")
+    (folder / "run.json").write_text(json.dumps(meta))
+    with pytest.raises(redopt.ConfigError, match=r"curve.toml: holds scenario 'curve', the run is of 'straight'"):
+        run_scenario(Run.load(folder))
