@@ -352,9 +352,9 @@ def _radius_given(data: dict[str, Any]) -> bool:
 
 def _check_start_clear(world: World, q0: Array, source: str) -> None:
     """ConfigError unless every link-obstacle pair is clear (distance > 0) at the start q0, with
-    the bodies where they are at t = 0 (targets left out: the hand works on them): a start in collision has every resolver collide from its first
-    step, which a study of recovery asks for (``allow_start_in_collision = true``) and a scene
-    made by mistake does not."""
+    the bodies where they are at t = 0 (targets left out: the hand works on them). A start in
+    collision has every resolver collide from its first step, which a study of recovery asks for
+    (``allow_start_in_collision = true``) and a scene made by mistake does not."""
     placed = world.at(0.0) if world.dynamic else world
     d = placed.distances(q0).distance.copy()
     target = np.array([world.bodies[int(b)].role == "target" for b in world.pairs.body], dtype=bool)

@@ -6,8 +6,10 @@ of Eq. (1) pulls the arm toward them::
 
     l(t) = Kv sum_i k_i (q~_d(t_i*) - q(t))            (Eq. 7 with weights k_i, Eq. 8 mask)
 
-Weights: ``weights="normalised"`` (default, k_i = 1/p, docs/method.md section 4) or ``"literal"``
-(k_i = 1: Eq. 7 as printed, which pulls toward the *sum* of p shapes minus q), or an explicit list.
+Weights: ``weights="normalised"`` (default, k_i = 1/p, docs/method.md section 4), ``"unit"``
+(k_i = 1: the normalised law at p Kv), an explicit list, or ``"printed"``: Eq. 7 exactly as printed,
+l = Kv (sum_i q~_d(t_i*) - q(t)), which subtracts q once from the *sum* of the p shapes (Multi-Preview
+only: predictive control's Eq. 9 prints weights).
 
 Eq. (8) mask: ``joints="printed"`` (default) lets only joints 1..j use the redundancy, j = n - m
 (4 on the PA10 with a position task), as the paper prints it; ``"all"`` every joint.
@@ -64,8 +66,10 @@ class PreviewResolver(Resolver, GAOptions):
         low=0.0,
         high=1e3,
     )
-    weights: Literal["normalised", "literal"] | tuple[float, ...] = setting(
-        '"normalised" (k_i = 1/p), "literal" (k_i = 1, Eq. 7 as printed) or p numbers', default="normalised"
+    weights: Literal["normalised", "unit", "printed"] | tuple[float, ...] = setting(
+        '"normalised" (k_i = 1/p), "unit" (k_i = 1), p numbers, or "printed" (Eq. 7 as printed: '
+        "Kv (sum_i q~_i - q), Multi-Preview only)",
+        default="normalised",
     )
     joints: Literal["printed", "all"] | int | None = setting(
         'Eq. (8): only joints 1..j use the redundancy: "printed" (j = n - m, as the paper prints it), '
@@ -93,7 +97,7 @@ class PreviewResolver(Resolver, GAOptions):
         """Weights k_i (p,)."""
         if self.weights == "normalised":
             return np.full(self.count, 1.0 / self.count, dtype=np.float64)
-        if self.weights == "literal":
+        if self.weights in ("unit", "printed"):  # printed: each shape counts once, q once (``step``)
             return np.ones(self.count, dtype=np.float64)
         return np.asarray(self.weights, dtype=np.float64)
 
@@ -157,7 +161,11 @@ class PreviewResolver(Resolver, GAOptions):
         k, kv, mask = obs.preview_weights(self.k, self.interval), self.kv, self.mask
         info["preview_weight"] = k
 
+        printed = self.weights == "printed"
+
         def redundancy(t: float, q: Array) -> Array:
+            if printed:  # Eq. 7 as printed: the weighted sum of the shapes, minus q once
+                return kv * mask * (np.tensordot(k, q_tilde, axes=1) - q)
             diff = q_tilde - self.reference(obs, q)
             return kv * mask * np.tensordot(k, diff, axes=1)
 

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from redopt.errors import UnknownNameError
 from redopt.prediction import PREDICTORS, make_predictor
 from redopt.resolver import Observation, setting
 from redopt.scenario import Scenario
@@ -49,6 +50,11 @@ class Predictive(PreviewResolver):
 
     def check_settings(self) -> None:
         super().check_settings()
+        if self.weights == "printed":
+            raise UnknownNameError(
+                'weights: "printed" is Eq. 7 (Multi-Preview), which prints no weights; Eq. 9 prints k_i: '
+                'give "normalised", "unit" or p numbers'
+            )
         self._predictor = make_predictor(self.predictor)
 
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:

@@ -317,7 +317,7 @@ def test_list_wraps_whole_lines_and_shows_readable_types(capsys, monkeypatch):
         "gain : number = 200.0",
         "horizon : whole number = 10",
         "collisions : true/false = true",
-        "weights : normalised, literal or list of numbers = normalised",
+        "weights : normalised, unit, printed or list of numbers = normalised",
         "solver_options : table (JSON) = {}",
         "weights : list of numbers = 0.5,0.5",
     ):

@@ -120,7 +120,7 @@ def test_kv_beyond_bound_warns(straight):
         (
             {"weights": "equal"},
             redopt.UnknownNameError,
-            r"weights: unknown value 'equal'; allowed: 'normalised', 'literal'",
+            r"weights: unknown value 'equal'; allowed: 'normalised', 'unit', 'printed'",
         ),
         ({"population": 4, "elite": 5}, redopt.ValueRangeError, r"elite: expected 0 <= elite < population \(4\)"),
         ({"kv": -1.0}, redopt.ValueRangeError, r"kv: expected a finite number in \[0, 1000\] 1/s, got -1.0"),
@@ -133,7 +133,7 @@ def test_bad_settings(name, kwargs, kind, match):
 
 
 def test_weights_and_mask(straight):
-    assert np.allclose(MultiPreview().k, 1 / 3) and np.allclose(MultiPreview(weights="literal").k, 1)
+    assert np.allclose(MultiPreview().k, 1 / 3) and np.allclose(MultiPreview(weights="unit").k, 1)
     r = MultiPreview(joints=2)
     r.reset(straight, np.random.default_rng(0))
     np.testing.assert_array_equal(r.mask, [1, 1, 0, 0, 0, 0, 0])
@@ -176,3 +176,23 @@ def test_paper_controllers_raise_amsip_over_pinv(paper_runs, pinv_runs):
     base = float(np.mean(pinv_runs["straight"]["amsi"][:steps]))
     for name in ("multipreview", "predictive"):
         assert redopt.metrics(paper_runs["straight", name])["amsi_mean"] > base
+
+
+def test_printed_weights_are_eq_7_as_printed(straight):
+    """``weights = "printed"``: l = Kv M (sum_i q~_i - q), Eq. 7 exactly; "unit" (k_i = 1) is
+    Kv M sum_i (q~_i - q). With the same GA draws the two commands differ by N Kv M (p - 1) q, N the
+    null-space projector at q; predictive control refuses "printed" (its Eq. 9 prints weights)."""
+    from redopt.manipulability import nullspace_projector
+    from redopt.simulate import observe
+
+    q = straight.q0
+    obs = observe(straight, 0.0, q, q)
+    u = {}
+    for weights in ("printed", "unit"):
+        r = MultiPreview(weights=weights, joints="all")
+        r.reset(straight, np.random.default_rng(7))
+        u[weights] = r.step(obs).evaluate(0.0, q)
+    N = nullspace_projector(straight.robot.task_jacobian(q))
+    np.testing.assert_allclose(u["printed"] - u["unit"], N @ (0.3 * (3 - 1) * q), atol=1e-12)
+    with pytest.raises(redopt.UnknownNameError, match='weights: "printed" is Eq. 7'):
+        registry.make("predictive", weights="printed")

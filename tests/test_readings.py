@@ -40,7 +40,7 @@ def test_preview_weights(rule, seen, expected):
     np.testing.assert_allclose(preview_weights(K, np.array(seen), rule), expected, atol=1e-15)
 
 
-def test_renormalise_keeps_the_sum_of_literal_weights():
+def test_renormalise_keeps_the_sum_of_unit_weights():
     w = preview_weights(np.ones(3), np.array([True, True, False]), "renormalise")
     np.testing.assert_allclose(w, [1.5, 1.5, 0])
 

@@ -249,7 +249,7 @@ def test_make_converts_command_line_strings():
     assert (g.gain, g.kp, g.gradient, g.fd_step) == (0.5, None, "fd", 1e-3)
     r = registry.make("multipreview", weights="0.2,0.3,0.5", hold_redundancy="false", count="3", joints="none")
     assert r.weights == (0.2, 0.3, 0.5) and r.hold_redundancy is False and r.count == 3 and r.joints is None
-    assert registry.make("multipreview", weights="literal", hold_redundancy="true").weights == "literal"
+    assert registry.make("multipreview", weights="unit", hold_redundancy="true").weights == "unit"
     assert registry.make("multipreview", hold_redundancy="0").hold_redundancy is False
     m = registry.make(
         "mpc", solver="ipopt", collisions="false", solver_options='{"ipopt": {"tol": 1e-8}}', time_limit="0.03"

@@ -374,7 +374,13 @@ def _tau(row: pd.Series) -> float:
     p = json.loads(row["effective_params"])
     count = int(p.get("count", 3))
     w = p.get("weights", "normalised")
-    k = np.full(count, 1.0 / count) if w == "normalised" else np.ones(count) if w == "literal" else np.asarray(w)
+    k = (
+        np.full(count, 1.0 / count)
+        if w == "normalised"
+        else np.ones(count)
+        if w in ("unit", "printed")
+        else np.asarray(w)
+    )
     return float(row["interval"]) * float(np.sum(np.arange(1, count + 1) * k))
 
 
