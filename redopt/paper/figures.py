@@ -178,13 +178,15 @@ def index_figure(res: PaperResults, scenario: str, key: str, plant: str = "ideal
 
 
 def omega_figure(res: PaperResults, scenario: str, plant: str = "ideal"):  # noqa: ANN201
-    """omega of the actual and of the predicted configurations, per t~ (Figs. 11, 13, 15, 17, 23, 24)."""
+    """omega of the actual and of the predicted configurations, per t~ (Figs. 11, 13, 15, 17, 23, 24):
+    Eq. 13's q^ as computed, not clipped to the joint limits (the rule of the omega prediction error
+    in ``redopt.paper.reproduction``)."""
     fig, axes, panels = _predictive_panels(res, scenario, plant)
     for ax, tt, run in panels:
         robot = res.robot(run)
         ax.plot(run["t"], run["omega"], "k", lw=2, label="omega(q(t))")
         for i in range(3):
-            q_hat = np.clip(run.info["q_hat"][:, i], robot.lower, robot.upper)
+            q_hat = run.info["q_hat"][:, i]
             ax.plot(run["t"], omega(robot, q_hat), lw=1, label=f"omega(q^(t{i + 1}*))")
         ax.set(title=f"t~ = {tt} s", ylabel="omega")
     _finish(axes, [tt for _, tt, _ in panels])
