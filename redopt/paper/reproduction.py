@@ -240,7 +240,8 @@ def _varying(readings: list[Reading]) -> list[str]:
 def readings_table(res: PaperResults, scenario: str, metric: str) -> pd.DataFrame:
     """Claim 4 against every reading with runs of both controllers: per reading and t~, the two
     means, the relative paired difference (predictive - Multi-Preview), predictive's wins, the
-    p-values and the verdict (paired-t p < :data:`SIGNIFICANCE`); the printed reading first."""
+    p-values and the verdict (paired-t p < :data:`SIGNIFICANCE`); the default bundle (the project's
+    default for each reading) first."""
     if metric not in METRIC_NAMES:
         raise UnknownNameError(f"metric: unknown name {metric!r}; valid: {', '.join(METRIC_NAMES)}")
     readings = res.readings(scenario)
@@ -484,7 +485,7 @@ def reproduction_text(res: PaperResults) -> list[str]:
 
 
 def write_reproduction(directory: str | Path, out: str | Path | None = None, *more: str | Path) -> Path:
-    """Write ``reproduction.md`` (the tables) and the paper's figures (of the printed reading, or
+    """Write ``reproduction.md`` (the tables) and the paper's figures (of the default bundle, or
     the nearest one there is) into ``out`` (default DIRECTORY/reproduction), from ``directory``
     and any ``more``; return the Markdown path."""
     res = load_paper(directory, *more)
