@@ -126,6 +126,12 @@ def _run(args: argparse.Namespace) -> int:
         raise
     except BaseException as e:  # a plug-in's constructor that fails: a configuration error of this run
         raise ConfigError(f"resolver {args.resolver!r} with {params or 'its defaults'}: {type(e).__name__}: {e}") from e
+    try:  # the settings against this scene (e.g. a gain the period makes unstable): refused before any run
+        registry.make(args.resolver, **params).check_scenario(scenario)
+    except RedoptError:
+        raise
+    except Exception as e:
+        raise ConfigError(f"resolver {args.resolver!r}: check_scenario raised {type(e).__name__}: {e}") from e
     case = Case(
         scenario=scenario.name,
         scenario_hash="",

@@ -199,8 +199,8 @@ class Run:
             meta = json.loads(text)
         except RecursionError as e:
             raise ConfigError(f"{d / 'run.json'}: nested too deeply to be a run's record") from e
-        except json.JSONDecodeError as e:
-            raise ConfigError(f"{d / 'run.json'}: not JSON ({e})") from e
+        except ValueError as e:  # JSONDecodeError, and an integer of thousands of digits
+            raise ConfigError(f"{d / 'run.json'}: not JSON a run can hold ({str(e)[:120]})") from e
         if not isinstance(meta, dict):
             raise ConfigError(f"{d / 'run.json'}: expected a JSON object, got {type(meta).__name__}")
         known = [f for f in fields(cls) if f.name not in _NOT_META]
@@ -255,10 +255,22 @@ def _check_meta(meta: dict[str, Any], where: Path) -> None:
         not 0 <= i < links for i in meta.get("pair_links", ())
     ):
         raise ConfigError(f"{where}: pair_links: expected one link index in [0, {links}) per pair name")
-    if meta.get("perturb") is not None and not (
-        isinstance(meta["perturb"], dict) and all(isinstance(v, int | float) for v in meta["perturb"].values())
-    ):
-        raise ConfigError(f"{where}: perturb: expected a table of numbers or null")
+    if meta.get("perturb") is not None:
+        from .perturb import read_perturbation  # the suite's own check of a [perturb] table
+
+        if not isinstance(meta["perturb"], dict):
+            raise ConfigError(f"{where}: perturb: expected a table of numbers or null")
+        read_perturbation(meta["perturb"], str(where))
+    if isinstance(meta.get("seed"), int) and not 0 <= meta["seed"] <= 2**63 - 1:
+        raise ConfigError(f"{where}: seed: expected a whole number from 0 to 2^63 - 1")
+    from .loop import LATE_POLICIES, SAMPLINGS, check_latency
+
+    if "sampling" in meta and meta["sampling"] not in SAMPLINGS:
+        raise ConfigError(f"{where}: sampling: expected one of {', '.join(SAMPLINGS)}, got {meta['sampling'][:40]!r}")
+    if "late" in meta and meta["late"] not in LATE_POLICIES:
+        raise ConfigError(f"{where}: late: expected one of {', '.join(LATE_POLICIES)}, got {meta['late'][:40]!r}")
+    if "latency" in meta and meta["latency"] != "replay":
+        check_latency(meta["latency"], f"{where}: latency")
 
 
 def _kind_name(kind: type | tuple[type, ...]) -> str:
@@ -276,6 +288,9 @@ def _check_arrays(run: Run, where: Path) -> None:
     if t is None or t.ndim != 1 or t.dtype.kind not in "fiu":
         raise ConfigError(f"{where}: t: expected the step times, a 1-D array of numbers")
     steps = t.shape[0]
+    h = float(run.h)
+    if steps and not np.allclose(t, h * np.arange(steps), rtol=0.0, atol=1e-9 * max(1.0, h * steps)):
+        raise ConfigError(f"{where}: t: expected the period starts 0, h, 2 h, ... (h = {h:g} s)")
     q = arrays.get("q")
     dof = q.shape[1] if q is not None and q.ndim == 2 else None
     widths = {"dof": dof, "pairs": len(run.pair_names)}
@@ -285,10 +300,13 @@ def _check_arrays(run: Run, where: Path) -> None:
             continue  # an array an earlier version did not log
         width = widths.get(str(a.width), a.width) if a.width is not None else None
         shape = (steps,) if a.width is None else (steps, width)
-        if x.dtype.kind not in "fiub" or (x.shape != shape if width is not None else x.shape[:1] != (steps,)):
+        if x.dtype.kind not in "fiub" or x.shape != shape:
             raise ConfigError(
                 f"{where}: {a.name}: expected numbers of shape {shape} ({steps} steps), got {x.dtype} {x.shape}"
             )
+    latency = arrays.get("latency")
+    if latency is not None and np.any((latency < 0) | (latency > 1e3)):  # NaN: a period without a sample
+        raise ConfigError(f"{where}: latency: expected latencies in [0, 1000] s (NaN where no sample was taken)")
     for name, x in arrays.items():
         if name.startswith("info/") and (x.ndim == 0 or x.shape[0] != steps or x.dtype.kind not in "fiubU"):
             raise ConfigError(f"{where}: {name}: expected one row of numbers or text per step ({steps}), got {x.shape}")
@@ -302,7 +320,10 @@ def _npz_bytes(z: Any) -> int:
     """What the arrays of the open ``.npz`` ``z`` take once read [B]: each member's size as its own
     header declares it (shape times item size), not what the archive says of the file."""
     total = 0
+    members = set(z.zip.namelist())
     for name in z.files:
+        if name + ".npy" not in members:
+            raise ConfigError(f"run.npz: member {name[:80]!r} is not an array (.npy)")
         with z.zip.open(name + ".npy") as f:
             version = np.lib.format.read_magic(f)
             if version == (1, 0):

@@ -216,7 +216,7 @@ def load_urdf(path: str | Path, tip: str | None = None, name: str | None = None,
         _check_moving(joint, where)
         axis = np.asarray(joint.axis, float)
         norm = float(np.linalg.norm(axis))
-        if not (np.all(np.isfinite(axis)) and norm > 1e-12 and np.all(np.abs(axis) <= 1e6)):
+        if not (axis.shape == (3,) and np.all(np.isfinite(axis)) and norm > 1e-12 and np.all(np.abs(axis) <= 1e6)):
             raise ConfigError(
                 f"{where}: joint {joint.name!r}: expected a non-zero axis of finite numbers within 1e6, "
                 f"got {axis.tolist()}"
@@ -483,6 +483,9 @@ def _visuals(
             color = _material_color(v.material, materials)
             common = dict(link=index, origin=origin, color=color, name=link_name)
             if g.mesh is not None:
+                if not isinstance(g.mesh.filename, str) or not g.mesh.filename:
+                    dropped.append(f"{link_name}: a <mesh> without a filename")
+                    continue
                 file = resolve(g.mesh.filename)
                 scale = np.asarray(1.0 if g.mesh.scale is None else g.mesh.scale, float).reshape(-1)
                 scale = np.repeat(scale, 3) if scale.size == 1 else scale
@@ -527,6 +530,18 @@ def _material_color(material: Any, named: dict[str, Any]) -> tuple[float, float,
             if c.shape == (4,) and np.all(np.isfinite(c)):
                 return tuple(np.clip(c, 0.0, 1.0).tolist())
     return None
+
+
+def _mesh_scale(scale: Any, what: str) -> Array:
+    """A collision mesh's ``scale`` (none, one number or three), each in (0, 1000] (ConfigError)."""
+    x = np.ones(3) if scale is None else np.asarray(scale, dtype=np.float64).reshape(-1)
+    if x.size == 1:
+        x = np.repeat(x, 3)
+    if x.shape != (3,) or not (np.all(np.isfinite(x)) and np.all(x > 0) and np.all(x <= 1e3)):
+        raise ConfigError(
+            f"{what}: mesh scale: expected 1 or 3 numbers in (0, 1000], got {np.ravel(scale).tolist()[:6]}"
+        )
+    return x
 
 
 def _positive(value: Any, what: str) -> float:
@@ -592,6 +607,9 @@ def _box_capsule(e: float, rho: float) -> tuple[float, float]:
 def _mesh_capsule(mesh: Any, T: Array, resolve: _MeshFiles, what: str) -> tuple[Array, Array, float, bool]:
     import trimesh
 
+    if not isinstance(mesh.filename, str) or not mesh.filename:
+        raise ConfigError(f"{what}: a <mesh> without a filename")
+    scale = _mesh_scale(mesh.scale, what)
     filename = resolve(mesh.filename)
     if not os.path.isfile(filename):
         raise ConfigError(
@@ -612,8 +630,7 @@ def _mesh_capsule(mesh: Any, T: Array, resolve: _MeshFiles, what: str) -> tuple[
         raise ConfigError(
             f"{what}: mesh {filename}: {len(vertices)} vertices, more than the {MAX_MESH_VERTICES} allowed"
         )
-    if mesh.scale is not None:
-        vertices = vertices * np.asarray(mesh.scale, dtype=np.float64)
+    vertices = vertices * scale
     try:  # the hull's vertices: the same capsule holds them, and PCA is not biased by dense regions
         hull = trimesh.Trimesh(vertices=vertices, process=False).convex_hull
         if len(hull.vertices) >= 4:

@@ -465,3 +465,20 @@ def test_a_case_that_hangs_in_its_warm_up_is_not_run_again(faulty_plugin, tmp_pa
     df = run_suite(suite, tmp_path / "out", executor=executor, progress=False)
     (reason,) = df["reason"]
     assert df["status"].iloc[0] == "failed" and "time limit of 1 s" in reason and "warm-up (not run again)" in reason
+
+
+def test_a_plugin_check_scenario_that_crashes_refuses_the_suite_in_one_line():
+    class Brittle(redopt.Resolver):
+        name = "brittle"
+
+        def check_scenario(self, scenario):
+            raise TypeError("boom in check_scenario")
+
+        def step(self, obs):
+            return redopt.Command(qdot=np.zeros(obs.robot.dof))
+
+    from redopt.bench import suite_from_dict
+
+    data = {"name": "b", "scenarios": [SCENE], "seeds": [0], "resolvers": [{"name": "brittle"}]}
+    with pytest.raises(redopt.ConfigError, match=r"brittle on scenario .*check_scenario raised TypeError: boom"):
+        suite_from_dict(data, "b.toml", resolvers=[Brittle])

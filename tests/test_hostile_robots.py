@@ -188,6 +188,7 @@ def test_too_many_joints_or_links(tmp_path, capsys):
         (_arm(axis="1e300 0 1"), "expected a non-zero axis of finite numbers within 1e6"),
         (_arm().replace('<origin xyz="0 0 0.2"/>', '<origin xyz="0 0 1e200"/>', 1), "origin: expected finite numbers"),
         (_arm().replace('<origin xyz="0 0 0.2"/>', '<origin xyz="0 0 0.2" rpy="nan 0 0"/>', 1), "origin: expected"),
+        (_arm(axis="0 1"), "expected a non-zero axis"),
     ],
     ids=[
         "inf",
@@ -202,6 +203,7 @@ def test_too_many_joints_or_links(tmp_path, capsys):
         "axis-huge",
         "origin-huge",
         "origin-nan",
+        "axis-two-numbers",
     ],
 )
 def test_bad_joints(tmp_path, capsys, arm, expected):
@@ -341,3 +343,24 @@ def test_a_pose_path_out_of_reach(tmp_path, capsys):
     line = _refused(tmp_path, capsys, _panda(start=[2.0, 0.0, 0.45]))
     assert "path: the path start [2.0, 0.0, 0.45] m is out of reach from q0_deg" in line
     assert "rad from the orientation" in line
+
+
+@pytest.mark.parametrize(
+    "mesh, expected",
+    [
+        ("<mesh/>", "a <mesh> without a filename"),
+        ('<mesh filename="m.obj" scale="nan 1 1"/>', "mesh scale: expected 1 or 3 numbers in (0, 1000]"),
+        ('<mesh filename="m.obj" scale="1 1"/>', "mesh scale: expected 1 or 3 numbers"),
+        ('<mesh filename="m.obj" scale="1e300 1 1"/>', "mesh scale: expected 1 or 3 numbers"),
+    ],
+    ids=["no-filename", "scale-nan", "scale-two", "scale-huge"],
+)
+def test_collision_mesh_elements_that_are_malformed(tmp_path, capsys, mesh, expected):
+    (tmp_path / "m.obj").write_text("v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 0.1\nf 1 2 3\nf 1 2 4\n")
+    link = (
+        f'<link name="m"><collision><geometry>{mesh}</geometry></collision></link>'
+        '<joint name="jm" type="fixed"><parent link="l2"/><child link="m"/></joint>'
+    )
+    (tmp_path / "arm.urdf").write_text(_arm(extra=link))
+    line = _refused(tmp_path, capsys)
+    assert "link 'm'" in line and expected in line

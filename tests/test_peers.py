@@ -411,3 +411,13 @@ def test_a_gain_the_period_makes_unstable_is_an_error_of_the_suite(peer, tmp_pat
     with pytest.raises(redopt.ConfigError, match=rf"resolvers: {peer} on scenario 'hi_kp': .*Kp h = 1000 x 0.03"):
         suite_from_dict(data, "kp.toml")
     suite_from_dict({**data, "resolvers": [{"name": peer, "params": {"kp": 20.0}}]}, "kp.toml")  # its own gain
+
+
+def test_redopt_run_refuses_an_unstable_peer_gain_before_running(tmp_path, capsys):
+    if registry.get("mink").missing_requirements():
+        pytest.skip("mink is not installed")
+    from redopt.cli import main
+
+    out = tmp_path / "out"
+    assert main(["run", "straight", "--resolver", "mink", "--param", "kp=1000", "--out", str(out)]) == 2
+    assert "Kp h = 1000 x 0.03 must lie in (0, 1]" in capsys.readouterr().err and not out.exists()

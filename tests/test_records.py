@@ -297,8 +297,13 @@ def test_a_run_opens_from_any_folder_and_after_its_file_changed(tmp_path, monkey
         ({"h": -1}, r"run.json: h: expected a control period > 0"),
         ({"pair_links": [99]}, r"run.json: pair_links: expected one link index"),
         ({"link_names": [1, 2]}, r"run.json: link_names: expected a list of str"),
-        ({"perturb": {"q0_deg": "a lot"}}, r"run.json: perturb: expected a table of numbers"),
+        ({"perturb": {"q0_deg": "a lot"}}, r"run.json: perturb.q0_deg: expected a number"),
         ({"params": []}, r"run.json: params: expected a table, got list"),
+        ({"perturb": {"bogus": 1.0}}, r"run.json: unknown key\(s\) \['bogus'\] in perturb"),
+        ({"seed": -1}, r"run.json: seed: expected a whole number from 0"),
+        ({"sampling": "x" * 10**6}, r"run.json: sampling: expected one of continuous, held, got 'x{40}'$"),
+        ({"latency": -5}, r"run.json: latency: expected a number of seconds in \[0, 10\]"),
+        ({"late": "queue"}, r"run.json: late: expected one of apply, drop"),
     ],
 )
 def test_run_json_values_of_the_wrong_type_are_refused_at_load(tmp_path, change, match):
@@ -319,6 +324,10 @@ def test_run_json_values_of_the_wrong_type_are_refused_at_load(tmp_path, change,
         (lambda a: a.update(amsi=np.array(["x", "y", "z"])), r"run.npz: amsi: expected numbers"),
         (lambda a: a.update({"info/x": np.zeros(5)}), r"run.npz: info/x: expected one row"),
         (lambda a: a.update(q_final=np.zeros(2)), r"run.npz: q_final: expected 7 joint values"),
+        (lambda a: a["t"].__setitem__(-1, np.nan), r"run.npz: t: expected the period starts 0, h, 2 h"),
+        (lambda a: a["t"].__setitem__(-1, 1e5), r"run.npz: t: expected the period starts"),
+        (lambda a: a.update(latency=np.zeros((3, 4))), r"run.npz: latency: expected numbers of shape \(3,\)"),
+        (lambda a: a.update(latency=np.full(3, -1.0)), r"run.npz: latency: expected latencies in \[0, 1000\] s"),
     ],
 )
 def test_run_npz_arrays_that_do_not_fit_the_steps_are_refused_at_load(tmp_path, edit, match):
@@ -346,3 +355,19 @@ def test_a_run_is_never_drawn_on_a_scenario_of_another_name(tmp_path):
     (folder / "run.json").write_text(json.dumps(meta))
     with pytest.raises(redopt.ConfigError, match=r"curve.toml: holds scenario 'curve', the run is of 'straight'"):
         run_scenario(Run.load(folder))
+
+
+def test_a_huge_integer_or_a_stray_member_is_a_one_line_refusal(tmp_path):
+    import zipfile
+
+    run = redopt.simulate(redopt.load_scenario("straight"), redopt.registry.make("pinv"), max_periods=3)
+    folder = run.save(tmp_path / "run")
+    text = (folder / "run.json").read_text()
+    (folder / "run.json").write_text(text.replace('"seed": 0', '"seed": ' + "9" * 5000))
+    with pytest.raises(redopt.ConfigError, match=r"run.json: not JSON a run can hold"):
+        Run.load(folder)
+    (folder / "run.json").write_text(text)
+    with zipfile.ZipFile(folder / "run.npz", "a") as z:
+        z.writestr("readme.txt", "hi")
+    with pytest.raises(redopt.ConfigError, match=r"run.npz: member 'readme.txt' is not an array"):
+        Run.load(folder)

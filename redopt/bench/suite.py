@@ -752,10 +752,13 @@ def _check_scenarios(specs: Sequence[ResolverSpec], scenarios: Mapping[str, Any]
             for name, scenario in scenarios.items():
                 try:
                     resolver.check_scenario(scenario)
-                except RedoptError as e:
-                    raise file_error(
-                        f"{source}: resolvers: {label(spec.name, combo)} on scenario {name!r}: {e}", e
-                    ) from e
+                except BaseException as e:  # a plug-in's check that crashes is a refusal too
+                    if is_real(e):
+                        raise
+                    where = f"{source}: resolvers: {label(spec.name, combo)} on scenario {name!r}"
+                    if isinstance(e, RedoptError):
+                        raise file_error(f"{where}: {e}", e) from e
+                    raise ConfigError(f"{where}: check_scenario raised {type(e).__name__}: {e}") from e
 
 
 def _check_params(t: Table, key: str, name: str, spec: dict[str, Any], grid: bool) -> dict[str, Any]:
