@@ -417,10 +417,14 @@ def _urdf_robot(t: Table, source: str) -> Robot:
     if not name.lower().endswith(".urdf") or kind:
         reason = f": {kind}" if kind and name.lower().endswith(".urdf") else ""
         raise t.error("urdf", f"expected a URDF file (*.urdf) relative to {base}, got {name[:200]!r}{reason}")
+    import warnings
+
     from .urdf import load_urdf
 
     try:
-        return load_urdf(path, tip=tip, radius=radius)
+        with warnings.catch_warnings():  # a scene says it in one line, or runs kinematics (below)
+            warnings.filterwarnings("ignore", message=".*no collision geometry on the links that move")
+            return load_urdf(path, tip=tip, radius=radius)
     except RedoptError as e:
         raise file_error(f"{source}: robot.urdf: {e}", e) from e
 

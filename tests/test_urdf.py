@@ -599,10 +599,9 @@ def test_a_urdf_without_collision_geometry_loads_for_kinematics_and_takes_a_radi
         "path": {"type": "segment", "start": [0, 0, 0.5], "end": [0.1, 0, 0.5], "duration": 1.0},
         "bodies": [{"name": "ball", "shape": "sphere", "radius": 0.05, "position": [0.5, 0.5, 0.5]}],
     }
-    with (
-        pytest.warns(UserWarning),
-        pytest.raises(redopt.ConfigError, match=r"s.toml: robot: the URDF has no collision geometry.*radius = 0.05"),
-    ):
-        scenario_from_dict(scene, "s.toml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # one line: the refusal, no warning before it
+        with pytest.raises(redopt.ConfigError, match=r"s.toml: robot: the URDF has no collision geometry.*radius"):
+            scenario_from_dict(scene, "s.toml")
     sc = scenario_from_dict({**scene, "robot": {"urdf": str(bare), "radius": 0.03}}, "s.toml")
     assert sc.world.distances(sc.q0).distance.min() > 0
