@@ -107,7 +107,9 @@ class Waypoints(HandPath):
         from scipy.interpolate import CubicSpline  # on first use: slow to import
 
         spline = CubicSpline(chord / chord[-1], P, bc_type="natural")
-        freeze(spline)  # its knots and coefficients: a frozen path stays the same path
+        # its knots and coefficients: a frozen path stays the same path (scipy >= 1.18 keeps them
+        # one object further in, ``_delegate_to``: objects among its attributes are frozen too)
+        freeze(spline, *(x for x in vars(spline).values() if hasattr(x, "__dict__") and not isinstance(x, type)))
         object.__setattr__(self, "_spline", spline)
 
     def position(self, s: Array) -> Array:
