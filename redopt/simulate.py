@@ -5,7 +5,11 @@ Within a period the command is held, or, when the resolver returns a feedback la
 re-evaluated at the four RK4 stages (planner outputs stay held inside the law): the sampling rule
 "continuous", the default. Under "held" (``Scenario.sampling``, or ``simulate(sampling="held")``)
 every command is evaluated once, at (t, q(t)), and held over the period, as a digital controller's
-zero-order hold does; the run records the rule (``Run.sampling``). The command is
+zero-order hold does; the run records the rule (``Run.sampling``). Under a latency rule
+(``Scenario.latency``: seconds, or "measured", the step's own compute time; :mod:`redopt.loop`) a
+command takes effect that long after its sample, the previous one holding until then (one RK4 step
+per piece of the period); a command later than h is applied late or dropped (``Scenario.late``),
+and the controller samples again only on the period grid once it is free. The command is
 clipped to the joint speed limits at every stage; joint angles are clipped into their limits after
 each period. Timing: ``step()`` plus one evaluation of its law at (t, q(t)) (what a real controller
 must compute to issue the command at t), measured as wall time (``time.perf_counter``) and as the
