@@ -20,6 +20,8 @@ from numpy.typing import NDArray
 from .errors import ConfigError
 from .files import atomic_path, make_dirs, open_read, read_bytes
 from .geometry.pairs import per_link_min
+from .loop import LATE_POLICIES, SAMPLINGS, check_latency
+from .perturb import read_perturbation
 
 __all__ = ["Run", "StepArray", "STEP_ARRAYS", "STEP_ARRAY_NAMES", "MAX_RUN_BYTES"]
 
@@ -255,16 +257,12 @@ def _check_meta(meta: dict[str, Any], where: Path) -> None:
         not 0 <= i < links for i in meta.get("pair_links", ())
     ):
         raise ConfigError(f"{where}: pair_links: expected one link index in [0, {links}) per pair name")
-    if meta.get("perturb") is not None:
-        from .perturb import read_perturbation  # the suite's own check of a [perturb] table
-
+    if meta.get("perturb") is not None:  # the suite's own check of a [perturb] table
         if not isinstance(meta["perturb"], dict):
             raise ConfigError(f"{where}: perturb: expected a table of numbers or null")
         read_perturbation(meta["perturb"], str(where))
     if isinstance(meta.get("seed"), int) and not 0 <= meta["seed"] <= 2**63 - 1:
         raise ConfigError(f"{where}: seed: expected a whole number from 0 to 2^63 - 1")
-    from .loop import LATE_POLICIES, SAMPLINGS, check_latency
-
     if "sampling" in meta and meta["sampling"] not in SAMPLINGS:
         raise ConfigError(f"{where}: sampling: expected one of {', '.join(SAMPLINGS)}, got {meta['sampling'][:40]!r}")
     if "late" in meta and meta["late"] not in LATE_POLICIES:
