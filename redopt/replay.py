@@ -13,6 +13,7 @@ log, provided the re-simulation reproduces it.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+import warnings
 from pathlib import Path
 from typing import Literal
 
@@ -29,7 +30,7 @@ from .run import Run
 from .scenario import Scenario, load_instance, scenario_file
 from .simulate import simulate
 
-__all__ = ["replay", "rebuild_scenario", "rebuild_plant", "rebuild_resolver", "check_reproduced"]
+__all__ = ["replay", "rebuild_scenario", "changed_files", "rebuild_plant", "rebuild_resolver", "check_reproduced"]
 
 
 def rebuild_scenario(
@@ -64,7 +65,27 @@ def rebuild_scenario(
         raise file_error(f"the run's scenario ({given}): {e}", e) from e
     if scenario.name != run.scenario:
         raise ConfigError(f"{file}: holds scenario {scenario.name!r}, the run is of {run.scenario!r}")
+    changed = changed_files(run.files, scenario.robot.files)
+    if changed:
+        warnings.warn(
+            f"the run's robot files changed since it was made: {'; '.join(changed)} "
+            "(what is drawn or replayed is the robot as it is now)",
+            stacklevel=2,
+        )
     return scenario
+
+
+def changed_files(then: Mapping[str, str], now: Mapping[str, str]) -> list[str]:
+    """The files of ``then`` (path to hash, as ``Run.files``) whose content is not in ``now``,
+    each as "name (sha256 OLD then, NEW now)": matched by path, else by place in the order (a
+    run made in another folder or on another machine), NEW "missing" when there is none."""
+    out = []
+    now_list = list(now.items())
+    for i, (path, digest) in enumerate(then.items()):
+        current = now.get(path, now_list[i][1] if i < len(now_list) else None)
+        if current != digest:
+            out.append(f"{Path(path).name} (sha256 {digest} then, {current or 'missing'} now)")
+    return out
 
 
 def rebuild_plant(run: Run, scenario: Scenario) -> Plant:
@@ -116,6 +137,9 @@ def check_reproduced(run: Run, again: Run) -> None:
     """ConfigError, saying where and by how much, unless ``again`` logged the same periods, q
     [rad] and q_dot [rad/s] as ``run``, bit for bit."""
     why = "the scenario file, the resolver's code or the machine differ from the run's"
+    changed = changed_files(run.files, again.files)
+    if changed:
+        why = f"the robot's files changed since the run: {'; '.join(changed)}"
     if run.plant != "ideal":
         why += (
             f", or the plant's parameters do ({run.plant!r} was rebuilt as the scenario's own plant or with its "

@@ -7,7 +7,7 @@ A Robot is immutable once built: its arrays are read-only and its attributes can
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -190,6 +190,8 @@ class Robot(ReadOnly):
         capsules: Collision capsules given in link frames (a URDF's), instead of ``link_radii``.
         visuals: How the links look (a URDF's visual meshes), for the viewer only; kept as
             :attr:`visuals` (empty for the presets).
+        files: The files the robot was read from (a URDF and its meshes), path to SHA-256 (the
+            first 16 hex digits); kept as :attr:`files` (empty for the presets).
 
     The avoidance points are the distinct frame origins that move but are not the hand and that the
     task's self-motion can move: their structural ranks (the maximal ranks of 1M_i over random
@@ -209,11 +211,12 @@ class Robot(ReadOnly):
         link_names: Sequence[str] | None = None,
         capsules: Sequence[LinkCapsule] | None = None,
         visuals: Sequence[Visual] = (),
+        files: Mapping[str, str] | None = None,
     ) -> None:
         self._spec = dict(
             name=name, chain=chain, lower=lower, upper=upper, velocity_limit=velocity_limit,
             link_radii=link_radii, point_names=point_names, link_names=link_names, capsules=capsules,
-            visuals=visuals,
+            visuals=visuals, files=files,
         )  # fmt: skip
         self.name = name
         self.chain = chain if isinstance(chain, Chain) else Chain.from_dh(chain)
@@ -234,6 +237,9 @@ class Robot(ReadOnly):
         self.task_rows = rows
         self.visuals: tuple[Visual, ...] = tuple(visuals)
         """How the links look (:class:`Visual`, a URDF's visual meshes), for drawing only."""
+        self.files: dict[str, str] = dict(files or {})
+        """The files the robot was read from, path to SHA-256 (16 hex digits): a URDF first, then
+        the meshes it names; empty for a robot built in code."""
         for i, v in enumerate(self.visuals):
             if not (isinstance(v, Visual) and isinstance(v.link, int | np.integer) and 0 <= v.link <= n):
                 raise ValueRangeError(f"visuals[{i}]: expected a Visual on a link in [0, {n}], got {v!r}")

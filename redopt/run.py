@@ -115,6 +115,9 @@ class Run:
     scenario_text: str = ""
     """The scenario file's text as it ran (``redopt.replay.rebuild_scenario`` loads it, so a run
     opens from any folder and after its file changed; "" in logs of an earlier redopt)."""
+    files: dict[str, str] = field(default_factory=dict)
+    """The robot's files as they ran (``Robot.files``: a URDF and its meshes, absolute path to
+    SHA-256, 16 hex digits); a replay names each that has changed since. Empty for a preset."""
     geometry: str = ""
     """The distance backend the resolver optimised on (``Resolver.geometry``: "sdf", "kernel",
     "fcl"; "" for none)."""
@@ -234,6 +237,7 @@ _META_TYPES: dict[str, type | tuple[type, ...]] = {
     "reason": str,
     "scenario_source": str,
     "scenario_text": str,
+    "files": dict,
     "geometry": str,
     "sampling": str,
     "latency": (str, int, float),
@@ -257,6 +261,8 @@ def _check_meta(meta: dict[str, Any], where: Path) -> None:
         not 0 <= i < links for i in meta.get("pair_links", ())
     ):
         raise ConfigError(f"{where}: pair_links: expected one link index in [0, {links}) per pair name")
+    if not all(isinstance(k, str) and isinstance(v, str) for k, v in meta.get("files", {}).items()):
+        raise ConfigError(f"{where}: files: expected a table of file paths to hash texts")
     if meta.get("perturb") is not None:  # the suite's own check of a [perturb] table
         if not isinstance(meta["perturb"], dict):
             raise ConfigError(f"{where}: perturb: expected a table of numbers or null")

@@ -17,6 +17,7 @@ The Scenario returned is deeply frozen: every numpy array reachable from it is r
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path as FilePath
@@ -126,6 +127,16 @@ class Scenario:
 
     def __post_init__(self) -> None:
         freeze(self.q0, self.q0_given)
+
+    @property
+    def content_hash(self) -> str:
+        """16 hex digits of the SHA-256 of what the scene is read from: its text, then the hashes
+        of the robot's files (a URDF and its meshes, :attr:`Robot.files`) when it has any, so an
+        edited mesh is a new scene and a scene without files keeps the hash of its text alone."""
+        h = hashlib.sha256(self.text.encode())
+        for digest in self.robot.files.values():
+            h.update(b"\0" + digest.encode())
+        return h.hexdigest()[:16]
 
     @property
     def path(self) -> HandPath:

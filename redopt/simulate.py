@@ -134,6 +134,7 @@ def simulate(
         pair_links=tuple(world.pairs.link.tolist()),
         scenario_source=os.path.abspath(scenario.source) if os.path.isfile(scenario.source) else scenario.source,
         scenario_text=scenario.text,
+        files=dict(robot.files),
         geometry=str(getattr(resolver, "geometry", "")),
         sampling=sampling,
         latency=clock.rule,

@@ -29,6 +29,7 @@ to the hand link (``tip``):
 
 from __future__ import annotations
 
+import hashlib
 import math
 import os
 import re
@@ -55,6 +56,7 @@ __all__ = [
     "write_urdf",
     "link_capsules",
     "fit_capsule",
+    "file_hashes",
     "matrix_rpy",
     "HAND_LINK",
     "INSIDE_TOL",
@@ -264,6 +266,7 @@ def load_urdf(path: str | Path, tip: str | None = None, name: str | None = None,
             link_radii=segments,
             capsules=None if segments is not None else capsules,
             visuals=visuals,
+            files=file_hashes([file, *resolve.read, *(v.file for v in visuals if v.file)]),
         )
     except RedoptError as e:
         raise file_error(f"{where}: {e}", e) from e
@@ -618,6 +621,7 @@ def _mesh_capsule(mesh: Any, T: Array, resolve: _MeshFiles, what: str) -> tuple[
     bad = _unusable_mesh(filename)
     if bad:
         raise ConfigError(f"{what}: mesh {filename}: {bad}")
+    resolve.read.append(filename)
     try:
         loaded = trimesh.load(filename, force="mesh")
         vertices = np.asarray(getattr(loaded, "vertices", None), dtype=np.float64)
@@ -707,6 +711,8 @@ class _MeshFiles:
     def __init__(self, urdf: Path) -> None:
         self.urdf = urdf
         self.folders = [urdf.resolve().parent, *urdf.resolve().parent.parents]
+        self.read: list[str] = []
+        """The mesh files read for capsules, in order."""
 
     def candidates(self, fname: str) -> list[str]:
         if fname.startswith("package://"):
@@ -738,6 +744,20 @@ class _MeshFiles:
         tried = self.candidates(fname)
         more = f" and {len(tried) - 8} more" if len(tried) > 8 else ""
         return f"looked in {', '.join(tried[:8])}{more}"
+
+
+def file_hashes(files: Sequence[str | Path]) -> dict[str, str]:
+    """Each file's absolute path to its SHA-256 (the first 16 hex digits), in the order given, once."""
+    out: dict[str, str] = {}
+    for f in files:
+        path = str(Path(f).resolve())
+        if path not in out:
+            h = hashlib.sha256()
+            with open(path, "rb") as stream:
+                for block in iter(lambda: stream.read(1 << 20), b""):
+                    h.update(block)
+            out[path] = h.hexdigest()[:16]
+    return out
 
 
 def _filename_handler(urdf: Path) -> _MeshFiles:

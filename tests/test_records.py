@@ -131,6 +131,7 @@ def test_a_run_folder_of_the_earlier_version_loads_and_saves_the_same(tmp_path):
     assert list(again)[: len(old_meta)] == list(old_meta) and {k: again[k] for k in old_meta} == old_meta
     added = {
         "scenario_text": "",
+        "files": {},
         "geometry": "",
         "sampling": "continuous",
         "latency": "none",

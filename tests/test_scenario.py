@@ -96,3 +96,20 @@ def test_a_start_in_collision_is_refused_unless_allowed(tmp_path):
     assert inside.world.distances(inside.q0).distance.min() < 0
     with pytest.raises(redopt.ConfigError, match=r"allow_start_in_collision: expected true or false"):
         load_scenario(_write(tmp_path, 'allow_start_in_collision = "yes"\n' + text))
+
+
+def test_the_scene_hash_covers_the_robot_files_and_is_the_texts_alone_without_them(tmp_path):
+    import hashlib
+    import shutil
+    from pathlib import Path
+
+    arm = tmp_path / "mesh_arm"
+    shutil.copytree(Path(__file__).parent / "data" / "mesh_arm", arm)
+    scene = arm / "scene.toml"
+    before = load_scenario(str(scene)).content_hash
+    mesh = arm / "meshes" / "prism.obj"
+    mesh.write_text(mesh.read_text() + "\n# edited\n")
+    after = load_scenario(str(scene)).content_hash
+    assert before != after  # the same text, another mesh
+    sc = load_scenario("straight")
+    assert sc.robot.files == {} and sc.content_hash == hashlib.sha256(sc.text.encode()).hexdigest()[:16]

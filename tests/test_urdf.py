@@ -605,3 +605,25 @@ def test_a_urdf_without_collision_geometry_loads_for_kinematics_and_takes_a_radi
             scenario_from_dict(scene, "s.toml")
     sc = scenario_from_dict({**scene, "robot": {"urdf": str(bare), "radius": 0.03}}, "s.toml")
     assert sc.world.distances(sc.q0).distance.min() > 0
+
+
+# -- the files a robot was read from -------------------------------------------------------------
+def _sha(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+
+
+def test_a_robot_records_its_urdf_and_every_mesh_it_read_with_their_hashes(tmp_path):
+    arm = tmp_path / "mesh_arm"
+    shutil.copytree(MESH_ARM.parents[1], arm)
+    urdf, meshes = arm / "urdf" / "mesh_arm.urdf", arm / "meshes"
+    robot = load_urdf(urdf)
+    assert robot.files == {  # the URDF first, each mesh once (prism.obj draws two links)
+        str(urdf.resolve()): _sha(urdf),
+        str((meshes / "prism.obj").resolve()): _sha(meshes / "prism.obj"),
+        str((meshes / "prism_blue.obj").resolve()): _sha(meshes / "prism_blue.obj"),
+    }
+    collision = load_urdf(SKEW)  # a collision mesh read for a capsule fit is recorded too
+    assert any(f.endswith((".stl", ".obj")) for f in collision.files), collision.files
+    assert planar(3).files == {} and pa10().files == {}

@@ -15,6 +15,7 @@ import os
 import socket
 import time
 import traceback
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -22,6 +23,7 @@ import numpy as np
 from .. import limits, registry
 from ..compiled import compile_seconds
 from ..fingerprint import code_fingerprint
+from ..errors import ConfigError
 from ..interrupt import is_real
 from ..loop import latency_label
 from ..metrics import METRICS, metrics
@@ -41,11 +43,18 @@ CaseData = dict[str, Any]
 
 
 def case_scenario(case: Case | CaseData) -> Scenario:
-    """The case's scenario instance (its seed's perturbation), built afresh from the text."""
+    """The case's scenario instance (its seed's perturbation), built afresh from the text.
+    ConfigError when the robot's files this worker reads (a URDF, its meshes) are not those the
+    suite was planned with (the case's ``scenario_hash``)."""
     c = case if isinstance(case, Case) else Case.from_dict(case)
     with limits.raised(max_steps=int(c.max_steps or limits.current().max_steps)):
         scenario, _ = load_instance(
             c.scenario_text, c.scenario_source or c.scenario, int(c.seed), Perturbation(**c.perturb)
+        )
+    if scenario.robot.files and c.scenario_hash and scenario.content_hash != c.scenario_hash:
+        raise ConfigError(
+            f"the robot's files here ({', '.join(Path(f).name for f in scenario.robot.files)}) are not those the "
+            f"suite was planned with (scene hash {scenario.content_hash} here, {c.scenario_hash} in the case)"
         )
     return scenario
 

@@ -526,7 +526,7 @@ def _suite_from_dict(data: dict[str, Any], source: str, source_hash: str, classe
         scenarios.append(sc.name)
         refs[sc.name] = ref
         texts[sc.name] = text
-        hashes[sc.name] = hashlib.sha256(text.encode()).hexdigest()[:16]
+        hashes[sc.name] = sc.content_hash
         perturbations[sc.name] = suite_perturbation if suite_perturbation is not None else own
         families[sc.name] = sc.family
         loaded[sc.name] = sc
