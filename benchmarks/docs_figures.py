@@ -12,7 +12,15 @@ What it runs, with the shipped scenarios and fixed seeds (every run is determini
   ``report_timeseries_cluttered.png`` are the report's ``quality_cost.png`` and
   ``timeseries_cluttered.png`` (``redopt.bench.write_report``);
 - ``benchmarks/paper.toml`` with its ideal plant only (the figures draw that one): the nine figures
-  of ``redopt.paper.paper_figures`` (docs/reproduction.md embeds them).
+  of ``redopt.paper.paper_figures`` (docs/reproduction.md embeds them);
+- ``viewer/viewer.png`` (the README's and docs/viewer.md's picture): ``redopt show`` of the default
+  suite's ``cluttered`` / ``multipreview`` seed 0 run at t = :data:`VIEWER_TIME`, in headless
+  Chromium; its record adds the period shown and the link, body and distance of the closest pair
+  there (what the caption says). Without the ``viewer`` extra or Chromium the picture and its record
+  are kept as they were, with a line that says so.
+
+It also writes the "By scene" table of docs/metrics.md (between its two marker lines) from the
+default suite's results: :func:`scene_ranges`.
 
 ``figures.json`` lists, for each figure, the runs it draws, and for each run its case (scenario,
 resolver, settings, seed, plant, perturbation) and :func:`run_numbers`. The quality numbers depend
@@ -43,6 +51,11 @@ REPORT_FIGURES = {
     "report_timeseries_cluttered.png": "timeseries_cluttered.png",
 }
 """docs/figures name -> the report's figure it copies."""
+VIEWER = "viewer/viewer.png"
+VIEWER_RUN = ("cluttered", "multipreview", 0)
+"""The viewer picture's run: scenario, label, seed of the default suite."""
+VIEWER_TIME = 5.9
+"""[s] The time the viewer picture shows."""
 NUMBERS = (
     "tracking_max_m",
     "tracking_rms_m",
@@ -53,6 +66,65 @@ NUMBERS = (
     "omega_mean",
 )
 """The metrics of each drawn run that figures.json records (``redopt.metrics`` names)."""
+
+
+METRICS_PAGE = ROOT / "docs" / "metrics.md"
+RANGES_BEGIN = "<!-- the By scene table: written by benchmarks/docs_figures.py -->"
+RANGES_END = "<!-- end of the By scene table -->"
+RANGE_COLUMNS = (
+    ("tracking_rms_m", "um", 1e6),
+    ("tracking_max_m", "um", 1e6),
+    ("tracking_final_m", "um", 1e6),
+    ("amsi_mean", "m^2", 1.0),
+    ("amsi_min", "m^2", 1.0),
+    ("amsip_mean", "m^2", 1.0),
+    ("amsip_min", "m^2", 1.0),
+    ("omega_mean", "m^3", 1.0),
+    ("omega_min", "m^3", 1.0),
+    ("min_clearance_m", "mm", 1e3),
+    ("collision_steps", "periods", 1.0),
+    ("limit_hits", "periods", 1.0),
+    ("deadline_misses", "samples", 1.0),
+    ("cpu_share", "ratio", 1.0),
+)
+"""The rows of the By scene table: column, unit shown, scale from the column's SI unit."""
+
+
+def range_cell(values: Any, scale: float = 1.0) -> str:
+    """min / median / max of ``values`` times ``scale``, each to 3 significant digits."""
+    v = np.asarray(values, float) * scale
+    return " / ".join(f"{x:.3g}" for x in (np.min(v), np.median(v), np.max(v)))
+
+
+def scene_ranges(df: Any, commit: str) -> str:
+    """docs/metrics.md's By scene table (with its marker lines) from a default-suite results table."""
+    scenes = sorted(df["scenario"].unique(), key=["straight", "curve", "cluttered"].index)
+    per = {sc: df[df["scenario"] == sc] for sc in scenes}
+    sizes = {len(x) for x in per.values()}
+    lines = [
+        RANGES_BEGIN,
+        "",
+        f"min / median / max over the {'/'.join(map(str, sorted(sizes)))} rows of each scene "
+        f"({df['label'].nunique()} resolvers x {df['seed'].nunique()} seeds; commit {commit}):",
+        "",
+        "| column | unit | " + " | ".join(scenes) + " |",
+        "| --- | --- | " + " | ".join("---" for _ in scenes) + " |",
+    ]
+    for column, unit, scale in RANGE_COLUMNS:
+        cells = " | ".join(range_cell(per[sc][column], scale) for sc in scenes)
+        lines.append(f"| `{column}` | {unit} | {cells} |")
+    return "\n".join([*lines, "", RANGES_END])
+
+
+def write_scene_ranges(default_results: Path, page: Path = METRICS_PAGE) -> None:
+    """Replace the By scene table of ``page`` with the one of ``default_results``."""
+    from redopt.bench import load
+    from redopt.bench.provenance import read_segments
+
+    text = page.read_text()
+    start, end = text.index(RANGES_BEGIN), text.index(RANGES_END) + len(RANGES_END)
+    commits = sorted({str(s.get("git_commit"))[:7] for s in read_segments(default_results)})
+    page.write_text(text[:start] + scene_ranges(load(default_results), ", ".join(commits)) + text[end:])
 
 
 def run_numbers(run: Any) -> dict[str, Any]:
@@ -160,6 +232,14 @@ def make_figures(default_results: Path, paper_results: Path, out: Path, settings
             runs[key] = entry
             keys.append(key)
         figures[path.name] = {"from": "benchmarks/paper.toml (plant ideal), redopt.paper", "runs": keys}
+    viewer = _viewer_figure(default_results, df, out, runs)
+    if viewer is not None:
+        figures[VIEWER] = viewer
+    elif (out / "figures.json").is_file():  # kept: the picture and its record as they were
+        old = json.loads((out / "figures.json").read_text())
+        if VIEWER in old.get("figures", {}):
+            figures[VIEWER] = old["figures"][VIEWER]
+            runs.update({k: old["runs"][k] for k in old["figures"][VIEWER]["runs"]})
     commits = sorted({str(s.get("git_commit")) for d in (default_results, paper_results) for s in read_segments(d)})
     record = {
         "about": "the numbers behind each figure of docs/figures, written by benchmarks/docs_figures.py",
@@ -170,6 +250,43 @@ def make_figures(default_results: Path, paper_results: Path, out: Path, settings
     }
     (out / "figures.json").write_text(_dumps(record))
     return record
+
+
+def _viewer_figure(results: Path, df: Any, out: Path, runs: dict[str, dict[str, Any]]) -> dict[str, Any] | None:
+    """Draw :data:`VIEWER` with ``redopt show`` and return its figures.json entry (its run added to
+    ``runs``), or None (with a line) when the viewer or Chromium is missing."""
+    from redopt.bench import load_run
+    from redopt.cli import main as redopt_main
+    from redopt.viewer import viser_missing
+    from redopt.viewer.browser import find_chromium
+
+    if viser_missing() or find_chromium() is None:
+        print(f"{VIEWER}: not redrawn (needs the viewer extra and Chromium); kept as it was")
+        return None
+    scenario, label, seed = VIEWER_RUN
+    (row,) = (r for _, r in df.iterrows() if (r["scenario"], r["label"], r["seed"]) == VIEWER_RUN)
+    key, entry = _entry(results, row, "default")
+    run = load_run(results, str(row["case_id"]))
+    k = int(np.searchsorted(run["t"], VIEWER_TIME, side="right")) - 1
+    pair = int(np.argmin(run["distance"][k]))
+    link, body = run.pair_names[pair].split("/", 1)
+    entry["viewer"] = {
+        "time_s": VIEWER_TIME,
+        "step": k,
+        "closest_link": link,
+        "closest_body": body,
+        "closest_distance_m": float(run["distance"][k, pair]),
+    }
+    runs[key] = entry
+    (out / VIEWER).parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        run.save(Path(tmp) / "run")
+        code = redopt_main(
+            ["show", str(Path(tmp) / "run"), "--time", str(VIEWER_TIME), "--screenshot", str(out / VIEWER)]
+        )
+    if code:
+        raise SystemExit(f"{VIEWER}: redopt show exited with status {code}")
+    return {"from": f"benchmarks/default.toml, redopt show at t = {VIEWER_TIME} s", "runs": [key]}
 
 
 def _dumps(record: dict[str, Any]) -> str:
@@ -203,6 +320,8 @@ def main(argv: list[str] | None = None) -> int:
         paper = args.paper_results or _run(PAPER_SUITE, work / "paper", args, ideal_only=True)
         settings = {"duration": args.duration, "seeds": args.seeds}
         record = make_figures(default, paper, args.out, settings)
+        if args.out.resolve() == OUT.resolve():
+            write_scene_ranges(default)
     print(f"wrote {len(record['figures'])} figures and figures.json into {args.out}")
     return 0
 

@@ -12,8 +12,8 @@ log, provided the re-simulation reproduces it.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
 import warnings
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Literal
 

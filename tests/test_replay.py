@@ -48,7 +48,9 @@ def test_a_run_records_its_robot_files_and_a_rebuild_names_the_one_that_changed(
     old = run.files[str(mesh)]
     _edit(mesh)
     new = hashlib.sha256(mesh.read_bytes()).hexdigest()[:16]
-    with pytest.warns(UserWarning, match=rf"robot files changed since it was made: prism\.obj \(sha256 {old} then, {new} now\)"):
+    with pytest.warns(
+        UserWarning, match=rf"robot files changed since it was made: prism\.obj \(sha256 {old} then, {new} now\)"
+    ):
         rebuild_scenario(loaded)
 
 

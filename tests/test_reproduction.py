@@ -217,3 +217,27 @@ def test_reproduce_cli_prints_the_tables_of_several_directories(paper_dir, one_s
     assert "## Claim 3: velocity events" in out and "## Claim 4: Multi-Preview against predictive, per reading" in out
     assert f"`{paper_dir}`, `{one_seed_dir}` (18 cases)" in out
     assert out.rstrip().endswith(f"reproduction: {tmp_path / 'rep' / 'reproduction.md'}")
+
+
+def test_the_equal_horizon_table_and_the_error_exponent_on_a_constructed_power_law():
+    from redopt.paper import error_exponent, horizon_table
+
+    rows = [
+        {
+            "t~ [s]": tt,
+            "i": i,
+            "i t~ [s]": round(i * tt, 3),
+            "RMS q^ error [rad]": 0.03 * (i * tt) ** 1.7 * (1 + 0.1 * (i - 1)),
+        }
+        for tt in (1.2, 0.6, 0.3, 0.15)
+        for i in (1, 2, 3)
+    ]
+    pred = pd.DataFrame(rows)
+    assert error_exponent(pred) == pytest.approx(1.7, abs=1e-12)
+    table = horizon_table(pred)
+    looks = sorted(set(table["look-ahead [s]"]))
+    assert looks == [0.3, 0.6, 1.2]  # reached by two t~ each (0.15 x 2 = 0.3 x 1, ...)
+    at = table[table["look-ahead [s]"] == 1.2]
+    assert list(at["t~ [s]"]) == [1.2, 0.6] and list(at["i"]) == [1, 2]
+    assert at["RMS q^ error [rad]"].iloc[1] > at["RMS q^ error [rad]"].iloc[0]  # more steps, more error here
+    assert np.isnan(error_exponent(pred[pred["i"] == 2]))

@@ -22,8 +22,8 @@ import numpy as np
 
 from .. import limits, registry
 from ..compiled import compile_seconds
-from ..fingerprint import code_fingerprint
 from ..errors import ConfigError
+from ..fingerprint import code_fingerprint
 from ..interrupt import is_real
 from ..loop import latency_label
 from ..metrics import METRICS, metrics

@@ -12,8 +12,10 @@ from __future__ import annotations
 from .figures import angle_figure, event_figure, index_figure, omega_figure, paper_figures, velocity_figure
 from .reproduction import (
     comparison_table,
+    error_exponent,
     event_table,
     gain_table,
+    horizon_table,
     jump_table,
     prediction_table,
     readings_table,
@@ -39,6 +41,8 @@ __all__ = [
     "omega_figure",
     "paper_figures",
     "prediction_table",
+    "horizon_table",
+    "error_exponent",
     "readings_table",
     "reproduction_text",
     "velocity_figure",

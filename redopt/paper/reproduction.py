@@ -36,6 +36,8 @@ from .results import INTERVALS, PRINTED, READING_FIELDS, PaperResults, Reading, 
 
 __all__ = [
     "prediction_table",
+    "horizon_table",
+    "error_exponent",
     "comparison_table",
     "jump_table",
     "readings_table",
@@ -129,6 +131,36 @@ def prediction_table(
                 }
             )
     return pd.DataFrame(rows)
+
+
+def horizon_table(prediction: pd.DataFrame) -> pd.DataFrame:
+    """Claim 2 at equal look-ahead: the rows of a :func:`prediction_table` whose look-ahead i t~ is
+    reached by more than one t~ (a smaller t~ reaches it in more first-order steps), side by side."""
+    rows = []
+    if not prediction.empty:
+        for look, group in prediction.groupby("i t~ [s]"):
+            if group["t~ [s]"].nunique() > 1:
+                for _, r in group.sort_values("t~ [s]", ascending=False).iterrows():
+                    rows.append(
+                        {
+                            "look-ahead [s]": float(look),
+                            "t~ [s]": float(r["t~ [s]"]),
+                            "i": int(r["i"]),
+                            "RMS q^ error [rad]": float(r["RMS q^ error [rad]"]),
+                        }
+                    )
+    return pd.DataFrame(rows)
+
+
+def error_exponent(prediction: pd.DataFrame) -> float:
+    """The exponent a of the first prediction's error e(t~) ~ t~^a: the least-squares slope of
+    log e against log t~ over a :func:`prediction_table`'s rows with i = 1 (a first-order Taylor
+    error has a = 2); NaN with fewer than two."""
+    first = prediction[prediction["i"] == 1] if not prediction.empty else prediction
+    if len(first) < 2:
+        return float("nan")
+    x, y = np.log(first["t~ [s]"].to_numpy(float)), np.log(first["RMS q^ error [rad]"].to_numpy(float))
+    return float(np.polyfit(x, y, 1)[0])
 
 
 def comparison_table(
@@ -460,7 +492,10 @@ def reproduction_text(res: PaperResults) -> list[str]:
     if main is not None:
         lines += [f"## Claims 1 and 2: prediction error ({main.text()})", ""]
         for scn in ("straight", "curve"):
-            lines += [f"### {scn}", "", markdown_table(prediction_table(res, scn, main.plant, main)), ""]
+            pred = prediction_table(res, scn, main.plant, main)
+            lines += [f"### {scn}", "", markdown_table(pred), ""]
+            lines += [f"At equal look-ahead ({scn}); the i = 1 error grows as t~^{error_exponent(pred):.2f}:", ""]
+            lines += [markdown_table(horizon_table(pred)), ""]
     lines += ["## Claim 3: velocity events", ""]
     for scn in ("straight", "curve"):
         lines += [f"### {scn}", "", markdown_table(event_table(res, scn)), ""]

@@ -597,7 +597,8 @@ def _fmt(value: Any, scale: float | None, unit: str) -> str:
         return "n/a"
     if scale is None:
         return f"{value:.4g}" if isinstance(value, float) else str(value)
-    return f"{value * scale:.3g} {unit}"
+    x = float(value * scale)  # 3 significant digits, never an exponent next to a unit (1210 us)
+    return f"{np.format_float_positional(x, precision=3, unique=False, fractional=False, trim='-')} {unit}"
 
 
 _MARKDOWN = re.compile(r"([\\`*_{}\[\]()#+\-.!|~>])")
