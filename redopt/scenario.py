@@ -45,7 +45,15 @@ from .sensing import MAX_RANGE, SENSING_KINDS, Sensing
 from .task import task_error
 from .trajectory import SCALINGS, Arc, HandPath, Segment, Trajectory, Waypoints, as_point
 
-__all__ = ["Scenario", "load_scenario", "load_instance", "scenario_file", "shipped_scenarios", "START_MODES"]
+__all__ = [
+    "Scenario",
+    "load_scenario",
+    "load_instance",
+    "require_start_clear",
+    "scenario_file",
+    "shipped_scenarios",
+    "START_MODES",
+]
 
 Array = NDArray[np.float64]
 START_MODES = ("ik", "as_is")
@@ -115,10 +123,13 @@ class Scenario:
     source: str = "<scenario>"
     start: str = "ik"
     perturbation: Perturbation = field(default_factory=Perturbation)
+    """How the seeds of a suite perturb this scene (``[perturb]``; none by default)."""
     family: str = ""
     """The family of problems the scene belongs to (e.g. "bookshelf_small" of MotionBenchMaker),
     which reports count successes over; "" for a scene of its own."""
-    """How the seeds of a suite perturb this scene (``[perturb]``; none by default)."""
+    allow_start_in_collision: bool = False
+    """A start in contact with a body, or within a resolver's safety distance of one, is meant (a
+    study of recovery): neither the scene nor ``require_start_clear`` refuses it."""
     sensing: Sensing | None = None
     """Which bodies a resolver sees when (``[sensing]``, ``redopt.sensing``); None: every body from
     its ``visible_from``."""
@@ -352,6 +363,7 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
         perturbation=perturbation,
         sensing=sensing,
         family=family,
+        allow_start_in_collision=allow_collision,
     )
 
 
@@ -381,6 +393,29 @@ def _check_start_clear(world: World, q0: Array, source: str) -> None:
         + (f" ({inside} pairs in contact)" if inside > 1 else "")
         + "; every resolver would start in collision: move the start or the body, or set "
         "allow_start_in_collision = true to study recovery"
+    )
+
+
+def require_start_clear(scenario: Scenario, margin: float, who: str) -> None:
+    """ConfigError unless every link-body pair, targets included, is more than ``margin`` [m] apart
+    at the start (the bodies at t = 0): a resolver that keeps a safety distance calls it in
+    ``reset`` with that distance, so a start inside it is a failed run that says so, not a first
+    step spent escaping. Nothing is checked when the scene allows a start in collision."""
+    if scenario.allow_start_in_collision or not len(scenario.world.pairs):
+        return
+    world = scenario.world
+    placed = world.at(0.0) if world.dynamic else world
+    d = placed.distances(scenario.q0).distance
+    i = int(np.argmin(d))
+    if d[i] > margin:
+        return
+    link = world.robot.links[int(world.pairs.link[i])].name
+    body = world.bodies[int(world.pairs.body[i])].name
+    where = f"{d[i] * 1e3:.2f} mm from" if d[i] > 0 else f"{-d[i] * 1e3:.2f} mm inside"
+    raise ConfigError(
+        f"{who}: the start has link {link!r} {where} body {body!r}, within its safety distance "
+        f"{margin * 1e3:g} mm: move the start or the body, lower safety_distance, or set "
+        "allow_start_in_collision = true in the scenario to study recovery"
     )
 
 

@@ -86,7 +86,7 @@ from redopt.period_guard import PeriodGuard
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import Command, Observation, Resolver, setting
 from redopt.robot import Robot
-from redopt.scenario import Scenario
+from redopt.scenario import Scenario, require_start_clear
 from redopt.settings import Parameter, require_less
 
 __all__ = ["MPC", "SOLVER_OPTIONS", "check_solver_options", "orientation_residual"]
@@ -396,6 +396,8 @@ class MPC(Resolver):
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
         """Build the NLP of ``scenario`` once (variables, objective, rows, solver) and reset the plan."""
         super().reset(scenario, rng)
+        if self.collisions:
+            require_start_clear(scenario, self.safety_distance, self.name)
         robot, world = scenario.robot, scenario.world
         n, N, K = robot.dof, self.horizon, len(world.pairs)
         self._n, self._N, self._K = n, N, K

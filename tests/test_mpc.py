@@ -191,7 +191,7 @@ def test_soft_clearance_is_feasible_where_hard_rows_are_not():
     """A safety distance of 0.3 m on cluttered: no configuration one period away keeps every link
     that far from every body, so hard rows make the NLP infeasible; soft ones solve it, the slack
     saying by how much, and the plan moves the links away (the distance grows over the period)."""
-    sc = load_scenario("cluttered")
+    sc = dataclasses.replace(load_scenario("cluttered"), allow_start_in_collision=True)  # starts within 0.3 m
     q, t = sc.q0, 0.0
     far = {"safety_distance": 0.3, "influence_distance": 0.5, "guard": False, "max_iter": 300}
     cmds = {}

@@ -113,3 +113,20 @@ def test_the_scene_hash_covers_the_robot_files_and_is_the_texts_alone_without_th
     assert before != after  # the same text, another mesh
     sc = load_scenario("straight")
     assert sc.robot.files == {} and sc.content_hash == hashlib.sha256(sc.text.encode()).hexdigest()[:16]
+
+
+def test_a_start_within_a_resolvers_safety_distance_is_a_failed_run_that_names_the_pair(tmp_path):
+    import dataclasses
+
+    from redopt.scenario import require_start_clear
+
+    sc = load_scenario("straight")
+    d = sc.world.distances(sc.q0).distance
+    closest = float(d.min())  # the forearm above the box it works on, 9.3 mm
+    require_start_clear(sc, 0.9 * closest, "qp")
+    with pytest.raises(redopt.ConfigError, match=r"qp: the start has link 'forearm' [\d.]+ mm from body 'box'"):
+        require_start_clear(sc, 1.1 * closest, "qp")
+    require_start_clear(dataclasses.replace(sc, allow_start_in_collision=True), 1.1 * closest, "qp")
+    run = redopt.simulate(sc, redopt.registry.make("qp", safety_distance=1.1 * closest), max_periods=2)
+    assert run.status == "failed" and "within its safety distance" in run.reason
+    assert redopt.simulate(sc, redopt.registry.make("pinv"), max_periods=2).status == "ok"  # keeps no distance

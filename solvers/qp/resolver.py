@@ -35,7 +35,7 @@ from redopt.manipulability import damping
 from redopt.period_guard import Check, PeriodGuard
 from redopt.resolved_rate import ResolvedRateLaw
 from redopt.resolver import KP_SETTING, Command, Observation, Resolver, setting
-from redopt.scenario import Scenario
+from redopt.scenario import Scenario, require_start_clear
 from redopt.settings import require_less
 from solvers.qp.backend import Backend
 from solvers.qp.collision_dampers import CollisionDampers
@@ -154,6 +154,8 @@ class QP(Resolver):
     # -- set-up ---------------------------------------------------------------------------------
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
         super().reset(scenario, rng)
+        if self.collisions:
+            require_start_clear(scenario, self.safety_distance, self.name)
         robot, world = scenario.robot, scenario.world
         n, m, K = robot.dof, len(robot.task_rows), len(world.pairs)
         self._n, self._K = n, K
