@@ -170,8 +170,8 @@ def _planar():
     return dataclasses.replace(_planar_scene(), duration=6.0)  # the planar arm holding its target, 6 s
 
 
-def _pull(cls, kv, sc, q_tilde, interval):
-    r = cls(interval=interval, count=1, kv=kv, joints="all")
+def _pull(cls, kv, sc, q_tilde, interval, joints="all"):
+    r = cls(interval=interval, count=1, kv=kv, joints=joints)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", StabilityWarning)
         r.reset(sc, np.random.default_rng(0))
@@ -198,3 +198,42 @@ def test_predictive_control_is_multipreview_control_at_the_lower_gain():
     assert error["predictive"][-1] < 0.3 * e0  # it did pull
     assert np.abs(error["predictive"] - error["matched gain"]).max() < 0.01 * e0  # measured 0.0024
     assert np.abs(error["predictive"] - error["same gain"]).max() > 0.08 * e0  # measured 0.11
+
+
+def _moving_planar(dy):
+    """The planar arm with its hand moved dy [m] along -x over the whole 6 s run (0: held still)."""
+    start = [0.55, 0.6, 0.0]
+    return scenario_from_dict(
+        {
+            "name": "planar_move",
+            "robot": {"preset": "planar", "n": 3, "lengths": [0.5, 0.4, 0.3]},
+            "q0_deg": [20, 40, 30],
+            "h": 0.03,
+            "duration": 6.0,
+            "path": {"type": "segment", "start": start, "end": [start[0] - dy, *start[1:]], "duration": 6.0},
+        },
+        "planar_move",
+    )
+
+
+def test_under_a_mask_the_gain_equivalence_leaves_a_residual_that_grows_with_the_hand_speed():
+    """The equivalence is derived for the unmasked loop: there the backward difference's hand part
+    J^+ x_dot lies in J's row space, which the null-space projector removes, so a moving hand changes
+    nothing. Under Eq. (8)'s mask the projector no longer removes it (nor is N M a projector), so
+    predictive control at Kv departs from Multi-Preview control at the matched gain, the more the
+    faster the hand moves."""
+    kv, interval = 0.3, 1.2
+    residual = {}
+    for joints in ("all", 2):
+        for dy in (0.0, 0.1, 0.2):
+            sc = _moving_planar(dy)
+            q_tilde = solve_position(sc.robot, sc.trajectory.position(0.0), sc.q0 + [0.3, -0.2, 0.0], tol=1e-12).q
+            pred = _pull(Predictive, kv, sc, q_tilde, interval, joints)
+            matched = _pull(MultiPreview, kv / (1 + kv * interval), sc, q_tilde, interval, joints)
+            residual[joints, dy] = np.abs(pred - matched).max() / np.linalg.norm(pred[0] - q_tilde)
+    # unmasked: within 1 % of the initial error whatever the hand does (measured 0.19 % at each speed)
+    assert max(residual["all", dy] for dy in (0.0, 0.1, 0.2)) < 0.01
+    # masked (joints 1..2 of 3): a residual already with the hand still (measured 4.4 %), growing with
+    # the hand's speed (11.8 % and 17.0 % for 0.1 and 0.2 m over 6 s)
+    assert residual[2, 0.0] > 0.02
+    assert residual[2, 0.0] < residual[2, 0.1] < residual[2, 0.2] and residual[2, 0.2] > 2 * residual[2, 0.0]

@@ -16,7 +16,7 @@ import tomli_w
 import redopt
 from redopt.bench import run_suite
 from redopt.paper import (
-    PRINTED,
+    DEFAULT_BUNDLE,
     PaperResults,
     comparison_table,
     event_table,
@@ -69,7 +69,7 @@ def test_write_reproduction(paper_dir, tmp_path):
     path = write_reproduction(paper_dir, tmp_path / "rep")
     text = path.read_text()
     assert "## Claim 4: Multi-Preview against predictive, per reading" in text and "### straight: amsip_mean" in text
-    assert "| mask printed, preview_end hold, tool 0 m, Kv 0.3, plant ideal (printed) | 16 |" in text
+    assert "| mask printed, preview_end hold, tool 0 m, Kv 0.3, plant ideal (default bundle) | 16 |" in text
     for f in ("angles_straight_q1.png", "amsip_straight.png", "omega_curve.png", "amsi_curve.png"):
         assert (tmp_path / "rep" / f).stat().st_size > 1000
 
@@ -167,7 +167,7 @@ def _two_readings(res: PaperResults, factor: float) -> PaperResults:
 
 def test_readings_table_gives_each_reading_its_verdict(paper_dir):
     res = _two_readings(load_paper(paper_dir), 10.0)
-    assert res.readings()[0] == PRINTED and [r.joints for r in res.readings()] == ["printed", "all"]
+    assert res.readings()[0] == DEFAULT_BUNDLE and [r.joints for r in res.readings()] == ["printed", "all"]
     table = readings_table(res, "straight", "amsip_mean")
     assert list(table["mask"]) == ["printed", "printed", "all", "all"] and list(table["seeds"]) == [2] * 4
     printed, everything = table[table["mask"] == "printed"], table[table["mask"] == "all"]
@@ -187,6 +187,11 @@ def test_event_table_per_reading_and_controller(paper_dir):
     assert np.allclose(events["end - t~ [s]"], 10.0 - events["t~ [s]"])  # the path ends at 10 s (the runs at 2 s)
     assert events["event at [s] (median)"].between(1.0, 2.0).all()  # after SETTLE, within the run
     assert (events["seeds"] == 2).all()
+    # the predicted manipulability's event (Fig. 11): predictive runs only, within the run, after SETTLE
+    pred, mp = events[events["controller"] == "predictive"], events[events["controller"] == "multipreview"]
+    assert pred["omega^ event at [s] (median)"].between(1.0, 2.0).all()
+    assert mp["omega^ event at [s] (median)"].isna().all() and (mp["omega^ within 0.25 s of end - t~"] == "n/a").all()
+    assert all(re.fullmatch(r"[0-2]/2", c) for c in pred["omega^ within 0.25 s of end - t~"])
 
 
 def test_event_figure_has_a_panel_per_preview_end_reading(paper_dir):
@@ -241,3 +246,51 @@ def test_the_equal_horizon_table_and_the_error_exponent_on_a_constructed_power_l
     assert list(at["t~ [s]"]) == [1.2, 0.6] and list(at["i"]) == [1, 2]
     assert at["RMS q^ error [rad]"].iloc[1] > at["RMS q^ error [rad]"].iloc[0]  # more steps, more error here
     assert np.isnan(error_exponent(pred[pred["i"] == 2]))
+
+
+def _synthetic_family(effects: dict[tuple[str, float], float], seeds: int = 15) -> PaperResults:
+    """A results table without runs: Multi-Preview's index 1.0 + seed noise, predictive's the same
+    plus a paired difference of exactly the standardised shape z (mean 0, sd 1) scaled to
+    mean effect and sd 1 % (``effects``: (scene, t~) -> mean/sd of the difference)."""
+    rng = np.random.default_rng(0)
+    z = rng.normal(size=seeds)
+    z = (z - z.mean()) / z.std(ddof=1)
+    rows = []
+    for scene in ("straight", "curve"):
+        for tt in (1.2, 0.6, 0.3, 0.15):
+            base = 1.0 + 0.05 * rng.normal(size=seeds)
+            diff = 0.01 * (effects.get((scene, tt), 0.0) + z)
+            for name, value in (("multipreview", base), ("predictive", base + diff)):
+                for seed in range(seeds):
+                    rows.append(
+                        {"scene": scene, "resolver": name, "status": "ok", "seed": seed, "interval": tt,
+                         "amsip_mean": value[seed], "amsi_mean": value[seed],
+                         "case_id": f"{scene}-{name}-{tt}-{seed}"}
+                        | dataclasses.asdict(DEFAULT_BUNDLE)
+                    )  # fmt: skip
+    return PaperResults(pd.DataFrame(rows))
+
+
+def test_claim_verdicts_are_corrected_across_the_family():
+    from scipy import stats
+
+    from redopt.paper import claim_tables, verdict_table
+
+    # t = 3.0 alone at 14 degrees of freedom (p ~ 0.01), and t = 20 (p ~ 1e-11)
+    border, strong = 3.0 / np.sqrt(15), 20.0 / np.sqrt(15)
+    res = _synthetic_family({("straight", 1.2): strong, ("straight", 0.6): border})
+    tables = claim_tables(res)
+    assert sum(len(t) for t in tables.values()) == 16  # 4 (scene, index) x 4 t~, one reading
+    t = tables[("straight", "amsip_mean")].set_index("t~ [s]")
+    assert t.loc[0.6, "paired t p"] == pytest.approx(2 * stats.t.sf(3.0, 14), rel=1e-6)
+    assert (t["Holm p"] >= t["paired t p"]).all()
+    # the strong difference survives 16 tests, the one at p ~ 0.01 does not (16 x 0.01 > 0.05) and says so
+    assert t.loc[1.2, "verdict"] == t.loc[1.2, "verdict, uncorrected"] == "predictive higher"
+    assert t.loc[0.6, "verdict, uncorrected"] == "predictive higher" and t.loc[0.6, "verdict"] == "no difference"
+    cells = verdict_table(res, "straight", "amsip_mean").iloc[0]
+    assert cells["t~ = 1.2 s"].endswith(") +") and cells["t~ = 0.6 s"].endswith("(+)")
+    assert cells["t~ = 0.3 s"].endswith("=")
+    # the effect's interval: mean diff 0.01 x border (relative to a mean of about 1), +- t_0.975 x 1 % / sqrt(15)
+    lo, hi = (float(v.strip(" %")) for v in t.loc[0.6, "95 % interval"].split(" to "))
+    half = stats.t.ppf(0.975, 14) / np.sqrt(15)
+    assert hi - lo == pytest.approx(2 * half, rel=0.1) and lo < 100 * 0.01 * border / 1.0 < hi

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from .figures import angle_figure, event_figure, index_figure, omega_figure, paper_figures, velocity_figure
 from .reproduction import (
+    claim_tables,
     comparison_table,
     error_exponent,
     event_table,
@@ -23,14 +24,15 @@ from .reproduction import (
     verdict_table,
     write_reproduction,
 )
-from .results import INTERVALS, PRINTED, PaperResults, Reading, load_paper
+from .results import DEFAULT_BUNDLE, INTERVALS, PaperResults, Reading, load_paper
 
 __all__ = [
     "INTERVALS",
-    "PRINTED",
+    "DEFAULT_BUNDLE",
     "PaperResults",
     "Reading",
     "angle_figure",
+    "claim_tables",
     "comparison_table",
     "event_figure",
     "event_table",

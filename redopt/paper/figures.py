@@ -10,7 +10,7 @@ import numpy as np
 from ..errors import UnknownNameError
 from ..manipulability import omega
 from ..plot import pyplot, save_figure
-from .results import INTERVALS, PRINTED, PaperResults
+from .results import DEFAULT_BUNDLE, INTERVALS, PaperResults
 
 __all__ = [
     "paper_figures",
@@ -121,7 +121,7 @@ def event_figure(res: PaperResults, scenario: str = "straight", tt: float = 1.2,
     reading found (printed mask, Kv 0.3, no tool, ideal plant), the largest period-to-period change
     of the commanded joint velocity (over the joints) of each controller's run of ``seed``, with the
     time the last preview leaves the path (end - t~) and the paper's t = 9 s marked."""
-    rules = [r.preview_end for r in res.readings(scenario) if r == replace(PRINTED, preview_end=r.preview_end)]
+    rules = [r.preview_end for r in res.readings(scenario) if r == replace(DEFAULT_BUNDLE, preview_end=r.preview_end)]
     plt = pyplot()
     fig, axes = plt.subplots(
         len(rules) or 1, 1, figsize=(11, 2.6 * max(len(rules), 1)), sharex=True, squeeze=False, constrained_layout=True
@@ -129,7 +129,8 @@ def event_figure(res: PaperResults, scenario: str = "straight", tt: float = 1.2,
     for ax, rule in zip(axes[:, 0], rules, strict=False):
         end = None
         for name in ("multipreview", "predictive"):
-            sel = res.select(scenario, name, PRINTED.plant, tt, joints=PRINTED.joints, preview_end=rule, kv=PRINTED.kv)
+            b = DEFAULT_BUNDLE
+            sel = res.select(scenario, name, b.plant, tt, joints=b.joints, preview_end=rule, kv=b.kv)
             sel = sel[(sel["seed"] == seed) & np.isclose(sel["tool_length"], 0.0)]
             if not len(sel):
                 continue

@@ -8,7 +8,9 @@ where t + i t~ is inside the run. The *lead* of a prediction is the shift s in [
 minimises the RMS of ``q^_i(t) - q(t + s)``: s > 0 means the prediction runs ahead of the arm.
 Comparisons of the controllers pair runs with the same seed (the GA's draws differ between the
 two controllers, so the pairing controls only for the seed). A verdict is "predictive higher" or
-"Multi-Preview higher" where the paired t-test gives p < 0.05 (two-sided), else "no difference".
+"Multi-Preview higher" where the paired t-test gives p < 0.05 (two-sided) after Holm's correction
+across the family of claim 4's verdicts (:func:`claim_tables`), else "no difference"; the effect is
+the mean paired difference relative to Multi-Preview's mean, with its 95 % t interval.
 The *velocity event* of a run is the largest period-to-period change of the commanded joint
 velocity (the largest over the joints) after t = 1 s (before it the GA settles).
 """
@@ -22,7 +24,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
-from scipy import stats
 
 from ..bench.report import markdown_table
 from ..errors import UnknownNameError
@@ -32,7 +33,8 @@ from ..metrics import METRIC_NAMES
 from ..plot import save_figure
 from ..run import Run
 from .figures import event_figure, paper_figures
-from .results import INTERVALS, PRINTED, READING_FIELDS, PaperResults, Reading, load_paper
+from .results import DEFAULT_BUNDLE, INTERVALS, READING_FIELDS, PaperResults, Reading, load_paper
+from .statistics import holm, mean_interval, paired_tests
 
 __all__ = [
     "prediction_table",
@@ -41,6 +43,7 @@ __all__ = [
     "comparison_table",
     "jump_table",
     "readings_table",
+    "claim_tables",
     "verdict_table",
     "event_table",
     "gain_table",
@@ -54,6 +57,9 @@ SIGNIFICANCE = 0.05
 """Two-sided paired-t p below which a difference is a verdict."""
 SETTLE = 1.0
 """[s] Velocity events before this are the GA settling, not counted."""
+
+CLAIM_METRICS = (("straight", "amsip_mean"), ("curve", "amsi_mean"), ("straight", "amsi_mean"), ("curve", "amsip_mean"))
+"""(scene, metric) of claim 4: the paper's two first, then the other index of each scene."""
 
 
 def _future(run: Run, interval: float, i: int) -> tuple[Array, Array, Array]:
@@ -181,8 +187,7 @@ def comparison_table(
             continue
         a, b = mp.loc[seeds].to_numpy(float), pr.loc[seeds].to_numpy(float)
         d = b - a
-        wil = stats.wilcoxon(d).pvalue if len(d) > 1 and np.any(d != 0) else float("nan")
-        tt_p = stats.ttest_rel(b, a).pvalue if len(d) > 1 and np.any(d != d[0]) else float("nan")
+        wil, tt_p = paired_tests(a, b)
         rows.append(
             {
                 "t~ [s]": tt,
@@ -244,12 +249,12 @@ def jump_table(
     return pd.DataFrame(rows)
 
 
-def _paired(a: Array, b: Array) -> tuple[float, float]:
-    """(Wilcoxon p, paired-t p) of b against a; NaN where the test has nothing to test."""
-    d = b - a
-    wil = stats.wilcoxon(d).pvalue if len(d) > 1 and np.any(d != 0) else float("nan")
-    tp = stats.ttest_rel(b, a).pvalue if len(d) > 1 and np.any(d != d[0]) else float("nan")
-    return float(wil), float(tp)
+def _interval_text(d: Array, base: float) -> str:
+    """The 95 % interval of the mean of ``d`` relative to ``base``, in percent."""
+    lo, hi = mean_interval(d)
+    if not np.isfinite(lo) or base == 0:
+        return "n/a"
+    return f"{100 * lo / base:+.1f} to {100 * hi / base:+.1f} %"
 
 
 def _verdict(diff: float, p: float) -> str:
@@ -271,9 +276,10 @@ def _varying(readings: list[Reading]) -> list[str]:
 
 def readings_table(res: PaperResults, scenario: str, metric: str) -> pd.DataFrame:
     """Claim 4 against every reading with runs of both controllers: per reading and t~, the two
-    means, the relative paired difference (predictive - Multi-Preview), predictive's wins, the
-    p-values and the verdict (paired-t p < :data:`SIGNIFICANCE`); the default bundle (the project's
-    default for each reading) first."""
+    means, the relative paired difference (predictive - Multi-Preview) with its 95 % interval,
+    predictive's wins, the p-values and the verdict of this table alone (paired-t p <
+    :data:`SIGNIFICANCE`, uncorrected; :func:`claim_tables` corrects across the family); the
+    default bundle (the project's default for each reading) first."""
     if metric not in METRIC_NAMES:
         raise UnknownNameError(f"metric: unknown name {metric!r}; valid: {', '.join(METRIC_NAMES)}")
     readings = res.readings(scenario)
@@ -288,7 +294,7 @@ def readings_table(res: PaperResults, scenario: str, metric: str) -> pd.DataFram
             if not seeds:
                 continue
             a, b = mp.loc[seeds].to_numpy(float), pr.loc[seeds].to_numpy(float)
-            wil, tp = _paired(a, b)
+            wil, tp = paired_tests(a, b)
             d = b - a
             rows.append(
                 _reading_cells(r, varying)
@@ -298,6 +304,7 @@ def readings_table(res: PaperResults, scenario: str, metric: str) -> pd.DataFram
                     "Multi-Preview": _mean_sd(a),
                     "predictive": _mean_sd(b),
                     "rel diff": d.mean() / a.mean() if a.mean() != 0 else float("nan"),
+                    "95 % interval": _interval_text(d, float(a.mean())),
                     "predictive wins": f"{int(np.sum(d > 0))}/{len(d)}",
                     "Wilcoxon p": wil,
                     "paired t p": tp,
@@ -307,14 +314,51 @@ def readings_table(res: PaperResults, scenario: str, metric: str) -> pd.DataFram
     return pd.DataFrame(rows)
 
 
+def _corrected(tables: list[pd.DataFrame]) -> list[pd.DataFrame]:
+    """``tables`` (of :func:`readings_table`) with Holm's adjusted p across all their rows ("Holm
+    p") and the verdict at it; the verdict of each table alone kept as "verdict, uncorrected"."""
+    adjusted = holm(np.concatenate([t["paired t p"].to_numpy(float) for t in tables if len(t)] or [np.empty(0)]))
+    out, start = [], 0
+    for t in tables:
+        t = t.copy()
+        if len(t):
+            p = adjusted[start : start + len(t)]
+            start += len(t)
+            t["verdict, uncorrected"] = t["verdict"]
+            t["Holm p"] = p
+            t["verdict"] = [_verdict(float(d), float(q)) for d, q in zip(t["rel diff"], p, strict=True)]
+        out.append(t)
+    return out
+
+
+def claim_tables(res: PaperResults) -> dict[tuple[str, str], pd.DataFrame]:
+    """:func:`readings_table` of each (scene, metric) of :data:`CLAIM_METRICS`, corrected together:
+    the family is every verdict of claim 4 (every reading, t~, scene and index), its paired-t p
+    adjusted by Holm's method ("Holm p"), the verdict at the adjusted p ("verdict") beside the
+    uncorrected one ("verdict, uncorrected")."""
+    tables = _corrected([readings_table(res, scn, metric) for scn, metric in CLAIM_METRICS])
+    return dict(zip(CLAIM_METRICS, tables, strict=True))
+
+
 _MARK = {"predictive higher": "+", "Multi-Preview higher": "-", "no difference": "="}
+
+
+def _mark(verdict: str, uncorrected: str) -> str:
+    """The verdict's sign; a sign in parentheses where it holds uncorrected but not after Holm."""
+    if verdict == "no difference" and uncorrected != verdict:
+        return f"({_MARK[uncorrected]})"
+    return _MARK[verdict]
 
 
 def verdict_table(res: PaperResults, scenario: str, metric: str) -> pd.DataFrame:
     """:func:`readings_table` in one row per reading: per t~ the relative paired difference
-    (predictive - Multi-Preview), predictive's wins and the verdict's sign (+ predictive higher,
-    - Multi-Preview higher, = no difference, at paired-t p < :data:`SIGNIFICANCE`)."""
-    table = readings_table(res, scenario, metric)
+    (predictive - Multi-Preview), predictive's wins and the verdict's sign after Holm's correction
+    (+ predictive higher, - Multi-Preview higher, = no difference; (+) or (-) where the difference
+    is significant alone but not after the correction). The family is claim 4's
+    (:func:`claim_tables`) where (``scenario``, ``metric``) is one of :data:`CLAIM_METRICS`, else
+    this table's rows."""
+    key = (scenario, metric)
+    table = claim_tables(res)[key] if key in CLAIM_METRICS else _corrected([readings_table(res, scenario, metric)])[0]
     if table.empty:
         return table
     keys = [c for c in table.columns if c not in _PER_INTERVAL]
@@ -323,7 +367,8 @@ def verdict_table(res: PaperResults, scenario: str, metric: str) -> pd.DataFrame
         row = dict(zip(keys, values if isinstance(values, tuple) else (values,), strict=True))
         row["seeds"] = int(g["seeds"].max())
         for _, r in g.iterrows():
-            cell = f"{100 * r['rel diff']:+.1f} % ({r['predictive wins']}) {_MARK[r['verdict']]}"
+            sign = _mark(r["verdict"], r["verdict, uncorrected"])
+            cell = f"{100 * r['rel diff']:+.1f} % ({r['predictive wins']}) {sign}"
             row[f"t~ = {r['t~ [s]']:g} s"] = cell
         rows.append(row)
     return pd.DataFrame(rows)
@@ -335,10 +380,13 @@ _PER_INTERVAL = (
     "Multi-Preview",
     "predictive",
     "rel diff",
+    "95 % interval",
     "predictive wins",
     "Wilcoxon p",
     "paired t p",
     "verdict",
+    "verdict, uncorrected",
+    "Holm p",
 )
 
 
@@ -355,6 +403,24 @@ def _event(run: Run) -> tuple[float, float, float]:
     return float(t[i]), float(dv[i]), float(dv[rest].max()) if rest.any() else float("nan")
 
 
+def _omega_event(res: PaperResults, run: Run) -> float:
+    """The time [s] of the largest period-to-period change of omega(q^_1(t)), the manipulability of
+    the first predicted configuration (the paper's Fig. 11), after :data:`SETTLE`; NaN for a run
+    without predictions (Multi-Preview)."""
+    if "q_hat" not in run.info:
+        return float("nan")
+    t = run["t"][1:]
+    dw = np.abs(np.diff(omega(res.robot(run), run.info["q_hat"][:, 0])))
+    late = t > SETTLE
+    return float(t[int(np.argmax(np.where(late, dw, -np.inf)))]) if late.any() else float("nan")
+
+
+def _count_near(when: Array, at: float, near: float) -> str:
+    """ "k/n": how many of the finite times ``when`` lie within ``near`` of ``at``; "n/a" if none is finite."""
+    ok = np.isfinite(when)
+    return f"{int(np.sum(np.abs(when[ok] - at) <= near))}/{int(ok.sum())}" if ok.any() else "n/a"
+
+
 def _median(x: Array) -> float:
     """Median of the finite values (NaN if none)."""
     x = x[np.isfinite(x)]
@@ -365,7 +431,9 @@ def event_table(res: PaperResults, scenario: str = "straight", near: float = 0.2
     """Claim 3 against every reading: per reading, controller and t~, the median time of the
     velocity event, the time the previews leave the path (its end - t~: the last preview that
     sees the path), how many seeds have their event within ``near`` [s] of it and within 0.5 s of
-    the paper's t = 9 s, and the median event size against the largest change elsewhere."""
+    the paper's t = 9 s, and the median event size against the largest change elsewhere; for
+    predictive control also the event of the predicted manipulability omega(q^_1) (Fig. 11): its
+    median time and how many seeds have it within ``near`` of end - t~."""
     readings = res.readings(scenario)
     varying = _varying(readings)
     rows = []
@@ -380,8 +448,8 @@ def event_table(res: PaperResults, scenario: str = "straight", near: float = 0.2
                 for cid in sel["case_id"]:
                     run = res.run(str(cid))
                     end = float(res.scenario(run).trajectory.duration)
-                    events.append(_event(run))
-                when, size, rest = (np.array(x, dtype=float) for x in zip(*events, strict=True))
+                    events.append((*_event(run), _omega_event(res, run)))
+                when, size, rest, w_when = (np.array(x, dtype=float) for x in zip(*events, strict=True))
                 if not np.isfinite(when).any():
                     continue
                 leave = end - tt
@@ -397,6 +465,8 @@ def event_table(res: PaperResults, scenario: str = "straight", near: float = 0.2
                         "within 0.5 s of 9 s": f"{int(np.sum(np.abs(when - 9.0) <= 0.5))}/{len(when)}",
                         "event size [rad/s]": _median(size),
                         "largest elsewhere [rad/s]": _median(rest),
+                        "omega^ event at [s] (median)": _median(w_when),
+                        f"omega^ within {near:g} s of end - t~": _count_near(w_when, leave, near),
                     }
                 )
     return pd.DataFrame(rows)
@@ -417,14 +487,18 @@ def _tau(row: pd.Series) -> float:
     return float(row["interval"]) * float(np.sum(np.arange(1, count + 1) * k))
 
 
+_LABEL = {"multipreview": "Multi-Preview", "predictive": "predictive"}
+
+
 def gain_table(res: PaperResults, scenario: str, metric: str, plant: str = "ideal") -> pd.DataFrame:
     """The gain equivalence against the data: per t~, each controller's best Kv (highest mean of
-    ``metric`` over the seeds every Kv has; predictive control's below its stability bound) and that mean, the two
-    best compared paired by seed; and predictive
-    control at Kv against Multi-Preview control at the matched gain Kv / (1 + Kv tau), where the
-    runs have it (within 5e-4 1/s). Rows of the printed mask, preview_end and tool only."""
+    ``metric`` over the seeds every Kv has; predictive control's below its stability bound) and that
+    mean, whether the best lies inside the grid or at its end ("best at"), the two best compared
+    paired by seed; and predictive control at Kv against Multi-Preview control at the matched gain
+    Kv / (1 + Kv tau), where the runs have it (within 5e-4 1/s). Rows of the printed mask,
+    preview_end and tool only."""
     rows = []
-    base = {"joints": PRINTED.joints, "preview_end": PRINTED.preview_end, "tool_length": PRINTED.tool_length}
+    base = {k: getattr(DEFAULT_BUNDLE, k) for k in ("joints", "preview_end", "tool_length")}
     for tt in INTERVALS:
         sel = {n: res.select(scenario, n, plant, tt, **base) for n in ("multipreview", "predictive")}
         if any(len(s) == 0 for s in sel.values()) or min(s["kv"].nunique() for s in sel.values()) < 2:
@@ -435,30 +509,36 @@ def gain_table(res: PaperResults, scenario: str, metric: str, plant: str = "idea
         h = res.scenario(res.run(str(first["case_id"]))).h
         stable = sel["predictive"]["kv"] < 1.0 / (_tau(first) + h / 2)
         sel["predictive"] = sel["predictive"][stable]
-        best = {}
+        best, ends = {}, []
         for n, s in sel.items():
             # the seeds every Kv has (a directory with more seeds at one Kv must not tilt its mean)
             common = set.intersection(*(set(g["seed"]) for _, g in s.groupby("kv")))
             s = sel[n] = s[s["seed"].isin(common)]
             means = s.groupby("kv")[metric].mean()
             best[n] = (float(means.idxmax()), float(means.max()))
+            if len(means) > 1 and best[n][0] in (means.index.min(), means.index.max()):
+                end = "lowest" if best[n][0] == means.index.min() else "highest"
+                ends.append(f"{_LABEL[n]}: {end} Kv")
         a = sel["multipreview"][np.isclose(sel["multipreview"]["kv"], best["multipreview"][0])].set_index("seed")
         b = sel["predictive"][np.isclose(sel["predictive"]["kv"], best["predictive"][0])].set_index("seed")
         seeds = sorted(set(a.index) & set(b.index))
         x, y = a.loc[seeds, metric].to_numpy(float), b.loc[seeds, metric].to_numpy(float)
-        _, tp = _paired(x, y)
+        _, tp = paired_tests(x, y)
         row: dict[str, object] = {
             "t~ [s]": tt,
             "best Kv, Multi-Preview": best["multipreview"][0],
             "Multi-Preview at it": _mean_sd(x),
             "best Kv, predictive": best["predictive"][0],
             "predictive at it": _mean_sd(y),
+            "best at": "; ".join(ends) or "inside both grids",
             "rel diff (best vs best)": (y.mean() - x.mean()) / x.mean() if len(seeds) else float("nan"),
+            "95 % interval (best vs best)": _interval_text(y - x, float(x.mean())) if len(seeds) else "n/a",
+            "p (best vs best)": tp,
             "verdict (best vs best)": _verdict(float((y - x).mean()), tp) if len(seeds) else "n/a",
         }
-        pr = sel["predictive"][np.isclose(sel["predictive"]["kv"], PRINTED.kv)]
+        pr = sel["predictive"][np.isclose(sel["predictive"]["kv"], DEFAULT_BUNDLE.kv)]
         if len(pr):
-            kv_eq = PRINTED.kv / (1 + PRINTED.kv * _tau(pr.iloc[0]))
+            kv_eq = DEFAULT_BUNDLE.kv / (1 + DEFAULT_BUNDLE.kv * _tau(pr.iloc[0]))
             mp = sel["multipreview"][np.abs(sel["multipreview"]["kv"] - kv_eq) <= 5e-4].set_index("seed")
             pr = pr.set_index("seed")
             seeds = sorted(set(mp.index) & set(pr.index))
@@ -467,14 +547,12 @@ def gain_table(res: PaperResults, scenario: str, metric: str, plant: str = "idea
                 row |= {
                     "matched Kv": kv_eq,
                     "predictive at 0.3 vs Multi-Preview at matched Kv": (v.mean() - u.mean()) / u.mean(),
+                    "95 % interval (matched)": _interval_text(v - u, float(u.mean())),
+                    "p (matched)": paired_tests(u, v)[1],
                     "largest paired rel diff": float(np.max(np.abs(v - u) / np.abs(u))),
                 }
         rows.append(row)
     return pd.DataFrame(rows)
-
-
-CLAIM_METRICS = (("straight", "amsip_mean"), ("curve", "amsi_mean"), ("straight", "amsi_mean"), ("curve", "amsip_mean"))
-"""(scene, metric) of claim 4: the paper's two first, then the other index of each scene."""
 
 
 def reproduction_text(res: PaperResults) -> list[str]:
@@ -485,7 +563,7 @@ def reproduction_text(res: PaperResults) -> list[str]:
     ok = res.table[res.table["status"] == "ok"]
     for r in res.readings():
         n = int(len(res.only(r, every_plant=False).table.query("status == 'ok'")))
-        mark = " (printed)" if r == PRINTED else ""
+        mark = " (default bundle)" if r == DEFAULT_BUNDLE else ""
         lines.append(f"| {r.text()}{mark} | {n} |")
     lines += ["", f"{len(ok)} of {len(res.table)} cases ok.", ""]
     main = res.main_reading()
@@ -499,18 +577,21 @@ def reproduction_text(res: PaperResults) -> list[str]:
     lines += ["## Claim 3: velocity events", ""]
     for scn in ("straight", "curve"):
         lines += [f"### {scn}", "", markdown_table(event_table(res, scn)), ""]
+    claims = claim_tables(res)
+    family = sum(len(t) for t in claims.values())
     lines += [
         "## Claim 4: Multi-Preview against predictive, per reading",
         "",
         "Per t~: (predictive - Multi-Preview) / Multi-Preview, paired by seed, predictive's wins, and the verdict"
-        f" (+ predictive higher, - Multi-Preview higher, = no difference; paired t, p < {SIGNIFICANCE:g}).",
+        f" (+ predictive higher, - Multi-Preview higher, = no difference; paired t, p < {SIGNIFICANCE:g} after"
+        f" Holm's correction across the {family} verdicts below; (+) or (-): significant alone, not after it).",
         "",
     ]
     for scn, metric in CLAIM_METRICS:
         lines += [f"### {scn}: {metric}", "", markdown_table(verdict_table(res, scn, metric)), ""]
     lines += ["## Claim 4 in detail", ""]
-    for scn, metric in CLAIM_METRICS:
-        lines += [f"### {scn}: {metric}", "", markdown_table(readings_table(res, scn, metric)), ""]
+    for (scn, metric), table in claims.items():
+        lines += [f"### {scn}: {metric}", "", markdown_table(table), ""]
     gains = [(scn, metric, gain_table(res, scn, metric)) for scn, metric in CLAIM_METRICS[:2]]
     if any(len(g) for _, _, g in gains):
         lines += ["## Gain equivalence: each controller at its best Kv, and at matched gain", ""]

@@ -22,7 +22,7 @@ from ..robot import Robot
 from ..run import Run
 from ..scenario import Scenario, load_scenario
 
-__all__ = ["PaperResults", "load_paper", "INTERVALS", "Reading", "PRINTED", "READING_FIELDS"]
+__all__ = ["PaperResults", "load_paper", "INTERVALS", "Reading", "DEFAULT_BUNDLE", "READING_FIELDS"]
 
 INTERVALS = (1.2, 0.6, 0.3, 0.15)
 """The paper's preview intervals t~ [s]."""
@@ -58,8 +58,10 @@ class Reading:
         )
 
 
-PRINTED = Reading(joints="printed", preview_end="hold", tool_length=0.0, kv=0.3, plant="ideal")
-"""The paper as printed, on our defaults: the reading of ``benchmarks/paper.toml`` (ideal plant)."""
+DEFAULT_BUNDLE = Reading(joints="printed", preview_end="hold", tool_length=0.0, kv=0.3, plant="ideal")
+"""The default bundle: the project's default for each open choice (Eq. 8's mask as printed,
+previews past the end held, no tool, Kv = 0.3 1/s, ideal plant), the reading of
+``benchmarks/paper.toml``; not a reading the paper prints as a whole."""
 
 READING_FIELDS = tuple(f.name for f in fields(Reading))
 
@@ -136,7 +138,7 @@ class PaperResults:
         return t[sel].sort_values("seed")
 
     def readings(self, scene: str | None = None) -> list[Reading]:
-        """The readings with rows (of ``scene``), the printed one first, then by how many fields
+        """The readings with rows (of ``scene``), the default bundle first, then by how many fields
         differ from it."""
         t = self.table[self.table["status"] == "ok"]
         if scene is not None:
@@ -145,15 +147,15 @@ class PaperResults:
             Reading(str(j), str(p), float(tl), float(kv), str(pl))
             for j, p, tl, kv, pl in t[list(READING_FIELDS)].drop_duplicates().itertuples(index=False)
         }
-        return sorted(found, key=lambda r: (len(r.differs(PRINTED)), r))
+        return sorted(found, key=lambda r: (len(r.differs(DEFAULT_BUNDLE)), r))
 
     def main_reading(self, plant: str = "ideal") -> Reading | None:
-        """The reading the figures and the prediction tables use: the printed one on ``plant`` if
+        """The reading the figures and the prediction tables use: the default bundle on ``plant`` if
         there are rows of it, else the nearest one."""
         candidates = [r for r in self.readings() if r.plant == plant] or self.readings()
         if not candidates:
             return None
-        return min(candidates, key=lambda r: len(replace(r, plant=PRINTED.plant).differs(PRINTED)))
+        return min(candidates, key=lambda r: len(replace(r, plant=DEFAULT_BUNDLE.plant).differs(DEFAULT_BUNDLE)))
 
     def only(self, reading: Reading | None, every_plant: bool = True) -> PaperResults:
         """These results restricted to ``reading`` (all plants of it by default), sharing the caches."""
