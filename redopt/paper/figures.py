@@ -130,7 +130,9 @@ def event_figure(res: PaperResults, scenario: str = "straight", tt: float = 1.2,
         end = None
         for name in ("multipreview", "predictive"):
             b = DEFAULT_BUNDLE
-            sel = res.select(scenario, name, b.plant, tt, joints=b.joints, preview_end=rule, kv=b.kv)
+            sel = res.select(
+                scenario, name, b.plant, tt, joints=b.joints, preview_end=rule, kv=b.kv, duration=b.duration
+            )
             sel = sel[(sel["seed"] == seed) & np.isclose(sel["tool_length"], 0.0)]
             if not len(sel):
                 continue

@@ -264,8 +264,20 @@ def _verdict(diff: float, p: float) -> str:
 
 
 def _reading_cells(r: Reading, varying: list[str]) -> dict[str, object]:
-    names = {"joints": "mask", "preview_end": "preview_end", "tool_length": "tool [m]", "kv": "Kv", "plant": "plant"}
+    names = {
+        "joints": "mask",
+        "preview_end": "preview_end",
+        "tool_length": "tool [m]",
+        "kv": "Kv",
+        "plant": "plant",
+        "duration": "path [s]",
+    }
     return {names[k]: getattr(r, k) for k in varying}
+
+
+def _key(r: Reading) -> dict[str, object]:
+    """The reading's fields but the plant, as :meth:`PaperResults.select` takes them."""
+    return {k: getattr(r, k) for k in READING_FIELDS if k != "plant"}
 
 
 def _varying(readings: list[Reading]) -> list[str]:
@@ -287,7 +299,7 @@ def readings_table(res: PaperResults, scenario: str, metric: str) -> pd.DataFram
     rows = []
     for r in readings:
         for tt in INTERVALS:
-            key = {"joints": r.joints, "preview_end": r.preview_end, "tool_length": r.tool_length, "kv": r.kv}
+            key = _key(r)
             mp = res.select(scenario, "multipreview", r.plant, tt, **key).set_index("seed")[metric]
             pr = res.select(scenario, "predictive", r.plant, tt, **key).set_index("seed")[metric]
             seeds = sorted(set(mp.index) & set(pr.index))
@@ -438,7 +450,7 @@ def event_table(res: PaperResults, scenario: str = "straight", near: float = 0.2
     varying = _varying(readings)
     rows = []
     for r in readings:
-        key = {"joints": r.joints, "preview_end": r.preview_end, "tool_length": r.tool_length, "kv": r.kv}
+        key = _key(r)
         for name in ("multipreview", "predictive"):
             for tt in INTERVALS:
                 sel = res.select(scenario, name, r.plant, tt, **key)
@@ -498,7 +510,7 @@ def gain_table(res: PaperResults, scenario: str, metric: str, plant: str = "idea
     Kv / (1 + Kv tau), where the runs have it (within 5e-4 1/s). Rows of the printed mask,
     preview_end and tool only."""
     rows = []
-    base = {k: getattr(DEFAULT_BUNDLE, k) for k in ("joints", "preview_end", "tool_length")}
+    base = {k: v for k, v in _key(DEFAULT_BUNDLE).items() if k != "kv"}
     for tt in INTERVALS:
         sel = {n: res.select(scenario, n, plant, tt, **base) for n in ("multipreview", "predictive")}
         if any(len(s) == 0 for s in sel.values()) or min(s["kv"].nunique() for s in sel.values()) < 2:

@@ -38,6 +38,8 @@ class Reading:
         tool_length: Tool on the flange [m].
         kv: Null-space gain Kv [1/s].
         plant: The plant's label (e.g. "ideal", "servo_lag(order=1,tau=0.1)").
+        duration: The hand path's duration [s] (the paper gives none; claim 3's event sits at
+            its end minus t~).
     """
 
     joints: str
@@ -45,6 +47,7 @@ class Reading:
     tool_length: float
     kv: float
     plant: str
+    duration: float = 10.0
 
     def differs(self, other: Reading) -> list[str]:
         """Names of the fields in which this reading differs from ``other``."""
@@ -54,13 +57,13 @@ class Reading:
         """e.g. "mask printed, preview_end hold, tool 0 m, Kv 0.3, plant ideal"."""
         return (
             f"mask {self.joints}, preview_end {self.preview_end}, tool {self.tool_length:g} m, "
-            f"Kv {self.kv:g}, plant {self.plant}"
+            f"Kv {self.kv:g}, plant {self.plant}" + (f", path {self.duration:g} s" if self.duration != 10.0 else "")
         )
 
 
-DEFAULT_BUNDLE = Reading(joints="printed", preview_end="hold", tool_length=0.0, kv=0.3, plant="ideal")
+DEFAULT_BUNDLE = Reading(joints="printed", preview_end="hold", tool_length=0.0, kv=0.3, plant="ideal", duration=10.0)
 """The default bundle: the project's default for each open choice (Eq. 8's mask as printed,
-previews past the end held, no tool, Kv = 0.3 1/s, ideal plant), the reading of
+previews past the end held, no tool, Kv = 0.3 1/s, ideal plant, a 10 s path), the reading of
 ``benchmarks/paper.toml``; not a reading the paper prints as a whole."""
 
 READING_FIELDS = tuple(f.name for f in fields(Reading))
@@ -134,7 +137,7 @@ class PaperResults:
         if interval is not None:
             sel &= np.isclose(t["interval"], interval)
         for key, value in reading.items():
-            sel &= np.isclose(t[key], float(value)) if key in ("kv", "tool_length") else t[key] == value  # type: ignore[arg-type]
+            sel &= np.isclose(t[key], float(value)) if key in ("kv", "tool_length", "duration") else t[key] == value  # type: ignore[arg-type]
         return t[sel].sort_values("seed")
 
     def readings(self, scene: str | None = None) -> list[Reading]:
@@ -144,8 +147,8 @@ class PaperResults:
         if scene is not None:
             t = t[t["scene"] == scene]
         found = {
-            Reading(str(j), str(p), float(tl), float(kv), str(pl))
-            for j, p, tl, kv, pl in t[list(READING_FIELDS)].drop_duplicates().itertuples(index=False)
+            Reading(str(j), str(p), float(tl), float(kv), str(pl), float(du))
+            for j, p, tl, kv, pl, du in t[list(READING_FIELDS)].drop_duplicates().itertuples(index=False)
         }
         return sorted(found, key=lambda r: (len(r.differs(DEFAULT_BUNDLE)), r))
 
@@ -164,6 +167,7 @@ class PaperResults:
         t = self.table
         keep = (t["joints"] == reading.joints) & (t["preview_end"] == reading.preview_end)
         keep &= np.isclose(t["tool_length"], reading.tool_length) & np.isclose(t["kv"], reading.kv)
+        keep &= np.isclose(t["duration"], reading.duration)
         if not every_plant:
             keep &= t["plant"] == reading.plant
         out = PaperResults(t[keep].reset_index(drop=True), self.directories)
@@ -186,17 +190,19 @@ def load_paper(*directories: str | Path) -> PaperResults:
         df["joints"] = [_joints(e) for e in df["effective_params"]]
         df["kv"] = [_kv(e) for e in df["effective_params"]]
         df["scene"] = [str(s).split("-", 1)[0] for s in df["scenario"]]
-        preview_end, tool = {}, {}
+        preview_end, tool, duration = {}, {}, {}
         for name, rows in df.groupby("scenario"):
             ok = rows[rows["status"] == "ok"]
             if not len(ok):
-                preview_end[name], tool[name] = "hold", 0.0
+                preview_end[name], tool[name], duration[name] = "hold", 0.0, 10.0
                 continue
             run = load_run(d, str(ok["case_id"].iloc[0]))
             scn = res.scenario(run)
             preview_end[name], tool[name] = scn.preview_end, scn.tool_length
+            duration[name] = scn.trajectory.duration
         df["preview_end"] = df["scenario"].map(preview_end).astype(object)
         df["tool_length"] = df["scenario"].map(tool).astype(float)
+        df["duration"] = df["scenario"].map(duration).astype(float)
         frames.append(df)
     # the same case in several directories (also under another code version, so another id): the last counts
     same = ["scenario", "scenario_hash", "label", "joints", "kv", "seed", "plant", "perturb"]
