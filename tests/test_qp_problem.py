@@ -4,6 +4,7 @@ adapters, which must agree on the same problem and fail the same way."""
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import warnings
 from pathlib import Path
@@ -102,7 +103,9 @@ def test_collision_rows_are_minus_the_distance_gradients(cluttered, rng):
 
 @pytest.mark.parametrize("near_start", [True, False])
 def test_collision_bounds_and_activity_follow_the_damper(near_start, cluttered, rng):
-    sc, world = cluttered, cluttered.world
+    # the start is not the subject: the forearm starts 9.3 mm from the box, inside the 10 mm below
+    sc = dataclasses.replace(cluttered, allow_start_in_collision=True)
+    world = sc.world
     # near the start: the default damper (the forearm is 9 mm from the box); at random
     # configurations (some links inside bodies): a thin one, whose bound is clipped at -xi
     d_i, d_s, xi = (0.1, 0.005, 0.2) if near_start else (0.02, 0.01, 0.3)

@@ -70,7 +70,8 @@ def test_write_reproduction(paper_dir, tmp_path):
     text = path.read_text()
     assert "## Claim 4: Multi-Preview against predictive, per reading" in text and "### straight: amsip_mean" in text
     assert "| mask printed, preview_end hold, tool 0 m, Kv 0.3, plant ideal (default bundle) | 16 |" in text
-    for f in ("angles_straight_q1.png", "amsip_straight.png", "omega_curve.png", "amsi_curve.png"):
+    figures = ("angles_straight_q1.png", "amsip_straight.png", "omega_curve.png", "amsi_curve.png")
+    for f in figures + ("scene_straight.png", "scene_curve.png", "amsip_difference_straight.png"):
         assert (tmp_path / "rep" / f).stat().st_size > 1000
 
 

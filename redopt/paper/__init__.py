@@ -9,7 +9,16 @@ analysed with its own scenario's robot.
 
 from __future__ import annotations
 
-from .figures import angle_figure, event_figure, index_figure, omega_figure, paper_figures, velocity_figure
+from .figures import (
+    angle_figure,
+    difference_figure,
+    event_figure,
+    index_figure,
+    omega_figure,
+    paper_figures,
+    scene_figure,
+    velocity_figure,
+)
 from .reproduction import (
     claim_tables,
     comparison_table,
@@ -24,16 +33,18 @@ from .reproduction import (
     verdict_table,
     write_reproduction,
 )
-from .results import DEFAULT_BUNDLE, INTERVALS, PaperResults, Reading, load_paper
+from .results import DEFAULT_BUNDLE, INTERVALS, MOST_LIKELY, PaperResults, Reading, load_paper
 
 __all__ = [
     "INTERVALS",
+    "MOST_LIKELY",
     "DEFAULT_BUNDLE",
     "PaperResults",
     "Reading",
     "angle_figure",
     "claim_tables",
     "comparison_table",
+    "difference_figure",
     "event_figure",
     "event_table",
     "gain_table",
@@ -47,6 +58,7 @@ __all__ = [
     "error_exponent",
     "readings_table",
     "reproduction_text",
+    "scene_figure",
     "velocity_figure",
     "verdict_table",
     "write_reproduction",

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..errors import UnknownNameError
 from ..manipulability import omega
-from ..plot import pyplot, save_figure
+from ..plot import arm_figure, pyplot, save_figure
 from .results import DEFAULT_BUNDLE, INTERVALS, PaperResults
 
 __all__ = [
@@ -180,6 +180,57 @@ def index_figure(res: PaperResults, scenario: str, key: str, plant: str = "ideal
     return fig
 
 
+def difference_figure(res: PaperResults, scenario: str, key: str, plant: str = "ideal"):  # noqa: ANN201
+    """The paired difference of AMSIP or AMSI (``key``) over time, predictive - Multi-Preview of
+    the runs that share a seed, relative to Multi-Preview's mean over the run: the mean over the
+    seeds and its 95 % t band, per t~ (Figs. 10, 25 as paired differences)."""
+    from scipy import stats
+
+    if key not in INDEX_KEYS:
+        raise UnknownNameError(f"key: unknown index {key!r}; valid: {', '.join(INDEX_KEYS)}")
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(12.5, 7), sharex=True, constrained_layout=True)
+    found = []
+    for ax, tt in zip(axes.flat, INTERVALS, strict=True):
+        mp, pr = (res.select(scenario, n, plant, tt).set_index("seed") for n in ("multipreview", "predictive"))
+        seeds = sorted(set(mp.index) & set(pr.index))
+        if not seeds:
+            continue
+        a = [res.run(str(mp.loc[s, "case_id"]))[key] for s in seeds]
+        b = [res.run(str(pr.loc[s, "case_id"]))[key] for s in seeds]
+        n = min(len(x) for x in a + b)
+        A, B = np.array([x[:n] for x in a]), np.array([x[:n] for x in b])
+        D = 100 * (B - A) / A.mean()
+        t = res.run(str(mp.loc[seeds[0], "case_id"]))["t"][:n]
+        found.append(tt)
+        ax.axhline(0.0, color="0.5", lw=0.8)
+        ax.plot(t, D.mean(0), color="C3", label="mean paired difference")
+        if len(seeds) > 1:
+            half = stats.t.ppf(0.975, len(seeds) - 1) * D.std(0, ddof=1) / np.sqrt(len(seeds))
+            ax.fill_between(t, D.mean(0) - half, D.mean(0) + half, color="C3", alpha=0.2, label="95 % interval")
+        ax.set(title=f"t~ = {tt} s ({len(seeds)} seeds)", ylabel=f"{key.upper()} difference [%]")
+    _finish(axes, found)
+    _legend(fig, axes)
+    fig.suptitle(
+        f"{scenario}: predictive - Multi-Preview {key.upper()}, paired by seed, in % of Multi-Preview's run mean"
+    )
+    return fig
+
+
+def scene_figure(res: PaperResults, scenario: str, plant: str = "ideal"):  # noqa: ANN201
+    """The scene with the arm's shape at five instants and the hand path (Figs. 4, 6, 18): the first
+    Multi-Preview run of the longest t~ there is."""
+    run = next((r for tt in INTERVALS if (r := _first(res, scenario, "multipreview", plant, tt)) is not None), None)
+    if run is None:
+        plt = pyplot()
+        fig, ax = plt.subplots(figsize=(8, 2), constrained_layout=True)
+        ax.text(0.5, 0.5, f"no multipreview run of {scenario} in these results", ha="center", va="center", color="0.4")
+        ax.set_axis_off()
+        return fig
+    end = float(run["t"][-1])
+    return arm_figure(run, res.scenario(run), times=tuple(np.round(np.linspace(0.0, end, 5), 2)))
+
+
 def omega_figure(res: PaperResults, scenario: str, plant: str = "ideal"):  # noqa: ANN201
     """omega of the actual and of the predicted configurations, per t~ (Figs. 11, 13, 15, 17, 23, 24):
     Eq. 13's q^ as computed, not clipped to the joint limits (the rule of the omega prediction error
@@ -202,6 +253,10 @@ def paper_figures(res: PaperResults, out: Path, plant: str = "ideal", root: Path
     """Draw every figure of the reproduction into ``out`` (under ``root``, default ``out``: see
     :func:`redopt.plot.save_figure`); return the files."""
     jobs = [
+        ("scene_straight.png", lambda: scene_figure(res, "straight", plant)),
+        ("scene_curve.png", lambda: scene_figure(res, "curve", plant)),
+        ("amsip_difference_straight.png", lambda: difference_figure(res, "straight", "amsip", plant)),
+        ("amsi_difference_curve.png", lambda: difference_figure(res, "curve", "amsi", plant)),
         ("angles_straight_q1.png", lambda: angle_figure(res, "straight", 0, plant)),
         ("angles_straight_q2.png", lambda: angle_figure(res, "straight", 1, plant)),
         ("velocity_straight.png", lambda: velocity_figure(res, "straight", plant)),

@@ -32,8 +32,8 @@ from ..manipulability import omega
 from ..metrics import METRIC_NAMES
 from ..plot import save_figure
 from ..run import Run
-from .figures import event_figure, paper_figures
-from .results import DEFAULT_BUNDLE, INTERVALS, READING_FIELDS, PaperResults, Reading, load_paper
+from .figures import angle_figure, event_figure, omega_figure, paper_figures, velocity_figure
+from .results import DEFAULT_BUNDLE, INTERVALS, MOST_LIKELY, READING_FIELDS, PaperResults, Reading, load_paper
 from .statistics import holm, mean_interval, paired_tests
 
 __all__ = [
@@ -584,7 +584,9 @@ def reproduction_text(res: PaperResults) -> list[str]:
         for scn in ("straight", "curve"):
             pred = prediction_table(res, scn, main.plant, main)
             lines += [f"### {scn}", "", markdown_table(pred), ""]
-            lines += [f"At equal look-ahead ({scn}); the i = 1 error grows as t~^{error_exponent(pred):.2f}:", ""]
+            a = error_exponent(pred)
+            grows = f"; the i = 1 error grows as t~^{a:.2f}" if np.isfinite(a) else " (too few t~ for an exponent)"
+            lines += [f"At equal look-ahead ({scn}){grows}:", ""]
             lines += [markdown_table(horizon_table(pred)), ""]
     lines += ["## Claim 3: velocity events", ""]
     for scn in ("straight", "curve"):
@@ -628,6 +630,16 @@ def write_reproduction(directory: str | Path, out: str | Path | None = None, *mo
     lines = reproduction_text(res)
     main = res.main_reading()
     figures = paper_figures(res.only(main), out, root=root) if main is not None else []
+    if MOST_LIKELY in res.readings("straight") and MOST_LIKELY != main:  # Figs. 7-9, 11 under claim 3's reading
+        likely = res.only(MOST_LIKELY)
+        jobs = {
+            "angles_straight_q1": lambda: angle_figure(likely, "straight", 0),
+            "angles_straight_q2": lambda: angle_figure(likely, "straight", 1),
+            "velocity_straight": lambda: velocity_figure(likely, "straight"),
+            "omega_straight": lambda: omega_figure(likely, "straight"),
+        }
+        for name, make in jobs.items():
+            figures.append(save_figure(make(), out / f"{name}_{MOST_LIKELY.preview_end}.png", root, dpi=90))
     if len({r.preview_end for r in res.readings("straight")}) > 1:  # claim 3 against preview_end
         figures.append(save_figure(event_figure(res, "straight"), out / "events_straight.png", root, dpi=90))
     lines += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures] + [""]

@@ -22,7 +22,7 @@ from ..robot import Robot
 from ..run import Run
 from ..scenario import Scenario, load_scenario
 
-__all__ = ["PaperResults", "load_paper", "INTERVALS", "Reading", "DEFAULT_BUNDLE", "READING_FIELDS"]
+__all__ = ["PaperResults", "load_paper", "INTERVALS", "Reading", "DEFAULT_BUNDLE", "MOST_LIKELY", "READING_FIELDS"]
 
 INTERVALS = (1.2, 0.6, 0.3, 0.15)
 """The paper's preview intervals t~ [s]."""
@@ -65,6 +65,10 @@ DEFAULT_BUNDLE = Reading(joints="printed", preview_end="hold", tool_length=0.0, 
 """The default bundle: the project's default for each open choice (Eq. 8's mask as printed,
 previews past the end held, no tool, Kv = 0.3 1/s, ideal plant, a 10 s path), the reading of
 ``benchmarks/paper.toml``; not a reading the paper prints as a whole."""
+
+MOST_LIKELY = replace(DEFAULT_BUNDLE, preview_end="renormalise")
+"""The reading the paper most likely used (docs/reproduction.md): the default bundle with the
+previews past the path's end dropped and the others renormalised (the camera sees only the path)."""
 
 READING_FIELDS = tuple(f.name for f in fields(Reading))
 
