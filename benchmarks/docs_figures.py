@@ -185,11 +185,15 @@ def _entry(results: Any, row: Any, suite: str) -> tuple[str, dict[str, Any]]:
 
 
 def _paper_runs(res: Any, name: str) -> list[Any]:
-    """The rows a paper figure draws (``redopt.paper.figures``: the first predictive run per t~, or
-    every run of both controllers for the index figures)."""
+    """The rows a paper figure draws (``redopt.paper.figures``: the first predictive run per t~,
+    every run of both controllers for the index and difference figures, the first Multi-Preview
+    run of the longest t~ for a scene)."""
     from redopt.paper import INTERVALS
 
     scenario = "curve" if "curve" in name else "straight"
+    if name.startswith("scene_"):
+        first = next(sel for tt in INTERVALS if len(sel := res.select(scenario, "multipreview", "ideal", tt)))
+        return [first.iloc[0]]
     if name.startswith(("amsip_", "amsi_")):
         return [
             r

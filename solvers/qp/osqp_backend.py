@@ -13,8 +13,6 @@ from __future__ import annotations
 from types import MappingProxyType
 
 import numpy as np
-import osqp
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from solvers.qp.backend import Backend
@@ -45,6 +43,9 @@ class OSQPBackend(Backend):
     name = "osqp"
 
     def __init__(self, problem: Problem) -> None:
+        import osqp  # imported on use, as qpsolvers in solvers.qp.resolver
+        import scipy.sparse as sp
+
         super().__init__(problem)
         n, m, K = problem.n, problem.m, len(problem.h)
         rows, nx = m + K + n, problem.size

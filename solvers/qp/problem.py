@@ -17,11 +17,13 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-import qpsolvers
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    import qpsolvers
 
 __all__ = ["Objective", "Equalities", "Bounds", "Inequalities", "Problem"]
 
@@ -112,4 +114,6 @@ class Problem:
         any_active = bool(np.any(self.active))
         G = self.G[self.active] if any_active else None
         h = self.h[self.active] if any_active else None
+        import qpsolvers  # imported on use, as in solvers.qp.resolver
+
         return qpsolvers.Problem(self.P, self.c, G, h, self.A, self.b, self.lb, self.ub)

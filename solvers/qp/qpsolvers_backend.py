@@ -8,7 +8,6 @@ solver's default settings.
 from __future__ import annotations
 
 import numpy as np
-import qpsolvers
 from numpy.typing import NDArray
 
 from solvers.qp.backend import Backend
@@ -34,5 +33,7 @@ class QpsolversBackend(Backend):
         self.solver = solver
 
     def _solve(self, problem: Problem) -> Array | None:
+        import qpsolvers
+
         solution = qpsolvers.solve_problem(problem.to_qpsolvers(), self.solver)
         return solution.x if solution.found else None

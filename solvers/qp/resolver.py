@@ -27,7 +27,6 @@ import math
 from typing import Literal
 
 import numpy as np
-import qpsolvers
 
 from redopt.errors import UnknownNameError
 from redopt.geometry import GeometryKernel, World
@@ -58,13 +57,15 @@ NATIVE_BACKENDS: dict[str, type[Backend]] = {"daqp": DAQPBackend, "osqp": OSQPBa
 
 def installed_backends() -> tuple[str, ...]:
     """qpsolvers backends installed here."""
+    import qpsolvers  # imported on use: a command refused before solving does not load the solvers
+
     return tuple(sorted(qpsolvers.available_solvers))
 
 
 def make_backend(name: str, problem: Problem) -> Backend:
     """The adapter of backend ``name``, set up for problems of the shape of ``problem``; an
     UnknownNameError lists the installed ones and how to install more."""
-    if name not in qpsolvers.available_solvers:
+    if name not in installed_backends():
         raise UnknownNameError(
             f"backend: {name!r} is not installed; installed backends: {', '.join(installed_backends())}. "
             f"Install more with: {_INSTALL}"
