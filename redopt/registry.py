@@ -13,14 +13,20 @@ choice of one of them: ``available()`` still lists it, ``clashes()`` explains it
 ``make`` raise ConfigError naming both distributions. ``register`` refuses a name an installed
 distribution provides. ``using(*classes)`` registers classes for the length of a ``with`` block
 only (what a suite built with ``resolvers=[...]`` does while it loads and runs).
+
+The installed entry points are read once per process and import path (``sys.path``): a package
+installed while a process runs is seen by the next process, or by this one after a change of
+``sys.path``.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
+import sys
 from collections.abc import Iterator
 from importlib import metadata
-from typing import Any
+from typing import Any, NamedTuple
 
 from .errors import ConfigError, RedoptError, UnknownNameError, did_you_mean, same_kind
 from .limits import check_name
@@ -54,6 +60,17 @@ class _Registry:
 _REGISTRY = _Registry()
 
 
+class _Provider(NamedTuple):
+    """An entry point of the group and the name of the distribution that declares it."""
+
+    ep: metadata.EntryPoint
+    dist: str
+
+    @property
+    def value(self) -> str:
+        return self.ep.value
+
+
 def _distribution(ep: metadata.EntryPoint) -> str:
     """The name of the distribution that declares ``ep`` ("<unknown>" if not known)."""
     dist = getattr(ep, "dist", None)
@@ -61,20 +78,24 @@ def _distribution(ep: metadata.EntryPoint) -> str:
     return str(name) if name else "<unknown>"
 
 
-def _providers() -> dict[str, list[metadata.EntryPoint]]:
-    """Entry points of the group by name; one entry per distinct (distribution, target)."""
-    out: dict[str, list[metadata.EntryPoint]] = {}
+@functools.lru_cache(maxsize=4)
+def _scan(path: tuple[str, ...]) -> dict[str, list[_Provider]]:
+    """Entry points of the group on import path ``path``, by name; one per distinct (distribution, target)."""
+    out: dict[str, list[_Provider]] = {}
     for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
-        same = [e for e in out.get(ep.name, []) if e.value == ep.value and _distribution(e) == _distribution(ep)]
-        if not same:
-            out.setdefault(ep.name, []).append(ep)
+        p = _Provider(ep, _distribution(ep))
+        if p not in out.get(ep.name, []):
+            out.setdefault(ep.name, []).append(p)
     return out
 
 
-def _clash_message(name: str, eps: list[metadata.EntryPoint]) -> str:
-    who = " and ".join(
-        f"{_distribution(e)} ({e.value})" for e in sorted(eps, key=lambda e: (_distribution(e), e.value))
-    )
+def _providers() -> dict[str, list[_Provider]]:
+    """The installed entry points of the group by name (read once per ``sys.path``)."""
+    return _scan(tuple(sys.path))
+
+
+def _clash_message(name: str, eps: list[_Provider]) -> str:
+    who = " and ".join(f"{e.dist} ({e.value})" for e in sorted(eps, key=lambda e: (e.dist, e.value)))
     return (
         f"resolver {name!r}: provided by {len(eps)} installed distributions: {who}; the name is ambiguous, "
         "uninstall one of them or rename its entry point"
@@ -88,7 +109,7 @@ def clashes() -> dict[str, str]:
     for name, eps in _providers().items():
         bad = check_name(name)
         if bad is not None:
-            out[name] = f"resolver entry point of {_distribution(eps[0])}: {bad}"
+            out[name] = f"resolver entry point of {eps[0].dist}: {bad}"
         elif len({e.value for e in eps}) > 1:
             out[name] = _clash_message(name, eps)
     return out
@@ -116,7 +137,7 @@ def register(cls: type[Resolver]) -> type[Resolver]:
     eps = _providers().get(name)
     if eps:
         raise ConfigError(
-            f"register: resolver name {name!r} is already provided by {_distribution(eps[0])} ({eps[0].value}); "
+            f"register: resolver name {name!r} is already provided by {eps[0].dist} ({eps[0].value}); "
             "choose another name"
         )
     _REGISTRY.runtime[name] = cls
@@ -175,7 +196,7 @@ def get(name: str) -> type[Resolver]:
     problem = clashes().get(name)
     if problem is not None:
         raise ConfigError(problem)
-    ep = providers[name][0]
+    ep = providers[name][0].ep
     try:
         cls = ep.load()
     except Exception as e:
