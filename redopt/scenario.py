@@ -58,8 +58,9 @@ __all__ = [
 Array = NDArray[np.float64]
 START_MODES = ("ik", "as_is")
 TASKS = ("position", "pose")
-ROBOT_PRESETS = ("pa10", "panda", "iiwa14")
-"""Presets a scenario names as a string (``robot = "panda"``); ``planar`` takes a table."""
+ROBOT_PRESETS = tuple(name for name in PRESETS if name != "planar")
+"""Presets a scenario names as a string (``robot = "panda"``): every entry of
+``redopt.presets.PRESETS`` but ``planar``, which takes a table."""
 _ON_PATH_TOL = 1e-3  # [m]
 _ON_PATH_ANGLE_TOL = 1e-3  # [rad]
 _REACH_SAMPLES = 41
