@@ -61,7 +61,6 @@ __all__ = [
     "execute",
     "default_workers",
     "usable_cores",
-    "warm_cases",
     "warm_positions",
     "Picked",
     "check_executor",
@@ -136,17 +135,9 @@ def _warm_key(case: dict[str, Any]) -> int:
     return int.from_bytes(hashlib.blake2b(key.encode(), digest_size=8).digest(), "big")
 
 
-def warm_cases(cases: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One case per distinct (scene instance, resolver settings): what the warm-up builds."""
-    seen: dict[int, dict[str, Any]] = {}
-    for case in cases:
-        seen.setdefault(_warm_key(case), case)
-    return list(seen.values())
-
-
 def warm_positions(cases: Iterable[dict[str, Any]]) -> np.ndarray:
-    """The positions in ``cases`` of :func:`warm_cases` (the first case of each distinct scene
-    instance and resolver settings), in order: 8 bytes a case while it is made, whatever the
+    """The positions in ``cases`` of the cases the warm-up builds (the first case of each distinct
+    scene instance and resolver settings), in order: 8 bytes a case while it is made, whatever the
     number of distinct ones, where the cases themselves are not held."""
     keys = np.fromiter((_warm_key(c) for c in cases), np.uint64)
     _, first = np.unique(keys, return_index=True)

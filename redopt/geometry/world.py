@@ -121,10 +121,6 @@ class World(ReadOnly):
             out[i, :, :3], out[i, :, 3] = b.rotation, b.position
         return out
 
-    def velocities_at(self, t: float) -> Array:
-        """The bodies' centre velocities [m/s] at time t, (N, 3) (zero for static bodies)."""
-        return np.array([b.velocity_at(t) for b in self.bodies], dtype=float).reshape(len(self.bodies), 3)
-
     def placed(self, poses: Any, dynamic: bool | None = None) -> World:
         """This world with its bodies at ``poses`` (N, 3, 4) (static copies; same pairs and order),
         flagged ``dynamic`` (default: as this world)."""
