@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -34,9 +35,9 @@ def test_expansion_and_ids_are_stable():
     labels = sorted({c.label for c in ca})
     assert labels == ["gradient(gain=200)", "gradient(gain=50)", "pinv"]
     # the id is a hash of the configuration (tests/test_records.py pins the literal id of a fixed case)
-    pinv0 = next(c for c in ca if c.label == "pinv" and c.seed == 0)
-    assert pinv0.case_id == redopt.bench.suite.case_id(pinv0.identity())
-    assert len(pinv0.case_id) == 16
+    pinv0, pinv1 = (next(c for c in ca if c.label == "pinv" and c.seed == s) for s in (0, 1))
+    assert pinv0.case_id != pinv1.case_id  # the seed is part of the identity
+    assert re.fullmatch("[0-9a-f]{16}", pinv0.case_id)
     assert a.cases("smoke/pinv/*") == [c for c in ca if c.label == "pinv"]
 
 
