@@ -25,13 +25,15 @@ import contextlib
 import functools
 import sys
 from collections.abc import Iterator
-from importlib import metadata
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from .errors import ConfigError, RedoptError, UnknownNameError, did_you_mean, same_kind
 from .limits import check_name
 from .resolver import Parameter, Resolver
 from .settings import type_name
+
+if TYPE_CHECKING:
+    from importlib import metadata
 
 __all__ = [
     "registered",
@@ -81,6 +83,8 @@ def _distribution(ep: metadata.EntryPoint) -> str:
 @functools.lru_cache(maxsize=4)
 def _scan(path: tuple[str, ...]) -> dict[str, list[_Provider]]:
     """Entry points of the group on import path ``path``, by name; one per distinct (distribution, target)."""
+    from importlib import metadata  # on first lookup: it loads the email package (about 60 ms)
+
     out: dict[str, list[_Provider]] = {}
     for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
         p = _Provider(ep, _distribution(ep))
