@@ -20,7 +20,7 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass, field, replace
 from importlib import resources
-from pathlib import Path as FilePath
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -182,21 +182,21 @@ def shipped_scenarios() -> tuple[str, ...]:
     return tuple(sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml")))
 
 
-def scenario_file(name_or_path: str | FilePath) -> FilePath:
+def scenario_file(name_or_path: str | Path) -> Path:
     """The file of a shipped scenario name, or the given path."""
     text = str(name_or_path)
-    if text.endswith(".toml") or FilePath(text).exists():
-        return FilePath(text)
+    if text.endswith(".toml") or Path(text).exists():
+        return Path(text)
     names = shipped_scenarios()
     if text not in names:
         raise UnknownNameError(
             f"scenario: unknown name {text!r}; shipped scenarios: {', '.join(names)} (or give a path to a .toml file)"
             + did_you_mean(text, names)
         )
-    return FilePath(str(resources.files("redopt") / "scenarios" / f"{text}.toml"))
+    return Path(str(resources.files("redopt") / "scenarios" / f"{text}.toml"))
 
 
-def load_scenario(name_or_path: str | FilePath) -> Scenario:
+def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load a shipped scenario by name, or a scenario TOML file by path."""
     candidate = scenario_file(name_or_path)
     return scenario_from_dict(read_toml(candidate), str(candidate))
@@ -232,7 +232,7 @@ _TOP = (
 def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     """Build and validate a Scenario from parsed TOML (see docs/scenarios.md)."""
     top = Table(data, source, "", _TOP)
-    name = top.string("name", FilePath(source).stem)
+    name = top.string("name", Path(source).stem)
     bad_name = limits.check_name(name)
     if bad_name is not None:
         raise top.error("name", bad_name)
@@ -455,7 +455,7 @@ def _urdf_robot(t: Table, source: str) -> Robot:
     tip = t.string("tip") if t.has("tip") else None
     radius = t.number("radius", nonnegative=True, maximum=MAX_RADIUS, unit="m") if t.has("radius") else None
     t.done()
-    base = FilePath(source).parent if source != "<scenario>" and not source.startswith("<") else FilePath.cwd()
+    base = Path(source).parent if source != "<scenario>" and not source.startswith("<") else Path.cwd()
     path = base / name
     try:
         kind = "" if path.is_file() else "not a regular file" if path.exists() else "no such file"

@@ -98,14 +98,6 @@ class World(ReadOnly):
         freeze(*vars(self).values(), self.pairs)
         self._frozen = True
 
-    @property
-    def targets(self) -> tuple[Body, ...]:
-        return tuple(b for b in self.bodies if b.role == "target")
-
-    @property
-    def obstacles(self) -> tuple[Body, ...]:
-        return tuple(b for b in self.bodies if b.role == "obstacle")
-
     def poses_at(self, t: float) -> Array:
         """The bodies' poses at time t [s], (N, 3, 4): each body's rotation, then its centre [m]."""
         out = np.empty((len(self.bodies), 3, 4))
