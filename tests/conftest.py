@@ -56,6 +56,12 @@ def pa10() -> redopt.Robot:
 
 
 @pytest.fixture(scope="session")
+def straight() -> redopt.Scenario:
+    """The paper's straight-path scene (a Scenario is frozen: one for the session)."""
+    return redopt.load_scenario("straight")
+
+
+@pytest.fixture(scope="session")
 def planar3() -> redopt.Robot:
     return redopt.planar(3, [0.5, 0.4, 0.3])
 

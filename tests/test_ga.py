@@ -7,13 +7,7 @@ import pytest
 
 import redopt
 from redopt.amsip import amsip_from_distances
-from redopt.scenario import load_scenario
 from solvers.ga import GASettings, OneStepGA
-
-
-@pytest.fixture(scope="module")
-def straight():
-    return load_scenario("straight")
 
 
 def _ga(sc, seed, count=3, **settings):

@@ -20,11 +20,6 @@ from solvers.predictive import Predictive, StabilityWarning, kv_bound
 pytestmark = pytest.mark.xdist_group("test_paper_controllers")
 
 
-@pytest.fixture(scope="module")
-def straight():
-    return load_scenario("straight")
-
-
 class Fixed:
     """Replaces the GA: the same shapes every period."""
 

@@ -44,11 +44,6 @@ def cluttered() -> redopt.Scenario:
     return redopt.load_scenario("cluttered")
 
 
-@pytest.fixture(scope="module")
-def straight() -> redopt.Scenario:
-    return redopt.load_scenario("straight")
-
-
 # -- the models: forward kinematics and Jacobians ---------------------------------------------------
 @pytest.mark.parametrize("preset", ["pa10", "panda"])
 def test_pinocchio_model_matches_our_kinematics(preset):

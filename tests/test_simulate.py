@@ -12,7 +12,6 @@ import redopt
 from redopt.plant import Ideal, ServoLag, make_plant
 from redopt.resolver import Command, Resolver
 from redopt.run import Run
-from redopt.scenario import load_scenario
 from redopt.simulate import rk4_step, simulate
 
 
@@ -50,11 +49,6 @@ class Constant(Resolver):
         u = np.zeros(obs.robot.dof)
         u[self.joint] = self.speed
         return Command(qdot=u, info={"u": u})
-
-
-@pytest.fixture(scope="module")
-def straight():
-    return load_scenario("straight")
 
 
 def test_ideal_plant_integrates_constant_velocity(straight):

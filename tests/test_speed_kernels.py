@@ -99,11 +99,6 @@ def test_near_a_singularity_the_numpy_value_is_returned_bit_for_bit():
         amsi(robot, np.full(7, np.nan))
 
 
-@pytest.fixture(scope="module")
-def straight():
-    return redopt.load_scenario("straight")
-
-
 @needs_compiler
 def test_the_ga_kernel_equals_the_numpy_evaluation(straight):
     from solvers.ga import OneStepGA

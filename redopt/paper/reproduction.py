@@ -575,7 +575,7 @@ def reproduction_text(res: PaperResults) -> list[str]:
     ok = res.table[res.table["status"] == "ok"]
     for r in res.readings():
         n = int(len(res.only(r, every_plant=False).table.query("status == 'ok'")))
-        mark = " (default bundle)" if r == DEFAULT_BUNDLE else ""
+        mark = " (default bundle)" if r == DEFAULT_BUNDLE else " (most likely)" if r == MOST_LIKELY else ""
         lines.append(f"| {r.text()}{mark} | {n} |")
     lines += ["", f"{len(ok)} of {len(res.table)} cases ok.", ""]
     main = res.main_reading()
