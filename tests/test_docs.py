@@ -165,3 +165,27 @@ def test_every_page_gives_the_mpc_time_limit_its_declared_default():
         for line in page.read_text().splitlines():
             if "`time_limit`" in line and "default" in line:
                 assert "off by default" in line, f"{page.name}: {line.strip()}"
+
+
+def test_ci_runs_the_readmes_test_command_on_the_pinned_versions():
+    """.ci/run ends with the README's test command, verbatim, after installing constraints.txt,
+    which pins every distribution named in the package's dependencies and its test extra."""
+    import tomllib
+
+    readme = (ROOT / "README.md").read_text()
+    command = re.search(r"```bash\n(pip install -e \"\.\[test\]\"[^\n]*)\n```", readme)
+    assert command is not None, "the README's test command"
+    ci = [line for line in (ROOT / ".ci" / "run").read_text().splitlines() if line and not line.startswith("#")]
+    assert ci[-1] == command.group(1)
+    assert any("-c constraints.txt" in line for line in ci[:-1])
+    pins = {
+        re.split(r"[=<>\[]", line)[0].strip().lower().replace("_", "-")
+        for line in (ROOT / "constraints.txt").read_text().splitlines()
+        if line and not line.startswith("#")
+    }
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    extras = project["optional-dependencies"]
+    tested = ("qp", "peers", "viewer", "problems", "test")
+    named = list(project["dependencies"]) + [r for e in tested for r in extras[e]]
+    dists = {re.split(r"[=<>\[ ]", r)[0].lower().replace("_", "-") for r in named} - {"redopt"}
+    assert dists <= pins, f"not pinned in constraints.txt: {sorted(dists - pins)}"
