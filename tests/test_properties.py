@@ -82,18 +82,44 @@ WORLD = World(
 )
 
 
+def _point_distance(body: Body, p: np.ndarray) -> np.ndarray:
+    """Closed-form distance from points p (k, 3) outside an unrotated sphere, box or cylinder."""
+    d = p - np.asarray(body.position)
+    shape = body.shape
+    if isinstance(shape, Sphere):
+        return np.linalg.norm(d, axis=1) - shape.radius
+    if isinstance(shape, Box):
+        return np.linalg.norm(np.maximum(np.abs(d) - np.asarray(shape.size) / 2, 0.0), axis=1)
+    radial = np.maximum(np.hypot(d[:, 0], d[:, 1]) - shape.radius, 0.0)
+    return np.hypot(radial, np.maximum(np.abs(d[:, 2]) - shape.height / 2, 0.0))
+
+
+def _sampled_distances(q: np.ndarray) -> np.ndarray:
+    """Each pair's capsule-body distance at q from 20,001 points on the capsule's axis (the point
+    distance is convex along the axis, so the sampled minimum is within 2e-5 m above the truth)."""
+    ends = ROBOT.link_ends(ROBOT.fk(q))
+    s = np.linspace(0.0, 1.0, 20001)[:, None]
+    out = np.empty(len(WORLD.pairs))
+    for k, (li, bi) in enumerate(WORLD.pairs):
+        a, b = ends[li]
+        out[k] = _point_distance(WORLD.bodies[bi], a + s * (b - a)).min() - ROBOT.links[li].radius
+    return out
+
+
 @settings(max_examples=40, deadline=None)
 @given(unit)
-def test_exact_distances_agree_with_fcl_and_bound_it(u):
+def test_exact_distances_agree_with_closed_forms_and_fcl_bounds_them(u):
     q = _q(u)
     D = WORLD.distances(q)
     sdf = WORLD.distances_batch(q[None], method="analytic")[0]
     np.testing.assert_allclose(D.distance, sdf, atol=1e-12)
     clear = D.distance > 1e-3
     fcl = fcl_distances(WORLD, q, np.flatnonzero(clear))  # FCL only where it terminates
-    # FCL's GJK points lie on the shapes: it never reports less than the exact distance
+    # FCL's GJK points lie on the shapes: it never reports less than the exact distance. It may
+    # report more: by up to 3.9 mm in rare placements (1 of about 4,000 pairs), so it bounds the
+    # SDF from above, and the closed forms below check it from both sides.
     assert np.all(sdf[clear] <= fcl + 1e-9)
-    np.testing.assert_allclose(sdf[clear], fcl, atol=1e-3)
+    np.testing.assert_allclose(sdf[clear], _sampled_distances(q)[clear], atol=2e-5)
     # the witness points are the reported distance apart, and AMSIP lies in [0, AMSI]
     gap = np.linalg.norm(D.on_body - D.on_link, axis=1)
     np.testing.assert_allclose(gap[clear], D.distance[clear], atol=1e-5)
