@@ -534,7 +534,7 @@ def _suite_from_dict(data: dict[str, Any], source: str, source_hash: str, classe
     seeds = _seeds(top, scenarios, [str(e) for e in expanded])
     plants = _plants(top)
     time_limit = top.number("time_limit", 600.0, positive=True)
-    specs = _resolvers(top, source)
+    specs = _resolvers(top, source, sum(len(seeds[s]) for s in scenarios) * len(plants))
     _check_scenarios(specs, loaded, source)
     reference = top.string("reference", "")
     top.done()
@@ -559,13 +559,18 @@ def _suite_from_dict(data: dict[str, Any], source: str, source_hash: str, classe
     if reference:
         where = f"{source}: reference"
         suite = replace(suite, reference=match_label(reference, suite.labels(), where))
-    n, bound = suite.count(), limits.current().max_cases
+    _check_count(suite.count(), source)
+    return suite
+
+
+def _check_count(n: int, source: str) -> None:
+    """Refuse a suite of more than ``--max-cases`` cases."""
+    bound = limits.current().max_cases
     if n > bound:
         raise ConfigRangeError(
             f"{source}: the suite expands to {n} cases, more than the limit of {bound} "
             "(raise it with --max-cases N if you mean it)"
         )
-    return suite
 
 
 def _expand(entries: Sequence[str], source: str) -> Iterator[str]:
@@ -665,7 +670,9 @@ def _plants(top: Table) -> tuple[dict[str, Any], ...]:
     return tuple(out)
 
 
-def _resolvers(top: Table, source: str) -> list[ResolverSpec]:
+def _resolvers(top: Table, source: str, runs: int) -> list[ResolverSpec]:
+    """The suite's resolver entries, checked; ``runs``: cases per combination (seeds x plants), so
+    that a suite over ``--max-cases`` is refused before its combinations are built and checked."""
     entries = top.raw("resolvers", [])
     all_resolvers = top.raw("all_resolvers", False)
     if not isinstance(all_resolvers, bool):
@@ -712,6 +719,7 @@ def _resolvers(top: Table, source: str) -> list[ResolverSpec]:
         raise top.out_of_range(
             "resolvers", f"the parameter grids hold more than {limits.current().max_cases} combinations"
         )
+    _check_count(sum(s.count() for s in specs) * runs, source)
     built: list[ResolverSpec] = []
     seen: dict[str, str] = {}
     for spec, at in zip(specs, where, strict=True):
