@@ -295,3 +295,48 @@ def test_claim_verdicts_are_corrected_across_the_family():
     lo, hi = (float(v.strip(" %")) for v in t.loc[0.6, "95 % interval"].split(" to "))
     half = stats.t.ppf(0.975, 14) / np.sqrt(15)
     assert hi - lo == pytest.approx(2 * half, rel=0.1) and lo < 100 * 0.01 * border / 1.0 < hi
+
+
+@pytest.fixture(scope="module")
+def gain_dir(tmp_path_factory):
+    """2 s runs of `straight`: each controller at two Kv (Multi-Preview's first 0, no pull), and pinv."""
+    d = tmp_path_factory.mktemp("gain")
+    data = tomllib.loads((SCENARIOS / "straight.toml").read_text())
+    data["duration"] = 2.0
+    (d / "straight.toml").write_text(tomli_w.dumps(data))
+    common = {"count": 3, "interval": 0.3, "joints": "printed"}
+    suite = {
+        "name": "mini_gain",
+        "scenarios": ["straight.toml"],
+        "seeds": 2,
+        "resolvers": [
+            {"name": "multipreview", "params": common, "grid": {"kv": [0.0, 0.3]}},
+            {"name": "predictive", "params": common, "grid": {"kv": [0.1, 0.3]}},
+            {"name": "pinv"},
+        ],
+    }
+    (d / "suite.toml").write_text(tomli_w.dumps(suite))
+    run_suite(d / "suite.toml", d / "out", executor="process", workers=2, progress=False)
+    return d / "out"
+
+
+def test_gain_table_sets_pinv_beside_each_controllers_best_kv(gain_dir):
+    from redopt.paper import gain_table
+
+    res = load_paper(gain_dir)
+    assert all(np.isfinite(r.kv) for r in res.readings())  # pinv is a baseline, not a reading
+    t = res.table
+    pinv = t[t["resolver"] == "pinv"]
+    assert len(pinv) == 1  # deterministic: run once whatever the seeds
+    mp0 = t[(t["resolver"] == "multipreview") & np.isclose(t["kv"], 0.0)]
+    # Multi-Preview at Kv = 0 is the pseudo-inverse law (the GA's shapes pull with weight 0)
+    np.testing.assert_allclose(mp0["amsip_mean"], pinv["amsip_mean"].iloc[0], rtol=1e-9)
+    g = gain_table(res, "straight", "amsip_mean")
+    assert list(g["t~ [s]"]) == [0.3]
+    row = g.iloc[0]
+    assert row["pinv (no pull)"] == f"{pinv['amsip_mean'].iloc[0]:.4g} (one run)"
+    for name, grid in (("Multi-Preview", (0.0, 0.3)), ("predictive", (0.1, 0.3))):
+        means = t[t["resolver"] == name.lower().replace("-", "")].groupby("kv")["amsip_mean"].mean()
+        assert row[f"best Kv, {name}"] == float(means.idxmax()) and row[f"best Kv, {name}"] in grid
+        end = "lowest" if means.idxmax() == min(grid) else "highest"
+        assert f"{name}: {end} Kv" in row["best at"]  # two grid values: the best is always at an end

@@ -507,10 +507,12 @@ def gain_table(res: PaperResults, scenario: str, metric: str, plant: str = "idea
     ``metric`` over the seeds every Kv has; predictive control's below its stability bound) and that
     mean, whether the best lies inside the grid or at its end ("best at"), the two best compared
     paired by seed; and predictive control at Kv against Multi-Preview control at the matched gain
-    Kv / (1 + Kv tau), where the runs have it (within 5e-4 1/s). Rows of the printed mask,
+    Kv / (1 + Kv tau), where the runs have it (within 5e-4 1/s); and ``pinv`` (no null-space pull,
+    Kv = 0 of both laws) where the runs have it. Rows of the printed mask,
     preview_end and tool only."""
     rows = []
     base = {k: v for k, v in _key(DEFAULT_BUNDLE).items() if k != "kv"}
+    pinv = res.select(scenario, "pinv", plant, None, **{k: v for k, v in base.items() if k != "joints"})
     for tt in INTERVALS:
         sel = {n: res.select(scenario, n, plant, tt, **base) for n in ("multipreview", "predictive")}
         if any(len(s) == 0 for s in sel.values()) or min(s["kv"].nunique() for s in sel.values()) < 2:
@@ -563,6 +565,9 @@ def gain_table(res: PaperResults, scenario: str, metric: str, plant: str = "idea
                     "p (matched)": paired_tests(u, v)[1],
                     "largest paired rel diff": float(np.max(np.abs(v - u) / np.abs(u))),
                 }
+        if len(pinv):  # deterministic: the harness runs it once, whatever the seeds
+            z = pinv[metric].to_numpy(float)
+            row["pinv (no pull)"] = _mean_sd(z) if len(z) > 1 else f"{z[0]:.4g} (one run)"
         rows.append(row)
     return pd.DataFrame(rows)
 

@@ -25,6 +25,8 @@ from ..scenario import Scenario, load_scenario
 __all__ = ["PaperResults", "load_paper", "INTERVALS", "Reading", "DEFAULT_BUNDLE", "MOST_LIKELY", "READING_FIELDS"]
 
 INTERVALS = (1.2, 0.6, 0.3, 0.15)
+CONTROLLERS = ("multipreview", "predictive")
+"""The paper's two controllers, the resolvers whose runs have a :class:`Reading`."""
 """The paper's preview intervals t~ [s]."""
 
 
@@ -145,9 +147,9 @@ class PaperResults:
         return t[sel].sort_values("seed")
 
     def readings(self, scene: str | None = None) -> list[Reading]:
-        """The readings with rows (of ``scene``), the default bundle first, then by how many fields
-        differ from it."""
-        t = self.table[self.table["status"] == "ok"]
+        """The readings with rows of the paper's controllers (of ``scene``; a baseline such as
+        ``pinv`` has no reading), the default bundle first, then by how many fields differ from it."""
+        t = self.table[(self.table["status"] == "ok") & self.table["resolver"].isin(CONTROLLERS)]
         if scene is not None:
             t = t[t["scene"] == scene]
         found = {
