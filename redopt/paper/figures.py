@@ -150,13 +150,17 @@ def event_figure(res: PaperResults, scenario: str = "straight", tt: float = 1.2,
     return fig
 
 
+def _index_panels(key: str):  # noqa: ANN202
+    """A 2 x 2 figure (one panel per t~) for index ``key``, refused unless one of INDEX_KEYS."""
+    if key not in INDEX_KEYS:
+        raise UnknownNameError(f"key: unknown index {key!r}; valid: {', '.join(INDEX_KEYS)}")
+    return pyplot().subplots(2, 2, figsize=(12.5, 7), sharex=True, constrained_layout=True)
+
+
 def index_figure(res: PaperResults, scenario: str, key: str, plant: str = "ideal"):  # noqa: ANN201
     """AMSIP or AMSI (``key``: "amsip", "amsi" or "omega") over time, mean and +-1 std band over
     the seeds, both controllers, per t~ (Figs. 10, 25)."""
-    if key not in INDEX_KEYS:
-        raise UnknownNameError(f"key: unknown index {key!r}; valid: {', '.join(INDEX_KEYS)}")
-    plt = pyplot()
-    fig, axes = plt.subplots(2, 2, figsize=(12.5, 7), sharex=True, constrained_layout=True)
+    fig, axes = _index_panels(key)
     found = []
     for ax, tt in zip(axes.flat, INTERVALS, strict=True):
         for name, color in (("multipreview", "C0"), ("predictive", "C3")):
@@ -186,10 +190,7 @@ def difference_figure(res: PaperResults, scenario: str, key: str, plant: str = "
     seeds and its 95 % t band, per t~ (Figs. 10, 25 as paired differences)."""
     from scipy import stats
 
-    if key not in INDEX_KEYS:
-        raise UnknownNameError(f"key: unknown index {key!r}; valid: {', '.join(INDEX_KEYS)}")
-    plt = pyplot()
-    fig, axes = plt.subplots(2, 2, figsize=(12.5, 7), sharex=True, constrained_layout=True)
+    fig, axes = _index_panels(key)
     found = []
     for ax, tt in zip(axes.flat, INTERVALS, strict=True):
         mp, pr = (res.select(scenario, n, plant, tt).set_index("seed") for n in ("multipreview", "predictive"))
