@@ -68,7 +68,8 @@ def test_native_hang_is_killed_by_the_serial_watchdog(faulty_plugin, tmp_path):
 def test_what_a_plugin_forked_dies_with_its_killed_worker(faulty_plugin, tmp_path, monkeypatch):
     pidfile = tmp_path / "child.pid"
     monkeypatch.setenv("REDOPT_FORK_PIDFILE", str(pidfile))
-    df = run_suite(_suite(tmp_path, ["fork"], time_limit=1.0), tmp_path / "out", executor="serial", progress=False)
+    # the fork comes after 3 pinv steps (milliseconds); 5 s leaves a busy machine far more than that
+    df = run_suite(_suite(tmp_path, ["fork"], time_limit=5.0), tmp_path / "out", executor="serial", progress=False)
     assert "its worker was killed" in df["reason"].iloc[0]
     child = int(pidfile.read_text())
     deadline = time.monotonic() + 10
