@@ -306,3 +306,41 @@ def test_a_new_kind_needs_no_edit_elsewhere(tmp_path, cube_kind):
         np.testing.assert_allclose(sc.world.distances(q).distance, box.distances(q).distance, atol=1e-12)
     R = Rotation.from_euler("xyz", [10, 20, 30], degrees=True).as_matrix()
     np.testing.assert_allclose(np.asarray(sc.world.bodies[0].rotation), R, atol=1e-15)
+
+
+def test_a_new_kind_runs_on_the_peers_and_in_the_viewer(tmp_path, cube_kind):
+    """The same kind needs no edit in the pink and mink peers nor in the viewer: each takes the
+    shape's own form (here the defaults: the convex hull of its outline, the cube itself)."""
+    path = _scene(
+        tmp_path,
+        [{"name": "c", "shape": "test_cube", "edge": 0.2, "position": [0.35, 0.3, 0.6], "rpy_deg": [10, 20, 30]}],
+    )
+    world = redopt.load_scenario(path).world
+    from redopt.viewer.scene import body_mesh
+
+    mesh = body_mesh(world.bodies[0])
+    assert np.allclose(np.abs(mesh.vertices), 0.1) and len(mesh.vertices) == 8  # the cube's corners, its frame
+    qs = world.robot.random_configurations(np.random.default_rng(3), 6)
+    ours = [world.distances(q).distance for q in qs]
+    pin = pytest.importorskip("pinocchio")
+    from solvers.peers.pink import pinocchio_models
+
+    models = pinocchio_models(world)
+    data, gdata = models.model.createData(), pin.GeometryData(models.collision_model)
+    for q, d in zip(qs, ours, strict=True):
+        pin.computeDistances(models.model, data, models.collision_model, gdata, q)
+        apart = d > 1e-3
+        theirs = np.array([r.min_distance for r in gdata.distanceResults])
+        assert np.abs(theirs - d)[apart].max() < 2e-6  # coal's GJK tolerance
+    mujoco = pytest.importorskip("mujoco")
+    from solvers.peers.mink import mujoco_model
+
+    model = mujoco_model(world)
+    mdata, fromto = mujoco.MjData(model), np.zeros(6)
+    pairs = [(model.geom(world.robot.links[li].name).id, model.geom("c").id) for li, _ in world.pairs]
+    for q, d in zip(qs, ours, strict=True):
+        mdata.qpos[:] = q
+        mujoco.mj_kinematics(model, mdata)
+        theirs = np.array([mujoco.mj_geomDistance(model, mdata, a, b, 10.0, fromto) for a, b in pairs])
+        apart = d > 1e-3
+        assert np.abs(theirs - d)[apart].max() < 1e-5

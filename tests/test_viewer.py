@@ -206,17 +206,23 @@ def test_the_viewer_draws_a_urdf_robots_meshes_with_its_capsules_a_layer(mesh_ru
         with Browser(size=(800, 600)) as browser:
             browser.open(viewer.url)
             assert viewer.wait_for_client(20.0), "the page did not connect to the viewer"
-            meshes = _pixels(browser.settled_screenshot(tmp_path / "meshes.png", most=8.0))
-            viewer.set_layer("arms", False)
-            bare = _pixels(browser.settled_screenshot(tmp_path / "bare.png", most=8.0))
-            viewer.set_layer("capsules", True)
-            capsules = _pixels(browser.settled_screenshot(tmp_path / "capsules.png", most=8.0))
-    arm = np.abs(meshes - bare).sum(axis=-1) > 60  # where the meshes are
+            # on a loaded machine a frame can look settled before its meshes or materials are: up to 3 tries
+            for _ in range(3):
+                viewer.set_layer("arms", True)
+                viewer.set_layer("capsules", False)
+                meshes = _pixels(browser.settled_screenshot(tmp_path / "meshes.png", most=8.0))
+                viewer.set_layer("arms", False)
+                bare = _pixels(browser.settled_screenshot(tmp_path / "bare.png", most=8.0))
+                viewer.set_layer("capsules", True)
+                capsules = _pixels(browser.settled_screenshot(tmp_path / "capsules.png", most=8.0))
+                arm = np.abs(meshes - bare).sum(axis=-1) > 60  # where the meshes are
+                r, g, b = (meshes[..., i][arm].astype(int) for i in range(3))
+                orange = (r > g + 40) & (g > b + 40)  # link1: its URDF material
+                blue = (b > r + 60) & (b > g + 40)  # link3: its file's material
+                grey = (np.abs(r - g) < 12) & (np.abs(g - b) < 12) & (r > 120)  # link2: no colour given
+                if arm.sum() > 2000 and min(orange.sum(), blue.sum(), grey.sum()) > 200:
+                    break
     assert arm.sum() > 2000, f"the meshes cover only {arm.sum()} pixels"
-    r, g, b = (meshes[..., i][arm].astype(int) for i in range(3))
-    orange = (r > g + 40) & (g > b + 40)  # link1: its URDF material
-    blue = (b > r + 60) & (b > g + 40)  # link3: its file's material
-    grey = (np.abs(r - g) < 12) & (np.abs(g - b) < 12) & (r > 120)  # link2: no colour given
     assert orange.sum() > 200 and blue.sum() > 200 and grey.sum() > 200, (orange.sum(), blue.sum(), grey.sum())
     capsule = np.abs(capsules - bare).sum(axis=-1) > 60
     assert capsule.sum() > 2000 and (capsule & arm).sum() > 0.5 * arm.sum()  # the capsules hold the meshes

@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from ..errors import ConfigError
 from ..files import inside
+from ..geometry.shapes.capsule import capsule_trimesh
 from ..run import Run
 
 if TYPE_CHECKING:
@@ -87,34 +88,13 @@ def _mesh(m: Any) -> Mesh:
 
 def capsule_mesh(radius: float, length: float) -> Mesh:
     """A capsule of ``radius`` around the segment from z = -length/2 to length/2 (a sphere if 0)."""
-    import trimesh
-
-    if length <= 1e-9:
-        return _mesh(trimesh.creation.icosphere(subdivisions=2, radius=radius))
-    return _mesh(trimesh.creation.capsule(height=length, radius=radius, count=[24, 24]))
+    return _mesh(capsule_trimesh(radius, length))
 
 
 def body_mesh(body: Body) -> Mesh:
-    """The body's shape as a mesh in the body's frame: exact for the shipped kinds, the convex hull
-    of its outline for any other (the shapes are convex)."""
-    import trimesh
-
-    shape, kind = body.shape, body.shape.kind
-    if kind == "sphere":
-        return _mesh(trimesh.creation.icosphere(subdivisions=3, radius=shape.radius))  # type: ignore[attr-defined]
-    if kind == "box":
-        return _mesh(trimesh.creation.box(extents=shape.size))  # type: ignore[attr-defined]
-    if kind == "cylinder":
-        return _mesh(trimesh.creation.cylinder(radius=shape.radius, height=shape.height, sections=32))  # type: ignore[attr-defined]
-    if kind == "capsule":
-        return capsule_mesh(shape.radius, shape.length)  # type: ignore[attr-defined]
-    if kind == "rounded_box":  # the hull of the corner balls of the inner box
-        r = float(shape.radius)  # type: ignore[attr-defined]
-        inner = shape.half_extent() - r
-        ball = trimesh.creation.icosphere(subdivisions=2, radius=r).vertices if r > 0 else np.zeros((1, 3))
-        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * inner
-        return _mesh(trimesh.convex.convex_hull((corners[:, None, :] + ball[None]).reshape(-1, 3)))
-    return _mesh(trimesh.convex.convex_hull(np.concatenate(shape.outline())))
+    """The body's shape as a mesh in the body's frame (:meth:`redopt.geometry.Shape.mesh`: exact
+    for the shipped kinds, the convex hull of its hull points for any other)."""
+    return _mesh(body.shape.mesh())
 
 
 @dataclass(frozen=True)

@@ -18,17 +18,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from redopt.geometry import World
-from redopt.geometry.shapes import Shape
 from redopt.resolver import Observation, setting
 from redopt.scenario import Scenario
 from redopt.urdf import HAND_LINK, link_capsules
 from solvers.peers.shared import QPPeer, frame_target
 
-__all__ = ["Mink", "mujoco_model", "mujoco_geom", "collision_gain"]
+__all__ = ["Mink", "mujoco_model", "collision_gain"]
 
 Array = NDArray[np.float64]
-
-_HULL_POINTS = 16  # points per half circle of a rounded box's corner spheres (its mesh hull)
 
 
 def collision_gain(xi: float, influence: float, safety: float, h: float) -> float:
@@ -38,30 +35,6 @@ def collision_gain(xi: float, influence: float, safety: float, h: float) -> floa
     -n^T J q_dot <= xi (d - d_s) / (d_i - d_s). With dq = q_dot h and dt = h: gain = xi h^2 / (d_i - d_s).
     """
     return xi * h * h / (influence - safety)
-
-
-def mujoco_geom(shape: Shape) -> dict[str, Any]:
-    """Keywords of ``MjsBody.add_geom`` for one of our body shapes (a rounded box: the convex hull
-    of its corner spheres, a mesh named by the caller; ``"mesh"`` holds its vertices)."""
-    import mujoco
-
-    kind = mujoco.mjtGeom
-    if shape.kind == "sphere":
-        return {"type": kind.mjGEOM_SPHERE, "size": [shape.radius, 0.0, 0.0]}  # type: ignore[attr-defined]
-    if shape.kind == "box":
-        return {"type": kind.mjGEOM_BOX, "size": shape.half_extent()}
-    if shape.kind == "cylinder":
-        return {"type": kind.mjGEOM_CYLINDER, "size": [shape.radius, shape.height / 2, 0.0]}  # type: ignore[attr-defined]
-    if shape.kind == "capsule":
-        return {"type": kind.mjGEOM_CAPSULE, "size": [shape.radius, shape.length / 2, 0.0]}  # type: ignore[attr-defined]
-    if shape.kind == "rounded_box":
-        r = float(shape.radius)  # type: ignore[attr-defined]
-        n = _HULL_POINTS
-        u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 2 * n, endpoint=False), np.linspace(0, np.pi, n + 1))
-        ball = r * np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)], -1).reshape(-1, 3)
-        corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * (shape.half_extent() - r)
-        return {"type": kind.mjGEOM_MESH, "mesh": (corners[:, None] + ball[None]).reshape(-1)}
-    raise NotImplementedError(f"mink peer: no MuJoCo geom for the body shape {shape.kind!r}")
 
 
 def mujoco_model(world: World) -> Any:
@@ -91,7 +64,7 @@ def mujoco_model(world: World) -> Any:
         mujoco.mju_mat2Quat(quat, np.asarray(body.rotation, float).ravel())
         # mocap: static, but not welded to the world, whose geoms mink pairs with no child of the base
         holder = spec.worldbody.add_body(name=body.name, mocap=True, pos=body.position, quat=quat)
-        kw = mujoco_geom(body.shape)
+        kw = body.shape.mujoco_geom()
         if "mesh" in kw:
             spec.add_mesh(name=body.name, uservert=kw.pop("mesh"))
             kw["meshname"] = body.name

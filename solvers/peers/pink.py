@@ -18,40 +18,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from redopt.geometry import World
-from redopt.geometry.shapes import Shape
 from redopt.resolver import Observation, setting
 from redopt.scenario import Scenario
 from redopt.urdf import HAND_LINK, link_capsules
 from solvers.peers.shared import QPPeer, frame_target
 
-__all__ = ["Pink", "PinocchioModels", "pinocchio_models", "coal_geometry", "coal_capsule", "segment_placement"]
+__all__ = ["Pink", "PinocchioModels", "pinocchio_models", "coal_capsule", "segment_placement"]
 
 Array = NDArray[np.float64]
 
 INACTIVE_BOUND = 1e9
 """[m] barrier value that stands for "no row" beyond the influence distance (finite for the backends)."""
-
-
-def coal_geometry(shape: Shape) -> Any:
-    """The coal (hpp-fcl) shape of one of our body shapes, in the body's frame (a rounded box is a
-    box of the inner size swept by a sphere of its radius: exactly ours)."""
-    import coal
-
-    size = np.asarray(getattr(shape, "size", (0.0, 0.0, 0.0)), dtype=float)
-    if shape.kind == "sphere":
-        return coal.Sphere(shape.radius)  # type: ignore[attr-defined]
-    if shape.kind == "box":
-        return coal.Box(*size)
-    if shape.kind == "cylinder":
-        return coal.Cylinder(shape.radius, shape.height)  # type: ignore[attr-defined]
-    if shape.kind == "capsule":
-        return coal.Capsule(shape.radius, shape.length)  # type: ignore[attr-defined]
-    if shape.kind == "rounded_box":
-        r = float(shape.radius)  # type: ignore[attr-defined]
-        box = coal.Box(*(size - 2 * r))
-        box.setSweptSphereRadius(r)
-        return box
-    raise NotImplementedError(f"pink peer: no coal shape for the body shape {shape.kind!r}")
 
 
 def segment_placement(a: Array, b: Array) -> tuple[Array, Array, float]:
@@ -110,7 +87,7 @@ def pinocchio_models(world: World) -> PinocchioModels:
         )
     for body in world.bodies:
         placement = pin.SE3(np.asarray(body.rotation, float), np.asarray(body.position, float))
-        geometry.addGeometryObject(pin.GeometryObject(body.name, 0, 0, placement, coal_geometry(body.shape)))
+        geometry.addGeometryObject(pin.GeometryObject(body.name, 0, 0, placement, body.shape.coal_geometry()))
     for li, bi in world.pairs:
         first, second = geometry.getGeometryId(robot.links[li].name), geometry.getGeometryId(world.bodies[bi].name)
         geometry.addCollisionPair(pin.CollisionPair(first, second))

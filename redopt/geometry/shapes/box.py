@@ -118,3 +118,18 @@ class Box(Shape):
 
     def outline(self) -> list[Array]:
         return box_edges(self.half_extent())
+
+    def mesh(self) -> Any:
+        import trimesh
+
+        return trimesh.creation.box(extents=self.size)
+
+    def coal_geometry(self) -> Any:
+        import coal
+
+        return coal.Box(*np.asarray(self.size, dtype=float))
+
+    def mujoco_geom(self) -> dict[str, Any]:
+        import mujoco
+
+        return {"type": mujoco.mjtGeom.mjGEOM_BOX, "size": self.half_extent()}

@@ -12,7 +12,7 @@ import numpy as np
 from ..segment import segment_segment_symbolic
 from .shape import Array, Dimension, Shape, Sym, circle, unit
 
-__all__ = ["Capsule"]
+__all__ = ["Capsule", "capsule_trimesh"]
 
 
 @dataclass(frozen=True)
@@ -65,3 +65,26 @@ class Capsule(Shape):
         caps = [circle(r * np.cos(v), s * (h + r * np.sin(v))) for v in (np.pi / 4, 3 * np.pi / 8) for s in (-1, 1)]
         sides = [np.array([[x, y, -h], [x, y, h]]) for x, y in circle(r, n=8)[:-1, :2]]
         return rings + caps + sides
+
+    def mesh(self) -> Any:
+        return capsule_trimesh(self.radius, self.length)
+
+    def coal_geometry(self) -> Any:
+        import coal
+
+        return coal.Capsule(self.radius, self.length)
+
+    def mujoco_geom(self) -> dict[str, Any]:
+        import mujoco
+
+        return {"type": mujoco.mjtGeom.mjGEOM_CAPSULE, "size": [self.radius, self.length / 2, 0.0]}
+
+
+def capsule_trimesh(radius: float, length: float) -> Any:
+    """A ``trimesh.Trimesh`` capsule of ``radius`` around the segment from z = -length/2 to
+    length/2 [m] (an icosphere if the length is 0)."""
+    import trimesh
+
+    if length <= 1e-9:
+        return trimesh.creation.icosphere(subdivisions=2, radius=radius)
+    return trimesh.creation.capsule(height=length, radius=radius, count=[24, 24])

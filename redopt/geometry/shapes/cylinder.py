@@ -75,3 +75,18 @@ class Cylinder(Shape):
         rim = [circle(self.radius, z) for z in (-h, 0.0, h)]
         sides = [np.array([[x, y, -h], [x, y, h]]) for x, y in circle(self.radius, n=8)[:-1, :2]]
         return rim + sides
+
+    def mesh(self) -> Any:
+        import trimesh
+
+        return trimesh.creation.cylinder(radius=self.radius, height=self.height, sections=32)
+
+    def coal_geometry(self) -> Any:
+        import coal
+
+        return coal.Cylinder(self.radius, self.height)
+
+    def mujoco_geom(self) -> dict[str, Any]:
+        import mujoco
+
+        return {"type": mujoco.mjtGeom.mjGEOM_CYLINDER, "size": [self.radius, self.height / 2, 0.0]}

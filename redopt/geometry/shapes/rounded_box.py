@@ -65,12 +65,7 @@ class RoundedBox(Shape):
         return distance - params[3], s, exact
 
     def fcl_geometry(self) -> Any:
-        n = _TESSELLATION
-        u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 2 * n, endpoint=False), np.linspace(0, np.pi, n + 1))
-        ball = self.radius * np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)], -1).reshape(-1, 3)
-        inner = self.half_extent() - self.radius
-        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * inner
-        points = np.unique(np.round((corners[:, None] + ball[None]).reshape(-1, 3), 12), axis=0)
+        points = np.unique(np.round(self.corner_balls(), 12), axis=0)
         from scipy.spatial import ConvexHull  # on first use: scipy.spatial is slow to import
 
         hull = ConvexHull(points)
@@ -87,3 +82,33 @@ class RoundedBox(Shape):
                 face = [e + offset for e in box_edges(inner) if np.all(np.sign(e[:, axis]) == sign)]
                 lines += face
         return lines
+
+    def corner_balls(self, n: int = _TESSELLATION) -> Array:
+        """The inner box's 8 corners swept by a sphere of ``radius`` sampled with ``n`` points per
+        half circle ((8 * 2n * (n + 1), 3) points; their hull lies inside the true surface)."""
+        r = float(self.radius)
+        u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 2 * n, endpoint=False), np.linspace(0, np.pi, n + 1))
+        ball = r * np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)], -1).reshape(-1, 3)
+        corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * (self.half_extent() - r)
+        return (corners[:, None] + ball[None]).reshape(-1, 3)
+
+    def hull_points(self) -> Array:
+        return self.corner_balls()
+
+    def mesh(self) -> Any:
+        import trimesh
+
+        r = float(self.radius)
+        inner = self.half_extent() - r
+        ball = trimesh.creation.icosphere(subdivisions=2, radius=r).vertices if r > 0 else np.zeros((1, 3))
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * inner
+        return trimesh.convex.convex_hull((corners[:, None, :] + ball[None]).reshape(-1, 3))
+
+    def coal_geometry(self) -> Any:
+        """A box of the inner size swept by a sphere of the radius: exactly the shape."""
+        import coal
+
+        r = float(self.radius)
+        box = coal.Box(*(np.asarray(self.size, dtype=float) - 2 * r))
+        box.setSweptSphereRadius(r)
+        return box

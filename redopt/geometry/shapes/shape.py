@@ -12,7 +12,11 @@ A shape kind is one subclass of :class:`Shape`, a frozen dataclass whose fields 
 - ``closest_point`` (optional): a closed form of the segment point closest to the shape, instead of
   the golden-section search of :mod:`redopt.geometry.segment` (convex SDFs only);
 - ``fcl_geometry`` (python-fcl, the independent reference), ``half_extent`` (its bounding box) and
-  ``outline`` (polylines for figures).
+  ``outline`` (polylines for figures);
+- its forms in the tools that draw or check it: ``mesh`` (trimesh, the viewer), ``coal_geometry``
+  (coal, the ``pink`` peer) and ``mujoco_geom`` (MuJoCo, the ``mink`` peer). Each defaults to the
+  convex hull of ``hull_points`` (the outline's points unless the kind says better), so a new kind
+  is one module; the shipped kinds give their exact primitives.
 
 Every module of :mod:`redopt.geometry.shapes` defines one kind; subclasses register themselves
 by ``kind`` (the ``shape = "..."`` of a scenario file), see :data:`SHAPES`.
@@ -149,6 +153,36 @@ class Shape(abc.ABC):
     @abc.abstractmethod
     def outline(self) -> list[Array]:
         """Polylines (each (k, 3), in its own frame [m]) that draw the shape in a figure."""
+
+    def hull_points(self) -> Array:
+        """Points (k, 3) in its own frame [m] whose convex hull stands for the shape where a tool has
+        no primitive for it (the shapes are convex): the outline's points."""
+        return np.concatenate(self.outline())
+
+    def mesh(self) -> Any:
+        """Its ``trimesh.Trimesh`` in its own frame (the viewer draws it): the convex hull of
+        :meth:`hull_points` unless the kind has an exact one."""
+        import trimesh
+
+        return trimesh.convex.convex_hull(self.hull_points())
+
+    def coal_geometry(self) -> Any:
+        """Its coal (hpp-fcl) geometry in its own frame (the ``pink`` peer's collision model): the
+        convex hull of :meth:`hull_points` unless the kind has a primitive."""
+        import coal
+
+        points = coal.StdVec_Vec3s()
+        for v in self.hull_points():
+            points.append(np.asarray(v, dtype=float))
+        return coal.Convex.convexHull(points, False, None)
+
+    def mujoco_geom(self) -> dict[str, Any]:
+        """Keywords of MuJoCo's ``MjsBody.add_geom`` for the shape in its own frame (the ``mink``
+        peer's model); ``"mesh"`` holds a mesh's vertices (flat), which the caller adds as an asset:
+        the convex hull of :meth:`hull_points` unless the kind has a primitive."""
+        import mujoco
+
+        return {"type": mujoco.mjtGeom.mjGEOM_MESH, "mesh": self.hull_points().reshape(-1)}
 
 
 def circle(radius: float, z: float = 0.0, n: int = 24) -> Array:

@@ -62,3 +62,18 @@ class Sphere(Shape):
             for u in np.linspace(0, np.pi, 6)[:-1]
         ]
         return rings + meridians
+
+    def mesh(self) -> Any:
+        import trimesh
+
+        return trimesh.creation.icosphere(subdivisions=3, radius=self.radius)
+
+    def coal_geometry(self) -> Any:
+        import coal
+
+        return coal.Sphere(self.radius)
+
+    def mujoco_geom(self) -> dict[str, Any]:
+        import mujoco
+
+        return {"type": mujoco.mjtGeom.mjGEOM_SPHERE, "size": [self.radius, 0.0, 0.0]}
