@@ -148,6 +148,26 @@ def test_metrics_page_reads_every_column_and_score():
         assert re.match(r"(higher|lower|neither|`ok`|empty)", better), f"{name}: direction {better!r}"
 
 
+def test_the_reports_columns_read_documented_metrics_in_their_units():
+    """Each column of the report's main table (redopt.bench.report.COLUMNS) reads a column that
+    docs/metrics.md documents, scales it from the page's unit to the header's, and has a definition."""
+    from redopt.bench.report import COLUMN_DEFINITIONS, COLUMNS
+
+    prefix = {"u": 1e6, "m": 1e3}
+    rows = _metric_rows()
+    assert len({c.header for c in COLUMNS}) == len(COLUMNS)
+    for c in COLUMNS:
+        assert c.metric in rows, f"{c.header}: docs/metrics.md has no entry for {c.metric}"
+        assert c.definition in COLUMN_DEFINITIONS, c.header
+        assert c.aggregate in ("mean_std", "mean", "min", "median"), c.header
+        unit = rows[c.metric][0]
+        shown = re.search(r"\[(\w+)\]", c.header)
+        if shown is None:  # shown in the page's unit
+            assert c.scale == 1.0, c.header
+        else:  # a prefixed unit: um, mm, mrad
+            assert shown.group(1)[1:] == unit and c.scale == prefix[shown.group(1)[0]], (c.header, unit)
+
+
 def test_the_report_names_the_metrics_page(tmp_path):
     from redopt.bench import write_report
     from redopt.bench.report import METRICS_DOC

@@ -8,6 +8,7 @@ every figure. Paired comparisons (seed-paired Wilcoxon signed-rank) give the evi
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -32,18 +33,58 @@ __all__ = [
     "markdown_cell",
     "METRICS_DOC",
     "COLUMN_DEFINITIONS",
+    "COLUMNS",
+    "Column",
     "clean_labels",
 ]
 
-_QUALITY = [
-    ("tracking_rms_m", "track RMS [um]", 1e6, "{:.3g}"),
-    ("tracking_max_m", "track max [um]", 1e6, "{:.3g}"),
-    ("amsip_mean", "AMSIP mean", 1.0, "{:.4g}"),
-    ("amsi_mean", "AMSI mean", 1.0, "{:.4g}"),
-    ("omega_mean", "omega mean", 1.0, "{:.4f}"),
-]
-_ORIENTATION = [("orientation_rms_rad", "orient RMS [mrad]"), ("orientation_max_rad", "orient max [mrad]")]
-"""Shown after the tracking columns when some row has a pose task (a nonzero orientation error)."""
+
+@dataclass(frozen=True)
+class Column:
+    """One column of the report's main table, declared once: its ``header``; the results column
+    (``metric``, docs/metrics.md) it aggregates over a row's ok runs, and how (``aggregate``:
+    "mean_std" for mean +- std over seeds, or "mean", "min", "median"); the factor to the header's
+    unit (``scale``) and the number format; and the key of its entry in :data:`COLUMN_DEFINITIONS`."""
+
+    header: str
+    metric: str
+    aggregate: str
+    scale: float
+    fmt: str
+    definition: str
+    pose_only: bool = False
+    """Shown only when some row has a pose task (a nonzero orientation error)."""
+
+
+COLUMNS = (
+    Column("track RMS [um]", "tracking_rms_m", "mean_std", 1e6, "{:.3g}", "track RMS / max"),
+    Column("track max [um]", "tracking_max_m", "mean_std", 1e6, "{:.3g}", "track RMS / max"),
+    Column("orient RMS [mrad]", "orientation_rms_rad", "mean_std", 1e3, "{:.3g}", "orient RMS / max", True),
+    Column("orient max [mrad]", "orientation_max_rad", "mean_std", 1e3, "{:.3g}", "orient RMS / max", True),
+    Column("AMSIP mean", "amsip_mean", "mean_std", 1.0, "{:.4g}", "AMSIP mean"),
+    Column("AMSI mean", "amsi_mean", "mean_std", 1.0, "{:.4g}", "AMSI mean"),
+    Column("omega mean", "omega_mean", "mean_std", 1.0, "{:.4f}", "omega mean"),
+    Column("min clearance [mm]", "min_clearance_m", "min", 1e3, "{:.2f}", "min clearance"),
+    Column("collision steps / run", "collision_steps", "mean", 1.0, "{:.1f}", "collision steps / run"),
+    Column("limit hits / run", "limit_hits", "mean", 1.0, "{:.1f}", "limit hits / run"),
+    Column("step median [us]", "step_time_median_s", "median", 1e6, "{:.0f}", "step median / p95"),
+    Column("step p95 [us]", "step_time_p95_s", "median", 1e6, "{:.0f}", "step median / p95"),
+    Column("deadline misses / run", "deadline_misses", "mean", 1.0, "{:.1f}", "deadline misses / run"),
+)
+"""The main table's columns from the results, in order (``x fastest`` and the reference ratio are
+computed beside the step times)."""
+
+
+def _cell(column: Column, ok: pd.DataFrame) -> str:
+    """One row's cell of ``column`` from its ok runs ("n/a" if none)."""
+    if column.aggregate == "mean_std":
+        return _mean_std(ok[column.metric], column.scale, column.fmt)
+    if not len(ok):
+        return "n/a"
+    value = getattr(ok[column.metric], column.aggregate)()
+    return column.fmt.format(value * column.scale)
+
+
 _BUSY_SHARE = 0.85  # a timed run that got less of its core than this shared it
 METRICS_DOC = "docs/metrics.md"
 """The page, in the redopt repository, that says how to read every column and score."""
@@ -105,7 +146,7 @@ def clean_labels(df: pd.DataFrame, scn: str) -> list[str]:
 def _has_pose_task(df: pd.DataFrame) -> bool:
     """Whether some row has a pose task's orientation error (0 or empty for position tasks)."""
     return bool(
-        all(c in df for c, _ in _ORIENTATION)
+        all(c.metric in df for c in COLUMNS if c.pose_only)
         and (pd.to_numeric(df["orientation_max_rad"], errors="coerce").fillna(0.0) > 0).any()
     )
 
@@ -157,18 +198,10 @@ def summary_table(df: pd.DataFrame, reference: str | None = None) -> pd.DataFram
         )
         runs = f"{len(ok)}/{len(g)}" + (f" (deterministic: 1 run for {stands} seeds)" if stands > 1 else "")
         row: dict[str, Any] = {"scenario": scn, "label": label, "plant": plant, "runs ok": runs, "flag": _flag(g)}
-        for col, head, scale, fmt in _QUALITY:
-            row[head] = _mean_std(ok[col], scale, fmt)
-            if col == "tracking_max_m" and pose:
-                for ocol, ohead in _ORIENTATION:
-                    row[ohead] = _mean_std(ok[ocol], 1e3, "{:.3g}")
-        row["min clearance [mm]"] = f"{ok['min_clearance_m'].min() * 1e3:.2f}" if len(ok) else "n/a"
-        row["collision steps / run"] = f"{ok['collision_steps'].mean():.1f}" if len(ok) else "n/a"
-        row["limit hits / run"] = f"{ok['limit_hits'].mean():.1f}" if len(ok) else "n/a"
+        for column in COLUMNS:
+            if pose or not column.pose_only:
+                row[column.header] = _cell(column, ok)
         row["_median_s"] = float(ok["step_time_median_s"].median()) if len(ok) else np.nan
-        row["step median [us]"] = f"{row['_median_s'] * 1e6:.0f}" if len(ok) else "n/a"
-        row["step p95 [us]"] = f"{ok['step_time_p95_s'].median() * 1e6:.0f}" if len(ok) else "n/a"
-        row["deadline misses / run"] = f"{ok['deadline_misses'].mean():.1f}" if len(ok) else "n/a"
         if reference:
             ref = df[(df["scenario"] == scn) & (df["label"] == reference) & (df["plant"] == plant)]
             ratio = step_time_ratio(g, ref)
