@@ -508,8 +508,8 @@ def gain_table(res: PaperResults, scenario: str, metric: str, plant: str = "idea
     mean, whether the best lies inside the grid or at its end ("best at"), the two best compared
     paired by seed; and predictive control at Kv against Multi-Preview control at the matched gain
     Kv / (1 + Kv tau), where the runs have it (within 5e-4 1/s); and ``pinv`` (no null-space pull,
-    Kv = 0 of both laws) where the runs have it. Rows of the printed mask,
-    preview_end and tool only."""
+    Kv = 0 of both laws) where the runs have it. Rows of the default bundle's mask, preview_end,
+    tool and path only."""
     rows = []
     base = {k: v for k, v in _key(DEFAULT_BUNDLE).items() if k != "kv"}
     pinv = res.select(scenario, "pinv", plant, None, **{k: v for k, v in base.items() if k != "joints"})
