@@ -559,18 +559,7 @@ def _suite_from_dict(data: dict[str, Any], source: str, source_hash: str, classe
     if reference:
         where = f"{source}: reference"
         suite = replace(suite, reference=match_label(reference, suite.labels(), where))
-    _check_count(suite.count(), source)
     return suite
-
-
-def _check_count(n: int, source: str) -> None:
-    """Refuse a suite of more than ``--max-cases`` cases."""
-    bound = limits.current().max_cases
-    if n > bound:
-        raise ConfigRangeError(
-            f"{source}: the suite expands to {n} cases, more than the limit of {bound} "
-            "(raise it with --max-cases N if you mean it)"
-        )
 
 
 def _expand(entries: Sequence[str], source: str) -> Iterator[str]:
@@ -715,11 +704,15 @@ def _resolvers(top: Table, source: str, runs: int) -> list[ResolverSpec]:
             note(f"{source}: all_resolvers leaves out {', '.join(skipped)}: not installed")
     if not specs:
         raise top.error("resolvers", "expected at least one [[resolvers]] entry or all_resolvers = true")
-    if sum(s.count() for s in specs) > limits.current().max_cases:
-        raise top.out_of_range(
-            "resolvers", f"the parameter grids hold more than {limits.current().max_cases} combinations"
+    combinations, bound = sum(s.count() for s in specs), limits.current().max_cases
+    if combinations > bound:
+        raise top.out_of_range("resolvers", f"the parameter grids hold more than {bound} combinations")
+    cases = combinations * runs  # = Suite.count()
+    if cases > bound:
+        raise ConfigRangeError(
+            f"{source}: the suite expands to {cases} cases, more than the limit of {bound} "
+            "(raise it with --max-cases N if you mean it)"
         )
-    _check_count(sum(s.count() for s in specs) * runs, source)
     built: list[ResolverSpec] = []
     seen: dict[str, str] = {}
     for spec, at in zip(specs, where, strict=True):

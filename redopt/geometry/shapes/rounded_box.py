@@ -95,15 +95,6 @@ class RoundedBox(Shape):
     def hull_points(self) -> Array:
         return self.corner_balls()
 
-    def mesh(self) -> Any:
-        import trimesh
-
-        r = float(self.radius)
-        inner = self.half_extent() - r
-        ball = trimesh.creation.icosphere(subdivisions=2, radius=r).vertices if r > 0 else np.zeros((1, 3))
-        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * inner
-        return trimesh.convex.convex_hull((corners[:, None, :] + ball[None]).reshape(-1, 3))
-
     def coal_geometry(self) -> Any:
         """A box of the inner size swept by a sphere of the radius: exactly the shape."""
         import coal
