@@ -374,23 +374,32 @@ def _radius_given(data: dict[str, Any]) -> bool:
     return isinstance(spec, dict) and "radius" in spec
 
 
+def _start_closest(world: World, q0: Array, margin: float, targets: bool) -> tuple[float, str, str, int] | None:
+    """The start's closest link-body pair (its distance [m], link, body) and how many pairs are
+    within ``margin`` [m], with the bodies where they are at t = 0 (the targets only if
+    ``targets``); None if every pair is farther than ``margin``."""
+    placed = world.at(0.0) if world.dynamic else world
+    d = placed.distances(q0).distance.copy()
+    if not targets:
+        d[np.array([world.bodies[int(b)].role == "target" for b in world.pairs.body], dtype=bool)] = np.inf
+    if not d.size or d.min() > margin:
+        return None
+    i = int(np.argmin(d))
+    link = world.robot.links[int(world.pairs.link[i])].name
+    return float(d[i]), link, world.bodies[int(world.pairs.body[i])].name, int(np.sum(d <= margin))
+
+
 def _check_start_clear(world: World, q0: Array, source: str) -> None:
     """ConfigError unless every link-obstacle pair is clear (distance > 0) at the start q0, with
     the bodies where they are at t = 0 (targets left out: the hand works on them). A start in
     collision has every resolver collide from its first step, which a study of recovery asks for
     (``allow_start_in_collision = true``) and a scene made by mistake does not."""
-    placed = world.at(0.0) if world.dynamic else world
-    d = placed.distances(q0).distance.copy()
-    target = np.array([world.bodies[int(b)].role == "target" for b in world.pairs.body], dtype=bool)
-    d[target] = np.inf  # the hand works on a target: contact with it is the task, not a mistake
-    if not d.size or d.min() > 0:
+    found = _start_closest(world, q0, 0.0, targets=False)
+    if found is None:
         return
-    i = int(np.argmin(d))
-    link = world.robot.links[int(world.pairs.link[i])].name
-    body = world.bodies[int(world.pairs.body[i])].name
-    inside = np.flatnonzero(d <= 0).size
+    d, link, body, inside = found
     raise ConfigError(
-        f"{source}: q0_deg: the start has link {link!r} {-d[i] * 1e3:.1f} mm inside body {body!r}"
+        f"{source}: q0_deg: the start has link {link!r} {-d * 1e3:.1f} mm inside body {body!r}"
         + (f" ({inside} pairs in contact)" if inside > 1 else "")
         + "; every resolver would start in collision: move the start or the body, or set "
         "allow_start_in_collision = true to study recovery"
@@ -404,15 +413,11 @@ def require_start_clear(scenario: Scenario, margin: float, who: str) -> None:
     step spent escaping. Nothing is checked when the scene allows a start in collision."""
     if scenario.allow_start_in_collision or not len(scenario.world.pairs):
         return
-    world = scenario.world
-    placed = world.at(0.0) if world.dynamic else world
-    d = placed.distances(scenario.q0).distance
-    i = int(np.argmin(d))
-    if d[i] > margin:
+    found = _start_closest(scenario.world, scenario.q0, margin, targets=True)
+    if found is None:
         return
-    link = world.robot.links[int(world.pairs.link[i])].name
-    body = world.bodies[int(world.pairs.body[i])].name
-    where = f"{d[i] * 1e3:.2f} mm from" if d[i] > 0 else f"{-d[i] * 1e3:.2f} mm inside"
+    d, link, body, _ = found
+    where = f"{d * 1e3:.2f} mm from" if d > 0 else f"{-d * 1e3:.2f} mm inside"
     raise ConfigError(
         f"{who}: the start has link {link!r} {where} body {body!r}, within its safety distance "
         f"{margin * 1e3:g} mm: move the start or the body, lower safety_distance, or set "
