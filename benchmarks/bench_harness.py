@@ -140,7 +140,7 @@ def run_one(n: int, folder: Path) -> dict[str, Any]:
 
     import redopt.bench as bench
     from redopt import limits
-    from redopt.bench import results
+    from redopt.bench import store as results
     from redopt.run import Run
 
     spent: dict[str, float] = {}
@@ -260,7 +260,6 @@ def _plan_per_case(data: dict[str, Any], folder: Path, n: int) -> float:
     from redopt import limits
     from redopt.bench.executors import Picked, warm_positions
     from redopt.bench.runner import select
-    from redopt.bench.suite import Case
 
     def plan(size: int) -> Any:
         def work() -> Any:
@@ -268,7 +267,7 @@ def _plan_per_case(data: dict[str, Any], folder: Path, n: int) -> float:
             cases = suite.expand()
             chosen = select(cases, None)
             todo = chosen.index[~np.isin(chosen.ids, np.zeros(0, np.uint64))]
-            return suite, cases, chosen, todo, warm_positions(Picked(cases, todo, Case.to_dict))
+            return suite, cases, chosen, todo, warm_positions(Picked(cases, todo))
 
         return work
 
@@ -286,10 +285,10 @@ def _rewrite_per_case(out: Path, scratch: Path, n: int) -> float | None:
     than two batches (below that a batch is the table)."""
     import shutil
 
-    from redopt.bench import results
+    from redopt.bench import results, store
 
     half = n // 2
-    if half < 2 * results._CHUNK:
+    if half < 2 * results.CHUNK:
         return None
     table = results.load(out)
     drop = results.ids64(table["case_id"].iloc[:1])
@@ -298,9 +297,9 @@ def _rewrite_per_case(out: Path, scratch: Path, n: int) -> float | None:
         shutil.rmtree(scratch, ignore_errors=True)
         scratch.mkdir()
         table.iloc[:rows].to_parquet(scratch / results.RESULTS_FILE, index=False)
-        store = results.ResultsStore(scratch)
-        deciding = _traced(lambda: results._kept(scratch, drop))[1]
-        whole = _traced(lambda: store.drop(drop))[1]  # written again without its first row: as a compaction
+        kept_store = store.ResultsStore(scratch)
+        deciding = _traced(lambda: store.rows_kept(scratch, drop))[1]
+        whole = _traced(lambda: kept_store.drop(drop))[1]  # written again without its first row: as a compaction
         return deciding, whole
 
     try:
@@ -349,7 +348,8 @@ def memory_goal(rows: list[dict[str, Any]]) -> str:
     """The line of the memory goal: what the harness holds per case (the plan and the compaction
     traced, the sweep's resident memory over its cases), its extrapolation to 100,000 cases, the
     verdict; beside it the largest resident memory per size (noisy: the allocators)."""
-    from redopt.bench.results import _CHUNK, PART_ROWS
+    from redopt.bench.results import CHUNK
+    from redopt.bench.store import PART_ROWS
 
     last = rows[-1]
     plan = last["plan_b"]
@@ -363,7 +363,7 @@ def memory_goal(rows: list[dict[str, Any]]) -> str:
     if compacted:
         compact, compact_on = compacted[-1]["compact_b"], f"the {int(compacted[-1]['n']):,}-row table and its half"
     else:
-        compact, compact_on = 0.0, f"not measured: no size of {4 * _CHUNK:,} cases or more"
+        compact, compact_on = 0.0, f"not measured: no size of {4 * CHUNK:,} cases or more"
     held = plan + max(sweep, 0.0) + max(compact, 0.0)
     at = held * AT / 2**20
     first = rows[0]

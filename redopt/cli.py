@@ -102,7 +102,8 @@ def _run(args: argparse.Namespace) -> int:
     The run happens in a worker process (``serial`` executor), so the time limit holds even inside
     native code, and the resolver's prints never reach stdout (``--json`` prints one object)."""
     from . import registry
-    from .bench.suite import Case, effective_params, redopt_version
+    from .bench.case import Case
+    from .bench.suite import effective_params, redopt_version
     from .config import read_text
     from .files import no_links, write_text
     from .fingerprint import code_fingerprint
@@ -159,7 +160,7 @@ def _run(args: argparse.Namespace) -> int:
     results: list[tuple[dict[str, object], object]] = []
     if not (args.json or args.quiet):
         print(f"running {scenario.name} / {args.resolver} seed {args.seed} into {out} ...", file=sys.stderr)
-    execute([case.to_dict()], lambda c, row, run: results.append((row, run)), "serial")
+    execute([case], lambda job, row, run: results.append((row, run)), "serial")
     row, run = results[0]
     if run is None:
         print(f"redopt: run failed: {row['reason']}", file=sys.stderr)
@@ -334,7 +335,7 @@ def _bench(args: argparse.Namespace) -> int:
     """Run a benchmark suite into a results directory, then write its report."""
     from . import limits
     from .bench.executors import check_executor
-    from .bench.suite import load_suite  # the suite is read (and refused) before pandas loads
+    from .bench.suite_file import load_suite  # the suite is read (and refused) before pandas loads
 
     check_executor(args.executor, args.workers, args.scheduler)
     for flag, value in (("--max-cases", args.max_cases), ("--max-steps", args.max_steps)):

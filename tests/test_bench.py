@@ -17,8 +17,8 @@ from conftest import WATCHDOG
 
 import redopt
 from redopt.bench import load, load_run, load_suite, run_suite, write_report
-from redopt.bench.case import ROW_COLUMNS, TIMING_COLUMNS
-from redopt.bench.suite import suite_from_dict
+from redopt.bench.columns import ROW_COLUMNS, TIMING_COLUMNS
+from redopt.bench.suite_file import suite_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "benchmarks" / "smoke.toml"

@@ -356,7 +356,7 @@ def test_every_command_and_option_is_in_cli_md():
 
 
 def test_a_suite_file_suggests_the_parameter_it_misspells(tmp_path):
-    from redopt.bench.suite import load_suite
+    from redopt.bench.suite_file import load_suite
 
     suite = tmp_path / "typo.toml"
     lines = ['name = "typo"', 'scenarios = ["straight"]', "seeds = [0]", "[[resolvers]]", 'name = "gradient"']

@@ -17,7 +17,7 @@ import pandas as pd
 import pytest
 
 from redopt.bench import run_suite
-from redopt.bench.case import TIMING_COLUMNS
+from redopt.bench.columns import TIMING_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "benchmarks" / "smoke.toml"

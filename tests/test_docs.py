@@ -149,14 +149,14 @@ def test_metrics_page_reads_every_column_and_score():
 
 
 def test_the_reports_columns_read_documented_metrics_in_their_units():
-    """Each column of the report's main table (redopt.bench.report.COLUMNS) reads a column that
+    """Each column of the report's main table (redopt.bench.tables.SUMMARY_COLUMNS) reads a column that
     docs/metrics.md documents, scales it from the page's unit to the header's, and has a definition."""
-    from redopt.bench.report import COLUMN_DEFINITIONS, COLUMNS
+    from redopt.bench.tables import COLUMN_DEFINITIONS, SUMMARY_COLUMNS
 
     prefix = {"u": 1e6, "m": 1e3}
     rows = _metric_rows()
-    assert len({c.header for c in COLUMNS}) == len(COLUMNS)
-    for c in COLUMNS:
+    assert len({c.header for c in SUMMARY_COLUMNS}) == len(SUMMARY_COLUMNS)
+    for c in SUMMARY_COLUMNS:
         assert c.metric in rows, f"{c.header}: docs/metrics.md has no entry for {c.metric}"
         assert c.definition in COLUMN_DEFINITIONS, c.header
         assert c.aggregate in ("mean_std", "mean", "min", "median"), c.header

@@ -11,7 +11,7 @@ import pytest
 import redopt
 from redopt import errors, limits
 from redopt.bench.executors import check_executor
-from redopt.bench.suite import suite_from_dict
+from redopt.bench.suite_file import suite_from_dict
 from redopt.cli import main
 from redopt.config import Table
 from redopt.plant import ServoLag, make_plant

@@ -22,11 +22,16 @@ import pytest
 
 import redopt
 from redopt import limits
-from redopt.bench import executors, load, load_suite, plan_suite, run_suite, suite_from_dict, write_report
+from redopt.bench import load, load_suite, plan_suite, run_suite, suite_from_dict, write_report
 from redopt.bench import results as results_module
-from redopt.bench.case import failed_row
-from redopt.bench.results import CSV_FILE, JOURNAL_FILE, PARTS_DIR, RESULTS_FILE, ResultsStore, _plain, _typed
+from redopt.bench import store as store_module
+from redopt.bench.case import id64
+from redopt.bench.executors import inline
+from redopt.bench.results import CSV_FILE, JOURNAL_FILE, PARTS_DIR, RESULTS_FILE, typed
 from redopt.bench.runner import select
+from redopt.bench.store import ResultsStore, plain_value
+from redopt.bench.worker import failed_row
+from redopt.run import Run
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "benchmarks" / "smoke.toml"
@@ -36,7 +41,7 @@ SCENE = str(ROOT / "benchmarks" / "smoke_scene.toml")
 def _rows(n: int) -> list[dict]:
     """n rows with every column (failed rows of the smoke suite's first case, ids made distinct),
     with values of every kind: text, counts, floats, NaN."""
-    case = load_suite(SMOKE).cases()[0].to_dict()
+    case = load_suite(SMOKE).cases()[0]
     rows = []
     for i in range(n):
         row = failed_row(case, f"reason {i}", 0.001 * i)
@@ -79,8 +84,8 @@ def test_a_finished_case_appends_its_row_and_rewrites_nothing(tmp_path):
 @pytest.mark.parametrize("batch", [None, 4])
 def test_compaction_gives_the_table_the_whole_table_writing_gave(tmp_path, monkeypatch, batch):
     if batch:  # read and written a few rows at a time: batches across the table, the parts and the journal
-        monkeypatch.setattr(results_module, "_CHUNK", batch)
-        monkeypatch.setattr(results_module, "_JOURNAL_CHUNK", batch)
+        monkeypatch.setattr(results_module, "CHUNK", batch)
+        monkeypatch.setattr(results_module, "JOURNAL_CHUNK", batch)
     rows = _rows(23)
     retried = dict(rows[5], status="ok", reason="", tracking_rms_m=0.5)  # a case run again: its newest row counts
     store = ResultsStore(tmp_path / "new", part_rows=5)
@@ -93,7 +98,7 @@ def test_compaction_gives_the_table_the_whole_table_writing_gave(tmp_path, monke
     by_id[retried["case_id"]] = retried
     old = tmp_path / "old"
     old.mkdir()
-    whole = _typed(pd.DataFrame(list(by_id.values())))
+    whole = typed(pd.DataFrame(list(by_id.values())))
     whole.to_parquet(old / RESULTS_FILE, index=False)
     whole.to_csv(old / CSV_FILE, index=False)
     assert (tmp_path / "new" / CSV_FILE).read_bytes() == (old / CSV_FILE).read_bytes()
@@ -125,24 +130,25 @@ def test_a_row_in_a_part_and_in_the_journal_counts_once(tmp_path):
     rows = _rows(3)
     for row in rows:
         store.add(row, None)
-    (tmp_path / JOURNAL_FILE).write_text("".join(json.dumps(r, default=_plain) + "\n" for r in rows))
+    (tmp_path / JOURNAL_FILE).write_text("".join(json.dumps(r, default=plain_value) + "\n" for r in rows))
     assert _parts(tmp_path) == ["part-000000.parquet"]
     assert list(load(tmp_path)["case_id"]) == [r["case_id"] for r in rows]
 
 
 _KILLED = """
 import os, sys
-from redopt.bench import executors, results, run_suite
-results.PART_ROWS = 2
-real, done = executors.run_case, [0]
+from redopt.bench import run_suite, store
+from redopt.bench.executors import inline
+store.PART_ROWS = 2
+real, done = inline.run_case, [0]
 
-def dies_at_the_sixth(case):
+def dies_at_the_sixth(job):
     done[0] += 1
     if done[0] == 6:
         os._exit(9)  # killed: no finally, no compaction
-    return real(case)
+    return real(job)
 
-executors.run_case = dies_at_the_sixth
+inline.run_case = dies_at_the_sixth
 run_suite(sys.argv[1], sys.argv[2], executor="inline", progress=False)
 """
 
@@ -184,19 +190,19 @@ def test_force_deletes_the_parts_of_a_killed_run(tmp_path):
 
 def test_a_sweep_in_parts_gives_the_table_and_report_of_one_in_one_part(tmp_path, monkeypatch):
     whole = run_suite(SMOKE, tmp_path / "whole", executor="inline", progress=False)
-    monkeypatch.setattr(results_module, "PART_ROWS", 2)
+    monkeypatch.setattr(store_module, "PART_ROWS", 2)
     parts = run_suite(SMOKE, tmp_path / "parts", executor="inline", progress=False)
     columns = [c for c in whole.columns if c not in redopt.bench.TIMING_COLUMNS and not c.startswith("step_")]
     columns = [c for c in columns if c not in ("cpu_share", "deadline_misses", "worker")]
     pd.testing.assert_frame_equal(whole[columns], parts[columns], check_exact=True)
     loaded: list[str] = []
-    real = results_module.Run.load
+    real = Run.load
 
     def counted(directory, **kwargs):
         loaded.append(Path(directory).name)
         return real(directory, **kwargs)
 
-    monkeypatch.setattr(results_module.Run, "load", counted)
+    monkeypatch.setattr(Run, "load", counted)
     text = write_report(tmp_path / "parts").read_text()
     assert sorted(loaded) == sorted(set(loaded)) and len(loaded) == 6  # every log read once
     assert "## smoke" in text and "| pinv | ideal | 2/2 |" in text
@@ -300,18 +306,18 @@ def test_the_plan_of_a_large_sweep_holds_bytes_a_case_not_its_cases():
     assert expanding < 50_000, expanding  # a list of the 200,000 Case objects: about 50 MB
     assert len(chosen.ids) == 2000 and np.unique(chosen.ids).size == 2000
     assert planning < 2000 * 40, planning  # the 2,000 Case objects alone: about 430 kB
-    assert chosen.ids[17] == results_module.id64(small[17].case_id)
+    assert chosen.ids[17] == id64(small[17].case_id)
 
 
 def test_resume_skips_done_and_failed_cases_and_retry_failed_reruns_these(tmp_path, monkeypatch):
     ran: list[int] = []
 
-    def instant(case):  # the harness's decisions only: a case "runs" in no time
-        ran.append(case["seed"])
-        return dict(failed_row(case, "", 0.0), status="ok", reason=None), None
+    def instant(job):  # the harness's decisions only: a case "runs" in no time
+        ran.append(job.case.seed)
+        return dict(failed_row(job, "", 0.0), status="ok", reason=None), None
 
-    monkeypatch.setattr(executors, "run_case", instant)
-    monkeypatch.setattr(executors, "warm_case", lambda case: 0.0)
+    monkeypatch.setattr(inline, "run_case", instant)
+    monkeypatch.setattr(inline, "warm_case", lambda case: 0.0)
     out, only, suite = tmp_path / "out", "smoke/pinv/*", load_suite(SMOKE)
     first = run_suite(suite, out, executor="inline", only=only, progress=False)
     table = load(out)
@@ -339,7 +345,7 @@ def test_the_compaction_holds_a_batch_of_rows_not_the_table(tmp_path, monkeypatc
     for row in rows:
         store.add(row, None)
     store._stop()
-    monkeypatch.setattr(results_module, "_CHUNK", 250)
+    monkeypatch.setattr(results_module, "CHUNK", 250)
     tracemalloc.start()
     try:
         store.close()  # the compaction: the parts read and the table written, 250 rows at a time

@@ -219,7 +219,7 @@ def test_out_that_cannot_be_a_directory(tmp_path, capsys, where):
 
 
 def test_seed_range_and_huge_grids_are_load_errors(tmp_path):
-    from redopt.bench.suite import suite_from_dict
+    from redopt.bench.suite_file import suite_from_dict
 
     base = {"name": "t", "scenarios": [SCENE], "resolvers": [{"name": "pinv"}]}
     with pytest.raises(redopt.ConfigError, match=r"seeds must be whole numbers from 0 to 2\^63 - 1"):
@@ -242,7 +242,7 @@ def test_seed_range_and_huge_grids_are_load_errors(tmp_path):
 
 
 def test_constructor_refusals_are_load_errors(faulty_plugin):
-    from redopt.bench.suite import suite_from_dict
+    from redopt.bench.suite_file import suite_from_dict
 
     base = {"name": "t", "scenarios": [SCENE]}
     with pytest.raises(redopt.ConfigError, match=r"resolvers\[0\]: faulty with \{'mode': 'init'\}: injected failure"):
@@ -341,7 +341,7 @@ def test_a_journal_with_garbage_lines_is_still_read(tmp_path, capsys):
 
 
 def test_duplicates_in_disguise_and_solver_refusals_are_load_errors(tmp_path):
-    from redopt.bench.suite import suite_from_dict
+    from redopt.bench.suite_file import suite_from_dict
 
     base = {"name": "t", "scenarios": [SCENE], "seeds": [0], "resolvers": [{"name": "pinv"}]}
     with pytest.raises(redopt.ConfigError, match=r"plants\[1\]: the plant .* is already plants\[0\]"):

@@ -13,7 +13,7 @@ import redopt
 from redopt import registry
 from redopt.bench import run_suite
 from redopt.bench.report import write_report
-from redopt.bench.suite import suite_from_dict
+from redopt.bench.suite_file import suite_from_dict
 from redopt.loop import LoopRule
 from redopt.replay import check_reproduced, replay
 from redopt.resolver import Command, Resolver

@@ -20,7 +20,7 @@ import pytest
 
 import redopt
 from redopt import registry
-from redopt.bench.suite import suite_from_dict
+from redopt.bench.suite_file import suite_from_dict
 from redopt.compiled import notes_to
 from redopt.errors import ConfigError
 from redopt.metrics import metrics

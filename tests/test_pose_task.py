@@ -449,7 +449,7 @@ def test_the_report_shows_the_orientation_only_for_pose_tasks():
     from pathlib import Path
 
     from redopt.bench import load
-    from redopt.bench.report import summary_table
+    from redopt.bench.tables import summary_table
 
     df = load(Path(__file__).parent / "data" / "legacy_results")
     assert "orient RMS [mrad]" not in summary_table(df).columns  # empty (before the columns existed)

@@ -4,6 +4,7 @@ and files written before that change still load (tests/data/legacy_results)."""
 from __future__ import annotations
 
 import json
+import pickle
 import shutil
 from pathlib import Path
 
@@ -13,9 +14,9 @@ import pytest
 
 import redopt
 from redopt.bench import COLUMNS, ROW_COLUMNS, TIMING_COLUMNS, load, load_run, load_suite, run_suite
-from redopt.bench.case import failed_row
+from redopt.bench.case import Case, Job
 from redopt.bench.columns import PANDAS_DTYPES
-from redopt.bench.suite import Case
+from redopt.bench.worker import failed_row
 from redopt.metrics import METRIC_NAMES, METRICS
 from redopt.resolver import Command, Resolver
 from redopt.run import STEP_ARRAY_NAMES, STEP_ARRAYS, Run
@@ -80,8 +81,17 @@ def test_case_id_of_a_fixed_case_is_pinned():
 def test_case_goes_to_plain_data_and_back():
     case = _case(scenario_text="name = 'x'", seeds_represented=3, max_steps=100)
     data = case.to_dict()
-    assert json.loads(json.dumps(data)) == data  # plain data, what a worker receives
-    assert Case.from_dict({**data, "timing": "isolated", "workers": 2}) == case  # executor entries left out
+    assert json.loads(json.dumps(data)) == data  # plain data, for records and JSON
+    assert Case.from_dict({**data, "timing": "isolated"}) == case  # entries that are not fields left out
+
+
+def test_a_job_travels_to_a_worker_as_itself_and_its_timing_reaches_the_row():
+    case = load_suite(SMOKE).cases()[0]
+    job = Job(case, "shared", 3)
+    assert pickle.loads(pickle.dumps(job)) == job  # what a worker process or a Dask worker receives
+    row = failed_row(job, "no run", 0.5)
+    assert (row["timing"], row["workers"], row["case_id"]) == ("shared", 3, case.case_id)
+    assert failed_row(case, "no run")["timing"] == "inline"  # a bare case is timed in this process
 
 
 # -- the run log -----------------------------------------------------------------------------------
@@ -186,7 +196,7 @@ def test_columns_are_declared_once_and_documented():
 
 def test_a_failed_row_has_every_column_and_no_steps():
     case = load_suite(SMOKE).cases()[0]
-    row = failed_row(case.to_dict(), "worker died", 1.5)
+    row = failed_row(case, "worker died", 1.5)
     assert list(row) == list(ROW_COLUMNS)
     assert row["status"] == "failed" and row["reason"] == "worker died" and row["wall_time_s"] == 1.5
     for metric in METRICS:

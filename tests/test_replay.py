@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 
 from redopt import registry
-from redopt.bench.case import run_case
-from redopt.bench.suite import load_suite
+from redopt.bench.suite_file import load_suite
+from redopt.bench.worker import run_case
 from redopt.replay import changed_files, rebuild_scenario
 from redopt.run import Run
 from redopt.scenario import load_scenario
@@ -67,6 +67,6 @@ def test_a_case_planned_on_other_robot_files_is_a_failed_row_that_says_so(arm, t
     suite_file.write_text(f'scenarios = ["{arm / "scene.toml"}"]\n[[resolvers]]\nname = "pinv"\n')
     (case,) = load_suite(suite_file).cases()
     _edit(arm / "meshes" / "prism_blue.obj")
-    row, run = run_case(case.to_dict())
+    row, run = run_case(case)
     assert run is None and row["status"] == "failed"
     assert "not those the suite was planned with" in row["reason"] and "prism_blue.obj" in row["reason"]

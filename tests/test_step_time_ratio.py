@@ -12,8 +12,8 @@ import pytest
 
 import redopt
 from redopt.bench import load, run_suite, summary_table
-from redopt.bench.report import step_time_ratio
-from redopt.bench.suite import suite_from_dict
+from redopt.bench.tables import step_time_ratio
+from redopt.bench.suite_file import suite_from_dict
 from redopt.cli import main
 
 # one pytest-xdist worker runs this module: the module's `results` suite runs once

@@ -16,18 +16,24 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from .case import run_case
+    from .case import Case, Job
     from .columns import COLUMNS, ROW_COLUMNS, TIMING_COLUMNS, Column
     from .comparison import compare
     from .executors import EXECUTORS
     from .plan import plan_suite
-    from .report import summary_table, write_report
-    from .results import load, load_run
+    from .report import write_report
+    from .tables import summary_table
+    from .results import load
+    from .run_folders import load_run
     from .runner import run_suite
-    from .suite import Case, ResolverSpec, Suite, load_suite, suite_from_dict
+    from .suite import ResolverSpec, Suite
+    from .suite_file import load_suite, suite_from_dict
+    from .worker import run_case
 
 _WHERE = {
-    "run_case": "case",
+    "Case": "case",
+    "Job": "case",
+    "run_case": "worker",
     "COLUMNS": "columns",
     "ROW_COLUMNS": "columns",
     "TIMING_COLUMNS": "columns",
@@ -35,16 +41,15 @@ _WHERE = {
     "compare": "comparison",
     "EXECUTORS": "executors",
     "plan_suite": "plan",
-    "summary_table": "report",
+    "summary_table": "tables",
     "write_report": "report",
     "load": "results",
-    "load_run": "results",
+    "load_run": "run_folders",
     "run_suite": "runner",
-    "Case": "suite",
     "ResolverSpec": "suite",
     "Suite": "suite",
-    "load_suite": "suite",
-    "suite_from_dict": "suite",
+    "load_suite": "suite_file",
+    "suite_from_dict": "suite_file",
 }
 """Each name the package offers and its module, imported on first use: reading a suite (and
 refusing a bad one) does not wait for pandas and scipy.stats, which the results and reports need."""
@@ -54,6 +59,7 @@ __all__ = [
     "Case",
     "Column",
     "EXECUTORS",
+    "Job",
     "ROW_COLUMNS",
     "TIMING_COLUMNS",
     "ResolverSpec",

@@ -1,187 +1,165 @@
-"""Running one case: the function every executor calls (in this process, a worker process or a
-Dask worker). It never raises: any failure becomes a ``failed`` row with its reason.
-
-A case carries the scenario's text, so a worker on another machine, in another directory, needs
-nothing of the client's file system. Every case builds its scenario afresh from that text (a
-resolver cannot leave anything behind for the next case). Before it runs, the worker checks that
-it has the resolver, the same redopt version and the same resolver code as the client; a
-difference is a failed row that says which.
-"""
+"""The records a suite is made of and an executor hands out: a :class:`Case` (one simulation,
+everything that determines its numbers, and its stable id) and a :class:`Job` (a case and how its
+step times are taken). Both are frozen and travel to worker processes and Dask workers as
+themselves (pickled), never flattened to a dict."""
 
 from __future__ import annotations
 
+import hashlib
 import json
-import os
-import socket
-import time
-import traceback
-from pathlib import Path
+import re
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field, fields
 from typing import Any
 
-import numpy as np
+from ..errors import ConfigError, did_you_mean
+from ..loop import LoopRule
 
-from .. import limits, registry
-from ..compiled import compile_seconds
-from ..errors import ConfigError
-from ..fingerprint import code_fingerprint
-from ..interrupt import is_real
-from ..loop import latency_label
-from ..metrics import METRICS, metrics
-from ..perturb import Perturbation
-from ..plant import make_plant
-from ..run import Run
-from ..scenario import Scenario, load_instance
-from ..simulate import simulate
-from .columns import ROW_COLUMNS, TIMING_COLUMNS
-from .provenance import load_average
-from .suite import Case
+__all__ = ["Case", "Job", "case_id", "label", "match_label", "CASE_ID", "id64"]
 
-__all__ = ["run_case", "warm_case", "failed_row", "ROW_COLUMNS", "TIMING_COLUMNS", "case_scenario"]
-
-CaseData = dict[str, Any]
-"""A ``Case.to_dict()``, plus the executor's ``timing`` and ``workers`` (how the time is taken)."""
+CASE_ID = re.compile(r"[0-9a-f]{16}")
+"""What a case id is: 16 hexadecimal digits (:func:`case_id`)."""
 
 
-def case_scenario(case: Case | CaseData) -> Scenario:
-    """The case's scenario instance (its seed's perturbation), built afresh from the text.
-    ConfigError when the robot's files this worker reads (a URDF, its meshes) are not those the
-    suite was planned with (the case's ``scenario_hash``)."""
-    c = case if isinstance(case, Case) else Case.from_dict(case)
-    with limits.raised(max_steps=int(c.max_steps or limits.current().max_steps)):
-        scenario, _ = load_instance(
-            c.scenario_text, c.scenario_source or c.scenario, int(c.seed), Perturbation(**c.perturb)
+@dataclass(frozen=True)
+class Case:
+    """One simulation of a suite: everything that determines its numbers, and its stable id.
+
+    A case carries what a worker needs and nothing of the client's file system: the scenario's
+    text (not its path), the resolver's name and effective parameters, and the fingerprints the
+    worker checks against its own installation (see ``redopt.bench.case``)."""
+
+    scenario: str
+    scenario_hash: str
+    resolver: str
+    params: dict[str, Any]
+    """The parameters the suite sets (they make the label)."""
+    effective: dict[str, Any]
+    """Every constructor parameter as the resolver holds it (defaults included)."""
+    fingerprint: str
+    """The resolver's code fingerprint (``redopt.fingerprint``)."""
+    version: str
+    """redopt's version on the client."""
+    seed: int
+    plant: dict[str, Any]
+    time_limit: float
+    perturb: dict[str, float] = field(default_factory=dict)
+    scenario_text: str = ""
+    scenario_source: str = ""
+    """The scenario's file on the client, for the record only."""
+    seeds_represented: int = 1
+    """How many of the suite's seeds this case stands for (a deterministic resolver on an
+    unperturbed scene runs once for all)."""
+    max_steps: int = 0
+    family: str = ""
+    """The scenario's family (``Scenario.family``), for the record only."""
+    loop: dict[str, Any] = field(default_factory=dict)
+    """The control loop's timing rule (``redopt.loop.LoopRule.as_dict``): the scenario's own, with
+    the suite's ``sampling``, ``latency`` and ``late`` over it; empty: the scenario's own."""
+
+    def _loop_identity(self) -> dict[str, Any]:
+        """The rule as part of the id when it is not today's loop (the ids of such cases stay)."""
+        return {} if not self.loop or LoopRule(**self.loop).default else {"loop": self.loop}
+
+    @property
+    def case_id(self) -> str:
+        return case_id(self.identity())
+
+    @property
+    def case_key(self) -> str:
+        """The id of what the suite asks for (scenario, label, seed, plant), independent of the
+        code and defaults behind it: rows of one key and another id are stale."""
+        return case_id(
+            {
+                "scenario": self.scenario,
+                "resolver": self.resolver,
+                "params": self.params,
+                "seed": self.seed,
+                "plant": self.plant,
+                **self._loop_identity(),
+            }
         )
-    if scenario.robot.files and c.scenario_hash and scenario.content_hash != c.scenario_hash:
-        raise ConfigError(
-            f"the robot's files here ({', '.join(Path(f).name for f in scenario.robot.files)}) are not those the "
-            f"suite was planned with (scene hash {scenario.content_hash} here, {c.scenario_hash} in the case)"
-        )
-    return scenario
+
+    def identity(self) -> dict[str, Any]:
+        """The configuration the id hashes (the time limit is not part of it)."""
+        return {
+            "scenario": self.scenario,
+            "scenario_hash": self.scenario_hash,
+            "perturb": self.perturb,
+            "resolver": self.resolver,
+            "params": self.effective,
+            "fingerprint": self.fingerprint,
+            "redopt": self.version,
+            "seed": self.seed,
+            "plant": self.plant,
+            **self._loop_identity(),
+        }
+
+    @property
+    def label(self) -> str:
+        """Resolver name plus the parameters set in the suite, e.g. ``gradient(gain=50)``."""
+        return label(self.resolver, self.params)
+
+    @property
+    def plant_label(self) -> str:
+        extra = ",".join(f"{k}={v}" for k, v in sorted(self.plant.items()) if k != "type")
+        return f"{self.plant['type']}({extra})" if extra else str(self.plant["type"])
+
+    def to_dict(self) -> dict[str, Any]:
+        """The case as plain data, one entry per field (for records and JSON; executors hand their
+        workers the :class:`Job` itself)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Case:
+        """The case of a :meth:`to_dict` (entries that are not fields are left out)."""
+        return cls(**{f.name: data[f.name] for f in fields(cls) if f.name in data})
 
 
-def _base_row(case: CaseData) -> dict[str, Any]:
-    c = Case.from_dict(case)
-    return {
-        "case_id": c.case_id,
-        "case_key": c.case_key,
-        "scenario": c.scenario,
-        "resolver": c.resolver,
-        "label": c.label,
-        "params": json.dumps(c.params, sort_keys=True),
-        "seed": c.seed,
-        "plant": c.plant_label,
-        "seeds_represented": c.seeds_represented,
-        "effective_params": json.dumps(c.effective, sort_keys=True),
-        "fingerprint": c.fingerprint,
-        "redopt_version": c.version,
-        "scenario_hash": c.scenario_hash,
-        "perturb": json.dumps(c.perturb, sort_keys=True),
-        "family": c.family,
-        "sampling": c.loop.get("sampling", ""),
-        "latency": latency_label(c.loop["latency"]) if "latency" in c.loop else "",
-        "late": c.loop.get("late", ""),
-        "timing": case.get("timing", "inline"),
-        "workers": case.get("workers", 1),
-        "cpu_count": os.cpu_count(),
-        "worker": f"{socket.gethostname()}:{os.getpid()}",
-        "core": _core(),
-    }
+def _short(v: Any) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
 
 
-def _core() -> int:
-    """The core this process is pinned to, or -1 when it may run on several."""
-    try:
-        cores = os.sched_getaffinity(0)
-    except (AttributeError, OSError):
-        return -1
-    return next(iter(cores)) if len(cores) == 1 else -1
+def label(resolver: str, params: Mapping[str, Any]) -> str:
+    """A resolver setting's label: the name plus the parameters a suite sets, e.g. ``gradient(gain=50)``."""
+    if not params:
+        return resolver
+    return f"{resolver}({', '.join(f'{k}={_short(v)}' for k, v in sorted(params.items()))})"
 
 
-def failed_row(case: CaseData, reason: str, wall_time: float = float("nan")) -> dict[str, Any]:
-    """The row of a case that produced no run (e.g. its worker died): every metric at its value
-    for no steps (0 for counts, NaN for measures)."""
-    row: dict[str, Any] = {k: float("nan") for k in ROW_COLUMNS}
-    row.update(_base_row(case))
-    row.update({m.name: m.empty for m in METRICS if m.kind != "str" or m.no_run is not None})
-    row.update(status="failed", reason=reason, wall_time_s=wall_time, compile_s=0.0)
-    return row
+def match_label(name: str, labels: Iterable[str], where: str) -> str:
+    """The label ``name`` means among ``labels``: itself, or the only label of resolver ``name``;
+    ConfigError (starting with ``where``) listing the labels otherwise."""
+    labels = sorted(set(labels))
+    if name in labels:
+        return name
+    of_resolver = [x for x in labels if x.split("(", 1)[0] == name]
+    if len(of_resolver) == 1:
+        return of_resolver[0]
+    what = f"resolver {name!r} has {len(of_resolver)} settings, name one" if of_resolver else f"no resolver {name!r}"
+    raise ConfigError(f"{where}: {what}; the labels: {', '.join(labels)}" + did_you_mean(name, labels))
 
 
-def _worker_mismatch(c: Case) -> str | None:
-    """Why this worker cannot run case ``c`` faithfully, or None."""
-    from .. import __version__
-
-    host = socket.gethostname()
-    if c.version != __version__:
-        return f"worker {host} has redopt {__version__}, the client {c.version}: install the same version"
-    try:
-        cls = registry.get(c.resolver)
-    except Exception as e:
-        return f"worker {host} cannot load resolver {c.resolver!r}: {e}"
-    mine = code_fingerprint(cls)
-    if mine != c.fingerprint:
-        return (
-            f"worker {host} has other code for resolver {c.resolver!r} "
-            f"(fingerprint {mine}, the client's {c.fingerprint}): install the same version"
-        )
-    return None
+def case_id(identity: dict[str, Any]) -> str:
+    """First 16 hex digits of the SHA-256 of the canonical JSON of a case's identity."""
+    text = json.dumps(identity, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def run_case(case: CaseData) -> tuple[dict[str, Any], Run | None]:
-    """Simulate one case (a ``Case.to_dict()``); return its results row and its run log."""
-    t0 = time.perf_counter()
-    load_start = load_average()
-    try:
-        c = Case.from_dict(case)
-        mismatch = _worker_mismatch(c)
-        if mismatch:
-            return failed_row(case, mismatch, time.perf_counter() - t0), None
-        scenario = case_scenario(c)
-        plant_spec = dict(c.plant)
-        plant = make_plant(plant_spec.pop("type"), "plant", **plant_spec)
-        resolver = registry.make(c.resolver, **c.params)
-        compiled0, started = compile_seconds(), time.time()
-        run = simulate(scenario, resolver, seed=c.seed, plant=plant, time_limit=c.time_limit, **c.loop)
-        run.perturb = dict(c.perturb)  # the instance's draw, for whoever rebuilds the scene
-        ended = time.time()
-    except BaseException as e:  # configuration errors at case time (e.g. a plug-in vanished)
-        if is_real(e):
-            raise
-        tb = traceback.format_exception_only(type(e), e)[-1].strip()
-        return failed_row(case, f"setup failed: {tb}", time.perf_counter() - t0), None
-    scores = metrics(run)
-    row: dict[str, Any] = {k: float("nan") for k in ROW_COLUMNS}
-    row.update(_base_row(case))
-    row.update({k: v for k, v in scores.items() if k in ROW_COLUMNS})
-    row.update(
-        wall_time_s=time.perf_counter() - t0,
-        load_start=load_start,
-        load_end=load_average(),
-        started_at=started,
-        ended_at=ended,
-        compile_s=compile_seconds() - compiled0,
-        geometry=run.geometry,
-        sampling=run.sampling,
-        latency=latency_label(run.latency),
-        late=run.late,
-    )
-    for k, v in row.items():
-        if isinstance(v, np.generic):
-            row[k] = v.item()
-    return row, run
+@dataclass(frozen=True)
+class Job:
+    """A case as an executor gives it to a worker: the case, and how its step times are taken
+    (``timing``: ``isolated``, ``shared``, ``inline`` or ``dask``; ``workers``: how many ran beside
+    it), both recorded in its row."""
+
+    case: Case
+    timing: str = "inline"
+    workers: int = 1
 
 
-def warm_case(case: CaseData) -> float:
-    """Build what ``case`` needs (its resolver's reset and first step compile and cache their
-    kernels), untimed; return the seconds spent compiling. Failures are left to the timed run."""
-    compiled0 = compile_seconds()
-    try:
-        c = Case.from_dict(case)
-        if _worker_mismatch(c) is None:
-            scenario = case_scenario(c)
-            resolver = registry.make(c.resolver, **c.params)
-            simulate(scenario, resolver, seed=c.seed, time_limit=c.time_limit, max_periods=1)
-    except BaseException as e:
-        if is_real(e):
-            raise
-    return compile_seconds() - compiled0
+def id64(case_id: str) -> int:
+    """A case id as a 64-bit number: the id's 16 hex digits themselves (so no two ids share one),
+    or, for a string that is not such an id, the first 8 bytes of its BLAKE2b hash."""
+    if CASE_ID.fullmatch(case_id):
+        return int(case_id, 16)
+    return int.from_bytes(hashlib.blake2b(case_id.encode(), digest_size=8).digest(), "big")

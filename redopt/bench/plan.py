@@ -9,10 +9,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .case import Case
 from .outdir import check_out_dir, described
 from .results import has_results
-from .runner import _check_same_suite, ledger, select
-from .suite import Case, Suite, load_suite
+from .runner import check_same_suite, ledger, select
+from .suite import Suite
+from .suite_file import load_suite
 
 __all__ = ["plan_suite", "SuitePlan", "PlannedCase"]
 
@@ -70,7 +72,7 @@ def plan_suite(
     chosen = select(cases, only)
     doomed = check_out_dir(out, resume, force)
     if resume and has_results(out):
-        _check_same_suite(out, s)
+        check_same_suite(out, s)
         held = ledger(out, cases, chosen)
         failed = np.isin(chosen.ids, held.failed)
         done = np.isin(chosen.ids, held.done)

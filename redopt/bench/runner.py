@@ -28,23 +28,18 @@ from .. import registry
 from ..compiled import note_sink, notes_to
 from ..errors import ConfigError, ResultsLostError
 from ..files import atomic_path, inside, remove, write_text
-from .executors import (
-    Picked,
-    check_executor,
-    default_workers,
-    execute,
-    probe_scheduler,
-    timing_mode,
-    usable_cores,
-    warm_positions,
-)
+from .case import Job, id64
+from .executors import Executor, Picked, run_on, usable_cores, warm_positions
+from .executors import executor as make_executor
 from .lock import locked
 from .outdir import check_out_dir, start_over
 from .progress import Ticker
 from .progress import bar as progress_bar
 from .provenance import load_average, provenance, read_segments
-from .results import ResultsStore, has_results, id64, ids64, scan
-from .suite import Case, Suite, SuiteCases, load_suite, matches
+from .results import has_results, ids64, scan
+from .store import ResultsStore
+from .suite import Suite, SuiteCases, matches
+from .suite_file import load_suite
 
 __all__ = ["run_suite", "check_out"]
 
@@ -86,26 +81,25 @@ def run_suite(
     and the closing line on stderr.
     """
     s = suite if isinstance(suite, Suite) else load_suite(suite)
-    check_executor(executor, workers, scheduler)
+    ex = make_executor(executor, workers, scheduler)
     out = Path(out)
     talk = progress if messages is None else messages
     cases = s.expand()
     chosen = select(cases, only)
     doomed = check_out_dir(out, resume, force)
     resumed = resume and has_results(out)
-    _check_runtime_resolvers(cases.resolvers(chosen.index), executor)
-    if executor == "dask" and scheduler:
-        probe_scheduler(scheduler)
+    _check_runtime_resolvers(cases.resolvers(chosen.index), ex)
+    ex.probe()
     check_out(out)
     with locked(out):
         if doomed:
             start_over(out, talk)  # checked again, under the lock
         if resumed:
-            _check_same_suite(out, s)
+            check_same_suite(out, s)
         # cases that run in other processes: saved by a thread of this one while the next case runs
-        store = ResultsStore(out, background=executor != "inline")
+        store = ResultsStore(out, background=not ex.in_process)
         with registry.using(*s.classes):  # the suite's own resolver classes (suite_from_dict(resolvers=...))
-            return _run_locked(s, out, store, cases, chosen, executor, workers, scheduler, retry_failed, progress, talk)
+            return _run_locked(s, out, store, cases, chosen, ex, retry_failed, progress, talk)
 
 
 def _run_locked(
@@ -114,9 +108,7 @@ def _run_locked(
     store: ResultsStore,
     cases: SuiteCases,
     chosen: Chosen,
-    executor: str,
-    workers: int | None,
-    scheduler: str | None,
+    ex: Executor,
     retry_failed: bool,
     progress: bool,
     talk: bool,
@@ -131,14 +123,13 @@ def _run_locked(
     del held
     todo = chosen.index[~np.isin(chosen.ids, done)]  # positions in the suite's cases
     del done
-    n = 1 if executor in ("serial", "inline") else (workers or default_workers())
     segment = provenance(s.source, s.source_hash) | {
         "suite_name": s.name,
         "reference": s.reference,
-        "executor": executor,
-        "workers": n,
-        "scheduler": scheduler,
-        "timing": timing_mode(executor, n),
+        "executor": ex.name,
+        "workers": ex.workers,
+        "scheduler": ex.scheduler,
+        "timing": ex.timing,
         "usable_cores": len(usable_cores()),
         "load_start": load_average(),
         "cases": len(todo),
@@ -152,11 +143,11 @@ def _run_locked(
             shutil.copyfile(s.source, tmp)
     if talk and stale.size:
         print(f"rerunning {stale.size} case(s) whose {why} changed", file=sys.stderr)
-    dicts = Picked(cases, todo, Case.to_dict)  # made as they are read: the plan is not held
-    warm = warm_positions(dicts)
+    planned = Picked(cases, todo)  # made as they are read: the plan is not held
+    warm = warm_positions(planned)
     warm_bar = (
         progress_bar(len(warm), 0, f"{s.name}: warm-up (building and compiling)", estimate=False)
-        if progress and dicts
+        if progress and planned
         else None
     )
     ticker = Ticker(warm_bar, note_sink()) if warm_bar is not None else None
@@ -170,7 +161,7 @@ def _run_locked(
             warm_bar.update(1)
             ticker.done()
 
-    def on_result(case: dict[str, Any], row: dict[str, Any], run: Any) -> None:
+    def on_result(job: Job, row: dict[str, Any], run: Any) -> None:
         nonlocal bar
         _check_still_there(out, home)
         if warm_bar is not None and ticker is not None and bar is None:
@@ -187,7 +178,8 @@ def _run_locked(
 
     try:
         with notes_to(ticker.sink) if ticker is not None else contextlib.nullcontext():
-            execute(dicts, on_result, executor, workers, scheduler, inside(".dask-scratch", out), on_warm, warm=warm)
+            ex.scratch = inside(".dask-scratch", out)  # where a local Dask cluster may write
+            run_on(ex, planned, on_result, on_warm, warm)
     finally:
         if ticker is not None:
             ticker.stop()
@@ -239,7 +231,7 @@ def _write_provenance(out: Path, segments: list[dict[str, Any]]) -> None:
     write_text("provenance.json", json.dumps(segments, indent=2, default=str) + "\n", out)
 
 
-def _check_same_suite(out: Path, s: Suite) -> None:
+def check_same_suite(out: Path, s: Suite) -> None:
     names = {seg.get("suite_name") or Path(str(seg.get("suite", ""))).stem for seg in read_segments(out)}
     names.discard("")
     others = sorted(n for n in names if n != s.name)
@@ -250,8 +242,8 @@ def _check_same_suite(out: Path, s: Suite) -> None:
         )
 
 
-def _check_runtime_resolvers(resolvers: set[str], executor: str) -> None:
-    if executor == "inline":
+def _check_runtime_resolvers(resolvers: set[str], ex: Executor) -> None:
+    if ex.in_process:
         return
     from importlib import metadata
 
@@ -262,7 +254,7 @@ def _check_runtime_resolvers(resolvers: set[str], executor: str) -> None:
     if local:
         raise ConfigError(
             f"resolver(s) {', '.join(local)}: known to this process only (redopt.registry.register, or a suite's "
-            f"resolvers=[...]), so the {executor} executor's workers cannot build them: use executor='inline', "
+            f"resolvers=[...]), so the {ex.name} executor's workers cannot build them: use executor='inline', "
             "or install them as a plug-in (entry point group redopt.resolvers, docs/resolvers.md)"
         )
 

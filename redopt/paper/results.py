@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..bench.results import load, load_run
+from ..bench.results import load
+from ..bench.run_folders import load_run
 from ..errors import ConfigError, RedoptError
 from ..robot import Robot
 from ..run import Run

@@ -16,8 +16,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..bench.run_folders import run_folder_of
 from ..errors import ConfigError
-from ..files import inside
 from ..geometry.shapes.capsule import capsule_trimesh
 from ..run import Run
 
@@ -357,26 +357,8 @@ def load_runs(args: Sequence[str]) -> list[Run]:
         elif (path / "runs").is_dir():
             if i + 1 >= len(args):
                 raise ConfigError(f"{path}: a results directory: give a case id after it")
-            runs.append(Run.load(case_folder(path, args[i + 1]), root=path))
+            runs.append(Run.load(run_folder_of(path, args[i + 1]), root=path))
             i += 2
         else:
             raise ConfigError(f"{path}: neither a run directory (run.json, run.npz) nor a results directory (runs/)")
     return runs
-
-
-def case_folder(results: Path, case_id: str) -> Path:
-    """The run folder ``runs/...-<case_id>/`` (or ``runs/<case_id>/``) of a results directory whose case
-    id is ``case_id`` or starts with it (ConfigError if none or several do)."""
-    if not case_id.strip():
-        raise ConfigError(f"{results}: CASE_ID: expected a case id or a prefix of one, got {case_id!r}")
-    runs = inside("runs", results)  # a link planted there is refused, not followed
-    folders = {p.name.rsplit("-", 1)[-1]: p for p in sorted(runs.iterdir()) if p.is_dir() or p.is_symlink()}
-    if case_id in folders:
-        return folders[case_id]
-    found = [cid for cid in folders if cid.startswith(case_id)]
-    if len(found) == 1:
-        return folders[found[0]]
-    if not found:
-        raise ConfigError(f"{results}: no case id starts with {case_id!r} ({len(folders)} run folders in runs/)")
-    shown = ", ".join(sorted(found)[:5]) + (", ..." if len(found) > 5 else "")
-    raise ConfigError(f"{results}: {len(found)} case ids start with {case_id!r} ({shown}); give more of it")
