@@ -3,7 +3,7 @@ default) against the numpy code (``kernel=False``), interleaved round by round o
 configurations of every preset, position and pose tasks; and their largest difference.
 
 Run: ``python benchmarks/bench_amsi.py``. Goal: under 20 us, equal to the numpy value to
-1e-12 (a pose task: where no volume nearly vanishes; tests/test_speed_kernels.py).
+1e-12 (a pose task: where no volume nearly vanishes; tests/test_amsi_kernel.py).
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ the smallest singular value of J is at least ``eps`` (the numpy damping's ``DAMP
 damping is inactive and the kernel's value is the numpy value up to round-off. Where the bound
 exceeds 1, the numpy damping of the kernel's G decides: 0, the kernel's value stands; else (near
 a singularity, a NaN) the caller uses the numpy code. The values agree to round-off, not bit for
-bit (the order of the sums differs); tests/test_speed_kernels.py checks 1e-12 on random
+bit (the order of the sums differs); tests/test_amsi_kernel.py checks 1e-12 on random
 configurations of every preset.
 
 Kernels are built once per robot object and, within a process, shared by robots of the same

@@ -62,6 +62,7 @@ __all__ = [
     "notes_to",
     "notes_dropped",
     "note",
+    "digest",
 ]
 
 Array = NDArray[np.float64]
@@ -271,7 +272,8 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def _digest(path: Path) -> str:
+def digest(path: Path) -> str:
+    """The SHA-256 of a file, hex (what a cached library's ``.sha256`` record holds)."""
     h = hashlib.sha256()
     with open(path, "rb", opener=lambda p, flags: os.open(p, flags | getattr(os, "O_NONBLOCK", 0))) as f:
         for block in iter(lambda: f.read(1 << 20), b""):
@@ -296,7 +298,7 @@ def _damage(target: Path) -> str | None:
     except (FileNotFoundError, UnicodeDecodeError):
         return "no record of the hash it was built with"
     size = target.stat().st_size
-    if _digest(target) != recorded:
+    if digest(target) != recorded:
         return f"{size} bytes whose hash is not the one recorded at its build: truncated or replaced"
     return None
 
@@ -358,12 +360,12 @@ def _build(cc: str, flags: tuple[str, ...], source: str, stem: str, target: Path
             _CLOCK.seconds += time.perf_counter() - t0
         if proc.returncode != 0:
             raise OSError(f"{cc} failed: {proc.stderr.strip()[:200]}")
-        digest = _digest(built)
+        built_digest = digest(built)
         os.chmod(built, 0o700)
         os.replace(built, target)  # atomic: a process without the lock (no fcntl) may read it
         fd, record = tempfile.mkstemp(dir=cache, prefix=f".{target.name}.", suffix=".tmp")  # 0600, a new name
         with os.fdopen(fd, "w", encoding="ascii") as f:
-            f.write(digest + "\n")
+            f.write(built_digest + "\n")
         os.replace(record, _hash_file(target))
 
 

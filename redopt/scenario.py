@@ -50,6 +50,7 @@ __all__ = [
     "load_scenario",
     "load_instance",
     "require_start_clear",
+    "check_reachable",
     "scenario_file",
     "shipped_scenarios",
     "START_MODES",
@@ -339,7 +340,7 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<scenario>") -> Scen
     if not allow_collision:
         _check_start_clear(world, q0, source)
     if not isinstance(trajectory.path, JointPath):  # a joint path is reachable: it is made of configurations
-        _check_reachable(robot, trajectory, q0, source)
+        check_reachable(robot, trajectory, q0, source)
     return Scenario(
         name=name,
         robot=robot,
@@ -774,7 +775,7 @@ def _angle_text(angle: Any, R: Array | None) -> str:
     return "" if R is None else f" and {float(angle):.4f} rad from the orientation"
 
 
-def _check_reachable(robot: Robot, trajectory: Trajectory, q0: Array, source: str) -> None:
+def check_reachable(robot: Robot, trajectory: Trajectory, q0: Array, source: str) -> None:
     """IK chained along the path from q0: every sample point (and, for a pose task, the path's
     rotation there) must be reached within 1 mm (and 1 mrad)."""
     q = q0

@@ -89,7 +89,7 @@ from redopt.robot import Robot
 from redopt.scenario import Scenario, require_start_clear
 from redopt.settings import Parameter, require_less
 
-__all__ = ["MPC", "SOLVER_OPTIONS", "check_solver_options", "orientation_residual"]
+__all__ = ["MPC", "SOLVER_OPTIONS", "check_solver_options", "orientation_residual", "predicted_poses"]
 
 Array = NDArray[np.float64]
 
@@ -270,6 +270,17 @@ def _probe(options: dict[str, Any], solver: str) -> None:
         lines = [line.strip() for line in said.getvalue().splitlines() if "not a valid" in line or "Option" in line]
         detail = (lines[0] if lines else str(e).strip().splitlines()[-1])[:160]
         raise ConfigError(f"solver_options: {solver} refuses {sorted(options)}: {detail}") from e
+
+
+def predicted_poses(obs: Observation, dt: float, n: int) -> Array:
+    """A dynamic scene's body poses at ``n`` stages ``dt`` [s] apart (n, bodies, 3, 4): each seen
+    body moved on from its pose at t with its measured velocity (rotations held), at t + k dt,
+    k = 1..n."""
+    ahead = dt * np.arange(1, n + 1)
+    assert obs.body_poses is not None and obs.body_velocity is not None
+    P = np.repeat(np.asarray(obs.body_poses)[None], n, axis=0)
+    P[:, :, :, 3] += ahead[:, None, None] * np.asarray(obs.body_velocity)[None]
+    return P
 
 
 class MPC(Resolver):
@@ -689,13 +700,8 @@ class MPC(Resolver):
         return X0, np.concatenate([self._U[:, 1:], self._U[:, -1:]], axis=1)
 
     def predicted_poses(self, obs: Observation) -> Array:
-        """A dynamic scene's body poses at the N stages (N, bodies, 3, 4): each seen body moved on
-        from its pose at t with its measured velocity (rotations held), at t + k dt, k = 1..N."""
-        ahead = self._dt * np.arange(1, self._N + 1)
-        assert obs.body_poses is not None and obs.body_velocity is not None
-        P = np.repeat(np.asarray(obs.body_poses)[None], self._N, axis=0)
-        P[:, :, :, 3] += ahead[:, None, None] * np.asarray(obs.body_velocity)[None]
-        return P
+        """:func:`predicted_poses` at this plan's stages."""
+        return predicted_poses(obs, self._dt, self._N)
 
     def _linearise(self, Xbar: Array, poses: Array | None = None) -> tuple[Array, Array, Array, Array]:
         """About the plan Xbar (n, N): per pair and stage the distance D (K, N) and its gradient G

@@ -78,7 +78,7 @@ def test_the_cache_is_created_private_under_a_permissive_umask(cache):
         assert oct(folder.stat().st_mode & 0o777) == oct(0o700)
     library = _library(cache)
     assert not library.stat().st_mode & 0o022
-    assert (library.parent / (library.name + ".sha256")).read_text().strip() == compiled._digest(library)
+    assert (library.parent / (library.name + ".sha256")).read_text().strip() == compiled.digest(library)
 
 
 def test_a_cache_others_may_write_is_refused_and_nothing_in_it_loaded(cache, planted, tmp_path):
@@ -86,7 +86,7 @@ def test_a_cache_others_may_write_is_refused_and_nothing_in_it_loaded(cache, pla
     library = _library(cache)
     planted_bytes = planted.read_bytes()
     library.write_bytes(planted_bytes)
-    (library.parent / (library.name + ".sha256")).write_text(compiled._digest(library) + "\n")  # a forged record
+    (library.parent / (library.name + ".sha256")).write_text(compiled.digest(library) + "\n")  # a forged record
     cache.chmod(0o777)
     with pytest.warns(UserWarning, match="not using the compile cache: .* writable by others"):
         f = compiled.fast(_function())
@@ -100,7 +100,7 @@ def test_an_entry_of_another_user_is_refused(cache, planted, tmp_path):
     library = _library(cache)
     library.write_bytes(planted.read_bytes())
     record = library.parent / (library.name + ".sha256")
-    record.write_text(compiled._digest(library) + "\n")
+    record.write_text(compiled.digest(library) + "\n")
     os.chown(library, 65534, 65534)
     with pytest.warns(UserWarning, match="belongs to user id 65534"):
         assert not compiled.fast(_function()).compiled
@@ -135,7 +135,7 @@ def test_a_damaged_library_is_rebuilt_once_with_a_note(cache, damage):
     f = _fast(notes)
     assert f.compiled and f(np.array([3.0, 0.0, 4.0]))[0][0] == 25.0
     assert len([n for n in notes if "rebuilding it" in n]) == 1
-    assert record.read_text().strip() == compiled._digest(library)
+    assert record.read_text().strip() == compiled.digest(library)
 
 
 def test_writes_into_the_cache_follow_no_link(cache, tmp_path):

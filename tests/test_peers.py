@@ -371,14 +371,12 @@ def panda_pose() -> redopt.Scenario:
     p = load_robot("panda").hand_pose(np.deg2rad(q0))[:3, 3]
     path = {"type": "segment", "start": p.tolist(), "end": (p + [0, 0.2, 0]).tolist(), "duration": 1.5}
     data = {"name": "panda_pose", "robot": "panda", "task": "pose", "q0_deg": q0, "start": "as_is", "path": path}
-    check = scenario_module._check_reachable
+    check = scenario_module.check_reachable
     try:
         return scenario_from_dict(data)
     except IndexError:
         with pytest.MonkeyPatch.context() as mp:
-            mp.setattr(
-                scenario_module, "_check_reachable", lambda r, tr, q, s: check(r.with_task("position"), tr, q, s)
-            )
+            mp.setattr(scenario_module, "check_reachable", lambda r, tr, q, s: check(r.with_task("position"), tr, q, s))
             return scenario_from_dict(data)
 
 

@@ -50,7 +50,7 @@ def _write(tmp_path, text):
 
 
 def test_bad_input_names_the_file_and_field(tmp_path):
-    # the full table of malformed files is tests/data/bad (test_bad_inputs.py)
+    # the full table of malformed files is tests/data/bad (test_config.py)
     with pytest.raises(redopt.ConfigError, match=r"bad.toml: h: expected a number > 0, got 0.0"):
         load_scenario(_write(tmp_path, GOOD.replace("h = 0.03", "h = 0.0")))
 

@@ -22,12 +22,12 @@ if TYPE_CHECKING:
     from .executors import EXECUTORS
     from .plan import plan_suite
     from .report import write_report
-    from .tables import summary_table
     from .results import load
     from .run_folders import load_run
     from .runner import run_suite
     from .suite import ResolverSpec, Suite
     from .suite_file import load_suite, suite_from_dict
+    from .tables import summary_table
     from .worker import run_case
 
 _WHERE = {

@@ -92,6 +92,11 @@ class ResultsStore:
         elif (self.dir / RESULTS_FILE).exists():
             check_table(self.dir / RESULTS_FILE, "results table")
 
+    @property
+    def pending(self) -> int:
+        """Rows in the journal, not yet in a part."""
+        return self._pending
+
     def frame(self) -> pd.DataFrame:
         """Every row of the directory (what :func:`load` gives)."""
         self._wait()

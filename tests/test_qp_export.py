@@ -22,7 +22,7 @@ import redopt
 from redopt.cli import main
 
 # one pytest-xdist worker runs this module: the module's `exported` run and export are made once
-pytestmark = pytest.mark.xdist_group("test_export_qps")
+pytestmark = pytest.mark.xdist_group("test_qp_export")
 
 pytest.importorskip("qpbenchmark", reason="needs the 'test' extra")
 

@@ -12,12 +12,12 @@ import pytest
 
 import redopt
 from redopt.bench import load, run_suite, summary_table
-from redopt.bench.tables import step_time_ratio
 from redopt.bench.suite_file import suite_from_dict
+from redopt.bench.tables import step_time_ratio
 from redopt.cli import main
 
 # one pytest-xdist worker runs this module: the module's `results` suite runs once
-pytestmark = pytest.mark.xdist_group("test_step_time_ratio")
+pytestmark = pytest.mark.xdist_group("test_bench_tables")
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -15,7 +15,7 @@ from redopt import compiled
 from redopt.geometry import Body, Capsule, GeometryKernel, World, hand_kernel
 
 # one pytest-xdist worker runs this module: the module's `kernel` (a long compile on a cold cache) is built once
-pytestmark = pytest.mark.xdist_group("test_kernel")
+pytestmark = pytest.mark.xdist_group("test_geometry_kernel")
 
 
 @pytest.fixture(scope="module")

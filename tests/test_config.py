@@ -1,4 +1,8 @@
-"""Hostile inputs (issue 14, the input families): files that are not TOML text, numbers that do not
+"""The table of malformed scenario and suite files in tests/data/bad: each is rejected with a clear
+error (file, field, allowed values) and nothing is written. The expected message is the first line
+of each file (``# expect: REGEX``).
+
+Hostile inputs (issue 14, the input families): files that are not TOML text, numbers that do not
 fit, physical ranges, the FCL hang, deep freeze, resolver parameters, MPC solver options and
 resolver name clashes. Every refusal is one RedoptError line naming the file (or parameter), field
 and allowed values; nothing is written. Scenes are tiny: a planar arm of 3 links."""
@@ -6,6 +10,7 @@ and allowed values; nothing is written. Scenes are tiny: a planar arm of 3 links
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -24,6 +29,45 @@ from redopt.errors import ConfigError, ShapeError, UnknownNameError, ValueRangeE
 from redopt.geometry import Body, Sphere, World
 from redopt.resolver import Command, Resolver
 from redopt.scenario import scenario_from_dict
+
+BAD = sorted((Path(__file__).parent / "data" / "bad").glob("*.toml"))
+
+
+def _expect(path: Path) -> str:
+    first = path.read_text().splitlines()[0]
+    assert first.startswith("# expect: "), f"{path.name} lacks its '# expect:' line"
+    return first[len("# expect: ") :]
+
+
+def test_the_table_is_large_enough():
+    assert len(BAD) >= 25
+
+
+@pytest.mark.parametrize("path", [p for p in BAD if p.name.startswith("scenario_")], ids=lambda p: p.stem)
+def test_bad_scenario(path):
+    with pytest.raises(redopt.RedoptError) as err:
+        redopt.load_scenario(str(path))
+    message = str(err.value)
+    assert path.name in message, f"the error does not name the file: {message}"
+    assert re.search(_expect(path), message), message
+
+
+@pytest.mark.parametrize("path", [p for p in BAD if p.name.startswith("suite_")], ids=lambda p: p.stem)
+def test_bad_suite_is_rejected_before_anything_runs(path, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["bench", str(path), "--out", str(out), "--executor", "serial"]) == 2
+    err = capsys.readouterr().err
+    assert path.name in err and re.search(_expect(path), err), err
+    assert "Traceback" not in err
+    assert not out.exists()  # nothing written, not even half
+
+
+def test_bad_scenario_on_the_command_line(capsys):
+    path = next(p for p in BAD if p.stem == "scenario_q0_outside_limits")
+    assert main(["run", str(path), "--resolver", "pinv"]) == 2
+    err = capsys.readouterr().err
+    assert "q0_deg: joint 4" in err and "Traceback" not in err
+
 
 CLASH_SITE = str(Path(__file__).parent / "plugins" / "redopt_clash_site")
 
@@ -54,9 +98,6 @@ def _one_line(err: str) -> str:
     lines = err.strip().splitlines()
     assert len(lines) == 1, err
     return lines[0]
-
-
-# -- 1. reading the file ------------------------------------------------------------------------
 
 
 def test_files_that_are_not_toml_text(tmp_path):
@@ -110,8 +151,6 @@ def test_numbers_that_do_not_fit(tmp_path, top, match):
         redopt.load_scenario(path)
     assert "scene.toml" in str(err.value) and len(str(err.value)) < 300
 
-
-# -- 2. physical ranges at load -----------------------------------------------------------------
 
 _FAR = {"name": "far", "shape": "sphere", "radius": 1e200, "position": [1e300, 0.0, 0.0]}
 
@@ -193,8 +232,6 @@ def test_world_refuses_bodies_out_of_range_from_python():
         redopt.planar(10**6)
 
 
-# -- 3. the FCL hang ----------------------------------------------------------------------------
-
 _HANG_CHECK = textwrap.dedent(
     """
     import numpy as np, redopt
@@ -242,9 +279,6 @@ def test_scene_with_a_sphere_on_the_hand_loads(tmp_path):
     D = sc.world.distances(sc.q0)
     k = sc.world.pairs.names.index("link3/on_hand")
     assert D.distance[k] == pytest.approx(-(0.04 + 0.03), abs=1e-9)
-
-
-# -- 4. deep freeze -----------------------------------------------------------------------------
 
 
 def test_scenario_is_deeply_frozen(tmp_path):
@@ -324,9 +358,6 @@ def test_a_mutating_plugin_gets_an_error(tmp_path):
     assert np.all(sc.q0 != 0)
 
 
-# -- 5. resolver parameters at construction -----------------------------------------------------
-
-
 @pytest.mark.parametrize(
     "name, params, kind, match",
     [
@@ -370,9 +401,6 @@ def test_a_mutating_plugin_gets_an_error(tmp_path):
 def test_resolver_parameters_are_checked_when_built(name, params, kind, match):
     with pytest.raises(kind, match=match):
         registry.make(name, **params)
-
-
-# -- 6. MPC solver options ----------------------------------------------------------------------
 
 
 @pytest.mark.parametrize(
@@ -421,9 +449,6 @@ def test_mpc_allowed_solver_options_pass():
         registry.make("mpc", solver="sqpmethod", solver_options={"ipopt.tol": 1e-7})
 
 
-# -- 7. resolver name clashes -------------------------------------------------------------------
-
-
 @pytest.fixture
 def clash_plugin(monkeypatch):
     """A second distribution (redopt-clash) that declares ``qp`` again, and an invalid name."""
@@ -461,9 +486,6 @@ def test_register_checks_names():
     with pytest.raises(ConfigError, match=r"resolver name 'qp' is already provided by redopt"):
         registry.register(type("MyQP", (Base,), {"name": "qp"}))
     assert "../evil" not in registry.available()
-
-
-# -- 8. the command line ------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize("kind", ["binary", "directory", "name", "far-body", "huge-int"])

@@ -15,7 +15,7 @@ import redopt
 from redopt import compiled, presets
 from redopt.amsi_kernel import amsi_kernel
 from redopt.amsip import PotentialOptions, amsip
-from redopt.amsip_gradient import amsip_gradient
+from redopt.amsip_gradient import AmsipGradientKernel, amsi_gradient_function, amsip_gradient
 from redopt.manipulability import DAMPING_EPS, amsi, avoidance_volumes
 
 needs_compiler = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler (or REDOPT_COMPILE=0)")
@@ -160,15 +160,13 @@ def test_the_ga_kernel_scores_every_potential_as_numpy(potential, straight, monk
 @needs_compiler
 def test_compiled_gradient_equals_numpy_and_finite_differences():
     sc = redopt.load_scenario("straight")  # a box and a cylinder: both distance kinds, a small compile
-    compiled_r, numpy_r = (redopt.registry.make("gradient", kernel=k) for k in ("compiled", "numpy"))
-    for r in (compiled_r, numpy_r):
-        r.reset(sc, np.random.default_rng(0))
+    kernel, amsi_grad = AmsipGradientKernel(sc), amsi_gradient_function(sc)  # what the resolver's two kernels use
     rng = np.random.default_rng(1)
     h = 1e-6
     for _ in range(3):
         q = np.clip(sc.q0 + rng.normal(0, 0.1, 7), sc.robot.lower, sc.robot.upper)
-        g = compiled_r._kernel(q)
-        g_numpy = amsip_gradient(sc, q, amsi_grad=numpy_r._amsi_grad)
+        g = kernel(q)
+        g_numpy = amsip_gradient(sc, q, amsi_grad=amsi_grad)
         # the kernel's closest axis points are exact where a closed form holds, numpy's from the
         # golden-section search: the distance gradients differ in about the 7th digit there
         np.testing.assert_allclose(g, g_numpy, rtol=1e-9, atol=1e-12)

@@ -242,7 +242,7 @@ def test_a_static_scene_runs_identically_through_the_dynamic_path(resolver):
     """straight as shipped (the static path) and with its pole given velocity = [0, 0, 0] (every
     step through the dynamic path: bodies placed, observations built from poses): the same numbers.
     The numpy evaluation on both sides: a dynamic scene has no compiled GA or gradient kernel, and
-    the compiled one agrees with numpy to round-off only (tests/test_speed_kernels.py)."""
+    the compiled one agrees with numpy to round-off only (tests/test_amsi_kernel.py)."""
     static = _short("straight")
     data = _data("straight")
     data["duration"] = 0.45
@@ -423,16 +423,14 @@ def test_qp_dampers_add_the_obstacle_velocity_along_the_normal(rng):
 
 
 def test_mpc_predicts_seen_bodies_with_their_measured_velocity():
-    from solvers.mpc import MPC
+    from solvers.mpc import predicted_poses
 
     data = _data("crossing")
     data["duration"] = 0.12
     spy = _Spy()
     redopt.simulate(_scene(data), spy)
     obs = spy.seen[-1]
-    mpc = MPC(horizon=4)
-    mpc._dt, mpc._N = 0.06, 4  # what reset sets (dt = steps_per_interval h), without building the NLP
-    P = mpc.predicted_poses(obs)
+    P = predicted_poses(obs, 0.06, 4)  # the stages of MPC(horizon=4) (dt = steps_per_interval h)
     ball = [b.name for b in obs.world.bodies].index("ball")
     np.testing.assert_allclose(obs.body_velocity[ball], [0, -0.1, 0], atol=1e-12)
     for k in range(4):

@@ -1,4 +1,8 @@
-"""The pinv and gradient baselines on the shipped scenarios (the issue's acceptance checks)."""
+"""The pinv and gradient baselines on the shipped scenarios (the issue's acceptance checks).
+
+The shipped Panda and iiwa scenes: they load with their robot and task, the baselines track them
+to 10 um and 1 mrad, and pinv (which ignores obstacles) hits something in each (the reason they are
+scenes for obstacle avoidance). Solvability itself is measured by benchmarks/scene_clearance.py."""
 
 from __future__ import annotations
 
@@ -12,7 +16,7 @@ from redopt.scenario import load_scenario
 from redopt.simulate import simulate
 
 # one pytest-xdist worker runs this module: the module's `runs` (pinv and gradient on two scenes) are simulated once
-pytestmark = pytest.mark.xdist_group("test_baselines")
+pytestmark = pytest.mark.xdist_group("test_scenarios")
 
 
 @pytest.fixture(scope="module")
@@ -61,3 +65,26 @@ def test_analytic_gradient_matches_finite_differences(scn):
         # FCL distances are noisy at ~1e-5 m near contact: a 1e-3 rad step keeps the FD honest
         fd = amsip_gradient(sc, q, fd_step=1e-3)
         np.testing.assert_allclose(analytic, fd, rtol=0.02, atol=0.04 * np.abs(fd).max() + 1e-12)
+
+
+SCENES = {
+    "panda_pick": ("Panda", "position"),
+    "panda_wipe": ("Panda", "pose"),
+    "panda_shelf": ("Panda", "pose"),
+    "iiwa_window": ("LBR iiwa 14 R820", "position"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SCENES))
+def test_robot_scene_loads_tracks_and_pinv_collides(name):
+    scenario = redopt.load_scenario(name)
+    robot, task = SCENES[name]
+    assert (scenario.robot.name, scenario.task) == (robot, task)
+    assert scenario.robot.task_dim == (6 if task == "pose" else 3)
+    pinv = redopt.metrics(redopt.simulate(scenario, registry.make("pinv")))
+    assert pinv["collision_steps"] > 0 and pinv["min_clearance_m"] < 0
+    for resolver in ("pinv", "gradient"):
+        m = pinv if resolver == "pinv" else redopt.metrics(redopt.simulate(scenario, registry.make(resolver)))
+        assert m["status"] == "ok" and m["limit_hits"] == 0
+        assert m["tracking_rms_m"] < 10e-6 and m["orientation_rms_rad"] < 1e-3, (resolver, m)
+        assert (m["orientation_max_rad"] > 0) == (task == "pose")

@@ -69,7 +69,7 @@ def test_a_finished_case_appends_its_row_and_rewrites_nothing(tmp_path):
         assert not (tmp_path / RESULTS_FILE).exists()  # the table is written at the end only
         assert len(_parts(tmp_path)) == i // 4  # a part of 4 rows at every 4th row ...
         assert _journal_lines(tmp_path) == i % 4  # ... which takes the journal's rows
-        assert store._pending == i % 4  # the store counts the journal's rows, holds none (a part is read from it)
+        assert store.pending == i % 4  # the store counts the journal's rows, holds none (a part is read from it)
         assert list(load(tmp_path)["case_id"]) == [r["case_id"] for r in rows[:i]]  # readable at every moment
     first = (tmp_path / PARTS_DIR / "part-000000.parquet").stat()
     store.add(_rows(11)[10], None)
@@ -113,7 +113,7 @@ def test_a_crash_between_parts_loses_no_row_and_resume_compacts(tmp_path):
     rows = _rows(10)
     for row in rows:
         store.add(row, None)
-    store._journal.close()  # the process dies here: two parts and a journal of two rows, no table
+    del store  # the process dies here (each row was flushed): two parts and a journal of two rows, no table
     with open(tmp_path / JOURNAL_FILE, "ab") as f:
         f.write(b'{"case_id": "cut sho')  # and the line it was writing is cut short
     assert len(_parts(tmp_path)) == 2 and _journal_lines(tmp_path) == 3
@@ -181,7 +181,7 @@ def test_force_deletes_the_parts_of_a_killed_run(tmp_path):
     store = ResultsStore(tmp_path / "out", part_rows=2)
     for row in _rows(3):
         store.add(row, None)
-    store._journal.close()
+    del store  # killed: no compaction
     (tmp_path / "out" / PARTS_DIR / ".part-000001.parquet.abc.tmp").write_bytes(b"cut short")
     df = run_suite(SMOKE, tmp_path / "out", executor="inline", only="smoke/pinv/*", force=True, progress=False)
     assert len(df) == 2 and len(load(tmp_path / "out")) == 2
@@ -344,7 +344,6 @@ def test_the_compaction_holds_a_batch_of_rows_not_the_table(tmp_path, monkeypatc
     store = ResultsStore(tmp_path / "out", part_rows=500)  # four parts
     for row in rows:
         store.add(row, None)
-    store._stop()
     monkeypatch.setattr(results_module, "CHUNK", 250)
     tracemalloc.start()
     try:
