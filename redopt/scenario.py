@@ -59,9 +59,6 @@ __all__ = [
 Array = NDArray[np.float64]
 START_MODES = ("ik", "as_is")
 TASKS = ("position", "pose")
-ROBOT_PRESETS = tuple(name for name in PRESETS if name != "planar")
-"""Presets a scenario names as a string (``robot = "panda"``): every entry of
-``redopt.presets.PRESETS`` but ``planar``, which takes a table."""
 _ON_PATH_TOL = 1e-3  # [m]
 _ON_PATH_ANGLE_TOL = 1e-3  # [rad]
 _REACH_SAMPLES = 41
@@ -430,15 +427,15 @@ def _robot(top: Table, source: str) -> Robot:
     """``robot = "pa10"`` (default), ``"panda"`` or ``"iiwa14"``; a table ``{ preset = "planar", n, lengths,
     radius }``; or ``{ urdf = "arm.urdf", tip = "tool0" }`` (a path relative to the scenario's folder)."""
     spec = top.raw("robot", "pa10")
-    allowed = f'allowed: {", ".join(ROBOT_PRESETS)}, a table with preset = "planar", or a table with urdf = "file"'
+    allowed = f'allowed: {", ".join(robot_presets())}, a table with preset = "planar", or a table with urdf = "file"'
     if isinstance(spec, str):
-        if spec not in ROBOT_PRESETS:
-            raise top.unknown("robot", f"unknown preset {spec!r}{did_you_mean(spec, ROBOT_PRESETS)}; {allowed}")
+        if spec not in robot_presets():
+            raise top.unknown("robot", f"unknown preset {spec!r}{did_you_mean(spec, robot_presets())}; {allowed}")
         return PRESETS[spec]()
     t = Table(spec, source, "robot", ("preset", "n", "lengths", "radius", "urdf", "tip"))
     if t.has("urdf"):
         return _urdf_robot(t, source)
-    preset = t.string("preset", choices=(*ROBOT_PRESETS, "planar"))
+    preset = t.string("preset", choices=(*robot_presets(), "planar"))
     if preset != "planar":
         t.done()
         return PRESETS[preset]()
@@ -803,3 +800,10 @@ def load_instance(
     own = read_perturbation(data["perturb"], source) if "perturb" in data else Perturbation()
     used = own if perturbation is None else perturbation
     return replace(instance(scenario_from_dict, data, source, seed, used), text=text), used
+
+
+def robot_presets() -> tuple[str, ...]:
+    """Presets a scenario names as a string (``robot = "panda"``): every entry of
+    ``redopt.presets.PRESETS`` (read when asked: a preset is one entry there) but ``planar``,
+    which takes a table."""
+    return tuple(name for name in PRESETS if name != "planar")

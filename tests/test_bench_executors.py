@@ -7,6 +7,7 @@ timed cases share a core, and every row says how its time was measured."""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import socket
@@ -14,15 +15,18 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import pandas as pd
 import pytest
 
 from redopt import compiled
-from redopt.bench import run_suite
+from redopt.bench import compare, run_suite, write_report
+from redopt.bench.case import Job
 from redopt.bench.columns import TIMING_COLUMNS
-from redopt.bench.executors import default_workers, usable_cores
+from redopt.bench.executors import EXECUTORS, Executor, check_executor, default_workers, usable_cores
+from redopt.bench.worker import run_case
+from redopt.errors import ValueRangeError
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -211,3 +215,33 @@ def test_rows_and_provenance_record_how_time_was_taken(tmp_path):
     assert [s["executor"] for s in segments] == ["serial", "inline"]  # appended, not overwritten
     for s in segments:
         assert {"timing", "workers", "cpu_count", "load_start", "load_end", "git_commit", "date"} <= set(s)
+
+
+# -- a new executor: one class and one entry of EXECUTORS -----------------------------------------
+class _Backwards(Executor):
+    """An executor written here: the cases in this process, the last one first."""
+
+    name = "backwards"
+    timings: ClassVar[dict[str, str]] = {"backwards": "in the calling process, the last case first"}
+    one_at_a_time = True
+    in_process = True
+
+    def run(self, warm, cases, on_result, on_warm):
+        for c in reversed(list(cases)):
+            job = Job(c, self.timing, 1)
+            on_result(job, *run_case(job))
+
+
+def test_a_new_executor_is_one_class_and_one_table_entry(tmp_path, monkeypatch):
+    monkeypatch.setitem(EXECUTORS, "backwards", _Backwards)
+    check_executor("backwards", 1, None)
+    with pytest.raises(ValueRangeError, match="runs one case at a time"):
+        check_executor("backwards", 2, None)
+    out = tmp_path / "out"
+    table = run_suite(SMOKE, out, executor="backwards", only="smoke/pinv/*", progress=False)
+    assert len(table) == 2 and (table["timing"] == "backwards").all() and (table["status"] == "ok").all()
+    assert list(table["seed"]) == [1, 0]  # run last first, saved as they finished
+    assert json.loads((out / "provenance.json").read_text())[-1]["executor"] == "backwards"
+    assert "backwards: in the calling process, the last case first" in write_report(out).read_text()
+    inline = run_suite(SMOKE, tmp_path / "inline", executor="inline", only="smoke/pinv/*", progress=False)
+    assert not compare(inline, table)["differs"].any()  # the same numbers as any other executor

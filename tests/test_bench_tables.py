@@ -11,9 +11,9 @@ import pandas as pd
 import pytest
 
 import redopt
-from redopt.bench import load, run_suite, summary_table
+from redopt.bench import load, run_suite, summary_table, tables, write_report
 from redopt.bench.suite_file import suite_from_dict
-from redopt.bench.tables import step_time_ratio
+from redopt.bench.tables import SummaryColumn, step_time_ratio
 from redopt.cli import main
 
 # one pytest-xdist worker runs this module: the module's `results` suite runs once
@@ -112,3 +112,21 @@ def test_the_ratio_pairs_seeds_and_a_run_that_stands_for_every_seed():
     assert step_time_ratio(ga, once) == pytest.approx(6.0 / 2.0)
     assert step_time_ratio(once, ga) == pytest.approx(2.0 / 6.0)
     assert np.isnan(step_time_ratio(ga, _rows("qp", {5: 1.0})))  # no shared seed
+
+
+def test_a_report_column_is_one_row(tmp_path, monkeypatch):
+    """A column of the main table is one SummaryColumn (and its definition): declared here, it is
+    in every scene's table, with its cells from the results, and defined under Columns."""
+    extra = SummaryColumn("track final [um]", "tracking_final_m", "mean", 1e6, "{:.4g}", "track final")
+    monkeypatch.setattr(tables, "SUMMARY_COLUMNS", (*tables.SUMMARY_COLUMNS, extra))
+    monkeypatch.setitem(tables.COLUMN_DEFINITIONS, "track final", "hand error at the end of the run [um]")
+    legacy = ROOT / "tests" / "data" / "legacy_results"
+    table = summary_table(load(legacy))
+    df = load(legacy)
+    pinv = df[(df["label"] == "pinv") & (df["status"] == "ok")]
+    row = table[table["label"] == "pinv"].iloc[0]
+    assert row["track final [um]"] == f"{pinv['tracking_final_m'].mean() * 1e6:.4g}"
+    report = write_report(legacy, tmp_path).read_text()
+    headers = [line for line in report.splitlines() if line.startswith("| label |")]
+    assert headers and all("| track final [um] |" in line for line in headers)
+    assert "- **track final**: hand error at the end of the run [um]" in report

@@ -28,22 +28,6 @@ LEGACY = Path(__file__).parent / "data" / "legacy_results"
 LEGACY_RUN = "938cb29942b4e65e"  # pinv, seed 0: in the table and with its run folder
 LEGACY_JOURNALLED = "98fcb51fb85d0c60"  # gradient(gain=50), seed 1: in the journal only
 ADDED_ARRAYS = ("orientation_error", "latency", "joint_limit_hit")  # step arrays added since the legacy version
-ADDED_COLUMNS = {
-    "geometry",
-    "orientation_rms_rad",
-    "orientation_max_rad",
-    "dynamic_clearance_m",
-    "dynamic_collision_steps",
-    "appearance_to_closest_s",
-    "family",
-    "success",
-    "failure_cause",
-    "slack_steps",
-    "latency_max_s",
-    "sampling",
-    "latency",
-    "late",
-}  # results columns added since
 
 
 def _case(**over) -> Case:
@@ -189,9 +173,7 @@ def test_columns_are_declared_once_and_documented():
     assert len(set(ROW_COLUMNS)) == len(ROW_COLUMNS) == len(COLUMNS)
     assert [c for c in ROW_COLUMNS if c in METRIC_NAMES] == list(METRIC_NAMES)
     assert set(TIMING_COLUMNS) == {c.name for c in COLUMNS if c.timing}
-    columns_section = (ROOT / "docs" / "benchmarks.md").read_text().split("### Columns", 1)[1].split("\n## ", 1)[0]
-    undocumented = [c for c in ROW_COLUMNS if f"`{c}`" not in columns_section]
-    assert not undocumented, f"docs/benchmarks.md, Columns, does not define {undocumented}"
+    # each column's definition: docs/metrics.md (tests/test_docs.py, test_metrics_page_reads_every_column_and_score)
 
 
 def test_a_failed_row_has_every_column_and_no_steps():
@@ -215,8 +197,10 @@ def test_a_results_directory_of_the_earlier_version_loads():
     table = pd.read_parquet(LEGACY / "results.parquet")
     # the table as written, plus the columns added since, empty ("geometry", the orientation errors)
     pd.testing.assert_frame_equal(df.iloc[: len(table)][list(table.columns)], table, check_exact=True)
-    assert set(df.columns) - set(table.columns) == ADDED_COLUMNS
-    assert all(df[c].isna().all() for c in ADDED_COLUMNS)
+    assert set(table.columns) <= set(ROW_COLUMNS)  # no column of the earlier version was dropped
+    added = set(df.columns) - set(table.columns)
+    assert {"geometry", "orientation_rms_rad", "success"} <= added  # columns that came later
+    assert all(df[c].isna().all() for c in added)  # read back empty, whatever was added since
 
 
 def test_resume_of_a_results_directory_of_the_earlier_version(tmp_path):

@@ -130,3 +130,23 @@ def test_a_start_within_a_resolvers_safety_distance_is_a_failed_run_that_names_t
     run = redopt.simulate(sc, redopt.registry.make("qp", safety_distance=1.1 * closest), max_periods=2)
     assert run.status == "failed" and "within its safety distance" in run.reason
     assert redopt.simulate(sc, redopt.registry.make("pinv"), max_periods=2).status == "ok"  # keeps no distance
+
+
+def test_a_robot_preset_is_one_entry_of_presets(monkeypatch):
+    """A preset added to redopt.presets.PRESETS is a robot a scenario names, and in the list a
+    wrong name gets."""
+    from redopt import presets
+    from redopt.errors import ConfigError
+    from redopt.scenario import scenario_from_dict
+
+    monkeypatch.setitem(presets.PRESETS, "two_link", lambda: presets.planar(2, [0.5, 0.4]))
+    data = {
+        "name": "two",
+        "robot": "two_link",
+        "q0_deg": [30, 60],
+        "path": {"type": "segment", "start": [0.3, 0.6, 0.0], "end": [0.35, 0.6, 0.0], "duration": 1.0},
+    }
+    sc = scenario_from_dict(data, "two.toml")
+    assert sc.robot.dof == 2
+    with pytest.raises(ConfigError, match="two_link"):
+        scenario_from_dict({**data, "robot": "two_lnk"}, "two.toml")

@@ -118,9 +118,9 @@ def _num(x: Any) -> str:
 
 def _timing_text(df: pd.DataFrame) -> str:
     modes = sorted(str(m) for m in df["timing"].dropna().unique()) if "timing" in df else []
-    from .executors import TIMINGS  # each executor declares the timing modes it records
+    from .executors import timing_sentence  # each executor declares the timing modes it records
 
-    described = "; ".join(f"{m}: {TIMINGS.get(m, m)}" for m in modes) or "unknown (results from an older redopt)"
+    described = "; ".join(f"{m}: {timing_sentence(m)}" for m in modes) or "unknown (results from an older redopt)"
     return (
         f"{described}. Every kernel the suite needs was built and compiled in an untimed warm-up before the first "
         "timed case (column compile_s: compiler time inside a timed case, 0 when the warm-up covered it). A step's "

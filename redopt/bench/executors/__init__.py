@@ -26,7 +26,7 @@ from .processes import Processes, Serial
 __all__ = [
     "EXECUTORS",
     "Executor",
-    "TIMINGS",
+    "timing_sentence",
     "execute",
     "executor",
     "check_executor",
@@ -40,8 +40,14 @@ __all__ = [
 EXECUTORS: dict[str, type[Executor]] = {cls.name: cls for cls in (Processes, Serial, Inline, Dask)}
 """Every executor by name (the first is the default)."""
 
-TIMINGS: dict[str, str] = {mode: text for cls in EXECUTORS.values() for mode, text in cls.timings.items()}
-"""Every timing mode a row may record, and how it takes step times."""
+
+def timing_sentence(mode: str) -> str:
+    """How the timing mode ``mode`` (a row's ``timing``) takes step times, as its executor declares
+    it (``mode`` itself for a mode no executor declares, e.g. of an older redopt)."""
+    for cls in EXECUTORS.values():
+        if mode in cls.timings:
+            return cls.timings[mode]
+    return mode
 
 
 def _class(name: str) -> type[Executor]:
