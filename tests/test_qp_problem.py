@@ -330,8 +330,9 @@ def test_registry(problems):
 def test_the_code_fingerprint_covers_every_file_of_the_package():
     # the fingerprint follows the resolver module's own imports only (one level): the resolver
     # module imports from every module of the package, so that a change anywhere in it counts
-    # (the QP export and its qpbenchmark test set read the resolver and change no result: not in it)
+    # (the QP export and its qpbenchmark test set read the resolver and change no result: not in it;
+    # nor is the hierarchy, hqp's solver)
     package = Path(sys.modules["solvers.qp"].__file__).parent
     files = {f.resolve() for f in source_files(QP) if f.resolve().parent == package.resolve()}
-    tools = {(package / name).resolve() for name in ("__init__.py", "export.py", "redopt_ik.py")}
+    tools = {(package / name).resolve() for name in ("__init__.py", "export.py", "redopt_ik.py", "hierarchy.py")}
     assert files == {f.resolve() for f in package.glob("*.py")} - tools

@@ -47,7 +47,7 @@ from solvers.qp.qpsolvers_backend import QpsolversBackend
 from solvers.qp.redundancy_objective import RedundancyObjective
 from solvers.qp.terms import qp_params, qp_terms
 
-__all__ = ["QP", "installed_backends", "make_backend", "NATIVE_BACKENDS"]
+__all__ = ["QP", "DamperIK", "installed_backends", "make_backend", "NATIVE_BACKENDS"]
 
 _INSTALL = "pip install qpsolvers[open_source_solvers]  (or the backend's own package, e.g. pip install daqp)"
 
@@ -74,19 +74,14 @@ def make_backend(name: str, problem: Problem) -> Backend:
     return native(problem) if native is not None else QpsolversBackend(problem, name)
 
 
-class QP(Resolver):
-    """Constrained differential IK as a QP with collision velocity dampers and an AMSIP objective."""
+class DamperIK(Resolver):
+    """Differential IK with collision and joint velocity dampers and a redundancy objective: the
+    problem and the period guard that ``qp`` (a weighted QP) and ``hqp`` (strict priorities) share.
+    A subclass says how the problem is solved (:meth:`make_solver`) and weighted (:meth:`weights`)."""
 
-    name = "qp"
     geometry = "kernel"
     stochastic = False
 
-    backend: str = setting(
-        "qpsolvers backend (see installed_backends())",
-        default="daqp",
-        choices=installed_backends,
-        hint=f"Install more with: {_INSTALL}",
-    )
     kp: float | None = KP_SETTING
     objective: Literal["amsip", "omega", "none"] = setting("The index pushed up in the null space", default="amsip")
     gain: float = setting(
@@ -99,15 +94,6 @@ class QP(Resolver):
     max_speed: float = setting("Cap on |k grad|", default=1.0, unit="rad/s", low=0.0, high=100.0, low_open=True)
     posture_gain: float = setting(
         "Pull toward the start posture q0 (0: off)", default=0.0, unit="1/s", low=0.0, high=1e3
-    )
-    velocity_weight: float = setting("w_q, weight of |q_dot - l|^2", default=1.0, low=0.0, high=1e12, low_open=True)
-    slack_weight: float = setting(
-        "w_s, weight of the hand-task slack; large: tracking first",
-        default=1e6,
-        unit="per (m/s)^2",
-        low=0.0,
-        high=1e12,
-        low_open=True,
     )
     collisions: bool = setting("Whether to add the collision rows", default=True)
     influence_distance: float = setting(
@@ -152,6 +138,14 @@ class QP(Resolver):
         require_less(self, "safety_distance", "influence_distance")
         require_less(self, "joint_margin", "joint_influence")
 
+    def weights(self) -> tuple[float, float]:
+        """(w_q, w_s): the weights of |q_dot - l|^2 and of the task slack in the problem's objective."""
+        return 1.0, 1.0
+
+    def make_solver(self, problem: Problem) -> Backend:
+        """What solves ``problem`` each period (a :class:`~solvers.qp.backend.Backend`)."""
+        raise NotImplementedError
+
     # -- set-up ---------------------------------------------------------------------------------
     def reset(self, scenario: Scenario, rng: np.random.Generator) -> None:
         super().reset(scenario, rng)
@@ -168,8 +162,7 @@ class QP(Resolver):
             self.gain,
             self.max_speed,
             self.posture_gain,
-            self.velocity_weight,
-            self.slack_weight,
+            *self.weights(),
         )
         self._task = HandTask(n, robot.task_rows, self._kp)
         self._joint_dampers = JointDampers(robot, m, self.joint_influence, self.joint_margin, self.joint_gain)
@@ -188,7 +181,7 @@ class QP(Resolver):
         self._problem = Problem.assemble(
             self._objective.record, self._task.record, self._joint_dampers.record, self._collision_dampers.record
         )
-        self._backend = make_backend(self.backend, self._problem)
+        self._backend = self.make_solver(self._problem)
         self._vmax = robot.velocity_limit.copy()
         self._vmin = -self._vmax
         self._fallbacks = 0
@@ -275,3 +268,31 @@ class QP(Resolver):
         # at (t, q(t)) the law equals the QP's q_dot (J q_dot + slack = task): returned as is
         law = ResolvedRateLaw(obs, self._kp, lambda t, qq: qdot, task_offset=x[n:].copy(), at_start=qdot)
         return Command(law=law, info=info)
+
+
+class QP(DamperIK):
+    """Constrained differential IK as a QP with collision velocity dampers and an AMSIP objective."""
+
+    name = "qp"
+
+    backend: str = setting(
+        "qpsolvers backend (see installed_backends())",
+        default="daqp",
+        choices=installed_backends,
+        hint=f"Install more with: {_INSTALL}",
+    )
+    velocity_weight: float = setting("w_q, weight of |q_dot - l|^2", default=1.0, low=0.0, high=1e12, low_open=True)
+    slack_weight: float = setting(
+        "w_s, weight of the hand-task slack; large: tracking first",
+        default=1e6,
+        unit="per (m/s)^2",
+        low=0.0,
+        high=1e12,
+        low_open=True,
+    )
+
+    def weights(self) -> tuple[float, float]:
+        return self.velocity_weight, self.slack_weight
+
+    def make_solver(self, problem: Problem) -> Backend:
+        return make_backend(self.backend, problem)
