@@ -9,6 +9,11 @@ function allows::
     s.t. dh_k/dt = grad d_k . u + n_k . v_k >= -alpha h_k     for pairs with d_k < d_i
          -v_max <= u <= v_max
 
+by default (``keep_task``) as priorities: the barriers and speed limits, then the nominal hand
+velocity J u = J u_nom, then u = u_nom, so that the filter changes the null-space motion first
+and the hand's only where the barriers leave no other way (``keep_task = false``: the plain
+filter above, every direction alike);
+
 with d_k the signed distance of pair k at its closest axis point, grad d_k = -n_k^T J_k its
 gradient [m/rad] (the compiled geometry kernel's), v_k the pair's body velocity in a dynamic scene
 (0 in a static one). Where no pair is within d_i and u_nom is within the speed limits, the nominal
@@ -87,6 +92,11 @@ class CBF(Resolver):
     influence_distance: float = setting(
         "d_i: pairs closer than this get a barrier row", default=0.2, unit="m", low=0.0, high=10.0, low_open=True
     )
+    keep_task: bool = setting(
+        "Keep the nominal hand velocity J u = J u_nom where the barriers allow, changing the null-space "
+        "motion first (true), or change u as little as possible in every direction alike (false)",
+        default=True,
+    )
 
     def check_settings(self) -> None:
         super().check_settings()
@@ -115,16 +125,20 @@ class CBF(Resolver):
             GeometryKernel(world, label=f"the CBF filter's geometry kernel for {scenario.name!r}") if K else None
         )
         self._vmax = scenario.robot.velocity_limit.copy()
-        rows = n + K + n  # level 1: speed bounds, barrier rows; level 2: u = u_nom
+        m = len(scenario.robot.task_rows) if self.keep_task else 0
+        self._m, self._rows = m, list(scenario.robot.task_rows)
+        # level 1: speed bounds and barrier rows; (keep_task) level 2: J u = J u_nom; last: u = u_nom
+        rows = n + K + m + n
         self._A = np.zeros((rows, n))
         self._A[:n] = np.eye(n)
-        self._A[n + K :] = np.eye(n)
+        self._A[n + K + m :] = np.eye(n)
         self._up = np.zeros(rows)
         self._lo = np.full(rows, _NONE)
         self._up[:n], self._lo[:n] = self._vmax, -self._vmax
         self._sense = np.zeros(rows, dtype=np.int32)
         self._sense[n + K :] = _EQUALITY
-        self._breaks = np.array([0, n + K, rows], dtype=np.int32)
+        levels = [0, n + K, n + K + m, rows] if m else [0, n + K, rows]
+        self._breaks = np.array(levels, dtype=np.int32)
 
     def barrier_rows(self, obs: Observation) -> tuple[Array, Array, NDArray[np.bool_]]:
         """(G, b, active) at ``obs``: the rows G u <= b of every pair (K, n), (K,), and which pairs are
@@ -140,6 +154,7 @@ class CBF(Resolver):
         if velocity is not None:  # a body moving away adds to dh/dt: n . v
             b = b + np.einsum("ki,ki->k", geo.normal, velocity)
         G = np.where(active[:, None], -grad, 0.0)
+        self._geometry = geo  # the same call's hand Jacobian serves keep_task
         return G, np.where(active, b, 1e9), active
 
     def step(self, obs: Observation) -> Command:
@@ -153,10 +168,15 @@ class CBF(Resolver):
         n, K = self._n, self._K
         if not active.any() and np.all(np.abs(u_nom) <= self._vmax):
             return Command(qdot=nominal.qdot, law=nominal.law, info=info)  # nothing near: unchanged
-        A, up, lo = self._A, self._up, self._lo
+        A, up, lo, m = self._A, self._up, self._lo, self._m
         A[n : n + K] = G
         up[n : n + K] = b
-        up[n + K :] = lo[n + K :] = u_nom
+        if m:
+            geo = self._geometry
+            J = geo.task_jacobian if geo.task_jacobian is not None else geo.jacobian[self._rows]
+            A[n + K : n + K + m] = J
+            up[n + K : n + K + m] = lo[n + K : n + K + m] = J @ u_nom
+        up[n + K + m :] = lo[n + K + m :] = u_nom
         u, _, exitflag, _ = daqp.solve(None, None, A, up, lo, self._sense, self._breaks, primal_tol=PRIMAL_TOL)
         info["cbf_status"] = int(exitflag)
         if exitflag < 1:  # no answer: the nominal command, clipped to the speed limits

@@ -55,7 +55,7 @@ def test_the_filtered_velocity_is_the_nearest_safe_one(rng):
     """The filter's answer against quadprog (Goldfarb-Idnani, another dual active set) on the same
     QP (min |u - u_nom|^2, G u <= b, speed limits): the same velocity; every active barrier holds."""
     sc = load_scenario("cluttered")
-    cbf = registry.make("cbf", nominal="pinv", alpha=2.0)
+    cbf = registry.make("cbf", nominal="pinv", alpha=2.0, keep_task=False)
     cbf.reset(sc, np.random.default_rng(0))
     pinv = registry.make("pinv")
     pinv.reset(sc, np.random.default_rng(0))
@@ -77,10 +77,40 @@ def test_the_filtered_velocity_is_the_nearest_safe_one(rng):
     assert checked >= 10
 
 
+def test_keep_task_keeps_the_hand_velocity_and_changes_the_null_space_first(pinv_runs):
+    """keep_task: the barriers, then J u = J u_nom, then u = u_nom, as priorities. On the states of
+    pinv's run on cluttered near the ball: against quadprog with the hand's deviation weighed 1e8
+    times the rest (the priorities' limit); the hand velocity kept where the plain filter (every
+    direction alike) gives some of it up."""
+    sc, run = load_scenario("cluttered"), pinv_runs["cluttered"]
+    near = np.flatnonzero(
+        (np.asarray(run["distance"]).min(axis=1) > 0.006) & (np.asarray(run["distance"]).min(axis=1) < 0.1)
+    )
+    filters = [registry.make("cbf", nominal="pinv", alpha=2.0, keep_task=keep) for keep in (True, False)]
+    pinv = registry.make("pinv")
+    for r in (*filters, pinv):
+        r.reset(sc, np.random.default_rng(0))
+    given_up = 0
+    for k in near[:: max(1, len(near) // 12)]:
+        q = np.asarray(run["q"])[k]
+        obs = observe(sc, float(np.asarray(run["t"])[k]), q, q)
+        u_nom = pinv.step(obs).evaluate(obs.t, q)
+        G, b, active = filters[0].barrier_rows(obs)
+        u, plain = (f.step(obs).evaluate(obs.t, q) for f in filters)
+        J, v = sc.robot.hand_jacobian(q), sc.robot.velocity_limit
+        P = np.eye(sc.robot.dof) + 1e8 * J.T @ J
+        truth = qpsolvers.solve_qp(P, -P @ u_nom, G[active], b[active], lb=-v, ub=v, solver="quadprog")
+        assert np.all(G[active] @ u <= b[active] + 1e-8)
+        np.testing.assert_allclose(u, truth, atol=1e-5)
+        np.testing.assert_allclose(J @ u, J @ u_nom, atol=1e-9)  # the hand's velocity as pinv commands it
+        given_up += bool(np.linalg.norm(J @ (plain - u_nom)) > 1e-4)
+    assert given_up  # the plain filter changes the hand's velocity on some of these states
+
+
 def test_the_filter_removes_pinvs_collisions_on_cluttered(pinv_runs):
     m = redopt.metrics(simulate(load_scenario("cluttered"), registry.make("cbf", nominal="pinv")))
     assert redopt.metrics(pinv_runs["cluttered"])["collision_steps"] > 0
-    assert m["status"] == "ok" and m["collision_steps"] == 0
+    assert m["status"] == "ok" and m["collision_steps"] == 0 and m["tracking_rms_m"] < 1e-3
 
 
 @pytest.mark.parametrize(

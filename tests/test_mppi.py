@@ -16,7 +16,7 @@ from redopt.simulate import observe, simulate
 
 def _by_hand(r, obs, eps: np.ndarray) -> np.ndarray:
     """S_k of each rollout, one sample and stage at a time (numpy FK, Jacobian and distances)."""
-    sc, robot, world, h = r.scenario, r.robot, obs.world, obs.h
+    sc, robot, world, h = r.scenario, r.robot, obs.world, obs.h * r.steps_per_stage
     costs = []
     span = r.influence_distance - r.safety_distance
     for e in eps:
@@ -25,25 +25,32 @@ def _by_hand(r, obs, eps: np.ndarray) -> np.ndarray:
             d = world.distances(q).distance
             cost += r.clearance_weight * np.sum(np.maximum(0.0, (r.influence_distance - d) / span) ** 2)
             cost += 1e3 * np.sum(d <= r.safety_distance)
+            near = np.minimum(q - robot.lower, robot.upper - q)
+            cost += r.limit_weight * np.sum(np.maximum(0.0, (r.joint_margin - near) / r.joint_margin) ** 2)
             if j == len(e):
                 break
             target, velocity = obs.target_at(obs.t + j * h)
             v = velocity + r.hand_gain * (target - robot.hand_position(q))
             J = robot.hand_jacobian(q)
             Jp = J.T @ np.linalg.inv(J @ J.T + 1e-6 * np.eye(3))
-            u = Jp @ v + (np.eye(robot.dof) - Jp @ J) @ e[j]  # the plan starts at 0
+            cost += r.effort_weight * h * float(e[j] @ e[j])  # the plan starts at 0
+            u = Jp @ v + (np.eye(robot.dof) - Jp @ J) @ e[j]
             q = np.clip(q + h * np.clip(u, -robot.velocity_limit, robot.velocity_limit), robot.lower, robot.upper)
         end = amsip_from_distances(world, amsi(robot, q, kernel=False), d, sc.potential)
         now = amsip_from_distances(
             world, amsi(robot, obs.q, kernel=False), world.distances(obs.q).distance, sc.potential
         )
-        costs.append(cost - r.amsip_weight * end / now)
-    return np.array(costs)
+        costs.append((cost, end, now))
+    ends = np.array([e for _, e, _ in costs])
+    scale = max(costs[0][2], ends.max())
+    return np.array([c - r.amsip_weight * e / scale for c, e, _ in costs])
 
 
 def test_the_batched_rollouts_are_the_rollouts_one_by_one():
     sc = load_scenario("cluttered")
-    r = registry.make("mppi", samples=6, horizon=4, clearance_weight=50.0, influence_distance=0.3)
+    r = registry.make(
+        "mppi", samples=6, horizon=4, steps_per_stage=2, clearance_weight=50.0, influence_distance=0.3, joint_margin=1.0
+    )
     r.reset(sc, np.random.default_rng(0))
     q = sc.q0
     obs = observe(sc, 2.0, q, q)
