@@ -15,7 +15,7 @@ from .amsip import PotentialOptions, amsip
 from .chain import Chain
 from .errors import ConfigError, RedoptError, ResolverError, ShapeError, UnknownNameError, ValueRangeError
 from .geometry import Body, Box, Capsule, Cylinder, RoundedBox, Shape, Sphere, World
-from .kinematics import DHTable
+from .dh import DHTable
 from .manipulability import (
     amsi,
     avoidance_matrices,

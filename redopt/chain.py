@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import ShapeError, ValueRangeError
-from .kinematics import DHTable, cross
+from .dh import DHTable, cross
 
 __all__ = ["Chain", "JOINT_KINDS", "MAX_JOINTS", "rpy_matrix", "transform"]
 

@@ -13,7 +13,7 @@ import numpy as np
 from .chain import Chain, transform
 from .checks import as_vector, require_positive
 from .errors import UnknownNameError, ValueRangeError
-from .kinematics import DHTable
+from .dh import DHTable
 from .robot import LinkCapsule, Robot
 
 __all__ = [

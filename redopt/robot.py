@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from .chain import Chain
 from .checks import as_configuration, as_vector, require_positive
 from .errors import ShapeError, ValueRangeError
-from .kinematics import DHTable
+from .dh import DHTable
 
 __all__ = [
     "AvoidancePoint",

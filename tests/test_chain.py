@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 import redopt
 from redopt import symbolic
 from redopt.chain import Chain, rpy_matrix, transform
-from redopt.kinematics import DHTable
+from redopt.dh import DHTable
 
 
 def _oblique_chain() -> Chain:
