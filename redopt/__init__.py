@@ -13,9 +13,9 @@ from typing import TYPE_CHECKING, Any
 from . import registry
 from .amsip import PotentialOptions, amsip
 from .chain import Chain
+from .dh import DHTable
 from .errors import ConfigError, RedoptError, ResolverError, ShapeError, UnknownNameError, ValueRangeError
 from .geometry import Body, Box, Capsule, Cylinder, RoundedBox, Shape, Sphere, World
-from .dh import DHTable
 from .manipulability import (
     amsi,
     avoidance_matrices,

@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import ShapeError, ValueRangeError
 from .dh import DHTable, cross
+from .errors import ShapeError, ValueRangeError
 
 __all__ = ["Chain", "JOINT_KINDS", "MAX_JOINTS", "rpy_matrix", "transform"]
 

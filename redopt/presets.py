@@ -12,8 +12,8 @@ import numpy as np
 
 from .chain import Chain, transform
 from .checks import as_vector, require_positive
-from .errors import UnknownNameError, ValueRangeError
 from .dh import DHTable
+from .errors import UnknownNameError, ValueRangeError
 from .robot import LinkCapsule, Robot
 
 __all__ = [

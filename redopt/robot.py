@@ -17,8 +17,8 @@ from numpy.typing import NDArray
 
 from .chain import Chain
 from .checks import as_configuration, as_vector, require_positive
-from .errors import ShapeError, ValueRangeError
 from .dh import DHTable
+from .errors import ShapeError, ValueRangeError
 
 __all__ = [
     "AvoidancePoint",
