@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -121,6 +122,8 @@ def test_the_metrics_page_ranges_are_those_of_the_recorded_default_runs():
     header = next(line for line in table.splitlines() if line.startswith("| column"))
     scenes = [c.strip() for c in header.split("|")[3:-1]]
     default = {k: r for k, r in RECORD["runs"].items() if k.startswith("default:")}
+    stated = re.search(r"over the (\d+) rows of each scene", table)
+    assert stated is not None, "the page states how many runs each range is over"
     checked = 0
     for column, _, scale in script.RANGE_COLUMNS:
         if column not in script.NUMBERS:
@@ -128,7 +131,7 @@ def test_the_metrics_page_ranges_are_those_of_the_recorded_default_runs():
         cells = [c.strip() for c in rows[column].split("|")[3:-1]]
         for scene, cell in zip(scenes, cells, strict=True):
             values = [r[column] for r in default.values() if r["scenario"] == scene]
-            assert len(values) == 18, scene
+            assert len(values) == int(stated.group(1)), scene
             assert cell == script.range_cell(values, scale), (
                 f"{column} on {scene}: run python benchmarks/docs_figures.py"
             )
