@@ -62,6 +62,12 @@ def straight() -> redopt.Scenario:
 
 
 @pytest.fixture(scope="session")
+def cluttered() -> redopt.Scenario:
+    """The shipped cluttered scene (frozen: one for the session)."""
+    return redopt.load_scenario("cluttered")
+
+
+@pytest.fixture(scope="session")
 def planar3() -> redopt.Robot:
     return redopt.planar(3, [0.5, 0.4, 0.3])
 

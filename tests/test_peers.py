@@ -39,11 +39,6 @@ def _configs(robot: redopt.Robot, count: int = 6) -> np.ndarray:
     return robot.random_configurations(np.random.default_rng(7), count)
 
 
-@pytest.fixture(scope="module")
-def cluttered() -> redopt.Scenario:
-    return redopt.load_scenario("cluttered")
-
-
 # -- the models: forward kinematics and Jacobians ---------------------------------------------------
 @pytest.mark.parametrize("preset", ["pa10", "panda"])
 def test_pinocchio_model_matches_our_kinematics(preset):

@@ -17,7 +17,6 @@ import redopt
 from redopt import registry
 from redopt.fingerprint import source_files
 from redopt.resolved_rate import ResolvedRateLaw
-from redopt.scenario import load_scenario
 from redopt.simulate import observe
 from solvers.qp import (
     NATIVE_BACKENDS,
@@ -37,11 +36,6 @@ from solvers.qp import (
 # problems its x is up to 4e-4 off the others' (with eps_abs=1e-9: 2e-8).
 _TOLERANCE = {"proxqp": 1e-3}
 _ATOL = 1e-6
-
-
-@pytest.fixture(scope="module")
-def cluttered():
-    return load_scenario("cluttered")
 
 
 def _problem(resolver, scenario, t, q):
