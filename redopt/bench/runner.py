@@ -262,7 +262,7 @@ def _check_runtime_resolvers(resolvers: set[str], ex: Executor) -> None:
 @dataclass(frozen=True)
 class Chosen:
     """The cases a run is asked for (all, or those of ``--only``): their positions in the suite's
-    cases (``Suite.expand``; 32-bit) and their 64-bit ids (``redopt.bench.results.id64``), 12 bytes
+    cases (``Suite.expand``; 32-bit) and their 64-bit ids (``redopt.bench.case.id64``), 12 bytes
     a case, in the suite's order."""
 
     index: np.ndarray
