@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     from .resolver import Resolver
     from .scenario import Scenario
 
-__all__ = ["main", "DESCRIPTION"]
+__all__ = ["main", "build_parser", "DESCRIPTION"]
 
 DESCRIPTION = (
     "redopt compares redundancy-resolution methods for redundant robot arms: simulate one scenario "
@@ -484,7 +484,8 @@ def _reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
-def _parser() -> argparse.ArgumentParser:
+def build_parser() -> argparse.ArgumentParser:
+    """The ``redopt`` command line: every command and option (docs/cli.md lists them all)."""
     from . import __version__
 
     parser = argparse.ArgumentParser(prog="redopt", description=DESCRIPTION, epilog=EPILOG)
@@ -669,7 +670,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status (2 for a usage or configuration error)."""
     from .interrupt import install
 
-    args = _parser().parse_args(argv)
+    args = build_parser().parse_args(argv)
     install()
     warnings.formatwarning = _one_line_warning
     saved_stderr, sys.stderr = sys.stderr, _Forgiving(sys.stderr)

@@ -22,7 +22,7 @@ import pytest
 import redopt
 from redopt.bench import load, load_run, write_report
 from redopt.bench.results import RESULTS_FILE
-from redopt.cli import DESCRIPTION, _parser, main
+from redopt.cli import DESCRIPTION, build_parser, main
 from redopt.files import file_mode, umask
 
 
@@ -188,7 +188,7 @@ def test_help_opens_with_a_sentence_and_every_argument_has_help(capsys):
                 missing += [f"{where} {c.dest}" for c in action._choices_actions if not c.help]
         return missing
 
-    assert walk(_parser(), "redopt") == []
+    assert walk(build_parser(), "redopt") == []
 
 
 def test_quiet_bench_prints_only_its_summary_and_no_progress_keeps_the_messages(tmp_path, capsys):
@@ -383,7 +383,7 @@ def test_list_and_table_parameters_are_written_as_cli_md_says(tmp_path, capsys):
 
 def test_every_command_and_option_is_in_cli_md():
     text = (ROOT / "docs" / "cli.md").read_text()
-    parser = _parser()
+    parser = build_parser()
     (sub,) = (a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     for name, command in sub.choices.items():
         assert f"redopt {name}" in text, name
