@@ -102,6 +102,7 @@ class CBF(Resolver):
         super().check_settings()
         require_less(self, "safety_distance", "influence_distance")
         name, params = parse_nominal(self.nominal)
+        registry.get(name).check_requirements()  # a nominal whose modules are missing: refused with the install line
         try:
             registry.make(name, **params)
         except RedoptError:
