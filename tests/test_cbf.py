@@ -12,6 +12,7 @@ from conftest import fd_jacobian, free_scene
 import redopt
 from redopt import registry
 from redopt.errors import ConfigError, UnknownNameError, ValueRangeError
+from redopt.resolver import Command, Observation, Resolver
 from redopt.scenario import load_scenario
 from redopt.simulate import observe, simulate
 from solvers.cbf import parse_nominal
@@ -132,3 +133,19 @@ def test_a_bad_nominal_is_one_line_naming_it(nominal, error, match):
 def test_a_nominal_label_carries_its_settings():
     assert parse_nominal("gradient(gain=50, kp=10)") == ("gradient", {"gain": 50.0, "kp": 10.0})
     assert parse_nominal(" pinv ") == ("pinv", {})
+
+
+class _Needy(Resolver):
+    """A resolver that needs a module nobody has."""
+
+    name = "needy"
+    requires = ("no_such_module_for_redopt",)
+    install_hint = "pip install needy"
+
+    def step(self, obs: Observation) -> Command:
+        return Command(qdot=np.zeros(obs.q.shape))
+
+
+def test_a_nominal_whose_modules_are_missing_is_refused_with_the_install_line():
+    with registry.using(_Needy), pytest.raises(ConfigError, match="needs no_such_module_for_redopt.*pip install needy"):
+        registry.make("cbf", nominal="needy")
