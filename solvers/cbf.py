@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 
 from redopt import registry
 from redopt.errors import ConfigError, RedoptError
-from redopt.geometry import GeometryKernel
+from redopt.geometry import Geometry, GeometryKernel
 from redopt.resolver import Command, Observation, Resolver, setting
 from redopt.scenario import Scenario
 from redopt.settings import require_less
@@ -144,10 +144,15 @@ class CBF(Resolver):
     def barrier_rows(self, obs: Observation) -> tuple[Array, Array, NDArray[np.bool_]]:
         """(G, b, active) at ``obs``: the rows G u <= b of every pair (K, n), (K,), and which pairs are
         within the influence distance (the others' rows are 0 <= 1e9)."""
+        return self._barriers(obs, self._geometry_at(obs))
+
+    def _geometry_at(self, obs: Observation) -> Geometry:
+        """The compiled kernel at q(t), with a dynamic scene's bodies where they are seen."""
         kernel = self._kernel
         assert kernel is not None
-        poses = obs.body_poses if kernel.dynamic and obs.dynamic else None
-        geo = kernel(obs.q, poses)
+        return kernel(obs.q, obs.body_poses if kernel.dynamic and obs.dynamic else None)
+
+    def _barriers(self, obs: Observation, geo: Geometry) -> tuple[Array, Array, NDArray[np.bool_]]:
         d, grad = geo.distance, geo.distance_gradient  # (K,), (K, n): d d / dq
         active = d < self.influence_distance
         b = self.alpha * (d - self.safety_distance)
@@ -155,7 +160,6 @@ class CBF(Resolver):
         if velocity is not None:  # a body moving away adds to dh/dt: n . v
             b = b + np.einsum("ki,ki->k", geo.normal, velocity)
         G = np.where(active[:, None], -grad, 0.0)
-        self._geometry = geo  # the same call's hand Jacobian serves keep_task
         return G, np.where(active, b, 1e9), active
 
     def step(self, obs: Observation) -> Command:
@@ -165,7 +169,8 @@ class CBF(Resolver):
         info.update({f"nominal_{k}": v for k, v in nominal.info.items() if isinstance(v, int | float)})
         if self._kernel is None or not np.isfinite(u_nom).all():
             return Command(qdot=nominal.qdot, law=nominal.law, info=info)
-        G, b, active = self.barrier_rows(obs)
+        geo = self._geometry_at(obs)  # one kernel call: the rows and, for keep_task, the hand Jacobian
+        G, b, active = self._barriers(obs, geo)
         n, K = self._n, self._K
         if not active.any() and np.all(np.abs(u_nom) <= self._vmax):
             return Command(qdot=nominal.qdot, law=nominal.law, info=info)  # nothing near: unchanged
@@ -173,7 +178,6 @@ class CBF(Resolver):
         A[n : n + K] = G
         up[n : n + K] = b
         if m:
-            geo = self._geometry
             J = geo.task_jacobian if geo.task_jacobian is not None else geo.jacobian[self._rows]
             A[n + K : n + K + m] = J
             up[n + K : n + K + m] = lo[n + K : n + K + m] = J @ u_nom

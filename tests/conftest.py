@@ -151,3 +151,14 @@ def fcl_distances(world: redopt.World, q: np.ndarray, pairs: np.ndarray) -> np.n
     and the body of each pair in ``pairs`` at q. Call it only on pairs that are apart: FCL's
     GJK/EPA may never return on deep penetrations (docs/reliability.md)."""
     return FCLDistances(world).distances(q, np.asarray(pairs)).distance[np.asarray(pairs, dtype=int)]
+
+
+class Needy(redopt.Resolver):
+    """A plug-in that needs a module nobody has (its refusal names the install command)."""
+
+    name = "needy"
+    requires = ("no_such_module_for_redopt",)
+    install_hint = "pip install needy"
+
+    def step(self, obs: redopt.Observation) -> redopt.Command:
+        return redopt.Command(qdot=np.zeros(obs.q.shape))

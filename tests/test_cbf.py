@@ -7,12 +7,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import qpsolvers
-from conftest import fd_jacobian, free_scene
+from conftest import Needy, fd_jacobian, free_scene
 
 import redopt
 from redopt import registry
 from redopt.errors import ConfigError, UnknownNameError, ValueRangeError
-from redopt.resolver import Command, Observation, Resolver
 from redopt.scenario import load_scenario
 from redopt.simulate import observe, simulate
 from solvers.cbf import parse_nominal
@@ -135,17 +134,6 @@ def test_a_nominal_label_carries_its_settings():
     assert parse_nominal(" pinv ") == ("pinv", {})
 
 
-class _Needy(Resolver):
-    """A resolver that needs a module nobody has."""
-
-    name = "needy"
-    requires = ("no_such_module_for_redopt",)
-    install_hint = "pip install needy"
-
-    def step(self, obs: Observation) -> Command:
-        return Command(qdot=np.zeros(obs.q.shape))
-
-
 def test_a_nominal_whose_modules_are_missing_is_refused_with_the_install_line():
-    with registry.using(_Needy), pytest.raises(ConfigError, match="needs no_such_module_for_redopt.*pip install needy"):
+    with registry.using(Needy), pytest.raises(ConfigError, match="needs no_such_module_for_redopt.*pip install needy"):
         registry.make("cbf", nominal="needy")

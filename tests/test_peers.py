@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import Needy
 
 import redopt
 from redopt import registry
@@ -24,7 +25,7 @@ from redopt.bench.suite_file import suite_from_dict
 from redopt.compiled import notes_to
 from redopt.errors import ConfigError
 from redopt.metrics import metrics
-from redopt.resolver import Command, Observation, Resolver
+from redopt.resolver import Observation, Resolver
 from redopt.simulate import observe
 from solvers.peers import Drake, Mink, Pink
 from solvers.peers.shared import PEERS_INSTALL, QP_DEFAULTS
@@ -320,24 +321,13 @@ def test_running_a_peer_without_the_extra_is_one_clear_error(no_libraries, strai
     assert err == [f"redopt: error: resolver 'mink' needs mink, mujoco (not installed); install with: {PEERS_INSTALL}"]
 
 
-class _Needy(Resolver):
-    """A plug-in that needs a module nobody has."""
-
-    name = "needy"
-    requires = ("no_such_module_for_redopt",)
-    install_hint = "pip install needy"
-
-    def step(self, obs: Observation) -> Command:
-        return Command(qdot=np.zeros(obs.q.shape))
-
-
 def _suite(**top: object) -> dict[str, object]:
     return {"name": "t", "scenarios": ["straight"], "seeds": 1, **top}
 
 
 def test_all_resolvers_leaves_out_peers_and_notes_what_is_missing():
     notes: list[str] = []
-    with registry.using(*_unregistered(), _Needy), notes_to(notes.append):
+    with registry.using(*_unregistered(), Needy), notes_to(notes.append):
         suite = suite_from_dict(_suite(all_resolvers=True))
     names = {s.name for s in suite.resolvers}
     assert not names & {"pink", "mink", "drake", "needy"} and {"pinv", "qp"} <= names
